@@ -1,0 +1,23 @@
+"""granwave: highly nonlinear solitary waves in granular chains and the linear media they touch."""
+
+from granwave._version import __version__
+from granwave.chain import PAPER_CHAIN_DAMPING, STANDARD_GRAVITY, Chain, Striker
+from granwave.contact import Dissipation, KuwabaraKono, LinearDashpot, hertz_stiffness
+from granwave.materials import Material, UnknownMaterialError, builtin_materials, get_material
+from granwave.media import Layer, LayeredStack, LumpedStack, Rod, Wall
+from granwave.results import CITATION, open_result, save
+from granwave.solver.simulate import SimulationError, UnderResolvedWarning, simulate
+
+
+def citation() -> str:
+    """The paper granwave implements; cite it with granwave."""
+    return CITATION
+
+
+__all__ = [
+    "CITATION", "PAPER_CHAIN_DAMPING", "STANDARD_GRAVITY", "Chain", "Dissipation", "KuwabaraKono",
+    "Layer", "LayeredStack", "LinearDashpot", "LumpedStack", "Material", "Rod", "SimulationError",
+    "Striker", "UnderResolvedWarning", "UnknownMaterialError", "Wall", "__version__",
+    "builtin_materials", "citation", "get_material", "hertz_stiffness", "open_result", "save",
+    "simulate",
+]

@@ -1,0 +1,1 @@
+"""Time integration of the discrete particle model (Eq. 1) coupled to a linear medium."""

@@ -1,0 +1,241 @@
+"""Turn model objects into the flat arrays the kernels integrate (bodies, links, medium)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from granwave.chain import STANDARD_GRAVITY, Chain, Striker
+from granwave.contact import Dissipation, hertz_stiffness
+from granwave.media import LayeredStack, LumpedStack, Rod, Wall, resolve_contact_damping
+from granwave.solver import kernels as K
+
+INITIAL_STATES = ("static", "touching")
+
+
+@dataclass
+class Assembly:
+    """Everything the integrator needs, as arrays (SI units)."""
+
+    mass: np.ndarray
+    fext: np.ndarray
+    u0: np.ndarray
+    v0: np.ndarray
+    lkind: np.ndarray
+    lk: np.ndarray
+    lgam: np.ndarray
+    lalp: np.ndarray
+    n_beads: int
+    clip: bool
+    term: int
+    tk: float
+    tgam: float
+    talp: float
+    toff: float
+    zl: np.ndarray
+    tau: np.ndarray
+    a_st: np.ndarray
+    b_st: np.ndarray
+    utop0: float
+    fixed_base: bool
+    radii: np.ndarray  # body radii (inf for medium nodes), for overlap checks
+    lumped_dx: np.ndarray  # element lengths of a lumped medium (empty otherwise)
+    lumped_c: np.ndarray  # wave speeds of those elements
+    static_load: float  # static force on the medium [N]
+    impact_velocity: float
+
+    @property
+    def n_bodies(self) -> int:
+        return self.mass.shape[0]
+
+    @property
+    def n_layers(self) -> int:
+        return self.zl.shape[0]
+
+    @property
+    def medium_link(self) -> int:
+        """Index of the link between the last bead and the medium."""
+        return self.n_beads + 1
+
+    @property
+    def n_chain_links(self) -> int:
+        """Links 1..N are chain contacts (striker-bead 1, bead-bead)."""
+        return self.n_beads
+
+
+def assemble(
+    chain: Chain,
+    medium,
+    striker: Striker,
+    *,
+    gravity: bool | float = True,
+    initial: str = "static",
+    precompression: float = 0.0,
+    clip: bool = True,
+) -> Assembly:
+    """Build the arrays for ``chain`` + ``striker`` pressing on ``medium``.
+
+    Bodies: 0 striker, 1..N beads, then lumped medium nodes. ``initial="static"`` starts the beads in
+    static equilibrium under gravity and the precompression force (applied to bead 1); the striker
+    touches bead 1 with its impact velocity.
+    """
+    if initial not in INITIAL_STATES:
+        raise ValueError(f"initial must be one of {INITIAL_STATES}, got {initial!r}")
+    if not math.isfinite(precompression) or precompression < 0:
+        raise ValueError(f"precompression must be a finite force >= 0 N, got {precompression!r}")
+    g = (STANDARD_GRAVITY if gravity is True else 0.0 if gravity is False else float(gravity))
+    if not math.isfinite(g):
+        raise ValueError(f"gravity must be finite, got {gravity!r}")
+    if chain.n_beads == 0 and (striker.material is None or striker.radius is None):
+        raise ValueError("a chain of 0 beads needs a striker with its own material and radius")
+
+    n = chain.n_beads
+    s_mat, s_rad = (striker.material, striker.radius) if n == 0 else striker.resolved(chain)
+    mats = [s_mat, *chain.materials]
+    radii = [s_rad, *chain.radii]
+    masses = [4.0 / 3.0 * math.pi * r**3 * m.density for m, r in zip(mats, radii, strict=True)]
+    law_c: Dissipation = chain.damping
+    law_w: Dissipation = resolve_contact_damping(medium)
+
+    lkind = [K.HERTZ] * (n + 1)
+    lk = [0.0] + [
+        hertz_stiffness(mats[j - 1], radii[j - 1], mats[j], radii[j]) for j in range(1, n + 1)
+    ]
+    lgam = [0.0] + [law_c.coefficient] * n
+    lalp = [0.0] + [law_c.exponent] * n
+    fext = [mi * g for mi in masses]
+    if n >= 1:
+        fext[1] += precompression
+
+    # static loads carried by the contacts below each bead (striker excluded)
+    load = np.zeros(n + 2)  # load[j] on link j, j = 2..N+1
+    acc = precompression
+    for j in range(2, n + 2):
+        acc += masses[j - 1] * g
+        load[j] = acc
+    if initial == "touching":
+        load[:] = 0.0
+    p0 = float(load[n + 1]) if n >= 1 else 0.0
+    k_med = hertz_stiffness(mats[-1], radii[-1], medium.contact_material)
+
+    zl = np.zeros(0)
+    tau = np.zeros(0)
+    a_st = np.zeros(0)
+    b_st = np.zeros(0)
+    utop0 = 0.0
+    fixed_base = True
+    toff = 0.0
+    lumped_dx = np.zeros(0)
+    lumped_c = np.zeros(0)
+    node_u: list[float] = []
+    node_m: list[float] = []
+    if isinstance(medium, Wall):
+        term, tk, tgam, talp = K.TERM_WALL, k_med, law_w.coefficient, law_w.exponent
+    elif isinstance(medium, (Rod, LayeredStack)):
+        layers = medium.layers
+        zl = np.array([lay.impedance for lay in layers])
+        tau = np.array([lay.transit_time for lay in layers])
+        a_st = p0 / (2.0 * zl)
+        b_st = -p0 / (2.0 * zl)
+        fixed_base = medium.base == "fixed"
+        utop0 = p0 * sum(1.0 / lay.axial_stiffness for lay in layers) if fixed_base else 0.0
+        term, tk, tgam, talp = K.TERM_DALEMBERT, k_med, law_w.coefficient, law_w.exponent
+    elif isinstance(medium, LumpedStack):
+        # nodes at the top of every element; springs between nodes and to the base
+        springs: list[float] = []
+        dxs: list[float] = []
+        cs: list[float] = []
+        elem_m: list[float] = []
+        for lay, ne in zip(medium.layers, medium.elements_per_layer, strict=True):
+            dx = lay.length / ne
+            for _ in range(ne):
+                springs.append(lay.material.youngs_modulus * lay.area / dx)
+                elem_m.append(lay.material.density * lay.area * dx)
+                dxs.append(dx)
+                cs.append(lay.wave_speed)
+        ne_tot = len(springs)
+        node_m = [0.5 * elem_m[0]] + [0.5 * (elem_m[i - 1] + elem_m[i]) for i in range(1, ne_tot)]
+        fixed_base = medium.base == "fixed"
+        if fixed_base:
+            # node i sits above springs i..ne-1
+            comp = np.cumsum([p0 / k for k in springs[::-1]])[::-1]
+            node_u = list(comp)
+            term, tk, tgam = K.TERM_SPRING, springs[-1], 0.0
+        else:
+            comp = np.cumsum([p0 / k for k in springs[::-1]])[::-1]
+            node_u = list(comp - comp[-1])
+            term, tk, tgam = K.TERM_DASHPOT, 0.0, medium.layers[-1].impedance
+            toff = p0
+        talp = 0.0
+        lkind.append(K.HERTZ)
+        lk.append(k_med)
+        lgam.append(law_w.coefficient)
+        lalp.append(law_w.exponent)
+        for i in range(1, ne_tot):
+            lkind.append(K.SPRING)
+            lk.append(springs[i - 1])
+            lgam.append(0.0)
+            lalp.append(0.0)
+        lumped_dx = np.array(dxs)
+        lumped_c = np.array(cs)
+    else:
+        raise TypeError(
+            f"medium must be a Wall, Rod, LayeredStack or LumpedStack, got {type(medium).__name__}"
+        )
+
+    # static positions: medium top, then up the chain
+    top = node_u[0] if node_u else utop0
+    delta = np.zeros(n + 2)
+    for j in range(2, n + 2):
+        kj = lk[j] if j <= n else k_med
+        delta[j] = (load[j] / kj) ** (2.0 / 3.0) if load[j] > 0 else 0.0
+    u = np.zeros(n + 1)
+    if n >= 1:
+        u[n] = top + delta[n + 1]
+        for i in range(n - 1, 0, -1):
+            u[i] = u[i + 1] + delta[i + 1]
+        u[0] = u[1]
+    else:
+        u[0] = top
+    v = np.zeros(n + 1)
+    v_imp = striker.impact_velocity()
+    v[0] = v_imp
+
+    mass = np.array(masses + node_m)
+    u0 = np.concatenate([u, np.array(node_u)])
+    v0 = np.concatenate([v, np.zeros(len(node_m))])
+    fext_a = np.concatenate([np.array(fext), np.zeros(len(node_m))])
+    lkind.append(0)  # terminal slot (unused: the terminal link is described by term/tk/...)
+    lk.append(0.0)
+    lgam.append(0.0)
+    lalp.append(0.0)
+    return Assembly(
+        mass=mass,
+        fext=fext_a,
+        u0=u0,
+        v0=v0,
+        lkind=np.array(lkind, dtype=np.int64),
+        lk=np.array(lk),
+        lgam=np.array(lgam),
+        lalp=np.array(lalp),
+        n_beads=n,
+        clip=bool(clip),
+        term=term,
+        tk=float(tk),
+        tgam=float(tgam),
+        talp=float(talp),
+        toff=float(toff),
+        zl=zl,
+        tau=tau,
+        a_st=a_st,
+        b_st=b_st,
+        utop0=float(utop0),
+        fixed_base=fixed_base,
+        radii=np.array(radii + [math.inf] * len(node_m)),
+        lumped_dx=lumped_dx,
+        lumped_c=lumped_c,
+        static_load=p0,
+        impact_velocity=v_imp,
+    )

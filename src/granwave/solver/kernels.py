@@ -1,0 +1,571 @@
+"""The compiled hot loop: velocity Verlet with contact events and d'Alembert delay media.
+
+Bodies 0..nb-1 (striker, beads, lumped medium nodes) sit on a line, x pointing from the struck end
+towards the medium. Link j (1 <= j < nb) joins bodies j-1 and j; the terminal link nb joins the last
+body to the ground or to a d'Alembert medium. A link force is positive in compression.
+
+Scheme: velocity Verlet with a predicted velocity in the (velocity dependent) dashpot force, which
+keeps second order for a(x, v). A Hertz contact whose state (open/closed) would change within a step
+is found from the Verlet position predictor, and the step is split exactly there, so the force jump
+of the dashpot and the kink of delta^(3/2) never sit inside a step. Jumps that the delay media carry
+back to the contact (at event + 2 L/c, ...) are tracked as breakpoints and also split the step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# interior link kinds
+HERTZ = 0
+SPRING = 1
+# terminal link kinds
+TERM_NONE = 0
+TERM_WALL = 1
+TERM_DALEMBERT = 2
+TERM_SPRING = 3
+TERM_DASHPOT = 4
+
+GAP_EPS = 1e-15  # [m] a sign change smaller than this is not an event
+MAX_EVENTS_PER_STEP = 200
+N_ENERGY = 6  # kinetic, contact, gravity, medium, dissipated_chain, dissipated_wall
+
+
+@njit(cache=True, inline="always")
+def _hertz(k, gam, alp, clip, d, dd):
+    """Closed Hertz contact with dashpot: returns (force, elastic part)."""
+    dp = d if d > 0.0 else 0.0
+    fe = k * dp * math.sqrt(dp)
+    g = gam if alp == 0.0 else gam * dp**alp
+    f = fe + g * dd
+    if clip and f < 0.0:
+        f = 0.0
+    return f, fe
+
+
+@njit(cache=True)
+def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, b_st, A, B):
+    """Fill A[i] = a_i(tq - tau_i) and B[i] = bbot_i(tq - tau_i) by linear interpolation."""
+    for i in range(nl):
+        q = tq - tau[i]
+        if q < 0.0 or count == 0:
+            A[i] = a_st[i]
+            B[i] = b_st[i]
+            continue
+        p = ptr[i]
+        if p < count - cap:
+            return False
+        if right:
+            while p + 1 < count and hist_t[(p + 1) % cap] <= q:
+                p += 1
+        else:
+            while p + 1 < count and hist_t[(p + 1) % cap] < q:
+                p += 1
+        ptr[i] = p
+        j0 = p % cap
+        if p + 1 >= count:
+            A[i] = hist_a[j0, i]
+            B[i] = hist_b[j0, i]
+            continue
+        j1 = (p + 1) % cap
+        t0 = hist_t[j0]
+        t1 = hist_t[j1]
+        w = 0.0 if t1 <= t0 else (q - t0) / (t1 - t0)
+        if w < 0.0:
+            w = 0.0
+        elif w > 1.0:
+            w = 1.0
+        A[i] = hist_a[j0, i] + w * (hist_a[j1, i] - hist_a[j0, i])
+        B[i] = hist_b[j0, i] + w * (hist_b[j1, i] - hist_b[j0, i])
+    return True
+
+
+@njit(cache=True)
+def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, tk, tgam, talp,
+            toff, utop, b1, z1, mass, fext, F, acc, pw):
+    """Link forces F[1..nb], accelerations and powers.
+
+    pw[0]: dashpot power in the chain links, pw[1]: at the medium contact, pw[2]: power into the
+    medium through a d'Alembert top or an absorbing base. Returns the top velocity of a d'Alembert
+    medium (0 otherwise) and the largest (omega dt / dt)^2 of the closed Hertz links.
+    """
+    pw[0] = 0.0
+    pw[1] = 0.0
+    pw[2] = 0.0
+    w2max = 0.0
+    F[0] = 0.0
+    for j in range(1, nb):
+        d = u[j - 1] - u[j]
+        dd = v[j - 1] - v[j]
+        if lkind[j] == HERTZ:
+            if closed[j]:
+                f, fe = _hertz(lk[j], lgam[j], lalp[j], clip, d, dd)
+                p = (f - fe) * dd
+                if j <= n_chain_links:
+                    pw[0] += p
+                else:
+                    pw[1] += p
+                dp = d if d > 0.0 else 0.0
+                w2 = 1.5 * lk[j] * math.sqrt(dp) * (1.0 / mass[j - 1] + 1.0 / mass[j])
+                if w2 > w2max:
+                    w2max = w2
+                F[j] = f
+            else:
+                F[j] = 0.0
+        else:
+            F[j] = lk[j] * d + lgam[j] * dd
+    last = nb - 1
+    vtop = 0.0
+    F[nb] = 0.0
+    if term == TERM_WALL:
+        if closed[nb]:
+            f, fe = _hertz(tk, tgam, talp, clip, u[last], v[last])
+            pw[1] += (f - fe) * v[last]
+            dp = u[last] if u[last] > 0.0 else 0.0
+            w2 = 1.5 * tk * math.sqrt(dp) / mass[last]
+            if w2 > w2max:
+                w2max = w2
+            F[nb] = f
+    elif term == TERM_DALEMBERT:
+        vtop = 2.0 * b1
+        if closed[nb]:
+            d = u[last] - utop
+            dp = d if d > 0.0 else 0.0
+            fe = tk * dp * math.sqrt(dp)
+            g = tgam if talp == 0.0 else tgam * dp**talp
+            f = (fe + g * (v[last] - 2.0 * b1)) / (1.0 + g / z1)
+            if clip and f < 0.0:
+                f = 0.0
+            vtop = 2.0 * b1 + f / z1
+            pw[1] += (f - fe) * (v[last] - vtop)
+            pw[2] += f * vtop
+            w2 = 1.5 * tk * math.sqrt(dp) / mass[last]
+            if w2 > w2max:
+                w2max = w2
+            F[nb] = f
+    elif term == TERM_SPRING:
+        F[nb] = tk * u[last] + tgam * v[last]
+    elif term == TERM_DASHPOT:
+        F[nb] = toff + tgam * v[last]
+        pw[2] += F[nb] * v[last]
+    for i in range(nb):
+        acc[i] = (F[i] - F[i + 1] + fext[i]) / mass[i]
+    return vtop, w2max
+
+
+@njit(cache=True)
+def _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext, med_work, e):
+    """Instantaneous energies (without the two dissipated ones) into e[0..3]."""
+    kin = 0.0
+    kin_med = 0.0
+    for i in range(nb):
+        ke = 0.5 * mass[i] * v[i] * v[i]
+        if i < n_body_chain:
+            kin += ke
+        else:
+            kin_med += ke
+    pot = 0.0
+    pot_med = 0.0
+    for j in range(1, nb):
+        d = u[j - 1] - u[j]
+        if lkind[j] == HERTZ:
+            if d > 0.0:
+                pot += 0.4 * lk[j] * d * d * math.sqrt(d)
+        else:
+            pot_med += 0.5 * lk[j] * d * d
+    last = nb - 1
+    if term == TERM_WALL or term == TERM_DALEMBERT:
+        d = u[last] - (utop if term == TERM_DALEMBERT else 0.0)
+        if d > 0.0:
+            pot += 0.4 * tk * d * d * math.sqrt(d)
+    elif term == TERM_SPRING:
+        pot_med += 0.5 * tk * u[last] * u[last]
+    grav = 0.0
+    for i in range(nb):
+        grav -= fext[i] * u[i]
+    e[0] = kin
+    e[1] = pot
+    e[2] = grav
+    e[3] = kin_med + pot_med + med_work
+
+
+@njit(cache=True)
+def _first_root(c0, c1, c2, h):
+    """Smallest s in [0, h] with c0 + c1 s + c2 s^2 = 0, given a sign change over [0, h]."""
+    best = h
+    if c2 == 0.0:
+        if c1 != 0.0:
+            r = -c0 / c1
+            if 0.0 <= r <= h:
+                best = r
+        return best
+    disc = c1 * c1 - 4.0 * c2 * c0
+    found = False
+    if disc >= 0.0:
+        sq = math.sqrt(disc)
+        qq = -0.5 * (c1 + (sq if c1 >= 0.0 else -sq))
+        if qq != 0.0:
+            for r in (qq / c2, c0 / qq):
+                if 0.0 <= r <= h and (not found or r < best):
+                    best = r
+                    found = True
+    if not found:  # rounding: bisect the quadratic
+        lo, hi = 0.0, h
+        s0 = c0 > 0.0
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            if (c0 + mid * (c1 + mid * c2) > 0.0) == s0:
+                lo = mid
+            else:
+                hi = mid
+        best = hi
+    return best
+
+
+@njit(cache=True)
+def integrate(
+    mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links, imed, clip,
+    term, tk, tgam, talp, toff,
+    nl, zl, tau, a_st, b_st, utop0, fixed_base, hist_cap, max_gen,
+    dt, t_end, t_out, rec_bodies, rec_links, n_body_chain,
+):
+    """Integrate from t = 0 to t_end; sample at the times t_out.
+
+    Returns (u_out, v_out, f_out, top_out, e_out, stats, max_overlap); stats holds
+    [steps, events, breakpoints, max omega*dt, status, t_fail, hist_overflow, event_overflow].
+    status 0 ok, 1 non-finite state.
+    """
+    nb = mass.shape[0]
+    nout = t_out.shape[0]
+    u_out = np.zeros((nout, rec_bodies.shape[0]))
+    v_out = np.zeros((nout, rec_bodies.shape[0]))
+    f_out = np.zeros((nout, rec_links.shape[0]))
+    top_out = np.zeros((nout, 2))  # medium top displacement, medium contact force
+    e_out = np.zeros((nout, N_ENERGY))
+    stats = np.zeros(8)
+    max_overlap = np.zeros(nb + 1)
+
+    u = u0.copy()
+    v = v0.copy()
+    un = np.empty(nb)
+    vn = np.empty(nb)
+    vp = np.empty(nb)
+    a = np.zeros(nb)
+    an = np.zeros(nb)
+    F = np.zeros(nb + 1)
+    Fn = np.zeros(nb + 1)
+    pw = np.zeros(3)
+    pwn = np.zeros(3)
+    closed = np.zeros(nb + 1, dtype=np.bool_)
+    is_hertz = np.zeros(nb + 1, dtype=np.bool_)
+    for j in range(1, nb):
+        is_hertz[j] = lkind[j] == HERTZ
+    is_hertz[nb] = term == TERM_WALL or term == TERM_DALEMBERT
+
+    # d'Alembert medium state and wave histories (ring buffers)
+    utop = utop0
+    vtop = 0.0
+    atop = 0.0
+    cap = hist_cap if nl > 0 else 1
+    hist_t = np.zeros(cap)
+    hist_a = np.zeros((cap, max(nl, 1)))
+    hist_b = np.zeros((cap, max(nl, 1)))
+    count = 0
+    ptr = np.zeros(max(nl, 1), dtype=np.int64)
+    A = np.zeros(max(nl, 1))
+    B = np.zeros(max(nl, 1))
+    z1 = zl[0] if nl > 0 else 1.0
+    bp_t = np.full(512, np.inf)
+    bp_g = np.zeros(512, dtype=np.int64)
+    ret = np.zeros(max(nl, 1))  # round-trip times to the top through layers 1..k
+    acc_t = 0.0
+    for i in range(nl):
+        acc_t += 2.0 * tau[i]
+        ret[i] = acc_t
+
+    def_ok = True
+
+    # initial contact states: closed if compressed, or touching and approaching
+    for j in range(1, nb + 1):
+        if not is_hertz[j]:
+            continue
+        if j < nb:
+            d = u[j - 1] - u[j]
+            dd = v[j - 1] - v[j]
+        else:
+            d = u[nb - 1] - (utop if term == TERM_DALEMBERT else 0.0)
+            dd = v[nb - 1]
+        closed[j] = d > 0.0 or (d == 0.0 and dd > 0.0)
+
+    b1 = 0.0
+    if nl > 0:
+        def_ok = _delayed(hist_t, hist_a, hist_b, cap, count, ptr, 0.0, False, nl, tau, a_st,
+                          b_st, A, B)
+        b1 = B[0]
+    vtop, w2 = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, tk,
+                       tgam, talp, toff, utop, b1, z1, mass, fext, F, a, pw)
+    if nl > 0:
+        count = _push(hist_t, hist_a, hist_b, cap, count, 0.0, F[nb], b1, z1, A, B, nl, zl,
+                      fixed_base, b_st)
+    e_now = np.zeros(N_ENERGY)
+    e_new = np.zeros(N_ENERGY)
+    med_work = 0.0
+    diss_c = 0.0
+    diss_w = 0.0
+    _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext, med_work, e_now)
+
+    iout = 0
+    while iout < nout and t_out[iout] <= 0.0:
+        _record(iout, 0.0, u, v, F, utop, e_now, u, v, F, utop, e_now, rec_bodies, rec_links,
+                imed, nb, term, u_out, v_out, f_out, top_out, e_out)
+        iout += 1
+
+    t = 0.0
+    steps = 0
+    events = 0
+    nbp_hit = 0
+    nbp_used = 0
+    w2dt2 = 0.0
+    n_steps = int(math.ceil(t_end / dt - 1e-9))
+    status = 0
+    tiny = 1e-12 * dt
+    for step in range(n_steps):
+        t_target = min((step + 1) * dt, t_end)
+        n_ev = 0
+        while t < t_target:
+            hs = t_target - t
+            at_bp = False
+            ibp = -1
+            tb = np.inf
+            if nl > 0:
+                for kb in range(nbp_used):
+                    if bp_t[kb] < tb:
+                        tb = bp_t[kb]
+                        ibp = kb
+                if tb <= t + tiny:
+                    at_bp = True
+                    hs = 0.0
+                elif tb < t + hs:
+                    hs = tb - t
+                    at_bp = True
+            # Verlet position predictor; look for contact state changes within hs
+            s = hs
+            iev = -1
+            if hs > 0.0:
+                for i in range(nb):
+                    un[i] = u[i] + hs * (v[i] + 0.5 * hs * a[i])
+                utop_n = utop + hs * (vtop + 0.5 * hs * atop)
+                for j in range(1, nb + 1):
+                    if not is_hertz[j]:
+                        continue
+                    if j < nb:
+                        dn = un[j - 1] - un[j]
+                    else:
+                        dn = un[nb - 1] - (utop_n if term == TERM_DALEMBERT else 0.0)
+                    if (dn > GAP_EPS) if not closed[j] else (dn < -GAP_EPS):
+                        if j < nb:
+                            c0 = u[j - 1] - u[j]
+                            c1 = v[j - 1] - v[j]
+                            c2 = 0.5 * (a[j - 1] - a[j])
+                        elif term == TERM_DALEMBERT:
+                            c0 = u[nb - 1] - utop
+                            c1 = v[nb - 1] - vtop
+                            c2 = 0.5 * (a[nb - 1] - atop)
+                        else:
+                            c0 = u[nb - 1]
+                            c1 = v[nb - 1]
+                            c2 = 0.5 * a[nb - 1]
+                        if (c0 > 0.0) != closed[j] and c0 != 0.0:
+                            r = 0.0
+                        else:
+                            r = _first_root(c0, c1, c2, s)
+                        if r < s or iev < 0:
+                            s = r
+                            iev = j
+            if iev >= 0:
+                at_bp = False
+            if s > tiny:
+                if iev < 0 and not at_bp:
+                    tn = t_target
+                elif iev < 0:
+                    tn = tb
+                else:
+                    tn = t + s
+                    for i in range(nb):
+                        un[i] = u[i] + s * (v[i] + 0.5 * s * a[i])
+                    utop_n = utop + s * (vtop + 0.5 * s * atop)
+                for i in range(nb):
+                    vp[i] = v[i] + s * a[i]
+                b1 = 0.0
+                if nl > 0:
+                    if not _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tn, False, nl, tau,
+                                    a_st, b_st, A, B):
+                        stats[6] = 1.0
+                    b1 = B[0]
+                vtop_n, w2 = _forces(un, vp, closed, nb, n_chain_links, lkind, lk, lgam, lalp,
+                                     clip, term, tk, tgam, talp, toff, utop_n, b1, z1, mass, fext,
+                                     Fn, an, pwn)
+                for i in range(nb):
+                    vn[i] = v[i] + 0.5 * s * (a[i] + an[i])
+                if w2 * dt * dt > w2dt2:
+                    w2dt2 = w2 * dt * dt
+                utop_c = utop + 0.5 * s * (vtop + vtop_n)
+                if term == TERM_DALEMBERT and s > 1e-6 * dt:
+                    atop = (vtop_n - vtop) / s
+                mw_old = med_work
+                dc_old = diss_c
+                dw_old = diss_w
+                med_work += 0.5 * s * (pw[2] + pwn[2])
+                diss_c += 0.5 * s * (pw[0] + pwn[0])
+                diss_w += 0.5 * s * (pw[1] + pwn[1])
+                if nl > 0:
+                    count = _push(hist_t, hist_a, hist_b, cap, count, tn, Fn[nb], b1, z1, A, B,
+                                  nl, zl, fixed_base, b_st)
+                for j in range(1, nb + 1):
+                    if is_hertz[j]:
+                        if j < nb:
+                            d = un[j - 1] - un[j]
+                        elif term == TERM_DALEMBERT:
+                            d = un[nb - 1] - utop_c
+                        else:
+                            d = un[nb - 1]
+                        if d > max_overlap[j]:
+                            max_overlap[j] = d
+                # output samples in (t, tn]: linear interpolation between the step ends
+                if iout < nout and t_out[iout] <= tn:
+                    _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext,
+                              mw_old, e_now)
+                    e_now[4] = dc_old
+                    e_now[5] = dw_old
+                    _energies(un, vn, nb, n_body_chain, lkind, lk, term, tk, utop_c, mass, fext,
+                              med_work, e_new)
+                    e_new[4] = diss_c
+                    e_new[5] = diss_w
+                    while iout < nout and t_out[iout] <= tn:
+                        w = (t_out[iout] - t) / (tn - t)
+                        _record(iout, w, u, v, F, utop, e_now, un, vn, Fn, utop_c, e_new,
+                                rec_bodies, rec_links, imed, nb, term, u_out, v_out, f_out,
+                                top_out, e_out)
+                        iout += 1
+                # accept
+                u, un = un, u
+                v, vn = vn, v
+                a, an = an, a
+                F, Fn = Fn, F
+                pw, pwn = pwn, pw
+                utop = utop_c
+                vtop = vtop_n
+                t = tn
+                if not math.isfinite(F[nb] + u[nb - 1] + v[0] + a[nb - 1] + a[0]):
+                    status = 1
+                    break
+            elif iev < 0 and not at_bp:
+                t = t_target
+            refresh = False
+            if iev >= 0:
+                closed[iev] = not closed[iev]
+                events += 1
+                n_ev += 1
+                refresh = True
+                if iev == nb and nl > 0:
+                    for k in range(nl if fixed_base else nl - 1):
+                        nbp_used = _add_bp(bp_t, bp_g, nbp_used, t + ret[k], 1)
+            elif at_bp:
+                g = bp_g[ibp]
+                bp_t[ibp] = np.inf
+                nbp_hit += 1
+                refresh = True
+                if g < max_gen:
+                    for k in range(nl if fixed_base else nl - 1):
+                        nbp_used = _add_bp(bp_t, bp_g, nbp_used, t + ret[k], g + 1)
+            if refresh:
+                b1 = 0.0
+                if nl > 0:
+                    _delayed(hist_t, hist_a, hist_b, cap, count, ptr, t, True, nl, tau, a_st,
+                             b_st, A, B)
+                    b1 = B[0]
+                vtop, w2 = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip,
+                                   term, tk, tgam, talp, toff, utop, b1, z1, mass, fext, F, a, pw)
+                if nl > 0:
+                    count = _push(hist_t, hist_a, hist_b, cap, count, t, F[nb], b1, z1, A, B, nl,
+                                  zl, fixed_base, b_st)
+            if n_ev > MAX_EVENTS_PER_STEP:
+                stats[7] = 1.0
+                t = t_target
+        if status != 0:
+            break
+        steps += 1
+    # samples not reached (failure) stay NaN
+    for k in range(iout, nout):
+        for c in range(u_out.shape[1]):
+            u_out[k, c] = np.nan
+            v_out[k, c] = np.nan
+        for c in range(f_out.shape[1]):
+            f_out[k, c] = np.nan
+        top_out[k, 0] = np.nan
+        top_out[k, 1] = np.nan
+        for c in range(N_ENERGY):
+            e_out[k, c] = np.nan
+    stats[0] = steps
+    stats[1] = events
+    stats[2] = nbp_hit
+    stats[3] = math.sqrt(w2dt2)
+    stats[4] = status
+    stats[5] = t
+    if not def_ok:
+        stats[6] = 1.0
+    return u_out, v_out, f_out, top_out, e_out, stats, max_overlap
+
+
+@njit(cache=True)
+def _add_bp(bp_t, bp_g, n_used, tb, g):
+    """Store breakpoint tb (generation g) in a free slot; returns the new high-water mark."""
+    for k in range(bp_t.shape[0]):
+        if bp_t[k] == np.inf:
+            bp_t[k] = tb
+            bp_g[k] = g
+            return max(n_used, k + 1)
+    return n_used
+
+
+@njit(cache=True)
+def _push(hist_t, hist_a, hist_b, cap, count, tq, p, b1, z1, A, B, nl, zl, fixed_base, b_st):
+    """Append the wave state at tq (given the top force p and the delayed values A, B)."""
+    j = count % cap
+    hist_t[j] = tq
+    hist_a[j, 0] = b1 + p / z1
+    for i in range(nl - 1):
+        alpha = A[i]
+        beta = B[i + 1]
+        zi = zl[i]
+        zj = zl[i + 1]
+        an = (2.0 * zi * alpha + (zj - zi) * beta) / (zi + zj)
+        hist_a[j, i + 1] = an
+        hist_b[j, i] = an + beta - alpha
+    if fixed_base:
+        hist_b[j, nl - 1] = -A[nl - 1]
+    else:
+        hist_b[j, nl - 1] = b_st[nl - 1]
+    return count + 1
+
+
+@njit(cache=True)
+def _record(k, w, u0, v0, f0, top0, e0, u1, v1, f1, top1, e1, rec_bodies, rec_links,
+            imed, nb, term, u_out, v_out, f_out, top_out, e_out):
+    w0 = 1.0 - w
+    for c in range(rec_bodies.shape[0]):
+        i = rec_bodies[c]
+        u_out[k, c] = w0 * u0[i] + w * u1[i]
+        v_out[k, c] = w0 * v0[i] + w * v1[i]
+    for c in range(rec_links.shape[0]):
+        j = rec_links[c]
+        f_out[k, c] = w0 * f0[j] + w * f1[j]
+    if term == TERM_DALEMBERT:
+        top_out[k, 0] = w0 * top0 + w * top1
+    elif imed < nb:
+        top_out[k, 0] = w0 * u0[imed] + w * u1[imed]
+    top_out[k, 1] = w0 * f0[imed] + w * f1[imed]
+    for c in range(N_ENERGY):
+        e_out[k, c] = w0 * e0[c] + w * e1[c]

@@ -1,0 +1,259 @@
+"""The one public entry point: :func:`simulate`."""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+import xarray as xr
+
+from granwave._validate import positive
+from granwave.chain import Chain, Striker
+from granwave.media import Rod, Wall
+from granwave.results import build_dataset
+from granwave.solver import kernels as K
+from granwave.solver.assembly import Assembly, assemble
+from granwave.solver.timestep import OMEGA_DT_FAIL, OMEGA_DT_WARN, choose_time_step, time_scales
+
+#: overlap / radius above which Hertz theory is out of its range (warning) or the run is garbage
+OVERLAP_WARN = 0.02
+OVERLAP_FAIL = 0.2
+ENERGY_WARN = 1e-2
+
+
+class SimulationError(RuntimeError):
+    """A run that diverged or cannot be trusted."""
+
+
+class UnderResolvedWarning(UserWarning):
+    """A run whose time step or physics is near the limit of validity."""
+
+
+_WARM = False
+
+
+def _kernel_args(asm: Assembly, dt: float, t_end: float, t_out, rec_bodies, rec_links):
+    tau_max = float(asm.tau.max()) if asm.tau.size else 0.0
+    cap = int(2 * tau_max / dt) + 8192 if asm.n_layers else 1
+    max_gen = 64 if asm.n_layers == 1 else 3
+    return (
+        asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
+        asm.n_chain_links, asm.medium_link, asm.clip, asm.term, asm.tk, asm.tgam, asm.talp,
+        asm.toff, asm.n_layers, asm.zl, asm.tau, asm.a_st, asm.b_st, asm.utop0, asm.fixed_base,
+        cap, max_gen, dt, t_end, t_out, rec_bodies, rec_links, asm.n_beads + 1,
+    )
+
+
+def warm_up() -> float:
+    """Compile (or load from the on-disk cache) the kernel; returns the seconds it took."""
+    global _WARM
+    if _WARM:
+        return 0.0
+    t0 = time.perf_counter()
+    asm = assemble(Chain.uniform(2), Rod("steel_440c", 0.01, 0.01), Striker(velocity=0.1))
+    t_out = np.linspace(0, 1e-6, 3)
+    K.integrate(*_kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3), np.arange(1, 4)))
+    _WARM = True
+    return time.perf_counter() - t0
+
+
+def simulate(
+    chain: Chain | None = None,
+    medium=None,
+    *,
+    striker: Striker | None = None,
+    t_end: float = 1.5e-3,
+    dt: float | None = None,
+    accuracy: float = 1e-4,
+    output_interval: float | None = None,
+    sensors: Sequence[int] = (7,),
+    gravity: bool | float = True,
+    initial: str = "static",
+    precompression: float = 0.0,
+    clip: bool = True,
+    record: str = "all",
+) -> xr.Dataset:
+    """Simulate a striker impact on a granular chain resting on a linear elastic medium (Eq. 1).
+
+    Parameters
+    ----------
+    chain : Chain, optional
+        Default: the paper's 20 beads of 440C steel, R = 4.76 mm, gamma_c = 4.582 kg/s.
+    medium : Wall, Rod, LayeredStack or LumpedStack, optional
+        Default: a 440C steel wall with its Table 2 damping.
+    striker : Striker, optional
+        Default: identical to bead 1, dropped from 1 cm.
+    t_end : float
+        Simulated time after the impact [s].
+    dt : float, optional
+        Time step [s]; by default chosen from the contact time scales for ``accuracy``.
+    accuracy : float
+        Target relative error of the sensor force when ``dt`` is automatic.
+    output_interval : float, optional
+        Sampling interval of the outputs [s] (default 0.5 us, or t_end / 200 if that is smaller).
+    sensors : sequence of int
+        Instrumented beads, 1-based from the struck end (striker not counted).
+    gravity : bool or float
+        Gravity along the chain (True: 9.80665 m/s^2; a number sets g).
+    initial : {"static", "touching"}
+        "static": beads in static equilibrium under gravity and precompression (the default, since
+        a vertical chain has settled before the impact); "touching": all contacts at zero overlap.
+    precompression : float
+        Static force on bead 1 [N].
+    clip : bool
+        If True (default) a contact force never pulls: F = max(A delta^1.5 + gamma d(delta)/dt, 0).
+        False is the literal Eq. (1), whose dashpot pulls while a contact opens.
+    record : {"all", "sensors"}
+        Record every bead and contact, or only the sensors, the last bead and their contacts.
+
+    Returns
+    -------
+    xarray.Dataset
+        Variables ``displacement``, ``velocity`` (time, bead), ``contact_force`` (time, contact),
+        ``sensor_force`` (time, sensor), ``medium_displacement``, ``medium_force``, the energies and
+        ``energy_total``; run statistics and the full configuration in the attributes.
+    """
+    chain = Chain.uniform() if chain is None else chain
+    medium = Wall("steel_440c") if medium is None else medium
+    striker = Striker() if striker is None else striker
+    t_end = positive("t_end", t_end, "s")
+    if dt is not None:
+        dt = positive("dt", dt, "s")
+    accuracy = positive("accuracy", accuracy)
+    if accuracy > 0.1:
+        raise ValueError(f"accuracy must be <= 0.1, got {accuracy!r}")
+    if record not in ("all", "sensors"):
+        raise ValueError(f"record must be 'all' or 'sensors', got {record!r}")
+    sensors = tuple(int(s) for s in sensors)
+    for s in sensors:
+        if not 1 <= s <= chain.n_beads:
+            raise ValueError(
+                f"sensor index {s} out of range: sensors are beads 1..{chain.n_beads} "
+                "(1-based from the struck end, striker not counted)"
+            )
+    asm = assemble(chain, medium, striker, gravity=gravity, initial=initial,
+                   precompression=precompression, clip=clip)
+    dt_auto = choose_time_step(asm, accuracy)
+    if dt is None:
+        dt = dt_auto
+    ts = time_scales(asm)
+    if "layer_transit" in ts and dt > ts["layer_transit"]:
+        raise ValueError(
+            f"dt = {dt:.3g} s exceeds the shortest layer transit time {ts['layer_transit']:.3g} s; "
+            f"use dt <= {0.5 * ts['layer_transit']:.3g} s"
+        )
+    if "element_transit" in ts and dt > ts["element_transit"]:
+        raise ValueError(
+            f"dt = {dt:.3g} s exceeds the lumped element transit time "
+            f"{ts['element_transit']:.3g} s (unstable); use dt <= {0.5 * ts['element_transit']:.3g} s"
+        )
+    if output_interval is None:
+        output_interval = min(0.5e-6, t_end / 200)
+    output_interval = positive("output_interval", output_interval, "s")
+    n_out = int(math.floor(t_end / output_interval + 1e-9)) + 1
+    t_out = np.arange(n_out) * output_interval
+
+    n = chain.n_beads
+    if record == "all":
+        rec_bodies = np.arange(n + 1)
+        rec_links = np.arange(1, n + 2)
+    else:
+        keep = sorted({0, n, *sensors})
+        rec_bodies = np.array(keep, dtype=np.int64)
+        rec_links = np.array(sorted({n + 1, *sensors, *(s + 1 for s in sensors)}), dtype=np.int64)
+
+    compile_s = warm_up()
+    t0 = time.perf_counter()
+    u, v, f, top, e, stats, max_overlap = K.integrate(
+        *_kernel_args(asm, dt, t_end, t_out, rec_bodies, rec_links)
+    )
+    wall_s = time.perf_counter() - t0
+
+    steps, events, n_bp, omega_dt, status, t_stop, hist_over, ev_over = stats
+    if status != 0:
+        raise SimulationError(
+            f"non-finite state at t = {t_stop:.6g} s (dt = {dt:.3g} s): the run diverged. "
+            f"Use a smaller dt (automatic choice: {dt_auto:.3g} s) or check the inputs."
+        )
+    if hist_over:
+        raise SimulationError("wave history buffer overflow (too many events in one delay)")
+    if omega_dt > OMEGA_DT_FAIL:
+        raise SimulationError(
+            f"time step too large for the contact stiffness: omega*dt reached {omega_dt:.3g} "
+            f"(Verlet is unstable above 2). Use dt <= {dt * OMEGA_DT_WARN / omega_dt:.3g} s."
+        )
+    if omega_dt > OMEGA_DT_WARN:
+        warnings.warn(
+            f"under-resolved contacts: omega*dt reached {omega_dt:.3g}; results are inaccurate. "
+            f"Use dt <= {dt * 0.1 / omega_dt:.3g} s.", UnderResolvedWarning, stacklevel=2)
+    if ev_over:
+        warnings.warn("more than 200 contact events in one step (chattering contact); results "
+                      "near that time are approximate", UnderResolvedWarning, stacklevel=2)
+    radii = asm.radii
+    ratio = 0.0
+    for j in range(1, asm.n_bodies + 1):
+        r = radii[j] if j < asm.n_bodies else math.inf
+        reff = min(radii[j - 1], r)
+        ratio = max(ratio, max_overlap[j] / reff)
+    if ratio > OVERLAP_FAIL:
+        raise SimulationError(
+            f"overlap reached {ratio:.2%} of a bead radius: far outside Hertz contact; the "
+            "impact is too strong or the medium too soft for this model"
+        )
+    if ratio > OVERLAP_WARN:
+        warnings.warn(
+            f"overlap reached {ratio:.2%} of a bead radius: beyond the small-strain range of Hertz "
+            "theory", UnderResolvedWarning, stacklevel=2)
+
+    e_in = 0.5 * asm.mass[0] * asm.impact_velocity**2
+    etot = e.sum(axis=1)
+    balance = float(np.max(np.abs(etot - etot[0])) / e_in) if e_in > 0 else 0.0
+    if balance > ENERGY_WARN:
+        warnings.warn(f"energy balance error {balance:.2e} of the impact energy: under-resolved "
+                      "run; lower dt or accuracy", UnderResolvedWarning, stacklevel=2)
+
+    config = {
+        "chain": chain.to_dict(),
+        "striker": striker.to_dict(chain) if n else {
+            "velocity_m_per_s": striker.impact_velocity(),
+            "material": striker.material.name, "radius_m": striker.radius},
+        "medium": medium.to_dict(),
+        "t_end_s": t_end,
+        "dt_s": dt,
+        "accuracy": accuracy,
+        "output_interval_s": output_interval,
+        "sensors": list(sensors),
+        "gravity_m_per_s2": float(asm.fext[0] / asm.mass[0]),
+        "initial": initial,
+        "precompression_N": precompression,
+        "clip": bool(clip),
+        "record": record,
+    }
+    run_attrs = {
+        "dt_s": dt,
+        "steps": int(steps),
+        "contact_events": int(events),
+        "delay_breakpoints": int(n_bp),
+        "max_omega_dt": float(omega_dt),
+        "wall_time_s": wall_s,
+        "compile_time_s": compile_s,
+        "energy_balance_error": balance,
+        "impact_velocity_m_per_s": asm.impact_velocity,
+        "impact_energy_J": e_in,
+        "static_medium_load_N": asm.static_load,
+        "max_medium_overlap_m": float(max_overlap[asm.medium_link]),
+        "medium_kind": medium.to_dict()["kind"],
+        "striker_mass_kg": float(asm.mass[0]),
+        "bead_mass_kg": float(asm.mass[1]) if n else float(asm.mass[0]),
+    }
+    ds = build_dataset(
+        t=t_out, bodies=rec_bodies, u=u, v=v, contacts=rec_links, f=f, sensors=sensors, top=top,
+        energies=e, config=config, run_attrs=run_attrs,
+    )
+    return ds
+
+
+__all__ = ["SimulationError", "UnderResolvedWarning", "simulate", "warm_up"]
