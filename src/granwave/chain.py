@@ -29,7 +29,8 @@ class Chain:
     damping : Dissipation
         Dissipation law of every bead-bead contact (and of the striker-bead contact), gamma_c.
 
-    Use :meth:`uniform` for a monodisperse chain; tapered, dimer or mass-defect chains are built by
+    A chain of 0 beads leaves the striker alone on the medium: the single-sphere impact of the
+    Appendix (Eq. 16). Use :meth:`uniform` for a monodisperse chain; tapered, dimer or mass-defect chains are built by
     passing per-bead tuples or with :meth:`from_beads`.
     """
 
@@ -44,8 +45,6 @@ class Chain:
             raise ValueError(
                 f"chain.materials has {len(mats)} entries but chain.radii has {len(radii)}"
             )
-        if len(radii) < 1:
-            raise ValueError("chain.beads must be >= 1, got 0")
         if not isinstance(self.damping, Dissipation):
             raise TypeError("chain.damping must be a Dissipation law (e.g. LinearDashpot(4.582))")
         object.__setattr__(self, "materials", mats)
@@ -60,8 +59,8 @@ class Chain:
         damping: Dissipation | float | None = None,
     ) -> Chain:
         """A monodisperse chain (the paper's default: 20 beads of 440C, R = 4.76 mm, gamma_c)."""
-        if int(n_beads) != n_beads or n_beads < 1:
-            raise ValueError(f"chain.beads must be an integer >= 1, got {n_beads!r}")
+        if int(n_beads) != n_beads or n_beads < 0:
+            raise ValueError(f"chain.beads must be an integer >= 0, got {n_beads!r}")
         mat = get_material(material)
         return cls((mat,) * int(n_beads), (float(radius),) * int(n_beads), _as_law(damping))
 

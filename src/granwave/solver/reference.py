@@ -1,0 +1,299 @@
+"""A plain NumPy/SciPy reference for the compiled kernel: the same equations of motion, no Numba.
+
+:func:`rhs` is the right-hand side of the very ODE that :func:`granwave.solver.kernels.integrate`
+integrates (Eq. 1 of the paper, generalised to the flat :class:`~granwave.solver.assembly.Assembly`),
+written as vectorised NumPy so that it can be read side by side with the kernel.
+:func:`simulate_reference` hands it to :func:`scipy.integrate.solve_ivp` and returns a Dataset of
+the same layout as :func:`granwave.simulate`. It exists to validate the kernel (an independent
+integrator of the same model) and to benchmark it; it is much slower.
+
+State vector ``y = [u (nb), v (nb), e_dc, e_dw, w_med]``: displacements and velocities of all bodies
+(striker, beads, lumped medium nodes), then three accumulated energies integrated as extra ODE
+states: the work dissipated by the chain dashpots, by the dashpot at the medium contact, and the
+work done on a dashpot (absorbing) base. :func:`rhs` also accepts the bare ``y = [u, v]``.
+
+Contact state: a Hertz link is closed while its overlap ``delta > 0`` (or ``delta == 0`` and
+closing), exactly the state the kernel tracks with its contact events. Only then do the elastic
+force ``A delta^1.5`` and the dashpot ``gamma delta^alpha d(delta)/dt`` act; with ``clip`` their sum
+never pulls. The right-hand side is therefore discontinuous where a linear-dashpot contact closes
+(or opens with ``clip=False``); the adaptive step control of ``solve_ivp`` resolves these points to
+its tolerance by itself, so no event handling is needed for a reference solution.
+
+The d'Alembert delay media (:class:`~granwave.media.Rod`, :class:`~granwave.media.LayeredStack`)
+make the model a neutral delay differential equation, which ``solve_ivp`` cannot integrate: use
+their :class:`~granwave.media.LumpedStack` twin here.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import xarray as xr
+from scipy.integrate import solve_ivp
+
+from granwave.chain import Chain, Striker
+from granwave.media import Wall
+from granwave.results import build_dataset
+from granwave.solver import kernels as K
+from granwave.solver.assembly import Assembly, assemble
+from granwave.solver.simulate import SimulationError
+from granwave.solver.timestep import time_scales
+
+#: extra ODE states after [u, v]: dissipated in the chain, dissipated at the medium, work on medium
+N_EXTRA = 3
+
+
+def _check_supported(asm: Assembly) -> None:
+    if asm.term == K.TERM_DALEMBERT or asm.n_layers:
+        raise NotImplementedError(
+            "the d'Alembert media (Rod, LayeredStack) turn Eq. (1) into a delay differential "
+            "equation that scipy.integrate.solve_ivp cannot solve; the reference supports Wall and "
+            "LumpedStack media (use LumpedStack.from_medium(medium) for the same column)"
+        )
+    if asm.term not in (K.TERM_NONE, K.TERM_WALL, K.TERM_SPRING, K.TERM_DASHPOT):
+        raise ValueError(f"unknown terminal link kind {asm.term!r}")
+
+
+def _hertz(k, gam, alp, clip, d, dd):
+    """Hertz contact with dashpot, elementwise: (force, elastic part, closed).
+
+    Zero force on open links; ``closed`` is the contact state (overlap, or touching and closing).
+    """
+    closed = (d > 0.0) | ((d == 0.0) & (dd > 0.0))
+    dp = np.maximum(d, 0.0)
+    fe = k * dp * np.sqrt(dp)
+    g = np.where(alp == 0.0, gam, gam * dp**alp)
+    f = fe + g * dd
+    if clip:
+        f = np.maximum(f, 0.0)
+    return np.where(closed, f, 0.0), np.where(closed, fe, 0.0), closed
+
+
+def link_forces(u: np.ndarray, v: np.ndarray, asm: Assembly) -> tuple[np.ndarray, np.ndarray]:
+    """Link forces ``F[0..nb]`` (compression > 0; ``F[0] = 0``) and the powers ``pw[0..2]``.
+
+    Link j (1 <= j < nb) joins bodies j-1 and j, link nb joins the last body to the ground.
+    ``pw``: dashpot power in the chain links, in the link(s) to the medium, and into a dashpot base.
+    """
+    _check_supported(asm)
+    nb = asm.n_bodies
+    F = np.zeros(nb + 1)
+    pw = np.zeros(N_EXTRA)
+
+    # interior links 1..nb-1
+    d = u[:-1] - u[1:]
+    dd = v[:-1] - v[1:]
+    k, gam, alp = asm.lk[1:nb], asm.lgam[1:nb], asm.lalp[1:nb]
+    hertz = asm.lkind[1:nb] == K.HERTZ
+    fh, feh, _ = _hertz(k, gam, alp, asm.clip, d, dd)
+    F[1:nb] = np.where(hertz, fh, k * d + gam * dd)
+    p_dash = np.where(hertz, (fh - feh) * dd, 0.0)
+    n_c = asm.n_chain_links  # links 1..n_c are chain contacts
+    pw[0] = p_dash[:n_c].sum()
+    pw[1] = p_dash[n_c:].sum()
+
+    # terminal link nb: last body against the ground
+    ul, vl = u[-1], v[-1]
+    if asm.term == K.TERM_WALL:
+        f, fe, _ = _hertz(asm.tk, asm.tgam, asm.talp, asm.clip, np.array(ul), np.array(vl))
+        F[nb] = f
+        pw[1] += (f - fe) * vl
+    elif asm.term == K.TERM_SPRING:
+        F[nb] = asm.tk * ul + asm.tgam * vl
+    elif asm.term == K.TERM_DASHPOT:
+        F[nb] = asm.toff + asm.tgam * vl
+        pw[2] = F[nb] * vl
+    return F, pw
+
+
+def accelerations(F: np.ndarray, asm: Assembly) -> np.ndarray:
+    """Newton's law of every body: the link above pushes down (+x), the link below pushes up."""
+    return (F[:-1] - F[1:] + asm.fext) / asm.mass
+
+
+def rhs(t: float, y: np.ndarray, asm: Assembly) -> np.ndarray:
+    """dy/dt for ``y = [u, v]`` (length 2 nb) or ``y = [u, v, e_dc, e_dw, w_med]`` (2 nb + 3)."""
+    nb = asm.n_bodies
+    u = y[:nb]
+    v = y[nb:2 * nb]
+    F, pw = link_forces(u, v, asm)
+    a = accelerations(F, asm)
+    if y.shape[0] == 2 * nb:
+        return np.concatenate((v, a))
+    if y.shape[0] == 2 * nb + N_EXTRA:
+        return np.concatenate((v, a, pw))
+    raise ValueError(f"state of length {y.shape[0]}; expected {2 * nb} or {2 * nb + N_EXTRA}")
+
+
+def energies(u: np.ndarray, v: np.ndarray, extra: np.ndarray, asm: Assembly) -> np.ndarray:
+    """Energy components (the columns of :data:`granwave.results.ENERGY_NAMES`) per sample.
+
+    ``u``, ``v``: (n_samples, nb); ``extra``: (n_samples, 3), the integrated extra states.
+    """
+    _check_supported(asm)
+    nb = asm.n_bodies
+    n_chain = asm.n_beads + 1  # striker and beads; the rest are medium nodes
+    ke = 0.5 * asm.mass * v**2
+    d = u[:, :-1] - u[:, 1:]
+    hertz = asm.lkind[1:nb] == K.HERTZ
+    k = asm.lk[1:nb]
+    dp = np.maximum(d, 0.0)
+    pot_hertz = np.where(hertz, 0.4 * k * dp**2 * np.sqrt(dp), 0.0).sum(axis=1)
+    pot_spring = np.where(hertz, 0.0, 0.5 * k * d**2).sum(axis=1)
+    ul = u[:, -1]
+    if asm.term == K.TERM_WALL:
+        dl = np.maximum(ul, 0.0)
+        pot_hertz = pot_hertz + 0.4 * asm.tk * dl**2 * np.sqrt(dl)
+    elif asm.term == K.TERM_SPRING:
+        pot_spring = pot_spring + 0.5 * asm.tk * ul**2
+    e = np.empty((u.shape[0], K.N_ENERGY))
+    e[:, 0] = ke[:, :n_chain].sum(axis=1)
+    e[:, 1] = pot_hertz
+    e[:, 2] = -(u @ asm.fext)
+    e[:, 3] = ke[:, n_chain:].sum(axis=1) + pot_spring + extra[:, 2]
+    e[:, 4] = extra[:, 0]
+    e[:, 5] = extra[:, 1]
+    return e
+
+
+def default_atol(asm: Assembly, rtol: float) -> np.ndarray:
+    """Absolute tolerances per state: rtol times a length, a velocity and an energy scale."""
+    nb = asm.n_bodies
+    v_scale = max(asm.impact_velocity, 1e-3)
+    length = v_scale * time_scales(asm)["contact_time"]  # of the order of the peak overlap
+    energy = 0.5 * asm.mass[0] * v_scale**2
+    return rtol * np.concatenate(
+        (np.full(nb, length), np.full(nb, v_scale), np.full(N_EXTRA, energy))
+    )
+
+
+def simulate_reference(
+    chain: Chain | None = None,
+    medium=None,
+    *,
+    striker: Striker | None = None,
+    t_end: float = 1.5e-3,
+    method: str = "DOP853",
+    rtol: float = 1e-10,
+    atol: float | np.ndarray | None = None,
+    output_interval: float | None = None,
+    sensors: Sequence[int] = (7,),
+    gravity: bool | float = True,
+    initial: str = "static",
+    precompression: float = 0.0,
+    clip: bool = True,
+    record: str = "all",
+    max_step: float = np.inf,
+) -> xr.Dataset:
+    """Solve the same problem as :func:`granwave.simulate` with ``scipy.integrate.solve_ivp``.
+
+    The arguments mean the same as there (``dt`` and ``accuracy`` are replaced by the tolerances of
+    ``solve_ivp``: ``method``, ``rtol``, ``atol`` (default :func:`default_atol`) and ``max_step``).
+    Outputs are sampled at the same times ``arange(n_out) * output_interval`` from the solver's
+    dense output; forces and energies are evaluated from the sampled state. The attributes add
+    ``method``, ``rtol``, ``rhs_evaluations`` and ``wall_time_s`` (the time in
+    ``solve_ivp``).
+    """
+    chain = Chain.uniform() if chain is None else chain
+    medium = Wall("steel_440c") if medium is None else medium
+    striker = Striker() if striker is None else striker
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ValueError(f"t_end must be > 0 s, got {t_end!r}")
+    if record not in ("all", "sensors"):
+        raise ValueError(f"record must be 'all' or 'sensors', got {record!r}")
+    sensors = tuple(int(s) for s in sensors)
+    for s in sensors:
+        if not 1 <= s <= chain.n_beads:
+            raise ValueError(f"sensor index {s} out of range 1..{chain.n_beads}")
+    asm = assemble(chain, medium, striker, gravity=gravity, initial=initial,
+                   precompression=precompression, clip=clip)
+    _check_supported(asm)
+    if output_interval is None:
+        output_interval = min(0.5e-6, t_end / 200)
+    n_out = int(math.floor(t_end / output_interval + 1e-9)) + 1
+    t_out = np.arange(n_out) * output_interval
+    if atol is None:
+        atol = default_atol(asm, rtol)
+
+    nb = asm.n_bodies
+    n_rhs = 0
+
+    def fun(t, y):
+        nonlocal n_rhs
+        n_rhs += 1
+        return rhs(t, y, asm)
+
+    y0 = np.concatenate((asm.u0, asm.v0, np.zeros(N_EXTRA)))
+    t0 = time.perf_counter()
+    sol = solve_ivp(fun, (0.0, max(t_end, float(t_out[-1]))), y0, method=method, t_eval=t_out,
+                    rtol=rtol, atol=atol, max_step=max_step)
+    wall_s = time.perf_counter() - t0
+    if sol.status != 0:
+        raise SimulationError(f"solve_ivp ({method}) failed: {sol.message}")
+
+    Y = sol.y.T  # (n_out, 2 nb + 3)
+    U, V, extra = Y[:, :nb], Y[:, nb:2 * nb], Y[:, 2 * nb:]
+    Fall = np.array([link_forces(U[i], V[i], asm)[0] for i in range(n_out)])
+    e = energies(U, V, extra, asm)
+
+    n = chain.n_beads
+    if record == "all":
+        rec_bodies = np.arange(n + 1)
+        rec_links = np.arange(1, n + 2)
+    else:
+        rec_bodies = np.array(sorted({0, n, *sensors}), dtype=np.int64)
+        rec_links = np.array(sorted({n + 1, *sensors, *(s + 1 for s in sensors)}), dtype=np.int64)
+    imed = asm.medium_link
+    top = np.zeros((n_out, 2))
+    if imed < nb:  # lumped medium: its first node is the top
+        top[:, 0] = U[:, imed]
+    top[:, 1] = Fall[:, imed]
+
+    e_in = 0.5 * asm.mass[0] * asm.impact_velocity**2
+    etot = e.sum(axis=1)
+    balance = float(np.max(np.abs(etot - etot[0])) / e_in) if e_in > 0 else 0.0
+    config = {
+        "chain": chain.to_dict(),
+        "striker": striker.to_dict(chain),
+        "medium": medium.to_dict(),
+        "t_end_s": t_end,
+        "output_interval_s": output_interval,
+        "sensors": list(sensors),
+        "gravity_m_per_s2": float(asm.fext[0] / asm.mass[0]),
+        "initial": initial,
+        "precompression_N": precompression,
+        "clip": bool(clip),
+        "record": record,
+        "solver": "scipy.integrate.solve_ivp",
+        "method": method,
+        "rtol": rtol,
+    }
+    run_attrs = {
+        "solver": "reference (scipy.integrate.solve_ivp)",
+        "method": method,
+        "rtol": rtol,
+        "atol_max": float(np.max(atol)),
+        "rhs_evaluations": int(n_rhs),
+        "jacobian_evaluations": int(sol.njev),
+        "lu_decompositions": int(sol.nlu),
+        "wall_time_s": wall_s,
+        "energy_balance_error": balance,
+        "impact_velocity_m_per_s": asm.impact_velocity,
+        "impact_energy_J": e_in,
+        "static_medium_load_N": asm.static_load,
+        "medium_kind": medium.to_dict()["kind"],
+        "striker_mass_kg": float(asm.mass[0]),
+        "bead_mass_kg": float(asm.mass[1]),
+    }
+    return build_dataset(
+        t=t_out, bodies=rec_bodies, u=U[:, rec_bodies], v=V[:, rec_bodies], contacts=rec_links,
+        f=Fall[:, rec_links], sensors=sensors, top=top, energies=e, config=config,
+        run_attrs=run_attrs,
+    )
+
+
+__all__ = ["N_EXTRA", "accelerations", "default_atol", "energies", "link_forces", "rhs",
+           "simulate_reference"]
