@@ -183,7 +183,8 @@ def simulate(
     if omega_dt > OMEGA_DT_FAIL:
         raise SimulationError(
             f"time step too large for the contact stiffness: omega*dt reached {omega_dt:.3g} "
-            f"(Verlet is unstable above 2). Use dt <= {dt * OMEGA_DT_WARN / omega_dt:.3g} s."
+            f"(Verlet is unstable above 2). Use dt <= {dt * OMEGA_DT_WARN / omega_dt:.3g} s for "
+            f"stability; the automatic step for accuracy {accuracy:g} is {dt_auto:.3g} s."
         )
     if omega_dt > OMEGA_DT_WARN:
         warnings.warn(
