@@ -84,54 +84,51 @@ def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, 
 
 @njit(cache=True)
 def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, tk, tgam, talp,
-            toff, utop, b1, z1, mass, fext, F, acc, pw):
-    """Link forces F[1..nb], accelerations and powers.
+            toff, utop, b1, z1, inv_mass, fext, F, acc, pw, mo):
+    """Link forces F[1..nb], accelerations, powers and the largest overlaps.
 
     pw[0]: dashpot power in the chain links, pw[1]: at the medium contact, pw[2]: power into the
-    medium through a d'Alembert top or an absorbing base. Returns the top velocity of a d'Alembert
-    medium (0 otherwise) and the largest (omega dt / dt)^2 of the closed Hertz links.
+    medium through a d'Alembert top or an absorbing base. mo[j] keeps the largest overlap of link j.
+    Returns the top velocity of a d'Alembert medium (0 otherwise).
     """
-    pw[0] = 0.0
-    pw[1] = 0.0
-    pw[2] = 0.0
-    w2max = 0.0
+    p_chain = 0.0
+    p_wall = 0.0
+    p_med = 0.0
     F[0] = 0.0
     for j in range(1, nb):
         d = u[j - 1] - u[j]
-        dd = v[j - 1] - v[j]
         if lkind[j] == HERTZ:
+            if d > mo[j]:
+                mo[j] = d
             if closed[j]:
+                dd = v[j - 1] - v[j]
                 f, fe = _hertz(lk[j], lgam[j], lalp[j], clip, d, dd)
-                p = (f - fe) * dd
                 if j <= n_chain_links:
-                    pw[0] += p
+                    p_chain += (f - fe) * dd
                 else:
-                    pw[1] += p
-                dp = d if d > 0.0 else 0.0
-                w2 = 1.5 * lk[j] * math.sqrt(dp) * (1.0 / mass[j - 1] + 1.0 / mass[j])
-                if w2 > w2max:
-                    w2max = w2
+                    p_wall += (f - fe) * dd
                 F[j] = f
             else:
                 F[j] = 0.0
         else:
-            F[j] = lk[j] * d + lgam[j] * dd
+            F[j] = lk[j] * d + lgam[j] * (v[j - 1] - v[j])
     last = nb - 1
     vtop = 0.0
     F[nb] = 0.0
     if term == TERM_WALL:
+        d = u[last]
+        if d > mo[nb]:
+            mo[nb] = d
         if closed[nb]:
-            f, fe = _hertz(tk, tgam, talp, clip, u[last], v[last])
-            pw[1] += (f - fe) * v[last]
-            dp = u[last] if u[last] > 0.0 else 0.0
-            w2 = 1.5 * tk * math.sqrt(dp) / mass[last]
-            if w2 > w2max:
-                w2max = w2
+            f, fe = _hertz(tk, tgam, talp, clip, d, v[last])
+            p_wall += (f - fe) * v[last]
             F[nb] = f
     elif term == TERM_DALEMBERT:
         vtop = 2.0 * b1
+        d = u[last] - utop
+        if d > mo[nb]:
+            mo[nb] = d
         if closed[nb]:
-            d = u[last] - utop
             dp = d if d > 0.0 else 0.0
             fe = tk * dp * math.sqrt(dp)
             g = tgam if talp == 0.0 else tgam * dp**talp
@@ -139,20 +136,20 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
             if clip and f < 0.0:
                 f = 0.0
             vtop = 2.0 * b1 + f / z1
-            pw[1] += (f - fe) * (v[last] - vtop)
-            pw[2] += f * vtop
-            w2 = 1.5 * tk * math.sqrt(dp) / mass[last]
-            if w2 > w2max:
-                w2max = w2
+            p_wall += (f - fe) * (v[last] - vtop)
+            p_med += f * vtop
             F[nb] = f
     elif term == TERM_SPRING:
         F[nb] = tk * u[last] + tgam * v[last]
     elif term == TERM_DASHPOT:
         F[nb] = toff + tgam * v[last]
-        pw[2] += F[nb] * v[last]
+        p_med += F[nb] * v[last]
     for i in range(nb):
-        acc[i] = (F[i] - F[i + 1] + fext[i]) / mass[i]
-    return vtop, w2max
+        acc[i] = (F[i] - F[i + 1] + fext[i]) * inv_mass[i]
+    pw[0] = p_chain
+    pw[1] = p_wall
+    pw[2] = p_med
+    return vtop
 
 
 @njit(cache=True)
@@ -234,7 +231,7 @@ def integrate(
     """Integrate from t = 0 to t_end; sample at the times t_out.
 
     Returns (u_out, v_out, f_out, top_out, e_out, stats, max_overlap); stats holds
-    [steps, events, breakpoints, max omega*dt, status, t_fail, hist_overflow, event_overflow].
+    [steps, events, breakpoints, (unused), status, t_fail, hist_overflow, event_overflow].
     status 0 ok, 1 non-finite state.
     """
     nb = mass.shape[0]
@@ -246,6 +243,7 @@ def integrate(
     e_out = np.zeros((nout, N_ENERGY))
     stats = np.zeros(8)
     max_overlap = np.zeros(nb + 1)
+    inv_mass = 1.0 / mass
 
     u = u0.copy()
     v = v0.copy()
@@ -304,8 +302,8 @@ def integrate(
         def_ok = _delayed(hist_t, hist_a, hist_b, cap, count, ptr, 0.0, False, nl, tau, a_st,
                           b_st, A, B)
         b1 = B[0]
-    vtop, w2 = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, tk,
-                       tgam, talp, toff, utop, b1, z1, mass, fext, F, a, pw)
+    vtop = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, tk,
+                   tgam, talp, toff, utop, b1, z1, inv_mass, fext, F, a, pw, max_overlap)
     if nl > 0:
         count = _push(hist_t, hist_a, hist_b, cap, count, 0.0, F[nb], b1, z1, A, B, nl, zl,
                       fixed_base, b_st)
@@ -316,6 +314,7 @@ def integrate(
     diss_w = 0.0
     _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext, med_work, e_now)
 
+    e_time = -1.0
     iout = 0
     while iout < nout and t_out[iout] <= 0.0:
         _record(iout, 0.0, u, v, F, utop, e_now, u, v, F, utop, e_now, rec_bodies, rec_links,
@@ -327,7 +326,6 @@ def integrate(
     events = 0
     nbp_hit = 0
     nbp_used = 0
-    w2dt2 = 0.0
     n_steps = int(math.ceil(t_end / dt - 1e-9))
     status = 0
     tiny = 1e-12 * dt
@@ -404,13 +402,11 @@ def integrate(
                                     a_st, b_st, A, B):
                         stats[6] = 1.0
                     b1 = B[0]
-                vtop_n, w2 = _forces(un, vp, closed, nb, n_chain_links, lkind, lk, lgam, lalp,
-                                     clip, term, tk, tgam, talp, toff, utop_n, b1, z1, mass, fext,
-                                     Fn, an, pwn)
+                vtop_n = _forces(un, vp, closed, nb, n_chain_links, lkind, lk, lgam, lalp,
+                                 clip, term, tk, tgam, talp, toff, utop_n, b1, z1, inv_mass, fext,
+                                 Fn, an, pwn, max_overlap)
                 for i in range(nb):
                     vn[i] = v[i] + 0.5 * s * (a[i] + an[i])
-                if w2 * dt * dt > w2dt2:
-                    w2dt2 = w2 * dt * dt
                 utop_c = utop + 0.5 * s * (vtop + vtop_n)
                 if term == TERM_DALEMBERT and s > 1e-6 * dt:
                     atop = (vtop_n - vtop) / s
@@ -423,26 +419,21 @@ def integrate(
                 if nl > 0:
                     count = _push(hist_t, hist_a, hist_b, cap, count, tn, Fn[nb], b1, z1, A, B,
                                   nl, zl, fixed_base, b_st)
-                for j in range(1, nb + 1):
-                    if is_hertz[j]:
-                        if j < nb:
-                            d = un[j - 1] - un[j]
-                        elif term == TERM_DALEMBERT:
-                            d = un[nb - 1] - utop_c
-                        else:
-                            d = un[nb - 1]
-                        if d > max_overlap[j]:
-                            max_overlap[j] = d
                 # output samples in (t, tn]: linear interpolation between the step ends
                 if iout < nout and t_out[iout] <= tn:
-                    _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext,
-                              mw_old, e_now)
-                    e_now[4] = dc_old
-                    e_now[5] = dw_old
+                    if e_time == t:  # energies at t are those computed at the end of last step
+                        for k in range(N_ENERGY):
+                            e_now[k] = e_new[k]
+                    else:
+                        _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext,
+                                  mw_old, e_now)
+                        e_now[4] = dc_old
+                        e_now[5] = dw_old
                     _energies(un, vn, nb, n_body_chain, lkind, lk, term, tk, utop_c, mass, fext,
                               med_work, e_new)
                     e_new[4] = diss_c
                     e_new[5] = diss_w
+                    e_time = tn
                     while iout < nout and t_out[iout] <= tn:
                         w = (t_out[iout] - t) / (tn - t)
                         _record(iout, w, u, v, F, utop, e_now, un, vn, Fn, utop_c, e_new,
@@ -486,8 +477,9 @@ def integrate(
                     _delayed(hist_t, hist_a, hist_b, cap, count, ptr, t, True, nl, tau, a_st,
                              b_st, A, B)
                     b1 = B[0]
-                vtop, w2 = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip,
-                                   term, tk, tgam, talp, toff, utop, b1, z1, mass, fext, F, a, pw)
+                vtop = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip,
+                               term, tk, tgam, talp, toff, utop, b1, z1, inv_mass, fext, F, a, pw,
+                               max_overlap)
                 if nl > 0:
                     count = _push(hist_t, hist_a, hist_b, cap, count, t, F[nb], b1, z1, A, B, nl,
                                   zl, fixed_base, b_st)
@@ -511,7 +503,6 @@ def integrate(
     stats[0] = steps
     stats[1] = events
     stats[2] = nbp_hit
-    stats[3] = math.sqrt(w2dt2)
     stats[4] = status
     stats[5] = t
     if not def_ok:

@@ -16,7 +16,13 @@ from granwave.media import Rod, Wall
 from granwave.results import build_dataset
 from granwave.solver import kernels as K
 from granwave.solver.assembly import Assembly, assemble
-from granwave.solver.timestep import OMEGA_DT_FAIL, OMEGA_DT_WARN, choose_time_step, time_scales
+from granwave.solver.timestep import (
+    OMEGA_DT_FAIL,
+    OMEGA_DT_WARN,
+    choose_time_step,
+    max_omega_dt,
+    time_scales,
+)
 
 #: overlap / radius above which Hertz theory is out of its range (warning) or the run is garbage
 OVERLAP_WARN = 0.02
@@ -172,7 +178,8 @@ def simulate(
     )
     wall_s = time.perf_counter() - t0
 
-    steps, events, n_bp, omega_dt, status, t_stop, hist_over, ev_over = stats
+    steps, events, n_bp, _, status, t_stop, hist_over, ev_over = stats
+    omega_dt = max_omega_dt(asm, max_overlap, dt)
     if status != 0:
         raise SimulationError(
             f"non-finite state at t = {t_stop:.6g} s (dt = {dt:.3g} s): the run diverged. "

@@ -61,3 +61,21 @@ def choose_time_step(asm: Assembly, accuracy: float = 1e-4) -> float:
     if "layer_transit" in ts:
         dt = min(dt, 0.5 * ts["layer_transit"])
     return dt
+
+
+def max_omega_dt(asm: Assembly, max_overlap: np.ndarray, dt: float) -> float:
+    """Largest omega * dt of the Hertz contacts over a run, from their largest overlaps.
+
+    omega^2 = (3/2) A sqrt(delta) (1/m_a + 1/m_b) grows with the overlap, so its maximum over the
+    run follows from the maximum overlap of each contact.
+    """
+    m = asm.mass
+    nb = asm.n_bodies
+    w2 = 0.0
+    for j in range(1, nb + 1):
+        d = max(float(max_overlap[j]), 0.0)
+        if j < nb and asm.lkind[j] == 0:
+            w2 = max(w2, 1.5 * asm.lk[j] * math.sqrt(d) * (1 / m[j - 1] + 1 / m[j]))
+        elif j == nb and asm.term in (1, 2):
+            w2 = max(w2, 1.5 * asm.tk * math.sqrt(d) / m[nb - 1])
+    return math.sqrt(w2) * dt
