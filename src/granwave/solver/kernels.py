@@ -462,7 +462,7 @@ def integrate(
                 refresh = True
                 if iev == nb and nl > 0:
                     for k in range(nl if fixed_base else nl - 1):
-                        nbp_used = _add_bp(bp_t, bp_g, nbp_used, t + ret[k], 1)
+                        nbp_used = _add_bp(bp_t, bp_g, nbp_used, t + ret[k], 1, t_end)
             elif at_bp:
                 g = bp_g[ibp]
                 bp_t[ibp] = np.inf
@@ -470,7 +470,7 @@ def integrate(
                 refresh = True
                 if g < max_gen:
                     for k in range(nl if fixed_base else nl - 1):
-                        nbp_used = _add_bp(bp_t, bp_g, nbp_used, t + ret[k], g + 1)
+                        nbp_used = _add_bp(bp_t, bp_g, nbp_used, t + ret[k], g + 1, t_end)
             if refresh:
                 b1 = 0.0
                 if nl > 0:
@@ -511,14 +511,28 @@ def integrate(
 
 
 @njit(cache=True)
-def _add_bp(bp_t, bp_g, n_used, tb, g):
-    """Store breakpoint tb (generation g) in a free slot; returns the new high-water mark."""
-    for k in range(bp_t.shape[0]):
+def _add_bp(bp_t, bp_g, n_used, tb, g, t_end):
+    """Store breakpoint tb (generation g) unless past t_end or already known; returns the high-water
+    mark of used slots."""
+    if tb > t_end:
+        return n_used
+    tol = 1e-12 * t_end
+    free = -1
+    for k in range(n_used):
         if bp_t[k] == np.inf:
-            bp_t[k] = tb
-            bp_g[k] = g
-            return max(n_used, k + 1)
-    return n_used
+            if free < 0:
+                free = k
+        elif abs(bp_t[k] - tb) <= tol:
+            if g < bp_g[k]:
+                bp_g[k] = g
+            return n_used
+    if free < 0:
+        if n_used >= bp_t.shape[0]:
+            return n_used
+        free = n_used
+    bp_t[free] = tb
+    bp_g[free] = g
+    return max(n_used, free + 1)
 
 
 @njit(cache=True)

@@ -44,7 +44,7 @@ _WARM = False
 def _kernel_args(asm: Assembly, dt: float, t_end: float, t_out, rec_bodies, rec_links):
     tau_max = float(asm.tau.max()) if asm.tau.size else 0.0
     cap = int(2 * tau_max / dt) + 8192 if asm.n_layers else 1
-    max_gen = 64 if asm.n_layers == 1 else 3
+    max_gen = 100_000 if asm.n_layers == 1 else 6
     return (
         asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
         asm.n_chain_links, asm.medium_link, asm.clip, asm.term, asm.tk, asm.tgam, asm.talp,
