@@ -7,8 +7,10 @@ body to the ground or to a d'Alembert medium. A link force is positive in compre
 Scheme: velocity Verlet with a predicted velocity in the (velocity dependent) dashpot force, which
 keeps second order for a(x, v). A Hertz contact whose state (open/closed) would change within a step
 is found from the Verlet position predictor, and the step is split exactly there, so the force jump
-of the dashpot and the kink of delta^(3/2) never sit inside a step. Jumps that the delay media carry
-back to the contact (at event + 2 L/c, ...) are tracked as breakpoints and also split the step.
+of the dashpot and the kink of delta^(3/2) never sit inside a step. In the delay media, every jump
+of a wave (the dashpot's jump at the medium contact, then its reflections and transmissions) is
+tracked: a wave that jumps at t is read by layer i at t + L_i/c_i, which becomes a breakpoint that
+splits the step as well (discontinuity tracking, as in DDE solvers).
 """
 
 from __future__ import annotations
@@ -43,6 +45,22 @@ def _hertz(k, gam, alp, clip, d, dd):
     if clip and f < 0.0:
         f = 0.0
     return f, fe
+
+
+@njit(cache=True, inline="always")
+def _dalembert_top(d, v_last, k, gam, alp, clip, b1, z1):
+    """Closed contact on a d'Alembert medium: (top velocity, force).
+
+    The top moves with v_top = 2 b1 + P / Z1 (b1: up-going wave at the top), and the dashpot acts on
+    v_last - v_top, so P = (A d^1.5 + g (v_last - 2 b1)) / (1 + g / Z1).
+    """
+    dp = d if d > 0.0 else 0.0
+    fe = k * dp * math.sqrt(dp)
+    g = gam if alp == 0.0 else gam * dp**alp
+    f = (fe + g * (v_last - 2.0 * b1)) / (1.0 + g / z1)
+    if clip and f < 0.0:
+        f = 0.0
+    return 2.0 * b1 + f / z1, f
 
 
 @njit(cache=True)
@@ -129,13 +147,9 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
         if d > mo[nb]:
             mo[nb] = d
         if closed[nb]:
+            vtop, f = _dalembert_top(d, v[last], tk, tgam, talp, clip, b1, z1)
             dp = d if d > 0.0 else 0.0
             fe = tk * dp * math.sqrt(dp)
-            g = tgam if talp == 0.0 else tgam * dp**talp
-            f = (fe + g * (v[last] - 2.0 * b1)) / (1.0 + g / z1)
-            if clip and f < 0.0:
-                f = 0.0
-            vtop = 2.0 * b1 + f / z1
             p_wall += (f - fe) * (v[last] - vtop)
             p_med += f * vtop
             F[nb] = f
@@ -225,7 +239,7 @@ def _first_root(c0, c1, c2, h):
 def integrate(
     mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links, imed, clip,
     term, tk, tgam, talp, toff,
-    nl, zl, tau, a_st, b_st, utop0, fixed_base, hist_cap, max_gen,
+    nl, zl, tau, a_st, b_st, utop0, fixed_base, hist_cap, jump_tol,
     dt, t_end, t_out, rec_bodies, rec_links, n_body_chain,
 ):
     """Integrate from t = 0 to t_end; sample at the times t_out.
@@ -275,13 +289,7 @@ def integrate(
     A = np.zeros(max(nl, 1))
     B = np.zeros(max(nl, 1))
     z1 = zl[0] if nl > 0 else 1.0
-    bp_t = np.full(512, np.inf)
-    bp_g = np.zeros(512, dtype=np.int64)
-    ret = np.zeros(max(nl, 1))  # round-trip times to the top through layers 1..k
-    acc_t = 0.0
-    for i in range(nl):
-        acc_t += 2.0 * tau[i]
-        ret[i] = acc_t
+    bp_t = np.full(65536, np.inf)
 
     def_ok = True
 
@@ -407,6 +415,12 @@ def integrate(
                                  Fn, an, pwn, max_overlap)
                 for i in range(nb):
                     vn[i] = v[i] + 0.5 * s * (a[i] + an[i])
+                if term == TERM_DALEMBERT and closed[nb]:
+                    # the medium top's force with the corrected velocity, so that the wave
+                    # history is the same whether or not the state is re-evaluated at tn
+                    vtop_n, p_top = _dalembert_top(un[nb - 1] - utop_n, vn[nb - 1], tk, tgam,
+                                                   talp, clip, b1, z1)
+                    Fn[nb] = p_top
                 utop_c = utop + 0.5 * s * (vtop + vtop_n)
                 if term == TERM_DALEMBERT and s > 1e-6 * dt:
                     atop = (vtop_n - vtop) / s
@@ -460,17 +474,10 @@ def integrate(
                 events += 1
                 n_ev += 1
                 refresh = True
-                if iev == nb and nl > 0:
-                    for k in range(nl if fixed_base else nl - 1):
-                        nbp_used = _add_bp(bp_t, bp_g, nbp_used, t + ret[k], 1, t_end)
             elif at_bp:
-                g = bp_g[ibp]
                 bp_t[ibp] = np.inf
                 nbp_hit += 1
                 refresh = True
-                if g < max_gen:
-                    for k in range(nl if fixed_base else nl - 1):
-                        nbp_used = _add_bp(bp_t, bp_g, nbp_used, t + ret[k], g + 1, t_end)
             if refresh:
                 b1 = 0.0
                 if nl > 0:
@@ -483,6 +490,15 @@ def integrate(
                 if nl > 0:
                     count = _push(hist_t, hist_a, hist_b, cap, count, t, F[nb], b1, z1, A, B, nl,
                                   zl, fixed_base, b_st)
+                    # discontinuity tracking: a wave that jumped at t is looked up by layer i at
+                    # t + tau_i, where it must split the step again
+                    j1 = (count - 1) % cap
+                    j0 = (count - 2) % cap
+                    for i in range(nl):
+                        jump = max(abs(hist_a[j1, i] - hist_a[j0, i]),
+                                   abs(hist_b[j1, i] - hist_b[j0, i]))
+                        if jump > jump_tol:
+                            nbp_used = _add_bp(bp_t, nbp_used, t + tau[i], t_end)
             if n_ev > MAX_EVENTS_PER_STEP:
                 stats[7] = 1.0
                 t = t_target
@@ -511,9 +527,8 @@ def integrate(
 
 
 @njit(cache=True)
-def _add_bp(bp_t, bp_g, n_used, tb, g, t_end):
-    """Store breakpoint tb (generation g) unless past t_end or already known; returns the high-water
-    mark of used slots."""
+def _add_bp(bp_t, n_used, tb, t_end):
+    """Store breakpoint tb unless past t_end or already known; returns the high-water mark."""
     if tb > t_end:
         return n_used
     tol = 1e-12 * t_end
@@ -523,15 +538,12 @@ def _add_bp(bp_t, bp_g, n_used, tb, g, t_end):
             if free < 0:
                 free = k
         elif abs(bp_t[k] - tb) <= tol:
-            if g < bp_g[k]:
-                bp_g[k] = g
             return n_used
     if free < 0:
         if n_used >= bp_t.shape[0]:
             return n_used
         free = n_used
     bp_t[free] = tb
-    bp_g[free] = g
     return max(n_used, free + 1)
 
 

@@ -44,12 +44,12 @@ _WARM = False
 def _kernel_args(asm: Assembly, dt: float, t_end: float, t_out, rec_bodies, rec_links):
     tau_max = float(asm.tau.max()) if asm.tau.size else 0.0
     cap = int(2 * tau_max / dt) + 8192 if asm.n_layers else 1
-    max_gen = 100_000 if asm.n_layers == 1 else 6
+    jump_tol = 1e-6 * max(asm.impact_velocity, 1e-3)  # [m/s] smaller wave jumps are not tracked
     return (
         asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
         asm.n_chain_links, asm.medium_link, asm.clip, asm.term, asm.tk, asm.tgam, asm.talp,
         asm.toff, asm.n_layers, asm.zl, asm.tau, asm.a_st, asm.b_st, asm.utop0, asm.fixed_base,
-        cap, max_gen, dt, t_end, t_out, rec_bodies, rec_links, asm.n_beads + 1,
+        cap, jump_tol, dt, t_end, t_out, rec_bodies, rec_links, asm.n_beads + 1,
     )
 
 
