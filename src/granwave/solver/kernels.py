@@ -30,12 +30,14 @@ TERM_DALEMBERT = 2
 TERM_SPRING = 3
 TERM_DASHPOT = 4
 
+#: reassociation and fused multiply-add only: NaN and inf keep their meaning (runs fail loudly)
+FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
 GAP_EPS = 1e-15  # [m] a sign change smaller than this is not an event
 MAX_EVENTS_PER_STEP = 200
 N_ENERGY = 6  # kinetic, contact, gravity, medium, dissipated_chain, dissipated_wall
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _hertz(k, gam, alp, clip, d, dd):
     """Closed Hertz contact with dashpot: returns (force, elastic part)."""
     dp = d if d > 0.0 else 0.0
@@ -47,7 +49,7 @@ def _hertz(k, gam, alp, clip, d, dd):
     return f, fe
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _dalembert_top(d, v_last, k, gam, alp, clip, b1, z1):
     """Closed contact on a d'Alembert medium: (top velocity, force).
 
@@ -63,7 +65,7 @@ def _dalembert_top(d, v_last, k, gam, alp, clip, b1, z1):
     return 2.0 * b1 + f / z1, f
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, b_st, A, B):
     """Fill A[i] = a_i(tq - tau_i) and B[i] = bbot_i(tq - tau_i) by linear interpolation."""
     for i in range(nl):
@@ -100,7 +102,7 @@ def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, 
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, tk, tgam, talp,
             toff, utop, b1, z1, inv_mass, fext, F, acc, pw, mo):
     """Link forces F[1..nb], accelerations, powers and the largest overlaps.
@@ -113,18 +115,39 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
     p_wall = 0.0
     p_med = 0.0
     F[0] = 0.0
-    for j in range(1, nb):
-        d = u[j - 1] - u[j]
-        if lkind[j] == HERTZ:
-            if d > mo[j]:
-                mo[j] = d
+    floor = 0.0 if clip else -np.inf
+    nc = n_chain_links
+    if lalp[1 if nc >= 1 else 0] == 0.0:
+        # chain contacts, linear dashpots: branch-free so that the loop vectorises
+        for j in range(1, nc + 1):
+            d = u[j - 1] - u[j]
+            mo[j] = max(mo[j], d)
+            dp = max(d, 0.0)
+            fe = lk[j] * dp * math.sqrt(dp)
+            dd = v[j - 1] - v[j]
+            c = 1.0 if closed[j] else 0.0
+            f = c * max(fe + lgam[j] * dd, floor)
+            p_chain += (f - c * fe) * dd
+            F[j] = f
+    else:
+        for j in range(1, nc + 1):
+            d = u[j - 1] - u[j]
+            mo[j] = max(mo[j], d)
             if closed[j]:
                 dd = v[j - 1] - v[j]
                 f, fe = _hertz(lk[j], lgam[j], lalp[j], clip, d, dd)
-                if j <= n_chain_links:
-                    p_chain += (f - fe) * dd
-                else:
-                    p_wall += (f - fe) * dd
+                p_chain += (f - fe) * dd
+                F[j] = f
+            else:
+                F[j] = 0.0
+    for j in range(nc + 1, nb):
+        d = u[j - 1] - u[j]
+        if lkind[j] == HERTZ:  # the contact with a lumped medium
+            mo[j] = max(mo[j], d)
+            if closed[j]:
+                dd = v[j - 1] - v[j]
+                f, fe = _hertz(lk[j], lgam[j], lalp[j], clip, d, dd)
+                p_wall += (f - fe) * dd
                 F[j] = f
             else:
                 F[j] = 0.0
@@ -166,7 +189,7 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
     return vtop
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext, med_work, e):
     """Instantaneous energies (without the two dissipated ones) into e[0..3]."""
     kin = 0.0
@@ -202,7 +225,7 @@ def _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext, med
     e[3] = kin_med + pot_med + med_work
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _first_root(c0, c1, c2, h):
     """Smallest s in [0, h] with c0 + c1 s + c2 s^2 = 0, given a sign change over [0, h]."""
     best = h
@@ -235,7 +258,7 @@ def _first_root(c0, c1, c2, h):
     return best
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=FASTMATH)
 def integrate(
     mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links, imed, clip,
     term, tk, tgam, talp, toff,
@@ -454,12 +477,16 @@ def integrate(
                                 rec_bodies, rec_links, imed, nb, term, u_out, v_out, f_out,
                                 top_out, e_out)
                         iout += 1
-                # accept
-                u, un = un, u
-                v, vn = vn, v
-                a, an = an, a
-                F, Fn = Fn, F
-                pw, pwn = pwn, pw
+                # accept (copies, not swaps: swapping arrays costs reference counting)
+                for i in range(nb):
+                    u[i] = un[i]
+                    v[i] = vn[i]
+                    a[i] = an[i]
+                for j in range(nb + 1):
+                    F[j] = Fn[j]
+                pw[0] = pwn[0]
+                pw[1] = pwn[1]
+                pw[2] = pwn[2]
                 utop = utop_c
                 vtop = vtop_n
                 t = tn
@@ -526,7 +553,7 @@ def integrate(
     return u_out, v_out, f_out, top_out, e_out, stats, max_overlap
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _add_bp(bp_t, n_used, tb, t_end):
     """Store breakpoint tb unless past t_end or already known; returns the high-water mark."""
     if tb > t_end:
@@ -547,7 +574,7 @@ def _add_bp(bp_t, n_used, tb, t_end):
     return max(n_used, free + 1)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _push(hist_t, hist_a, hist_b, cap, count, tq, p, b1, z1, A, B, nl, zl, fixed_base, b_st):
     """Append the wave state at tq (given the top force p and the delayed values A, B)."""
     j = count % cap
@@ -568,7 +595,7 @@ def _push(hist_t, hist_a, hist_b, cap, count, tq, p, b1, z1, A, B, nl, zl, fixed
     return count + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _record(k, w, u0, v0, f0, top0, e0, u1, v1, f1, top1, e1, rec_bodies, rec_links,
             imed, nb, term, u_out, v_out, f_out, top_out, e_out):
     w0 = 1.0 - w
