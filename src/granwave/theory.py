@@ -1,18 +1,19 @@
 """Closed-form estimates of Sec. IV of the paper (Eqs. 2 and 6-14), SI units throughout.
 
-Every function takes the same model objects as :func:`granwave.simulate`: a :class:`~granwave.Chain`,
-a :class:`~granwave.Striker` and a medium (:class:`~granwave.Wall`, :class:`~granwave.Rod`,
-:class:`~granwave.LayeredStack`; a :class:`~granwave.LumpedStack` is read through its layers like a
-layered stack). :func:`predict` collects them in one dictionary.
+Every function takes the same model objects as :func:`granwave.simulate`: a
+:class:`~granwave.Chain`, a :class:`~granwave.Striker` and a medium (:class:`~granwave.Wall`,
+:class:`~granwave.Rod`, :class:`~granwave.LayeredStack`; a :class:`~granwave.LumpedStack` is read
+through its layers like a layered stack). :func:`predict` collects them in one dictionary.
 
 Conventions
 -----------
 * Beads are numbered 1..n from the struck end, as in the simulator; the sensor is one of them.
 * ``N`` ("the number of beads between the sensor and the wall", Eq. 9) is ambiguous in the paper
   (Sec. V.A says the 7th bead of 20 is "14th particle away from the interface", which is 13 or 14
-  depending on how one counts). Here it is fixed by the geometry of Sec. IV, ``d = N * 2R`` with ``d``
-  the distance between the centres of the sensor bead and the last bead: ``N = n - sensor``, i.e. 13
-  for sensor 7 of 20. For beads of unequal radii ``d`` is the sum ``R_s + 2 R_{s+1} + ... + R_n``.
+  depending on how one counts). Here it is fixed by the geometry of Sec. IV, ``d = N * 2R`` with
+  ``d`` the distance between the centres of the sensor bead and the last bead: ``N = n - sensor``,
+  i.e. 13 for sensor 7 of 20. For beads of unequal radii ``d`` is the sum
+  ``R_s + 2 R_{s+1} + ... + 2 R_{n-1} + R_n``.
 * ``m`` in Eqs. 7 and 10-14 is the mass of the *last* bead (the one that hits the medium).
 * ``V_s`` is :meth:`Striker.impact_velocity` (1 cm drop: 0.443 m/s).
 * The energy balance of Eq. (6) is written with the striker's kinetic energy, ``(1/2) m_s V_s^2``;
@@ -148,7 +149,9 @@ def beads_between(chain: Chain, sensor: int = 7) -> int:
     """
     sensor = int(sensor)
     if not 1 <= sensor <= chain.n_beads:
-        raise ValueError(f"sensor index {sensor} out of range: sensors are beads 1..{chain.n_beads}")
+        raise ValueError(
+            f"sensor index {sensor} out of range: sensors are beads 1..{chain.n_beads}"
+        )
     return chain.n_beads - sensor
 
 
@@ -187,7 +190,8 @@ def chain_stiffness(chain: Chain, contact: int | None = None) -> float:
     if n == 0:
         raise ValueError("a chain of 0 beads has no bead-bead contact")
     if n == 1:
-        return hertz_stiffness(chain.materials[0], chain.radii[0], chain.materials[0], chain.radii[0])
+        mat, r = chain.materials[0], chain.radii[0]
+        return hertz_stiffness(mat, r, mat, r)
     j = n - 1 if contact is None else int(contact)
     if not 1 <= j <= n - 1:
         raise ValueError(f"contact index {j} out of range 1..{n - 1}")
@@ -197,8 +201,8 @@ def chain_stiffness(chain: Chain, contact: int | None = None) -> float:
 def wall_stiffness(chain: Chain, medium, striker: Striker | None = None) -> float:
     """A|_w of Eq. (1): ``(4/3) sqrt(R) [(1-nu^2)/E + (1-nu_w^2)/E_w]^-1`` [N/m^1.5].
 
-    Sphere (the last bead, or the striker of a 0-bead chain) on the flat top of ``medium``; for a rod
-    or a layered stack the material of the top layer.
+    Sphere (the last bead, or the striker of a 0-bead chain) on the flat top of ``medium``; for a
+    rod or a layered stack the material of the top layer.
     """
     mat, r, _ = _last_bead(chain, _striker(striker))
     return hertz_stiffness(mat, r, medium.contact_material)
@@ -237,13 +241,15 @@ def critical_wall_modulus(chain: Chain, medium) -> float:
 
 
 def contact_time(chain: Chain, medium, striker: Striker | None = None) -> float:
-    """Eq. (7): contact time of the last bead on the medium, ``T_c = 3.218 m^(2/5) V^(-1/5) A_w^(-2/5)``.
+    """Eq. (7): contact time of the last bead on the medium [s].
+
+    ``T_c = 3.218 m^(2/5) V^(-1/5) A_w^(-2/5)`` (constant: :func:`contact_time_constant`).
 
     This is the exact Hertz contact time of a free sphere of mass ``m`` hitting an immovable flat at
     speed ``V`` (Eq. 6: all of the striker's energy ends up in the last bead). ``m`` is the mass of
     the last bead; ``V`` is the speed that gives the last bead the striker's kinetic energy,
-    ``V = V_s sqrt(m_s / m)`` (``= V_s`` for the paper's striker). For a chain of 0 beads this is the
-    striker's own contact time on the medium (Eq. 16 without damping or gravity).
+    ``V = V_s sqrt(m_s / m)`` (``= V_s`` for the paper's striker). For a chain of 0 beads this is
+    the striker's own contact time on the medium (Eq. 16 without damping or gravity).
 
     Parameters
     ----------
@@ -273,7 +279,9 @@ def bead_velocity(striker: Striker | None = None) -> float:
 def solitary_wave_speed(
     chain: Chain, striker: Striker | None = None, *, contact: int | None = None
 ) -> float:
-    """Eq. (8): Nesterenko's solitary wave speed ``V_i = (16/25)^(1/5) 2R (v A_c^2/m^2)^(1/5)`` [m/s].
+    """Eq. (8): Nesterenko's solitary wave speed [m/s].
+
+    ``V_i = (16/25)^(1/5) 2R (v A_c^2/m^2)^(1/5) ~= 1.829 R (v A_c^2/m^2)^(1/5)``.
 
     ``v = 0.682 V_s`` (:func:`bead_velocity`). Evaluated with the stiffness of bead-bead ``contact``
     (default: the last one), the mean radius and the mean mass of the two beads it joins; for a
@@ -361,8 +369,8 @@ def composite_psw_time_of_flight(
     m_u = upper_layer_mass(medium)
     if m_u <= m:
         raise ValueError(
-            f"upper layer mass {m_u:.4g} kg <= last bead mass {m:.4g} kg: the bead does not rebound "
-            "in the elastic collision model of Eq. (11)"
+            f"upper layer mass {m_u:.4g} kg <= last bead mass {m:.4g} kg: the bead does not "
+            "rebound in the elastic collision model of Eq. (11)"
         )
     ratio = (m_u - m) / (m_u + m)
     return contact_time(chain, medium, striker) + 0.5 * transit_time(chain, striker, sensor) * (
@@ -390,7 +398,7 @@ def lower_layer_stiffness(medium) -> float:
 
 
 def lower_layer_contact_delay(medium) -> float:
-    """Eq. (13): ``T_l = pi sqrt(M_u / k_d)``, half period of the upper layer on the lower one [s]."""
+    """Eq. (13): ``T_l = pi sqrt(M_u / k_d)``, half period of the upper layer on the lower [s]."""
     return math.pi * math.sqrt(upper_layer_mass(medium) / lower_layer_stiffness(medium))
 
 

@@ -77,9 +77,9 @@ def assemble(
 ) -> Assembly:
     """Build the arrays for ``chain`` + ``striker`` pressing on ``medium``.
 
-    Bodies: 0 striker, 1..N beads, then lumped medium nodes. ``initial="static"`` starts the beads in
-    static equilibrium under gravity and the precompression force (applied to bead 1); the striker
-    touches bead 1 with its impact velocity.
+    Bodies: 0 striker, 1..N beads, then lumped medium nodes. ``initial="static"`` starts the beads
+    in static equilibrium under gravity and the precompression force (applied to bead 1); the
+    striker touches bead 1 with its impact velocity.
     """
     if initial not in INITIAL_STATES:
         raise ValueError(f"initial must be one of {INITIAL_STATES}, got {initial!r}")

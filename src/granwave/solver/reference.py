@@ -1,8 +1,9 @@
 """A plain NumPy/SciPy reference for the compiled kernel: the same equations of motion, no Numba.
 
-:func:`rhs` is the right-hand side of the very ODE that :func:`granwave.solver.kernels.integrate`
-integrates (Eq. 1 of the paper, generalised to the flat :class:`~granwave.solver.assembly.Assembly`),
-written as vectorised NumPy so that it can be read side by side with the kernel.
+:func:`rhs` is the right-hand side of the very ODE that
+:func:`granwave.solver.kernels.integrate` integrates (Eq. 1 of the paper, generalised to the flat
+:class:`~granwave.solver.assembly.Assembly`), written as vectorised NumPy so that it can be read
+side by side with the kernel.
 :func:`simulate_reference` hands it to :func:`scipy.integrate.solve_ivp` and returns a Dataset of
 the same layout as :func:`granwave.simulate`. It exists to validate the kernel (an independent
 integrator of the same model) and to benchmark it; it is much slower.
@@ -219,6 +220,7 @@ def simulate_reference(
         atol = default_atol(asm, rtol)
 
     nb = asm.n_bodies
+    n = chain.n_beads
     n_rhs = 0
 
     def fun(t, y):
@@ -239,7 +241,6 @@ def simulate_reference(
     Fall = np.array([link_forces(U[i], V[i], asm)[0] for i in range(n_out)])
     e = energies(U, V, extra, asm)
 
-    n = chain.n_beads
     if record == "all":
         rec_bodies = np.arange(n + 1)
         rec_links = np.arange(1, n + 2)
@@ -257,7 +258,9 @@ def simulate_reference(
     balance = float(np.max(np.abs(etot - etot[0])) / e_in) if e_in > 0 else 0.0
     config = {
         "chain": chain.to_dict(),
-        "striker": striker.to_dict(chain),
+        "striker": striker.to_dict(chain) if n else {
+            "velocity_m_per_s": striker.impact_velocity(),
+            "material": striker.material.name, "radius_m": striker.radius},
         "medium": medium.to_dict(),
         "t_end_s": t_end,
         "output_interval_s": output_interval,
@@ -286,7 +289,7 @@ def simulate_reference(
         "static_medium_load_N": asm.static_load,
         "medium_kind": medium.to_dict()["kind"],
         "striker_mass_kg": float(asm.mass[0]),
-        "bead_mass_kg": float(asm.mass[1]),
+        "bead_mass_kg": float(asm.mass[1]) if n else float(asm.mass[0]),
     }
     return build_dataset(
         t=t_out, bodies=rec_bodies, u=U[:, rec_bodies], v=V[:, rec_bodies], contacts=rec_links,

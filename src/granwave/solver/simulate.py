@@ -19,6 +19,7 @@ from granwave.solver.assembly import Assembly, assemble
 from granwave.solver.timestep import (
     OMEGA_DT_FAIL,
     OMEGA_DT_WARN,
+    OMEGA_DT_WARN_SPRINGS,
     choose_time_step,
     max_omega_dt,
     time_scales,
@@ -154,13 +155,14 @@ def simulate(
     if "element_transit" in ts and dt > ts["element_transit"]:
         raise ValueError(
             f"dt = {dt:.3g} s exceeds the lumped element transit time "
-            f"{ts['element_transit']:.3g} s (unstable); use dt <= {0.5 * ts['element_transit']:.3g} s"
+            f"{ts['element_transit']:.3g} s (unstable); "
+            f"use dt <= {0.5 * ts['element_transit']:.3g} s"
         )
     if output_interval is None:
         output_interval = min(0.5e-6, t_end / 200)
     output_interval = positive("output_interval", output_interval, "s")
     n_out = int(math.floor(t_end / output_interval + 1e-9)) + 1
-    t_out = np.arange(n_out) * output_interval
+    t_out = np.minimum(np.arange(n_out) * output_interval, t_end)
 
     n = chain.n_beads
     if record == "all":
@@ -179,12 +181,22 @@ def simulate(
     wall_s = time.perf_counter() - t0
 
     steps, events, n_bp, _, status, t_stop, hist_over, ev_over = stats
-    omega_dt = max_omega_dt(asm, max_overlap, dt)
+    omega_dt, omega_dt_springs = max_omega_dt(asm, max_overlap, dt)
+    if omega_dt_springs > OMEGA_DT_FAIL:
+        raise SimulationError(
+            f"time step too large for the lumped medium: omega*dt reached {omega_dt_springs:.3g} "
+            f"(unstable above 2); use dt <= {dt * 0.5 / omega_dt_springs:.3g} s")
+    if omega_dt_springs > OMEGA_DT_WARN_SPRINGS:
+        warnings.warn(f"lumped medium near its stability limit: omega*dt = {omega_dt_springs:.3g}",
+                      UnderResolvedWarning, stacklevel=2)
     if status != 0:
         raise SimulationError(
             f"non-finite state at t = {t_stop:.6g} s (dt = {dt:.3g} s): the run diverged. "
             f"Use a smaller dt (automatic choice: {dt_auto:.3g} s) or check the inputs."
         )
+    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(e))):
+        raise SimulationError(
+            f"non-finite outputs although the run reached t = {t_stop:.6g} s; please report this")
     if hist_over:
         raise SimulationError("wave history buffer overflow (too many events in one delay)")
     if omega_dt > OMEGA_DT_FAIL:
@@ -246,6 +258,7 @@ def simulate(
         "contact_events": int(events),
         "delay_breakpoints": int(n_bp),
         "max_omega_dt": float(omega_dt),
+        "max_omega_dt_medium": float(omega_dt_springs),
         "wall_time_s": wall_s,
         "compile_time_s": compile_s,
         "energy_balance_error": balance,

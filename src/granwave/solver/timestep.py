@@ -15,6 +15,8 @@ STEP_CONSTANT = 0.5
 #: Verlet is stable for omega * dt < 2; warn above this fraction of a contact period.
 OMEGA_DT_WARN = 0.5
 OMEGA_DT_FAIL = 1.9
+#: The highest modes of a lumped medium are discretisation artefacts: warn only near instability.
+OMEGA_DT_WARN_SPRINGS = 1.5
 
 
 def time_scales(asm: Assembly) -> dict[str, float]:
@@ -63,19 +65,30 @@ def choose_time_step(asm: Assembly, accuracy: float = 1e-4) -> float:
     return dt
 
 
-def max_omega_dt(asm: Assembly, max_overlap: np.ndarray, dt: float) -> float:
-    """Largest omega * dt of the Hertz contacts over a run, from their largest overlaps.
+def max_omega_dt(asm: Assembly, max_overlap: np.ndarray, dt: float) -> tuple[float, float]:
+    """Largest omega * dt over a run: (Hertz contacts at their largest overlaps, lumped springs).
 
-    omega^2 = (3/2) A sqrt(delta) (1/m_a + 1/m_b) grows with the overlap, so its maximum over the
-    run follows from the maximum overlap of each contact.
+    A contact's omega^2 = (3/2) A sqrt(delta) (1/m_a + 1/m_b) grows with the overlap, so its
+    maximum follows from the largest overlap. For the springs of a lumped medium the Gershgorin
+    bound omega^2 <= max_i 2 (k_above + k_below) / m_i is used (exact for a uniform spring chain).
     """
     m = asm.mass
     nb = asm.n_bodies
     w2 = 0.0
+    k_link = np.zeros(nb + 1)  # linearised stiffness of every link
     for j in range(1, nb + 1):
         d = max(float(max_overlap[j]), 0.0)
         if j < nb and asm.lkind[j] == 0:
-            w2 = max(w2, 1.5 * asm.lk[j] * math.sqrt(d) * (1 / m[j - 1] + 1 / m[j]))
-        elif j == nb and asm.term in (1, 2):
-            w2 = max(w2, 1.5 * asm.tk * math.sqrt(d) / m[nb - 1])
-    return math.sqrt(w2) * dt
+            k_link[j] = 1.5 * asm.lk[j] * math.sqrt(d)
+            w2 = max(w2, k_link[j] * (1 / m[j - 1] + 1 / m[j]))
+        elif j < nb:
+            k_link[j] = asm.lk[j]
+        elif asm.term in (1, 2):
+            k_link[j] = 1.5 * asm.tk * math.sqrt(d)
+            w2 = max(w2, k_link[j] / m[nb - 1])
+        elif asm.term == 3:
+            k_link[j] = asm.tk
+    w2s = 0.0
+    for i in range(asm.n_beads + 1, nb):  # lumped medium nodes
+        w2s = max(w2s, 2.0 * (k_link[i] + k_link[i + 1]) / m[i])
+    return math.sqrt(w2) * dt, math.sqrt(w2s) * dt
