@@ -195,7 +195,8 @@ def test_rhs_equals_kernel_forces(name):
         np.testing.assert_array_equal(rhs(0.0, y[:2 * nb], asm)[:nb], v)
         # energies: same formulas as the kernel's
         e = np.zeros(K.N_ENERGY)
-        _call_by_name(K._energies, **common, n_body_chain=asm.n_beads + 1, med_work=0.0, e=e)
+        _call_by_name(K._energies, **common, n_body_chain=asm.n_beads + 1, e=e, w=0.0, u0=u, v0=v,
+                      top0=0.0, u1=u, v1=v, top1=0.0)
         e_ref = energies(u[None], v[None], np.zeros((1, 3)), asm)[0]
         np.testing.assert_allclose(e_ref[:4], e[:4], rtol=1e-12, atol=1e-18)
 

@@ -1,5 +1,6 @@
 """granwave: highly nonlinear solitary waves in granular chains and the linear media they touch."""
 
+from granwave import analysis, calibration, theory
 from granwave._version import __version__
 from granwave.chain import PAPER_CHAIN_DAMPING, STANDARD_GRAVITY, Chain, Striker
 from granwave.contact import Dissipation, KuwabaraKono, LinearDashpot, hertz_stiffness
@@ -19,5 +20,5 @@ __all__ = [
     "Layer", "LayeredStack", "LinearDashpot", "LumpedStack", "Material", "Rod", "SimulationError",
     "Striker", "UnderResolvedWarning", "UnknownMaterialError", "Wall", "__version__",
     "builtin_materials", "citation", "get_material", "hertz_stiffness", "open_result", "save",
-    "simulate",
+    "simulate", "analysis", "calibration", "theory",
 ]

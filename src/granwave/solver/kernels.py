@@ -190,39 +190,46 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext, med_work, e):
-    """Instantaneous energies (without the two dissipated ones) into e[0..3]."""
+def _energies(w, u0, v0, top0, u1, v1, top1, nb, n_body_chain, lkind, lk, term, tk, mass, fext,
+              e):
+    """Energies of the state interpolated at weight w between two step ends, into e[0..3].
+
+    e[3] gets the lumped medium's kinetic and spring energy only; the caller adds the work done on
+    a d'Alembert medium or an absorbing base, and the dissipated energies e[4], e[5].
+    """
+    w0 = 1.0 - w
     kin = 0.0
     kin_med = 0.0
+    grav = 0.0
     for i in range(nb):
-        ke = 0.5 * mass[i] * v[i] * v[i]
+        vi = w0 * v0[i] + w * v1[i]
+        ke = 0.5 * mass[i] * vi * vi
         if i < n_body_chain:
             kin += ke
         else:
             kin_med += ke
+        grav -= fext[i] * (w0 * u0[i] + w * u1[i])
     pot = 0.0
     pot_med = 0.0
     for j in range(1, nb):
-        d = u[j - 1] - u[j]
+        d = w0 * (u0[j - 1] - u0[j]) + w * (u1[j - 1] - u1[j])
         if lkind[j] == HERTZ:
             if d > 0.0:
                 pot += 0.4 * lk[j] * d * d * math.sqrt(d)
         else:
             pot_med += 0.5 * lk[j] * d * d
     last = nb - 1
+    ul = w0 * u0[last] + w * u1[last]
     if term == TERM_WALL or term == TERM_DALEMBERT:
-        d = u[last] - (utop if term == TERM_DALEMBERT else 0.0)
+        d = ul - (w0 * top0 + w * top1 if term == TERM_DALEMBERT else 0.0)
         if d > 0.0:
             pot += 0.4 * tk * d * d * math.sqrt(d)
     elif term == TERM_SPRING:
-        pot_med += 0.5 * tk * u[last] * u[last]
-    grav = 0.0
-    for i in range(nb):
-        grav -= fext[i] * u[i]
+        pot_med += 0.5 * tk * ul * ul
     e[0] = kin
     e[1] = pot
     e[2] = grav
-    e[3] = kin_med + pot_med + med_work
+    e[3] = kin_med + pot_med
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -338,18 +345,15 @@ def integrate(
     if nl > 0:
         count = _push(hist_t, hist_a, hist_b, cap, count, 0.0, F[nb], b1, z1, A, B, nl, zl,
                       fixed_base, b_st)
-    e_now = np.zeros(N_ENERGY)
-    e_new = np.zeros(N_ENERGY)
     med_work = 0.0
     diss_c = 0.0
     diss_w = 0.0
-    _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext, med_work, e_now)
-
-    e_time = -1.0
     iout = 0
     while iout < nout and t_out[iout] <= 0.0:
-        _record(iout, 0.0, u, v, F, utop, e_now, u, v, F, utop, e_now, rec_bodies, rec_links,
-                imed, nb, term, u_out, v_out, f_out, top_out, e_out)
+        _record(iout, 0.0, u, v, F, utop, u, v, F, utop, rec_bodies, rec_links, imed, nb, term,
+                u_out, v_out, f_out, top_out)
+        _energies(0.0, u, v, utop, u, v, utop, nb, n_body_chain, lkind, lk, term, tk, mass, fext,
+                  e_out[iout])
         iout += 1
 
     t = 0.0
@@ -385,6 +389,7 @@ def integrate(
             if hs > 0.0:
                 for i in range(nb):
                     un[i] = u[i] + hs * (v[i] + 0.5 * hs * a[i])
+                    vp[i] = v[i] + hs * a[i]
                 utop_n = utop + hs * (vtop + 0.5 * hs * atop)
                 for j in range(1, nb + 1):
                     if not is_hertz[j]:
@@ -424,9 +429,8 @@ def integrate(
                     tn = t + s
                     for i in range(nb):
                         un[i] = u[i] + s * (v[i] + 0.5 * s * a[i])
+                        vp[i] = v[i] + s * a[i]
                     utop_n = utop + s * (vtop + 0.5 * s * atop)
-                for i in range(nb):
-                    vp[i] = v[i] + s * a[i]
                 b1 = 0.0
                 if nl > 0:
                     if not _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tn, False, nl, tau,
@@ -436,12 +440,11 @@ def integrate(
                 vtop_n = _forces(un, vp, closed, nb, n_chain_links, lkind, lk, lgam, lalp,
                                  clip, term, tk, tgam, talp, toff, utop_n, b1, z1, inv_mass, fext,
                                  Fn, an, pwn, max_overlap)
-                for i in range(nb):
-                    vn[i] = v[i] + 0.5 * s * (a[i] + an[i])
+                vn_last = v[nb - 1] + 0.5 * s * (a[nb - 1] + an[nb - 1])
                 if term == TERM_DALEMBERT and closed[nb]:
                     # the medium top's force with the corrected velocity, so that the wave
                     # history is the same whether or not the state is re-evaluated at tn
-                    vtop_n, p_top = _dalembert_top(un[nb - 1] - utop_n, vn[nb - 1], tk, tgam,
+                    vtop_n, p_top = _dalembert_top(un[nb - 1] - utop_n, vn_last, tk, tgam,
                                                    talp, clip, b1, z1)
                     Fn[nb] = p_top
                 utop_c = utop + 0.5 * s * (vtop + vtop_n)
@@ -456,32 +459,30 @@ def integrate(
                 if nl > 0:
                     count = _push(hist_t, hist_a, hist_b, cap, count, tn, Fn[nb], b1, z1, A, B,
                                   nl, zl, fixed_base, b_st)
-                # output samples in (t, tn]: linear interpolation between the step ends
                 if iout < nout and t_out[iout] <= tn:
-                    if e_time == t:  # energies at t are those computed at the end of last step
-                        for k in range(N_ENERGY):
-                            e_now[k] = e_new[k]
-                    else:
-                        _energies(u, v, nb, n_body_chain, lkind, lk, term, tk, utop, mass, fext,
-                                  mw_old, e_now)
-                        e_now[4] = dc_old
-                        e_now[5] = dw_old
-                    _energies(un, vn, nb, n_body_chain, lkind, lk, term, tk, utop_c, mass, fext,
-                              med_work, e_new)
-                    e_new[4] = diss_c
-                    e_new[5] = diss_w
-                    e_time = tn
+                    # output samples in (t, tn]: linear interpolation between the step ends
+                    for i in range(nb):
+                        vn[i] = v[i] + 0.5 * s * (a[i] + an[i])
                     while iout < nout and t_out[iout] <= tn:
                         w = (t_out[iout] - t) / (tn - t)
-                        _record(iout, w, u, v, F, utop, e_now, un, vn, Fn, utop_c, e_new,
-                                rec_bodies, rec_links, imed, nb, term, u_out, v_out, f_out,
-                                top_out, e_out)
+                        _record(iout, w, u, v, F, utop, un, vn, Fn, utop_c, rec_bodies,
+                                rec_links, imed, nb, term, u_out, v_out, f_out, top_out)
+                        _energies(w, u, v, utop, un, vn, utop_c, nb, n_body_chain, lkind, lk,
+                                  term, tk, mass, fext, e_out[iout])
+                        e_out[iout, 3] += mw_old + w * (med_work - mw_old)
+                        e_out[iout, 4] = dc_old + w * (diss_c - dc_old)
+                        e_out[iout, 5] = dw_old + w * (diss_w - dw_old)
                         iout += 1
-                # accept (copies, not swaps: swapping arrays costs reference counting)
-                for i in range(nb):
-                    u[i] = un[i]
-                    v[i] = vn[i]
-                    a[i] = an[i]
+                    for i in range(nb):
+                        u[i] = un[i]
+                        v[i] = vn[i]
+                        a[i] = an[i]
+                else:
+                    # accept (copies, not swaps: swapping arrays costs reference counting)
+                    for i in range(nb):
+                        u[i] = un[i]
+                        v[i] = v[i] + 0.5 * s * (a[i] + an[i])
+                        a[i] = an[i]
                 for j in range(nb + 1):
                     F[j] = Fn[j]
                 pw[0] = pwn[0]
@@ -596,8 +597,8 @@ def _push(hist_t, hist_a, hist_b, cap, count, tq, p, b1, z1, A, B, nl, zl, fixed
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _record(k, w, u0, v0, f0, top0, e0, u1, v1, f1, top1, e1, rec_bodies, rec_links,
-            imed, nb, term, u_out, v_out, f_out, top_out, e_out):
+def _record(k, w, u0, v0, f0, top0, u1, v1, f1, top1, rec_bodies, rec_links, imed, nb, term,
+            u_out, v_out, f_out, top_out):
     w0 = 1.0 - w
     for c in range(rec_bodies.shape[0]):
         i = rec_bodies[c]
@@ -611,5 +612,3 @@ def _record(k, w, u0, v0, f0, top0, e0, u1, v1, f1, top1, e1, rec_bodies, rec_li
     elif imed < nb:
         top_out[k, 0] = w0 * u0[imed] + w * u1[imed]
     top_out[k, 1] = w0 * f0[imed] + w * f1[imed]
-    for c in range(N_ENERGY):
-        e_out[k, c] = w0 * e0[c] + w * e1[c]
