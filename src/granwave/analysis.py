@@ -70,6 +70,29 @@ def _refine(t: np.ndarray, f: np.ndarray, i: int) -> Pulse:
     return Pulse(float(t[i]), float(f[i]))
 
 
+def find_pulses(
+    t: np.ndarray,
+    f: np.ndarray,
+    *,
+    threshold: float = DEFAULT_THRESHOLD,
+    min_separation: float = 20e-6,
+) -> tuple[Pulse, Pulse | None, Pulse | None]:
+    """(incident, PSW, SSW) in a force history ``f(t)`` by the rule of this module's docstring."""
+    if not np.all(np.isfinite(f)):
+        raise ValueError("sensor force contains non-finite values")
+    fmax = float(f.max())
+    if fmax <= 0:
+        raise ValueError("no compressive pulse at the sensor")
+    peaks, _ = find_peaks(f, height=0.5 * fmax)
+    i_inc = int(peaks[0]) if len(peaks) else int(np.argmax(f))
+    incident = _refine(t, f, i_inc)
+    cand, _ = find_peaks(f, prominence=threshold * incident.peak)
+    later = [int(i) for i in cand if t[i] >= incident.time + min_separation]
+    psw = _refine(t, f, later[0]) if later else None
+    ssw = _refine(t, f, later[1]) if len(later) > 1 else None
+    return incident, psw, ssw
+
+
 def detect_waves(
     result: xr.Dataset,
     sensor: int | None = None,
@@ -96,20 +119,9 @@ def detect_waves(
         raise ValueError(
             f"sensor {sensor} was not recorded; recorded sensors: {list(result.sensor.values)}"
         )
-    t = result.time.values
     f = result.sensor_force.sel(sensor=sensor).values
-    if not np.all(np.isfinite(f)):
-        raise ValueError("sensor force contains non-finite values")
-    fmax = float(f.max())
-    if fmax <= 0:
-        raise ValueError(f"no compressive pulse at sensor {sensor}")
-    peaks, _ = find_peaks(f, height=0.5 * fmax)
-    i_inc = int(peaks[0]) if len(peaks) else int(np.argmax(f))
-    incident = _refine(t, f, i_inc)
-    cand, props = find_peaks(f, prominence=threshold * incident.peak)
-    later = [int(i) for i in cand if t[i] >= incident.time + min_separation]
-    psw = _refine(t, f, later[0]) if later else None
-    ssw = _refine(t, f, later[1]) if len(later) > 1 else None
+    incident, psw, ssw = find_pulses(result.time.values, f, threshold=threshold,
+                                     min_separation=min_separation)
     return WaveDetection(sensor, incident, psw, ssw)
 
 
@@ -125,22 +137,17 @@ def amplitude_ratio(result: xr.Dataset, sensor: int | None = None, wave: str = "
     return d.psw_amplitude_ratio if wave == "psw" else d.ssw_amplitude_ratio
 
 
-def wall_contact_interval(result: xr.Dataset, level: float = 0.05) -> tuple[float, float]:
-    """Start and end [s] of the first dynamic contact of the last bead on the medium.
+def contact_interval(t: np.ndarray, f: np.ndarray, static_load: float,
+                     level: float = 0.05) -> tuple[float, float]:
+    """Start and end [s] of the first dynamic pulse of a medium force history ``f(t)``.
 
-    The contact is the interval around the first peak of the medium force during which the force
-    exceeds the static load by more than ``level`` times the peak's dynamic part. Under gravity the
-    last bead never leaves the medium (the chain's weight keeps it pressed), so the "contact" of
-    Fig. 5 is this dynamic pulse; the weak tail that follows it (the chain settling, a few % of the
-    peak) is excluded by ``level``. With no static load the threshold is zero: exactly the interval
-    of closed contact. Crossings are interpolated linearly between samples.
+    The pulse is the interval around the largest force during which the force exceeds the static
+    load by more than ``level`` times the pulse's dynamic peak (zero threshold without static load).
+    Crossings are interpolated linearly between samples.
     """
-    t = result.time.values
-    f = result.medium_force.values
-    f_static = float(result.attrs.get("static_medium_load_N", f[0]))
-    dyn = f - f_static
+    dyn = f - static_load
     ipk = int(np.argmax(dyn))
-    thr = level * dyn[ipk] if f_static > 0 else 0.0
+    thr = level * dyn[ipk] if static_load > 0 else 0.0
     above = dyn > thr
     i0 = ipk
     while i0 > 0 and above[i0 - 1]:
@@ -156,6 +163,20 @@ def wall_contact_interval(result: xr.Dataset, level: float = 0.05) -> tuple[floa
     start = cross(i0 - 1, i0) if i0 > 0 else float(t[0])
     end = cross(i1, i1 + 1) if i1 < len(f) - 1 else float(t[-1])
     return start, end
+
+
+def wall_contact_interval(result: xr.Dataset, level: float = 0.05) -> tuple[float, float]:
+    """Start and end [s] of the first dynamic contact of the last bead on the medium.
+
+    Under gravity the last bead never leaves the medium (the chain's weight keeps it pressed), so
+    the "contact" of Fig. 5 is the first dynamic pulse of the medium force, measured where it exceeds
+    the static load by ``level`` (5 %) of its dynamic peak; the weak tail that follows (the chain
+    settling, a few % of the peak) is excluded. With no static load the threshold is zero: exactly
+    the interval of closed contact. See :func:`contact_interval`.
+    """
+    f = result.medium_force.values
+    f_static = float(result.attrs.get("static_medium_load_N", f[0]))
+    return contact_interval(result.time.values, f, f_static, level)
 
 
 def wall_contact_time(result: xr.Dataset) -> float:

@@ -143,6 +143,16 @@ def materials(as_json: Annotated[bool, typer.Option("--json")] = False) -> None:
                    f"{m.wall_damping or float('nan'):14.3f}  {m.long_name}")
 
 
+def _register_commands() -> None:
+    """Add the commands that live in their own modules (sweeps, paper reproduction)."""
+    from granwave import cli_sweep
+
+    cli_sweep.register(app)
+
+
+_register_commands()
+
+
 def main() -> None:
     app()
 

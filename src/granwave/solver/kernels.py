@@ -30,8 +30,8 @@ TERM_DALEMBERT = 2
 TERM_SPRING = 3
 TERM_DASHPOT = 4
 
-#: reassociation and fused multiply-add only: NaN and inf keep their meaning (runs fail loudly)
-FASTMATH = {"reassoc", "contract", "nsz", "arcp"}
+#: no fast-math: results are bit-identical whichever compiled copy of a helper runs them
+FASTMATH = False
 GAP_EPS = 1e-15  # [m] a sign change smaller than this is not an event
 MAX_EVENTS_PER_STEP = 200
 N_ENERGY = 6  # kinetic, contact, gravity, medium, dissipated_chain, dissipated_wall

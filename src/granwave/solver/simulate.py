@@ -6,6 +6,7 @@ import math
 import time
 import warnings
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
@@ -67,6 +68,167 @@ def warm_up() -> float:
     return time.perf_counter() - t0
 
 
+@dataclass(frozen=True)
+class PreparedRun:
+    """A validated run made ready for the kernel (everything before the integration)."""
+
+    chain: Chain
+    medium: object
+    striker: Striker
+    asm: Assembly
+    dt: float
+    dt_auto: float
+    accuracy: float
+    t_end: float
+    output_interval: float
+    t_out: np.ndarray
+    sensors: tuple[int, ...]
+    rec_bodies: np.ndarray
+    rec_links: np.ndarray
+    options: dict
+
+    @property
+    def kernel_args(self) -> tuple:
+        return _kernel_args(self.asm, self.dt, self.t_end, self.t_out, self.rec_bodies,
+                            self.rec_links)
+
+
+@dataclass(frozen=True)
+class RunCheck:
+    """What the post-run checks found: energy balance, stability margins and warnings."""
+
+    energy_balance_error: float
+    omega_dt: float
+    omega_dt_medium: float
+    warnings: tuple[str, ...]
+
+
+def prepare_run(
+    chain: Chain | None = None,
+    medium=None,
+    *,
+    striker: Striker | None = None,
+    t_end: float = 1.5e-3,
+    dt: float | None = None,
+    accuracy: float = 1e-4,
+    output_interval: float | None = None,
+    sensors: Sequence[int] = (7,),
+    gravity: bool | float = True,
+    initial: str = "static",
+    precompression: float = 0.0,
+    clip: bool = True,
+    record: str = "all",
+) -> PreparedRun:
+    """Validate the options of :func:`simulate` and assemble the run (no integration)."""
+    chain = Chain.uniform() if chain is None else chain
+    medium = Wall("steel_440c") if medium is None else medium
+    striker = Striker() if striker is None else striker
+    t_end = positive("t_end", t_end, "s")
+    if dt is not None:
+        dt = positive("dt", dt, "s")
+    accuracy = positive("accuracy", accuracy)
+    if accuracy > 0.1:
+        raise ValueError(f"accuracy must be <= 0.1, got {accuracy!r}")
+    if record not in ("all", "sensors"):
+        raise ValueError(f"record must be 'all' or 'sensors', got {record!r}")
+    sensors = tuple(int(s) for s in sensors)
+    for s in sensors:
+        if not 1 <= s <= chain.n_beads:
+            raise ValueError(
+                f"sensor index {s} out of range: sensors are beads 1..{chain.n_beads} "
+                "(1-based from the struck end, striker not counted)"
+            )
+    asm = assemble(chain, medium, striker, gravity=gravity, initial=initial,
+                   precompression=precompression, clip=clip)
+    dt_auto = choose_time_step(asm, accuracy)
+    if dt is None:
+        dt = dt_auto
+    ts = time_scales(asm)
+    if "layer_transit" in ts and dt > ts["layer_transit"]:
+        raise ValueError(
+            f"dt = {dt:.3g} s exceeds the shortest layer transit time {ts['layer_transit']:.3g} s; "
+            f"use dt <= {0.5 * ts['layer_transit']:.3g} s"
+        )
+    if "element_transit" in ts and dt > ts["element_transit"]:
+        raise ValueError(
+            f"dt = {dt:.3g} s exceeds the lumped element transit time "
+            f"{ts['element_transit']:.3g} s (unstable); "
+            f"use dt <= {0.5 * ts['element_transit']:.3g} s"
+        )
+    if output_interval is None:
+        output_interval = min(0.5e-6, t_end / 200)
+    output_interval = positive("output_interval", output_interval, "s")
+    n_out = int(math.floor(t_end / output_interval + 1e-9)) + 1
+    t_out = np.minimum(np.arange(n_out) * output_interval, t_end)
+    n = chain.n_beads
+    if record == "all":
+        rec_bodies = np.arange(n + 1)
+        rec_links = np.arange(1, n + 2)
+    else:
+        keep = sorted({0, n, *sensors})
+        rec_bodies = np.array(keep, dtype=np.int64)
+        rec_links = np.array(sorted({n + 1, *sensors, *(s + 1 for s in sensors)}), dtype=np.int64)
+    options = {"gravity": gravity, "initial": initial, "precompression": precompression,
+               "clip": bool(clip), "record": record}
+    return PreparedRun(chain, medium, striker, asm, dt, dt_auto, accuracy, t_end,
+                       output_interval, t_out, sensors, rec_bodies, rec_links, options)
+
+
+def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
+    """The post-run checks: raise :class:`SimulationError` for garbage, collect the warnings."""
+    asm, dt, dt_auto = prep.asm, prep.dt, prep.dt_auto
+    _, _, _, _, status, t_stop, hist_over, ev_over = stats
+    warn: list[str] = []
+    if status != 0:
+        raise SimulationError(
+            f"non-finite state at t = {t_stop:.6g} s (dt = {dt:.3g} s): the run diverged. "
+            f"Use a smaller dt (automatic choice: {dt_auto:.3g} s) or check the inputs."
+        )
+    omega_dt, omega_dt_springs = max_omega_dt(asm, max_overlap, dt)
+    if omega_dt_springs > OMEGA_DT_FAIL:
+        raise SimulationError(
+            f"time step too large for the lumped medium: omega*dt reached {omega_dt_springs:.3g} "
+            f"(unstable above 2); use dt <= {dt * 0.5 / omega_dt_springs:.3g} s")
+    if omega_dt_springs > OMEGA_DT_WARN_SPRINGS:
+        warn.append(f"lumped medium near its stability limit: omega*dt = {omega_dt_springs:.3g}")
+    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(e))):
+        raise SimulationError(
+            f"non-finite outputs although the run reached t = {t_stop:.6g} s; please report this")
+    if hist_over:
+        raise SimulationError("wave history buffer overflow (too many events in one delay)")
+    if omega_dt > OMEGA_DT_FAIL:
+        raise SimulationError(
+            f"time step too large for the contact stiffness: omega*dt reached {omega_dt:.3g} "
+            f"(Verlet is unstable above 2). Use dt <= {dt * OMEGA_DT_WARN / omega_dt:.3g} s for "
+            f"stability; the automatic step for accuracy {prep.accuracy:g} is {dt_auto:.3g} s."
+        )
+    if omega_dt > OMEGA_DT_WARN:
+        warn.append(f"under-resolved contacts: omega*dt reached {omega_dt:.3g}; results are "
+                    f"inaccurate. Use dt <= {dt * 0.1 / omega_dt:.3g} s.")
+    if ev_over:
+        warn.append("more than 200 contact events in one step (chattering contact); results "
+                    "near that time are approximate")
+    ratio = 0.0
+    for j in range(1, asm.n_bodies + 1):
+        r = asm.radii[j] if j < asm.n_bodies else math.inf
+        ratio = max(ratio, max_overlap[j] / min(asm.radii[j - 1], r))
+    if ratio > OVERLAP_FAIL:
+        raise SimulationError(
+            f"overlap reached {ratio:.2%} of a bead radius: far outside Hertz contact; the "
+            "impact is too strong or the medium too soft for this model"
+        )
+    if ratio > OVERLAP_WARN:
+        warn.append(f"overlap reached {ratio:.2%} of a bead radius: beyond the small-strain range "
+                    "of Hertz theory")
+    e_in = 0.5 * asm.mass[0] * asm.impact_velocity**2
+    etot = e.sum(axis=1)
+    balance = float(np.max(np.abs(etot - etot[0])) / e_in) if e_in > 0 else 0.0
+    if balance > ENERGY_WARN:
+        warn.append(f"energy balance error {balance:.2e} of the impact energy: under-resolved "
+                    "run; lower dt or accuracy")
+    return RunCheck(balance, omega_dt, omega_dt_springs, tuple(warn))
+
+
 def simulate(
     chain: Chain | None = None,
     medium=None,
@@ -123,158 +285,62 @@ def simulate(
         ``sensor_force`` (time, sensor), ``medium_displacement``, ``medium_force``, the energies and
         ``energy_total``; run statistics and the full configuration in the attributes.
     """
-    chain = Chain.uniform() if chain is None else chain
-    medium = Wall("steel_440c") if medium is None else medium
-    striker = Striker() if striker is None else striker
-    t_end = positive("t_end", t_end, "s")
-    if dt is not None:
-        dt = positive("dt", dt, "s")
-    accuracy = positive("accuracy", accuracy)
-    if accuracy > 0.1:
-        raise ValueError(f"accuracy must be <= 0.1, got {accuracy!r}")
-    if record not in ("all", "sensors"):
-        raise ValueError(f"record must be 'all' or 'sensors', got {record!r}")
-    sensors = tuple(int(s) for s in sensors)
-    for s in sensors:
-        if not 1 <= s <= chain.n_beads:
-            raise ValueError(
-                f"sensor index {s} out of range: sensors are beads 1..{chain.n_beads} "
-                "(1-based from the struck end, striker not counted)"
-            )
-    asm = assemble(chain, medium, striker, gravity=gravity, initial=initial,
-                   precompression=precompression, clip=clip)
-    dt_auto = choose_time_step(asm, accuracy)
-    if dt is None:
-        dt = dt_auto
-    ts = time_scales(asm)
-    if "layer_transit" in ts and dt > ts["layer_transit"]:
-        raise ValueError(
-            f"dt = {dt:.3g} s exceeds the shortest layer transit time {ts['layer_transit']:.3g} s; "
-            f"use dt <= {0.5 * ts['layer_transit']:.3g} s"
-        )
-    if "element_transit" in ts and dt > ts["element_transit"]:
-        raise ValueError(
-            f"dt = {dt:.3g} s exceeds the lumped element transit time "
-            f"{ts['element_transit']:.3g} s (unstable); "
-            f"use dt <= {0.5 * ts['element_transit']:.3g} s"
-        )
-    if output_interval is None:
-        output_interval = min(0.5e-6, t_end / 200)
-    output_interval = positive("output_interval", output_interval, "s")
-    n_out = int(math.floor(t_end / output_interval + 1e-9)) + 1
-    t_out = np.minimum(np.arange(n_out) * output_interval, t_end)
-
-    n = chain.n_beads
-    if record == "all":
-        rec_bodies = np.arange(n + 1)
-        rec_links = np.arange(1, n + 2)
-    else:
-        keep = sorted({0, n, *sensors})
-        rec_bodies = np.array(keep, dtype=np.int64)
-        rec_links = np.array(sorted({n + 1, *sensors, *(s + 1 for s in sensors)}), dtype=np.int64)
-
+    prep = prepare_run(
+        chain, medium, striker=striker, t_end=t_end, dt=dt, accuracy=accuracy,
+        output_interval=output_interval, sensors=sensors, gravity=gravity, initial=initial,
+        precompression=precompression, clip=clip, record=record,
+    )
     compile_s = warm_up()
     t0 = time.perf_counter()
-    u, v, f, top, e, stats, max_overlap = K.integrate(
-        *_kernel_args(asm, dt, t_end, t_out, rec_bodies, rec_links)
-    )
+    u, v, f, top, e, stats, max_overlap = K.integrate(*prep.kernel_args)
     wall_s = time.perf_counter() - t0
+    check = check_run(prep, stats, max_overlap, f, e)
+    for message in check.warnings:
+        warnings.warn(message, UnderResolvedWarning, stacklevel=2)
 
-    steps, events, n_bp, _, status, t_stop, hist_over, ev_over = stats
-    omega_dt, omega_dt_springs = max_omega_dt(asm, max_overlap, dt)
-    if omega_dt_springs > OMEGA_DT_FAIL:
-        raise SimulationError(
-            f"time step too large for the lumped medium: omega*dt reached {omega_dt_springs:.3g} "
-            f"(unstable above 2); use dt <= {dt * 0.5 / omega_dt_springs:.3g} s")
-    if omega_dt_springs > OMEGA_DT_WARN_SPRINGS:
-        warnings.warn(f"lumped medium near its stability limit: omega*dt = {omega_dt_springs:.3g}",
-                      UnderResolvedWarning, stacklevel=2)
-    if status != 0:
-        raise SimulationError(
-            f"non-finite state at t = {t_stop:.6g} s (dt = {dt:.3g} s): the run diverged. "
-            f"Use a smaller dt (automatic choice: {dt_auto:.3g} s) or check the inputs."
-        )
-    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(e))):
-        raise SimulationError(
-            f"non-finite outputs although the run reached t = {t_stop:.6g} s; please report this")
-    if hist_over:
-        raise SimulationError("wave history buffer overflow (too many events in one delay)")
-    if omega_dt > OMEGA_DT_FAIL:
-        raise SimulationError(
-            f"time step too large for the contact stiffness: omega*dt reached {omega_dt:.3g} "
-            f"(Verlet is unstable above 2). Use dt <= {dt * OMEGA_DT_WARN / omega_dt:.3g} s for "
-            f"stability; the automatic step for accuracy {accuracy:g} is {dt_auto:.3g} s."
-        )
-    if omega_dt > OMEGA_DT_WARN:
-        warnings.warn(
-            f"under-resolved contacts: omega*dt reached {omega_dt:.3g}; results are inaccurate. "
-            f"Use dt <= {dt * 0.1 / omega_dt:.3g} s.", UnderResolvedWarning, stacklevel=2)
-    if ev_over:
-        warnings.warn("more than 200 contact events in one step (chattering contact); results "
-                      "near that time are approximate", UnderResolvedWarning, stacklevel=2)
-    radii = asm.radii
-    ratio = 0.0
-    for j in range(1, asm.n_bodies + 1):
-        r = radii[j] if j < asm.n_bodies else math.inf
-        reff = min(radii[j - 1], r)
-        ratio = max(ratio, max_overlap[j] / reff)
-    if ratio > OVERLAP_FAIL:
-        raise SimulationError(
-            f"overlap reached {ratio:.2%} of a bead radius: far outside Hertz contact; the "
-            "impact is too strong or the medium too soft for this model"
-        )
-    if ratio > OVERLAP_WARN:
-        warnings.warn(
-            f"overlap reached {ratio:.2%} of a bead radius: beyond the small-strain range of Hertz "
-            "theory", UnderResolvedWarning, stacklevel=2)
-
-    e_in = 0.5 * asm.mass[0] * asm.impact_velocity**2
-    etot = e.sum(axis=1)
-    balance = float(np.max(np.abs(etot - etot[0])) / e_in) if e_in > 0 else 0.0
-    if balance > ENERGY_WARN:
-        warnings.warn(f"energy balance error {balance:.2e} of the impact energy: under-resolved "
-                      "run; lower dt or accuracy", UnderResolvedWarning, stacklevel=2)
-
+    chain, medium, striker, asm = prep.chain, prep.medium, prep.striker, prep.asm
+    n = chain.n_beads
     config = {
         "chain": chain.to_dict(),
         "striker": striker.to_dict(chain) if n else {
             "velocity_m_per_s": striker.impact_velocity(),
             "material": striker.material.name, "radius_m": striker.radius},
         "medium": medium.to_dict(),
-        "t_end_s": t_end,
-        "dt_s": dt,
-        "accuracy": accuracy,
-        "output_interval_s": output_interval,
-        "sensors": list(sensors),
+        "t_end_s": prep.t_end,
+        "dt_s": prep.dt,
+        "accuracy": prep.accuracy,
+        "output_interval_s": prep.output_interval,
+        "sensors": list(prep.sensors),
         "gravity_m_per_s2": float(asm.fext[0] / asm.mass[0]),
         "initial": initial,
         "precompression_N": precompression,
         "clip": bool(clip),
         "record": record,
     }
+    steps, events, n_bp = stats[0], stats[1], stats[2]
     run_attrs = {
-        "dt_s": dt,
+        "dt_s": prep.dt,
         "steps": int(steps),
         "contact_events": int(events),
         "delay_breakpoints": int(n_bp),
-        "max_omega_dt": float(omega_dt),
-        "max_omega_dt_medium": float(omega_dt_springs),
+        "max_omega_dt": float(check.omega_dt),
+        "max_omega_dt_medium": float(check.omega_dt_medium),
         "wall_time_s": wall_s,
         "compile_time_s": compile_s,
-        "energy_balance_error": balance,
+        "energy_balance_error": check.energy_balance_error,
         "impact_velocity_m_per_s": asm.impact_velocity,
-        "impact_energy_J": e_in,
+        "impact_energy_J": 0.5 * asm.mass[0] * asm.impact_velocity**2,
         "static_medium_load_N": asm.static_load,
         "max_medium_overlap_m": float(max_overlap[asm.medium_link]),
         "medium_kind": medium.to_dict()["kind"],
         "striker_mass_kg": float(asm.mass[0]),
         "bead_mass_kg": float(asm.mass[1]) if n else float(asm.mass[0]),
     }
-    ds = build_dataset(
-        t=t_out, bodies=rec_bodies, u=u, v=v, contacts=rec_links, f=f, sensors=sensors, top=top,
-        energies=e, config=config, run_attrs=run_attrs,
+    return build_dataset(
+        t=prep.t_out, bodies=prep.rec_bodies, u=u, v=v, contacts=prep.rec_links, f=f,
+        sensors=prep.sensors, top=top, energies=e, config=config, run_attrs=run_attrs,
     )
-    return ds
 
 
-__all__ = ["SimulationError", "UnderResolvedWarning", "simulate", "warm_up"]
+__all__ = ["PreparedRun", "RunCheck", "SimulationError", "UnderResolvedWarning", "check_run",
+           "prepare_run", "simulate", "warm_up"]

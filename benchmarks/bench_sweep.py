@@ -1,0 +1,152 @@
+"""Sweep throughput: local threads (1, 2 workers), a Dask LocalCluster (2 workers), SciPy loop.
+
+Run ``python benchmarks/bench_sweep.py`` (a 1,000-point sweep per column, a few minutes on two
+cores) or ``--quick`` (200 points, fewer SciPy runs). Everything is measured in this one run, side
+by side, on the paper's problem: 20 beads of 440C on a 440C wall, 1.5 ms, accuracy 1e-4 (automatic
+dt), sensor on bead 7, record "sensors", outputs PSW/SSW time of flight and ratio and wall contact
+time; the axis is the striker velocity (0.2..0.8 m/s), so every point is a different run.
+
+Columns:
+  local 1 / local 2 : ``run_sweep(executor="local", workers=1|2)``, store writes included, kernel
+                      loaded beforehand (compile excluded; it is cached on disk once per machine).
+  dask 2            : ``run_sweep(executor=client)`` on a ``LocalCluster(n_workers=2,
+                      threads_per_worker=1)``, workers warmed up first; cluster start shown apart.
+  python loop       : ``for point: summary(granwave.simulate(...))``: the naive loop.
+  scipy loop        : for each point ``simulate_reference(...)`` (solve_ivp DOP853 on the NumPy
+                      RHS of ``granwave.solver.reference``), then detect_waves and
+                      wall_contact_time; timed on a few points and scaled to the sweep size (said
+                      so in the output). Skipped if the module is missing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shutil
+import tempfile
+import time
+import warnings
+
+import numba
+
+import granwave
+from granwave.analysis import detect_waves, summary, wall_contact_time
+from granwave.solver.batch import warm_up
+from granwave.sweep import SweepSpec, run_sweep
+
+OUTPUTS = ["psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "wall_contact_time_s"]
+
+
+def make_spec(n: int) -> SweepSpec:
+    return SweepSpec.from_dict({
+        "base": {"wall": "steel_440c", "t_end": 1.5e-3, "accuracy": 1e-4},
+        "axes": {"striker.velocity": {"linspace": [0.2, 0.8, n]}},
+        "outputs": OUTPUTS,
+    })
+
+
+def timed_sweep(spec, tmp, name, **kw) -> float:
+    path = os.path.join(tmp, name)
+    shutil.rmtree(path, ignore_errors=True)
+    t0 = time.perf_counter()
+    ds = run_sweep(spec, path, progress=False, **kw)
+    wall = time.perf_counter() - t0
+    assert bool(ds.done.all()) and not bool(ds.failed.any()), name
+    return wall
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="200 points, 3 SciPy runs")
+    ap.add_argument("--points", type=int, default=None, help="sweep size (default 1000)")
+    ap.add_argument("--scipy-points", type=int, default=None,
+                    help="points actually run by the SciPy loop (default 10, quick 3)")
+    ap.add_argument("--scipy-rtol", type=float, default=1e-8)
+    ap.add_argument("--no-dask", action="store_true")
+    args = ap.parse_args()
+    n = args.points or (200 if args.quick else 1000)
+    n_sp = args.scipy_points or (3 if args.quick else 10)
+    spec = make_spec(n)
+
+    print(f"granwave {granwave.__version__}, numba {numba.__version__}, "
+          f"python {platform.python_version()}, {os.cpu_count()} CPUs, "
+          f"load average {os.getloadavg()[0]:.2f}")
+    print(f"problem: 20-bead 440C chain on a 440C wall, 1.5 ms, accuracy 1e-4; {n} points")
+    t0 = time.perf_counter()
+    warm_up()
+    print(f"kernel load (numba cache) {time.perf_counter() - t0:.2f} s")
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        # a short untimed sweep first: imports, zarr, thread pool
+        timed_sweep(make_spec(8), tmp, "warm.zarr", workers=2)
+        w1 = timed_sweep(spec, tmp, "l1.zarr", workers=1)
+        rows.append(("local, 1 worker", w1))
+        w2 = timed_sweep(spec, tmp, "l2.zarr", workers=2)
+        rows.append(("local, 2 workers", w2))
+        wd = None
+        if not args.no_dask:
+            from distributed import Client, LocalCluster
+
+            t0 = time.perf_counter()
+            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                              dashboard_address=None, silence_logs=40) as cluster, \
+                    Client(cluster) as client:
+                client.wait_for_workers(2)
+                client.run(warm_up)
+                start = time.perf_counter() - t0
+                timed_sweep(make_spec(8), tmp, "dwarm.zarr", executor=client)
+                wd = timed_sweep(spec, tmp, "d2.zarr", executor=client)
+            rows.append(("dask LocalCluster, 2 workers", wd))
+        # the naive loop over simulate()
+        m = min(n, 50 if args.quick else 200)
+        t0 = time.perf_counter()
+        for i in range(m):
+            run = spec.run(i * (n // m))
+            summary(granwave.simulate(run.chain, run.medium, striker=run.striker,
+                                      record="sensors", **run.kwargs))
+        wl = (time.perf_counter() - t0) * n / m
+        rows.append((f"python loop over simulate() ({m} run, scaled)", wl))
+        try:
+            from granwave.solver.reference import simulate_reference
+        except ImportError:
+            simulate_reference = None
+        if simulate_reference is None:
+            print("scipy column skipped: granwave.solver.reference is not available")
+        else:
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                for i in range(n_sp):
+                    run = spec.run(i * (n // n_sp))
+                    kw = {k: v for k, v in run.kwargs.items() if k not in ("dt", "accuracy")}
+                    ds = simulate_reference(run.chain, run.medium, striker=run.striker,
+                                            method="DOP853", rtol=args.scipy_rtol,
+                                            record="sensors", **kw)
+                    detect_waves(ds)  # the same outputs as the sweep
+                    wall_contact_time(ds)
+            ws = (time.perf_counter() - t0) * n / n_sp
+            rows.append((f"scipy solve_ivp DOP853 rtol {args.scipy_rtol:g} loop "
+                         f"({n_sp} run, scaled)", ws))
+
+    print()
+    print(f"{'executor':58s} {'wall [s]':>9s} {'sims/s':>9s} {'ms/sim':>8s}")
+    for name, w in rows:
+        print(f"{name:58s} {w:9.2f} {n / w:9.1f} {1e3 * w / n:8.3f}")
+    print()
+    print(f"efficiency of 2 local workers over 1: {w1 / (2 * w2):.0%} "
+          f"(speed-up {w1 / w2:.2f}x)")
+    if wd is not None:
+        print(f"dask overhead per point against local (2 workers each): "
+              f"{1e3 * (wd - w2) / n:+.3f} ms ({wd / w2 - 1:+.0%}); cluster start {start:.1f} s "
+              "(not in the sweep time)")
+    best = min(w for _, w in rows[:3])
+    print(f"best sweep vs python loop over simulate(): {wl / best:.1f}x")
+    if simulate_reference is not None:
+        print(f"best sweep vs scipy loop: {ws / best:.0f}x")
+    print("target of the issue: 5000 sims/s on 2 cores")
+
+
+if __name__ == "__main__":
+    main()

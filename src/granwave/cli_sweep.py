@@ -1,0 +1,115 @@
+"""Command line of sweeps: ``granwave sweep`` and ``granwave sweep-export`` (see docs/sweeps.md)."""
+
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def sweep(
+    spec: Annotated[Path, typer.Argument(help="sweep file (TOML), see docs/sweeps.md")],
+    out: Annotated[Path, typer.Option(help="Zarr store to write (resumed if it exists)")],
+    netcdf: Annotated[Path | None, typer.Option(help="also export the result to netCDF")] = None,
+    plot: Annotated[Path | None, typer.Option(help="draw the sweep's figure (PNG/PDF)")] = None,
+    dask: Annotated[bool, typer.Option("--dask", help="run on an embedded Dask LocalCluster")] = False,
+    scheduler: Annotated[str | None, typer.Option(
+        help="run on an existing Dask cluster, e.g. tcp://HOST:8786")] = None,
+    workers: Annotated[int | None, typer.Option(
+        help="local threads or LocalCluster workers (default: all cores)")] = None,
+    batch_size: Annotated[int | None, typer.Option(
+        help="points per batch / store chunk (default: up to 32)")] = None,
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="delete an existing store")] = False,
+    retry_failed: Annotated[bool, typer.Option(
+        "--retry-failed", help="recompute the points recorded as failed")] = False,
+    progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
+) -> None:
+    """Run a parameter sweep (resumable: run the same command again to finish it)."""
+    from granwave.cli import _fail, run_guarded
+
+    if dask and scheduler:
+        _fail("give --dask or --scheduler, not both")
+    executor = scheduler or ("dask" if dask else "local")
+
+    def go():
+        from granwave.sweep import load_spec, run_sweep, to_netcdf
+
+        s = load_spec(spec)
+        # SIGTERM (e.g. a batch system's time limit) interrupts like Ctrl-C: finished batches stay
+        signal.signal(signal.SIGTERM, _interrupt)
+        try:
+            ds = run_sweep(s, out, executor=executor, workers=workers, batch_size=batch_size,
+                           progress=progress, overwrite=overwrite, retry_failed=retry_failed)
+        except KeyboardInterrupt:
+            from granwave.sweep import open_sweep
+
+            try:
+                n = int(open_sweep(out).done.sum())
+            except Exception:
+                n = 0
+            typer.echo(f"interrupted: {n} of {s.n_points} points are in {out}; run the same "
+                       "command again to compute the rest", err=True)
+            raise typer.Exit(130) from None
+        n_failed = int(ds.failed.sum())
+        typer.echo(f"wrote {out}: {s.n_points} points ({n_failed} failed), dims "
+                   + ", ".join(f"{d}={n}" for d, n in ds.sizes.items()))
+        if n_failed:
+            first = next(e for e in ds.error.values.ravel() if str(e))
+            typer.echo(f"first failure: {first}", err=True)
+        if netcdf is not None:
+            to_netcdf(out, netcdf)
+            typer.echo(f"wrote {netcdf}")
+        if plot is not None:
+            from granwave.sweep.plot import plot_sweep
+
+            plot_sweep(ds, plot)
+            typer.echo(f"wrote {plot}")
+
+    run_guarded(go)
+
+
+def sweep_export(
+    store: Annotated[Path, typer.Argument(help="sweep Zarr store")],
+    netcdf: Annotated[Path | None, typer.Argument(help="netCDF file to write")] = None,
+    plot: Annotated[Path | None, typer.Option(help="draw the sweep's figure (PNG/PDF)")] = None,
+) -> None:
+    """Export a sweep store to netCDF and/or draw its figure."""
+    from granwave.cli import _fail, run_guarded
+
+    if netcdf is None and plot is None:
+        _fail("give a netCDF path and/or --plot")
+    if not store.exists():
+        _fail(f"{store}: no such store")
+
+    def go():
+        from granwave.sweep import open_sweep, to_netcdf
+
+        if netcdf is not None:
+            to_netcdf(store, netcdf)
+            typer.echo(f"wrote {netcdf}")
+        if plot is not None:
+            from granwave.sweep.plot import plot_sweep
+
+            plot_sweep(open_sweep(store), plot)
+            typer.echo(f"wrote {plot}")
+
+    run_guarded(go)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``sweep`` and ``sweep-export`` to the granwave command line."""
+    app.command("sweep")(sweep)
+    app.command("sweep-export")(sweep_export)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    app = typer.Typer(add_completion=False)
+    register(app)
+    sys.exit(app())

@@ -1,0 +1,295 @@
+"""Many runs at once: the compiled kernel over a batch of configurations, on GIL-free threads.
+
+:func:`run_batch` takes a list of :class:`granwave.config.Run` and returns, for each, either the
+scalar metrics of :func:`granwave.analysis.summary` (and optionally the sensor force history) or
+the error that made it fail. The runs are assembled in Python (about 0.1 ms each), then integrated
+together by :func:`_integrate_many`, a ``numba.njit(parallel=True, nogil=True, cache=True)`` loop
+that calls :func:`granwave.solver.kernels.integrate` for each configuration in a ``prange``: one
+process, as many threads as asked, no pickling and no recompilation per batch (the kernel is
+compiled once per machine and then loaded from numba's on-disk cache).
+
+The checks are those of :func:`granwave.solver.simulate.simulate` (same thresholds, same messages):
+a run that :func:`simulate` would reject fails here with the same message; its warnings are kept
+as text. The metrics are computed on the raw arrays (no Dataset) by the same rules as
+:mod:`granwave.analysis`; ``tests/test_sweep.py`` checks that they equal ``summary(simulate(...))``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import os
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numba import njit
+from numba.typed import List as TypedList
+
+from granwave.analysis import contact_interval, find_pulses
+from granwave.solver import kernels as K
+from granwave.solver.simulate import PreparedRun, check_run, prepare_run
+
+#: scalar metrics a batch can return (the numeric keys of :func:`granwave.analysis.summary`)
+SCALAR_METRICS = (
+    "incident_peak_N", "incident_time_s", "psw_peak_N", "psw_tof_s", "psw_ratio", "ssw_peak_N",
+    "ssw_tof_s", "ssw_ratio", "wall_contact_time_s", "max_wall_penetration_m",
+    "max_bead_displacement_m", "max_medium_displacement_m", "energy_balance_error", "dt_s",
+    "steps",
+)
+#: history outputs (arrays over time)
+HISTORY_OUTPUTS = ("sensor_force", "medium_force")
+
+
+# ----------------------------------------------------------------------------------------------
+# the compiled batch loop
+
+
+@njit(nogil=True, cache=True)
+def _integrate_one(args, outs, i):  # pragma: no cover - compiled
+    """Integrate configuration ``args[i]`` into the buffers ``outs[i]`` (releases the GIL)."""
+    u, v, f, top, e, stats, max_overlap = K.integrate(*args[i])
+    ou, of, otop, oe, ostats, oovl = outs[i]
+    ou[:, :] = u
+    of[:, :] = f
+    otop[:, :] = top
+    oe[:, :] = e
+    ostats[:] = stats
+    oovl[:] = max_overlap
+    return 0
+
+
+_KERNEL_LOADED = False
+
+
+def _load_kernel_first() -> None:
+    """Load ``kernels.integrate`` itself before :func:`_integrate_one` is first called.
+
+    The compiled batch function binds its call to ``integrate`` to the copy already loaded in the
+    process, if there is one. Loading it first, always, makes every process (and
+    :func:`granwave.simulate`) run the same machine code, so that results are bitwise equal
+    whichever process computes a point (with ``fastmath`` contraction, two compilations of the
+    same kernel may differ in the last bit).
+    """
+    global _KERNEL_LOADED
+    if not _KERNEL_LOADED:
+        from granwave.solver.simulate import warm_up as _warm_single
+
+        _warm_single()
+        _KERNEL_LOADED = True
+
+
+def _integrate_many(args, outs, threads: int) -> None:
+    """Integrate every configuration of ``args`` on ``threads`` GIL-free threads.
+
+    (A ``prange`` loop over a typed list of tuples silently writes into copies in numba 0.6x, so
+    the threads are plain Python threads, each calling the ``nogil`` kernel on the next index.)
+    """
+    _load_kernel_first()
+    n = len(args)
+    if threads <= 1 or n <= 1:
+        for i in range(n):
+            _integrate_one(args, outs, i)
+        return
+    counter = itertools.count()
+    errors: list[BaseException] = []
+
+    def work():
+        try:
+            while True:
+                i = next(counter)
+                if i >= n:
+                    return
+                _integrate_one(args, outs, i)
+        except BaseException as e:  # pragma: no cover - kernel crash
+            errors.append(e)
+
+    pool = [threading.Thread(target=work, daemon=True) for _ in range(min(threads, n))]
+    for t in pool:
+        t.start()
+    for t in pool:
+        t.join()
+    if errors:
+        raise errors[0]
+
+
+def _tie_cache_to_kernels() -> None:
+    """Make numba's on-disk cache of :func:`_integrate_one` depend on ``kernels.py`` too.
+
+    Numba checks only the source file of the cached function itself, so an edit of
+    ``kernels.py`` alone would otherwise leave a stale copy of the old kernel inlined here. We add
+    a digest of ``kernels.py`` to the cache's source stamp (internal numba API; if it moves, the
+    cache simply keeps numba's default behaviour).
+    """
+    try:
+        digest = hashlib.sha1(Path(K.__file__).read_bytes()).hexdigest()
+        cache = _integrate_one._cache
+        cache_file = cache._cache_file
+        cache_file._source_stamp = (cache_file._source_stamp, digest)
+    except Exception:  # pragma: no cover - numba internals changed
+        pass
+
+
+_tie_cache_to_kernels()
+
+
+def default_threads() -> int:
+    """Cores this process may use (CPU affinity where the OS tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def _normalise(x):
+    if isinstance(x, np.ndarray):
+        return np.ascontiguousarray(x)
+    if isinstance(x, (bool, np.bool_)):
+        return bool(x)
+    if isinstance(x, (int, np.integer)):
+        return int(x)
+    return float(x)
+
+
+# ----------------------------------------------------------------------------------------------
+# one configuration: preparation (the checks of simulate) and the post-processing
+
+
+def prepare(run, record: str = "sensors") -> PreparedRun:
+    """The validation and set-up of :func:`granwave.simulate` for one :class:`Run` (no kernel)."""
+    kw = dict(run.kwargs)
+    kw.setdefault("record", record)
+    return prepare_run(run.chain, run.medium, striker=run.striker, **kw)
+
+
+def metrics(t, sensor_force, medium_force, medium_disp, u_beads, static_load, max_med_overlap,
+            balance, dt, steps) -> dict:
+    """The scalar metrics of :func:`granwave.analysis.summary` from raw arrays (same rules)."""
+    inc, psw, ssw = find_pulses(t, sensor_force)
+    start, end = contact_interval(t, medium_force, static_load)
+    mbd = float(np.abs(u_beads - u_beads[0]).max()) if u_beads.shape[1] else 0.0
+    return {
+        "incident_peak_N": inc.peak,
+        "incident_time_s": inc.time,
+        "psw_peak_N": None if psw is None else psw.peak,
+        "psw_tof_s": None if psw is None else psw.time - inc.time,
+        "psw_ratio": None if psw is None else psw.peak / inc.peak,
+        "ssw_peak_N": None if ssw is None else ssw.peak,
+        "ssw_tof_s": None if ssw is None else ssw.time - inc.time,
+        "ssw_ratio": None if ssw is None else ssw.peak / inc.peak,
+        "wall_contact_time_s": end - start,
+        "max_wall_penetration_m": float(max_med_overlap),
+        "max_bead_displacement_m": mbd,
+        "max_medium_displacement_m": float(np.max(np.abs(medium_disp - medium_disp[0]))),
+        "energy_balance_error": balance,
+        "dt_s": float(dt),
+        "steps": int(steps),
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# the batch
+
+
+@dataclass
+class PointResult:
+    """Outcome of one run of a batch: metrics (or None if it failed), error, warnings, histories."""
+
+    metrics: dict | None
+    error: str | None = None
+    warnings: list[str] = field(default_factory=list)
+    histories: dict[str, np.ndarray] = field(default_factory=dict)
+    t: np.ndarray | None = None
+
+
+def _error_text(e: BaseException) -> str:
+    return f"{type(e).__name__}: {str(e).strip(chr(39) + chr(34))}"
+
+
+def run_batch(
+    runs: Sequence,
+    *,
+    histories: Sequence[str] = (),
+    threads: int | None = None,
+    sensor: int | None = None,
+) -> list[PointResult]:
+    """Integrate ``runs`` (``granwave.config.Run`` objects or exceptions) together.
+
+    An element that is an exception (a point whose options could not be built) comes back as a
+    failed :class:`PointResult` carrying its message, as does a run that fails a check.
+
+    Parameters
+    ----------
+    histories : sequence of {"sensor_force", "medium_force"}
+        Histories to return on top of the metrics (``sensor_force`` of the metrics sensor).
+    threads : int, optional
+        Numba threads for the batch (default: all of numba's, i.e. all cores).
+    sensor : int, optional
+        Sensor the wave metrics use (default: each run's first sensor).
+    """
+    for h in histories:
+        if h not in HISTORY_OUTPUTS:
+            raise ValueError(f"histories: unknown history {h!r}; known: {', '.join(HISTORY_OUTPUTS)}")
+    out: list[PointResult | None] = [None] * len(runs)
+    preps: list[tuple[int, PreparedRun]] = []
+    for i, run in enumerate(runs):
+        if isinstance(run, BaseException):
+            out[i] = PointResult(None, _error_text(run))
+            continue
+        try:
+            preps.append((i, prepare(run)))
+        except Exception as e:  # a bad parameter combination: record it, go on
+            out[i] = PointResult(None, _error_text(e))
+    if preps:
+        args = TypedList()
+        outs = TypedList()
+        for _, p in preps:
+            nout = p.t_out.shape[0]
+            nb = p.asm.n_bodies
+            args.append(tuple(_normalise(x) for x in p.kernel_args))
+            outs.append((np.zeros((nout, p.rec_bodies.shape[0])),
+                         np.zeros((nout, p.rec_links.shape[0])), np.zeros((nout, 2)),
+                         np.zeros((nout, K.N_ENERGY)), np.zeros(8), np.zeros(nb + 1)))
+        n_threads = default_threads() if threads is None else max(1, int(threads))
+        _integrate_many(args, outs, n_threads)
+        for (i, p), buf in zip(preps, outs, strict=True):
+            out[i] = _finish(p, buf, histories, sensor)
+    return out  # type: ignore[return-value]
+
+
+def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
+    u, f, top, e, stats, max_overlap = buf
+    try:
+        check = check_run(p, stats, max_overlap, f, e)
+        balance, warn = check.energy_balance_error, list(check.warnings)
+        if not p.sensors:
+            raise ValueError("the run has no sensor (a chain of 0 beads): no wave metrics")
+        s = p.sensors[0] if sensor is None else int(sensor)
+        if s not in p.sensors:
+            raise ValueError(f"sensor {s} was not recorded; recorded sensors: {list(p.sensors)}")
+        links = {int(c): k for k, c in enumerate(p.rec_links)}
+        sf = 0.5 * (f[:, links[s]] + f[:, links[s + 1]])
+        beads = p.rec_bodies > 0
+        m = metrics(p.t_out, sf, top[:, 1], top[:, 0], u[:, beads], p.asm.static_load,
+                    max_overlap[p.asm.medium_link], balance, p.dt, stats[0])
+    except Exception as e:
+        return PointResult(None, _error_text(e))
+    hist = {}
+    if "sensor_force" in histories:
+        hist["sensor_force"] = sf
+    if "medium_force" in histories:
+        hist["medium_force"] = top[:, 1].copy()
+    return PointResult(m, None, warn, hist, p.t_out)
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the batch kernel."""
+    from granwave.config import build_run
+
+    run_batch([build_run({"beads": 2, "t_end": 2e-5, "sensor": [1]})], threads=1)
+
+
+__all__ = ["HISTORY_OUTPUTS", "SCALAR_METRICS", "PointResult", "metrics", "prepare", "run_batch",
+           "warm_up"]

@@ -1,0 +1,258 @@
+"""Running a sweep: batches of points on local threads or on a Dask cluster, written as they finish.
+
+Executors (same results, bit for bit):
+
+* ``"local"`` (default): a pool of threads in this process, one per core; each computes whole
+  batches with the GIL-free compiled kernel (:mod:`granwave.solver.batch`), and this thread writes
+  each finished batch into the store.
+* ``"dask"``: an embedded ``dask.distributed.LocalCluster`` (one single-threaded worker process
+  per core).
+* ``"tcp://HOST:PORT"`` (or a ``distributed.Client``): an existing Dask cluster, e.g. started by
+  dask-jobqueue on SLURM. Workers need granwave installed; they compute, the client writes.
+
+A worker that dies mid-batch loses nothing: the scheduler reruns its task elsewhere and only the
+client writes the store, region by region, so a point is never duplicated. A point whose run fails
+is recorded (``failed``, ``error``) and the sweep goes on.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import shutil
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from pathlib import Path
+
+import numpy as np
+
+from granwave.solver.batch import default_threads, run_batch
+from granwave.sweep import store as S
+from granwave.sweep.spec import SweepSpec, load_spec
+
+#: target points per batch (per chunk of the store)
+DEFAULT_BATCH = 32
+
+
+@functools.lru_cache(maxsize=8)
+def _spec_from_json(text: str) -> SweepSpec:
+    import json
+
+    d = json.loads(text)
+    d["outputs"] = d.get("outputs")
+    return SweepSpec.from_dict(d, validate=False)
+
+
+def compute_points(spec_json: str, points, threads: int = 1) -> dict:
+    """Run the sweep points ``points`` (flat indices) of the sweep ``spec_json``.
+
+    Returns plain arrays (what a Dask worker sends back): one float array per scalar output (NaN
+    where absent or failed), ``failed`` (bool), ``error`` and ``warning`` (lists of str), and one
+    (n, time) array per history. Never raises for a failing point.
+    """
+    spec = _spec_from_json(spec_json)
+    runs = []
+    for p in points:
+        try:
+            runs.append(spec.run(int(p)))
+        except Exception as e:  # a bad combination of parameters: recorded as failed
+            runs.append(e)
+    res = run_batch(runs, histories=spec.histories, threads=threads, sensor=spec.sensor)
+    n = len(points)
+    out: dict = {name: np.full(n, np.nan) for name in spec.outputs}
+    out["failed"] = np.zeros(n, bool)
+    out["error"] = [""] * n
+    out["warning"] = [""] * n
+    nt = None
+    for k, r in enumerate(res):
+        if r.metrics is None:
+            out["failed"][k] = True
+            out["error"][k] = r.error or "failed"
+            continue
+        for name in spec.outputs:
+            v = r.metrics[name]
+            out[name][k] = math.nan if v is None else float(v)
+        out["warning"][k] = "; ".join(r.warnings)
+        if r.t is not None:
+            nt = r.t.size
+    for name in spec.histories:
+        if nt is None:
+            nt = _time_axis(spec).size
+        h = np.full((n, nt), np.nan)
+        for k, r in enumerate(res):
+            if r.metrics is not None:
+                h[k] = r.histories[name]
+        out[name] = h
+    return out
+
+
+def _time_axis(spec: SweepSpec) -> np.ndarray:
+    from granwave.solver.batch import prepare
+
+    return prepare(spec.run(0)).t_out
+
+
+def _dask_task(spec_json: str, points) -> dict:
+    """The task a Dask worker runs: one batch on one thread (the worker's slot)."""
+    return compute_points(spec_json, points, threads=1)
+
+
+class _LocalPool:
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="granwave-sweep")
+
+    def submit(self, spec_json, points, key):
+        return self.pool.submit(compute_points, spec_json, points, 1)
+
+    def as_completed(self, futures):
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            yield from done
+
+    def close(self, cancel: bool = False):
+        self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+
+
+class _DaskPool:
+    def __init__(self, client, owned=()):
+        self.client = client
+        self.owned = owned  # (client, cluster) we started and must close
+
+    def submit(self, spec_json, points, key):
+        return self.client.submit(_dask_task, spec_json, points, key=key, pure=False, retries=2)
+
+    def as_completed(self, futures):
+        from distributed import as_completed
+
+        yield from as_completed(futures)
+
+    def close(self, cancel: bool = False):
+        for obj in self.owned:
+            try:
+                obj.close()
+            except Exception:  # pragma: no cover - shutting down anyway
+                pass
+
+
+def _executor(executor, workers):
+    if hasattr(executor, "submit") and hasattr(executor, "scheduler"):  # a distributed.Client
+        return _DaskPool(executor)
+    if executor in (None, "local"):
+        return _LocalPool(workers or default_threads())
+    if executor == "dask":
+        from distributed import Client, LocalCluster
+
+        cluster = LocalCluster(n_workers=workers or default_threads(), threads_per_worker=1,
+                               processes=True, dashboard_address=None, silence_logs=40)
+        client = Client(cluster)
+        return _DaskPool(client, owned=(client, cluster))
+    if isinstance(executor, str) and "://" in executor:
+        from distributed import Client
+
+        try:
+            client = Client(executor, timeout="20s")
+        except OSError as e:
+            raise ValueError(f"scheduler {executor}: cannot connect ({e})") from None
+        return _DaskPool(client, owned=(client,))
+    raise ValueError(f"executor must be 'local', 'dask', a scheduler address tcp://HOST:PORT or a "
+                     f"distributed.Client, got {executor!r}")
+
+
+def run_sweep(
+    spec,
+    out: str | Path,
+    *,
+    executor="local",
+    workers: int | None = None,
+    batch_size: int | None = None,
+    progress: bool = True,
+    overwrite: bool = False,
+    retry_failed: bool = False,
+    on_batch: Callable[[int, int], None] | None = None,
+):
+    """Run (or resume) a sweep into the Zarr store ``out``; returns the opened Dataset.
+
+    Parameters
+    ----------
+    spec : SweepSpec, dict or path of a TOML file
+    out : path of the Zarr store. If it exists and holds the same sweep, only the missing points
+        are computed; if it holds another sweep, ValueError (unless ``overwrite``).
+    executor : "local", "dask", "tcp://HOST:PORT" or a ``distributed.Client``
+    workers : local threads or LocalCluster workers (default: all cores)
+    batch_size : points per batch (= per store chunk); fixed when the store is created
+    retry_failed : also recompute the points recorded as failed
+    on_batch : called as ``on_batch(points_done, points_total)`` after each written batch
+    """
+    spec = load_spec(spec)
+    out = Path(out)
+    if overwrite and out.exists():
+        shutil.rmtree(out)
+    if out.exists():
+        group = S.open_existing(out, spec)
+    else:
+        pool_size = workers or default_threads()
+        target = batch_size or spec.batch_size or max(
+            1, min(DEFAULT_BATCH, math.ceil(spec.n_points / (4 * pool_size))))
+        chunks = S.chunk_shape(spec.shape, target)
+        first = spec.run(0)
+        from granwave.solver.batch import prepare
+
+        t = prepare(first).t_out if spec.histories else None
+        sensor = spec.sensor or first.kwargs["sensors"][0]
+        S.create(out, spec, chunks, t, sensor)
+        import zarr
+
+        group = zarr.open_group(str(out), mode="r+")
+    writer = S.Writer(group, spec)
+    chunks = S.store_chunks(group)
+    done = writer.done()
+    if retry_failed:
+        done &= ~writer.failed()
+    todo = []
+    for b, region in enumerate(S.blocks(spec.shape, chunks)):
+        if not done[region].all():
+            todo.append((b, region))
+    total = spec.n_points
+    n_done = int(done.sum())
+    if todo:
+        _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, on_batch)
+    return S.open_sweep(out)
+
+
+def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, on_batch):
+    from tqdm.auto import tqdm
+
+    if executor in (None, "local"):
+        from granwave.solver.batch import warm_up
+
+        warm_up()  # compile / load the kernel once, before the threads start
+    pool = _executor(executor, workers)
+    spec_json = spec.to_json()
+    bar = tqdm(total=total, initial=n_done, unit="sim", disable=not progress, smoothing=0.1,
+               dynamic_ncols=True, file=sys.stderr, desc="sweep")
+    futures = {}
+    ok = False
+    try:
+        for b, region in todo:
+            pts = S.region_points(spec.shape, region)
+            key = f"granwave-sweep-{spec.config_hash[:12]}-{b}-{time.monotonic_ns()}"
+            futures[pool.submit(spec_json, pts.tolist(), key)] = region
+        for fut in pool.as_completed(list(futures)):
+            region = futures.pop(fut)
+            res = fut.result()
+            writer.write(region, res)
+            n = int(np.prod([r.stop - r.start for r in region]))
+            n_done += n
+            bar.update(n)
+            if on_batch is not None:
+                on_batch(n_done, total)
+        ok = True
+    finally:
+        bar.close()
+        for fut in futures:
+            fut.cancel()
+        pool.close(cancel=not ok)

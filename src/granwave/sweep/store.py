@@ -1,0 +1,229 @@
+"""The sweep's Zarr store: created whole up front, filled batch by batch, resumable.
+
+Layout: one dimension per axis (``combine = "zip"``: one dimension ``point``), every output as a
+variable over them (NaN where a metric is absent or the point failed), ``done`` / ``failed``
+booleans, ``error`` and ``warning`` strings, and the histories over an extra ``time`` dimension.
+The store's chunks are the batches: a batch is one chunk-aligned block, so no two writers ever touch
+the same chunk, and a batch is written data first and ``done`` last (each chunk file is replaced
+atomically by Zarr), so a killed process leaves at worst a batch that is recomputed. The canonical
+sweep description and its SHA-256 are in the attributes; a different sweep is refused.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import warnings
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from granwave._version import __version__
+from granwave.results import CITATION
+from granwave.sweep.spec import SweepSpec
+
+ATTR_HASH = "granwave_sweep_hash"
+ATTR_SPEC = "granwave_sweep"
+
+OUTPUT_META = {
+    "incident_peak_N": ("N", "incident wave peak force at the sensor"),
+    "incident_time_s": ("s", "incident wave peak time"),
+    "psw_peak_N": ("N", "primary reflected solitary wave peak force"),
+    "psw_tof_s": ("s", "time of flight of the primary reflected solitary wave"),
+    "psw_ratio": ("1", "PSW amplitude / incident amplitude"),
+    "ssw_peak_N": ("N", "secondary reflected solitary wave peak force"),
+    "ssw_tof_s": ("s", "time of flight of the secondary reflected solitary wave"),
+    "ssw_ratio": ("1", "SSW amplitude / incident amplitude"),
+    "wall_contact_time_s": ("s", "duration of the first dynamic contact with the medium"),
+    "max_wall_penetration_m": ("m", "largest overlap of the last bead and the medium"),
+    "max_bead_displacement_m": ("m", "largest displacement of a recorded bead"),
+    "max_medium_displacement_m": ("m", "largest displacement of the medium top"),
+    "energy_balance_error": ("1", "energy balance error / impact energy"),
+    "dt_s": ("s", "time step"),
+    "steps": ("1", "number of time steps"),
+    "sensor_force": ("N", "sensor force history"),
+    "medium_force": ("N", "force of the last bead on the medium"),
+}
+
+
+def chunk_shape(shape: tuple[int, ...], batch: int) -> tuple[int, ...]:
+    """Chunks of about ``batch`` points, whole along the trailing axes (so a block is contiguous
+    in the flat C-order point index)."""
+    chunks = [1] * len(shape)
+    prod = 1
+    for k in range(len(shape) - 1, -1, -1):
+        if prod * shape[k] <= batch:
+            chunks[k] = shape[k]
+            prod *= shape[k]
+        else:
+            chunks[k] = max(1, batch // prod)
+            break
+    return tuple(chunks)
+
+
+def blocks(shape: tuple[int, ...], chunks: tuple[int, ...]) -> list[tuple[slice, ...]]:
+    """The chunk-aligned regions of the grid, in C order."""
+    ranges = [range(0, n, c) for n, c in zip(shape, chunks, strict=True)]
+    return [tuple(slice(s, min(s + c, n)) for s, c, n in zip(starts, chunks, shape, strict=True))
+            for starts in itertools.product(*ranges)]
+
+
+def region_points(shape: tuple[int, ...], region: tuple[slice, ...]) -> np.ndarray:
+    """Flat (C order) indices of the points of ``region``."""
+    grids = np.meshgrid(*[np.arange(r.start, r.stop) for r in region], indexing="ij")
+    return np.ravel_multi_index(tuple(g.ravel() for g in grids), shape)
+
+
+def _coords(spec: SweepSpec) -> dict:
+    coords = {}
+    for a in spec.axes:
+        vals = np.array(a.values, dtype=object if a.kind == "str" else None)
+        if a.kind == "str":
+            vals = vals.astype(str)
+        attrs = {"path": a.path, "long_name": a.description, "spacing": a.spacing}
+        if a.unit:
+            attrs["units"] = a.unit
+        if spec.combine == "zip":
+            coords[a.name] = xr.Variable(("point",), vals, attrs=attrs)
+        else:
+            coords[a.name] = xr.Variable((a.name,), vals, attrs=attrs)
+    if spec.combine == "zip":
+        coords["point"] = xr.Variable(("point",), np.arange(spec.n_points),
+                                      attrs={"long_name": "sweep point (zipped axes)"})
+    return coords
+
+
+def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray | None,
+           sensor: int) -> None:
+    """Write the empty store: coordinates, metadata and fill values only (no data chunks)."""
+    import dask.array as da
+
+    dims, shape = spec.dims, spec.shape
+    data = {}
+    enc = {}
+    for name in spec.outputs:
+        units, long_name = OUTPUT_META[name]
+        data[name] = xr.Variable(dims, da.full(shape, np.nan, chunks=chunks),
+                                 attrs={"units": units, "long_name": long_name})
+    for name in spec.histories:
+        units, long_name = OUTPUT_META[name]
+        data[name] = xr.Variable((*dims, "time"),
+                                 da.full((*shape, t.size), np.nan, chunks=(*chunks, t.size)),
+                                 attrs={"units": units, "long_name": long_name})
+    data["failed"] = xr.Variable(dims, np.zeros(shape, bool),
+                                 attrs={"long_name": "the point's run failed (see error)"})
+    data["error"] = xr.Variable(dims, np.full(shape, "", dtype=object),
+                                attrs={"long_name": "why the point failed (empty if it did not)"})
+    data["warning"] = xr.Variable(dims, np.full(shape, "", dtype=object),
+                                  attrs={"long_name": "warnings of the point's run"})
+    data["done"] = xr.Variable(dims, np.zeros(shape, bool),
+                               attrs={"long_name": "the point has been computed"})
+    for name in ("failed", "error", "warning", "done"):
+        enc[name] = {"chunks": chunks}
+    coords = _coords(spec)
+    if spec.histories:
+        coords["time"] = xr.Variable(("time",), t, attrs={"units": "s",
+                                                          "long_name": "time since the impact"})
+    ds = xr.Dataset(data, coords=coords)
+    ds.attrs = {
+        "title": spec.title or "granwave parameter sweep",
+        "granwave_version": __version__,
+        "citation": CITATION,
+        "combine": spec.combine,
+        "axes": json.dumps([a.path for a in spec.axes]),
+        "sensor": int(sensor),
+        ATTR_SPEC: spec.to_json(),
+        ATTR_HASH: spec.config_hash,
+    }
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds.to_zarr(path, mode="w-", compute=False, encoding=enc, consolidated=False)
+
+
+def _diff(old: dict, new: dict, prefix: str = "") -> list[str]:
+    out = []
+    for k in sorted(set(old) | set(new), key=str):
+        a, b = old.get(k, "<unset>"), new.get(k, "<unset>")
+        key = f"{prefix}{k}"
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _diff(a, b, key + ".")
+        elif a != b:
+            out.append(f"{key}: {json.dumps(a)} in the store, {json.dumps(b)} now")
+    return out
+
+
+def open_existing(path: Path, spec: SweepSpec):
+    """The zarr group of an existing store of the same sweep; ValueError if it is another."""
+    import zarr
+
+    try:
+        group = zarr.open_group(str(path), mode="r+")
+    except Exception as e:
+        raise ValueError(f"{path} exists but is not a readable Zarr store ({e})") from None
+    attrs = dict(group.attrs)
+    if ATTR_HASH not in attrs:
+        raise ValueError(f"{path} exists and is not a granwave sweep store; choose another --out")
+    if attrs[ATTR_HASH] != spec.config_hash:
+        diffs = _diff(json.loads(attrs[ATTR_SPEC]), spec.to_dict())
+        raise ValueError(
+            f"{path} holds a different sweep (config hash {attrs[ATTR_HASH][:12]}, this one "
+            f"{spec.config_hash[:12]}): " + "; ".join(diffs[:8])
+            + ("; ..." if len(diffs) > 8 else "")
+            + ". Refusing to mix them: use another --out, or --overwrite to start again."
+        )
+    return group
+
+
+def store_chunks(group) -> tuple[int, ...]:
+    return tuple(group["done"].chunks)
+
+
+class Writer:
+    """Writes finished batches into their regions (data first, ``done`` last)."""
+
+    def __init__(self, group, spec: SweepSpec):
+        self.group = group
+        self.spec = spec
+        self.arrays = {n: group[n] for n in (*spec.outputs, *spec.histories, "failed", "error",
+                                             "warning", "done")}
+
+    def write(self, region: tuple[slice, ...], res: dict) -> None:
+        bshape = tuple(r.stop - r.start for r in region)
+        for name in (*self.spec.outputs, "failed", "error", "warning"):
+            val = res[name]
+            if name in ("error", "warning"):
+                val = np.array(val, dtype=object)
+            self.arrays[name][region] = np.asarray(val).reshape(bshape)
+        for name in self.spec.histories:
+            h = res[name]
+            self.arrays[name][(*region, slice(None))] = h.reshape((*bshape, h.shape[-1]))
+        self.arrays["done"][region] = np.ones(bshape, bool)
+
+    def done(self) -> np.ndarray:
+        return np.asarray(self.arrays["done"][...], dtype=bool)
+
+    def failed(self) -> np.ndarray:
+        return np.asarray(self.arrays["failed"][...], dtype=bool)
+
+
+def open_sweep(path: str | Path) -> xr.Dataset:
+    """Open a sweep store as an xarray Dataset (lazily)."""
+    return xr.open_zarr(str(path), consolidated=False)
+
+
+def to_netcdf(store: str | Path, path: str | Path) -> Path:
+    """Export a sweep store to netCDF (h5netcdf); strings become variable-length strings."""
+    ds = open_sweep(store).load()
+    for name, var in list(ds.variables.items()):
+        if var.dtype.kind in ("T", "U", "O"):
+            ds[name] = var.copy(data=np.asarray(var.values, dtype=object))
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ds.to_netcdf(path, engine="h5netcdf")
+    return path
+
+
+def _nan(x):
+    return math.nan if x is None else float(x)

@@ -1,0 +1,324 @@
+"""Sweeps: spec parsing and parameter paths, batch kernel against simulate, store, resume, Dask."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from granwave.analysis import summary
+from granwave.solver.batch import SCALAR_METRICS, run_batch
+from granwave.solver.simulate import simulate
+from granwave.sweep import SweepSpec, apply_point, open_sweep, run_sweep
+
+T = 0.8e-3  # short records keep the file fast
+OUTS = ["psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "wall_contact_time_s"]
+
+
+def spec_dict(**axes):
+    return {"base": {"t_end": T}, "axes": axes, "outputs": OUTS}
+
+
+# ---------------------------------------------------------------------------------------------
+# parameter paths
+
+
+def test_dotted_paths_reach_the_models():
+    base = {"t_end": T}
+    assert apply_point(base, {"chain.beads": 12}).chain.n_beads == 12
+    assert apply_point(base, {"chain.damping": 1.5}).chain.damping.coefficient == 1.5
+    assert apply_point(base, {"medium.damping": 3.0}).medium.damping.coefficient == 3.0
+    assert apply_point(base, {"bead_radius": 3e-3}).chain.radii[0] == 3e-3
+    w = apply_point({"wall": "ptfe"}, {"medium.youngs_modulus": 5e9}).medium
+    assert w.material.youngs_modulus == 5e9 and w.material.density == pytest.approx(2150, rel=0.1)
+    rod = apply_point({"rod": "steel_440c", "length": 0.1}, {"medium.length": 0.2}).medium
+    assert rod.length == 0.2
+    stack = apply_point({"layers": "steel_440c:6.35e-3,ptfe:25.4e-3"},
+                        {"medium.layers[1].length": 0.05,
+                         "medium.layers[1].youngs_modulus": 2e9}).medium
+    assert stack.layers[1].length == 0.05 and stack.layers[0].length == 6.35e-3
+    assert stack.layers[1].material.youngs_modulus == 2e9
+    s = apply_point({"drop_height": 0.02}, {"striker.velocity": 0.5}).striker
+    assert s.velocity == 0.5 and s.drop_height is None  # an axis replaces the base's other one
+    assert apply_point({}, {"striker.drop_height": 0.02}).striker.drop_height == 0.02
+    assert apply_point({"wall": "ptfe"}, {"medium.material": "steel_440c"}).medium.material.name \
+        == "steel_440c"
+
+
+def test_value_generators():
+    spec = SweepSpec.from_dict(spec_dict(**{"medium.youngs_modulus": {"logspace": [9, 11, 3]},
+                                            "striker.velocity": {"linspace": [0.3, 0.5, 2]}}))
+    assert spec.axes[0].values == (1e9, 1e10, 1e11)
+    assert spec.axes[1].values == (0.3, 0.5)
+    assert spec.shape == (3, 2) and spec.n_points == 6
+    assert spec.assignment(5) == {"medium.youngs_modulus": 1e11, "striker.velocity": 0.5}
+    z = SweepSpec.from_dict({**spec_dict(**{"chain.beads": [10, 15],
+                                            "striker.velocity": ["0.3", 0.4]}),
+                             "combine": "zip"})
+    assert z.shape == (2,) and z.dims == ("point",)
+    assert z.assignment(1) == {"chain.beads": 15, "striker.velocity": 0.4}
+
+
+@pytest.mark.parametrize("axes, extra, match", [
+    ({"medium.youngs_moduls": [1e9]}, {}, r'axes\."medium\.youngs_moduls".*did you mean'),
+    ({"striker.velocity": []}, {}, r'axes\."striker\.velocity": empty axis'),
+    ({"medium.youngs_modulus": [1e9, -2e9]}, {},
+     r'axes\."medium\.youngs_modulus"\[1\] = -2000000000\.0: .*youngs_modulus must be > 0'),
+    ({"striker.velocity": [0.3, 0.4], "chain.beads": [10, 12, 14]}, {"combine": "zip"},
+     r'combine = "zip" needs axes of equal length.*"striker\.velocity" \(2\).*"chain\.beads" \(3\)'),
+    ({"striker.velocity": {"linspace": [0.3, 0.5, 0]}}, {},
+     r'axes\."striker\.velocity"\.linspace\[2\]'),
+    ({"medium.length": [0.1]}, {}, r'axes\."medium\.length": applies to a rod'),
+    ({"medium.layers[3].length": [0.1]}, {"base": {"layers": "steel_440c:6.35e-3"}},
+     r'axes\."medium\.layers\[3\]\.length": base\.layers has 1 layer'),
+    ({"chain.beads": [20, 2.5]}, {}, r'axes\."chain\.beads"\[1\]: expected an integer'),
+    ({"striker.velocity": [0.3]}, {"outputs": ["psw_tof"]}, r"outputs\[0\]: unknown output"),
+    ({"striker.velocity": [0.3]}, {"base": {"wal": "ptfe"}}, r"base: unknown option.*wall"),
+    ({"striker.velocity": [0.3]}, {"combine": "outer"}, r"combine must be one of"),
+])
+def test_bad_sweep_files_name_the_key(tmp_path, axes, extra, match):
+    d = {**spec_dict(**axes), **extra}
+    if "base" in extra:
+        d["base"] = {"t_end": T, **extra["base"]}
+    with pytest.raises(ValueError, match=match):
+        SweepSpec.from_dict(d)
+
+
+def test_bad_sweep_file_on_the_command_line_writes_nothing(tmp_path):
+    from typer.testing import CliRunner
+
+    from granwave.cli import app
+
+    f = tmp_path / "bad.toml"
+    f.write_text('[axes]\n"medium.youngs_modulus" = [1e9, -1e9]\n')
+    out = tmp_path / "r.zarr"
+    res = CliRunner().invoke(app, ["sweep", str(f), "--out", str(out), "--no-progress"])
+    assert res.exit_code == 2
+    assert 'axes."medium.youngs_modulus"[1]' in res.output and "must be > 0" in res.output
+    assert not out.exists()
+
+
+# ---------------------------------------------------------------------------------------------
+# the batch kernel
+
+
+@pytest.mark.parametrize("options", [
+    {"t_end": T},
+    {"t_end": 1.2e-3, "wall": "ptfe", "velocity": 0.3},  # SSW present
+    {"t_end": T, "rod": "steel_440c", "length": 0.05},
+    {"t_end": T, "layers": "steel_440c:6.35e-3,ptfe:25.4e-3", "sensor": [5, 7]},
+    {"t_end": T, "beads": 10, "sensor": [3], "no_damping": True, "gravity": False},
+])
+def test_batch_metrics_equal_summary_of_simulate(options):
+    from granwave.config import build_run
+
+    run = build_run(options)
+    ds = simulate(run.chain, run.medium, striker=run.striker, record="sensors", **run.kwargs)
+    want = summary(ds)
+    (got,) = run_batch([run], histories=("sensor_force",))
+    assert got.error is None and got.warnings == []
+    for k in SCALAR_METRICS:
+        if want[k] is None:
+            assert got.metrics[k] is None, k
+        else:
+            assert got.metrics[k] == pytest.approx(want[k], rel=1e-12, abs=0), k
+    np.testing.assert_allclose(got.histories["sensor_force"],
+                               ds.sensor_force.isel(sensor=0).values, rtol=1e-13)
+
+
+def test_batch_failures_carry_the_message_of_simulate():
+    from granwave.config import build_run
+    from granwave.solver.simulate import SimulationError
+
+    run = build_run({"t_end": T, "dt": 2e-5})
+    with pytest.raises(SimulationError) as e:
+        simulate(run.chain, run.medium, striker=run.striker, record="sensors", **run.kwargs)
+    (got,) = run_batch([run, ValueError("bad combination")])[:1]
+    assert got.metrics is None and got.error == f"SimulationError: {e.value}"
+    assert run_batch([ValueError("bad combination")])[0].error == "ValueError: bad combination"
+
+
+def test_batch_threads_give_identical_results():
+    from granwave.config import build_run
+
+    runs = [build_run({"t_end": T, "velocity": v}) for v in (0.2, 0.3, 0.4, 0.5)]
+    a = run_batch(runs, threads=1)
+    b = run_batch(runs, threads=2)
+    assert [r.metrics for r in a] == [r.metrics for r in b]
+
+
+# ---------------------------------------------------------------------------------------------
+# sweeps, the store, failures
+
+
+def _sweep(tmp_path, name="r.zarr", **kw):
+    spec = {"base": {"t_end": T, "wall": "ptfe"}, "outputs": OUTS + ["sensor_force"],
+            "axes": {"medium.youngs_modulus": {"logspace": [9, 11, 4]},
+                     "striker.velocity": [0.3, 0.45, 0.6]}}
+    return spec, run_sweep(spec, tmp_path / name, progress=False, **kw).load()
+
+
+def test_local_sweep_matches_single_runs(tmp_path):
+    spec, ds = _sweep(tmp_path, batch_size=4)
+    assert ds.sizes == {"medium_youngs_modulus": 4, "striker_velocity": 3, "time": 1601}
+    assert ds.done.all() and not ds.failed.any()
+    assert ds.medium_youngs_modulus.attrs["path"] == "medium.youngs_modulus"
+    s = SweepSpec.from_dict(spec)
+    run = s.run(7)  # (2, 1)
+    want = summary(simulate(run.chain, run.medium, striker=run.striker, record="sensors",
+                            **run.kwargs))
+    pt = ds.isel(medium_youngs_modulus=2, striker_velocity=1)
+    assert float(pt.psw_tof_s) == pytest.approx(want["psw_tof_s"], rel=1e-12)
+    assert np.isnan(pt.ssw_tof_s) == (want["ssw_tof_s"] is None)
+    # the store's chunks are the batches
+    assert open_sweep(tmp_path / "r.zarr").psw_tof_s.data.chunksize == (1, 3)
+
+
+def test_failed_points_are_recorded_and_the_sweep_goes_on(tmp_path):
+    spec = {"base": {"t_end": T}, "outputs": ["psw_tof_s"],
+            "axes": {"dt": [1e-7, 2e-5, 1.5e-7]}}
+    ds = run_sweep(spec, tmp_path / "f.zarr", progress=False).load()
+    assert ds.done.all()
+    assert ds.failed.values.tolist() == [False, True, False]
+    assert "SimulationError" in str(ds.error.values[1]) and str(ds.error.values[0]) == ""
+    assert np.isnan(ds.psw_tof_s.values[1]) and np.isfinite(ds.psw_tof_s.values[[0, 2]]).all()
+
+
+def test_changed_config_is_refused(tmp_path):
+    spec, ds = _sweep(tmp_path, batch_size=6)
+    spec["base"]["wall"] = "steel_440c"
+    with pytest.raises(ValueError, match=r"different sweep.*base\.wall: \"ptfe\" in the store, "
+                                         r"\"steel_440c\" now.*Refusing to mix"):
+        run_sweep(spec, tmp_path / "r.zarr", progress=False)
+    xr.testing.assert_identical(open_sweep(tmp_path / "r.zarr").load(), ds)  # untouched
+    # the same sweep again: nothing to compute, same result
+    spec["base"]["wall"] = "ptfe"
+    xr.testing.assert_identical(run_sweep(spec, tmp_path / "r.zarr", progress=False).load(), ds)
+
+
+def test_netcdf_export_and_plots(tmp_path):
+    from granwave.sweep import to_netcdf
+    from granwave.sweep.plot import plot_sweep
+
+    spec, ds = _sweep(tmp_path, batch_size=6)
+    nc = to_netcdf(tmp_path / "r.zarr", tmp_path / "r.nc")
+    back = xr.open_dataset(nc, engine="h5netcdf").load()
+    np.testing.assert_array_equal(back.psw_tof_s.values, ds.psw_tof_s.values)
+    assert plot_sweep(open_sweep(tmp_path / "r.zarr"), tmp_path / "map.png").stat().st_size > 0
+    one = run_sweep({"base": {"t_end": T}, "outputs": ["psw_tof_s"],
+                     "axes": {"chain.beads": [12, 16]}}, tmp_path / "one.zarr", progress=False)
+    assert plot_sweep(one, tmp_path / "line.png").stat().st_size > 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Dask
+
+
+def test_dask_cluster_equals_local(tmp_path):
+    from distributed import Client, LocalCluster
+
+    _, local = _sweep(tmp_path, "local.zarr", batch_size=3)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                      dashboard_address=None, protocol="tcp", host="127.0.0.1") as cluster, \
+            Client(cluster) as c:
+        _, remote = _sweep(tmp_path, "dask.zarr", batch_size=3, executor=c)
+    xr.testing.assert_identical(local, remote)
+
+
+@pytest.mark.slow
+def test_killed_worker_loses_and_duplicates_nothing(tmp_path):
+    from distributed import Client, LocalCluster
+
+    spec = {"base": {"t_end": T, "accuracy": 2e-6}, "outputs": OUTS,
+            "axes": {"striker.velocity": {"linspace": [0.2, 0.6, 16]}}}
+    want = run_sweep(spec, tmp_path / "local.zarr", progress=False, batch_size=2).load()
+    killed = []
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None, protocol="tcp", host="127.0.0.1") as cluster, \
+            Client(cluster) as c:
+        c.wait_for_workers(2)
+        pids = c.run(os.getpid)
+
+        def kill_one(done, total):
+            if not killed:
+                victim = sorted(pids.values())[0]
+                os.kill(victim, signal.SIGKILL)
+                killed.append(victim)
+
+        got = run_sweep(spec, tmp_path / "dask.zarr", progress=False, batch_size=2, executor=c,
+                        on_batch=kill_one).load()
+        assert killed and killed[0] not in c.run(os.getpid).values()
+    assert got.done.all() and int(got.done.sum()) == 16
+    xr.testing.assert_identical(want, got)
+
+
+# ---------------------------------------------------------------------------------------------
+# interrupt and resume (the command line in a subprocess)
+
+SWEEP_TOML = """
+combine = "product"
+outputs = ["psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "sensor_force"]
+[base]
+wall = "ptfe"
+t_end = 0.8e-3
+accuracy = 4e-6
+[axes]
+"medium.youngs_modulus" = { logspace = [9.0, 11.0, 8] }
+"striker.velocity" = [0.3, 0.6]
+"""
+
+
+def _cli(args, **kw):
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    return subprocess.Popen([sys.executable, "-m", "granwave.cli", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def _done(store: Path) -> int:
+    import zarr
+
+    try:
+        return int(np.asarray(zarr.open_group(str(store), mode="r")["done"][...]).sum())
+    except Exception:
+        return 0
+
+
+def _interrupt_when(proc, store, n, sig):
+    t0 = time.monotonic()
+    while _done(store) < n:
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < 60
+        time.sleep(0.02)
+    proc.send_signal(sig)
+    return proc.wait(30)
+
+
+def test_interrupt_and_resume_gives_the_uninterrupted_result(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(SWEEP_TOML)
+    store = tmp_path / "r.zarr"
+    args = ["sweep", str(f), "--out", str(store), "--workers", "1", "--batch-size", "1",
+            "--no-progress"]
+    rc = _interrupt_when(_cli(args), store, 3, signal.SIGKILL)
+    assert rc == -signal.SIGKILL
+    n1 = _done(store)
+    assert 3 <= n1 < 16
+    p = _cli(args)
+    rc = _interrupt_when(p, store, n1 + 2, signal.SIGINT)
+    assert rc == 130, p.communicate()
+    assert "run the same command again" in p.stderr.read()
+    n2 = _done(store)
+    assert n1 < n2 < 16
+    p = _cli(args)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert "wrote" in out
+    ref = run_sweep(SweepSpec.from_toml(f), tmp_path / "ref.zarr", progress=False, batch_size=1)
+    xr.testing.assert_identical(open_sweep(store).load(), ref.load())
