@@ -145,9 +145,10 @@ def materials(as_json: Annotated[bool, typer.Option("--json")] = False) -> None:
 
 def _register_commands() -> None:
     """Add the commands that live in their own modules (sweeps, paper reproduction)."""
-    from granwave import cli_sweep
+    from granwave import cli_reproduce, cli_sweep
 
     cli_sweep.register(app)
+    cli_reproduce.register(app)
 
 
 _register_commands()

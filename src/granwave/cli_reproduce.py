@@ -1,0 +1,278 @@
+"""Command line: ``granwave reproduce``, ``granwave theory``, ``granwave calibrate``.
+
+:func:`register` adds the commands to the typer app of :mod:`granwave.cli` (one line at the end of
+that module). Like the rest of the command line they are thin shells over the public API:
+:func:`granwave.studies.reproduce.reproduce`, :func:`granwave.theory.predict` and
+:mod:`granwave.calibration`. Errors are one line on stderr with a non-zero exit code
+(:func:`granwave.cli.run_guarded`).
+"""
+
+from __future__ import annotations
+
+import inspect
+import json
+import math
+import typing
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+#: parameters of ``granwave simulate`` that are outputs, not model options
+_OUTPUT_PARAMS = ("out", "plot", "as_json")
+
+
+def _run_guarded(fn):
+    """:func:`granwave.cli.run_guarded`, imported late: granwave.cli imports this module."""
+    from granwave.cli import run_guarded
+
+    return run_guarded(fn)
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def _echo_mapping(data: dict, as_json: bool) -> None:
+    if as_json:
+        typer.echo(json.dumps(_jsonable(data)))
+        return
+    for k, v in data.items():
+        typer.echo(f"{k:28s} {v}")
+
+
+# ------------------------------------------------------------------------------------------------
+# granwave reproduce
+# ------------------------------------------------------------------------------------------------
+
+
+def reproduce(
+    studies: Annotated[list[str] | None, typer.Argument(
+        help="fig3 fig4 fig5 fig6 fig7 fig8 fig9 fig10 table2, or all (default)")] = None,
+    out: Annotated[Path, typer.Option(help="output folder")] = Path("out/reproduce"),
+    doc: Annotated[Path | None, typer.Option(
+        help="also write the validation document here (figures in the folder of its stem), "
+             "e.g. docs/validation.md")] = None,
+    quick: Annotated[bool, typer.Option("--quick", help="reduced grids (a smoke test)")] = False,
+    dpi: Annotated[int, typer.Option(help="PNG resolution in OUT")] = 150,
+    doc_dpi: Annotated[int, typer.Option(help="PNG resolution of the document's figures")] = 80,
+    progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
+) -> None:
+    """Regenerate the paper's studies: figures (PNG, PDF), data (netCDF, CSV) and report.md."""
+
+    def go():
+        from granwave.studies.reproduce import reproduce as _reproduce
+        from granwave.studies.reproduce import resolve_names
+
+        names = resolve_names(studies)
+        if dpi < 10 or doc_dpi < 10:
+            raise ValueError("dpi must be >= 10")
+        label = " ".join(studies) if studies else "all"
+        command = f"granwave reproduce {label} --out DIR" + (" --quick" if quick else "")
+        if doc is not None:
+            command += f" --doc {doc.as_posix() if not doc.is_absolute() else 'DOC.md'}"
+        res = _reproduce(names, out, doc=doc, quick=quick, progress=progress, dpi=dpi,
+                         doc_dpi=doc_dpi, command=command)
+        for o in res.outputs:
+            c = o.counts
+            typer.echo(f"{o.name:7s} {o.seconds:6.2f} s  {c['agree']:3d} agree, {c['known']:2d} "
+                       f"known disagreements, {c['unexpected']} unexpected"
+                       + (f", {c['not computed']} not computed" if c["not computed"] else ""))
+        typer.echo(f"wrote {res.report} ({len(res.outputs)} studies in {res.seconds:.1f} s)")
+        if res.doc is not None:
+            typer.echo(f"wrote {res.doc}")
+        if res.unexpected and not quick:
+            ids = ", ".join(c.ref.id for c in res.unexpected)
+            typer.echo(f"warning: outcome differs from paper_values.toml for {ids}", err=True)
+
+    _run_guarded(go)
+
+
+# ------------------------------------------------------------------------------------------------
+# granwave theory: the options of `granwave simulate`
+# ------------------------------------------------------------------------------------------------
+
+
+def _simulate_callback(app: typer.Typer):
+    """The function behind ``granwave simulate`` in ``app``."""
+    for info in app.registered_commands:
+        if (info.name or getattr(info.callback, "__name__", None)) == "simulate":
+            return info.callback
+    raise RuntimeError("the granwave app has no 'simulate' command to take the options from")
+
+
+def _simulate_parameters(simulate) -> list[inspect.Parameter]:
+    """The model options of ``granwave simulate`` (its signature minus the output options)."""
+    hints = typing.get_type_hints(simulate, include_extras=True)
+    params = []
+    for p in inspect.signature(simulate).parameters.values():
+        if p.name in _OUTPUT_PARAMS:
+            continue
+        params.append(p.replace(annotation=hints[p.name], kind=inspect.Parameter.KEYWORD_ONLY))
+    return params
+
+
+def _build_theory_command(simulate):
+    from granwave.config import DEFAULTS
+
+    def theory(**kwargs) -> None:
+        """Closed-form estimates of Sec. IV (Eqs. 2, 7-14) for a configuration.
+
+        Same model options as `granwave simulate`. Prints the stiffnesses, the critical modulus,
+        the contact and transit times, the PSW (Eq. 10 or 12) and SSW (Eq. 14) times of flight and
+        the characteristic rod length.
+        """
+        as_json = kwargs.pop("as_json")
+        options = {k: v for k, v in kwargs.items() if k in DEFAULTS}
+        options["sensor"] = options.get("sensor") or [7]
+
+        def go():
+            from granwave.config import build_run
+            from granwave.theory import predict
+
+            run = build_run(options)
+            sensors = run.kwargs["sensors"]
+            if not sensors:
+                raise ValueError("theory needs a chain of at least one bead and a sensor")
+            pred = predict(run.chain, run.medium, run.striker, sensor=sensors[0])
+            _echo_mapping(dict(pred), as_json)
+
+        _run_guarded(go)
+
+    as_json = inspect.Parameter(
+        "as_json", inspect.Parameter.KEYWORD_ONLY, default=False,
+        annotation=Annotated[bool, typer.Option("--json", help="print the predictions as JSON")])
+    params = [*_simulate_parameters(simulate), as_json]
+    theory.__signature__ = inspect.Signature(params, return_annotation=None)
+    theory.__annotations__ = {p.name: p.annotation for p in params} | {"return": None}
+    return theory
+
+
+# ------------------------------------------------------------------------------------------------
+# granwave calibrate
+# ------------------------------------------------------------------------------------------------
+
+calibrate_app = typer.Typer(
+    no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+    help="Dissipation coefficients (Appendix): Eq. (16) restitution <-> wall damping, Eq. (15) "
+         "chain damping fit.")
+
+Speed = Annotated[str | None, typer.Option(
+    help="impact speed [m/s] (unit suffix allowed; default: a 1 cm drop, 0.443 m/s)")]
+Clip = Annotated[bool, typer.Option(
+    "--clip/--no-clip", help="dashpot never pulls (granwave's contact) / literal Eq. (16)")]
+Gravity = Annotated[bool, typer.Option("--gravity/--no-gravity")]
+
+
+def _speed(speed: str | None) -> float:
+    from granwave.chain import Striker
+    from granwave.config import parse_quantity
+
+    return Striker().impact_velocity() if speed is None else parse_quantity(speed, "speed")
+
+
+@calibrate_app.command("restitution")
+def calibrate_restitution(
+    material: Annotated[str, typer.Option(help="wall material")],
+    damping: Annotated[float, typer.Option(help="wall damping gamma_w [kg/s] (magnitude)")],
+    speed: Speed = None,
+    clip: Clip = True,
+    gravity: Gravity = True,
+    as_json: Annotated[bool, typer.Option("--json")] = False,
+) -> None:
+    """Restitution of a 440C sphere (R = 4.76 mm) on MATERIAL with dashpot DAMPING (Eq. 16)."""
+
+    def go():
+        from granwave.calibration import restitution_coefficient
+
+        if not damping >= 0:
+            raise ValueError(f"--damping must be a magnitude >= 0 kg/s (the paper prints it "
+                             f"negative), got {damping!r}")
+        v = _speed(speed)
+        e = restitution_coefficient(material, damping, v, clip=clip, gravity=gravity)
+        _echo_mapping({"restitution": e, "material": material, "damping_kg_per_s": damping,
+                       "speed_m_per_s": v, "clip": clip}, as_json)
+
+    _run_guarded(go)
+
+
+@calibrate_app.command("damping")
+def calibrate_damping(
+    material: Annotated[str, typer.Option(help="wall material")],
+    restitution: Annotated[float, typer.Option(help="measured restitution coefficient")],
+    speed: Speed = None,
+    clip: Clip = True,
+    gravity: Gravity = True,
+    as_json: Annotated[bool, typer.Option("--json")] = False,
+) -> None:
+    """Wall damping gamma_w [kg/s] giving RESTITUTION on MATERIAL (Eq. 16 inverted)."""
+
+    def go():
+        from granwave.calibration import wall_damping_from_restitution
+
+        v = _speed(speed)
+        g = wall_damping_from_restitution(material, restitution, v, clip=clip, gravity=gravity)
+        _echo_mapping({"damping_kg_per_s": g, "material": material, "restitution": restitution,
+                       "speed_m_per_s": v, "clip": clip}, as_json)
+
+    _run_guarded(go)
+
+
+@calibrate_app.command("chain-damping")
+def calibrate_chain_damping(
+    data: Annotated[Path, typer.Argument(
+        help="CSV: time [s] then one force column [N] per bead (headers bead_2, bead_4, ...)")],
+    beads: Annotated[int, typer.Option(help="number of beads of the chain")] = 28,
+    wall: Annotated[str, typer.Option(help="wall material")] = "steel_440c",
+    fit_bead: Annotated[list[int] | None, typer.Option(
+        help="bead to fit (repeatable; default every bead in the file)")] = None,
+    t_final: Annotated[str | None, typer.Option(
+        help="end of the fitted window t_f [s] (default: the incident wave reaches the wall)")]
+    = None,
+    drop_height: Annotated[str | None, typer.Option(help="striker drop height [m]")] = None,
+    velocity: Annotated[str | None, typer.Option(help="striker impact velocity [m/s]")] = None,
+    gravity: Gravity = True,
+    as_json: Annotated[bool, typer.Option("--json")] = False,
+) -> None:
+    """Fit the chain damping gamma_c to measured force histories (Eq. 15, Appendix set-up)."""
+
+    def go():
+        from granwave.calibration import fit_chain_damping
+        from granwave.chain import Chain, Striker
+        from granwave.config import parse_quantity
+        from granwave.media import Wall
+
+        if not data.is_file():
+            raise ValueError(f"no such file: {data}")
+        striker = Striker(
+            velocity=None if velocity is None else parse_quantity(velocity, "velocity"),
+            drop_height=None if drop_height is None else parse_quantity(drop_height,
+                                                                        "drop_height"))
+        fit = fit_chain_damping(
+            data, beads=fit_bead or None, chain=Chain.uniform(beads), medium=Wall(wall),
+            striker=striker,
+            t_final=None if t_final is None else parse_quantity(t_final, "t_final"),
+            simulate_options={"gravity": gravity})
+        _echo_mapping({
+            "chain_damping_kg_per_s": fit.gamma, "standard_error_kg_per_s": fit.stderr,
+            "residual_N2_s": fit.residual, "residual_sd_N": fit.sigma,
+            "t_final_s": fit.t_final, "beads": list(fit.beads), "n_samples": fit.n_samples,
+            "at_bound": fit.at_bound}, as_json)
+
+    _run_guarded(go)
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``reproduce``, ``theory`` and ``calibrate`` to the granwave typer ``app``."""
+    app.command("reproduce")(reproduce)
+    app.command("theory")(_build_theory_command(_simulate_callback(app)))
+    app.add_typer(calibrate_app, name="calibrate")
+
+
+__all__ = ["calibrate_app", "register", "reproduce"]

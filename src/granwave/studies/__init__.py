@@ -1,0 +1,44 @@
+"""The studies of Sec. V of the paper, one module per figure or table.
+
+Each module (``fig3`` ... ``fig10``, ``table2``) has
+
+* ``run(..., quick=False, progress=False, **options) -> xarray.Dataset``: the study, on the paper's
+  set-up by default or on your own (``chain=``, ``striker=``, the swept values, and any
+  :func:`granwave.simulate` option such as ``gravity=False``); ``quick=True`` is a reduced grid;
+* ``metrics(ds) -> dict``: the quantities compared with the paper's published numbers;
+* ``plot(ds) -> matplotlib.figure.Figure``: the figure.
+
+The published numbers live in ``paper_values.toml`` (:mod:`granwave.studies.paper`);
+:func:`granwave.studies.reproduce.reproduce` runs studies, writes figures, data and a report, and
+``granwave reproduce`` is its command line.
+
+Example
+-------
+>>> from granwave import studies
+>>> ds = studies.fig7.run(heights=[0.01, 0.1, 1.0], gravity=False)    # doctest: +SKIP
+>>> studies.fig7.metrics(ds)["characteristic_length_m"]                # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+from granwave.studies import fig3, fig4, fig5, fig6, fig7, fig8, fig9, fig10, table2
+
+#: study name -> module, in the order of the paper
+STUDIES: dict[str, ModuleType] = {
+    "fig3": fig3, "fig4": fig4, "fig5": fig5, "fig6": fig6, "fig7": fig7, "fig8": fig8,
+    "fig9": fig9, "fig10": fig10, "table2": table2,
+}
+
+
+def get_study(name: str) -> ModuleType:
+    """The module of study ``name`` (``"fig3"`` ... ``"fig10"``, ``"table2"``)."""
+    key = str(name).strip().lower().replace("fig.", "fig").replace("figure", "fig")
+    if key not in STUDIES:
+        raise ValueError(f"unknown study {name!r}; studies: {', '.join(STUDIES)} or all")
+    return STUDIES[key]
+
+
+__all__ = ["STUDIES", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10",
+           "get_study", "table2"]
