@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.granwave-installed
 
-.PHONY: demo test install lint bench clean
+.PHONY: demo test install lint bench validation clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,9 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_core.py
+
+validation: $(STAMP)
+	$(BIN)/granwave reproduce all --out out/reproduce --doc docs/validation.md
 
 clean:
 	rm -rf $(VENV) out build *.egg-info
