@@ -27,7 +27,6 @@ their :class:`~granwave.media.LumpedStack` twin here.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 
@@ -36,11 +35,10 @@ import xarray as xr
 from scipy.integrate import solve_ivp
 
 from granwave.chain import Chain, Striker
-from granwave.media import Wall
 from granwave.results import build_dataset
 from granwave.solver import kernels as K
-from granwave.solver.assembly import Assembly, assemble
-from granwave.solver.simulate import SimulationError
+from granwave.solver.assembly import Assembly
+from granwave.solver.simulate import SimulationError, describe_assembly, describe_run, prepare_run
 from granwave.solver.timestep import time_scales
 
 #: extra ODE states after [u, v]: dissipated in the chain, dissipated at the medium, work on medium
@@ -198,29 +196,16 @@ def simulate_reference(
     ``method``, ``rtol``, ``rhs_evaluations`` and ``wall_time_s`` (the time in
     ``solve_ivp``).
     """
-    chain = Chain.uniform() if chain is None else chain
-    medium = Wall("steel_440c") if medium is None else medium
-    striker = Striker() if striker is None else striker
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise ValueError(f"t_end must be > 0 s, got {t_end!r}")
-    if record not in ("all", "sensors"):
-        raise ValueError(f"record must be 'all' or 'sensors', got {record!r}")
-    sensors = tuple(int(s) for s in sensors)
-    for s in sensors:
-        if not 1 <= s <= chain.n_beads:
-            raise ValueError(f"sensor index {s} out of range 1..{chain.n_beads}")
-    asm = assemble(chain, medium, striker, gravity=gravity, initial=initial,
-                   precompression=precompression, clip=clip)
+    prep = prepare_run(chain, medium, striker=striker, t_end=t_end, output_interval=output_interval,
+                       sensors=sensors, gravity=gravity, initial=initial,
+                       precompression=precompression, clip=clip, record=record)
+    asm, t_out, t_end = prep.asm, prep.t_out, prep.t_end
     _check_supported(asm)
-    if output_interval is None:
-        output_interval = min(0.5e-6, t_end / 200)
-    n_out = int(math.floor(t_end / output_interval + 1e-9)) + 1
-    t_out = np.arange(n_out) * output_interval
+    n_out = t_out.shape[0]
     if atol is None:
         atol = default_atol(asm, rtol)
 
     nb = asm.n_bodies
-    n = chain.n_beads
     n_rhs = 0
 
     def fun(t, y):
@@ -241,12 +226,7 @@ def simulate_reference(
     Fall = np.array([link_forces(U[i], V[i], asm)[0] for i in range(n_out)])
     e = energies(U, V, extra, asm)
 
-    if record == "all":
-        rec_bodies = np.arange(n + 1)
-        rec_links = np.arange(1, n + 2)
-    else:
-        rec_bodies = np.array(sorted({0, n, *sensors}), dtype=np.int64)
-        rec_links = np.array(sorted({n + 1, *sensors, *(s + 1 for s in sensors)}), dtype=np.int64)
+    rec_bodies, rec_links = prep.rec_bodies, prep.rec_links
     imed = asm.medium_link
     top = np.zeros((n_out, 2))
     if imed < nb:  # lumped medium: its first node is the top
@@ -256,24 +236,8 @@ def simulate_reference(
     e_in = 0.5 * asm.mass[0] * asm.impact_velocity**2
     etot = e.sum(axis=1)
     balance = float(np.max(np.abs(etot - etot[0])) / e_in) if e_in > 0 else 0.0
-    config = {
-        "chain": chain.to_dict(),
-        "striker": striker.to_dict(chain) if n else {
-            "velocity_m_per_s": striker.impact_velocity(),
-            "material": striker.material.name, "radius_m": striker.radius},
-        "medium": medium.to_dict(),
-        "t_end_s": t_end,
-        "output_interval_s": output_interval,
-        "sensors": list(sensors),
-        "gravity_m_per_s2": float(asm.fext[0] / asm.mass[0]),
-        "initial": initial,
-        "precompression_N": precompression,
-        "clip": bool(clip),
-        "record": record,
-        "solver": "scipy.integrate.solve_ivp",
-        "method": method,
-        "rtol": rtol,
-    }
+    config = {**describe_run(prep), "solver": "scipy.integrate.solve_ivp", "method": method,
+              "rtol": rtol}
     run_attrs = {
         "solver": "reference (scipy.integrate.solve_ivp)",
         "method": method,
@@ -284,16 +248,11 @@ def simulate_reference(
         "lu_decompositions": int(sol.nlu),
         "wall_time_s": wall_s,
         "energy_balance_error": balance,
-        "impact_velocity_m_per_s": asm.impact_velocity,
-        "impact_energy_J": e_in,
-        "static_medium_load_N": asm.static_load,
-        "medium_kind": medium.to_dict()["kind"],
-        "striker_mass_kg": float(asm.mass[0]),
-        "bead_mass_kg": float(asm.mass[1]) if n else float(asm.mass[0]),
+        **describe_assembly(prep),
     }
     return build_dataset(
         t=t_out, bodies=rec_bodies, u=U[:, rec_bodies], v=V[:, rec_bodies], contacts=rec_links,
-        f=Fall[:, rec_links], sensors=sensors, top=top, energies=e, config=config,
+        f=Fall[:, rec_links], sensors=prep.sensors, top=top, energies=e, config=config,
         run_attrs=run_attrs,
     )
 

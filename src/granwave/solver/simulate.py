@@ -229,6 +229,39 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     return RunCheck(balance, omega_dt, omega_dt_springs, tuple(warn))
 
 
+def describe_run(prep: PreparedRun) -> dict:
+    """The configuration of a run, as plain JSON-able data (the ``config`` attribute)."""
+    chain, striker, asm = prep.chain, prep.striker, prep.asm
+    return {
+        "chain": chain.to_dict(),
+        "striker": striker.to_dict(chain) if chain.n_beads else {
+            "velocity_m_per_s": striker.impact_velocity(),
+            "material": striker.material.name, "radius_m": striker.radius},
+        "medium": prep.medium.to_dict(),
+        "t_end_s": prep.t_end,
+        "output_interval_s": prep.output_interval,
+        "sensors": list(prep.sensors),
+        "gravity_m_per_s2": float(asm.fext[0] / asm.mass[0]),
+        "initial": prep.options["initial"],
+        "precompression_N": prep.options["precompression"],
+        "clip": prep.options["clip"],
+        "record": prep.options["record"],
+    }
+
+
+def describe_assembly(prep: PreparedRun) -> dict:
+    """Run attributes that follow from the model alone (impact, static load, masses)."""
+    asm = prep.asm
+    return {
+        "impact_velocity_m_per_s": asm.impact_velocity,
+        "impact_energy_J": 0.5 * asm.mass[0] * asm.impact_velocity**2,
+        "static_medium_load_N": asm.static_load,
+        "medium_kind": prep.medium.to_dict()["kind"],
+        "striker_mass_kg": float(asm.mass[0]),
+        "bead_mass_kg": float(asm.mass[1]) if prep.chain.n_beads else float(asm.mass[0]),
+    }
+
+
 def simulate(
     chain: Chain | None = None,
     medium=None,
@@ -298,25 +331,8 @@ def simulate(
     for message in check.warnings:
         warnings.warn(message, UnderResolvedWarning, stacklevel=2)
 
-    chain, medium, striker, asm = prep.chain, prep.medium, prep.striker, prep.asm
-    n = chain.n_beads
-    config = {
-        "chain": chain.to_dict(),
-        "striker": striker.to_dict(chain) if n else {
-            "velocity_m_per_s": striker.impact_velocity(),
-            "material": striker.material.name, "radius_m": striker.radius},
-        "medium": medium.to_dict(),
-        "t_end_s": prep.t_end,
-        "dt_s": prep.dt,
-        "accuracy": prep.accuracy,
-        "output_interval_s": prep.output_interval,
-        "sensors": list(prep.sensors),
-        "gravity_m_per_s2": float(asm.fext[0] / asm.mass[0]),
-        "initial": initial,
-        "precompression_N": precompression,
-        "clip": bool(clip),
-        "record": record,
-    }
+    asm = prep.asm
+    config = {**describe_run(prep), "dt_s": prep.dt, "accuracy": prep.accuracy}
     steps, events, n_bp = stats[0], stats[1], stats[2]
     run_attrs = {
         "dt_s": prep.dt,
@@ -328,13 +344,8 @@ def simulate(
         "wall_time_s": wall_s,
         "compile_time_s": compile_s,
         "energy_balance_error": check.energy_balance_error,
-        "impact_velocity_m_per_s": asm.impact_velocity,
-        "impact_energy_J": 0.5 * asm.mass[0] * asm.impact_velocity**2,
-        "static_medium_load_N": asm.static_load,
         "max_medium_overlap_m": float(max_overlap[asm.medium_link]),
-        "medium_kind": medium.to_dict()["kind"],
-        "striker_mass_kg": float(asm.mass[0]),
-        "bead_mass_kg": float(asm.mass[1]) if n else float(asm.mass[0]),
+        **describe_assembly(prep),
     }
     return build_dataset(
         t=prep.t_out, bodies=prep.rec_bodies, u=u, v=v, contacts=prep.rec_links, f=f,
