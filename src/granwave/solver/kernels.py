@@ -362,6 +362,23 @@ def integrate(
     nbp_hit = 0
     nbp_used = 0
     n_steps = int(math.ceil(t_end / dt - 1e-9))
+    nc = n_chain_links
+    last = nb - 1
+    floor = 0.0 if clip else -np.inf
+    lin_chain = lalp[1 if nc >= 1 else 0] == 0.0
+    nc4 = nc // 4
+    plk = np.zeros(nb + 4)  # scratch: dashpot power of each chain link
+    nbc = min(n_body_chain, nb)
+    # record="all": bodies 0, 1, ... and links 1, 2, ... (plain copies, no gathers)
+    nrb = rec_bodies.shape[0]
+    nrl = rec_links.shape[0]
+    rec_all = nrb <= nb and nrl <= nb
+    for cc in range(nrb):
+        rec_all = rec_all and rec_bodies[cc] == cc
+    for cc in range(nrl):
+        rec_all = rec_all and rec_links[cc] == cc + 1
+    nesc = 4 * ((max(nbc, nc + 1) + 3) // 4)
+    esc = np.zeros((3, nesc))  # scratch: kinetic, gravity and contact energy terms (0 padded)
     status = 0
     tiny = 1e-12 * dt
     for step in range(n_steps):
@@ -391,7 +408,19 @@ def integrate(
                     un[i] = u[i] + hs * (v[i] + 0.5 * hs * a[i])
                     vp[i] = v[i] + hs * a[i]
                 utop_n = utop + hs * (vtop + 0.5 * hs * atop)
-                for j in range(1, nb + 1):
+                # branch-free screen: does any contact change its state within hs?
+                nchg = 0
+                for j in range(1, nb):
+                    dn = un[j - 1] - un[j]
+                    x = -dn if closed[j] else dn
+                    if is_hertz[j] and x > GAP_EPS:
+                        nchg += 1
+                if is_hertz[nb]:
+                    dn = un[nb - 1] - (utop_n if term == TERM_DALEMBERT else 0.0)
+                    x = -dn if closed[nb] else dn
+                    if x > GAP_EPS:
+                        nchg += 1
+                for j in range(1, nb + 1 if nchg > 0 else 1):
                     if not is_hertz[j]:
                         continue
                     if j < nb:
@@ -437,9 +466,94 @@ def integrate(
                                     a_st, b_st, A, B):
                         stats[6] = 1.0
                     b1 = B[0]
-                vtop_n = _forces(un, vp, closed, nb, n_chain_links, lkind, lk, lgam, lalp,
-                                 clip, term, tk, tgam, talp, toff, utop_n, b1, z1, inv_mass, fext,
-                                 Fn, an, pwn, max_overlap)
+                # _forces(un, vp, ...) written out: an inlined call with array arguments costs
+                # an atomic incref and decref per array and call
+                p_chain = 0.0
+                p_wall = 0.0
+                p_med = 0.0
+                Fn[0] = 0.0
+                if lin_chain:
+                    for j in range(1, nc + 1):
+                        dj = un[j - 1] - un[j]
+                        max_overlap[j] = max(max_overlap[j], dj)
+                        dpj = max(dj, 0.0)
+                        fej = lk[j] * dpj * math.sqrt(dpj)
+                        ddj = vp[j - 1] - vp[j]
+                        cj = 1.0 if closed[j] else 0.0
+                        fj = cj * max(fej + lgam[j] * ddj, floor)
+                        plk[j] = (fj - cj * fej) * ddj
+                        Fn[j] = fj
+                    # four partial sums: one sum is a chain of dependent additions, and it
+                    # keeps the force loop from vectorising
+                    p0 = 0.0
+                    p1 = 0.0
+                    p2 = 0.0
+                    p3 = 0.0
+                    for q in range(nc4):
+                        j = 4 * q + 1
+                        p0 += plk[j]
+                        p1 += plk[j + 1]
+                        p2 += plk[j + 2]
+                        p3 += plk[j + 3]
+                    for j in range(4 * nc4 + 1, nc + 1):
+                        p0 += plk[j]
+                    p_chain = (p0 + p1) + (p2 + p3)
+                else:
+                    for j in range(1, nc + 1):
+                        dj = un[j - 1] - un[j]
+                        max_overlap[j] = max(max_overlap[j], dj)
+                        if closed[j]:
+                            ddj = vp[j - 1] - vp[j]
+                            fj, fej = _hertz(lk[j], lgam[j], lalp[j], clip, dj, ddj)
+                            p_chain += (fj - fej) * ddj
+                            Fn[j] = fj
+                        else:
+                            Fn[j] = 0.0
+                for j in range(nc + 1, nb):
+                    dj = un[j - 1] - un[j]
+                    if lkind[j] == HERTZ:
+                        max_overlap[j] = max(max_overlap[j], dj)
+                        if closed[j]:
+                            ddj = vp[j - 1] - vp[j]
+                            fj, fej = _hertz(lk[j], lgam[j], lalp[j], clip, dj, ddj)
+                            p_wall += (fj - fej) * ddj
+                            Fn[j] = fj
+                        else:
+                            Fn[j] = 0.0
+                    else:
+                        Fn[j] = lk[j] * dj + lgam[j] * (vp[j - 1] - vp[j])
+                vtop_n = 0.0
+                Fn[nb] = 0.0
+                if term == TERM_WALL:
+                    dj = un[last]
+                    if dj > max_overlap[nb]:
+                        max_overlap[nb] = dj
+                    if closed[nb]:
+                        fj, fej = _hertz(tk, tgam, talp, clip, dj, vp[last])
+                        p_wall += (fj - fej) * vp[last]
+                        Fn[nb] = fj
+                elif term == TERM_DALEMBERT:
+                    vtop_n = 2.0 * b1
+                    dj = un[last] - utop_n
+                    if dj > max_overlap[nb]:
+                        max_overlap[nb] = dj
+                    if closed[nb]:
+                        vtop_n, fj = _dalembert_top(dj, vp[last], tk, tgam, talp, clip, b1, z1)
+                        dpj = dj if dj > 0.0 else 0.0
+                        fej = tk * dpj * math.sqrt(dpj)
+                        p_wall += (fj - fej) * (vp[last] - vtop_n)
+                        p_med += fj * vtop_n
+                        Fn[nb] = fj
+                elif term == TERM_SPRING:
+                    Fn[nb] = tk * un[last] + tgam * vp[last]
+                elif term == TERM_DASHPOT:
+                    Fn[nb] = toff + tgam * vp[last]
+                    p_med += Fn[nb] * vp[last]
+                for i in range(nb):
+                    an[i] = (Fn[i] - Fn[i + 1] + fext[i]) * inv_mass[i]
+                pwn[0] = p_chain
+                pwn[1] = p_wall
+                pwn[2] = p_med
                 vn_last = v[nb - 1] + 0.5 * s * (a[nb - 1] + an[nb - 1])
                 if term == TERM_DALEMBERT and closed[nb]:
                     # the medium top's force with the corrected velocity, so that the wave
@@ -465,10 +579,89 @@ def integrate(
                         vn[i] = v[i] + 0.5 * s * (a[i] + an[i])
                     while iout < nout and t_out[iout] <= tn:
                         w = (t_out[iout] - t) / (tn - t)
-                        _record(iout, w, u, v, F, utop, un, vn, Fn, utop_c, rec_bodies,
-                                rec_links, imed, nb, term, u_out, v_out, f_out, top_out)
-                        _energies(w, u, v, utop, un, vn, utop_c, nb, n_body_chain, lkind, lk,
-                                  term, tk, mass, fext, e_out[iout])
+                        # _record and _energies written out (see _forces above)
+                        w0 = 1.0 - w
+                        if rec_all:
+                            for i in range(nrb):
+                                u_out[iout, i] = w0 * u[i] + w * un[i]
+                                v_out[iout, i] = w0 * v[i] + w * vn[i]
+                            for cc in range(nrl):
+                                f_out[iout, cc] = w0 * F[cc + 1] + w * Fn[cc + 1]
+                        else:
+                            for cc in range(nrb):
+                                i = rec_bodies[cc]
+                                u_out[iout, cc] = w0 * u[i] + w * un[i]
+                                v_out[iout, cc] = w0 * v[i] + w * vn[i]
+                            for cc in range(nrl):
+                                j = rec_links[cc]
+                                f_out[iout, cc] = w0 * F[j] + w * Fn[j]
+                        if term == TERM_DALEMBERT:
+                            top_out[iout, 0] = w0 * utop + w * utop_c
+                        elif imed < nb:
+                            top_out[iout, 0] = w0 * u[imed] + w * un[imed]
+                        top_out[iout, 1] = w0 * F[imed] + w * Fn[imed]
+                        # the chain's terms into scratch rows (vectorised loops), then summed
+                        # with four partial sums each
+                        for i in range(nbc):
+                            vi = w0 * v[i] + w * vn[i]
+                            esc[0, i] = 0.5 * mass[i] * vi * vi
+                            esc[1, i] = fext[i] * (w0 * u[i] + w * un[i])
+                        for j in range(1, nc + 1):  # Hertz; 0.0 for an open contact
+                            dj = w0 * (u[j - 1] - u[j]) + w * (un[j - 1] - un[j])
+                            dpj = max(dj, 0.0)
+                            esc[2, j] = 0.4 * lk[j] * dpj * dpj * math.sqrt(dpj)
+                        k0 = 0.0
+                        k1 = 0.0
+                        k2 = 0.0
+                        k3 = 0.0
+                        g0 = 0.0
+                        g1 = 0.0
+                        g2 = 0.0
+                        g3 = 0.0
+                        q0 = 0.0
+                        q1 = 0.0
+                        q2 = 0.0
+                        q3 = 0.0
+                        for i in range(0, nesc, 4):
+                            k0 += esc[0, i]
+                            k1 += esc[0, i + 1]
+                            k2 += esc[0, i + 2]
+                            k3 += esc[0, i + 3]
+                            g0 += esc[1, i]
+                            g1 += esc[1, i + 1]
+                            g2 += esc[1, i + 2]
+                            g3 += esc[1, i + 3]
+                            q0 += esc[2, i]
+                            q1 += esc[2, i + 1]
+                            q2 += esc[2, i + 2]
+                            q3 += esc[2, i + 3]
+                        kin = (k0 + k1) + (k2 + k3)
+                        grav = -((g0 + g1) + (g2 + g3))
+                        pot = (q0 + q1) + (q2 + q3)
+                        kin_med = 0.0
+                        for i in range(nbc, nb):
+                            vi = w0 * v[i] + w * vn[i]
+                            kin_med += 0.5 * mass[i] * vi * vi
+                            grav -= fext[i] * (w0 * u[i] + w * un[i])
+                        pot_med = 0.0
+                        for j in range(nc + 1, nb):
+                            dj = w0 * (u[j - 1] - u[j]) + w * (un[j - 1] - un[j])
+                            if lkind[j] == HERTZ:
+                                if dj > 0.0:
+                                    pot += 0.4 * lk[j] * dj * dj * math.sqrt(dj)
+                            else:
+                                pot_med += 0.5 * lk[j] * dj * dj
+                        ul = w0 * u[last] + w * un[last]
+                        if term == TERM_WALL or term == TERM_DALEMBERT:
+                            dj = ul - (w0 * utop + w * utop_c if term == TERM_DALEMBERT else 0.0)
+                            if dj > 0.0:
+                                pot += 0.4 * tk * dj * dj * math.sqrt(dj)
+                        elif term == TERM_SPRING:
+                            pot_med += 0.5 * tk * ul * ul
+                        e_out[iout, 0] = kin
+                        e_out[iout, 1] = pot
+                        e_out[iout, 2] = grav
+                        e_out[iout, 3] = kin_med + pot_med
                         e_out[iout, 3] += mw_old + w * (med_work - mw_old)
                         e_out[iout, 4] = dc_old + w * (diss_c - dc_old)
                         e_out[iout, 5] = dw_old + w * (diss_w - dw_old)
