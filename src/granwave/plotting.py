@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import xarray as xr
@@ -65,14 +66,25 @@ def plot_displacements(result: xr.Dataset, ax, n_last: int | None = None) -> Non
     ax.legend(loc="upper left", fontsize=8)
 
 
+def _describe_medium(result: xr.Dataset) -> str:
+    """'a ptfe wall', 'a steel_440c rod', 'steel_440c / ptfe layers' from the run's config."""
+    try:
+        med = json.loads(result.attrs["config"])["medium"]
+    except (KeyError, ValueError):
+        return "a medium"
+    if med["kind"] == "wall":
+        return f"a {med['material']['name']} wall"
+    names = " / ".join(lay["material"]["name"] for lay in med["layers"])
+    return f"a {names} rod" if med["kind"] == "rod" else f"{names} layers ({med['kind']})"
+
+
 def plot_run(result: xr.Dataset, path: str | Path, sensor: int | None = None) -> Path:
     """The standard two-panel figure of one run: sensor force and displacements near the medium."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(8, 7), constrained_layout=True)
     plot_sensor_force(result, axes[0], sensor)
     plot_displacements(result, axes[1])
-    medium = result.attrs.get("medium_kind", "")
-    fig.suptitle(f"granwave: {result.sizes['bead'] - 1} beads on a {medium}")
+    fig.suptitle(f"granwave: {result.sizes['bead'] - 1} beads on {_describe_medium(result)}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
