@@ -48,14 +48,20 @@ def sweep(
             ds = run_sweep(s, out, executor=executor, workers=workers, batch_size=batch_size,
                            progress=progress, overwrite=overwrite, retry_failed=retry_failed)
         except KeyboardInterrupt:
+            # no second interrupt while we report; say it before anything else can fail
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            sys.stderr.write(f"interrupted: finished points are kept in {out}; run the same "
+                             "command again to compute the rest\n")
+            sys.stderr.flush()
             from granwave.sweep import open_sweep
 
             try:
                 n = int(open_sweep(out).done.sum())
+                sys.stderr.write(f"{n} of {s.n_points} points are done\n")
+                sys.stderr.flush()
             except Exception:
-                n = 0
-            typer.echo(f"interrupted: {n} of {s.n_points} points are in {out}; run the same "
-                       "command again to compute the rest", err=True)
+                pass
             raise typer.Exit(130) from None
         n_failed = int(ds.failed.sum())
         typer.echo(f"wrote {out}: {s.n_points} points ({n_failed} failed), dims "
