@@ -67,3 +67,16 @@ def test_drop_height_velocity():
     assert gw.Striker(drop_height=0.01).impact_velocity() == pytest.approx(
         math.sqrt(2 * 9.80665 * 0.01))
     assert gw.Striker().impact_velocity() == pytest.approx(0.4429, abs=1e-4)
+
+
+def test_striker_mass_override():
+    m = gw.Chain.uniform().masses[0]
+    same = gw.simulate(striker=gw.Striker(mass_kg=m), t_end=3e-4)
+    default = gw.simulate(t_end=3e-4)
+    assert same.attrs["striker_mass_kg"] == pytest.approx(m)
+    assert float(abs(same.sensor_force - default.sensor_force).max()) < 1e-9
+    heavy = gw.simulate(striker=gw.Striker(mass_kg=4 * m), t_end=3e-4)
+    assert heavy.attrs["impact_energy_J"] == pytest.approx(4 * default.attrs["impact_energy_J"])
+    assert float(heavy.sensor_force.max()) > 1.5 * float(default.sensor_force.max())
+    with pytest.raises(ValueError, match="striker.mass_kg"):
+        gw.Striker(mass_kg=-1.0)

@@ -113,12 +113,15 @@ class Striker:
 
     By default it is identical to the first bead of the chain and is dropped from 1 cm, as in the
     paper. Give either ``velocity`` [m/s] or ``drop_height`` [m] (v = sqrt(2 g h)), not both.
+    ``material`` and ``radius`` set its contact with bead 1; ``mass`` [kg], if given, replaces the
+    mass of that sphere (e.g. a heavy striker of the same contact geometry).
     """
 
     velocity: float | None = None
     drop_height: float | None = None
     material: Material | None = None
     radius: float | None = None
+    mass_kg: float | None = None
 
     def __post_init__(self) -> None:
         if self.velocity is not None and self.drop_height is not None:
@@ -133,6 +136,8 @@ class Striker:
             object.__setattr__(self, "radius", positive("striker.radius", self.radius, "m"))
         if self.material is not None:
             object.__setattr__(self, "material", get_material(self.material))
+        if self.mass_kg is not None:
+            object.__setattr__(self, "mass_kg", positive("striker.mass_kg", self.mass_kg, "kg"))
 
     def impact_velocity(self) -> float:
         """Speed at impact [m/s]: ``velocity``, else sqrt(2 g h) with h = drop_height (1 cm)."""
@@ -149,6 +154,9 @@ class Striker:
         )
 
     def mass(self, chain: Chain) -> float:
+        """Striker mass [kg]: ``mass_kg`` or that of its sphere."""
+        if self.mass_kg is not None:
+            return self.mass_kg
         mat, r = self.resolved(chain)
         return 4.0 / 3.0 * math.pi * r**3 * mat.density
 
@@ -158,6 +166,7 @@ class Striker:
             "velocity_m_per_s": self.impact_velocity(),
             "drop_height_m": self.drop_height,
             "material": mat.name,
+            "mass_kg": self.mass(chain),
             "radius_m": r,
         }
 

@@ -96,6 +96,8 @@ def assemble(
     mats = [s_mat, *chain.materials]
     radii = [s_rad, *chain.radii]
     masses = [4.0 / 3.0 * math.pi * r**3 * m.density for m, r in zip(mats, radii, strict=True)]
+    if striker.mass_kg is not None:
+        masses[0] = striker.mass_kg
     law_c: Dissipation = chain.damping
     law_w: Dissipation = resolve_contact_damping(medium)
 
