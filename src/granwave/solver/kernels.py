@@ -107,6 +107,12 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
             toff, utop, b1, z1, inv_mass, fext, F, acc, pw, mo):
     """Link forces F[1..nb], accelerations, powers and the largest overlaps.
 
+    Used for the initial state and after each event. The step loop of :func:`integrate` carries a
+    written-out copy of this body (a call with 15 array arguments costs an atomic incref/decref per
+    array, a third of the step): change both together. Both paths are checked against the NumPy
+    reference (``tests/test_reference.py``: this function pointwise, the step loop through whole
+    runs).
+
     pw[0]: dashpot power in the chain links, pw[1]: at the medium contact, pw[2]: power into the
     medium through a d'Alembert top or an absorbing base. mo[j] keeps the largest overlap of link j.
     Returns the top velocity of a d'Alembert medium (0 otherwise).
