@@ -151,3 +151,23 @@ def test_delay_media_keep_second_order(medium):
            / ref.max() for dt in dts]
     slope = np.polyfit(np.log(dts), np.log(err), 1)[0]
     assert 1.8 < slope < 2.2, (slope, err)
+
+
+@pytest.mark.parametrize(
+    "medium",
+    [gw.Wall("ptfe"), gw.Rod("steel_440c", 0.1, 9.525e-3),
+     gw.LayeredStack((gw.Layer("steel_440c", 6.35e-3, 9.525e-3), gw.Layer("ptfe", 25.4e-3, 9.525e-3))),
+     gw.LumpedStack((gw.Layer("steel_440c", 6.35e-3, 9.525e-3), gw.Layer("ptfe", 25.4e-3, 9.525e-3)), 10)],
+    ids=["wall", "rod", "stack", "lumped"],
+)
+def test_static_initial_state_is_an_equilibrium(medium):
+    """Under gravity and a precompression, the 'static' start does not move when nothing hits it
+    (a weightless, all but motionless striker): the static overlaps are ~30 nm, the drift must be
+    far below them."""
+    ds = gw.simulate(medium=medium, striker=gw.Striker(velocity=1e-9, mass_kg=1e-15),
+                     precompression=0.5, t_end=3e-4, sensors=(7,))
+    u = ds.displacement.sel(bead=slice(1, None)).values
+    assert np.abs(u - u[0]).max() < 1e-12
+    top = ds.medium_displacement.values
+    assert np.abs(top - top[0]).max() < 1e-12
+    assert ds.medium_force.values[0] == pytest.approx(ds.attrs["static_medium_load_N"], rel=1e-9)

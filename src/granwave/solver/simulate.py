@@ -220,9 +220,11 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     if ratio > OVERLAP_WARN:
         warn.append(f"overlap reached {ratio:.2%} of a bead radius: beyond the small-strain range "
                     "of Hertz theory")
-    e_in = 0.5 * asm.mass[0] * asm.impact_velocity**2
+    # relative to the impact energy, or to the largest mechanical energy of the chain when gravity
+    # does more work than the impact (a very gentle striker)
+    scale = max(0.5 * asm.mass[0] * asm.impact_velocity**2, float(np.max(e[:, 0] + e[:, 1])))
     etot = e.sum(axis=1)
-    balance = float(np.max(np.abs(etot - etot[0])) / e_in) if e_in > 0 else 0.0
+    balance = float(np.max(np.abs(etot - etot[0])) / scale) if scale > 0 else 0.0
     if balance > ENERGY_WARN:
         warn.append(f"energy balance error {balance:.2e} of the impact energy: under-resolved "
                     "run; lower dt or accuracy")
