@@ -171,3 +171,18 @@ def test_static_initial_state_is_an_equilibrium(medium):
     top = ds.medium_displacement.values
     assert np.abs(top - top[0]).max() < 1e-12
     assert ds.medium_force.values[0] == pytest.approx(ds.attrs["static_medium_load_N"], rel=1e-9)
+
+
+def test_kuwabara_kono_damping_dissipates_and_balances():
+    chain = gw.Chain.uniform(10, damping=gw.KuwabaraKono(300.0))
+    ds = gw.simulate(chain, gw.Wall("ptfe", damping=gw.KuwabaraKono(300.0)), dt=5e-8, sensors=(3,),
+                     t_end=1e-3)
+    e = ds.energy_total.values
+    assert np.max(np.abs(e - e[0])) / ds.attrs["impact_energy_J"] < 1e-5
+    assert ds.energy_dissipated_chain.values[-1] > 0 and ds.energy_dissipated_wall.values[-1] > 0
+    # at the impact (t = 0, zero overlap, closing at V) the linear dashpot jumps to gamma V at once,
+    # the Kuwabara-Kono force starts from zero with the overlap
+    assert ds.contact_force.sel(contact=1).values[0] == 0.0
+    lin = gw.simulate(gw.Chain.uniform(10), gw.Wall("ptfe"), sensors=(3,), t_end=1e-5)
+    v = gw.Striker().impact_velocity()
+    assert lin.contact_force.sel(contact=1).values[0] == pytest.approx(gw.PAPER_CHAIN_DAMPING * v)
