@@ -38,8 +38,10 @@ def run_guarded(fn):
         return fn()
     except SimulationError as e:
         _fail(str(e), 3)
+    except KeyError as e:  # str() of a KeyError quotes its message
+        _fail(str(e.args[0]) if e.args else str(e), 2)
     except USER_ERRORS as e:
-        _fail(str(e).strip("'\""), 2)
+        _fail(str(e), 2)
 
 
 Q = Annotated[str | None, typer.Option()]  # a quantity: SI float, unit suffix allowed
