@@ -205,7 +205,8 @@ class PointResult:
 
 
 def _error_text(e: BaseException) -> str:
-    return f"{type(e).__name__}: {str(e).strip(chr(39) + chr(34))}"
+    msg = str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
+    return f"{type(e).__name__}: {msg}"
 
 
 def run_batch(
