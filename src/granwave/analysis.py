@@ -148,13 +148,11 @@ def contact_interval(t: np.ndarray, f: np.ndarray, static_load: float,
     dyn = f - static_load
     ipk = int(np.argmax(dyn))
     thr = level * dyn[ipk] if static_load > 0 else 0.0
-    above = dyn > thr
-    i0 = ipk
-    while i0 > 0 and above[i0 - 1]:
-        i0 -= 1
-    i1 = ipk
-    while i1 < len(f) - 1 and above[i1 + 1]:
-        i1 += 1
+    below = np.flatnonzero(dyn <= thr)
+    before = below[below < ipk]
+    after = below[below > ipk]
+    i0 = int(before[-1]) + 1 if before.size else 0  # first sample of the pulse
+    i1 = int(after[0]) - 1 if after.size else len(f) - 1  # last sample of the pulse
 
     def cross(a: int, b: int) -> float:
         ya, yb = dyn[a] - thr, dyn[b] - thr

@@ -208,10 +208,9 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     if ev_over:
         warn.append("more than 200 contact events in one step (chattering contact); results "
                     "near that time are approximate")
-    ratio = 0.0
-    for j in range(1, asm.n_bodies + 1):
-        r = asm.radii[j] if j < asm.n_bodies else math.inf
-        ratio = max(ratio, max_overlap[j] / min(asm.radii[j - 1], r))
+    # overlap / the smaller radius of the two bodies (a wall or medium top counts as infinite)
+    r_below = np.append(asm.radii[1:], math.inf)
+    ratio = float(np.max(max_overlap[1:] / np.minimum(asm.radii, r_below)))
     if ratio > OVERLAP_FAIL:
         raise SimulationError(
             f"overlap reached {ratio:.2%} of a bead radius: far outside Hertz contact; the "

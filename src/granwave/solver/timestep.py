@@ -20,29 +20,29 @@ OMEGA_DT_WARN_SPRINGS = 1.5
 
 
 def time_scales(asm: Assembly) -> dict[str, float]:
-    """The shortest contact time, linear contact period and element period of an assembly [s]."""
+    """The shortest contact time, linear contact period and element period of an assembly [s].
+
+    Contact time: Eq. (7) for each Hertz contact with its reduced mass at the impact velocity.
+    Linear period: 2 pi / omega of each contact linearised about its initial (static) overlap.
+    """
     out: dict[str, float] = {}
     v = max(asm.impact_velocity, 1e-3)
     m = asm.mass
     nb = asm.n_bodies
-    t_contact = math.inf
+    j = np.flatnonzero(asm.lkind[1:nb] == 0) + 1  # interior Hertz links
+    mu = m[j - 1] * m[j] / (m[j - 1] + m[j])
+    k = asm.lk[j]
+    d0 = asm.u0[j - 1] - asm.u0[j]
+    if asm.term in (1, 2):  # the Hertz contact with a wall or a d'Alembert medium
+        mu = np.append(mu, m[nb - 1])
+        k = np.append(k, asm.tk)
+        d0 = np.append(d0, asm.u0[nb - 1] - asm.utop0)
+    t_contact = float(np.min(3.218 * mu**0.4 * v**-0.2 * k**-0.4)) if k.size else math.inf
+    loaded = d0 > 0
     t_lin = math.inf
-    for j in range(1, nb + 1):
-        if j < nb:
-            if asm.lkind[j] != 0:
-                continue
-            mu = m[j - 1] * m[j] / (m[j - 1] + m[j])
-            k = asm.lk[j]
-        elif asm.term in (1, 2):
-            mu = m[nb - 1]
-            k = asm.tk
-        else:
-            continue
-        t_contact = min(t_contact, 3.218 * mu**0.4 * v**-0.2 * k**-0.4)
-        load = asm.static_load if j == asm.medium_link else 0.0
-        if load > 0:
-            delta0 = (load / k) ** (2.0 / 3.0)
-            t_lin = min(t_lin, 2 * math.pi / math.sqrt(1.5 * k * math.sqrt(delta0) / mu))
+    if np.any(loaded):
+        w = np.sqrt(1.5 * k[loaded] * np.sqrt(d0[loaded]) / mu[loaded])
+        t_lin = float(np.min(2 * math.pi / w))
     out["contact_time"] = t_contact
     out["linear_contact_period"] = t_lin
     if asm.lumped_dx.size:
