@@ -162,9 +162,10 @@ def test_delay_media_keep_second_order(medium):
 )
 def test_static_initial_state_is_an_equilibrium(medium):
     """Under gravity and a precompression, the 'static' start does not move when nothing hits it
-    (a weightless, all but motionless striker): the static overlaps are ~30 nm, the drift must be
+    (a 0.1 ug, all but motionless striker): the static overlaps are ~30 nm, the drift must be
     far below them."""
-    ds = gw.simulate(medium=medium, striker=gw.Striker(velocity=1e-9, mass_kg=1e-15),
+    chain = gw.Chain.uniform(20, damping=0.0)  # a dashpot on a 1e-10 kg striker needs dt ~ 1e-12 s
+    ds = gw.simulate(chain, medium, striker=gw.Striker(velocity=1e-9, mass_kg=1e-10),
                      precompression=0.5, t_end=3e-4, sensors=(7,))
     u = ds.displacement.sel(bead=slice(1, None)).values
     assert np.abs(u - u[0]).max() < 1e-12

@@ -84,7 +84,10 @@ def find_pulses(
     if fmax <= 0:
         raise ValueError("no compressive pulse at the sensor")
     peaks, _ = find_peaks(f, height=0.5 * fmax)
-    i_inc = int(peaks[0]) if len(peaks) else int(np.argmax(f))
+    if not len(peaks):
+        raise ValueError("the incident wave has not peaked at the sensor within the record: "
+                         "lengthen t_end")
+    i_inc = int(peaks[0])
     incident = _refine(t, f, i_inc)
     cand, _ = find_peaks(f, prominence=threshold * incident.peak)
     later = [int(i) for i in cand if t[i] >= incident.time + min_separation]
@@ -139,15 +142,16 @@ def amplitude_ratio(result: xr.Dataset, sensor: int | None = None, wave: str = "
 
 def contact_interval(t: np.ndarray, f: np.ndarray, static_load: float,
                      level: float = 0.05) -> tuple[float, float]:
-    """Start and end [s] of the first dynamic pulse of a medium force history ``f(t)``.
+    """Start and end [s] of the main dynamic pulse of a medium force history ``f(t)``.
 
     The pulse is the interval around the largest force during which the force exceeds the static
-    load by more than ``level`` times the pulse's dynamic peak (zero threshold without static load).
-    Crossings are interpolated linearly between samples.
+    load by more than ``level`` times the pulse's dynamic peak (also without gravity: the solitary
+    wave's precursor, nanonewtons long before the impact, is not contact). Crossings are
+    interpolated linearly between samples.
     """
     dyn = f - static_load
     ipk = int(np.argmax(dyn))
-    thr = level * dyn[ipk] if static_load > 0 else 0.0
+    thr = level * dyn[ipk]
     below = np.flatnonzero(dyn <= thr)
     before = below[below < ipk]
     after = below[below > ipk]
@@ -167,10 +171,9 @@ def wall_contact_interval(result: xr.Dataset, level: float = 0.05) -> tuple[floa
     """Start and end [s] of the first dynamic contact of the last bead on the medium.
 
     Under gravity the last bead never leaves the medium (the chain's weight keeps it pressed), so
-    the "contact" of Fig. 5 is the first dynamic pulse of the medium force, measured where it exceeds
+    the "contact" of Fig. 5 is the main dynamic pulse of the medium force, measured where it exceeds
     the static load by ``level`` (5 %) of its dynamic peak; the weak tail that follows (the chain
-    settling, a few % of the peak) is excluded. With no static load the threshold is zero: exactly
-    the interval of closed contact. See :func:`contact_interval`.
+    settling, a few % of the peak) is excluded. See :func:`contact_interval`.
     """
     f = result.medium_force.values
     f_static = float(result.attrs.get("static_medium_load_N", f[0]))

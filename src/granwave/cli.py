@@ -103,7 +103,18 @@ def simulate(
 
         run = build_run(options)
         ds = _simulate(run.chain, run.medium, striker=run.striker, **run.kwargs)
-        metrics = summary(ds) if run.kwargs["sensors"] else {}
+        if run.kwargs["sensors"]:
+            metrics = summary(ds)
+        else:  # the single-ball test (0 beads): rebound of the striker
+            from granwave.analysis import max_wall_penetration, wall_contact_time
+
+            v = ds.velocity.sel(bead=0).values
+            metrics = {"restitution": float(-v[-1] / v[0]),
+                       "wall_contact_time_s": wall_contact_time(ds),
+                       "max_wall_penetration_m": max_wall_penetration(ds),
+                       "energy_balance_error": float(ds.attrs["energy_balance_error"]),
+                       "dt_s": float(ds.attrs["dt_s"]), "steps": int(ds.attrs["steps"]),
+                       "wall_time_s": float(ds.attrs["wall_time_s"])}
         if out is not None:
             save(ds, out)
         if plot is not None:

@@ -117,6 +117,15 @@ def build_run(options: dict) -> Run:
     kinds = [k for k in ("wall", "rod", "layers") if options.get(k) is not None]
     if len(kinds) > 1:
         raise ValueError(f"give only one medium: --wall, --rod or --layers (got {', '.join(kinds)})")
+    if o["rod"] is None and o["layers"] is None:
+        stray = [k for k in ("length", "lumped_elements") if options.get(k) is not None]
+        if options.get("base") not in (None, "fixed"):
+            stray.append("base")
+        if stray:
+            raise ValueError(f"{', '.join(stray)}: only for a rod or layers (--rod, --layers), "
+                             "not for a wall")
+    if o["layers"] is not None and options.get("length") is not None:
+        raise ValueError("length: layers carry their own lengths (MATERIAL:LENGTH,...)")
     if o["rod"] is not None:
         if q["length"] is None:
             raise ValueError("rod: --length is required for a rod")
@@ -135,7 +144,11 @@ def build_run(options: dict) -> Run:
         medium = LayeredStack(layers, damping, o["base"])
     if q["wall_modulus"] is not None:
         medium = medium.with_contact_modulus(q["wall_modulus"])
-    striker = Striker(velocity=q["velocity"], drop_height=q["drop_height"])
+    if int(beads) == 0:  # the single-ball test: the striker is a sphere of the bead options
+        striker = Striker(velocity=q["velocity"], drop_height=q["drop_height"],
+                          material=get_material(o["bead_material"]), radius=q["bead_radius"])
+    else:
+        striker = Striker(velocity=q["velocity"], drop_height=q["drop_height"])
     sensors = o["sensor"]
     sensors = [sensors] if isinstance(sensors, int) else list(sensors)
     if int(beads) == 0:

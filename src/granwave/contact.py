@@ -56,6 +56,9 @@ class Dissipation:
             "coefficient",
             non_negative(f"{type(self).__name__}.coefficient", self.coefficient),
         )
+        if self.law == "none" and self.coefficient != 0.0:
+            raise ValueError("Dissipation is the no-damping law (coefficient 0); use LinearDashpot "
+                             "or KuwabaraKono for a dashpot")
 
     @property
     def units(self) -> str:

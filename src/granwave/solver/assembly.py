@@ -83,11 +83,24 @@ def assemble(
     """
     if initial not in INITIAL_STATES:
         raise ValueError(f"initial must be one of {INITIAL_STATES}, got {initial!r}")
+    try:
+        precompression = float(precompression)
+    except (TypeError, ValueError):
+        raise ValueError(f"precompression must be a force in N, got {precompression!r}") from None
     if not math.isfinite(precompression) or precompression < 0:
         raise ValueError(f"precompression must be a finite force >= 0 N, got {precompression!r}")
-    g = (STANDARD_GRAVITY if gravity is True else 0.0 if gravity is False else float(gravity))
-    if not math.isfinite(g):
-        raise ValueError(f"gravity must be finite, got {gravity!r}")
+    if isinstance(gravity, (bool, np.bool_)):
+        g = STANDARD_GRAVITY if gravity else 0.0
+    else:
+        try:
+            g = float(gravity)
+        except (TypeError, ValueError):
+            raise ValueError(f"gravity must be True, False or g in m/s^2, got {gravity!r}") from None
+    if not math.isfinite(g) or g < 0:
+        raise ValueError(f"gravity must be a finite g >= 0 m/s^2 (along the chain, towards the "
+                         f"medium), got {gravity!r}")
+    if chain.n_beads == 0 and precompression > 0:
+        raise ValueError("precompression needs at least one bead (it acts on bead 1)")
     if chain.n_beads == 0 and (striker.material is None or striker.radius is None):
         raise ValueError("a chain of 0 beads needs a striker with its own material and radius")
 

@@ -281,8 +281,8 @@ def integrate(
     """Integrate from t = 0 to t_end; sample at the times t_out.
 
     Returns (u_out, v_out, f_out, top_out, e_out, stats, max_overlap); stats holds
-    [steps, events, breakpoints, (unused), status, t_fail, hist_overflow, event_overflow].
-    status 0 ok, 1 non-finite state.
+    [steps, events, breakpoints, breakpoints_dropped, status, t_fail, hist_overflow,
+    event_overflow]. status 0 ok, 1 non-finite state, 2 chattering contact.
     """
     nb = mass.shape[0]
     nout = t_out.shape[0]
@@ -388,7 +388,7 @@ def integrate(
     status = 0
     tiny = 1e-12 * dt
     for step in range(n_steps):
-        t_target = min((step + 1) * dt, t_end)
+        t_target = t_end if step == n_steps - 1 else min((step + 1) * dt, t_end)
         n_ev = 0
         while t < t_target:
             hs = t_target - t
@@ -725,10 +725,11 @@ def integrate(
                         jump = max(abs(hist_a[j1, i] - hist_a[j0, i]),
                                    abs(hist_b[j1, i] - hist_b[j0, i]))
                         if jump > jump_tol:
-                            nbp_used = _add_bp(bp_t, nbp_used, t + tau[i], t_end)
-            if n_ev > MAX_EVENTS_PER_STEP:
+                            nbp_used = _add_bp(bp_t, nbp_used, t + tau[i], t_end, stats)
+            if n_ev > MAX_EVENTS_PER_STEP:  # a chattering contact: fail rather than skip time
                 stats[7] = 1.0
-                t = t_target
+                status = 2
+                break
         if status != 0:
             break
         steps += 1
@@ -754,8 +755,11 @@ def integrate(
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _add_bp(bp_t, n_used, tb, t_end):
-    """Store breakpoint tb unless past t_end or already known; returns the high-water mark."""
+def _add_bp(bp_t, n_used, tb, t_end, stats):
+    """Store breakpoint tb unless past t_end or already known; returns the high-water mark.
+
+    A full table sets stats[3] (the jump is then not tracked: the run is flagged).
+    """
     if tb > t_end:
         return n_used
     tol = 1e-12 * t_end
@@ -768,6 +772,7 @@ def _add_bp(bp_t, n_used, tb, t_end):
             return n_used
     if free < 0:
         if n_used >= bp_t.shape[0]:
+            stats[3] = 1.0
             return n_used
         free = n_used
     bp_t[free] = tb

@@ -30,6 +30,9 @@ from granwave.solver.timestep import (
 OVERLAP_WARN = 0.02
 OVERLAP_FAIL = 0.2
 ENERGY_WARN = 1e-2
+ENERGY_FAIL = 0.1
+#: a run needing more steps than this is refused before it starts (it would look like a hang)
+MAX_STEPS = 2e8
 
 
 class SimulationError(RuntimeError):
@@ -43,9 +46,10 @@ class UnderResolvedWarning(UserWarning):
 _WARM = False
 
 
-def _kernel_args(asm: Assembly, dt: float, t_end: float, t_out, rec_bodies, rec_links):
+def _kernel_args(asm: Assembly, dt: float, t_end: float, t_out, rec_bodies, rec_links,
+                 cap_factor: int = 1):
     tau_max = float(asm.tau.max()) if asm.tau.size else 0.0
-    cap = int(2 * tau_max / dt) + 8192 if asm.n_layers else 1
+    cap = cap_factor * (int(2 * tau_max / dt) + 8192) if asm.n_layers else 1
     jump_tol = 1e-6 * max(asm.impact_velocity, 1e-3)  # [m/s] smaller wave jumps are not tracked
     return (
         asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
@@ -89,8 +93,12 @@ class PreparedRun:
 
     @property
     def kernel_args(self) -> tuple:
+        return self.kernel_args_with()
+
+    def kernel_args_with(self, cap_factor: int = 1) -> tuple:
+        """Kernel arguments; ``cap_factor`` enlarges the wave-history buffer of delay media."""
         return _kernel_args(self.asm, self.dt, self.t_end, self.t_out, self.rec_bodies,
-                            self.rec_links)
+                            self.rec_links, cap_factor)
 
 
 @dataclass(frozen=True)
@@ -131,6 +139,8 @@ def prepare_run(
         raise ValueError(f"accuracy must be <= 0.1, got {accuracy!r}")
     if record not in ("all", "sensors"):
         raise ValueError(f"record must be 'all' or 'sensors', got {record!r}")
+    if any(int(s) != s for s in sensors):
+        raise ValueError(f"sensors must be bead numbers (integers), got {tuple(sensors)!r}")
     sensors = tuple(int(s) for s in sensors)
     for s in sensors:
         if not 1 <= s <= chain.n_beads:
@@ -155,11 +165,25 @@ def prepare_run(
             f"{ts['element_transit']:.3g} s (unstable); "
             f"use dt <= {0.5 * ts['element_transit']:.3g} s"
         )
+    if "dashpot_time" in ts and dt > ts["dashpot_time"]:
+        raise ValueError(
+            f"dt = {dt:.3g} s exceeds the dashpot time mass/gamma = {ts['dashpot_time']:.3g} s "
+            f"(the explicit dashpot is unstable); use dt <= {0.05 * ts['dashpot_time']:.3g} s"
+        )
+    if t_end / dt > MAX_STEPS:
+        limiting = min((k for k in ts if ts[k] < math.inf), key=lambda k: ts[k])
+        raise ValueError(
+            f"dt = {dt:.3g} s would take {t_end / dt:.3g} steps (limit {MAX_STEPS:.0e}): the "
+            f"shortest time scale is the {limiting.replace('_', ' ')} ({ts[limiting]:.3g} s); "
+            "check the masses, stiffnesses and damping, or shorten t_end"
+        )
     if output_interval is None:
         output_interval = min(0.5e-6, t_end / 200)
     output_interval = positive("output_interval", output_interval, "s")
     n_out = int(math.floor(t_end / output_interval + 1e-9)) + 1
     t_out = np.minimum(np.arange(n_out) * output_interval, t_end)
+    if t_out[-1] < t_end * (1 - 1e-12):  # the record always ends at t_end
+        t_out = np.append(t_out, t_end)
     n = chain.n_beads
     if record == "all":
         rec_bodies = np.arange(n + 1)
@@ -177,8 +201,14 @@ def prepare_run(
 def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     """The post-run checks: raise :class:`SimulationError` for garbage, collect the warnings."""
     asm, dt, dt_auto = prep.asm, prep.dt, prep.dt_auto
-    _, _, _, _, status, t_stop, hist_over, ev_over = stats
+    _, _, _, bp_dropped, status, t_stop, hist_over, ev_over = stats
     warn: list[str] = []
+    if status == 2:
+        raise SimulationError(
+            f"a contact chattered (more than 200 openings/closings in one step) at t = "
+            f"{t_stop:.6g} s: the dashpot is too strong for this dt or the contact is grazing. "
+            f"Use a smaller dt (automatic choice: {dt_auto:.3g} s) or less damping."
+        )
     if status != 0:
         raise SimulationError(
             f"non-finite state at t = {t_stop:.6g} s (dt = {dt:.3g} s): the run diverged. "
@@ -195,7 +225,11 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
         raise SimulationError(
             f"non-finite outputs although the run reached t = {t_stop:.6g} s; please report this")
     if hist_over:
-        raise SimulationError("wave history buffer overflow (too many events in one delay)")
+        raise SimulationError("wave history buffer overflow (too many tracked wave jumps within one "
+                              "transit time); please report this configuration")
+    if bp_dropped:
+        warn.append("more wave jumps than the breakpoint table holds: some were not tracked and "
+                    "the delay media are only first order near them")
     if omega_dt > OMEGA_DT_FAIL:
         raise SimulationError(
             f"time step too large for the contact stiffness: omega*dt reached {omega_dt:.3g} "
@@ -224,6 +258,11 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     scale = max(0.5 * asm.mass[0] * asm.impact_velocity**2, float(np.max(e[:, 0] + e[:, 1])))
     etot = e.sum(axis=1)
     balance = float(np.max(np.abs(etot - etot[0])) / scale) if scale > 0 else 0.0
+    if balance > ENERGY_FAIL:
+        raise SimulationError(
+            f"energy balance error {balance:.2e} of the impact energy: the run is garbage. Use a "
+            f"smaller dt (automatic choice: {dt_auto:.3g} s) or a smaller accuracy target."
+        )
     if balance > ENERGY_WARN:
         warn.append(f"energy balance error {balance:.2e} of the impact energy: under-resolved "
                     "run; lower dt or accuracy")
@@ -326,7 +365,10 @@ def simulate(
     )
     compile_s = warm_up()
     t0 = time.perf_counter()
-    u, v, f, top, e, stats, max_overlap = K.integrate(*prep.kernel_args)
+    for cap_factor in (1, 8, 64):  # many tracked wave jumps (layered stacks) need more history
+        u, v, f, top, e, stats, max_overlap = K.integrate(*prep.kernel_args_with(cap_factor))
+        if not stats[6]:
+            break
     wall_s = time.perf_counter() - t0
     check = check_run(prep, stats, max_overlap, f, e)
     for message in check.warnings:

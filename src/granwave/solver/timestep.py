@@ -45,6 +45,14 @@ def time_scales(asm: Assembly) -> dict[str, float]:
         t_lin = float(np.min(2 * math.pi / w))
     out["contact_time"] = t_contact
     out["linear_contact_period"] = t_lin
+    # dashpot relaxation time mu / gamma of the linear dashpots (explicit in the scheme)
+    g = asm.lgam[j][asm.lalp[j] == 0.0]
+    mu_g = (mu[: j.size])[asm.lalp[j] == 0.0]
+    if asm.term in (1, 2) and asm.talp == 0.0:
+        g = np.append(g, asm.tgam)
+        mu_g = np.append(mu_g, m[nb - 1])
+    if np.any(g > 0):
+        out["dashpot_time"] = float(np.min(mu_g[g > 0] / g[g > 0]))
     if asm.lumped_dx.size:
         out["element_period"] = float(np.min(math.pi * asm.lumped_dx / asm.lumped_c))
         out["element_transit"] = float(np.min(asm.lumped_dx / asm.lumped_c))
@@ -62,6 +70,8 @@ def choose_time_step(asm: Assembly, accuracy: float = 1e-4) -> float:
         dt = min(dt, 0.5 * ts["element_transit"])
     if "layer_transit" in ts:
         dt = min(dt, 0.5 * ts["layer_transit"])
+    if "dashpot_time" in ts:
+        dt = min(dt, 0.05 * ts["dashpot_time"])
     return dt
 
 
