@@ -114,8 +114,9 @@ def test_semi_infinite_rod_limit_equals_hertz_contact_plus_impedance_dashpot():
     "medium",
     [gw.Rod("steel_440c", length=0.1524, radius=9.525e-3),
      gw.LayeredStack((gw.Layer("steel_440c", 6.35e-3, 9.525e-3),
-                      gw.Layer("ptfe", 25.4e-3, 9.525e-3)))],
-    ids=["rod", "steel-on-ptfe"],
+                      gw.Layer("ptfe", 25.4e-3, 9.525e-3))),
+     gw.Rod("steel_440c", length=0.05, radius=9.525e-3, base="absorbing")],
+    ids=["rod", "steel-on-ptfe", "absorbing-rod"],
 )
 def test_dalembert_media_agree_with_lumped_mass_media_as_elements_are_refined(medium):
     kw = {"t_end": 1.0e-3, "record": "sensors", "output_interval": 1e-6}

@@ -155,7 +155,9 @@ def assemble(
         a_st = p0 / (2.0 * zl)
         b_st = -p0 / (2.0 * zl)
         fixed_base = medium.base == "fixed"
-        utop0 = p0 * sum(1.0 / lay.axial_stiffness for lay in layers) if fixed_base else 0.0
+        # static compression of the column (for an absorbing base: of the finite layers above it,
+        # the same reference as the lumped twin's)
+        utop0 = p0 * sum(1.0 / lay.axial_stiffness for lay in layers)
         term, tk, tgam, talp = K.TERM_DALEMBERT, k_med, law_w.coefficient, law_w.exponent
     elif isinstance(medium, LumpedStack):
         # nodes at the top of every element; springs between nodes and to the base
@@ -179,8 +181,12 @@ def assemble(
             node_u = list(comp)
             term, tk, tgam = K.TERM_SPRING, springs[-1], 0.0
         else:
+            # the last spring ends on a bottom node (half of the last element's mass) that a
+            # dashpot of the bottom layer's impedance rho c S ties to the ground: a non-reflecting
+            # end, second order like the fixed one
             comp = np.cumsum([p0 / k for k in springs[::-1]])[::-1]
-            node_u = list(comp - comp[-1])
+            node_u = [*comp, 0.0]
+            node_m.append(0.5 * elem_m[-1])
             term, tk, tgam = K.TERM_DASHPOT, 0.0, medium.layers[-1].impedance
             toff = p0
         talp = 0.0
@@ -188,7 +194,7 @@ def assemble(
         lk.append(k_med)
         lgam.append(law_w.coefficient)
         lalp.append(law_w.exponent)
-        for i in range(1, ne_tot):
+        for i in range(1, ne_tot + (0 if fixed_base else 1)):
             lkind.append(K.SPRING)
             lk.append(springs[i - 1])
             lgam.append(0.0)
