@@ -1,6 +1,7 @@
 """Property-based checks (hypothesis) on random heterogeneous chains and contacts."""
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -23,12 +24,14 @@ def test_hertz_prefactor_is_symmetric_and_grows_with_size(ma, ra, mb, rb):
     assert np.isclose(hertz_stiffness(a, ra, b, 1e9 * rb), hertz_stiffness(a, ra, b), rtol=1e-6)
 
 
+@pytest.mark.filterwarnings("ignore:overlap reached:granwave.UnderResolvedWarning")
 @settings(max_examples=12, deadline=None)
 @given(st.lists(st.tuples(material, radius), min_size=2, max_size=6), material,
        st.floats(0.1, 1.0))
 def test_random_undamped_chains_conserve_energy_and_account_for_momentum(beads, wall, v0):
     """Any heterogeneous chain, undamped and without gravity: energy is conserved and the only
-    external impulse is the wall's."""
+    external impulse is the wall's. (Soft beads at 1 m/s go beyond the small-strain range of
+    Hertz theory, which the run rightly warns about; conservation must hold all the same.)"""
     chain = gw.Chain.from_beads(beads, damping=gw.LinearDashpot(0.0))
     ds = gw.simulate(chain, gw.Wall(wall, damping=0.0), striker=gw.Striker(velocity=v0),
                      gravity=False, initial="touching", t_end=4e-4, accuracy=1e-5,

@@ -23,6 +23,12 @@ import xarray as xr
 from scipy.signal import find_peaks
 
 DEFAULT_THRESHOLD = 0.05
+DEFAULT_MIN_SEPARATION = 20e-6  # [s]
+DEFAULT_CONTACT_LEVEL = 0.05
+#: the errors of :func:`find_pulses` (shared with the compiled batch metrics)
+NON_FINITE_FORCE = "sensor force contains non-finite values"
+NO_PULSE = "no compressive pulse at the sensor"
+NOT_PEAKED = "the incident wave has not peaked at the sensor within the record: lengthen t_end"
 
 
 @dataclass(frozen=True)
@@ -75,18 +81,17 @@ def find_pulses(
     f: np.ndarray,
     *,
     threshold: float = DEFAULT_THRESHOLD,
-    min_separation: float = 20e-6,
+    min_separation: float = DEFAULT_MIN_SEPARATION,
 ) -> tuple[Pulse, Pulse | None, Pulse | None]:
     """(incident, PSW, SSW) in a force history ``f(t)`` by the rule of this module's docstring."""
     if not np.all(np.isfinite(f)):
-        raise ValueError("sensor force contains non-finite values")
+        raise ValueError(NON_FINITE_FORCE)
     fmax = float(f.max())
     if fmax <= 0:
-        raise ValueError("no compressive pulse at the sensor")
+        raise ValueError(NO_PULSE)
     peaks, _ = find_peaks(f, height=0.5 * fmax)
     if not len(peaks):
-        raise ValueError("the incident wave has not peaked at the sensor within the record: "
-                         "lengthen t_end")
+        raise ValueError(NOT_PEAKED)
     i_inc = int(peaks[0])
     incident = _refine(t, f, i_inc)
     cand, _ = find_peaks(f, prominence=threshold * incident.peak)
@@ -101,7 +106,7 @@ def detect_waves(
     sensor: int | None = None,
     *,
     threshold: float = DEFAULT_THRESHOLD,
-    min_separation: float = 20e-6,
+    min_separation: float = DEFAULT_MIN_SEPARATION,
 ) -> WaveDetection:
     """Find the incident wave, PSW and SSW in the force history of ``sensor``.
 
@@ -141,7 +146,7 @@ def amplitude_ratio(result: xr.Dataset, sensor: int | None = None, wave: str = "
 
 
 def contact_interval(t: np.ndarray, f: np.ndarray, static_load: float,
-                     level: float = 0.05) -> tuple[float, float]:
+                     level: float = DEFAULT_CONTACT_LEVEL) -> tuple[float, float]:
     """Start and end [s] of the main dynamic pulse of a medium force history ``f(t)``.
 
     The pulse is the interval around the largest force during which the force exceeds the static
@@ -167,7 +172,7 @@ def contact_interval(t: np.ndarray, f: np.ndarray, static_load: float,
     return start, end
 
 
-def wall_contact_interval(result: xr.Dataset, level: float = 0.05) -> tuple[float, float]:
+def wall_contact_interval(result: xr.Dataset, level: float = DEFAULT_CONTACT_LEVEL) -> tuple[float, float]:
     """Start and end [s] of the first dynamic contact of the last bead on the medium.
 
     Under gravity the last bead never leaves the medium (the chain's weight keeps it pressed), so

@@ -70,6 +70,8 @@ def simulate(
     t_end: Annotated[str, typer.Option(help="simulated time [s]")] = "1.5e-3",
     dt: Annotated[str | None, typer.Option(help="time step [s] (default: automatic)")] = None,
     accuracy: Annotated[float, typer.Option(help="target accuracy of the automatic step")] = 1e-4,
+    method: Annotated[str, typer.Option(
+        help="integrator: verlet (any medium) | rk4 (4th order; a wall only, faster)")] = "verlet",
     output_interval: Annotated[str | None, typer.Option(help="sampling interval [s]")] = None,
     chain_damping: Annotated[float, typer.Option(help="gamma_c [kg/s]")] = 4.582,
     wall_damping: Annotated[float | None, typer.Option(
@@ -90,7 +92,8 @@ def simulate(
         "lumped_elements": lumped_elements, "base": base, "wall_modulus": wall_modulus,
         "beads": beads, "bead_material": bead_material, "bead_radius": bead_radius,
         "drop_height": drop_height, "velocity": velocity, "sensor": sensor or [7],
-        "t_end": t_end, "dt": dt, "accuracy": accuracy, "output_interval": output_interval,
+        "t_end": t_end, "dt": dt, "accuracy": accuracy, "method": method,
+        "output_interval": output_interval,
         "chain_damping": chain_damping, "wall_damping": wall_damping, "no_damping": no_damping,
         "gravity": gravity, "initial": initial, "precompression": precompression, "clip": clip,
     }

@@ -35,6 +35,7 @@ DEFAULTS: dict[str, object] = {
     "t_end": 1.5e-3,
     "dt": None,
     "accuracy": 1e-4,
+    "method": "verlet",  # integrator: verlet (every medium) | rk4 (a wall or no medium; faster)
     "output_interval": None,
     "chain_damping": PAPER_CHAIN_DAMPING,
     "wall_damping": None,  # default: Table 2 value of the material the last bead touches
@@ -157,6 +158,7 @@ def build_run(options: dict) -> Run:
         "t_end": q["t_end"],
         "dt": q["dt"],
         "accuracy": float(o["accuracy"]),
+        "method": str(o["method"]),
         "output_interval": q["output_interval"],
         "sensors": tuple(int(s) for s in sensors),
         "gravity": o["gravity"],

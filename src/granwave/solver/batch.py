@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import math
 import os
 import threading
 from collections.abc import Sequence
@@ -28,9 +29,20 @@ import numpy as np
 from numba import njit
 from numba.typed import List as TypedList
 
-from granwave.analysis import contact_interval, find_pulses
+from granwave.analysis import (
+    DEFAULT_CONTACT_LEVEL,
+    DEFAULT_MIN_SEPARATION,
+    DEFAULT_THRESHOLD,
+    NO_PULSE,
+    NON_FINITE_FORCE,
+    NOT_PEAKED,
+    contact_interval,
+    find_pulses,
+)
 from granwave.solver import kernels as K
-from granwave.solver.simulate import PreparedRun, check_run, prepare_run
+from granwave.solver import measure as M
+from granwave.solver import rk4 as RK4
+from granwave.solver.simulate import PreparedRun, check_run, judge_run, prepare_run
 
 #: scalar metrics a batch can return (the numeric keys of :func:`granwave.analysis.summary`)
 SCALAR_METRICS = (
@@ -113,6 +125,99 @@ def _integrate_many(args, outs, threads: int) -> None:
         t.join()
     if errors:
         raise errors[0]
+
+
+def _rk4_point(p: PreparedRun, sensor: int | None):
+    """Kernel and compiled metrics of one rk4 run (both release the GIL): (kernel out, metrics)."""
+    res = RK4.integrate_rk4(*p.rk4_args(full_record=False))
+    u, _v, f, top, _e, e_steps, stats, overlap = res
+    s = p.sensors[0] if sensor is None or not p.sensors else int(sensor)
+    if s not in p.sensors:
+        return res, None
+    cols = p.rec_links.tolist()
+    asm = p.asm
+    m = M.measure(p.t_out, f, cols.index(s), cols.index(s + 1), top, u,
+                  int(np.searchsorted(p.rec_bodies, 1)), asm.static_load, DEFAULT_THRESHOLD,
+                  DEFAULT_MIN_SEPARATION, DEFAULT_CONTACT_LEVEL, asm.mass, asm.lk, asm.tk,
+                  asm.term == RK4.TERM_WALL, overlap, asm.radii, e_steps,
+                  0.5 * asm.mass[0] * asm.impact_velocity**2, p.dt)
+    return res, m
+
+
+def _finish_rk4(p: PreparedRun, res, m, histories, sensor) -> PointResult:
+    """A :class:`PointResult` from :func:`_rk4_point` (the same rules and messages as _finish)."""
+    stats = res[6]
+    try:
+        if not p.sensors:
+            raise ValueError("the run has no sensor (a chain of 0 beads): no wave metrics")
+        if m is None:
+            raise ValueError(f"sensor {sensor} was not recorded; recorded sensors: {list(p.sensors)}")
+        x, sf = m
+        check = judge_run(p, stats, float(x[M.OMEGA_DT]), 0.0, bool(x[M.FINITE]),
+                          float(x[M.OVERLAP_RATIO]), float(x[M.ENERGY_BALANCE]))
+        status = int(x[M.STATUS])
+        if status != M.OK:
+            raise ValueError({M.NON_FINITE: NON_FINITE_FORCE, M.NO_PULSE: NO_PULSE,
+                              M.NOT_PEAKED: NOT_PEAKED}[status])
+    except Exception as e:
+        return PointResult(None, _error_text(e))
+    inc_t, inc_p = float(x[M.INC_TIME]), float(x[M.INC_PEAK])
+    psw = not math.isnan(x[M.PSW_TIME])
+    ssw = not math.isnan(x[M.SSW_TIME])
+    metrics = {
+        "incident_peak_N": inc_p,
+        "incident_time_s": inc_t,
+        "psw_peak_N": float(x[M.PSW_PEAK]) if psw else None,
+        "psw_tof_s": float(x[M.PSW_TIME]) - inc_t if psw else None,
+        "psw_ratio": float(x[M.PSW_PEAK]) / inc_p if psw else None,
+        "ssw_peak_N": float(x[M.SSW_PEAK]) if ssw else None,
+        "ssw_tof_s": float(x[M.SSW_TIME]) - inc_t if ssw else None,
+        "ssw_ratio": float(x[M.SSW_PEAK]) / inc_p if ssw else None,
+        "wall_contact_time_s": float(x[M.CONTACT_END]) - float(x[M.CONTACT_START]),
+        "max_wall_penetration_m": float(res[7][p.asm.medium_link]),
+        "max_bead_displacement_m": float(x[M.MAX_BEAD_DISP]),
+        "max_medium_displacement_m": float(x[M.MAX_MEDIUM_DISP]),
+        "energy_balance_error": check.energy_balance_error,
+        "dt_s": float(p.dt),
+        "steps": int(stats[0]),
+    }
+    hist = {}
+    if "sensor_force" in histories:
+        hist["sensor_force"] = sf
+    if "medium_force" in histories:
+        hist["medium_force"] = res[3][:, 1].copy()
+    return PointResult(metrics, None, list(check.warnings), hist, p.t_out)
+
+
+def _integrate_many_rk4(preps: list[PreparedRun], threads: int, sensor) -> list[tuple]:
+    """:func:`_rk4_point` for each prepared run, on GIL-free threads."""
+    n = len(preps)
+    out: list = [None] * n
+    if threads <= 1 or n <= 1:
+        for i in range(n):
+            out[i] = _rk4_point(preps[i], sensor)
+        return out
+    counter = itertools.count()
+    errors: list[BaseException] = []
+
+    def work():
+        try:
+            while True:
+                i = next(counter)
+                if i >= n:
+                    return
+                out[i] = _rk4_point(preps[i], sensor)
+        except BaseException as e:  # pragma: no cover - kernel crash
+            errors.append(e)
+
+    pool = [threading.Thread(target=work, daemon=True) for _ in range(min(threads, n))]
+    for t in pool:
+        t.start()
+    for t in pool:
+        t.join()
+    if errors:
+        raise errors[0]
+    return out
 
 
 def _tie_cache_to_kernels() -> None:
@@ -243,6 +348,13 @@ def run_batch(
             preps.append((i, prepare(run)))
         except Exception as e:  # a bad parameter combination: record it, go on
             out[i] = PointResult(None, _error_text(e))
+    n_threads = default_threads() if threads is None else max(1, int(threads))
+    rk = [(i, p) for i, p in preps if p.method == "rk4"]
+    preps = [(i, p) for i, p in preps if p.method != "rk4"]
+    if rk:
+        res = _integrate_many_rk4([p for _, p in rk], n_threads, sensor)
+        for (i, p), (r, m) in zip(rk, res, strict=True):
+            out[i] = _finish_rk4(p, r, m, histories, sensor)
     if preps:
         args = TypedList()
         outs = TypedList()
@@ -253,7 +365,6 @@ def run_batch(
             outs.append((np.zeros((nout, p.rec_bodies.shape[0])),
                          np.zeros((nout, p.rec_links.shape[0])), np.zeros((nout, 2)),
                          np.zeros((nout, K.N_ENERGY)), np.zeros(8), np.zeros(nb + 1)))
-        n_threads = default_threads() if threads is None else max(1, int(threads))
         _integrate_many(args, outs, n_threads)
         for (i, p), buf in zip(preps, outs, strict=True):
             out[i] = _finish(p, buf, histories, sensor)
@@ -289,7 +400,8 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) the batch kernel."""
     from granwave.config import build_run
 
-    run_batch([build_run({"beads": 2, "t_end": 2e-5, "sensor": [1]})], threads=1)
+    run_batch([build_run({"beads": 2, "t_end": 2e-5, "sensor": [1], "method": m})
+               for m in ("verlet", "rk4")], threads=1)
 
 
 __all__ = ["HISTORY_OUTPUTS", "SCALAR_METRICS", "PointResult", "metrics", "prepare", "run_batch",

@@ -16,10 +16,12 @@ from granwave.chain import Chain, Striker
 from granwave.media import Rod, Wall
 from granwave.results import build_dataset
 from granwave.solver import kernels as K
+from granwave.solver import rk4 as RK4
 from granwave.solver.assembly import Assembly, assemble
 from granwave.solver.timestep import (
+    METHODS,
     OMEGA_DT_FAIL,
-    OMEGA_DT_WARN,
+    OMEGA_DT_LIMITS,
     OMEGA_DT_WARN_SPRINGS,
     choose_time_step,
     max_omega_dt,
@@ -43,7 +45,7 @@ class UnderResolvedWarning(UserWarning):
     """A run whose time step or physics is near the limit of validity."""
 
 
-_WARM = False
+_WARM: set[str] = set()
 
 
 def _kernel_args(asm: Assembly, dt: float, t_end: float, t_out, rec_bodies, rec_links,
@@ -59,16 +61,20 @@ def _kernel_args(asm: Assembly, dt: float, t_end: float, t_out, rec_bodies, rec_
     )
 
 
-def warm_up() -> float:
-    """Compile (or load from the on-disk cache) the kernel; returns the seconds it took."""
-    global _WARM
-    if _WARM:
+def warm_up(method: str = "verlet") -> float:
+    """Compile (or load from the on-disk cache) a kernel; returns the seconds it took."""
+    if method in _WARM:
         return 0.0
     t0 = time.perf_counter()
-    asm = assemble(Chain.uniform(2), Rod("steel_440c", 0.01, 0.01), Striker(velocity=0.1))
     t_out = np.linspace(0, 1e-6, 3)
-    K.integrate(*_kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3), np.arange(1, 4)))
-    _WARM = True
+    if method == "rk4":
+        asm = assemble(Chain.uniform(2), Wall("steel_440c"), Striker(velocity=0.1))
+        RK4.integrate_rk4(*RK4.kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3), np.arange(1, 4),
+                                           True))
+    else:
+        asm = assemble(Chain.uniform(2), Rod("steel_440c", 0.01, 0.01), Striker(velocity=0.1))
+        K.integrate(*_kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3), np.arange(1, 4)))
+    _WARM.add(method)
     return time.perf_counter() - t0
 
 
@@ -90,10 +96,16 @@ class PreparedRun:
     rec_bodies: np.ndarray
     rec_links: np.ndarray
     options: dict
+    method: str = "verlet"
 
     @property
     def kernel_args(self) -> tuple:
         return self.kernel_args_with()
+
+    def rk4_args(self, full_record: bool = True) -> tuple:
+        """Arguments of :func:`granwave.solver.rk4.integrate_rk4` (``method="rk4"``)."""
+        return RK4.kernel_args(self.asm, self.dt, self.t_end, self.t_out, self.rec_bodies,
+                               self.rec_links, full_record)
 
     def kernel_args_with(self, cap_factor: int = 1) -> tuple:
         """Kernel arguments; ``cap_factor`` enlarges the wave-history buffer of delay media."""
@@ -126,6 +138,7 @@ def prepare_run(
     precompression: float = 0.0,
     clip: bool = True,
     record: str = "all",
+    method: str = "verlet",
 ) -> PreparedRun:
     """Validate the options of :func:`simulate` and assemble the run (no integration)."""
     chain = Chain.uniform() if chain is None else chain
@@ -137,6 +150,8 @@ def prepare_run(
     accuracy = positive("accuracy", accuracy)
     if accuracy > 0.1:
         raise ValueError(f"accuracy must be <= 0.1, got {accuracy!r}")
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if record not in ("all", "sensors"):
         raise ValueError(f"record must be 'all' or 'sensors', got {record!r}")
     if any(int(s) != s for s in sensors):
@@ -150,10 +165,14 @@ def prepare_run(
             )
     asm = assemble(chain, medium, striker, gravity=gravity, initial=initial,
                    precompression=precompression, clip=clip)
-    dt_auto = choose_time_step(asm, accuracy)
+    if method == "rk4" and not RK4.supports(asm):
+        raise ValueError(
+            f"method 'rk4' integrates a chain on a wall (or on nothing); this medium "
+            f"({type(medium).__name__}) needs method 'verlet'")
+    ts = time_scales(asm)
+    dt_auto = choose_time_step(asm, accuracy, method, ts)
     if dt is None:
         dt = dt_auto
-    ts = time_scales(asm)
     if "layer_transit" in ts and dt > ts["layer_transit"]:
         raise ValueError(
             f"dt = {dt:.3g} s exceeds the shortest layer transit time {ts['layer_transit']:.3g} s; "
@@ -195,14 +214,30 @@ def prepare_run(
     options = {"gravity": gravity, "initial": initial, "precompression": precompression,
                "clip": bool(clip), "record": record}
     return PreparedRun(chain, medium, striker, asm, dt, dt_auto, accuracy, t_end,
-                       output_interval, t_out, sensors, rec_bodies, rec_links, options)
+                       output_interval, t_out, sensors, rec_bodies, rec_links, options, method)
 
 
 def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     """The post-run checks: raise :class:`SimulationError` for garbage, collect the warnings."""
-    asm, dt, dt_auto = prep.asm, prep.dt, prep.dt_auto
-    _, _, _, bp_dropped, status, t_stop, hist_over, ev_over = stats
-    warn: list[str] = []
+    asm = prep.asm
+    _raise_for_status(prep, stats)
+    omega_dt, omega_dt_springs = max_omega_dt(asm, max_overlap, prep.dt)
+    finite = bool(np.all(np.isfinite(f)) and np.all(np.isfinite(e)))
+    # overlap / the smaller radius of the two bodies (a wall or medium top counts as infinite)
+    r_below = np.append(asm.radii[1:], math.inf)
+    ratio = float(np.max(max_overlap[1:] / np.minimum(asm.radii, r_below)))
+    # relative to the impact energy, or to the largest mechanical energy of the chain when gravity
+    # does more work than the impact (a very gentle striker)
+    scale = max(0.5 * asm.mass[0] * asm.impact_velocity**2, float(np.max(e[:, 0] + e[:, 1])))
+    etot = e.sum(axis=1)
+    balance = float(np.max(np.abs(etot - etot[0])) / scale) if scale > 0 else 0.0
+    return judge_run(prep, stats, omega_dt, omega_dt_springs, finite, ratio, balance)
+
+
+def _raise_for_status(prep: PreparedRun, stats) -> None:
+    """Raise for a run the kernel stopped (chattering contact, non-finite state)."""
+    status, t_stop = stats[4], stats[5]
+    dt, dt_auto = prep.dt, prep.dt_auto
     if status == 2:
         raise SimulationError(
             f"a contact chattered (more than 200 openings/closings in one step) at t = "
@@ -214,14 +249,25 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
             f"non-finite state at t = {t_stop:.6g} s (dt = {dt:.3g} s): the run diverged. "
             f"Use a smaller dt (automatic choice: {dt_auto:.3g} s) or check the inputs."
         )
-    omega_dt, omega_dt_springs = max_omega_dt(asm, max_overlap, dt)
+
+
+def judge_run(prep: PreparedRun, stats, omega_dt: float, omega_dt_springs: float, finite: bool,
+              ratio: float, balance: float) -> RunCheck:
+    """The verdicts of :func:`check_run` from its numbers (also used by the compiled batch path).
+
+    ``ratio``: largest overlap / smaller radius; ``balance``: energy balance error.
+    """
+    dt, dt_auto = prep.dt, prep.dt_auto
+    _, _, _, bp_dropped, status, t_stop, hist_over, ev_over = stats
+    warn: list[str] = []
+    _raise_for_status(prep, stats)
     if omega_dt_springs > OMEGA_DT_FAIL:
         raise SimulationError(
             f"time step too large for the lumped medium: omega*dt reached {omega_dt_springs:.3g} "
             f"(unstable above 2); use dt <= {dt * 0.5 / omega_dt_springs:.3g} s")
     if omega_dt_springs > OMEGA_DT_WARN_SPRINGS:
         warn.append(f"lumped medium near its stability limit: omega*dt = {omega_dt_springs:.3g}")
-    if not (np.all(np.isfinite(f)) and np.all(np.isfinite(e))):
+    if not finite:
         raise SimulationError(
             f"non-finite outputs although the run reached t = {t_stop:.6g} s; please report this")
     if hist_over:
@@ -230,21 +276,20 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     if bp_dropped:
         warn.append("more wave jumps than the breakpoint table holds: some were not tracked and "
                     "the delay media are only first order near them")
-    if omega_dt > OMEGA_DT_FAIL:
+    omega_warn, omega_fail, omega_limit = OMEGA_DT_LIMITS[prep.method]
+    if omega_dt > omega_fail:
         raise SimulationError(
             f"time step too large for the contact stiffness: omega*dt reached {omega_dt:.3g} "
-            f"(Verlet is unstable above 2). Use dt <= {dt * OMEGA_DT_WARN / omega_dt:.3g} s for "
-            f"stability; the automatic step for accuracy {prep.accuracy:g} is {dt_auto:.3g} s."
+            f"({prep.method} is unstable above {omega_limit:g}). Use dt <= "
+            f"{dt * omega_warn / omega_dt:.3g} s for stability; the automatic step for accuracy "
+            f"{prep.accuracy:g} is {dt_auto:.3g} s."
         )
-    if omega_dt > OMEGA_DT_WARN:
+    if omega_dt > omega_warn:
         warn.append(f"under-resolved contacts: omega*dt reached {omega_dt:.3g}; results are "
                     f"inaccurate. Use dt <= {dt * 0.1 / omega_dt:.3g} s.")
     if ev_over:
         warn.append("more than 200 contact events in one step (chattering contact); results "
                     "near that time are approximate")
-    # overlap / the smaller radius of the two bodies (a wall or medium top counts as infinite)
-    r_below = np.append(asm.radii[1:], math.inf)
-    ratio = float(np.max(max_overlap[1:] / np.minimum(asm.radii, r_below)))
     if ratio > OVERLAP_FAIL:
         raise SimulationError(
             f"overlap reached {ratio:.2%} of a bead radius: far outside Hertz contact; the "
@@ -253,11 +298,6 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     if ratio > OVERLAP_WARN:
         warn.append(f"overlap reached {ratio:.2%} of a bead radius: beyond the small-strain range "
                     "of Hertz theory")
-    # relative to the impact energy, or to the largest mechanical energy of the chain when gravity
-    # does more work than the impact (a very gentle striker)
-    scale = max(0.5 * asm.mass[0] * asm.impact_velocity**2, float(np.max(e[:, 0] + e[:, 1])))
-    etot = e.sum(axis=1)
-    balance = float(np.max(np.abs(etot - etot[0])) / scale) if scale > 0 else 0.0
     if balance > ENERGY_FAIL:
         raise SimulationError(
             f"energy balance error {balance:.2e} of the impact energy: the run is garbage. Use a "
@@ -286,6 +326,7 @@ def describe_run(prep: PreparedRun) -> dict:
         "precompression_N": prep.options["precompression"],
         "clip": prep.options["clip"],
         "record": prep.options["record"],
+        "method": prep.method,
     }
 
 
@@ -317,6 +358,7 @@ def simulate(
     precompression: float = 0.0,
     clip: bool = True,
     record: str = "all",
+    method: str = "verlet",
 ) -> xr.Dataset:
     """Simulate a striker impact on a granular chain resting on a linear elastic medium (Eq. 1).
 
@@ -350,6 +392,10 @@ def simulate(
         False is the literal Eq. (1), whose dashpot pulls while a contact opens.
     record : {"all", "sensors"}
         Record every bead and contact, or only the sensors, the last bead and their contacts.
+    method : {"verlet", "rk4"}
+        "verlet" (default): second-order velocity Verlet, every medium. "rk4": fourth-order
+        Runge-Kutta (:mod:`granwave.solver.rk4`) for a chain on a wall (or on nothing): the same
+        accuracy with far fewer force evaluations (what sweeps use).
 
     Returns
     -------
@@ -361,16 +407,20 @@ def simulate(
     prep = prepare_run(
         chain, medium, striker=striker, t_end=t_end, dt=dt, accuracy=accuracy,
         output_interval=output_interval, sensors=sensors, gravity=gravity, initial=initial,
-        precompression=precompression, clip=clip, record=record,
+        precompression=precompression, clip=clip, record=record, method=method,
     )
-    compile_s = warm_up()
+    compile_s = warm_up(method)
     t0 = time.perf_counter()
-    for cap_factor in (1, 8, 64):  # many tracked wave jumps (layered stacks) need more history
-        u, v, f, top, e, stats, max_overlap = K.integrate(*prep.kernel_args_with(cap_factor))
-        if not stats[6]:
-            break
+    if method == "rk4":
+        u, v, f, top, e, e_steps, stats, max_overlap = RK4.integrate_rk4(*prep.rk4_args())
+    else:
+        for cap_factor in (1, 8, 64):  # many tracked wave jumps (layered stacks) need more history
+            u, v, f, top, e, stats, max_overlap = K.integrate(*prep.kernel_args_with(cap_factor))
+            if not stats[6]:
+                break
+        e_steps = e
     wall_s = time.perf_counter() - t0
-    check = check_run(prep, stats, max_overlap, f, e)
+    check = check_run(prep, stats, max_overlap, f, e_steps)
     for message in check.warnings:
         warnings.warn(message, UnderResolvedWarning, stacklevel=2)
 
@@ -378,6 +428,7 @@ def simulate(
     config = {**describe_run(prep), "dt_s": prep.dt, "accuracy": prep.accuracy}
     steps, events, n_bp = stats[0], stats[1], stats[2]
     run_attrs = {
+        "method": prep.method,
         "dt_s": prep.dt,
         "steps": int(steps),
         "contact_events": int(events),
@@ -397,4 +448,5 @@ def simulate(
 
 
 __all__ = ["PreparedRun", "RunCheck", "SimulationError", "UnderResolvedWarning", "check_run",
+           "judge_run",
            "prepare_run", "simulate", "warm_up"]

@@ -12,11 +12,21 @@ from granwave.solver.assembly import Assembly
 #: accuracy 1e-4 gives a sensor-force error of about 1e-4 of the incident peak on the paper's
 #: steel-wall case (see benchmarks/bench_core.py, which measures it).
 STEP_CONSTANT = 0.5
+#: The same for the fourth-order kernel (:mod:`granwave.solver.rk4`): dt = STEP_CONSTANT_RK4 *
+#: accuracy**(1/4) * (shortest time scale); also calibrated on the paper's case by bench_core.py.
+STEP_CONSTANT_RK4 = 0.5
+#: RK4 is stable for omega * dt < 2.83 (imaginary axis); the same margins as for Verlet.
+OMEGA_DT_WARN_RK4 = 0.9
+OMEGA_DT_FAIL_RK4 = 2.7
+METHODS = ("verlet", "rk4")
 #: Verlet is stable for omega * dt < 2; warn above this fraction of a contact period.
 OMEGA_DT_WARN = 0.5
 OMEGA_DT_FAIL = 1.9
 #: The highest modes of a lumped medium are discretisation artefacts: warn only near instability.
 OMEGA_DT_WARN_SPRINGS = 1.5
+#: method -> (warn, fail) limits of the largest contact omega * dt, and the stability limit
+OMEGA_DT_LIMITS = {"verlet": (OMEGA_DT_WARN, OMEGA_DT_FAIL, 2.0),
+                   "rk4": (OMEGA_DT_WARN_RK4, OMEGA_DT_FAIL_RK4, 2.83)}
 
 
 def time_scales(asm: Assembly) -> dict[str, float]:
@@ -61,10 +71,20 @@ def time_scales(asm: Assembly) -> dict[str, float]:
     return out
 
 
-def choose_time_step(asm: Assembly, accuracy: float = 1e-4) -> float:
-    """dt for a target relative accuracy of the sensor force (second-order scheme)."""
-    ts = time_scales(asm)
+def choose_time_step(asm: Assembly, accuracy: float = 1e-4, method: str = "verlet",
+                     ts: dict | None = None) -> float:
+    """dt for a target relative accuracy of the sensor force.
+
+    ``method`` "verlet" (second order) or "rk4" (fourth order); ``ts`` the :func:`time_scales` of
+    ``asm`` if already known.
+    """
+    ts = time_scales(asm) if ts is None else ts
     scale = min(ts["contact_time"], ts["linear_contact_period"], ts.get("element_period", math.inf))
+    if method == "rk4":
+        dt = STEP_CONSTANT_RK4 * accuracy**0.25 * scale
+        if "dashpot_time" in ts:  # stable for dt < 2.78 mass/gamma; well inside for accuracy
+            dt = min(dt, 0.25 * ts["dashpot_time"])
+        return dt
     dt = STEP_CONSTANT * math.sqrt(accuracy) * scale
     if "element_transit" in ts:
         dt = min(dt, 0.5 * ts["element_transit"])

@@ -1,0 +1,420 @@
+"""Fourth-order kernel for chains on a rigid support: classical Runge-Kutta with located contact events.
+
+Scope: bodies 0..nb-1 (striker and beads) joined by Hertz links (with any dissipation of
+:mod:`granwave.contact`), the last one touching a semi-infinite wall (terminal Hertz link) or
+nothing. Media with internal degrees of freedom (rods, stacks, lumped media) use the Verlet kernel
+of :mod:`granwave.solver.kernels`.
+
+Scheme: classical RK4 on (u, v) with the set of closed contacts frozen over a step. After a trial
+step, a contact whose overlap changed sign is located on the cubic Hermite interpolant of its
+overlap (positions and velocities at both ends: fourth-order accurate) and the step is redone up to
+that instant, so the dashpot's force jump and the kink of delta^(3/2) never sit inside a step.
+Dissipated energy is integrated as extra state with the same RK weights. Outputs at the sample times
+come from the cubic Hermite interpolant of positions (and of velocities, from the accelerations at
+both ends): no loss of order between steps.
+
+Why: the same accuracy as Verlet with steps about ten times longer (four force evaluations each),
+which is what sweeps need (``benchmarks/bench_sweep.py``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# Constants are repeated here, not imported: numba's on-disk cache of this module would not notice
+# a change in kernels.py (tests/test_rk4.py checks that they agree).
+FASTMATH = False
+GAP_EPS = 1e-15  # [m]
+MAX_EVENTS_PER_STEP = 200
+TERM_NONE = 0
+TERM_WALL = 1
+
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _hermite(th, h, y0, d0, y1, d1):
+    """Cubic Hermite interpolant at th in [0, 1] of y with derivative d over a step h."""
+    t2 = th * th
+    t3 = t2 * th
+    return ((2.0 * t3 - 3.0 * t2 + 1.0) * y0 + (t3 - 2.0 * t2 + th) * h * d0
+            + (3.0 * t2 - 2.0 * t3) * y1 + (t3 - t2) * h * d1)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _first_crossing(h, y0, d0, y1, d1, closing):
+    """First th in (0, 1] where the Hermite overlap crosses zero (upwards if closing).
+
+    Returns the bracket's upper end (the state there is past the crossing).
+    """
+    n = 8
+    lo = 0.0
+    hi = 1.0
+    for k in range(1, n + 1):
+        th = k / n
+        y = _hermite(th, h, y0, d0, y1, d1)
+        if (y > 0.0) if closing else (y < 0.0):
+            hi = th
+            break
+        lo = th
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        y = _hermite(mid, h, y0, d0, y1, d1)
+        if (y > 0.0) if closing else (y < 0.0):
+            hi = mid
+        else:
+            lo = mid
+        if hi - lo < 1e-15:
+            break
+    return hi
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp, dt, t_end,
+                  t_out, rec_bodies, rec_links, full_record, energy_every):
+    """Integrate from 0 to t_end; sample at the times t_out.
+
+    Returns (u_out, v_out, f_out, top_out, e_out, e_steps, stats, max_overlap): displacements and
+    velocities of the bodies rec_bodies, forces of the links rec_links, top_out[k] = (last bead's
+    displacement, wall force), the energies (kinetic, contact, gravity, 0, dissipated in the chain,
+    at the wall) at the samples, and at the step ends every ``energy_every`` steps and at the last
+    (e_steps); stats and max_overlap as :func:`granwave.solver.kernels.integrate`. Without
+    ``full_record`` (what sweeps need) v_out and e_out have no rows.
+    """
+    nb = mass.shape[0]
+    nout = t_out.shape[0]
+    nrb = rec_bodies.shape[0]
+    nrl = rec_links.shape[0]
+    u_out = np.full((nout, nrb), np.nan)
+    v_out = np.full((nout if full_record else 0, nrb), np.nan)
+    f_out = np.full((nout, nrl), np.nan)
+    top_out = np.full((nout, 2), np.nan)
+    e_smp = np.full((nout if full_record else 0, 6), np.nan)
+    n_steps = int(math.ceil(t_end / dt - 1e-9))
+    ne_cap = n_steps // max(energy_every, 1) + 3
+    e_out = np.zeros((ne_cap, 6))
+    stats = np.zeros(8)
+    max_overlap = np.zeros(nb + 1)
+    inv_mass = 1.0 / mass
+    floor = 0.0 if clip else -np.inf
+    lin = True
+    for j in range(1, nb):
+        lin = lin and lalp[j] == 0.0
+    wall = term == TERM_WALL
+
+    u = u0.copy()
+    v = v0.copy()
+    us = np.empty(nb)
+    vs = np.empty(nb)
+    un = np.empty(nb)
+    vn = np.empty(nb)
+    # accelerations and dissipated powers of the evaluations: 0 at the step start, 1..3 the RK
+    # stages, 4 at the step end (rows of one array: no reference counting in the stage loop)
+    ak = np.zeros((5, nb))
+    pk = np.zeros((5, 2))
+    F = np.zeros(nb + 1)
+    P = np.zeros(nb + 1)
+    closed = np.zeros(nb + 1, dtype=np.bool_)
+    for j in range(1, nb + 1):
+        if j < nb:
+            d = u[j - 1] - u[j]
+            dd = v[j - 1] - v[j]
+        elif wall:
+            d = u[nb - 1]
+            dd = v[nb - 1]
+        else:
+            continue
+        closed[j] = d > 0.0 or (d == 0.0 and dd > 0.0)
+        max_overlap[j] = d
+
+    diss_c = 0.0
+    diss_w = 0.0
+    n_e = 0
+    iout = 0
+    t = 0.0
+    events = 0
+    status = 0
+    steps = 0
+    refresh = True  # the accelerations at the current state are not known yet
+    n4 = (nb - 1) // 4
+    tiny = 1e-12 * dt
+    for step in range(n_steps):
+        t_target = t_end if step == n_steps - 1 else min((step + 1) * dt, t_end)
+        n_ev = 0
+        while t < t_target - tiny or refresh:
+            h = t_target - t
+            if h < tiny:  # only the evaluation at the end of the record is missing
+                h = 0.0
+            hh = 0.5 * h
+            iev = -1
+            attempt = 0
+            s = 0 if refresh else 1
+            while s <= 4:
+                if s == 0:
+                    for i in range(nb):
+                        us[i] = u[i]
+                        vs[i] = v[i]
+                elif s == 1:
+                    for i in range(nb):
+                        us[i] = u[i] + hh * v[i]
+                        vs[i] = v[i] + hh * ak[0, i]
+                elif s == 2:
+                    for i in range(nb):
+                        us[i] = u[i] + hh * v[i] + 0.25 * h * h * ak[0, i]
+                        vs[i] = v[i] + hh * ak[1, i]
+                elif s == 3:
+                    for i in range(nb):
+                        us[i] = u[i] + h * v[i] + hh * h * ak[1, i]
+                        vs[i] = v[i] + h * ak[2, i]
+                else:
+                    for i in range(nb):
+                        us[i] = un[i]
+                        vs[i] = vn[i]
+                # the forces at (us, vs): branch-free, the power kept per link so that the loop
+                # vectorises (no reduction inside it)
+                if lin:
+                    for j in range(1, nb):
+                        d = us[j - 1] - us[j]
+                        dp = max(d, 0.0)
+                        fe = lk[j] * dp * math.sqrt(dp)
+                        dd = vs[j - 1] - vs[j]
+                        c = 1.0 if closed[j] else 0.0
+                        f = c * max(fe + lgam[j] * dd, floor)
+                        P[j] = (f - c * fe) * dd
+                        F[j] = f
+                else:
+                    for j in range(1, nb):
+                        d = us[j - 1] - us[j]
+                        dp = max(d, 0.0)
+                        fe = lk[j] * dp * math.sqrt(dp)
+                        dd = vs[j - 1] - vs[j]
+                        c = 1.0 if closed[j] else 0.0
+                        f = c * max(fe + lgam[j] * dp ** lalp[j] * dd, floor)
+                        P[j] = (f - c * fe) * dd
+                        F[j] = f
+                p0 = 0.0
+                p1 = 0.0
+                p2 = 0.0
+                p3 = 0.0
+                for q in range(n4):
+                    j = 4 * q + 1
+                    p0 += P[j]
+                    p1 += P[j + 1]
+                    p2 += P[j + 2]
+                    p3 += P[j + 3]
+                for j in range(4 * n4 + 1, nb):
+                    p0 += P[j]
+                pk[s, 0] = (p0 + p1) + (p2 + p3)
+                F[nb] = 0.0
+                pk[s, 1] = 0.0
+                if wall and closed[nb]:
+                    d = us[nb - 1]
+                    dp = max(d, 0.0)
+                    fe = tk * dp * math.sqrt(dp)
+                    dd = vs[nb - 1]
+                    g = tgam if talp == 0.0 else tgam * dp**talp
+                    f = max(fe + g * dd, floor)
+                    pk[s, 1] = (f - fe) * dd
+                    F[nb] = f
+                for i in range(nb):
+                    ak[s, i] = (F[i] - F[i + 1] + fext[i]) * inv_mass[i]
+                if s == 0:
+                    refresh = False
+                    if h == 0.0:
+                        break
+                elif s == 3:
+                    h6 = h / 6.0
+                    for i in range(nb):
+                        un[i] = u[i] + h * v[i] + h6 * h * (ak[0, i] + ak[1, i] + ak[2, i])
+                        vn[i] = v[i] + h6 * (ak[0, i] + 2.0 * (ak[1, i] + ak[2, i]) + ak[3, i])
+                    if attempt == 0:
+                        # a contact whose state changes within h: locate the first one and redo
+                        # the step up to it
+                        attempt = 1
+                        th_ev = 2.0
+                        for j in range(1, nb + 1 if wall else nb):
+                            d1 = un[j - 1] - un[j] if j < nb else un[nb - 1]
+                            if (d1 < -GAP_EPS) if closed[j] else (d1 > GAP_EPS):
+                                if j < nb:
+                                    d0 = u[j - 1] - u[j]
+                                    r0 = v[j - 1] - v[j]
+                                    r1 = vn[j - 1] - vn[j]
+                                else:
+                                    d0 = u[nb - 1]
+                                    r0 = v[nb - 1]
+                                    r1 = vn[nb - 1]
+                                th = _first_crossing(h, d0, r0, d1, r1, not closed[j])
+                                if th < th_ev:
+                                    th_ev = th
+                                    iev = j
+                        if iev >= 0:
+                            h = th_ev * h
+                            hh = 0.5 * h
+                            s = 1
+                            continue
+                s += 1
+            if h == 0.0:
+                break
+            tn = t + h
+            h6 = h / 6.0
+            diss_c0 = diss_c
+            diss_w0 = diss_w
+            diss_c += h6 * (pk[0, 0] + 2.0 * (pk[1, 0] + pk[2, 0]) + pk[3, 0])
+            diss_w += h6 * (pk[0, 1] + 2.0 * (pk[1, 1] + pk[2, 1]) + pk[3, 1])
+            # output samples in [t, tn]: the Hermite interpolants of the step (basis once per
+            # sample; positions from (u, v), velocities from (v, a) at both ends)
+            while iout < nout and t_out[iout] <= tn:
+                th = (t_out[iout] - t) / h
+                t2 = th * th
+                t3 = t2 * th
+                c00 = 2.0 * t3 - 3.0 * t2 + 1.0
+                c10 = (t3 - 2.0 * t2 + th) * h
+                c01 = 3.0 * t2 - 2.0 * t3
+                c11 = (t3 - t2) * h
+                for c in range(nrl):
+                    j = rec_links[c]
+                    if j < nb:
+                        d = (c00 * (u[j - 1] - u[j]) + c10 * (v[j - 1] - v[j])
+                             + c01 * (un[j - 1] - un[j]) + c11 * (vn[j - 1] - vn[j]))
+                        dd = (c00 * (v[j - 1] - v[j]) + c10 * (ak[0, j - 1] - ak[0, j])
+                              + c01 * (vn[j - 1] - vn[j]) + c11 * (ak[4, j - 1] - ak[4, j]))
+                        f_out[iout, c] = _link_force(closed[j], lk[j], lgam[j], lalp[j], floor,
+                                                     d, dd)
+                    else:
+                        f_out[iout, c] = -1.0  # the wall force, filled in below
+                for c in range(nrb):
+                    i = rec_bodies[c]
+                    u_out[iout, c] = c00 * u[i] + c10 * v[i] + c01 * un[i] + c11 * vn[i]
+                if full_record:
+                    for c in range(nrb):
+                        i = rec_bodies[c]
+                        v_out[iout, c] = c00 * v[i] + c10 * ak[0, i] + c01 * vn[i] + c11 * ak[4, i]
+                    _sample_energy(th, h, u, v, ak, un, vn, nb, lk, term, tk, mass, fext,
+                                   e_smp[iout])
+                    e_smp[iout, 4] = c00 * diss_c0 + c10 * pk[0, 0] + c01 * diss_c + c11 * pk[4, 0]
+                    e_smp[iout, 5] = c00 * diss_w0 + c10 * pk[0, 1] + c01 * diss_w + c11 * pk[4, 1]
+                last = nb - 1
+                ul = c00 * u[last] + c10 * v[last] + c01 * un[last] + c11 * vn[last]
+                top_out[iout, 0] = ul
+                fw = 0.0
+                if wall and closed[nb]:
+                    dd = c00 * v[last] + c10 * ak[0, last] + c01 * vn[last] + c11 * ak[4, last]
+                    fw = _link_force(True, tk, tgam, talp, floor, ul, dd)
+                top_out[iout, 1] = fw
+                for c in range(nrl):
+                    if rec_links[c] == nb:
+                        f_out[iout, c] = fw
+                iout += 1
+            for i in range(nb):
+                u[i] = un[i]
+                v[i] = vn[i]
+                ak[0, i] = ak[4, i]
+            pk[0, 0] = pk[4, 0]
+            pk[0, 1] = pk[4, 1]
+            t = tn
+            for j in range(1, nb):
+                d = u[j - 1] - u[j]
+                if d > max_overlap[j]:
+                    max_overlap[j] = d
+            if u[nb - 1] > max_overlap[nb]:
+                max_overlap[nb] = u[nb - 1]
+            if not math.isfinite(u[0] + v[0] + u[nb - 1] + ak[0, nb - 1]):
+                status = 1
+                break
+            if iev >= 0:
+                closed[iev] = not closed[iev]
+                events += 1
+                n_ev += 1
+                refresh = True
+                if n_ev > MAX_EVENTS_PER_STEP:
+                    stats[7] = 1.0
+                    status = 2
+                    break
+        if status != 0:
+            break
+        steps += 1
+        if step % energy_every == 0 or step == n_steps - 1:
+            _energy_row(u, v, nb, lk, term, tk, mass, fext, e_out[n_e])
+            e_out[n_e, 4] = diss_c
+            e_out[n_e, 5] = diss_w
+            n_e += 1
+    stats[0] = steps
+    stats[1] = events
+    stats[4] = status
+    stats[5] = t
+    return u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _link_force(closed, k, g, alp, floor, d, dd):
+    if not closed:
+        return 0.0
+    dp = d if d > 0.0 else 0.0
+    gg = g if alp == 0.0 else g * dp**alp
+    return max(k * dp * math.sqrt(dp) + gg * dd, floor)
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _sample_energy(th, h, u, v, ak, un, vn, nb, lk, term, tk, mass, fext, e):
+    """Kinetic, contact and gravity energy of the Hermite-interpolated state, into e[0..3]."""
+    kin = 0.0
+    grav = 0.0
+    pot = 0.0
+    ui_prev = 0.0
+    for i in range(nb):
+        ui = _hermite(th, h, u[i], v[i], un[i], vn[i])
+        vi = _hermite(th, h, v[i], ak[0, i], vn[i], ak[4, i])
+        kin += 0.5 * mass[i] * vi * vi
+        grav -= fext[i] * ui
+        if i > 0:
+            d = ui_prev - ui
+            if d > 0.0:
+                pot += 0.4 * lk[i] * d * d * math.sqrt(d)
+        ui_prev = ui
+    if term == TERM_WALL and ui_prev > 0.0:
+        pot += 0.4 * tk * ui_prev * ui_prev * math.sqrt(ui_prev)
+    e[0] = kin
+    e[1] = pot
+    e[2] = grav
+    e[3] = 0.0
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _energy_row(u, v, nb, lk, term, tk, mass, fext, e):
+    kin = 0.0
+    grav = 0.0
+    for i in range(nb):
+        kin += 0.5 * mass[i] * v[i] * v[i]
+        grav -= fext[i] * u[i]
+    pot = 0.0
+    for j in range(1, nb):
+        d = u[j - 1] - u[j]
+        if d > 0.0:
+            pot += 0.4 * lk[j] * d * d * math.sqrt(d)
+    if term == TERM_WALL and u[nb - 1] > 0.0:
+        d = u[nb - 1]
+        pot += 0.4 * tk * d * d * math.sqrt(d)
+    e[0] = kin
+    e[1] = pot
+    e[2] = grav
+    e[3] = 0.0
+
+
+def supports(asm) -> bool:
+    """Whether this kernel can integrate an assembly: Hertz links only, a wall or no medium."""
+    nb = asm.n_bodies
+    return bool(asm.term in (TERM_NONE, TERM_WALL) and nb == asm.n_beads + 1
+                and np.all(asm.lkind[1:nb] == 0))
+
+
+def kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
+                full_record: bool, energy_every: int = 10) -> tuple:
+    """The arguments of :func:`integrate_rk4` for an assembly."""
+    return (asm.mass, asm.fext, asm.u0, asm.v0, asm.lk, asm.lgam, asm.lalp, bool(asm.clip),
+            int(asm.term), float(asm.tk), float(asm.tgam), float(asm.talp), float(dt),
+            float(t_end), t_out, rec_bodies, rec_links, bool(full_record), int(energy_every))
+
+
+__all__ = ["integrate_rk4", "kernel_args", "supports"]
