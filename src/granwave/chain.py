@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 from granwave._validate import positive
 from granwave.contact import Dissipation, LinearDashpot, hertz_stiffness
@@ -62,6 +63,8 @@ class Chain:
         if int(n_beads) != n_beads or n_beads < 0:
             raise ValueError(f"chain.beads must be an integer >= 0, got {n_beads!r}")
         mat = get_material(material)
+        if cls is Chain:  # immutable: sweeps build the same chain for every point
+            return _uniform_chain(int(n_beads), mat, float(radius), _as_law(damping))
         return cls((mat,) * int(n_beads), (float(radius),) * int(n_beads), _as_law(damping))
 
     @classmethod
@@ -97,6 +100,11 @@ class Chain:
             "radii_m": list(self.radii),
             "damping": self.damping.to_dict(),
         }
+
+
+@lru_cache(maxsize=256)
+def _uniform_chain(n: int, material: Material, radius: float, damping: Dissipation) -> Chain:
+    return Chain((material,) * n, (radius,) * n, damping)
 
 
 def _as_law(damping: Dissipation | float | None) -> Dissipation:

@@ -6,7 +6,7 @@ import difflib
 import math
 import tomllib
 from dataclasses import dataclass, replace
-from functools import lru_cache
+from functools import cache, lru_cache
 from importlib import resources
 
 from granwave._validate import finite, in_range, positive
@@ -94,6 +94,7 @@ def _table() -> dict[str, dict]:
     return tomllib.loads(text)
 
 
+@lru_cache(maxsize=1)
 def _aliases() -> dict[str, str]:
     out = {}
     for key, row in _table().items():
@@ -124,7 +125,12 @@ def get_material(name: str | Material) -> Material:
         raise UnknownMaterialError(
             f"unknown material {name!r}.{hint} Built-in materials: {', '.join(builtin_names())}"
         )
-    key = aliases[key]
+    return _builtin(aliases[key])
+
+
+@cache
+def _builtin(key: str) -> Material:
+    """The built-in material ``key`` (built once: materials are immutable)."""
     row = _table()[key]
     return Material(
         name=key,

@@ -65,6 +65,77 @@ class Assembly:
         return self.n_beads
 
 
+@dataclass(frozen=True)
+class _ChainPart:
+    """What the chain and the striker's geometry alone fix (shared by every point of a sweep
+    that varies the medium, the impact velocity or the damping)."""
+
+    mats: tuple
+    radii: tuple
+    masses: tuple
+    lkind: tuple
+    lk: tuple
+    lgam: tuple
+    lalp: tuple
+    fext: tuple
+    load: tuple  # static load on link j (j = 2..N+1)
+    delta: tuple  # static overlap of the bead-bead links j = 2..N (the last one: per medium)
+
+
+_CHAIN_PARTS: dict[tuple, tuple[object, _ChainPart]] = {}
+_STIFFNESS: dict[tuple, tuple[object, object, float]] = {}
+
+
+def _stiffness(mat_a, r_a, mat_b, r_b) -> float:
+    """:func:`hertz_stiffness`, remembered by the identity of the (immutable) materials."""
+    key = (id(mat_a), r_a, id(mat_b), r_b)
+    hit = _STIFFNESS.get(key)
+    if hit is not None and hit[0] is mat_a and hit[1] is mat_b:
+        return hit[2]
+    k = hertz_stiffness(mat_a, r_a, mat_b, r_b)
+    if len(_STIFFNESS) > 4096:
+        _STIFFNESS.clear()
+    _STIFFNESS[key] = (mat_a, mat_b, k)
+    return k
+
+
+def _chain_part(chain: Chain, s_mat, s_rad, s_mass, g, precompression, initial) -> _ChainPart:
+    """The chain's arrays, remembered by the identity of the (immutable) chain."""
+    key = (id(chain), id(s_mat), s_rad, s_mass, g, precompression, initial)
+    hit = _CHAIN_PARTS.get(key)
+    if hit is not None and hit[0] is chain and hit[1].mats[0] is s_mat:
+        return hit[1]
+    n = chain.n_beads
+    mats = (s_mat, *chain.materials)
+    radii = (s_rad, *chain.radii)
+    masses = [4.0 / 3.0 * math.pi * r**3 * m.density for m, r in zip(mats, radii, strict=True)]
+    if s_mass is not None:
+        masses[0] = s_mass
+    law_c: Dissipation = chain.damping
+    lk = [0.0] + [_stiffness(mats[j - 1], radii[j - 1], mats[j], radii[j]) for j in range(1, n + 1)]
+    fext = [mi * g for mi in masses]
+    if n >= 1:
+        fext[1] += precompression
+    # static loads carried by the contacts below each bead (striker excluded)
+    load = [0.0] * (n + 2)
+    acc = precompression
+    for j in range(2, n + 2):
+        acc += masses[j - 1] * g
+        load[j] = acc
+    if initial == "touching":
+        load = [0.0] * (n + 2)
+    delta = [0.0] * (n + 2)
+    for j in range(2, n + 1):
+        delta[j] = (load[j] / lk[j]) ** (2.0 / 3.0) if load[j] > 0 else 0.0
+    part = _ChainPart(mats, radii, tuple(masses), (K.HERTZ,) * (n + 1), tuple(lk),
+                      (0.0,) + (law_c.coefficient,) * n, (0.0,) + (law_c.exponent,) * n,
+                      tuple(fext), tuple(load), tuple(delta))
+    if len(_CHAIN_PARTS) > 256:
+        _CHAIN_PARTS.clear()
+    _CHAIN_PARTS[key] = (chain, part)
+    return part
+
+
 def assemble(
     chain: Chain,
     medium,
@@ -106,34 +177,17 @@ def assemble(
 
     n = chain.n_beads
     s_mat, s_rad = (striker.material, striker.radius) if n == 0 else striker.resolved(chain)
-    mats = [s_mat, *chain.materials]
-    radii = [s_rad, *chain.radii]
-    masses = [4.0 / 3.0 * math.pi * r**3 * m.density for m, r in zip(mats, radii, strict=True)]
-    if striker.mass_kg is not None:
-        masses[0] = striker.mass_kg
-    law_c: Dissipation = chain.damping
+    cp = _chain_part(chain, s_mat, s_rad, striker.mass_kg, g, precompression, initial)
+    mats, radii, load = cp.mats, cp.radii, cp.load
+    masses = list(cp.masses)
     law_w: Dissipation = resolve_contact_damping(medium)
-
-    lkind = [K.HERTZ] * (n + 1)
-    lk = [0.0] + [
-        hertz_stiffness(mats[j - 1], radii[j - 1], mats[j], radii[j]) for j in range(1, n + 1)
-    ]
-    lgam = [0.0] + [law_c.coefficient] * n
-    lalp = [0.0] + [law_c.exponent] * n
-    fext = [mi * g for mi in masses]
-    if n >= 1:
-        fext[1] += precompression
-
-    # static loads carried by the contacts below each bead (striker excluded)
-    load = np.zeros(n + 2)  # load[j] on link j, j = 2..N+1
-    acc = precompression
-    for j in range(2, n + 2):
-        acc += masses[j - 1] * g
-        load[j] = acc
-    if initial == "touching":
-        load[:] = 0.0
+    lkind = list(cp.lkind)
+    lk = list(cp.lk)
+    lgam = list(cp.lgam)
+    lalp = list(cp.lalp)
+    fext = list(cp.fext)
     p0 = float(load[n + 1]) if n >= 1 else 0.0
-    k_med = hertz_stiffness(mats[-1], radii[-1], medium.contact_material)
+    k_med = _stiffness(mats[-1], radii[-1], medium.contact_material, math.inf)
 
     zl = np.zeros(0)
     tau = np.zeros(0)
@@ -144,7 +198,7 @@ def assemble(
     toff = 0.0
     lumped_dx = np.zeros(0)
     lumped_c = np.zeros(0)
-    node_u: list[float] = []
+    node_u: list = []
     node_m: list[float] = []
     if isinstance(medium, Wall):
         term, tk, tgam, talp = K.TERM_WALL, k_med, law_w.coefficient, law_w.exponent
@@ -208,11 +262,10 @@ def assemble(
 
     # static positions: medium top, then up the chain
     top = node_u[0] if node_u else utop0
-    delta = np.zeros(n + 2)
-    for j in range(2, n + 2):
-        kj = lk[j] if j <= n else k_med
-        delta[j] = (load[j] / kj) ** (2.0 / 3.0) if load[j] > 0 else 0.0
-    u = np.zeros(n + 1)
+    delta = list(cp.delta)
+    if n >= 1:
+        delta[n + 1] = (load[n + 1] / k_med) ** (2.0 / 3.0) if load[n + 1] > 0 else 0.0
+    u = [0.0] * (n + 1)
     if n >= 1:
         u[n] = top + delta[n + 1]
         for i in range(n - 1, 0, -1):
@@ -220,14 +273,14 @@ def assemble(
         u[0] = u[1]
     else:
         u[0] = top
-    v = np.zeros(n + 1)
+    v = [0.0] * (n + 1 + len(node_m))
     v_imp = striker.impact_velocity()
     v[0] = v_imp
 
     mass = np.array(masses + node_m)
-    u0 = np.concatenate([u, np.array(node_u)])
-    v0 = np.concatenate([v, np.zeros(len(node_m))])
-    fext_a = np.concatenate([np.array(fext), np.zeros(len(node_m))])
+    u0 = np.array(u + node_u)
+    v0 = np.array(v)
+    fext_a = np.array(fext + [0.0] * len(node_m))
     lkind.append(0)  # terminal slot (unused: the terminal link is described by term/tk/...)
     lk.append(0.0)
     lgam.append(0.0)
@@ -254,7 +307,7 @@ def assemble(
         b_st=b_st,
         utop0=float(utop0),
         fixed_base=fixed_base,
-        radii=np.array(radii + [math.inf] * len(node_m)),
+        radii=np.array([*radii, *([math.inf] * len(node_m))]),
         lumped_dx=lumped_dx,
         lumped_c=lumped_c,
         static_load=p0,

@@ -127,32 +127,15 @@ def _integrate_many(args, outs, threads: int) -> None:
         raise errors[0]
 
 
-def _rk4_point(p: PreparedRun, sensor: int | None):
-    """Kernel and compiled metrics of one rk4 run (both release the GIL): (kernel out, metrics)."""
-    res = RK4.integrate_rk4(*p.rk4_args(full_record=False))
-    u, _v, f, top, _e, e_steps, stats, overlap = res
-    s = p.sensors[0] if sensor is None or not p.sensors else int(sensor)
-    if s not in p.sensors:
-        return res, None
-    cols = p.rec_links.tolist()
-    asm = p.asm
-    m = M.measure(p.t_out, f, cols.index(s), cols.index(s + 1), top, u,
-                  int(np.searchsorted(p.rec_bodies, 1)), asm.static_load, DEFAULT_THRESHOLD,
-                  DEFAULT_MIN_SEPARATION, DEFAULT_CONTACT_LEVEL, asm.mass, asm.lk, asm.tk,
-                  asm.term == RK4.TERM_WALL, overlap, asm.radii, e_steps,
-                  0.5 * asm.mass[0] * asm.impact_velocity**2, p.dt)
-    return res, m
-
-
-def _finish_rk4(p: PreparedRun, res, m, histories, sensor) -> PointResult:
-    """A :class:`PointResult` from :func:`_rk4_point` (the same rules and messages as _finish)."""
-    stats = res[6]
+def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
+                missing_sensor) -> PointResult:
+    """A :class:`PointResult` from a row of :func:`_rk4_rows` (the rules and messages of _finish)."""
     try:
         if not p.sensors:
             raise ValueError("the run has no sensor (a chain of 0 beads): no wave metrics")
-        if m is None:
-            raise ValueError(f"sensor {sensor} was not recorded; recorded sensors: {list(p.sensors)}")
-        x, sf = m
+        if missing_sensor is not None:
+            raise ValueError(f"sensor {missing_sensor} was not recorded; recorded sensors: "
+                             f"{list(p.sensors)}")
         check = judge_run(p, stats, float(x[M.OMEGA_DT]), 0.0, bool(x[M.FINITE]),
                           float(x[M.OVERLAP_RATIO]), float(x[M.ENERGY_BALANCE]))
         status = int(x[M.STATUS])
@@ -174,7 +157,7 @@ def _finish_rk4(p: PreparedRun, res, m, histories, sensor) -> PointResult:
         "ssw_tof_s": float(x[M.SSW_TIME]) - inc_t if ssw else None,
         "ssw_ratio": float(x[M.SSW_PEAK]) / inc_p if ssw else None,
         "wall_contact_time_s": float(x[M.CONTACT_END]) - float(x[M.CONTACT_START]),
-        "max_wall_penetration_m": float(res[7][p.asm.medium_link]),
+        "max_wall_penetration_m": float(medium_overlap),
         "max_bead_displacement_m": float(x[M.MAX_BEAD_DISP]),
         "max_medium_displacement_m": float(x[M.MAX_MEDIUM_DISP]),
         "energy_balance_error": check.energy_balance_error,
@@ -183,61 +166,117 @@ def _finish_rk4(p: PreparedRun, res, m, histories, sensor) -> PointResult:
     }
     hist = {}
     if "sensor_force" in histories:
-        hist["sensor_force"] = sf
+        hist["sensor_force"] = hist_rows[0]
     if "medium_force" in histories:
-        hist["medium_force"] = res[3][:, 1].copy()
+        hist["medium_force"] = hist_rows[1]
     return PointResult(metrics, None, list(check.warnings), hist, p.t_out)
 
 
-def _integrate_many_rk4(preps: list[PreparedRun], threads: int, sensor) -> list[tuple]:
-    """:func:`_rk4_point` for each prepared run, on GIL-free threads."""
+@njit(nogil=True, cache=True)
+def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk, tgam, talp, dt,
+              t_end, t_out, rec_bodies, rec_links, col_a, col_b, first_bead_col, static_load,
+              impact_energy, medium_link, threshold, min_separation, level, keep_histories,
+              meas, stats, medium_overlap, sensor_hist, medium_hist):  # pragma: no cover
+    """Kernel and metrics of the packed runs i0..i1-1 (one row each), without the GIL.
+
+    Row i of the 2-D inputs is run i's assembly (:mod:`granwave.solver.rk4` arguments); the
+    outputs are rows of ``meas`` (:mod:`granwave.solver.measure` indices), ``stats``, the largest
+    medium overlap and, if ``keep_histories``, the sensor and medium force histories.
+    """
+    for i in range(i0, i1):
+        u, _v, f, top, _e, e_steps, st, overlap = RK4.integrate_rk4(
+            mass[i], fext[i], u0[i], v0[i], lk[i], lgam[i], lalp[i], clip[i], term[i], tk[i],
+            tgam[i], talp[i], dt[i], t_end, t_out, rec_bodies, rec_links, False, 10)
+        m, sf = M.measure(t_out, f, col_a[i], col_b[i], top, u, first_bead_col, static_load[i],
+                          threshold, min_separation, level, mass[i], lk[i], tk[i],
+                          term[i] == RK4.TERM_WALL, overlap, radii[i], e_steps, impact_energy[i],
+                          dt[i])
+        meas[i, :] = m
+        stats[i, :] = st
+        medium_overlap[i] = overlap[medium_link]
+        if keep_histories:
+            sensor_hist[i, :] = sf
+            medium_hist[i, :] = top[:, 1]
+    return 0
+
+
+def _run_rk4_group(preps: list[PreparedRun], sensor, histories, threads: int):
+    """Pack runs of one shape (bodies, records, sample times), run them on GIL-free threads."""
+    p0 = preps[0]
     n = len(preps)
-    out: list = [None] * n
+    nout = p0.t_out.shape[0]
+
+    def rows(name):
+        return np.stack([getattr(p.asm, name) for p in preps])
+
+    def col(name, dtype=float):
+        return np.array([getattr(p.asm, name) for p in preps], dtype=dtype)
+
+    cols = p0.rec_links.tolist()
+    sens = [(p.sensors[0] if sensor is None else int(sensor)) for p in preps]
+    ok = [bool(p.sensors) and s in p.sensors for p, s in zip(preps, sens, strict=True)]
+    col_a = np.array([cols.index(s) if o else 0 for s, o in zip(sens, ok, strict=True)])
+    col_b = np.array([cols.index(s + 1) if o else 0 for s, o in zip(sens, ok, strict=True)])
+    mass = rows("mass")
+    args = (mass, rows("fext"), rows("u0"), rows("v0"), rows("lk"), rows("lgam"), rows("lalp"),
+            rows("radii"), col("clip", bool), col("term", np.int64), col("tk"), col("tgam"),
+            col("talp"), np.array([p.dt for p in preps]), float(p0.t_end), p0.t_out,
+            p0.rec_bodies, p0.rec_links, col_a, col_b, int(np.searchsorted(p0.rec_bodies, 1)),
+            col("static_load"), 0.5 * mass[:, 0] * col("impact_velocity") ** 2,
+            int(p0.asm.medium_link), DEFAULT_THRESHOLD, DEFAULT_MIN_SEPARATION,
+            DEFAULT_CONTACT_LEVEL, bool(histories))
+    meas = np.zeros((n, M.N_MEASURES))
+    stats = np.zeros((n, 8))
+    overlap = np.zeros(n)
+    nh = n if histories else 0
+    sensor_hist = np.zeros((nh, nout))
+    medium_hist = np.zeros((nh, nout))
+    outs = (meas, stats, overlap, sensor_hist, medium_hist)
     if threads <= 1 or n <= 1:
-        for i in range(n):
-            out[i] = _rk4_point(preps[i], sensor)
-        return out
-    counter = itertools.count()
-    errors: list[BaseException] = []
+        _rk4_rows(0, n, *args, *outs)
+    else:
+        step = max(1, min(16, n // (2 * threads)))
+        counter = itertools.count(0, step)
+        errors: list[BaseException] = []
 
-    def work():
-        try:
-            while True:
-                i = next(counter)
-                if i >= n:
-                    return
-                out[i] = _rk4_point(preps[i], sensor)
-        except BaseException as e:  # pragma: no cover - kernel crash
-            errors.append(e)
+        def work():
+            try:
+                while (i := next(counter)) < n:
+                    _rk4_rows(i, min(i + step, n), *args, *outs)
+            except BaseException as e:  # pragma: no cover - kernel crash
+                errors.append(e)
 
-    pool = [threading.Thread(target=work, daemon=True) for _ in range(min(threads, n))]
-    for t in pool:
-        t.start()
-    for t in pool:
-        t.join()
-    if errors:
-        raise errors[0]
-    return out
+        pool = [threading.Thread(target=work, daemon=True) for _ in range(min(threads, n))]
+        for t in pool:
+            t.start()
+        for t in pool:
+            t.join()
+        if errors:
+            raise errors[0]
+    return [_finish_rk4(p, stats[k], meas[k], overlap[k],
+                        (sensor_hist[k], medium_hist[k]) if histories else None, histories,
+                        None if ok[k] else sens[k])
+            for k, p in enumerate(preps)]
 
 
-def _tie_cache_to_kernels() -> None:
-    """Make numba's on-disk cache of :func:`_integrate_one` depend on ``kernels.py`` too.
+def _tie_cache_to(func, *modules) -> None:
+    """Make numba's on-disk cache of ``func`` depend on the source of ``modules`` too.
 
-    Numba checks only the source file of the cached function itself, so an edit of
-    ``kernels.py`` alone would otherwise leave a stale copy of the old kernel inlined here. We add
-    a digest of ``kernels.py`` to the cache's source stamp (internal numba API; if it moves, the
-    cache simply keeps numba's default behaviour).
+    Numba checks only the source file of the cached function itself, so an edit of a kernel
+    module alone would otherwise leave a stale copy of the old kernel inlined here. We add a digest
+    of those files to the cache's source stamp (internal numba API; if it moves, the cache simply
+    keeps numba's default behaviour).
     """
     try:
-        digest = hashlib.sha1(Path(K.__file__).read_bytes()).hexdigest()
-        cache = _integrate_one._cache
-        cache_file = cache._cache_file
+        digest = hashlib.sha1(b"".join(Path(m.__file__).read_bytes() for m in modules)).hexdigest()
+        cache_file = func._cache._cache_file
         cache_file._source_stamp = (cache_file._source_stamp, digest)
     except Exception:  # pragma: no cover - numba internals changed
         pass
 
 
-_tie_cache_to_kernels()
+_tie_cache_to(_integrate_one, K)
+_tie_cache_to(_rk4_rows, RK4, M)
 
 
 def default_threads() -> int:
@@ -351,10 +390,15 @@ def run_batch(
     n_threads = default_threads() if threads is None else max(1, int(threads))
     rk = [(i, p) for i, p in preps if p.method == "rk4"]
     preps = [(i, p) for i, p in preps if p.method != "rk4"]
-    if rk:
-        res = _integrate_many_rk4([p for _, p in rk], n_threads, sensor)
-        for (i, p), (r, m) in zip(rk, res, strict=True):
-            out[i] = _finish_rk4(p, r, m, histories, sensor)
+    groups: dict[tuple, list[tuple[int, PreparedRun]]] = {}
+    for i, p in rk:  # runs of one shape are packed into rows of 2-D arrays
+        key = (p.asm.n_bodies, p.t_end, p.t_out.shape[0], p.output_interval,
+               tuple(p.rec_bodies.tolist()), tuple(p.rec_links.tolist()))
+        groups.setdefault(key, []).append((i, p))
+    for members in groups.values():
+        res = _run_rk4_group([p for _, p in members], sensor, histories, n_threads)
+        for (i, _), r in zip(members, res, strict=True):
+            out[i] = r
     if preps:
         args = TypedList()
         outs = TypedList()

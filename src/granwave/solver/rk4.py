@@ -116,6 +116,8 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     pk = np.zeros((5, 2))
     F = np.zeros(nb + 1)
     P = np.zeros(nb + 1)
+    # recorded links (and the wall, last column): force at the start, at the end, their rates
+    frec = np.zeros((4, nrl + 1))
     closed = np.zeros(nb + 1, dtype=np.bool_)
     for j in range(1, nb + 1):
         if j < nb:
@@ -220,6 +222,27 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                     F[nb] = f
                 for i in range(nb):
                     ak[s, i] = (F[i] - F[i + 1] + fext[i]) * inv_mass[i]
+                if s == 0 or s == 4:
+                    # force and force rate of the recorded links at a step end: the outputs are
+                    # their cubic Hermite interpolants (linear dashpots; see below otherwise)
+                    e = 0 if s == 0 else 1
+                    for c in range(nrl + 1):
+                        j = rec_links[c] if c < nrl else nb
+                        if j < nb:
+                            dj = us[j - 1] - us[j]
+                            rj = vs[j - 1] - vs[j]
+                            qj = ak[s, j - 1] - ak[s, j]
+                            kj = lk[j]
+                            gj = lgam[j]
+                        else:
+                            dj = us[nb - 1]
+                            rj = vs[nb - 1]
+                            qj = ak[s, nb - 1]
+                            kj = tk
+                            gj = tgam
+                        frec[e, c] = F[j]
+                        frec[2 + e, c] = _force_rate(closed[j] and (j < nb or wall), kj, gj, floor,
+                                                     dj, rj, qj)
                 if s == 0:
                     refresh = False
                     if h == 0.0:
@@ -275,7 +298,10 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 c11 = (t3 - t2) * h
                 for c in range(nrl):
                     j = rec_links[c]
-                    if j < nb:
+                    if (lin and j < nb) or (j == nb and talp == 0.0):
+                        f_out[iout, c] = (c00 * frec[0, c] + c10 * frec[2, c] + c01 * frec[1, c]
+                                          + c11 * frec[3, c])
+                    elif j < nb:  # a power-law dashpot: the force of the interpolated overlap
                         d = (c00 * (u[j - 1] - u[j]) + c10 * (v[j - 1] - v[j])
                              + c01 * (un[j - 1] - un[j]) + c11 * (vn[j - 1] - vn[j]))
                         dd = (c00 * (v[j - 1] - v[j]) + c10 * (ak[0, j - 1] - ak[0, j])
@@ -283,7 +309,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                         f_out[iout, c] = _link_force(closed[j], lk[j], lgam[j], lalp[j], floor,
                                                      d, dd)
                     else:
-                        f_out[iout, c] = -1.0  # the wall force, filled in below
+                        f_out[iout, c] = -1.0  # the wall force (power-law dashpot): below
                 for c in range(nrb):
                     i = rec_bodies[c]
                     u_out[iout, c] = c00 * u[i] + c10 * v[i] + c01 * un[i] + c11 * vn[i]
@@ -300,8 +326,13 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 top_out[iout, 0] = ul
                 fw = 0.0
                 if wall and closed[nb]:
-                    dd = c00 * v[last] + c10 * ak[0, last] + c01 * vn[last] + c11 * ak[4, last]
-                    fw = _link_force(True, tk, tgam, talp, floor, ul, dd)
+                    if talp == 0.0:
+                        fw = (c00 * frec[0, nrl] + c10 * frec[2, nrl] + c01 * frec[1, nrl]
+                              + c11 * frec[3, nrl])
+                    else:
+                        dd = (c00 * v[last] + c10 * ak[0, last] + c01 * vn[last]
+                              + c11 * ak[4, last])
+                        fw = _link_force(True, tk, tgam, talp, floor, ul, dd)
                 top_out[iout, 1] = fw
                 for c in range(nrl):
                     if rec_links[c] == nb:
@@ -313,6 +344,9 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 ak[0, i] = ak[4, i]
             pk[0, 0] = pk[4, 0]
             pk[0, 1] = pk[4, 1]
+            for c in range(nrl + 1):
+                frec[0, c] = frec[1, c]
+                frec[2, c] = frec[3, c]
             t = tn
             for j in range(1, nb):
                 d = u[j - 1] - u[j]
@@ -345,6 +379,18 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     stats[4] = status
     stats[5] = t
     return u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _force_rate(closed, k, g, floor, d, dd, ddd):
+    """d/dt of a linear-dashpot Hertz force max(k d^1.5 + g dd, floor) (0 where open or clipped)."""
+    if not closed:
+        return 0.0
+    dp = d if d > 0.0 else 0.0
+    sq = math.sqrt(dp)
+    if k * dp * sq + g * dd <= floor:
+        return 0.0
+    return 1.5 * k * sq * dd + g * ddd
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -404,9 +450,8 @@ def _energy_row(u, v, nb, lk, term, tk, mass, fext, e):
 
 def supports(asm) -> bool:
     """Whether this kernel can integrate an assembly: Hertz links only, a wall or no medium."""
-    nb = asm.n_bodies
-    return bool(asm.term in (TERM_NONE, TERM_WALL) and nb == asm.n_beads + 1
-                and np.all(asm.lkind[1:nb] == 0))
+    # no lumped medium nodes: links 1..N are the chain's Hertz contacts
+    return asm.term in (TERM_NONE, TERM_WALL) and asm.n_bodies == asm.n_beads + 1
 
 
 def kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,

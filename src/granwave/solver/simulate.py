@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 import warnings
@@ -123,6 +124,16 @@ class RunCheck:
     warnings: tuple[str, ...]
 
 
+@functools.lru_cache(maxsize=64)
+def _sample_times(t_end: float, output_interval: float) -> np.ndarray:
+    """The output times: every output_interval from 0, and always t_end last."""
+    n_out = int(math.floor(t_end / output_interval + 1e-9)) + 1
+    t_out = np.minimum(np.arange(n_out) * output_interval, t_end)
+    if t_out[-1] < t_end * (1 - 1e-12):  # the record always ends at t_end
+        t_out = np.append(t_out, t_end)
+    return t_out
+
+
 def prepare_run(
     chain: Chain | None = None,
     medium=None,
@@ -199,10 +210,7 @@ def prepare_run(
     if output_interval is None:
         output_interval = min(0.5e-6, t_end / 200)
     output_interval = positive("output_interval", output_interval, "s")
-    n_out = int(math.floor(t_end / output_interval + 1e-9)) + 1
-    t_out = np.minimum(np.arange(n_out) * output_interval, t_end)
-    if t_out[-1] < t_end * (1 - 1e-12):  # the record always ends at t_end
-        t_out = np.append(t_out, t_end)
+    t_out = _sample_times(t_end, output_interval).copy()
     n = chain.n_beads
     if record == "all":
         rec_bodies = np.arange(n + 1)

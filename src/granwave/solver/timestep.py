@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from granwave.solver.assembly import Assembly
 
@@ -36,39 +37,47 @@ def time_scales(asm: Assembly) -> dict[str, float]:
     Linear period: 2 pi / omega of each contact linearised about its initial (static) overlap.
     """
     out: dict[str, float] = {}
-    v = max(asm.impact_velocity, 1e-3)
-    m = asm.mass
-    nb = asm.n_bodies
-    j = np.flatnonzero(asm.lkind[1:nb] == 0) + 1  # interior Hertz links
-    mu = m[j - 1] * m[j] / (m[j - 1] + m[j])
-    k = asm.lk[j]
-    d0 = asm.u0[j - 1] - asm.u0[j]
-    if asm.term in (1, 2):  # the Hertz contact with a wall or a d'Alembert medium
-        mu = np.append(mu, m[nb - 1])
-        k = np.append(k, asm.tk)
-        d0 = np.append(d0, asm.u0[nb - 1] - asm.utop0)
-    t_contact = float(np.min(3.218 * mu**0.4 * v**-0.2 * k**-0.4)) if k.size else math.inf
-    loaded = d0 > 0
-    t_lin = math.inf
-    if np.any(loaded):
-        w = np.sqrt(1.5 * k[loaded] * np.sqrt(d0[loaded]) / mu[loaded])
-        t_lin = float(np.min(2 * math.pi / w))
+    t_contact, t_lin, t_dash = _contact_scales(
+        asm.mass, asm.lkind, asm.lk, asm.lgam, asm.lalp, asm.u0, int(asm.term), float(asm.tk),
+        float(asm.tgam), float(asm.talp), float(asm.utop0), max(asm.impact_velocity, 1e-3))
     out["contact_time"] = t_contact
     out["linear_contact_period"] = t_lin
-    # dashpot relaxation time mu / gamma of the linear dashpots (explicit in the scheme)
-    g = asm.lgam[j][asm.lalp[j] == 0.0]
-    mu_g = (mu[: j.size])[asm.lalp[j] == 0.0]
-    if asm.term in (1, 2) and asm.talp == 0.0:
-        g = np.append(g, asm.tgam)
-        mu_g = np.append(mu_g, m[nb - 1])
-    if np.any(g > 0):
-        out["dashpot_time"] = float(np.min(mu_g[g > 0] / g[g > 0]))
+    if t_dash < math.inf:
+        out["dashpot_time"] = t_dash
     if asm.lumped_dx.size:
         out["element_period"] = float(np.min(math.pi * asm.lumped_dx / asm.lumped_c))
         out["element_transit"] = float(np.min(asm.lumped_dx / asm.lumped_c))
     if asm.tau.size:
         out["layer_transit"] = float(np.min(asm.tau))
     return out
+
+
+@njit(cache=True)
+def _contact_scales(mass, lkind, lk, lgam, lalp, u0, term, tk, tgam, talp, utop0, v):
+    """(shortest contact time, linear period, dashpot time mu/gamma) over the Hertz contacts."""
+    nb = mass.shape[0]
+    t_contact = math.inf
+    t_lin = math.inf
+    t_dash = math.inf
+    for j in range(1, nb + 1):
+        if j < nb:
+            if lkind[j] != 0:
+                continue
+            mu = mass[j - 1] * mass[j] / (mass[j - 1] + mass[j])
+            k, g, alp = lk[j], lgam[j], lalp[j]
+            d0 = u0[j - 1] - u0[j]
+        elif term == 1 or term == 2:  # the Hertz contact with a wall or a d'Alembert medium
+            mu = mass[nb - 1]
+            k, g, alp = tk, tgam, talp
+            d0 = u0[nb - 1] - utop0
+        else:
+            continue
+        t_contact = min(t_contact, 3.218 * mu**0.4 * v**-0.2 * k**-0.4)
+        if d0 > 0.0:
+            t_lin = min(t_lin, 2.0 * math.pi / math.sqrt(1.5 * k * math.sqrt(d0) / mu))
+        if alp == 0.0 and g > 0.0:  # linear dashpots (explicit in the schemes)
+            t_dash = min(t_dash, mu / g)
+    return t_contact, t_lin, t_dash
 
 
 def choose_time_step(asm: Assembly, accuracy: float = 1e-4, method: str = "verlet",

@@ -32,8 +32,11 @@ from granwave.solver.batch import default_threads, run_batch
 from granwave.sweep import store as S
 from granwave.sweep.spec import SweepSpec, load_spec
 
-#: target points per batch (per chunk of the store)
-DEFAULT_BATCH = 32
+#: points per batch (= per chunk of the store): at least MIN_BATCH (a chunk write costs about a
+#: millisecond whatever its size), about four batches per worker, at most MAX_BATCH (a killed
+#: sweep loses at most one unfinished batch per worker)
+MIN_BATCH = 256
+MAX_BATCH = 2048
 
 
 @functools.lru_cache(maxsize=8)
@@ -195,8 +198,8 @@ def run_sweep(
         group = S.open_existing(out, spec)
     else:
         pool_size = workers or default_threads()
-        target = batch_size or spec.batch_size or max(
-            1, min(DEFAULT_BATCH, math.ceil(spec.n_points / (4 * pool_size))))
+        target = batch_size or spec.batch_size or min(
+            spec.n_points, MAX_BATCH, max(MIN_BATCH, math.ceil(spec.n_points / (4 * pool_size))))
         chunks = S.chunk_shape(spec.shape, target)
         first = spec.run(0)
         from granwave.solver.batch import prepare
@@ -215,7 +218,7 @@ def run_sweep(
     todo = []
     for b, region in enumerate(S.blocks(spec.shape, chunks)):
         if not done[region].all():
-            todo.append((b, region))
+            todo.append((b, region, not done[region].any()))
     total = spec.n_points
     n_done = int(done.sum())
     if todo:
@@ -237,14 +240,14 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
     futures = {}
     ok = False
     try:
-        for b, region in todo:
+        for b, region, fresh in todo:
             pts = S.region_points(spec.shape, region)
             key = f"granwave-sweep-{spec.config_hash[:12]}-{b}-{time.monotonic_ns()}"
-            futures[pool.submit(spec_json, pts.tolist(), key)] = region
+            futures[pool.submit(spec_json, pts.tolist(), key)] = (region, fresh)
         for fut in pool.as_completed(list(futures)):
-            region = futures.pop(fut)
+            region, fresh = futures.pop(fut)
             res = fut.result()
-            writer.write(region, res)
+            writer.write(region, res, fresh=fresh)
             n = int(np.prod([r.stop - r.start for r in region]))
             n_done += n
             bar.update(n)

@@ -189,12 +189,19 @@ class Writer:
         self.arrays = {n: group[n] for n in (*spec.outputs, *spec.histories, "failed", "error",
                                              "warning", "done")}
 
-    def write(self, region: tuple[slice, ...], res: dict) -> None:
+    def write(self, region: tuple[slice, ...], res: dict, fresh: bool = False) -> None:
+        """Write a finished batch. ``fresh``: no point of the region was done before, so arrays
+        that would only get their fill value (no failure, no error, no warning) are skipped:
+        a chunk write costs about a millisecond whatever its size."""
         bshape = tuple(r.stop - r.start for r in region)
         for name in (*self.spec.outputs, "failed", "error", "warning"):
             val = res[name]
             if name in ("error", "warning"):
+                if fresh and not any(val):
+                    continue
                 val = np.array(val, dtype=object)
+            elif name == "failed" and fresh and not np.any(val):
+                continue
             self.arrays[name][region] = np.asarray(val).reshape(bshape)
         for name in self.spec.histories:
             h = res[name]
