@@ -5,9 +5,10 @@ smaller searches, a shorter large-chain run). Everything is measured in this one
 
 (i)   a converged reference: sensor-7 force of granwave at dt = 2e-9 s (cross-checked against the
       SciPy reference at rtol = 1e-11);
-(ii)  granwave at the largest dt whose sensor force is within 1e-4 of the reference (relative to
-      the reference's maximum, over the whole record): dt, error, compile time (cold on-disk cache,
-      fresh interpreter), time of a first call that loads the cache, steady-state time;
+(ii)  granwave, Verlet and RK4 (``method="rk4"``): the automatic dt for accuracy 1e-4 and its
+      sensor-force error against the reference (relative to the reference's maximum, over the whole
+      record), the largest dt within 1e-4, compile time (cold on-disk cache, fresh interpreter),
+      time of a first call that loads the cache, steady-state time at the automatic dt;
 (iii) scipy.integrate.solve_ivp (LSODA, DOP853) on the NumPy reference right-hand side, with rtol
       tightened until the same accuracy is reached;
 (iv)  the speed-up of granwave over the faster SciPy method;
@@ -63,24 +64,25 @@ def sensor(ds) -> np.ndarray:
     return ds.sensor_force.sel(sensor=SENSOR).values
 
 
-def run_granwave(dt: float) -> tuple[np.ndarray, float, float]:
+def run_granwave(dt: float, method: str = "verlet") -> tuple[np.ndarray, float, float]:
     """(sensor force, integration time, whole-call time) of the paper case at ``dt``."""
     t0 = time.perf_counter()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", granwave.UnderResolvedWarning)
-        ds = granwave.simulate(t_end=T_END, dt=dt, record="sensors")
+        ds = granwave.simulate(t_end=T_END, dt=dt, record="sensors", method=method)
     total = time.perf_counter() - t0
     return sensor(ds), ds.attrs["wall_time_s"], total
 
 
-def largest_dt(ref: np.ndarray, dt0: float, quick: bool) -> tuple[float, float, int]:
+def largest_dt(ref: np.ndarray, dt0: float, quick: bool, method: str = "verlet"
+               ) -> tuple[float, float, int]:
     """Largest dt with error <= TARGET: geometric scan from dt0, then bisection (in log dt)."""
     cache: dict[float, float] = {}
 
     def err(dt: float) -> float:
         if dt not in cache:
             try:
-                cache[dt] = rel_err(run_granwave(dt)[0], ref)
+                cache[dt] = rel_err(run_granwave(dt, method)[0], ref)
             except granwave.SimulationError:
                 cache[dt] = math.inf
         return cache[dt]
@@ -182,19 +184,26 @@ def main(argv=None) -> None:
           f"({t_ref:.2f} s); vs dt = {2 * DT_REF:g} s: {rel_err(ref_half, ref):.1e}; "
           f"vs SciPy DOP853 rtol 1e-11: {rel_err(sensor(sp_ref), ref):.1e}")
 
-    # (ii) granwave at the largest dt reaching the target
+    # (ii) granwave at the largest dt reaching the target, both integrators
     asm = assemble(granwave.Chain.uniform(), granwave.Wall("steel_440c"), granwave.Striker())
-    dt_auto = choose_time_step(asm, TARGET)
-    err_auto = rel_err(run_granwave(dt_auto)[0], ref)
-    dt_gw, err_gw, n_tried = largest_dt(ref, dt_auto, quick)
-    runs = [run_granwave(dt_gw) for _ in range(repeats)]
-    t_int = statistics.median(r[1] for r in runs)
-    t_call = statistics.median(r[2] for r in runs)
-    steps = int(math.ceil(T_END / dt_gw - 1e-9))
-    cold, warm = first_call_times(dt_gw)
+    gw = {}
     print("\n(ii) granwave")
-    print(f"  automatic dt {dt_auto:.4g} s gives error {err_auto:.2e}; largest dt with error <= "
-          f"{TARGET:g}: {dt_gw:.4g} s (error {err_gw:.2e}, {steps} steps; {n_tried} dt tried)")
+    for method in ("verlet", "rk4"):
+        granwave.solver.simulate.warm_up(method)
+        dt_auto = choose_time_step(asm, TARGET, method)
+        err_auto = rel_err(run_granwave(dt_auto, method)[0], ref)
+        dt_m, err_m, n_tried = largest_dt(ref, dt_auto, quick, method)
+        # timed at the automatic dt (what users get), interleaved with nothing else
+        runs = [run_granwave(dt_auto, method) for _ in range(repeats)]
+        steps = int(math.ceil(T_END / dt_auto - 1e-9))
+        gw[method] = {"dt": dt_auto, "err": err_auto, "steps": steps,
+                      "t_int": statistics.median(r[1] for r in runs),
+                      "t_call": statistics.median(r[2] for r in runs)}
+        print(f"  {method}: automatic dt {dt_auto:.4g} s ({steps} steps) gives error "
+              f"{err_auto:.2e}; largest dt with error <= {TARGET:g}: {dt_m:.4g} s (error "
+              f"{err_m:.2e}; {n_tried} dt tried)")
+    dt_gw = gw["verlet"]["dt"]
+    cold, warm = first_call_times(dt_gw)
     print(f"  fresh interpreter, empty numba cache: import {cold['import_s']:.2f} s, compile "
           f"{cold['compile_s']:.2f} s, first call {cold['first_call_s']:.2f} s")
     print(f"  fresh interpreter, cache hit:         import {warm['import_s']:.2f} s, cache load "
@@ -208,8 +217,8 @@ def main(argv=None) -> None:
         print(f"  {r['method']}: rtol -> error  {path}")
 
     # the table
-    rows = [("granwave (Verlet, Numba)", f"dt = {dt_gw:.3g} s", err_gw, t_int, t_call,
-             f"{steps} steps")]
+    rows = [(f"granwave ({'Verlet' if m == 'verlet' else 'RK4'}, Numba)", f"dt = {g['dt']:.3g} s",
+             g["err"], g["t_int"], g["t_call"], f"{g['steps']} steps") for m, g in gw.items()]
     for r in sp:
         rows.append((f"SciPy {r['method']} (NumPy RHS)", f"rtol = {r['rtol']:.1e}", r["err"],
                      r["time"], r["time"], f"{r['nfev']} RHS evals"))
@@ -223,8 +232,12 @@ def main(argv=None) -> None:
 
     # (iv) speed-up
     best = min(sp, key=lambda r: r["time"])
-    print(f"\n(iv) speed-up vs the faster SciPy method ({best['method']}): "
-          f"{best['time'] / t_int:.0f}x (integration), {best['time'] / t_call:.0f}x (whole call)")
+    for m, g in gw.items():
+        print(f"\n(iv) speed-up of {m} vs the faster SciPy method ({best['method']}): "
+              f"{best['time'] / g['t_int']:.0f}x (integration), "
+              f"{best['time'] / g['t_call']:.0f}x (whole call)", end="")
+    print(f"\n     rk4 vs verlet (integration, same accuracy target): "
+          f"{gw['verlet']['t_int'] / gw['rk4']['t_int']:.1f}x")
 
     # (v) big chain
     big = big_chain(quick)

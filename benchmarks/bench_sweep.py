@@ -1,21 +1,27 @@
 """Sweep throughput: local threads (1, 2 workers), a Dask LocalCluster (2 workers), SciPy loop.
 
 Run ``python benchmarks/bench_sweep.py`` (a 1,000-point sweep per column, a few minutes on two
-cores) or ``--quick`` (200 points, fewer SciPy runs). Everything is measured in this one run, side
-by side, on the paper's problem: 20 beads of 440C on a 440C wall, 1.5 ms, accuracy 1e-4 (automatic
-dt), sensor on bead 7, record "sensors", outputs PSW/SSW time of flight and ratio and wall contact
-time; the axis is the striker velocity (0.2..0.8 m/s), so every point is a different run.
+cores) or ``--quick`` (200 points, fewer SciPy runs, one repeat). Everything is measured in this
+one run, side by side, on the paper's problem: 20 beads of 440C on a 440C wall, 1.5 ms, accuracy
+1e-4 (automatic dt), sensor on bead 7, record "sensors", outputs PSW/SSW time of flight and ratio
+and wall contact time. The sweep axis is the wall dashpot gamma_w from 0 to twice its Table 2
+value (so every point is a different run of the same cost); a second sweep varies the striker
+velocity (0.2..0.8 m/s: shorter steps at higher speed).
 
-Columns:
+The integrator is RK4 (``method = "rk4"``, fourth order); its sensor-force error at the automatic
+step is measured first against a converged Verlet run (dt = 2e-9 s) on the paper's point.
+
+Columns (each timed sweep is run ``--repeats`` times, the best is kept: this machine is shared):
   local 1 / local 2 : ``run_sweep(executor="local", workers=1|2)``, store writes included, kernel
                       loaded beforehand (compile excluded; it is cached on disk once per machine).
   dask 2            : ``run_sweep(executor=client)`` on a ``LocalCluster(n_workers=2,
                       threads_per_worker=1)``, workers warmed up first; cluster start shown apart.
+  verlet            : the same sweep with ``method = "verlet"`` (second order), 2 local workers.
   python loop       : ``for point: summary(granwave.simulate(...))``: the naive loop.
   scipy loop        : for each point ``simulate_reference(...)`` (solve_ivp DOP853 on the NumPy
                       RHS of ``granwave.solver.reference``), then detect_waves and
                       wall_contact_time; timed on a few points and scaled to the sweep size (said
-                      so in the output). Skipped if the module is missing.
+                      so in the output).
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ import time
 import warnings
 
 import numba
+import numpy as np
 
 import granwave
 from granwave.analysis import detect_waves, summary, wall_contact_time
@@ -38,22 +45,37 @@ from granwave.sweep import SweepSpec, run_sweep
 OUTPUTS = ["psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "wall_contact_time_s"]
 
 
-def make_spec(n: int) -> SweepSpec:
+GAMMA_W = 34.05  # Table 2, 440C wall [kg/s]
+
+
+def make_spec(n: int, method: str = "rk4", axis: str = "medium.damping") -> SweepSpec:
+    values = {"medium.damping": [0.0, 2 * GAMMA_W, n], "striker.velocity": [0.2, 0.8, n]}[axis]
     return SweepSpec.from_dict({
-        "base": {"wall": "steel_440c", "t_end": 1.5e-3, "accuracy": 1e-4},
-        "axes": {"striker.velocity": {"linspace": [0.2, 0.8, n]}},
+        "base": {"wall": "steel_440c", "t_end": 1.5e-3, "accuracy": 1e-4, "method": method},
+        "axes": {axis: {"linspace": values}},
         "outputs": OUTPUTS,
     })
 
 
-def timed_sweep(spec, tmp, name, **kw) -> float:
-    path = os.path.join(tmp, name)
-    shutil.rmtree(path, ignore_errors=True)
-    t0 = time.perf_counter()
-    ds = run_sweep(spec, path, progress=False, **kw)
-    wall = time.perf_counter() - t0
-    assert bool(ds.done.all()) and not bool(ds.failed.any()), name
-    return wall
+def timed_sweep(spec, tmp, name, repeats: int = 1, **kw) -> float:
+    best = float("inf")
+    for _ in range(repeats):
+        path = os.path.join(tmp, name)
+        shutil.rmtree(path, ignore_errors=True)
+        t0 = time.perf_counter()
+        ds = run_sweep(spec, path, progress=False, **kw)
+        best = min(best, time.perf_counter() - t0)
+        assert bool(ds.done.all()) and not bool(ds.failed.any()), name
+    return best
+
+
+def rk4_accuracy() -> tuple[float, float, float]:
+    """(sensor-force error of rk4 at the automatic dt, that dt, the reference dt) on the paper's
+    point, against a Verlet run at dt = 2e-9 s (max |difference| / max |reference|)."""
+    ref = granwave.simulate(dt=2e-9, record="sensors").sensor_force.values[:, 0]
+    ds = granwave.simulate(record="sensors", method="rk4")
+    f = ds.sensor_force.values[:, 0]
+    return float(np.max(np.abs(f - ref)) / np.max(np.abs(ref))), ds.attrs["dt_s"], 2e-9
 
 
 def main() -> None:
@@ -64,26 +86,34 @@ def main() -> None:
                     help="points actually run by the SciPy loop (default 10, quick 3)")
     ap.add_argument("--scipy-rtol", type=float, default=1e-8)
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--repeats", type=int, default=None, help="timed runs per column (default 3, "
+                    "quick 1); the best is kept")
     args = ap.parse_args()
     n = args.points or (200 if args.quick else 1000)
     n_sp = args.scipy_points or (3 if args.quick else 10)
+    rep = args.repeats or (1 if args.quick else 3)
     spec = make_spec(n)
 
     print(f"granwave {granwave.__version__}, numba {numba.__version__}, "
           f"python {platform.python_version()}, {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.2f}")
-    print(f"problem: 20-bead 440C chain on a 440C wall, 1.5 ms, accuracy 1e-4; {n} points")
+    print(f"problem: 20-bead 440C chain on a 440C wall, 1.5 ms, accuracy 1e-4; {n} points, "
+          f"gamma_w 0..{2 * GAMMA_W:g} kg/s; best of {rep}")
     t0 = time.perf_counter()
     warm_up()
     print(f"kernel load (numba cache) {time.perf_counter() - t0:.2f} s")
+    err, dt_rk4, dt_ref = rk4_accuracy()
+    print(f"rk4 at the automatic dt {dt_rk4:.3g} s: sensor-force error {err:.2e} of the peak over "
+          f"the record (reference: verlet at dt {dt_ref:g} s)")
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         # a short untimed sweep first: imports, zarr, thread pool
         timed_sweep(make_spec(8), tmp, "warm.zarr", workers=2)
-        w1 = timed_sweep(spec, tmp, "l1.zarr", workers=1)
+        timed_sweep(make_spec(8, "verlet"), tmp, "warmv.zarr", workers=2)
+        w1 = timed_sweep(spec, tmp, "l1.zarr", rep, workers=1)
         rows.append(("local, 1 worker", w1))
-        w2 = timed_sweep(spec, tmp, "l2.zarr", workers=2)
+        w2 = timed_sweep(spec, tmp, "l2.zarr", rep, workers=2)
         rows.append(("local, 2 workers", w2))
         wd = None
         if not args.no_dask:
@@ -97,8 +127,12 @@ def main() -> None:
                 client.run(warm_up)
                 start = time.perf_counter() - t0
                 timed_sweep(make_spec(8), tmp, "dwarm.zarr", executor=client)
-                wd = timed_sweep(spec, tmp, "d2.zarr", executor=client)
+                wd = timed_sweep(spec, tmp, "d2.zarr", rep, executor=client)
             rows.append(("dask LocalCluster, 2 workers", wd))
+        wv = timed_sweep(make_spec(n, "verlet"), tmp, "v2.zarr", rep, workers=2)
+        rows.append(("local, 2 workers, method verlet", wv))
+        wsv = timed_sweep(make_spec(n, axis="striker.velocity"), tmp, "sv.zarr", rep, workers=2)
+        rows.append(("local, 2 workers, striker velocity 0.2..0.8 m/s", wsv))
         # the naive loop over simulate()
         m = min(n, 50 if args.quick else 200)
         t0 = time.perf_counter()
@@ -120,7 +154,7 @@ def main() -> None:
                 warnings.simplefilter("ignore")
                 for i in range(n_sp):
                     run = spec.run(i * (n // n_sp))
-                    kw = {k: v for k, v in run.kwargs.items() if k not in ("dt", "accuracy")}
+                    kw = {k: v for k, v in run.kwargs.items() if k not in ("dt", "accuracy", "method")}
                     ds = simulate_reference(run.chain, run.medium, striker=run.striker,
                                             method="DOP853", rtol=args.scipy_rtol,
                                             record="sensors", **kw)
@@ -142,10 +176,11 @@ def main() -> None:
               f"{1e3 * (wd - w2) / n:+.3f} ms ({wd / w2 - 1:+.0%}); cluster start {start:.1f} s "
               "(not in the sweep time)")
     best = min(w for _, w in rows[:3])
+    print(f"rk4 vs verlet (2 local workers): {wv / w2:.1f}x")
     print(f"best sweep vs python loop over simulate(): {wl / best:.1f}x")
     if simulate_reference is not None:
         print(f"best sweep vs scipy loop: {ws / best:.0f}x")
-    print("target of the issue: 5000 sims/s on 2 cores")
+    print(f"target of the issue: 5000 sims/s on 2 cores; best here {n / best:.0f} sims/s")
 
 
 if __name__ == "__main__":

@@ -168,18 +168,15 @@ def measure(t, f, col_a, col_b, top, u, first_bead_col, static_load, threshold, 
     sensor force).
     """
     out = np.full(N_MEASURES, np.nan)
-    finite = True
-    for x in f.ravel():
-        finite = finite and math.isfinite(x)
-    for x in top.ravel():
-        finite = finite and math.isfinite(x)
-    for x in e_steps.ravel():
-        finite = finite and math.isfinite(x)
-    out[FINITE] = 1.0 if finite else 0.0
     nt = t.shape[0]
     sensor_force = np.empty(nt)
+    finite = True
     for k in range(nt):
         sensor_force[k] = 0.5 * (f[k, col_a] + f[k, col_b])
+        finite = finite and math.isfinite(sensor_force[k] + top[k, 0] + top[k, 1])
+    for x in e_steps.ravel():
+        finite = finite and math.isfinite(x)
+    out[FINITE] = 1.0 if finite else 0.0  # the outputs the metrics use (and the energies)
     medium_force = top[:, 1]
     medium_disp = top[:, 0]
     status = find_pulses(t, sensor_force, threshold, min_separation, out)

@@ -116,8 +116,16 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     pk = np.zeros((5, 2))
     F = np.zeros(nb + 1)
     P = np.zeros(nb + 1)
-    # recorded links (and the wall, last column): force at the start, at the end, their rates
+    # recorded links (and the wall, last column): force at the start, at the end, their rates;
+    # by_rate: the output is the Hermite interpolant of force and rate (linear dashpots)
     frec = np.zeros((4, nrl + 1))
+    by_rate = np.zeros(nrl, dtype=np.bool_)
+    c_wall = -1
+    for c in range(nrl):
+        j = rec_links[c]
+        by_rate[c] = (lin and j < nb) or (j == nb and talp == 0.0)
+        if j == nb:
+            c_wall = c
     closed = np.zeros(nb + 1, dtype=np.bool_)
     for j in range(1, nb + 1):
         if j < nb:
@@ -257,7 +265,16 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                         # the step up to it
                         attempt = 1
                         th_ev = 2.0
-                        for j in range(1, nb + 1 if wall else nb):
+                        # branch-free screen first (it vectorises): any sign change at all?
+                        nchg = 0
+                        for j in range(1, nb):
+                            d1 = un[j - 1] - un[j]
+                            x = -d1 if closed[j] else d1
+                            nchg += 1 if x > GAP_EPS else 0
+                        if wall:
+                            x = -un[nb - 1] if closed[nb] else un[nb - 1]
+                            nchg += 1 if x > GAP_EPS else 0
+                        for j in range(1, (nb + 1 if wall else nb) if nchg > 0 else 1):
                             d1 = un[j - 1] - un[j] if j < nb else un[nb - 1]
                             if (d1 < -GAP_EPS) if closed[j] else (d1 > GAP_EPS):
                                 if j < nb:
@@ -298,7 +315,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 c11 = (t3 - t2) * h
                 for c in range(nrl):
                     j = rec_links[c]
-                    if (lin and j < nb) or (j == nb and talp == 0.0):
+                    if by_rate[c]:
                         f_out[iout, c] = (c00 * frec[0, c] + c10 * frec[2, c] + c01 * frec[1, c]
                                           + c11 * frec[3, c])
                     elif j < nb:  # a power-law dashpot: the force of the interpolated overlap
@@ -334,9 +351,8 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                               + c11 * ak[4, last])
                         fw = _link_force(True, tk, tgam, talp, floor, ul, dd)
                 top_out[iout, 1] = fw
-                for c in range(nrl):
-                    if rec_links[c] == nb:
-                        f_out[iout, c] = fw
+                if c_wall >= 0:
+                    f_out[iout, c_wall] = fw
                 iout += 1
             for i in range(nb):
                 u[i] = un[i]

@@ -32,11 +32,18 @@ from granwave.solver.batch import default_threads, run_batch
 from granwave.sweep import store as S
 from granwave.sweep.spec import SweepSpec, load_spec
 
-#: points per batch (= per chunk of the store): at least MIN_BATCH (a chunk write costs about a
-#: millisecond whatever its size), about four batches per worker, at most MAX_BATCH (a killed
-#: sweep loses at most one unfinished batch per worker)
+#: points per batch (= per chunk of the store): about four batches per worker, but at least
+#: MIN_BATCH (a chunk write costs about a millisecond whatever its size) unless that would leave a
+#: worker idle, and at most MAX_BATCH (a killed sweep loses at most one batch per worker)
 MIN_BATCH = 256
 MAX_BATCH = 2048
+
+
+def batch_points(n_points: int, workers: int) -> int:
+    """The default number of points per batch (see MIN_BATCH, MAX_BATCH)."""
+    per_worker = math.ceil(n_points / workers)
+    return max(1, min(MAX_BATCH, max(math.ceil(n_points / (4 * workers)),
+                                     min(MIN_BATCH, per_worker))))
 
 
 @functools.lru_cache(maxsize=8)
@@ -198,8 +205,7 @@ def run_sweep(
         group = S.open_existing(out, spec)
     else:
         pool_size = workers or default_threads()
-        target = batch_size or spec.batch_size or min(
-            spec.n_points, MAX_BATCH, max(MIN_BATCH, math.ceil(spec.n_points / (4 * pool_size))))
+        target = batch_size or spec.batch_size or batch_points(spec.n_points, pool_size)
         chunks = S.chunk_shape(spec.shape, target)
         first = spec.run(0)
         from granwave.solver.batch import prepare
