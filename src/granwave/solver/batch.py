@@ -213,7 +213,8 @@ def _run_rk4_group(preps: list[PreparedRun], sensor, histories, threads: int):
         return np.array([getattr(p.asm, name) for p in preps], dtype=dtype)
 
     cols = p0.rec_links.tolist()
-    sens = [(p.sensors[0] if sensor is None else int(sensor)) for p in preps]
+    sens = [(p.sensors[0] if p.sensors else -1) if sensor is None else int(sensor)
+            for p in preps]
     ok = [bool(p.sensors) and s in p.sensors for p, s in zip(preps, sens, strict=True)]
     col_a = np.array([cols.index(s) if o else 0 for s, o in zip(sens, ok, strict=True)])
     col_b = np.array([cols.index(s + 1) if o else 0 for s, o in zip(sens, ok, strict=True)])

@@ -29,6 +29,7 @@ from numba import njit
 FASTMATH = False
 GAP_EPS = 1e-15  # [m]
 MAX_EVENTS_PER_STEP = 200
+CLIP_MIN_THETA = 1e-6  # a clip kink this close to the start of a step is not split again
 TERM_NONE = 0
 TERM_WALL = 1
 
@@ -93,7 +94,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     top_out = np.full((nout, 2), np.nan)
     e_smp = np.full((nout if full_record else 0, 6), np.nan)
     n_steps = int(math.ceil(t_end / dt - 1e-9))
-    ne_cap = n_steps // max(energy_every, 1) + 3
+    ne_cap = n_steps // max(energy_every, 1) + 4
     e_out = np.zeros((ne_cap, 6))
     stats = np.zeros(8)
     max_overlap = np.zeros(nb + 1)
@@ -114,6 +115,10 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     # stages, 4 at the step end (rows of one array: no reference counting in the stage loop)
     ak = np.zeros((5, nb))
     pk = np.zeros((5, 2))
+    # the unclipped force A d^1.5 + gamma d' of every link at each evaluation (its sign change is
+    # where a clipped contact force reaches zero: a kink, located like an opening)
+    G = np.zeros((5, nb + 1))
+    clip_events = clip
     F = np.zeros(nb + 1)
     P = np.zeros(nb + 1)
     # recorded links (and the wall, last column): force at the start, at the end, their rates;
@@ -141,7 +146,9 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
 
     diss_c = 0.0
     diss_w = 0.0
-    n_e = 0
+    # energies at t = 0 first: the balance must include the impact's first step
+    _energy_row(u, v, nb, lk, term, tk, mass, fext, e_out[0])
+    n_e = 1
     iout = 0
     t = 0.0
     events = 0
@@ -159,6 +166,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 h = 0.0
             hh = 0.5 * h
             iev = -1
+            ev_clip = False
             attempt = 0
             s = 0 if refresh else 1
             while s <= 4:
@@ -191,9 +199,11 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                         fe = lk[j] * dp * math.sqrt(dp)
                         dd = vs[j - 1] - vs[j]
                         c = 1.0 if closed[j] else 0.0
-                        f = c * max(fe + lgam[j] * dd, floor)
+                        g = fe + lgam[j] * dd
+                        f = c * max(g, floor)
                         P[j] = (f - c * fe) * dd
                         F[j] = f
+                        G[s, j] = g
                 else:
                     for j in range(1, nb):
                         d = us[j - 1] - us[j]
@@ -201,9 +211,11 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                         fe = lk[j] * dp * math.sqrt(dp)
                         dd = vs[j - 1] - vs[j]
                         c = 1.0 if closed[j] else 0.0
-                        f = c * max(fe + lgam[j] * dp ** lalp[j] * dd, floor)
+                        g = fe + lgam[j] * dp ** lalp[j] * dd
+                        f = c * max(g, floor)
                         P[j] = (f - c * fe) * dd
                         F[j] = f
+                        G[s, j] = g
                 p0 = 0.0
                 p1 = 0.0
                 p2 = 0.0
@@ -225,7 +237,8 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                     fe = tk * dp * math.sqrt(dp)
                     dd = vs[nb - 1]
                     g = tgam if talp == 0.0 else tgam * dp**talp
-                    f = max(fe + g * dd, floor)
+                    G[s, nb] = fe + g * dd
+                    f = max(G[s, nb], floor)
                     pk[s, 1] = (f - fe) * dd
                     F[nb] = f
                 for i in range(nb):
@@ -249,51 +262,79 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                             kj = tk
                             gj = tgam
                         frec[e, c] = F[j]
-                        frec[2 + e, c] = _force_rate(closed[j] and (j < nb or wall), kj, gj, floor,
-                                                     dj, rj, qj)
+                        # the branch (pushing or clipped) is the one the step started on: a step
+                        # that ends at a located kink ends on its near side
+                        pushing = closed[j] and (j < nb or wall) and G[0, j] > floor
+                        frec[2 + e, c] = _force_rate(pushing, kj, gj, dj, rj, qj)
                 if s == 0:
                     refresh = False
                     if h == 0.0:
                         break
+                elif s == 4 and attempt == 0:
+                    # a contact that opens or closes within h, or (clip) whose force reaches zero:
+                    # locate the first such instant on the step's Hermite interpolants and redo
+                    # the step up to it
+                    attempt = 1
+                    th_ev = 2.0
+                    # branch-free screen first (it vectorises): any sign change at all?
+                    nchg = 0
+                    for j in range(1, nb):
+                        d1 = un[j - 1] - un[j]
+                        x = -d1 if closed[j] else d1
+                        nchg += 1 if x > GAP_EPS else 0
+                        if clip_events and closed[j]:
+                            nchg += 1 if (G[0, j] > 0.0) != (G[4, j] > 0.0) else 0
+                    if wall:
+                        x = -un[nb - 1] if closed[nb] else un[nb - 1]
+                        nchg += 1 if x > GAP_EPS else 0
+                        if clip_events and closed[nb]:
+                            nchg += 1 if (G[0, nb] > 0.0) != (G[4, nb] > 0.0) else 0
+                    for j in range(1, (nb + 1 if wall else nb) if nchg > 0 else 1):
+                        if j < nb:
+                            d0 = u[j - 1] - u[j]
+                            d1 = un[j - 1] - un[j]
+                            r0 = v[j - 1] - v[j]
+                            r1 = vn[j - 1] - vn[j]
+                            q0 = ak[0, j - 1] - ak[0, j]
+                            q1 = ak[4, j - 1] - ak[4, j]
+                            kj = lk[j]
+                            gj = lgam[j]
+                            aj = lalp[j]
+                        else:
+                            d0 = u[nb - 1]
+                            d1 = un[nb - 1]
+                            r0 = v[nb - 1]
+                            r1 = vn[nb - 1]
+                            q0 = ak[0, nb - 1]
+                            q1 = ak[4, nb - 1]
+                            kj = tk
+                            gj = tgam
+                            aj = talp
+                        if (d1 < -GAP_EPS) if closed[j] else (d1 > GAP_EPS):
+                            th = _first_crossing(h, d0, r0, d1, r1, not closed[j])
+                            if th < th_ev:
+                                th_ev = th
+                                iev = j
+                                ev_clip = False
+                        if clip_events and closed[j] and (G[0, j] > 0.0) != (G[4, j] > 0.0):
+                            th = _first_crossing(h, G[0, j], _g_rate(kj, gj, aj, d0, r0, q0),
+                                                 G[4, j], _g_rate(kj, gj, aj, d1, r1, q1),
+                                                 G[0, j] <= 0.0)
+                            # a kink the last split left just behind is not split again
+                            if CLIP_MIN_THETA < th < th_ev:
+                                th_ev = th
+                                iev = j
+                                ev_clip = True
+                    if iev >= 0:
+                        h = th_ev * h
+                        hh = 0.5 * h
+                        s = 1
+                        continue
                 elif s == 3:
                     h6 = h / 6.0
                     for i in range(nb):
                         un[i] = u[i] + h * v[i] + h6 * h * (ak[0, i] + ak[1, i] + ak[2, i])
                         vn[i] = v[i] + h6 * (ak[0, i] + 2.0 * (ak[1, i] + ak[2, i]) + ak[3, i])
-                    if attempt == 0:
-                        # a contact whose state changes within h: locate the first one and redo
-                        # the step up to it
-                        attempt = 1
-                        th_ev = 2.0
-                        # branch-free screen first (it vectorises): any sign change at all?
-                        nchg = 0
-                        for j in range(1, nb):
-                            d1 = un[j - 1] - un[j]
-                            x = -d1 if closed[j] else d1
-                            nchg += 1 if x > GAP_EPS else 0
-                        if wall:
-                            x = -un[nb - 1] if closed[nb] else un[nb - 1]
-                            nchg += 1 if x > GAP_EPS else 0
-                        for j in range(1, (nb + 1 if wall else nb) if nchg > 0 else 1):
-                            d1 = un[j - 1] - un[j] if j < nb else un[nb - 1]
-                            if (d1 < -GAP_EPS) if closed[j] else (d1 > GAP_EPS):
-                                if j < nb:
-                                    d0 = u[j - 1] - u[j]
-                                    r0 = v[j - 1] - v[j]
-                                    r1 = vn[j - 1] - vn[j]
-                                else:
-                                    d0 = u[nb - 1]
-                                    r0 = v[nb - 1]
-                                    r1 = vn[nb - 1]
-                                th = _first_crossing(h, d0, r0, d1, r1, not closed[j])
-                                if th < th_ev:
-                                    th_ev = th
-                                    iev = j
-                        if iev >= 0:
-                            h = th_ev * h
-                            hh = 0.5 * h
-                            s = 1
-                            continue
                 s += 1
             if h == 0.0:
                 break
@@ -360,6 +401,8 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 ak[0, i] = ak[4, i]
             pk[0, 0] = pk[4, 0]
             pk[0, 1] = pk[4, 1]
+            for j in range(nb + 1):
+                G[0, j] = G[4, j]
             for c in range(nrl + 1):
                 frec[0, c] = frec[1, c]
                 frec[2, c] = frec[3, c]
@@ -368,16 +411,17 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 d = u[j - 1] - u[j]
                 if d > max_overlap[j]:
                     max_overlap[j] = d
-            if u[nb - 1] > max_overlap[nb]:
+            if wall and u[nb - 1] > max_overlap[nb]:
                 max_overlap[nb] = u[nb - 1]
             if not math.isfinite(u[0] + v[0] + u[nb - 1] + ak[0, nb - 1]):
                 status = 1
                 break
             if iev >= 0:
-                closed[iev] = not closed[iev]
+                if not ev_clip:  # a kink of the clipped force needs no new state
+                    closed[iev] = not closed[iev]
+                    refresh = True
                 events += 1
                 n_ev += 1
-                refresh = True
                 if n_ev > MAX_EVENTS_PER_STEP:
                     stats[7] = 1.0
                     status = 2
@@ -398,15 +442,22 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _force_rate(closed, k, g, floor, d, dd, ddd):
-    """d/dt of a linear-dashpot Hertz force max(k d^1.5 + g dd, floor) (0 where open or clipped)."""
-    if not closed:
+def _g_rate(k, g, alp, d, dd, ddd):
+    """d/dt of the unclipped force k d^1.5 + g d^alp d' (d clamped at a tiny positive overlap)."""
+    dp = max(d, 1e-300)
+    sq = math.sqrt(dp)
+    if alp == 0.0:
+        return 1.5 * k * sq * dd + g * ddd
+    return 1.5 * k * sq * dd + g * (alp * dp ** (alp - 1.0) * dd * dd + dp**alp * ddd)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _force_rate(pushing, k, g, d, dd, ddd):
+    """d/dt of a linear-dashpot Hertz force k d^1.5 + g dd (0 where open or clipped)."""
+    if not pushing:
         return 0.0
     dp = d if d > 0.0 else 0.0
-    sq = math.sqrt(dp)
-    if k * dp * sq + g * dd <= floor:
-        return 0.0
-    return 1.5 * k * sq * dd + g * ddd
+    return 1.5 * k * math.sqrt(dp) * dd + g * ddd
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)

@@ -15,7 +15,7 @@ from granwave.solver.assembly import Assembly
 STEP_CONSTANT = 0.5
 #: The same for the fourth-order kernel (:mod:`granwave.solver.rk4`): dt = STEP_CONSTANT_RK4 *
 #: accuracy**(1/4) * (shortest time scale); also calibrated on the paper's case by bench_core.py.
-STEP_CONSTANT_RK4 = 0.5
+STEP_CONSTANT_RK4 = 0.45
 #: RK4 is stable for omega * dt < 2.83 (imaginary axis); the same margins as for Verlet.
 OMEGA_DT_WARN_RK4 = 0.9
 OMEGA_DT_FAIL_RK4 = 2.7
