@@ -29,7 +29,10 @@ from numba import njit
 FASTMATH = False
 GAP_EPS = 1e-15  # [m]
 MAX_EVENTS_PER_STEP = 200
-CLIP_MIN_THETA = 1e-6  # a clip kink this close to the start of a step is not split again
+#: A clip kink within this fraction of a step from its start is left inside the step: the split
+#: before it, aimed on the interpolant of A d^1.5 + g d', lands 1e-4..5e-3 of a step short, and
+#: a second split would cost a whole step for an error ~1e-4 of an unlocated kink's.
+CLIP_MIN_THETA = 1e-2
 TERM_NONE = 0
 TERM_WALL = 1
 
