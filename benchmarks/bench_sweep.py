@@ -133,6 +133,10 @@ def main() -> None:
         rows.append(("local, 2 workers, method verlet", wv))
         wsv = timed_sweep(make_spec(n, axis="striker.velocity"), tmp, "sv.zarr", rep, workers=2)
         rows.append(("local, 2 workers, striker velocity 0.2..0.8 m/s", wsv))
+        if not args.quick:  # the per-sweep fixed cost (store creation, opening) amortised
+            big = 10 * n
+            wb = timed_sweep(make_spec(big), tmp, "big.zarr", 1, workers=2) * n / big
+            rows.append((f"local, 2 workers, {big} points (scaled to {n})", wb))
         # the naive loop over simulate()
         m = min(n, 50 if args.quick else 200)
         t0 = time.perf_counter()

@@ -110,8 +110,10 @@ def find_pulses(t, f, threshold, min_separation, out):
     p_min = threshold * out[INC_PEAK]
     t_min = out[INC_TIME] + min_separation
     found = 0
+    fmin = np.min(f)
     for p in peaks:
-        if t[p] >= t_min and prominence(f, p) >= p_min:
+        # prominence <= f[p] - min(f): low ripples are rejected without their (long) scan
+        if t[p] >= t_min and f[p] - fmin >= p_min and prominence(f, p) >= p_min:
             _refine(t, f, p, out, PSW_TIME if found == 0 else SSW_TIME)
             found += 1
             if found == 2:
