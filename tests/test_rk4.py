@@ -333,6 +333,22 @@ def test_dataset_has_the_verlet_layout():
     np.testing.assert_array_equal(s.sensor_force.values, a.sensor_force.values)
 
 
+@pytest.mark.parametrize("kw", [{}, {"medium": gw.Wall("ptfe")}, {"gravity": False},
+                                {"medium": gw.Wall("ptfe"), "gravity": False, "initial": "touching"}])
+def test_clipped_forces_never_pull_and_contact_forces_match_verlet(kw):
+    """clip=True: no recorded force is negative (a kink left inside a step, or an overlap near zero,
+    is interpolated through the overlap, not through the force), and every contact force at the
+    automatic step is as close to a fine Verlet run as Verlet's own automatic step (measured rk4
+    1.2e-4, 6.8e-4, 2.5e-4 vs Verlet 3.1e-4, 2.5e-3, 3.6e-4; the cubic in t through the force
+    once dipped to -0.1 N, 1.8e-3 off)."""
+    ds = gw.simulate(method="rk4", **kw)
+    assert ds.contact_force.values.min() >= 0.0
+    assert ds.medium_force.values.min() >= 0.0
+    fine = gw.simulate(dt=2.5e-8, **kw).contact_force.values
+    auto = gw.simulate(**kw).contact_force.values
+    assert _rel(ds.contact_force.values, fine) < max(1.5 * _rel(auto, fine), 3e-4)
+
+
 def test_automatic_step_is_fourth_root_of_the_accuracy():
     """dt = C accuracy^(1/4) t_c with t_c the bead-bead contact time, Eq. (7) (paper's case), and
     C = 0.45 (calibrated: sensor-force error <= 1e-4 at accuracy 1e-4 on steel, brass, aluminium

@@ -191,6 +191,24 @@ def test_failed_points_are_recorded_and_the_sweep_goes_on(tmp_path):
     assert np.isnan(ds.psw_tof_s.values[1]) and np.isfinite(ds.psw_tof_s.values[[0, 2]]).all()
 
 
+def test_retry_clears_the_failures_it_fixes(tmp_path):
+    """A retried point that now succeeds leaves no stale ``failed``/``error``, also in a chunk whose
+    points had all failed (such a chunk looks unwritten once its failures are masked)."""
+    import zarr
+
+    spec = {"base": {"t_end": T, "method": "rk4"}, "outputs": ["psw_tof_s"], "batch_size": 2,
+            "axes": {"striker.velocity": [0.3, 0.4, 0.5, 0.6]}}
+    path = tmp_path / "retry.zarr"
+    clean = run_sweep(spec, path, progress=False).load()
+    g = zarr.open_group(str(path), mode="r+")  # as if chunk 0 and point 2 had failed before
+    g["failed"][0:3] = np.array([True, True, True])
+    g["error"][0:3] = np.array(["MemoryError: stale"] * 3, dtype=object)
+    ds = run_sweep(spec, path, progress=False, retry_failed=True).load()
+    assert not ds.failed.values.any()
+    assert [str(e) for e in ds.error.values] == ["", "", "", ""]
+    xr.testing.assert_identical(ds, clean)
+
+
 def test_changed_config_is_refused(tmp_path):
     spec, ds = _sweep(tmp_path, batch_size=6)
     spec["base"]["wall"] = "steel_440c"

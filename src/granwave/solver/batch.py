@@ -130,14 +130,14 @@ def _integrate_many(args, outs, threads: int) -> None:
 def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
                 missing_sensor) -> PointResult:
     """A :class:`PointResult` from a row of :func:`_rk4_rows` (the rules and messages of _finish)."""
-    try:
+    try:  # in the order of _finish: the run's checks, then the sensor, then the pulses
+        check = judge_run(p, stats, float(x[M.OMEGA_DT]), 0.0, bool(x[M.FINITE]),
+                          float(x[M.OVERLAP_RATIO]), float(x[M.ENERGY_BALANCE]))
         if not p.sensors:
             raise ValueError("the run has no sensor (a chain of 0 beads): no wave metrics")
         if missing_sensor is not None:
             raise ValueError(f"sensor {missing_sensor} was not recorded; recorded sensors: "
                              f"{list(p.sensors)}")
-        check = judge_run(p, stats, float(x[M.OMEGA_DT]), 0.0, bool(x[M.FINITE]),
-                          float(x[M.OVERLAP_RATIO]), float(x[M.ENERGY_BALANCE]))
         status = int(x[M.STATUS])
         if status != M.OK:
             raise ValueError({M.NON_FINITE: NON_FINITE_FORCE, M.NO_PULSE: NO_PULSE,

@@ -160,7 +160,7 @@ def contact_interval(t, f, static_load, level, out):
 @njit(cache=True, nogil=True)
 def measure(t, f, col_a, col_b, top, u, first_bead_col, static_load, threshold, min_separation,
             level, mass, lk, tk, has_wall, max_overlap, radii, e_steps, impact_energy, dt):
-    """All the scalars of one run of a chain on a wall or on nothing (see the index constants).
+    """All the scalars of one run of a chain on a wall (see the index constants).
 
     The sensor force is the mean of the link forces f[:, col_a] and f[:, col_b]; top holds the
     medium displacement and force, u the recorded bodies (beads from column first_bead_col on).

@@ -31,7 +31,8 @@ GAP_EPS = 1e-15  # [m]
 MAX_EVENTS_PER_STEP = 200
 #: A clip kink within this fraction of a step from its start is left inside the step: the split
 #: before it, aimed on the interpolant of A d^1.5 + g d', lands 1e-4..5e-3 of a step short, and
-#: a second split would cost a whole step for an error ~1e-4 of an unlocated kink's.
+#: a second split would cost a whole step for an error ~1e-4 of an unlocated kink's. It is also
+#: what stops splits from cascading at a kink (with 0 a run was seen to end in NaN).
 CLIP_MIN_THETA = 1e-2
 TERM_NONE = 0
 TERM_WALL = 1
@@ -118,8 +119,9 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     # stages, 4 at the step end (rows of one array: no reference counting in the stage loop)
     ak = np.zeros((5, nb))
     pk = np.zeros((5, 2))
-    # the unclipped force A d^1.5 + gamma d' of every link at each evaluation (its sign change is
-    # where a clipped contact force reaches zero: a kink, located like an opening)
+    # the unclipped force A d^1.5 + gamma d' of every link at each evaluation (rows 0 and 4, the
+    # step ends, are used: its sign change is where a clipped contact force reaches zero, a kink
+    # located like an opening)
     G = np.zeros((5, nb + 1))
     clip_events = clip
     F = np.zeros(nb + 1)
@@ -128,6 +130,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     # by_rate: the output is the Hermite interpolant of force and rate (linear dashpots)
     frec = np.zeros((4, nrl + 1))
     by_rate = np.zeros(nrl, dtype=np.bool_)
+    one_branch = np.zeros(nrl + 1, dtype=np.bool_)
     c_wall = -1
     for c in range(nrl):
         j = rec_links[c]
@@ -265,9 +268,9 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                             kj = tk
                             gj = tgam
                         frec[e, c] = F[j]
-                        # the branch (pushing or clipped) is the one the step started on: a step
-                        # that ends at a located kink ends on its near side
-                        pushing = closed[j] and (j < nb or wall) and G[0, j] > floor
+                        # the rate on this end's own branch (pushing or clipped); a step whose
+                        # two ends are on different branches is interpolated otherwise (below)
+                        pushing = closed[j] and (j < nb or wall) and G[s, j] > floor
                         frec[2 + e, c] = _force_rate(pushing, kj, gj, dj, rj, qj)
                 if s == 0:
                     refresh = False
@@ -285,12 +288,12 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                         d1 = un[j - 1] - un[j]
                         x = -d1 if closed[j] else d1
                         nchg += 1 if x > GAP_EPS else 0
-                        if clip_events and closed[j]:
+                        if clip_events and closed[j] and lgam[j] > 0.0:
                             nchg += 1 if (G[0, j] > 0.0) != (G[4, j] > 0.0) else 0
                     if wall:
                         x = -un[nb - 1] if closed[nb] else un[nb - 1]
                         nchg += 1 if x > GAP_EPS else 0
-                        if clip_events and closed[nb]:
+                        if clip_events and closed[nb] and tgam > 0.0:
                             nchg += 1 if (G[0, nb] > 0.0) != (G[4, nb] > 0.0) else 0
                     for j in range(1, (nb + 1 if wall else nb) if nchg > 0 else 1):
                         if j < nb:
@@ -319,7 +322,9 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                                 th_ev = th
                                 iev = j
                                 ev_clip = False
-                        if clip_events and closed[j] and (G[0, j] > 0.0) != (G[4, j] > 0.0):
+                        # (without damping A d^1.5 >= 0 never crosses: no kink)
+                        if (clip_events and gj > 0.0 and closed[j]
+                                and (G[0, j] > 0.0) != (G[4, j] > 0.0)):
                             th = _first_crossing(h, G[0, j], _g_rate(kj, gj, aj, d0, r0, q0),
                                                  G[4, j], _g_rate(kj, gj, aj, d1, r1, q1),
                                                  G[0, j] <= 0.0)
@@ -342,13 +347,28 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             if h == 0.0:
                 break
             tn = t + h
+            if 0.0 < t_target - tn < tiny:  # (rounding) the record's last sample is reached
+                tn = t_target
             h6 = h / 6.0
             diss_c0 = diss_c
             diss_w0 = diss_w
             diss_c += h6 * (pk[0, 0] + 2.0 * (pk[1, 0] + pk[2, 0]) + pk[3, 0])
             diss_w += h6 * (pk[0, 1] + 2.0 * (pk[1, 1] + pk[2, 1]) + pk[3, 1])
             # output samples in [t, tn]: the Hermite interpolants of the step (basis once per
-            # sample; positions from (u, v), velocities from (v, a) at both ends)
+            # sample; positions from (u, v), velocities from (v, a) at both ends). A recorded
+            # force is the interpolant of its values and rates where both ends are on one branch
+            # (pushing or clipped), else (a kink left inside the step, or a power-law dashpot)
+            # the force of the interpolated overlap and overlap rate, clipped like the kernel's.
+            # The overlap must not pass near zero either: right after a closing (or before an
+            # opening) the force goes like (t - t0)^1.5, which a cubic in t does not follow.
+            if iout < nout and t_out[iout] <= tn:
+                for c in range(nrl + 1):
+                    j = rec_links[c] if c < nrl else nb
+                    d0 = u[j - 1] - u[j] if j < nb else u[nb - 1]
+                    d1 = un[j - 1] - un[j] if j < nb else un[nb - 1]
+                    one_branch[c] = ((by_rate[c] if c < nrl else talp == 0.0)
+                                     and (G[0, j] > floor) == (G[4, j] > floor)
+                                     and 4.0 * min(d0, d1) > max(d0, d1))
             while iout < nout and t_out[iout] <= tn:
                 th = (t_out[iout] - t) / h
                 t2 = th * th
@@ -359,18 +379,18 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 c11 = (t3 - t2) * h
                 for c in range(nrl):
                     j = rec_links[c]
-                    if by_rate[c]:
+                    if j == nb:
+                        continue  # the wall: below
+                    if one_branch[c]:
                         f_out[iout, c] = (c00 * frec[0, c] + c10 * frec[2, c] + c01 * frec[1, c]
                                           + c11 * frec[3, c])
-                    elif j < nb:  # a power-law dashpot: the force of the interpolated overlap
+                    else:
                         d = (c00 * (u[j - 1] - u[j]) + c10 * (v[j - 1] - v[j])
                              + c01 * (un[j - 1] - un[j]) + c11 * (vn[j - 1] - vn[j]))
                         dd = (c00 * (v[j - 1] - v[j]) + c10 * (ak[0, j - 1] - ak[0, j])
                               + c01 * (vn[j - 1] - vn[j]) + c11 * (ak[4, j - 1] - ak[4, j]))
                         f_out[iout, c] = _link_force(closed[j], lk[j], lgam[j], lalp[j], floor,
                                                      d, dd)
-                    else:
-                        f_out[iout, c] = -1.0  # the wall force (power-law dashpot): below
                 for c in range(nrb):
                     i = rec_bodies[c]
                     u_out[iout, c] = c00 * u[i] + c10 * v[i] + c01 * un[i] + c11 * vn[i]
@@ -387,7 +407,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 top_out[iout, 0] = ul
                 fw = 0.0
                 if wall and closed[nb]:
-                    if talp == 0.0:
+                    if one_branch[nrl]:
                         fw = (c00 * frec[0, nrl] + c10 * frec[2, nrl] + c01 * frec[1, nrl]
                               + c11 * frec[3, nrl])
                     else:

@@ -178,7 +178,7 @@ def prepare_run(
                    precompression=precompression, clip=clip)
     if method == "rk4" and not RK4.supports(asm):
         raise ValueError(
-            f"method 'rk4' integrates a chain on a wall (or on nothing); this medium "
+            f"method 'rk4' integrates a chain on a wall; this medium "
             f"({type(medium).__name__}) needs method 'verlet'")
     ts = time_scales(asm)
     dt_auto = choose_time_step(asm, accuracy, method, ts)
@@ -266,9 +266,9 @@ def judge_run(prep: PreparedRun, stats, omega_dt: float, omega_dt_springs: float
     ``ratio``: largest overlap / smaller radius; ``balance``: energy balance error.
     """
     dt, dt_auto = prep.dt, prep.dt_auto
-    _, _, _, bp_dropped, status, t_stop, hist_over, ev_over = stats
+    bp_dropped, t_stop, hist_over, ev_over = stats[3], stats[5], stats[6], stats[7]
     warn: list[str] = []
-    _raise_for_status(prep, stats)
+    _raise_for_status(prep, stats)  # (again, for callers that come here directly)
     if omega_dt_springs > OMEGA_DT_FAIL:
         raise SimulationError(
             f"time step too large for the lumped medium: omega*dt reached {omega_dt_springs:.3g} "
@@ -402,7 +402,7 @@ def simulate(
         Record every bead and contact, or only the sensors, the last bead and their contacts.
     method : {"verlet", "rk4"}
         "verlet" (default): second-order velocity Verlet, every medium. "rk4": fourth-order
-        Runge-Kutta (:mod:`granwave.solver.rk4`) for a chain on a wall (or on nothing): the same
+        Runge-Kutta (:mod:`granwave.solver.rk4`) for a chain on a wall: the same
         accuracy with far fewer force evaluations (what sweeps use).
 
     Returns

@@ -218,13 +218,16 @@ def run_sweep(
         group = zarr.open_group(str(out), mode="r+")
     writer = S.Writer(group, spec)
     chunks = S.store_chunks(group)
-    done = writer.done()
-    if retry_failed:
-        done &= ~writer.failed()
+    stored_done = writer.done()
+    stored_failed = writer.failed()
+    done = stored_done & ~stored_failed if retry_failed else stored_done
+    # a region none of whose points was ever written (done or failed) gets only the arrays that
+    # differ from their fill values (see Writer.write); any other region is rewritten whole
+    touched = stored_done | stored_failed
     todo = []
     for b, region in enumerate(S.blocks(spec.shape, chunks)):
         if not done[region].all():
-            todo.append((b, region, not done[region].any()))
+            todo.append((b, region, not touched[region].any()))
     total = spec.n_points
     n_done = int(done.sum())
     if todo:

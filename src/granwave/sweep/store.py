@@ -190,9 +190,10 @@ class Writer:
                                              "warning", "done")}
 
     def write(self, region: tuple[slice, ...], res: dict, fresh: bool = False) -> None:
-        """Write a finished batch. ``fresh``: no point of the region was done before, so arrays
-        that would only get their fill value (no failure, no error, no warning) are skipped:
-        a chunk write costs about a millisecond whatever its size."""
+        """Write a finished batch. ``fresh``: no point of the region was ever written (done or
+        failed), so arrays that would only get their fill value (no failure, no error, no warning)
+        are skipped: a chunk write costs about a millisecond whatever its size. (A batch killed
+        mid-write leaves at worst the same deterministic values the rerun writes.)"""
         bshape = tuple(r.stop - r.start for r in region)
         for name in (*self.spec.outputs, "failed", "error", "warning"):
             val = res[name]
