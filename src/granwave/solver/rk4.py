@@ -1,20 +1,25 @@
-"""Fourth-order kernel for chains on a rigid support: classical Runge-Kutta with located contact events.
+"""Fourth-order kernel for chains on a wall: classical Runge-Kutta with located contact events.
 
 Scope: bodies 0..nb-1 (striker and beads) joined by Hertz links (with any dissipation of
-:mod:`granwave.contact`), the last one touching a semi-infinite wall (terminal Hertz link) or
-nothing. Media with internal degrees of freedom (rods, stacks, lumped media) use the Verlet kernel
-of :mod:`granwave.solver.kernels`.
+:mod:`granwave.contact`), the last one touching a semi-infinite wall (terminal Hertz link; the
+kernel also runs a chain on nothing, which :func:`granwave.solver.assembly.assemble` never builds).
+Media with internal degrees of freedom (rods, stacks, lumped media) use the Verlet kernel of
+:mod:`granwave.solver.kernels`.
 
 Scheme: classical RK4 on (u, v) with the set of closed contacts frozen over a step. After a trial
-step, a contact whose overlap changed sign is located on the cubic Hermite interpolant of its
-overlap (positions and velocities at both ends: fourth-order accurate) and the step is redone up to
-that instant, so the dashpot's force jump and the kink of delta^(3/2) never sit inside a step.
-Dissipated energy is integrated as extra state with the same RK weights. Outputs at the sample times
-come from the cubic Hermite interpolant of positions (and of velocities, from the accelerations at
-both ends): no loss of order between steps.
+step (its end evaluation included), the first instant within it where a contact opens or closes,
+or (clip) where a damped contact's unclipped force A d^1.5 + g d' changes sign (the clipped force
+reaches zero: a kink), is located on the step's cubic Hermite interpolant (of the overlap, or of
+that force with its rate) and the step is redone up to it, so the dashpot's force jump, the kink of
+the clip and the onset of delta^(3/2) never sit inside a step. Dissipated energy is integrated with
+the same RK weights. Outputs at the sample times come from cubic Hermite interpolants over the step
+(positions from positions and velocities, velocities from velocities and accelerations; forces
+from forces and their rates, or from the interpolated overlap where a step changes branch or
+passes near zero overlap): no loss of order between steps.
 
-Why: the same accuracy as Verlet with steps about ten times longer (four force evaluations each),
-which is what sweeps need (``benchmarks/bench_sweep.py``).
+Why: the same accuracy as Verlet with about a ninth of the steps (four force evaluations each),
+which is what sweeps need (``benchmarks/bench_sweep.py``; accuracy in ``benchmarks/bench_core.py``,
+order and reference comparisons in ``tests/test_rk4.py``).
 """
 
 from __future__ import annotations
