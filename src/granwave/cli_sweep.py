@@ -14,6 +14,19 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def _hint_rk4(s) -> None:
+    """Say so when a sweep of chains on a wall runs the (slower) Verlet kernel."""
+    from granwave.media import Wall
+
+    try:
+        run = s.run(0)
+    except Exception:  # the sweep's own checks report it
+        return
+    if run.kwargs.get("method", "verlet") == "verlet" and isinstance(run.medium, Wall):
+        typer.echo('hint: the medium is a wall: method = "rk4" in [base] integrates at the same '
+                   "accuracy about 3x faster (docs/sweeps.md)", err=True)
+
+
 def sweep(
     spec: Annotated[Path, typer.Argument(help="sweep file (TOML), see docs/sweeps.md")],
     out: Annotated[Path, typer.Option(help="Zarr store to write (resumed if it exists)")],
@@ -25,7 +38,7 @@ def sweep(
     workers: Annotated[int | None, typer.Option(
         help="local threads or LocalCluster workers (default: all cores)")] = None,
     batch_size: Annotated[int | None, typer.Option(
-        help="points per batch / store chunk (default: up to 32)")] = None,
+        help="points per batch / store chunk (default: ~4 per worker, 256..2048)")] = None,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="delete an existing store")] = False,
     retry_failed: Annotated[bool, typer.Option(
         "--retry-failed", help="recompute the points recorded as failed")] = False,
@@ -42,6 +55,7 @@ def sweep(
         from granwave.sweep import load_spec, run_sweep, to_netcdf
 
         s = load_spec(spec)
+        _hint_rk4(s)
         # SIGTERM (e.g. a batch system's time limit) interrupts like Ctrl-C: finished batches stay
         signal.signal(signal.SIGTERM, _interrupt)
         try:
