@@ -36,6 +36,7 @@ from granwave.analysis import (
     NO_PULSE,
     NON_FINITE_FORCE,
     NOT_PEAKED,
+    Pulse,
     contact_interval,
     find_pulses,
 )
@@ -100,21 +101,30 @@ def _integrate_many(args, outs, threads: int) -> None:
     the threads are plain Python threads, each calling the ``nogil`` kernel on the next index.)
     """
     _load_kernel_first()
-    n = len(args)
-    if threads <= 1 or n <= 1:
-        for i in range(n):
+
+    def chunk(i0, i1):
+        for i in range(i0, i1):
             _integrate_one(args, outs, i)
+
+    _on_threads(chunk, len(args), threads, 1)
+
+
+def _on_threads(chunk, n: int, threads: int, step: int) -> None:
+    """Call ``chunk(i0, i1)`` over 0..n in pieces of ``step`` on ``threads`` Python threads.
+
+    The chunks are GIL-free compiled calls, so the threads run on all cores; an exception in one
+    is raised here after all have stopped.
+    """
+    if threads <= 1 or n <= 1:
+        chunk(0, n)
         return
-    counter = itertools.count()
+    counter = itertools.count(0, step)
     errors: list[BaseException] = []
 
     def work():
         try:
-            while True:
-                i = next(counter)
-                if i >= n:
-                    return
-                _integrate_one(args, outs, i)
+            while (i := next(counter)) < n:
+                chunk(i, min(i + step, n))
         except BaseException as e:  # pragma: no cover - kernel crash
             errors.append(e)
 
@@ -144,26 +154,13 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
                               M.NOT_PEAKED: NOT_PEAKED}[status])
     except Exception as e:
         return PointResult(None, _error_text(e))
-    inc_t, inc_p = float(x[M.INC_TIME]), float(x[M.INC_PEAK])
-    psw = not math.isnan(x[M.PSW_TIME])
-    ssw = not math.isnan(x[M.SSW_TIME])
-    metrics = {
-        "incident_peak_N": inc_p,
-        "incident_time_s": inc_t,
-        "psw_peak_N": float(x[M.PSW_PEAK]) if psw else None,
-        "psw_tof_s": float(x[M.PSW_TIME]) - inc_t if psw else None,
-        "psw_ratio": float(x[M.PSW_PEAK]) / inc_p if psw else None,
-        "ssw_peak_N": float(x[M.SSW_PEAK]) if ssw else None,
-        "ssw_tof_s": float(x[M.SSW_TIME]) - inc_t if ssw else None,
-        "ssw_ratio": float(x[M.SSW_PEAK]) / inc_p if ssw else None,
-        "wall_contact_time_s": float(x[M.CONTACT_END]) - float(x[M.CONTACT_START]),
-        "max_wall_penetration_m": float(medium_overlap),
-        "max_bead_displacement_m": float(x[M.MAX_BEAD_DISP]),
-        "max_medium_displacement_m": float(x[M.MAX_MEDIUM_DISP]),
-        "energy_balance_error": check.energy_balance_error,
-        "dt_s": float(p.dt),
-        "steps": int(stats[0]),
-    }
+    def pulse(k):  # a Pulse from its (time, peak) slots, None where absent (NaN)
+        return None if math.isnan(x[k]) else Pulse(float(x[k]), float(x[k + 1]))
+
+    metrics = _metrics_dict(pulse(M.INC_TIME), pulse(M.PSW_TIME), pulse(M.SSW_TIME),
+                            x[M.CONTACT_END] - x[M.CONTACT_START], medium_overlap,
+                            x[M.MAX_BEAD_DISP], x[M.MAX_MEDIUM_DISP], check.energy_balance_error,
+                            p.dt, stats[0])
     hist = {}
     if "sensor_force" in histories:
         hist["sensor_force"] = hist_rows[0]
@@ -233,27 +230,8 @@ def _run_rk4_group(preps: list[PreparedRun], sensor, histories, threads: int):
     sensor_hist = np.zeros((nh, nout))
     medium_hist = np.zeros((nh, nout))
     outs = (meas, stats, overlap, sensor_hist, medium_hist)
-    if threads <= 1 or n <= 1:
-        _rk4_rows(0, n, *args, *outs)
-    else:
-        step = max(1, min(16, n // (2 * threads)))
-        counter = itertools.count(0, step)
-        errors: list[BaseException] = []
-
-        def work():
-            try:
-                while (i := next(counter)) < n:
-                    _rk4_rows(i, min(i + step, n), *args, *outs)
-            except BaseException as e:  # pragma: no cover - kernel crash
-                errors.append(e)
-
-        pool = [threading.Thread(target=work, daemon=True) for _ in range(min(threads, n))]
-        for t in pool:
-            t.start()
-        for t in pool:
-            t.join()
-        if errors:
-            raise errors[0]
+    _on_threads(lambda i0, i1: _rk4_rows(i0, i1, *args, *outs), n, threads,
+                max(1, min(16, n // (2 * threads))))
     return [_finish_rk4(p, stats[k], meas[k], overlap[k],
                         (sensor_hist[k], medium_hist[k]) if histories else None, histories,
                         None if ok[k] else sens[k])
@@ -315,6 +293,13 @@ def metrics(t, sensor_force, medium_force, medium_disp, u_beads, static_load, ma
     inc, psw, ssw = find_pulses(t, sensor_force)
     start, end = contact_interval(t, medium_force, static_load)
     mbd = float(np.abs(u_beads - u_beads[0]).max()) if u_beads.shape[1] else 0.0
+    mmd = float(np.max(np.abs(medium_disp - medium_disp[0])))
+    return _metrics_dict(inc, psw, ssw, end - start, max_med_overlap, mbd, mmd, balance, dt, steps)
+
+
+def _metrics_dict(inc: Pulse, psw: Pulse | None, ssw: Pulse | None, contact_time, max_med_overlap,
+                  mbd, mmd, balance, dt, steps) -> dict:
+    """The metrics dict of :func:`granwave.analysis.summary` from the detected pulses and scalars."""
     return {
         "incident_peak_N": inc.peak,
         "incident_time_s": inc.time,
@@ -324,10 +309,10 @@ def metrics(t, sensor_force, medium_force, medium_disp, u_beads, static_load, ma
         "ssw_peak_N": None if ssw is None else ssw.peak,
         "ssw_tof_s": None if ssw is None else ssw.time - inc.time,
         "ssw_ratio": None if ssw is None else ssw.peak / inc.peak,
-        "wall_contact_time_s": end - start,
+        "wall_contact_time_s": float(contact_time),
         "max_wall_penetration_m": float(max_med_overlap),
-        "max_bead_displacement_m": mbd,
-        "max_medium_displacement_m": float(np.max(np.abs(medium_disp - medium_disp[0]))),
+        "max_bead_displacement_m": float(mbd),
+        "max_medium_displacement_m": float(mmd),
         "energy_balance_error": balance,
         "dt_s": float(dt),
         "steps": int(steps),
