@@ -339,7 +339,8 @@ def test_measure_scalars_equal_check_run_and_analysis(kw):
     assert x[M.ENERGY_BALANCE] == pytest.approx(check.energy_balance_error, rel=1e-9)
     assert x[M.ENERGY_BALANCE] == pytest.approx(ds.attrs["energy_balance_error"], rel=1e-9)
     assert x[M.OMEGA_DT] == pytest.approx(max_omega_dt(prep.asm, overlap, prep.dt)[0], rel=1e-12)
-    assert x[M.OMEGA_DT] == pytest.approx(ds.attrs["max_omega_dt"], rel=1e-12)
+    # with the step control (the automatic step) the run reports the kernel's own omega * h
+    assert prep.step_control > 0 and ds.attrs["max_omega_dt"] == stats[8]
     # overlap / the smaller radius of the two bodies (the wall counts as infinite), as check_run
     radii = prep.asm.radii
     r_min = np.minimum(radii, np.append(radii[1:], np.inf))

@@ -350,21 +350,49 @@ def test_clipped_forces_never_pull_and_contact_forces_match_verlet(kw):
 
 
 def test_automatic_step_is_fourth_root_of_the_accuracy():
-    """dt = C accuracy^(1/4) t_c with t_c the bead-bead contact time, Eq. (7) (paper's case), and
-    C = 0.45 (calibrated: sensor-force error <= 1e-4 at accuracy 1e-4 on steel, brass, aluminium
-    and PTFE walls, 0.2..0.8 m/s, 20 and 40 beads; measured 4.9e-5..9.7e-5)."""
+    """The fixed automatic step dt = C accuracy^(1/4) t_c, t_c the bead-bead contact time of
+    Eq. (7) (paper's case), C = 0.45; the automatic run lets the step follow the contacts with
+    omega * h = 1.65 accuracy^(1/4) (both calibrated: sensor-force error <= 1e-4 at accuracy 1e-4
+    on steel, brass and PTFE walls, 0.2..0.8 m/s, 20 and 40 beads, gamma_w 0..68 kg/s; measured
+    4.8e-5..8.4e-5 with the step control), never longer than 4 dt."""
     for acc in (1e-4, 1e-6):
-        ds = gw.simulate(method="rk4", accuracy=acc, t_end=1e-4, record="sensors")
+        prep = prepare_run(method="rk4", accuracy=acc, t_end=1e-4, record="sensors")
         mu = 0.5 * 4 / 3 * math.pi * R**3 * STEEL.density
         k = hertz_stiffness(STEEL, R, STEEL, R)
         const = 2 * quad(lambda x: 1 / math.sqrt(1 - x**2.5), 0, 1)[0] * 1.25**0.4  # 3.2180...
-        t_c = const * mu**0.4 * ds.attrs["impact_velocity_m_per_s"] ** -0.2 * k**-0.4
+        t_c = const * mu**0.4 * prep.asm.impact_velocity ** -0.2 * k**-0.4
         # 3.218 is rounded in timestep.py: rel 1e-4
-        assert ds.attrs["dt_s"] == pytest.approx(0.45 * acc**0.25 * t_c, rel=1e-4)
-        prep = prepare_run(method="verlet", accuracy=acc)
+        assert prep.dt_auto == pytest.approx(0.45 * acc**0.25 * t_c, rel=1e-4)
+        assert choose_time_step(prep.asm, acc, "rk4") == prep.dt_auto
+        assert prep.step_control == pytest.approx(1.65 * acc**0.25, rel=1e-12)
+        assert prep.dt == pytest.approx(4 * prep.dt_auto, rel=1e-12)  # the largest step
         # Verlet's 0.5 sqrt(accuracy) law from the same time scale
-        assert ds.attrs["dt_s"] / prep.dt == pytest.approx(0.9 * acc**-0.25, rel=1e-12)
-        assert choose_time_step(prep.asm, acc, "rk4") == ds.attrs["dt_s"]
+        verlet = prepare_run(method="verlet", accuracy=acc)
+        assert verlet.step_control == 0.0
+        assert prep.dt_auto / verlet.dt == pytest.approx(0.9 * acc**-0.25, rel=1e-12)
+        ds = gw.simulate(method="rk4", accuracy=acc, t_end=1e-4, record="sensors")
+        # the stiffest contact sets the step: omega * h reaches the target, never much above it
+        # (omega is taken at the step start; it grows within a step by a few per cent at most)
+        assert prep.step_control <= ds.attrs["max_omega_dt"] < 1.1 * prep.step_control
+        assert ds.attrs["step_control"] == prep.step_control
+        assert ds.attrs["dt_s"] <= prep.dt
+    # a given dt is a fixed step
+    ds = gw.simulate(method="rk4", dt=1e-6, t_end=1e-4, record="sensors")
+    assert ds.attrs["dt_s"] == 1e-6 and ds.attrs["step_control"] == 0.0 and ds.attrs["steps"] == 100
+
+
+def test_step_control_takes_fewer_steps_for_the_same_accuracy():
+    """Against fixed steps at the automatic dt, the controlled step is as accurate on the paper's
+    case (sensor force against a fine Verlet run; measured 5.9e-5 vs 6.1e-5) in fewer steps
+    (measured 792 vs 968: the chain is quiet after 0.8 ms, its contacts soft)."""
+    ref = gw.simulate(dt=2e-9, record="sensors").sensor_force.values
+    auto = gw.simulate(method="rk4", record="sensors")
+    fixed = gw.simulate(method="rk4", record="sensors", dt=prepare_run(method="rk4").dt_auto)
+    err_auto = _rel(auto.sensor_force.values, ref)
+    err_fixed = _rel(fixed.sensor_force.values, ref)
+    assert err_auto < 1e-4 and err_fixed < 1e-4
+    assert err_auto < 1.2 * err_fixed
+    assert auto.attrs["steps"] < 0.9 * fixed.attrs["steps"]
 
 
 def test_config_and_command_line_select_rk4():

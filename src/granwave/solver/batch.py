@@ -43,7 +43,7 @@ from granwave.analysis import (
 from granwave.solver import kernels as K
 from granwave.solver import measure as M
 from granwave.solver import rk4 as RK4
-from granwave.solver.simulate import PreparedRun, check_run, judge_run, prepare_run
+from granwave.solver.simulate import PreparedRun, check_run, judge_run, prepare_run, step_taken
 
 #: scalar metrics a batch can return (the numeric keys of :func:`granwave.analysis.summary`)
 SCALAR_METRICS = (
@@ -141,7 +141,8 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
                 missing_sensor) -> PointResult:
     """A :class:`PointResult` from a row of :func:`_rk4_rows` (the rules and messages of _finish)."""
     try:  # in the order of _finish: the run's checks, then the sensor, then the pulses
-        check = judge_run(p, stats, float(x[M.OMEGA_DT]), 0.0, bool(x[M.FINITE]),
+        omega_dt = float(stats[8]) if p.step_control else float(x[M.OMEGA_DT])
+        check = judge_run(p, stats, omega_dt, 0.0, bool(x[M.FINITE]),
                           float(x[M.OVERLAP_RATIO]), float(x[M.ENERGY_BALANCE]))
         if not p.sensors:
             raise ValueError("the run has no sensor (a chain of 0 beads): no wave metrics")
@@ -160,7 +161,7 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
     metrics = _metrics_dict(pulse(M.INC_TIME), pulse(M.PSW_TIME), pulse(M.SSW_TIME),
                             x[M.CONTACT_END] - x[M.CONTACT_START], medium_overlap,
                             x[M.MAX_BEAD_DISP], x[M.MAX_MEDIUM_DISP], check.energy_balance_error,
-                            p.dt, stats[0])
+                            step_taken(p, stats), stats[0])
     hist = {}
     if "sensor_force" in histories:
         hist["sensor_force"] = hist_rows[0]
@@ -171,7 +172,7 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
 
 @njit(nogil=True, cache=True)
 def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk, tgam, talp, dt,
-              t_end, t_out, rec_bodies, rec_links, col_a, col_b, first_bead_col, static_load,
+              control, t_end, t_out, rec_bodies, rec_links, col_a, col_b, first_bead_col, static_load,
               impact_energy, medium_link, threshold, min_separation, level, keep_histories,
               meas, stats, medium_overlap, sensor_hist, medium_hist):  # pragma: no cover
     """Kernel and metrics of the packed runs i0..i1-1 (one row each), without the GIL.
@@ -183,7 +184,7 @@ def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk,
     for i in range(i0, i1):
         u, _v, f, top, _e, e_steps, st, overlap = RK4.integrate_rk4(
             mass[i], fext[i], u0[i], v0[i], lk[i], lgam[i], lalp[i], clip[i], term[i], tk[i],
-            tgam[i], talp[i], dt[i], t_end, t_out, rec_bodies, rec_links, False, 10)
+            tgam[i], talp[i], dt[i], t_end, t_out, rec_bodies, rec_links, False, 10, control[i])
         m, sf = M.measure(t_out, f, col_a[i], col_b[i], top, u, first_bead_col, static_load[i],
                           threshold, min_separation, level, mass[i], lk[i], tk[i],
                           term[i] == RK4.TERM_WALL, overlap, radii[i], e_steps, impact_energy[i],
@@ -218,13 +219,14 @@ def _run_rk4_group(preps: list[PreparedRun], sensor, histories, threads: int):
     mass = rows("mass")
     args = (mass, rows("fext"), rows("u0"), rows("v0"), rows("lk"), rows("lgam"), rows("lalp"),
             rows("radii"), col("clip", bool), col("term", np.int64), col("tk"), col("tgam"),
-            col("talp"), np.array([p.dt for p in preps]), float(p0.t_end), p0.t_out,
+            col("talp"), np.array([p.dt for p in preps]),
+            np.array([p.step_control for p in preps]), float(p0.t_end), p0.t_out,
             p0.rec_bodies, p0.rec_links, col_a, col_b, int(np.searchsorted(p0.rec_bodies, 1)),
             col("static_load"), 0.5 * mass[:, 0] * col("impact_velocity") ** 2,
             int(p0.asm.medium_link), DEFAULT_THRESHOLD, DEFAULT_MIN_SEPARATION,
             DEFAULT_CONTACT_LEVEL, bool(histories))
     meas = np.zeros((n, M.N_MEASURES))
-    stats = np.zeros((n, 8))
+    stats = np.zeros((n, 10))
     overlap = np.zeros(n)
     nh = n if histories else 0
     sensor_hist = np.zeros((nh, nout))

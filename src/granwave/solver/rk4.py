@@ -17,6 +17,11 @@ the same RK weights. Outputs at the sample times come from cubic Hermite interpo
 from forces and their rates, or from the interpolated overlap where a step changes branch or
 passes near zero overlap): no loss of order between steps.
 
+Step: fixed (dt given), or, with step control (the automatic choice), each step sized so that
+omega * h is constant, omega the angular frequency of the stiffest contact at that moment (or of
+the impact a closing contact is heading for): long steps while the chain is quiet, short ones
+while the wave is strongest, for the same accuracy in about 15 % fewer steps.
+
 Why: the same accuracy as Verlet with about a ninth of the steps (four force evaluations each),
 which is what sweeps need (``benchmarks/bench_sweep.py``; accuracy in ``benchmarks/bench_core.py``,
 order and reference comparisons in ``tests/test_rk4.py``).
@@ -57,41 +62,60 @@ def _hermite(th, h, y0, d0, y1, d1):
 def _first_crossing(h, y0, d0, y1, d1, closing):
     """First th in (0, 1] where the Hermite overlap crosses zero (upwards if closing).
 
-    Returns the bracket's upper end (the state there is past the crossing).
+    Returns the bracket's upper end (the state there is past the crossing): a scan in eighths,
+    then regula falsi with the Illinois rule down to a bracket of 1e-15.
     """
+    sign = 1.0 if closing else -1.0  # sign * y > 0: past the crossing
     n = 8
     lo = 0.0
     hi = 1.0
+    ylo = sign * y0
+    yhi = sign * y1
     for k in range(1, n + 1):
         th = k / n
-        y = _hermite(th, h, y0, d0, y1, d1)
-        if (y > 0.0) if closing else (y < 0.0):
+        y = sign * _hermite(th, h, y0, d0, y1, d1)
+        if y > 0.0:
             hi = th
+            yhi = y
             break
         lo = th
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        y = _hermite(mid, h, y0, d0, y1, d1)
-        if (y > 0.0) if closing else (y < 0.0):
-            hi = mid
-        else:
-            lo = mid
+        ylo = y
+    side = 0
+    for _ in range(60):
         if hi - lo < 1e-15:
             break
+        mid = hi - yhi * (hi - lo) / (yhi - ylo) if yhi > ylo else 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
+        y = sign * _hermite(mid, h, y0, d0, y1, d1)
+        if y > 0.0:
+            hi = mid
+            yhi = y
+            if side == 1:
+                ylo *= 0.5
+            side = 1
+        else:
+            lo = mid
+            ylo = y
+            if side == -1:
+                yhi *= 0.5
+            side = -1
     return hi
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
 def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp, dt, t_end,
-                  t_out, rec_bodies, rec_links, full_record, energy_every):
+                  t_out, rec_bodies, rec_links, full_record, energy_every, step_control):
     """Integrate from 0 to t_end; sample at the times t_out.
 
     Returns (u_out, v_out, f_out, top_out, e_out, e_steps, stats, max_overlap): displacements and
     velocities of the bodies rec_bodies, forces of the links rec_links, top_out[k] = (last bead's
     displacement, wall force), the energies (kinetic, contact, gravity, 0, dissipated in the chain,
     at the wall) at the samples, and at the step ends every ``energy_every`` steps and at the last
-    (e_steps); stats and max_overlap as :func:`granwave.solver.kernels.integrate`. Without
-    ``full_record`` (what sweeps need) v_out and e_out have no rows.
+    (e_steps); stats and max_overlap as :func:`granwave.solver.kernels.integrate`, and stats[8]
+    the largest omega * h of the step control, stats[9] the largest step taken. Without
+    ``full_record`` (what sweeps need) v_out and e_out have no rows. ``step_control`` 0: steps of
+    dt; > 0: steps that follow the contacts (see below), at most dt.
     """
     nb = mass.shape[0]
     nout = t_out.shape[0]
@@ -102,10 +126,11 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     f_out = np.full((nout, nrl), np.nan)
     top_out = np.full((nout, 2), np.nan)
     e_smp = np.full((nout if full_record else 0, 6), np.nan)
+    adaptive = step_control > 0.0
     n_steps = int(math.ceil(t_end / dt - 1e-9))
     ne_cap = n_steps // max(energy_every, 1) + 4
     e_out = np.zeros((ne_cap, 6))
-    stats = np.zeros(8)
+    stats = np.zeros(10)
     max_overlap = np.zeros(nb + 1)
     inv_mass = 1.0 / mass
     floor = 0.0 if clip else -np.inf
@@ -168,9 +193,68 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     refresh = True  # the accelerations at the current state are not known yet
     n4 = (nb - 1) // 4
     tiny = 1e-12 * dt
-    for step in range(n_steps):
-        t_target = t_end if step == n_steps - 1 else min((step + 1) * dt, t_end)
-        n_ev = 0
+    # step control (step_control > 0): each step h = min(dt, step_control / omega), omega the
+    # largest angular frequency (3/2 A sqrt(delta) / mu)^(1/2) over the contacts, at the larger of
+    # the overlap delta and the peak overlap its closing rate would reach alone (0.4 A delta^(5/2)
+    # = mu rate^2 / 2), so that the step shrinks before an impact, not after it. Per link:
+    # omega^10 = w5 * max(delta^(5/2), c2 * rate^2) with w5 = (3 A / (2 mu))^5, c2 = 5 mu / (4 A).
+    # A located event ends a step: the next one starts there (no step back to a grid).
+    w5 = np.zeros(nb + 1)
+    c2 = np.zeros(nb + 1)
+    for j in range(1, nb + 1):
+        if j < nb:
+            mu = mass[j - 1] * mass[j] / (mass[j - 1] + mass[j])
+            kj = lk[j]
+        elif wall:
+            mu = mass[nb - 1]
+            kj = tk
+        else:
+            continue
+        if kj > 0.0:
+            w5[j] = (1.5 * kj / mu) ** 5
+            c2[j] = 1.25 * mu / kj
+    theta_max = 0.0
+    h_prev = 0.0
+    h_big = 0.0
+    n_ev = 0
+    step = 0
+    while (t < t_end - tiny) if adaptive else (step < n_steps):
+        if adaptive:
+            # the step follows the stiffest contact: omega * h = step_control, h <= dt
+            for j in range(1, nb):
+                dp = max(u[j - 1] - u[j], 0.0)
+                rp = max(v[j - 1] - v[j], 0.0)
+                P[j] = w5[j] * max(dp * dp * math.sqrt(dp), c2[j] * rp * rp)
+            q0 = 0.0
+            q1 = 0.0
+            q2 = 0.0
+            q3 = 0.0
+            for qi in range(n4):
+                j = 4 * qi + 1
+                q0 = max(q0, P[j])
+                q1 = max(q1, P[j + 1])
+                q2 = max(q2, P[j + 2])
+                q3 = max(q3, P[j + 3])
+            for j in range(4 * n4 + 1, nb):
+                q0 = max(q0, P[j])
+            q = max(max(q0, q1), max(q2, q3))
+            if wall:
+                dp = max(u[nb - 1], 0.0)
+                rp = max(v[nb - 1], 0.0)
+                q = max(q, w5[nb] * max(dp * dp * math.sqrt(dp), c2[nb] * rp * rp))
+            omega = math.exp(0.1 * math.log(q)) if q > 0.0 else 0.0
+            h_nom = dt if omega * dt <= step_control else step_control / omega
+            if not h_nom > 0.0:  # a non-finite state
+                status = 1
+                break
+            theta_max = max(theta_max, omega * max(h_nom, h_prev))
+            h_prev = h_nom
+            t_target = t + h_nom
+            if t_end - t_target < 0.1 * h_nom:
+                t_target = t_end
+        else:
+            t_target = t_end if step == n_steps - 1 else min((step + 1) * dt, t_end)
+            n_ev = 0
         while t < t_target - tiny or refresh:
             h = t_target - t
             if h < tiny:  # only the evaluation at the end of the record is missing
@@ -444,6 +528,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             if not math.isfinite(u[0] + v[0] + u[nb - 1] + ak[0, nb - 1]):
                 status = 1
                 break
+            h_big = max(h_big, h)
             if iev >= 0:
                 if not ev_clip:  # a kink of the clipped force needs no new state
                     closed[iev] = not closed[iev]
@@ -454,16 +539,27 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                     stats[7] = 1.0
                     status = 2
                     break
+                if adaptive:  # the next step starts at the event
+                    break
+            elif adaptive:
+                n_ev = 0
         if status != 0:
             break
         steps += 1
-        if step % energy_every == 0 or step == n_steps - 1:
+        step += 1
+        if (step - 1) % energy_every == 0 or (t >= t_end - tiny if adaptive else step == n_steps):
+            if n_e == e_out.shape[0]:
+                grown = np.zeros((2 * n_e, 6))
+                grown[:n_e] = e_out
+                e_out = grown
             _energy_row(u, v, nb, lk, term, tk, mass, fext, e_out[n_e])
             e_out[n_e, 4] = diss_c
             e_out[n_e, 5] = diss_w
             n_e += 1
     stats[0] = steps
     stats[1] = events
+    stats[8] = theta_max
+    stats[9] = h_big
     stats[4] = status
     stats[5] = t
     return u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap
@@ -550,11 +646,12 @@ def supports(asm) -> bool:
 
 
 def kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
-                full_record: bool, energy_every: int = 10) -> tuple:
+                full_record: bool, energy_every: int = 10, step_control: float = 0.0) -> tuple:
     """The arguments of :func:`integrate_rk4` for an assembly."""
     return (asm.mass, asm.fext, asm.u0, asm.v0, asm.lk, asm.lgam, asm.lalp, bool(asm.clip),
             int(asm.term), float(asm.tk), float(asm.tgam), float(asm.talp), float(dt),
-            float(t_end), t_out, rec_bodies, rec_links, bool(full_record), int(energy_every))
+            float(t_end), t_out, rec_bodies, rec_links, bool(full_record), int(energy_every),
+            float(step_control))
 
 
 __all__ = ["integrate_rk4", "kernel_args", "supports"]

@@ -26,6 +26,7 @@ from granwave.solver.timestep import (
     OMEGA_DT_WARN_SPRINGS,
     choose_time_step,
     max_omega_dt,
+    step_control,
     time_scales,
 )
 
@@ -98,6 +99,8 @@ class PreparedRun:
     rec_links: np.ndarray
     options: dict
     method: str = "verlet"
+    #: omega * h of the RK4 step control (0: fixed steps of dt; else dt is the largest step)
+    step_control: float = 0.0
 
     @property
     def kernel_args(self) -> tuple:
@@ -106,7 +109,7 @@ class PreparedRun:
     def rk4_args(self, full_record: bool = True) -> tuple:
         """Arguments of :func:`granwave.solver.rk4.integrate_rk4` (``method="rk4"``)."""
         return RK4.kernel_args(self.asm, self.dt, self.t_end, self.t_out, self.rec_bodies,
-                               self.rec_links, full_record)
+                               self.rec_links, full_record, step_control=self.step_control)
 
     def kernel_args_with(self, cap_factor: int = 1) -> tuple:
         """Kernel arguments; ``cap_factor`` enlarges the wave-history buffer of delay media."""
@@ -182,8 +185,11 @@ def prepare_run(
             f"({type(medium).__name__}) needs method 'verlet'")
     ts = time_scales(asm)
     dt_auto = choose_time_step(asm, accuracy, method, ts)
+    control = 0.0
     if dt is None:
         dt = dt_auto
+        if method == "rk4":  # the step follows the contacts, at most h_max
+            control, dt = step_control(ts, accuracy, method)
     if "layer_transit" in ts and dt > ts["layer_transit"]:
         raise ValueError(
             f"dt = {dt:.3g} s exceeds the shortest layer transit time {ts['layer_transit']:.3g} s; "
@@ -222,7 +228,8 @@ def prepare_run(
     options = {"gravity": gravity, "initial": initial, "precompression": precompression,
                "clip": bool(clip), "record": record}
     return PreparedRun(chain, medium, striker, asm, dt, dt_auto, accuracy, t_end,
-                       output_interval, t_out, sensors, rec_bodies, rec_links, options, method)
+                       output_interval, t_out, sensors, rec_bodies, rec_links, options, method,
+                       control)
 
 
 def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
@@ -230,6 +237,8 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     asm = prep.asm
     _raise_for_status(prep, stats)
     omega_dt, omega_dt_springs = max_omega_dt(asm, max_overlap, prep.dt)
+    if prep.step_control:  # the step followed the contacts: the kernel's own largest omega * h
+        omega_dt = float(stats[8])
     finite = bool(np.all(np.isfinite(f)) and np.all(np.isfinite(e)))
     # overlap / the smaller radius of the two bodies (a wall or medium top counts as infinite)
     r_below = np.append(asm.radii[1:], math.inf)
@@ -240,6 +249,11 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
     etot = e.sum(axis=1)
     balance = float(np.max(np.abs(etot - etot[0])) / scale) if scale > 0 else 0.0
     return judge_run(prep, stats, omega_dt, omega_dt_springs, finite, ratio, balance)
+
+
+def step_taken(prep: PreparedRun, stats) -> float:
+    """The time step of a run: dt, or the largest step where the step followed the contacts."""
+    return float(stats[9]) if prep.step_control else float(prep.dt)
 
 
 def _raise_for_status(prep: PreparedRun, stats) -> None:
@@ -433,11 +447,13 @@ def simulate(
         warnings.warn(message, UnderResolvedWarning, stacklevel=2)
 
     asm = prep.asm
-    config = {**describe_run(prep), "dt_s": prep.dt, "accuracy": prep.accuracy}
+    config = {**describe_run(prep), "dt_s": prep.dt, "step_control": prep.step_control,
+              "accuracy": prep.accuracy}
     steps, events, n_bp = stats[0], stats[1], stats[2]
     run_attrs = {
         "method": prep.method,
-        "dt_s": prep.dt,
+        "dt_s": step_taken(prep, stats),
+        "step_control": prep.step_control,
         "steps": int(steps),
         "contact_events": int(events),
         "delay_breakpoints": int(n_bp),

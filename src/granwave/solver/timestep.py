@@ -16,6 +16,13 @@ STEP_CONSTANT = 0.5
 #: The same for the fourth-order kernel (:mod:`granwave.solver.rk4`): dt = STEP_CONSTANT_RK4 *
 #: accuracy**(1/4) * (shortest time scale); also calibrated on the paper's case by bench_core.py.
 STEP_CONSTANT_RK4 = 0.45
+#: The automatic RK4 step follows the contacts (:mod:`granwave.solver.rk4`): omega * h =
+#: STEP_CONTROL_RK4 * accuracy**(1/4) for the stiffest contact at each step, calibrated like
+#: STEP_CONSTANT_RK4 (sensor-force error <= 1e-4 of the peak at accuracy 1e-4 on the paper's case
+#: and on softer walls, other speeds, 40 beads, no or twice the wall damping: bench_core.py and
+#: tests/test_rk4.py), and h at most RK4_MAX_STEP_FACTOR times the fixed automatic step.
+STEP_CONTROL_RK4 = 1.65
+RK4_MAX_STEP_FACTOR = 4.0
 #: RK4 is stable for omega * dt < 2.83 (imaginary axis); the same margins as for Verlet.
 OMEGA_DT_WARN_RK4 = 0.9
 OMEGA_DT_FAIL_RK4 = 2.7
@@ -102,6 +109,17 @@ def choose_time_step(asm: Assembly, accuracy: float = 1e-4, method: str = "verle
     if "dashpot_time" in ts:
         dt = min(dt, 0.05 * ts["dashpot_time"])
     return dt
+
+
+def step_control(ts: dict, accuracy: float, method: str) -> tuple[float, float]:
+    """(omega * h target, largest step) of the automatic step control; (0, 0) for Verlet."""
+    if method != "rk4":
+        return 0.0, 0.0
+    scale = min(ts["contact_time"], ts["linear_contact_period"], ts.get("element_period", math.inf))
+    h_max = RK4_MAX_STEP_FACTOR * STEP_CONSTANT_RK4 * accuracy**0.25 * scale
+    if "dashpot_time" in ts:
+        h_max = min(h_max, 0.25 * ts["dashpot_time"])
+    return STEP_CONTROL_RK4 * accuracy**0.25, h_max
 
 
 def max_omega_dt(asm: Assembly, max_overlap: np.ndarray, dt: float) -> tuple[float, float]:
