@@ -83,6 +83,10 @@ class _ChainPart:
 
 
 _CHAIN_PARTS: dict[tuple, tuple[object, _ChainPart]] = {}
+#: the body and link arrays of a chain on a wall, by (chain part, wall stiffness, impact
+#: velocity): a sweep over wall damping or material reuses them (the kernels never write to them)
+_WALL_ARRAYS: dict[tuple, tuple[object, dict]] = {}
+_EMPTY = np.zeros(0)
 _STIFFNESS: dict[tuple, tuple[object, object, float]] = {}
 
 
@@ -175,34 +179,47 @@ def assemble(
     if chain.n_beads == 0 and (striker.material is None or striker.radius is None):
         raise ValueError("a chain of 0 beads needs a striker with its own material and radius")
 
+    if not isinstance(medium, (Wall, Rod, LayeredStack, LumpedStack)):
+        raise TypeError(
+            f"medium must be a Wall, Rod, LayeredStack or LumpedStack, got {type(medium).__name__}"
+        )
     n = chain.n_beads
     s_mat, s_rad = (striker.material, striker.radius) if n == 0 else striker.resolved(chain)
     cp = _chain_part(chain, s_mat, s_rad, striker.mass_kg, g, precompression, initial)
-    mats, radii, load = cp.mats, cp.radii, cp.load
-    masses = list(cp.masses)
     law_w: Dissipation = resolve_contact_damping(medium)
+    k_med = _stiffness(cp.mats[-1], cp.radii[-1], medium.contact_material, math.inf)
+    v_imp = striker.impact_velocity()
+    if isinstance(medium, Wall):
+        key = (id(cp), k_med, v_imp)
+        hit = _WALL_ARRAYS.get(key)
+        if hit is not None and hit[0] is cp:
+            arrays = hit[1]
+        else:
+            arrays = _body_arrays(cp, n, k_med, v_imp, 0.0, [], [], list(cp.lkind), list(cp.lk),
+                                  list(cp.lgam), list(cp.lalp))
+            if len(_WALL_ARRAYS) > 256:
+                _WALL_ARRAYS.clear()
+            _WALL_ARRAYS[key] = (cp, arrays)
+        return Assembly(**arrays, n_beads=n, clip=bool(clip), term=K.TERM_WALL, tk=float(k_med),
+                        tgam=float(law_w.coefficient), talp=float(law_w.exponent), toff=0.0,
+                        zl=_EMPTY, tau=_EMPTY, a_st=_EMPTY, b_st=_EMPTY, utop0=0.0,
+                        fixed_base=True, lumped_dx=_EMPTY, lumped_c=_EMPTY,
+                        static_load=float(cp.load[n + 1]) if n >= 1 else 0.0,
+                        impact_velocity=v_imp)
+    load = cp.load
     lkind = list(cp.lkind)
     lk = list(cp.lk)
     lgam = list(cp.lgam)
     lalp = list(cp.lalp)
-    fext = list(cp.fext)
     p0 = float(load[n + 1]) if n >= 1 else 0.0
-    k_med = _stiffness(mats[-1], radii[-1], medium.contact_material, math.inf)
 
-    zl = np.zeros(0)
-    tau = np.zeros(0)
-    a_st = np.zeros(0)
-    b_st = np.zeros(0)
+    zl = tau = a_st = b_st = lumped_dx = lumped_c = _EMPTY
     utop0 = 0.0
     fixed_base = True
     toff = 0.0
-    lumped_dx = np.zeros(0)
-    lumped_c = np.zeros(0)
     node_u: list = []
     node_m: list[float] = []
-    if isinstance(medium, Wall):
-        term, tk, tgam, talp = K.TERM_WALL, k_med, law_w.coefficient, law_w.exponent
-    elif isinstance(medium, (Rod, LayeredStack)):
+    if isinstance(medium, (Rod, LayeredStack)):
         layers = medium.layers
         zl = np.array([lay.impedance for lay in layers])
         tau = np.array([lay.transit_time for lay in layers])
@@ -255,45 +272,11 @@ def assemble(
             lalp.append(0.0)
         lumped_dx = np.array(dxs)
         lumped_c = np.array(cs)
-    else:
-        raise TypeError(
-            f"medium must be a Wall, Rod, LayeredStack or LumpedStack, got {type(medium).__name__}"
-        )
 
-    # static positions: medium top, then up the chain
     top = node_u[0] if node_u else utop0
-    delta = list(cp.delta)
-    if n >= 1:
-        delta[n + 1] = (load[n + 1] / k_med) ** (2.0 / 3.0) if load[n + 1] > 0 else 0.0
-    u = [0.0] * (n + 1)
-    if n >= 1:
-        u[n] = top + delta[n + 1]
-        for i in range(n - 1, 0, -1):
-            u[i] = u[i + 1] + delta[i + 1]
-        u[0] = u[1]
-    else:
-        u[0] = top
-    v = [0.0] * (n + 1 + len(node_m))
-    v_imp = striker.impact_velocity()
-    v[0] = v_imp
-
-    mass = np.array(masses + node_m)
-    u0 = np.array(u + node_u)
-    v0 = np.array(v)
-    fext_a = np.array(fext + [0.0] * len(node_m))
-    lkind.append(0)  # terminal slot (unused: the terminal link is described by term/tk/...)
-    lk.append(0.0)
-    lgam.append(0.0)
-    lalp.append(0.0)
+    arrays = _body_arrays(cp, n, k_med, v_imp, top, node_u, node_m, lkind, lk, lgam, lalp)
     return Assembly(
-        mass=mass,
-        fext=fext_a,
-        u0=u0,
-        v0=v0,
-        lkind=np.array(lkind, dtype=np.int64),
-        lk=np.array(lk),
-        lgam=np.array(lgam),
-        lalp=np.array(lalp),
+        **arrays,
         n_beads=n,
         clip=bool(clip),
         term=term,
@@ -307,9 +290,39 @@ def assemble(
         b_st=b_st,
         utop0=float(utop0),
         fixed_base=fixed_base,
-        radii=np.array([*radii, *([math.inf] * len(node_m))]),
         lumped_dx=lumped_dx,
         lumped_c=lumped_c,
         static_load=p0,
         impact_velocity=v_imp,
     )
+
+
+def _body_arrays(cp: _ChainPart, n: int, k_med: float, v_imp: float, top: float, node_u: list,
+                 node_m: list, lkind: list, lk: list, lgam: list, lalp: list) -> dict:
+    """The body and link arrays: the chain's static positions above the medium top ``top``."""
+    load = cp.load
+    delta = list(cp.delta)
+    if n >= 1:
+        delta[n + 1] = (load[n + 1] / k_med) ** (2.0 / 3.0) if load[n + 1] > 0 else 0.0
+    u = [0.0] * (n + 1)
+    if n >= 1:
+        u[n] = top + delta[n + 1]
+        for i in range(n - 1, 0, -1):
+            u[i] = u[i + 1] + delta[i + 1]
+        u[0] = u[1]
+    else:
+        u[0] = top
+    v = [0.0] * (n + 1 + len(node_m))
+    v[0] = v_imp
+    # terminal slot (unused: the terminal link is described by term/tk/...)
+    return {
+        "mass": np.array(list(cp.masses) + node_m),
+        "fext": np.array(list(cp.fext) + [0.0] * len(node_m)),
+        "u0": np.array(u + node_u),
+        "v0": np.array(v),
+        "lkind": np.array([*lkind, 0], dtype=np.int64),
+        "lk": np.array([*lk, 0.0]),
+        "lgam": np.array([*lgam, 0.0]),
+        "lalp": np.array([*lalp, 0.0]),
+        "radii": np.array([*cp.radii, *([math.inf] * len(node_m))]),
+    }

@@ -20,8 +20,10 @@ import hashlib
 import itertools
 import math
 import os
+import sys
 import threading
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -198,8 +200,8 @@ def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk,
     return 0
 
 
-def _run_rk4_group(preps: list[PreparedRun], sensor, histories, threads: int):
-    """Pack runs of one shape (bodies, records, sample times), run them on GIL-free threads."""
+def _pack_rk4(preps: list[PreparedRun], sensor, histories):
+    """The packed inputs and output buffers of :func:`_rk4_rows` for runs of one shape."""
     p0 = preps[0]
     n = len(preps)
     nout = p0.t_out.shape[0]
@@ -225,19 +227,94 @@ def _run_rk4_group(preps: list[PreparedRun], sensor, histories, threads: int):
             col("static_load"), 0.5 * mass[:, 0] * col("impact_velocity") ** 2,
             int(p0.asm.medium_link), DEFAULT_THRESHOLD, DEFAULT_MIN_SEPARATION,
             DEFAULT_CONTACT_LEVEL, bool(histories))
-    meas = np.zeros((n, M.N_MEASURES))
-    stats = np.zeros((n, 10))
-    overlap = np.zeros(n)
     nh = n if histories else 0
-    sensor_hist = np.zeros((nh, nout))
-    medium_hist = np.zeros((nh, nout))
-    outs = (meas, stats, overlap, sensor_hist, medium_hist)
-    _on_threads(lambda i0, i1: _rk4_rows(i0, i1, *args, *outs), n, threads,
-                max(1, min(16, n // (2 * threads))))
-    return [_finish_rk4(p, stats[k], meas[k], overlap[k],
-                        (sensor_hist[k], medium_hist[k]) if histories else None, histories,
-                        None if ok[k] else sens[k])
-            for k, p in enumerate(preps)]
+    outs = (np.zeros((n, M.N_MEASURES)), np.zeros((n, 10)), np.zeros(n), np.zeros((nh, nout)),
+            np.zeros((nh, nout)))
+    missing = [None if o else s for s, o in zip(sens, ok, strict=True)]
+    return args, outs, missing
+
+
+#: points per compiled call of the pipeline (fewer for small batches, so that every thread works)
+CHUNK_POINTS = 64
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+_POOL_LOCK = threading.Lock()
+_SWITCH = {"users": 0, "saved": 0.0}
+
+
+def _kernel_pool(threads: int) -> ThreadPoolExecutor:
+    """A process-wide pool of ``threads`` threads for the GIL-free compiled calls."""
+    with _POOL_LOCK:
+        pool = _POOLS.get(threads)
+        if pool is None:
+            pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="granwave-kernel")
+        return pool
+
+
+class _Rk4Pipeline:
+    """Runs of method rk4 packed into chunks and integrated on the kernel threads while the
+    caller goes on preparing the next runs (the preparation holds the GIL, the kernel does not).
+
+    While a pipeline is open the interpreter's switch interval is at most 0.5 ms, so that a kernel
+    thread returning from a chunk is not kept waiting for the GIL for the default 5 ms.
+    """
+
+    def __init__(self, sensor, histories, threads: int, n_runs: int):
+        self.sensor = sensor
+        self.histories = histories
+        self.threads = threads
+        self.chunk = max(8, min(CHUNK_POINTS, math.ceil(n_runs / (4 * threads))))
+        self.pool = _kernel_pool(threads) if threads > 1 else None
+        self.pending: dict[tuple, list[tuple[int, PreparedRun]]] = {}
+        self.jobs: list = []
+        if self.pool is not None:
+            with _POOL_LOCK:
+                if _SWITCH["users"] == 0:
+                    _SWITCH["saved"] = sys.getswitchinterval()
+                    sys.setswitchinterval(min(_SWITCH["saved"], 5e-4))
+                _SWITCH["users"] += 1
+
+    def add(self, i: int, p: PreparedRun) -> None:
+        key = (p.asm.n_bodies, p.t_end, p.t_out.shape[0], p.output_interval,
+               tuple(p.rec_bodies.tolist()), tuple(p.rec_links.tolist()))
+        members = self.pending.setdefault(key, [])
+        members.append((i, p))
+        if len(members) >= self.chunk:
+            self._submit(self.pending.pop(key))
+
+    def _submit(self, members) -> None:
+        args, outs, missing = _pack_rk4([p for _, p in members], self.sensor, self.histories)
+        n = len(members)
+        if self.pool is None:
+            _rk4_rows(0, n, *args, *outs)
+            fut = None
+        else:
+            fut = self.pool.submit(_rk4_rows, 0, n, *args, *outs)
+        self.jobs.append((members, outs, missing, fut))
+
+    def results(self):
+        """(index, PointResult) of every run added, once all chunks are done."""
+        try:
+            for members in self.pending.values():
+                self._submit(members)
+            self.pending = {}
+            for members, outs, missing, fut in self.jobs:
+                if fut is not None:
+                    fut.result()
+                meas, stats, overlap, sensor_hist, medium_hist = outs
+                for k, (i, p) in enumerate(members):
+                    hist = (sensor_hist[k], medium_hist[k]) if self.histories else None
+                    yield i, _finish_rk4(p, stats[k], meas[k], overlap[k], hist, self.histories,
+                                         missing[k])
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool = None
+            with _POOL_LOCK:
+                _SWITCH["users"] -= 1
+                if _SWITCH["users"] == 0:
+                    sys.setswitchinterval(_SWITCH["saved"])
 
 
 def _tie_cache_to(func, *modules) -> None:
@@ -366,27 +443,29 @@ def run_batch(
         if h not in HISTORY_OUTPUTS:
             raise ValueError(f"histories: unknown history {h!r}; known: {', '.join(HISTORY_OUTPUTS)}")
     out: list[PointResult | None] = [None] * len(runs)
-    preps: list[tuple[int, PreparedRun]] = []
-    for i, run in enumerate(runs):
-        if isinstance(run, BaseException):
-            out[i] = PointResult(None, _error_text(run))
-            continue
-        try:
-            preps.append((i, prepare(run)))
-        except Exception as e:  # a bad parameter combination: record it, go on
-            out[i] = PointResult(None, _error_text(e))
     n_threads = default_threads() if threads is None else max(1, int(threads))
-    rk = [(i, p) for i, p in preps if p.method == "rk4"]
-    preps = [(i, p) for i, p in preps if p.method != "rk4"]
-    groups: dict[tuple, list[tuple[int, PreparedRun]]] = {}
-    for i, p in rk:  # runs of one shape are packed into rows of 2-D arrays
-        key = (p.asm.n_bodies, p.t_end, p.t_out.shape[0], p.output_interval,
-               tuple(p.rec_bodies.tolist()), tuple(p.rec_links.tolist()))
-        groups.setdefault(key, []).append((i, p))
-    for members in groups.values():
-        res = _run_rk4_group([p for _, p in members], sensor, histories, n_threads)
-        for (i, _), r in zip(members, res, strict=True):
+    # rk4 runs go to the kernel threads in chunks as soon as they are prepared; the others
+    # (Verlet) are integrated together afterwards
+    pipe = _Rk4Pipeline(sensor, histories, n_threads, len(runs))
+    preps: list[tuple[int, PreparedRun]] = []
+    try:
+        for i, run in enumerate(runs):
+            if isinstance(run, BaseException):
+                out[i] = PointResult(None, _error_text(run))
+                continue
+            try:
+                p = prepare(run)
+            except Exception as e:  # a bad parameter combination: record it, go on
+                out[i] = PointResult(None, _error_text(e))
+                continue
+            if p.method == "rk4":
+                pipe.add(i, p)
+            else:
+                preps.append((i, p))
+        for i, r in pipe.results():
             out[i] = r
+    finally:
+        pipe.close()
     if preps:
         args = TypedList()
         outs = TypedList()

@@ -2,9 +2,9 @@
 
 Executors (same results, bit for bit):
 
-* ``"local"`` (default): a pool of threads in this process, one per core; each computes whole
-  batches with the GIL-free compiled kernel (:mod:`granwave.solver.batch`), and this thread writes
-  each finished batch into the store.
+* ``"local"`` (default): threads in this process: the GIL-free compiled kernel on one thread per
+  core (:mod:`granwave.solver.batch`), fed in chunks by two threads that prepare the batches; this
+  thread writes each finished batch into the store.
 * ``"dask"``: an embedded ``dask.distributed.LocalCluster`` (one single-threaded worker process
   per core).
 * ``"tcp://HOST:PORT"`` (or a ``distributed.Client``): an existing Dask cluster, e.g. started by
@@ -110,12 +110,19 @@ def _dask_task(spec_json: str, points) -> dict:
 
 
 class _LocalPool:
+    """Batches prepared by two Python threads, integrated on ``workers`` kernel threads.
+
+    Each batch's points are prepared (GIL-bound Python) and handed in chunks to the process's
+    kernel threads (:func:`granwave.solver.batch.run_batch`), so the cores integrate while the
+    next points are prepared; two batches in flight keep them busy across batch ends.
+    """
+
     def __init__(self, workers: int):
         self.workers = workers
-        self.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="granwave-sweep")
+        self.pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="granwave-sweep")
 
     def submit(self, spec_json, points, key):
-        return self.pool.submit(compute_points, spec_json, points, 1)
+        return self.pool.submit(compute_points, spec_json, points, self.workers)
 
     def as_completed(self, futures):
         pending = set(futures)
