@@ -91,6 +91,32 @@ def test_bad_sweep_files_name_the_key(tmp_path, axes, extra, match):
         SweepSpec.from_dict(d)
 
 
+def test_long_numeric_axes_are_validated_at_their_ends_and_extremes(monkeypatch):
+    """A long numeric axis (> VALIDATE_ALL values) is built up front at its first, last, smallest
+    and largest value only (where range limits bite; a bad extreme names its index), so that
+    validating a 1,000-value axis does not prepare 1,000 runs."""
+    from granwave.solver import batch
+    from granwave.sweep.spec import VALIDATE_ALL
+
+    n = VALIDATE_ALL + 4
+    values = list(np.linspace(1e9, 2e9, n))
+    values[7] = -values[7]  # the smallest
+    with pytest.raises(ValueError, match=r'axes\."medium\.youngs_modulus"\[7\] = -'):
+        SweepSpec.from_dict(spec_dict(**{"medium.youngs_modulus": values}))
+    beads = list(range(20, 20 + n))
+    beads[6] = 3  # sensor 7 lies beyond a 3-bead chain; 3 is the smallest
+    with pytest.raises(ValueError, match=r'axes\."chain\.beads"\[6\] = 3'):
+        SweepSpec.from_dict(spec_dict(**{"chain.beads": beads}))
+    calls = []
+    real = batch.prepare
+    monkeypatch.setattr(batch, "prepare", lambda run: calls.append(run) or real(run))
+    spec = SweepSpec.from_dict(spec_dict(**{"striker.velocity": {"linspace": [0.2, 0.8, 1000]}}))
+    assert spec.n_points == 1000 and len(calls) <= 4
+    calls.clear()  # a short axis: every value
+    SweepSpec.from_dict(spec_dict(**{"striker.velocity": list(np.linspace(0.2, 0.8, VALIDATE_ALL))}))
+    assert len(calls) == VALIDATE_ALL
+
+
 def test_bad_sweep_file_on_the_command_line_writes_nothing(tmp_path):
     from typer.testing import CliRunner
 

@@ -239,6 +239,8 @@ CHUNK_POINTS = 64
 _POOLS: dict[int, ThreadPoolExecutor] = {}
 _POOL_LOCK = threading.Lock()
 _SWITCH = {"users": 0, "saved": 0.0}
+#: the switch interval while kernel threads run (their return must not wait 5 ms for the GIL)
+_SWITCH_TARGET = 5e-4
 
 
 def _kernel_pool(threads: int) -> ThreadPoolExecutor:
@@ -270,7 +272,7 @@ class _Rk4Pipeline:
             with _POOL_LOCK:
                 if _SWITCH["users"] == 0:
                     _SWITCH["saved"] = sys.getswitchinterval()
-                    sys.setswitchinterval(min(_SWITCH["saved"], 5e-4))
+                    sys.setswitchinterval(min(_SWITCH["saved"], _SWITCH_TARGET))
                 _SWITCH["users"] += 1
 
     def add(self, i: int, p: PreparedRun) -> None:

@@ -160,13 +160,19 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     # by_rate: the output is the Hermite interpolant of force and rate (linear dashpots)
     frec = np.zeros((4, nrl + 1))
     by_rate = np.zeros(nrl, dtype=np.bool_)
-    one_branch = np.zeros(nrl + 1, dtype=np.bool_)
-    c_wall = -1
+    cubic = np.zeros(nrl + 1, dtype=np.bool_)
+    Yf = np.zeros((nrl + 1, 4))
+    Yu = np.zeros((nrb + 1, 4))
+    c_wall = -1  # the wall's column of f_out (a copy of top_out[:, 1]) and the last bead's of u_out
+    c_last = -1
     for c in range(nrl):
         j = rec_links[c]
         by_rate[c] = (lin and j < nb) or (j == nb and talp == 0.0)
         if j == nb:
             c_wall = c
+    for c in range(nrb):
+        if rec_bodies[c] == nb - 1:
+            c_last = c
     closed = np.zeros(nb + 1, dtype=np.bool_)
     for j in range(1, nb + 1):
         if j < nb:
@@ -222,7 +228,9 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
         if adaptive:
             # the step follows the stiffest contact: omega * h = step_control, h <= dt
             for j in range(1, nb):
-                dp = max(u[j - 1] - u[j], 0.0)
+                d = u[j - 1] - u[j]
+                max_overlap[j] = max(max_overlap[j], d)
+                dp = max(d, 0.0)
                 rp = max(v[j - 1] - v[j], 0.0)
                 P[j] = w5[j] * max(dp * dp * math.sqrt(dp), c2[j] * rp * rp)
             q0 = 0.0
@@ -451,15 +459,35 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             # The overlap must not pass near zero either: right after a closing (or before an
             # opening) the force goes like (t - t0)^1.5, which a cubic in t does not follow.
             if iout < nout and t_out[iout] <= tn:
+                # the Hermite node values (value and rate at both ends) of the outputs: link and
+                # wall forces (rows 0..nrl-1 and nrl) and displacements; an output that is not a
+                # cubic over this step is flagged and evaluated through its overlap per sample
+                nonlin = False
                 for c in range(nrl + 1):
                     j = rec_links[c] if c < nrl else nb
                     d0 = u[j - 1] - u[j] if j < nb else u[nb - 1]
                     d1 = un[j - 1] - un[j] if j < nb else un[nb - 1]
-                    one_branch[c] = ((by_rate[c] if c < nrl else talp == 0.0)
-                                     and (G[0, j] > floor) == (G[4, j] > floor)
-                                     and 4.0 * min(d0, d1) > max(d0, d1))
+                    if j == nb and not (wall and closed[nb]):
+                        cubic[c] = True
+                        Yf[c, 0] = Yf[c, 1] = Yf[c, 2] = Yf[c, 3] = 0.0
+                        continue
+                    cubic[c] = ((by_rate[c] if c < nrl else talp == 0.0)
+                                and (G[0, j] > floor) == (G[4, j] > floor)
+                                and 4.0 * min(d0, d1) > max(d0, d1))
+                    nonlin = nonlin or not cubic[c]
+                    Yf[c, 0] = frec[0, c]
+                    Yf[c, 1] = frec[2, c]
+                    Yf[c, 2] = frec[1, c]
+                    Yf[c, 3] = frec[3, c]
+                for c in range(nrb + 1):
+                    i = rec_bodies[c] if c < nrb else nb - 1
+                    Yu[c, 0] = u[i]
+                    Yu[c, 1] = v[i]
+                    Yu[c, 2] = un[i]
+                    Yu[c, 3] = vn[i]
+                inv_h = 1.0 / h
             while iout < nout and t_out[iout] <= tn:
-                th = (t_out[iout] - t) / h
+                th = (t_out[iout] - t) * inv_h
                 t2 = th * th
                 t3 = t2 * th
                 c00 = 2.0 * t3 - 3.0 * t2 + 1.0
@@ -467,22 +495,39 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 c01 = 3.0 * t2 - 2.0 * t3
                 c11 = (t3 - t2) * h
                 for c in range(nrl):
-                    j = rec_links[c]
-                    if j == nb:
-                        continue  # the wall: below
-                    if one_branch[c]:
-                        f_out[iout, c] = (c00 * frec[0, c] + c10 * frec[2, c] + c01 * frec[1, c]
-                                          + c11 * frec[3, c])
-                    else:
-                        d = (c00 * (u[j - 1] - u[j]) + c10 * (v[j - 1] - v[j])
-                             + c01 * (un[j - 1] - un[j]) + c11 * (vn[j - 1] - vn[j]))
-                        dd = (c00 * (v[j - 1] - v[j]) + c10 * (ak[0, j - 1] - ak[0, j])
-                              + c01 * (vn[j - 1] - vn[j]) + c11 * (ak[4, j - 1] - ak[4, j]))
-                        f_out[iout, c] = _link_force(closed[j], lk[j], lgam[j], lalp[j], floor,
-                                                     d, dd)
+                    if c != c_wall:
+                        f_out[iout, c] = (c00 * Yf[c, 0] + c10 * Yf[c, 1] + c01 * Yf[c, 2]
+                                          + c11 * Yf[c, 3])
+                top_out[iout, 1] = (c00 * Yf[nrl, 0] + c10 * Yf[nrl, 1] + c01 * Yf[nrl, 2]
+                                    + c11 * Yf[nrl, 3])
                 for c in range(nrb):
-                    i = rec_bodies[c]
-                    u_out[iout, c] = c00 * u[i] + c10 * v[i] + c01 * un[i] + c11 * vn[i]
+                    u_out[iout, c] = c00 * Yu[c, 0] + c10 * Yu[c, 1] + c01 * Yu[c, 2] + c11 * Yu[c, 3]
+                if c_last >= 0:
+                    top_out[iout, 0] = u_out[iout, c_last]
+                else:
+                    top_out[iout, 0] = (c00 * Yu[nrb, 0] + c10 * Yu[nrb, 1] + c01 * Yu[nrb, 2]
+                                        + c11 * Yu[nrb, 3])
+                if nonlin:
+                    for c in range(nrl + 1):
+                        if cubic[c]:
+                            continue
+                        j = rec_links[c] if c < nrl else nb
+                        if j < nb:
+                            d = (c00 * (u[j - 1] - u[j]) + c10 * (v[j - 1] - v[j])
+                                 + c01 * (un[j - 1] - un[j]) + c11 * (vn[j - 1] - vn[j]))
+                            dd = (c00 * (v[j - 1] - v[j]) + c10 * (ak[0, j - 1] - ak[0, j])
+                                  + c01 * (vn[j - 1] - vn[j]) + c11 * (ak[4, j - 1] - ak[4, j]))
+                            fl = _link_force(closed[j], lk[j], lgam[j], lalp[j], floor, d, dd)
+                        else:
+                            lb = nb - 1
+                            dd = (c00 * v[lb] + c10 * ak[0, lb] + c01 * vn[lb] + c11 * ak[4, lb])
+                            fl = _link_force(True, tk, tgam, talp, floor, top_out[iout, 0], dd)
+                        if c < nrl:
+                            f_out[iout, c] = fl
+                        else:
+                            top_out[iout, 1] = fl
+                if c_wall >= 0:
+                    f_out[iout, c_wall] = top_out[iout, 1]
                 if full_record:
                     for c in range(nrb):
                         i = rec_bodies[c]
@@ -491,21 +536,6 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                                    e_smp[iout])
                     e_smp[iout, 4] = c00 * diss_c0 + c10 * pk[0, 0] + c01 * diss_c + c11 * pk[4, 0]
                     e_smp[iout, 5] = c00 * diss_w0 + c10 * pk[0, 1] + c01 * diss_w + c11 * pk[4, 1]
-                last = nb - 1
-                ul = c00 * u[last] + c10 * v[last] + c01 * un[last] + c11 * vn[last]
-                top_out[iout, 0] = ul
-                fw = 0.0
-                if wall and closed[nb]:
-                    if one_branch[nrl]:
-                        fw = (c00 * frec[0, nrl] + c10 * frec[2, nrl] + c01 * frec[1, nrl]
-                              + c11 * frec[3, nrl])
-                    else:
-                        dd = (c00 * v[last] + c10 * ak[0, last] + c01 * vn[last]
-                              + c11 * ak[4, last])
-                        fw = _link_force(True, tk, tgam, talp, floor, ul, dd)
-                top_out[iout, 1] = fw
-                if c_wall >= 0:
-                    f_out[iout, c_wall] = fw
                 iout += 1
             for i in range(nb):
                 u[i] = un[i]
@@ -519,10 +549,11 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 frec[0, c] = frec[1, c]
                 frec[2, c] = frec[3, c]
             t = tn
-            for j in range(1, nb):
-                d = u[j - 1] - u[j]
-                if d > max_overlap[j]:
-                    max_overlap[j] = d
+            if not adaptive:  # (the step control's loop does it at the next step's start)
+                for j in range(1, nb):
+                    d = u[j - 1] - u[j]
+                    if d > max_overlap[j]:
+                        max_overlap[j] = d
             if wall and u[nb - 1] > max_overlap[nb]:
                 max_overlap[nb] = u[nb - 1]
             if not math.isfinite(u[0] + v[0] + u[nb - 1] + ak[0, nb - 1]):
@@ -556,6 +587,8 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             e_out[n_e, 4] = diss_c
             e_out[n_e, 5] = diss_w
             n_e += 1
+    for j in range(1, nb):  # the last state (the step control's loop saw the others)
+        max_overlap[j] = max(max_overlap[j], u[j - 1] - u[j])
     stats[0] = steps
     stats[1] = events
     stats[8] = theta_max

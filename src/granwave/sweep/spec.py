@@ -434,10 +434,13 @@ class SweepSpec:
 
     # -- validation ------------------------------------------------------------------------------
     def validate(self) -> None:
-        """Build the base and every axis value (others at their first value); nothing is run.
+        """Build the base and the axis values (others at their first value); nothing is run.
 
-        A failure raises ValueError naming ``base`` or ``axes."PATH"[k]``. Combinations beyond
-        one varied axis are checked when they run (a failing point is recorded, not fatal).
+        Every value of a short or non-numeric axis is built; of a long numeric axis (more than
+        VALIDATE_ALL values) the first, last, smallest and largest, where range limits bite (the
+        others are built when they run; a failing point is recorded, not fatal). A failure raises
+        ValueError naming ``base`` or ``axes."PATH"[k]``. Combinations beyond one varied axis are
+        checked when they run.
         """
         from granwave.solver.batch import prepare
 
@@ -457,7 +460,8 @@ class SweepSpec:
             msg = check({}) or check(first)
             raise ValueError(f"base: {msg}")
         for a in self.axes:
-            for k, v in enumerate(a.values[1:], start=1):
+            for k in _values_to_check(a.values):
+                v = a.values[k]
                 msg = check({**first, a.path: v})
                 if msg is not None:
                     raise ValueError(f"{_q(a.path)}[{k}] = {v!r}: {msg}")
@@ -465,6 +469,20 @@ class SweepSpec:
             sensors = apply_point(self.base, first).kwargs["sensors"]
             if self.sensor not in sensors:
                 raise ValueError(f"sensor = {self.sensor}: not among base.sensor {list(sensors)}")
+
+
+#: numeric axes longer than this are validated at their ends and extremes only
+VALIDATE_ALL = 16
+
+
+def _values_to_check(values: tuple) -> list[int]:
+    """Indices (after the first) of the axis values :meth:`SweepSpec.validate` builds."""
+    numeric = all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in values)
+    if len(values) <= VALIDATE_ALL or not numeric:
+        return list(range(1, len(values)))
+    arr = np.asarray(values, dtype=float)
+    picks = {len(values) - 1, int(np.argmin(arr)), int(np.argmax(arr))} - {0}
+    return sorted(picks)
 
 
 def load_spec(spec) -> SweepSpec:
