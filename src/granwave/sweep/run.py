@@ -119,7 +119,9 @@ class _LocalPool:
 
     def __init__(self, workers: int):
         self.workers = workers
-        self.pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="granwave-sweep")
+        # (one worker: one thread that prepares and integrates, i.e. one core)
+        self.pool = ThreadPoolExecutor(max_workers=2 if workers > 1 else 1,
+                                       thread_name_prefix="granwave-sweep")
 
     def submit(self, spec_json, points, key):
         return self.pool.submit(compute_points, spec_json, points, self.workers)
