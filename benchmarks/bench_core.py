@@ -8,7 +8,8 @@ smaller searches, a shorter large-chain run). Everything is measured in this one
 (ii)  granwave, Verlet and RK4 (``method="rk4"``): the automatic dt for accuracy 1e-4 and its
       sensor-force error against the reference (relative to the reference's maximum, over the whole
       record), the largest dt within 1e-4, compile time (cold on-disk cache, fresh interpreter),
-      time of a first call that loads the cache, steady-state time at the automatic dt;
+      time of a first call that loads the cache, steady-state time at the automatic dt; and RK4
+      as users get it without a dt: the step control (the step follows the stiffest contact);
 (iii) scipy.integrate.solve_ivp (LSODA, DOP853) on the NumPy reference right-hand side, with rtol
       tightened until the same accuracy is reached;
 (iv)  the speed-up of granwave over the faster SciPy method;
@@ -72,6 +73,14 @@ def run_granwave(dt: float, method: str = "verlet") -> tuple[np.ndarray, float, 
         ds = granwave.simulate(t_end=T_END, dt=dt, record="sensors", method=method)
     total = time.perf_counter() - t0
     return sensor(ds), ds.attrs["wall_time_s"], total
+
+
+def run_controlled() -> tuple[np.ndarray, float, float, dict]:
+    """run_granwave for RK4 with its automatic step control (dt not given); and the attributes."""
+    t0 = time.perf_counter()
+    ds = granwave.simulate(t_end=T_END, record="sensors", method="rk4")
+    total = time.perf_counter() - t0
+    return sensor(ds), ds.attrs["wall_time_s"], total, dict(ds.attrs)
 
 
 def largest_dt(ref: np.ndarray, dt0: float, quick: bool, method: str = "verlet"
@@ -202,6 +211,16 @@ def main(argv=None) -> None:
         print(f"  {method}: automatic dt {dt_auto:.4g} s ({steps} steps) gives error "
               f"{err_auto:.2e}; largest dt with error <= {TARGET:g}: {dt_m:.4g} s (error "
               f"{err_m:.2e}; {n_tried} dt tried)")
+    # what users get from method="rk4" without a dt: the step follows the contacts
+    ctrl = [run_controlled() for _ in range(repeats)]
+    attrs = ctrl[0][3]
+    gw["rk4 step control"] = {"dt": attrs["dt_s"], "err": rel_err(ctrl[0][0], ref),
+                              "steps": attrs["steps"],
+                              "t_int": statistics.median(r[1] for r in ctrl),
+                              "t_call": statistics.median(r[2] for r in ctrl)}
+    g = gw["rk4 step control"]
+    print(f"  rk4, automatic step control (omega*h = {attrs['step_control']:.3g}): {g['steps']} "
+          f"steps (largest {g['dt']:.4g} s, events included) give error {g['err']:.2e}")
     dt_gw = gw["verlet"]["dt"]
     cold, warm = first_call_times(dt_gw)
     print(f"  fresh interpreter, empty numba cache: import {cold['import_s']:.2f} s, compile "
@@ -217,8 +236,10 @@ def main(argv=None) -> None:
         print(f"  {r['method']}: rtol -> error  {path}")
 
     # the table
-    rows = [(f"granwave ({'Verlet' if m == 'verlet' else 'RK4'}, Numba)", f"dt = {g['dt']:.3g} s",
-             g["err"], g["t_int"], g["t_call"], f"{g['steps']} steps") for m, g in gw.items()]
+    label = {"verlet": "Verlet", "rk4": "RK4, fixed dt", "rk4 step control": "RK4, step control"}
+    rows = [(f"granwave ({label[m]})", f"{'dt =' if m != 'rk4 step control' else 'h <='} "
+             f"{g['dt']:.3g} s", g["err"], g["t_int"], g["t_call"], f"{g['steps']} steps")
+            for m, g in gw.items()]
     for r in sp:
         rows.append((f"SciPy {r['method']} (NumPy RHS)", f"rtol = {r['rtol']:.1e}", r["err"],
                      r["time"], r["time"], f"{r['nfev']} RHS evals"))
@@ -237,7 +258,8 @@ def main(argv=None) -> None:
               f"{best['time'] / g['t_int']:.0f}x (integration), "
               f"{best['time'] / g['t_call']:.0f}x (whole call)", end="")
     print(f"\n     rk4 vs verlet (integration, same accuracy target): "
-          f"{gw['verlet']['t_int'] / gw['rk4']['t_int']:.1f}x")
+          f"{gw['verlet']['t_int'] / gw['rk4']['t_int']:.1f}x (fixed dt), "
+          f"{gw['verlet']['t_int'] / gw['rk4 step control']['t_int']:.1f}x (step control)")
 
     # (v) big chain
     big = big_chain(quick)
