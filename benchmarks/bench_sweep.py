@@ -8,8 +8,9 @@ and wall contact time. The sweep axis is the wall dashpot gamma_w from 0 to twic
 value (so every point is a different run of the same cost); a second sweep varies the striker
 velocity (0.2..0.8 m/s: shorter steps at higher speed).
 
-The integrator is RK4 (``method = "rk4"``, fourth order); its sensor-force error at the automatic
-step is measured first against a converged Verlet run (dt = 2e-9 s) on the paper's point.
+The integrator is RK4 (``method = "rk4"``, fourth order, automatic step control); its
+sensor-force error is measured first against a converged Verlet run (dt = 2e-9 s) on the paper's
+point.
 
 Columns (each timed sweep is run ``--repeats`` times, the best is kept: this machine is shared):
   local 1 / local 2 : ``run_sweep(executor="local", workers=1|2)``, store writes included, kernel
@@ -103,8 +104,8 @@ def main() -> None:
     warm_up()
     print(f"kernel load (numba cache) {time.perf_counter() - t0:.2f} s")
     err, dt_rk4, dt_ref = rk4_accuracy()
-    print(f"rk4 at the automatic dt {dt_rk4:.3g} s: sensor-force error {err:.2e} of the peak over "
-          f"the record (reference: verlet at dt {dt_ref:g} s)")
+    print(f"rk4 with its automatic step control (largest step {dt_rk4:.3g} s): sensor-force error "
+          f"{err:.2e} of the peak over the record (reference: verlet at dt {dt_ref:g} s)")
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

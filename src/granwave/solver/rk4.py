@@ -233,19 +233,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 dp = max(d, 0.0)
                 rp = max(v[j - 1] - v[j], 0.0)
                 P[j] = w5[j] * max(dp * dp * math.sqrt(dp), c2[j] * rp * rp)
-            q0 = 0.0
-            q1 = 0.0
-            q2 = 0.0
-            q3 = 0.0
-            for qi in range(n4):
-                j = 4 * qi + 1
-                q0 = max(q0, P[j])
-                q1 = max(q1, P[j + 1])
-                q2 = max(q2, P[j + 2])
-                q3 = max(q3, P[j + 3])
-            for j in range(4 * n4 + 1, nb):
-                q0 = max(q0, P[j])
-            q = max(max(q0, q1), max(q2, q3))
+            q = _largest(P, 1, nb)
             if wall:
                 dp = max(u[nb - 1], 0.0)
                 rp = max(v[nb - 1], 0.0)
@@ -596,6 +584,25 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     stats[4] = status
     stats[5] = t
     return u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _largest(x, i0, i1):
+    """max(x[i0:i1], 0) in four independent lanes (once per step: no latency chain)."""
+    m0 = 0.0
+    m1 = 0.0
+    m2 = 0.0
+    m3 = 0.0
+    n4 = (i1 - i0) // 4
+    for k in range(n4):
+        j = i0 + 4 * k
+        m0 = max(m0, x[j])
+        m1 = max(m1, x[j + 1])
+        m2 = max(m2, x[j + 2])
+        m3 = max(m3, x[j + 3])
+    for j in range(i0 + 4 * n4, i1):
+        m0 = max(m0, x[j])
+    return max(max(m0, m1), max(m2, m3))
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)

@@ -395,7 +395,9 @@ def simulate(
     t_end : float
         Simulated time after the impact [s].
     dt : float, optional
-        Time step [s]; by default chosen from the contact time scales for ``accuracy``.
+        Time step [s], fixed; by default chosen from the contact time scales for ``accuracy``
+        (``method="rk4"``: the step then follows the stiffest contact, see
+        :mod:`granwave.solver.rk4`; the ``dt_s`` attribute is the largest step taken).
     accuracy : float
         Target relative error of the sensor force when ``dt`` is automatic.
     output_interval : float, optional
