@@ -1,12 +1,14 @@
-"""Many runs at once: the compiled kernel over a batch of configurations, on GIL-free threads.
+"""Many runs at once: the compiled kernels over a batch of configurations, on GIL-free threads.
 
 :func:`run_batch` takes a list of :class:`granwave.config.Run` and returns, for each, either the
 scalar metrics of :func:`granwave.analysis.summary` (and optionally the sensor force history) or
-the error that made it fail. The runs are assembled in Python (about 0.1 ms each), then integrated
-together by :func:`_integrate_many`, a ``numba.njit(parallel=True, nogil=True, cache=True)`` loop
-that calls :func:`granwave.solver.kernels.integrate` for each configuration in a ``prange``: one
-process, as many threads as asked, no pickling and no recompilation per batch (the kernel is
-compiled once per machine and then loaded from numba's on-disk cache).
+the error that made it fail. Each run is prepared in Python (validation and assembly, ~0.04 ms,
+holding the GIL). Runs of ``method="rk4"`` are then packed, up to ``CHUNK_POINTS`` of one shape at
+a time, into rows of 2-D arrays and handed to a process-wide pool of kernel threads, where
+:func:`_rk4_rows` integrates them and computes their metrics without the GIL while the caller
+prepares the next ones; Verlet runs are integrated together afterwards by
+:func:`_integrate_many`. One process, as many threads as asked, no pickling and no recompilation
+per batch (the kernels are compiled once per machine and then loaded from numba's on-disk cache).
 
 The checks are those of :func:`granwave.solver.simulate.simulate` (same thresholds, same messages):
 a run that :func:`simulate` would reject fails here with the same message; its warnings are kept
