@@ -414,6 +414,27 @@ def test_batch_rk4_other_sensor_and_threads():
     assert mixed[0].metrics == a[0].metrics and mixed[1].metrics["dt_s"] != a[0].metrics["dt_s"]
 
 
+def test_chunked_batches_of_two_shapes_keep_order_and_equal_one_by_one():
+    """More runs than a chunk holds, two shapes (other sensors: other recorded links) interleaved,
+    a failing point among them: on two kernel threads every result is the one a batch of that run
+    alone gives, in the order asked."""
+    T2 = 3e-4
+    runs = []
+    for k in range(19):
+        opts = {"t_end": T2, "velocity": 0.2 + 0.02 * k, "method": "rk4"}
+        if k % 3 == 0:
+            opts["sensor"] = [5]
+        runs.append(build_run(opts))
+    runs[10] = ValueError("bad combination")
+    got = run_batch(runs, threads=2)
+    assert len(got) == len(runs)
+    assert got[10].error == "ValueError: bad combination"
+    for k in (0, 1, 3, 9, 17, 18):  # both shapes, first and last chunks
+        (alone,) = run_batch([runs[k]], threads=1)
+        assert got[k].metrics == alone.metrics and got[k].metrics is not None
+    assert got[0].metrics["incident_time_s"] < got[1].metrics["incident_time_s"]  # sensor 5 vs 7
+
+
 @pytest.mark.parametrize("options", [
     {"t_end": T, "dt": 8e-6},                                     # omega*dt and energy warnings
     {"t_end": T, "wall": "ptfe", "velocity": 3.0},               # beyond the Hertz range
