@@ -480,3 +480,23 @@ def test_batch_rk4_single_ball_fails_like_verlet():
     got = run_batch([build_run({**opts, "method": "rk4"}), build_run({"t_end": T, "method": "rk4"})])
     assert got[0].error == want
     assert got[1].error is None
+
+
+def test_kernel_threads_work_in_a_forked_child():
+    """The kernel threads are a process-wide pool; a child forked after the parent used them
+    (multiprocessing's default start on Linux) gets a fresh pool instead of a dead one (found by
+    review: the child hung)."""
+    import multiprocessing as mp
+
+    if "fork" not in mp.get_all_start_methods():
+        pytest.skip("no fork on this platform")
+    runs = [build_run({"t_end": 3e-4, "velocity": 0.2 + 0.01 * k, "method": "rk4"}) for k in range(20)]
+    want = [r.metrics for r in run_batch(runs, threads=2)]  # creates the pool here
+    ctx = mp.get_context("fork")
+    with ctx.Pool(1) as pool:
+        got = pool.apply_async(_metrics_on_two_threads, (runs,)).get(timeout=60)
+    assert got == want
+
+
+def _metrics_on_two_threads(runs):
+    return [r.metrics for r in run_batch(runs, threads=2)]

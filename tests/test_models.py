@@ -80,3 +80,16 @@ def test_striker_mass_override():
     assert float(heavy.sensor_force.max()) > 1.5 * float(default.sensor_force.max())
     with pytest.raises(ValueError, match="striker.mass_kg"):
         gw.Striker(mass_kg=-1.0)
+
+
+def test_assemblies_do_not_share_arrays():
+    """Wall assemblies reuse cached arrays internally, but each Assembly owns copies: writing into
+    one (a user's experiment) does not change the next (found by review)."""
+    from granwave.solver.assembly import assemble
+
+    chain, striker = gw.Chain.uniform(), gw.Striker()
+    a = assemble(chain, gw.Wall("steel_440c"), striker)
+    a.v0[0] = 99.0
+    a.u0[:] = 0.0
+    b = assemble(chain, gw.Wall("steel_440c", damping=1.0), striker)
+    assert b.v0[0] == striker.impact_velocity() and b.u0[1] > 0.0

@@ -395,6 +395,49 @@ def test_step_control_takes_fewer_steps_for_the_same_accuracy():
     assert auto.attrs["steps"] < 0.9 * fixed.attrs["steps"]
 
 
+def test_many_legitimate_events_are_not_taken_for_chatter():
+    """1,000 beads with gaps of 3 um and random velocities of up to 1 m/s: ~200 contacts close
+    within the first few microseconds. Under step control every event ends a step; the chatter
+    guard counts events within a window of the largest step (allowing every contact one opening
+    and one closing there), so this runs to the end like fixed steps of the automatic dt (found by
+    review: the guard first counted consecutive event-ended steps, and stopped at 4.3 us)."""
+    prep = prepare_run(gw.Chain.uniform(1000, damping=0.0), gw.Wall("steel_440c", damping=0.0),
+                       method="rk4", record="sensors", gravity=False, initial="touching",
+                       t_end=1e-4)
+    nb = prep.asm.n_bodies
+
+    def run(control, dt):
+        args = list(RK4.kernel_args(prep.asm, dt, prep.t_end, prep.t_out, prep.rec_bodies,
+                                    prep.rec_links, False, step_control=control))
+        args[2] = 3e-6 * (nb - np.arange(nb)).astype(float)  # u0: every contact open by 3 um
+        args[3] = np.random.default_rng(1).uniform(-1.0, 1.0, nb)  # v0
+        return RK4.integrate_rk4(*args)[6]
+
+    fixed = run(0.0, prep.dt_auto)
+    controlled = run(prep.step_control, prep.dt)
+    assert fixed[4] == 0 and controlled[4] == 0  # status: finished
+    assert controlled[5] == prep.t_end
+    assert controlled[1] == pytest.approx(fixed[1], rel=0.02)  # the same events, about
+    assert controlled[1] > 1000
+
+
+def test_controlled_steps_never_exceed_the_largest_step_and_end_at_t_end():
+    """A quiet chain (no impact, no gravity) takes steps of the largest step h_max; a record of
+    10.05 or 10.09 h_max must not end with a step longer than h_max (found by review: the last
+    step was stretched to 1.09 h_max), and every sample, t_end included, is finite."""
+    prep = prepare_run(method="rk4", record="all", gravity=False, initial="touching")
+    for frac in (10.05, 10.09, 3.5):
+        t_end = frac * prep.dt
+        args = list(prep.rk4_args(full_record=False))
+        args[3] = np.zeros_like(args[3])  # v0 = 0
+        args[13] = t_end
+        args[14] = np.linspace(0.0, t_end, 11)
+        u, _v, f, top, _e, _es, stats, _ov = RK4.integrate_rk4(*args)
+        assert stats[4] == 0 and stats[5] == t_end
+        assert stats[9] <= prep.dt * (1 + 1e-12)
+        assert np.isfinite(u).all() and np.isfinite(f).all() and np.isfinite(top).all()
+
+
 def test_config_and_command_line_select_rk4():
     from granwave.cli import app
     from granwave.config import build_run

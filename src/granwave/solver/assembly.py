@@ -200,6 +200,7 @@ def assemble(
             if len(_WALL_ARRAYS) > 256:
                 _WALL_ARRAYS.clear()
             _WALL_ARRAYS[key] = (cp, arrays)
+        arrays = {k: a.copy() for k, a in arrays.items()}  # (an Assembly's arrays are its own)
         return Assembly(**arrays, n_beads=n, clip=bool(clip), term=K.TERM_WALL, tk=float(k_med),
                         tgam=float(law_w.coefficient), talp=float(law_w.exponent), toff=0.0,
                         zl=_EMPTY, tau=_EMPTY, a_st=_EMPTY, b_st=_EMPTY, utop0=0.0,

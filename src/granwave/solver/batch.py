@@ -245,6 +245,20 @@ _SWITCH = {"users": 0, "saved": 0.0}
 _SWITCH_TARGET = 5e-4
 
 
+def _forget_pools_in_child() -> None:
+    """A forked child inherits the pools but not their threads: start afresh there."""
+    global _POOL_LOCK
+    _POOL_LOCK = threading.Lock()
+    _POOLS.clear()
+    if _SWITCH["users"]:
+        sys.setswitchinterval(_SWITCH["saved"])
+    _SWITCH["users"] = 0
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_pools_in_child)
+
+
 def _kernel_pool(threads: int) -> ThreadPoolExecutor:
     """A process-wide pool of ``threads`` threads for the GIL-free compiled calls."""
     with _POOL_LOCK:

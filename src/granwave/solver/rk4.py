@@ -81,12 +81,14 @@ def _first_crossing(h, y0, d0, y1, d1, closing):
         lo = th
         ylo = y
     side = 0
-    for _ in range(60):
+    width = 2.0 * (hi - lo)
+    for _ in range(100):  # (at least every other step halves the bracket: 1e-15 in < 100)
         if hi - lo < 1e-15:
             break
         mid = hi - yhi * (hi - lo) / (yhi - ylo) if yhi > ylo else 0.5 * (lo + hi)
-        if not lo < mid < hi:
+        if not lo < mid < hi or hi - lo > 0.5 * width:  # (a bracket that stopped halving)
             mid = 0.5 * (lo + hi)
+        width = hi - lo
         y = sign * _hermite(mid, h, y0, d0, y1, d1)
         if y > 0.0:
             hi = mid
@@ -223,6 +225,10 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     h_prev = 0.0
     h_big = 0.0
     n_ev = 0
+    t_ev0 = 0.0  # time of the first of the last n_ev events
+    # a contact chatters when more events than this fall within one dt (a step of dt, or with
+    # step control a window of dt, in which every contact may also open and close once)
+    max_events = MAX_EVENTS_PER_STEP + (2 * nb if adaptive else 0)
     step = 0
     while (t < t_end - tiny) if adaptive else (step < n_steps):
         if adaptive:
@@ -243,11 +249,12 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             if not h_nom > 0.0:  # a non-finite state
                 status = 1
                 break
-            theta_max = max(theta_max, omega * max(h_nom, h_prev))
-            h_prev = h_nom
             t_target = t + h_nom
-            if t_end - t_target < 0.1 * h_nom:
-                t_target = t_end
+            if t_end - t_target < 0.1 * h_nom:  # no sliver of a step before t_end
+                t_target = t_end if t_end - t <= dt else t + 0.5 * (t_end - t)
+            h_step = t_target - t
+            theta_max = max(theta_max, omega * max(h_step, h_prev))
+            h_prev = h_step
         else:
             t_target = t_end if step == n_steps - 1 else min((step + 1) * dt, t_end)
             n_ev = 0
@@ -553,15 +560,17 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                     closed[iev] = not closed[iev]
                     refresh = True
                 events += 1
+                if adaptive and t - t_ev0 > dt:  # chatter: many events within one dt, as fixed
+                    n_ev = 0
+                if n_ev == 0:
+                    t_ev0 = t
                 n_ev += 1
-                if n_ev > MAX_EVENTS_PER_STEP:
+                if n_ev > max_events:
                     stats[7] = 1.0
                     status = 2
                     break
                 if adaptive:  # the next step starts at the event
                     break
-            elif adaptive:
-                n_ev = 0
         if status != 0:
             break
         steps += 1

@@ -261,8 +261,10 @@ def _raise_for_status(prep: PreparedRun, stats) -> None:
     status, t_stop = stats[4], stats[5]
     dt, dt_auto = prep.dt, prep.dt_auto
     if status == 2:
+        within = ("in one step" if not prep.step_control else
+                  f"plus two per contact within {dt:.3g} s (the largest step)")
         raise SimulationError(
-            f"a contact chattered (more than 200 openings/closings in one step) at t = "
+            f"a contact chattered (more than 200 openings/closings {within}) at t = "
             f"{t_stop:.6g} s: the dashpot is too strong for this dt or the contact is grazing. "
             f"Use a smaller dt (automatic choice: {dt_auto:.3g} s) or less damping."
         )
