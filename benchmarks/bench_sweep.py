@@ -12,7 +12,10 @@ The integrator is RK4 (``method = "rk4"``, fourth order, automatic step control)
 sensor-force error is measured first against a converged Verlet run (dt = 2e-9 s) on the paper's
 point.
 
-Columns (each timed sweep is run ``--repeats`` times, the best is kept: this machine is shared):
+Columns. The main ones (local 1 and 2, dask 2, verlet, striker velocity) run round-robin,
+``--repeats`` rounds of one sweep each, so that a drift of this shared machine hits them alike;
+each reports its median (and its fastest round), and the ratios (2 workers over 1, Dask over
+local) are medians of the ratios within a round:
   local 1 / local 2 : ``run_sweep(executor="local", workers=1|2)``, store writes included, kernel
                       loaded beforehand (compile excluded; it is cached on disk once per machine).
   dask 2            : ``run_sweep(executor=client)`` on a ``LocalCluster(n_workers=2,
@@ -28,9 +31,11 @@ Columns (each timed sweep is run ``--repeats`` times, the best is kept: this mac
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import platform
 import shutil
+import statistics
 import tempfile
 import time
 import warnings
@@ -87,19 +92,19 @@ def main() -> None:
                     help="points actually run by the SciPy loop (default 10, quick 3)")
     ap.add_argument("--scipy-rtol", type=float, default=1e-8)
     ap.add_argument("--no-dask", action="store_true")
-    ap.add_argument("--repeats", type=int, default=None, help="timed runs per column (default 3, "
-                    "quick 1); the best is kept")
+    ap.add_argument("--repeats", type=int, default=None, help="interleaved rounds of the main "
+                    "columns (default 5, quick 1); medians are reported")
     args = ap.parse_args()
     n = args.points or (200 if args.quick else 1000)
     n_sp = args.scipy_points or (3 if args.quick else 10)
-    rep = args.repeats or (1 if args.quick else 3)
+    rep = args.repeats or (1 if args.quick else 5)
     spec = make_spec(n)
 
     print(f"granwave {granwave.__version__}, numba {numba.__version__}, "
           f"python {platform.python_version()}, {os.cpu_count()} CPUs, "
           f"load average {os.getloadavg()[0]:.2f}")
     print(f"problem: 20-bead 440C chain on a 440C wall, 1.5 ms, accuracy 1e-4; {n} points, "
-          f"gamma_w 0..{2 * GAMMA_W:g} kg/s; best of {rep}")
+          f"gamma_w 0..{2 * GAMMA_W:g} kg/s; {rep} interleaved rounds")
     t0 = time.perf_counter()
     warm_up()
     print(f"kernel load (numba cache) {time.perf_counter() - t0:.2f} s")
@@ -112,32 +117,44 @@ def main() -> None:
         # a short untimed sweep first: imports, zarr, thread pool
         timed_sweep(make_spec(8), tmp, "warm.zarr", workers=2)
         timed_sweep(make_spec(8, "verlet"), tmp, "warmv.zarr", workers=2)
-        w1 = timed_sweep(spec, tmp, "l1.zarr", rep, workers=1)
-        rows.append(("local, 1 worker", w1))
-        w2 = timed_sweep(spec, tmp, "l2.zarr", rep, workers=2)
-        rows.append(("local, 2 workers", w2))
-        wd = None
-        if not args.no_dask:
-            from distributed import Client, LocalCluster
+        # the main columns run round-robin, one sweep of each per round, so that a drift of this
+        # shared machine hits all of them alike; ratios are taken within a round
+        cols = {"local, 1 worker": (spec, {"workers": 1}),
+                "local, 2 workers": (spec, {"workers": 2})}
+        with contextlib.ExitStack() as stack:
+            start = None
+            if not args.no_dask:
+                from distributed import Client, LocalCluster
 
-            t0 = time.perf_counter()
-            with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                              dashboard_address=None, silence_logs=40) as cluster, \
-                    Client(cluster) as client:
+                t0 = time.perf_counter()
+                cluster = stack.enter_context(LocalCluster(
+                    n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                    silence_logs=40))
+                client = stack.enter_context(Client(cluster))
                 client.wait_for_workers(2)
                 client.run(warm_up)
                 start = time.perf_counter() - t0
                 timed_sweep(make_spec(8), tmp, "dwarm.zarr", executor=client)
-                wd = timed_sweep(spec, tmp, "d2.zarr", rep, executor=client)
-            rows.append(("dask LocalCluster, 2 workers", wd))
-        wv = timed_sweep(make_spec(n, "verlet"), tmp, "v2.zarr", rep, workers=2)
-        rows.append(("local, 2 workers, method verlet", wv))
-        wsv = timed_sweep(make_spec(n, axis="striker.velocity"), tmp, "sv.zarr", rep, workers=2)
-        rows.append(("local, 2 workers, striker velocity 0.2..0.8 m/s", wsv))
+                cols["dask LocalCluster, 2 workers"] = (spec, {"executor": client})
+            cols["local, 2 workers, method verlet"] = (make_spec(n, "verlet"), {"workers": 2})
+            cols["local, 2 workers, striker velocity 0.2..0.8 m/s"] = (
+                make_spec(n, axis="striker.velocity"), {"workers": 2})
+            times: dict[str, list[float]] = {k: [] for k in cols}
+            for _ in range(rep):
+                for k, (sp, kw) in cols.items():
+                    times[k].append(timed_sweep(sp, tmp, "col.zarr", 1, **kw))
+        med = {k: statistics.median(v) for k, v in times.items()}
+        for k in cols:
+            rows.append((k, med[k], min(times[k])))
+        w2 = med["local, 2 workers"]
+        wd = med.get("dask LocalCluster, 2 workers")
+        wv = med["local, 2 workers, method verlet"]
+        speedups = [a / b for a, b in zip(times["local, 1 worker"], times["local, 2 workers"],
+                                          strict=True)]
         if not args.quick:  # the per-sweep fixed cost (store creation, opening) amortised
             big = 10 * n
             wb = timed_sweep(make_spec(big), tmp, "big.zarr", 1, workers=2) * n / big
-            rows.append((f"local, 2 workers, {big} points (scaled to {n})", wb))
+            rows.append((f"local, 2 workers, {big} points (scaled to {n})", wb, wb))
         # the naive loop over simulate()
         m = min(n, 50 if args.quick else 200)
         t0 = time.perf_counter()
@@ -146,7 +163,7 @@ def main() -> None:
             summary(granwave.simulate(run.chain, run.medium, striker=run.striker,
                                       record="sensors", **run.kwargs))
         wl = (time.perf_counter() - t0) * n / m
-        rows.append((f"python loop over simulate() ({m} run, scaled)", wl))
+        rows.append((f"python loop over simulate() ({m} run, scaled)", wl, wl))
         try:
             from granwave.solver.reference import simulate_reference
         except ImportError:
@@ -167,25 +184,31 @@ def main() -> None:
                     wall_contact_time(ds)
             ws = (time.perf_counter() - t0) * n / n_sp
             rows.append((f"scipy solve_ivp DOP853 rtol {args.scipy_rtol:g} loop "
-                         f"({n_sp} run, scaled)", ws))
+                         f"({n_sp} run, scaled)", ws, ws))
 
     print()
-    print(f"{'executor':58s} {'wall [s]':>9s} {'sims/s':>9s} {'ms/sim':>8s}")
-    for name, w in rows:
-        print(f"{name:58s} {w:9.2f} {n / w:9.1f} {1e3 * w / n:8.3f}")
+    print(f"{'executor':58s} {'wall [s]':>9s} {'sims/s':>9s} {'ms/sim':>8s} {'best sims/s':>12s}")
+    for name, w, wbest in rows:
+        print(f"{name:58s} {w:9.2f} {n / w:9.1f} {1e3 * w / n:8.3f} {n / wbest:12.1f}")
+    print(f"(main columns: median of {rep} interleaved rounds; 'best' = fastest round)")
     print()
-    print(f"efficiency of 2 local workers over 1: {w1 / (2 * w2):.0%} "
-          f"(speed-up {w1 / w2:.2f}x)")
+    sp = statistics.median(speedups)
+    print(f"efficiency of 2 local workers over 1: {sp / 2:.0%} (speed-up {sp:.2f}x, median of "
+          f"the rounds' ratios: {', '.join(f'{x:.2f}' for x in speedups)})")
     if wd is not None:
+        over = [(d - b) / n for d, b in zip(times["dask LocalCluster, 2 workers"],
+                                             times["local, 2 workers"], strict=True)]
         print(f"dask overhead per point against local (2 workers each): "
-              f"{1e3 * (wd - w2) / n:+.3f} ms ({wd / w2 - 1:+.0%}); cluster start {start:.1f} s "
-              "(not in the sweep time)")
-    best = min(w for _, w in rows[:3])
+              f"{1e3 * statistics.median(over):+.3f} ms ({wd / w2 - 1:+.0%}); cluster start "
+              f"{start:.1f} s (not in the sweep time)")
+    best = min(w for _, w, _ in rows[:3])
+    fastest = min(wb for _, _, wb in rows[:3])
     print(f"rk4 vs verlet (2 local workers): {wv / w2:.1f}x")
     print(f"best sweep vs python loop over simulate(): {wl / best:.1f}x")
     if simulate_reference is not None:
         print(f"best sweep vs scipy loop: {ws / best:.0f}x")
-    print(f"target of the issue: 5000 sims/s on 2 cores; best here {n / best:.0f} sims/s")
+    print(f"target of the issue: 5000 sims/s on 2 cores; best here {n / best:.0f} sims/s (median), "
+          f"{n / fastest:.0f} sims/s (fastest round)")
 
 
 if __name__ == "__main__":
