@@ -207,6 +207,28 @@ def test_local_sweep_matches_single_runs(tmp_path):
     assert open_sweep(tmp_path / "r.zarr").psw_tof_s.data.chunksize == (1, 3)
 
 
+def test_local_executors_give_identical_stores(tmp_path, monkeypatch):
+    """Forked worker processes (the default on Linux), one in-process thread, and the thread
+    executor used where processes are not available, write the same store."""
+    from granwave.sweep import run as R
+
+    assert R.processes_available()
+    R._stop_process_pools()
+    _, procs = _sweep(tmp_path, "procs.zarr", batch_size=2, workers=2)
+    assert set(R._PROCESS_POOLS) == {2}
+    pids = {p.pid for p in R._PROCESS_POOLS[2]._processes.values()}
+    assert len(pids) == 2 and os.getpid() not in pids
+    _, again = _sweep(tmp_path, "again.zarr", batch_size=5, workers=2)  # the kept workers
+    assert {p.pid for p in R._PROCESS_POOLS[2]._processes.values()} == pids
+    _, one = _sweep(tmp_path, "one.zarr", batch_size=2, workers=1)
+    monkeypatch.setattr(R, "processes_available", lambda: False)
+    _, threads = _sweep(tmp_path, "threads.zarr", batch_size=2, workers=2)
+    for other in (again, one, threads):
+        xr.testing.assert_identical(procs, other)
+    R._stop_process_pools()
+    assert not R._PROCESS_POOLS
+
+
 def test_failed_points_are_recorded_and_the_sweep_goes_on(tmp_path):
     spec = {"base": {"t_end": T}, "outputs": ["psw_tof_s"],
             "axes": {"dt": [1e-7, 2e-5, 1.5e-7]}}
@@ -342,6 +364,59 @@ def _interrupt_when(proc, store, n, sig):
         time.sleep(0.02)
     proc.send_signal(sig)
     return proc.wait(30)
+
+
+def _children(pid: int) -> set[int]:
+    out = set()
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                if int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == pid:
+                    out.add(int(d.name))
+            except (OSError, IndexError, ValueError):
+                pass
+    return out
+
+
+def _gone(pids, timeout=15.0) -> bool:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        alive = {p for p in pids if Path(f"/proc/{p}").exists()
+                 and (Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z")}
+        if not alive:
+            return True
+        time.sleep(0.1)
+    return False
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="forked workers: Linux")
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL])
+def test_interrupted_sweep_stops_its_worker_processes(tmp_path, sig):
+    """Ctrl-C or a kill of a sweep on two worker processes leaves no worker running; the rerun
+    finishes the store."""
+    f = tmp_path / "s.toml"
+    f.write_text(SWEEP_TOML)
+    store = tmp_path / "r.zarr"
+    args = ["sweep", str(f), "--out", str(store), "--workers", "2", "--batch-size", "1",
+            "--no-progress"]
+    p = _cli(args)
+    t0 = time.monotonic()
+    while _done(store) < 2:
+        assert p.poll() is None, p.communicate()
+        assert time.monotonic() - t0 < 60
+        time.sleep(0.02)
+    workers = _children(p.pid)
+    assert len(workers) >= 2  # the workers (and a resource tracker, maybe)
+    p.send_signal(sig)
+    rc = p.wait(30)
+    assert rc == (130 if sig == signal.SIGINT else -signal.SIGKILL), p.communicate()
+    assert _gone(workers), f"workers still running after {sig!r}: {workers}"
+    n = _done(store)
+    assert 2 <= n < 16
+    p = _cli(args)
+    out, err = p.communicate(timeout=120)
+    assert p.returncode == 0, err
+    assert int(open_sweep(store).done.sum()) == 16
 
 
 def test_interrupt_and_resume_gives_the_uninterrupted_result(tmp_path):

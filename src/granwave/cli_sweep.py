@@ -36,7 +36,7 @@ def sweep(
     scheduler: Annotated[str | None, typer.Option(
         help="run on an existing Dask cluster, e.g. tcp://HOST:8786")] = None,
     workers: Annotated[int | None, typer.Option(
-        help="local threads or LocalCluster workers (default: all cores)")] = None,
+        help="local worker processes or LocalCluster workers (default: all cores)")] = None,
     batch_size: Annotated[int | None, typer.Option(
         help="points per batch / store chunk (default: ~4 per worker, 256..2048)")] = None,
     overwrite: Annotated[bool, typer.Option("--overwrite", help="delete an existing store")] = False,

@@ -2,9 +2,11 @@
 
 Executors (same results, bit for bit):
 
-* ``"local"`` (default): threads in this process: the GIL-free compiled kernel on one thread per
-  core (:mod:`granwave.solver.batch`), fed in chunks by two threads that prepare the batches; this
-  thread writes each finished batch into the store.
+* ``"local"`` (default): one worker process per core, each preparing and integrating whole
+  batches on its one thread; this process writes each finished batch into the store. The workers
+  are forked (started in a few milliseconds, sharing the loaded kernel) when this process runs
+  no other thread, else started by a fork server, and kept for the next sweep. With one worker
+  (``workers=1``) everything runs in this process: one thread prepares and integrates.
 * ``"dask"``: an embedded ``dask.distributed.LocalCluster`` (one single-threaded worker process
   per core).
 * ``"tcp://HOST:PORT"`` (or a ``distributed.Client``): an existing Dask cluster, e.g. started by
@@ -17,13 +19,20 @@ is recorded (``failed``, ``error``) and the sweep goes on.
 
 from __future__ import annotations
 
+import atexit
+import ctypes
 import functools
 import math
+import multiprocessing
+import os
 import shutil
+import signal
 import sys
 import time
+import warnings
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
@@ -109,31 +118,126 @@ def _dask_task(spec_json: str, points) -> dict:
     return compute_points(spec_json, points, threads=1)
 
 
-class _LocalPool:
-    """Batches prepared by two Python threads, integrated on ``workers`` kernel threads.
+def _as_completed(futures):
+    pending = set(futures)
+    while pending:
+        done, pending = wait(pending, return_when=FIRST_COMPLETED)
+        yield from done
 
-    Each batch's points are prepared (GIL-bound Python) and handed in chunks to the process's
-    kernel threads (:func:`granwave.solver.batch.run_batch`), so the cores integrate while the
-    next points are prepared; two batches in flight keep them busy across batch ends.
-    """
+
+class _InProcess:
+    """One worker: batches prepared and integrated one after another on one thread of this
+    process (no start-up cost; what a sweep of a few points or ``--workers 1`` wants)."""
+
+    def __init__(self):
+        self.pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="granwave-sweep")
+
+    def submit(self, spec_json, points, key):
+        return self.pool.submit(compute_points, spec_json, points, 1)
+
+    as_completed = staticmethod(_as_completed)
+
+    def close(self, cancel: bool = False):
+        self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+
+
+class _ThreadPool:
+    """Where workers cannot be forked: batches prepared by two Python threads and integrated on
+    ``workers`` GIL-free kernel threads (:func:`granwave.solver.batch.run_batch`)."""
 
     def __init__(self, workers: int):
         self.workers = workers
-        # (one worker: one thread that prepares and integrates, i.e. one core)
-        self.pool = ThreadPoolExecutor(max_workers=2 if workers > 1 else 1,
-                                       thread_name_prefix="granwave-sweep")
+        self.pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="granwave-sweep")
 
     def submit(self, spec_json, points, key):
         return self.pool.submit(compute_points, spec_json, points, self.workers)
 
-    def as_completed(self, futures):
-        pending = set(futures)
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            yield from done
+    as_completed = staticmethod(_as_completed)
+    close = _InProcess.close
+
+
+_PR_SET_PDEATHSIG = 1  # <sys/prctl.h>
+#: worker pools kept for the next sweep of this process, by number of workers
+_PROCESS_POOLS: dict[int, ProcessPoolExecutor] = {}
+
+
+def _worker_start(parent: int) -> None:
+    """In a worker process: Ctrl-C is for the sweep's process (which stops the workers), and the
+    worker ends with it even when it is killed (Linux's parent-death signal)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # (not a handler the parent may have set)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+    if os.getppid() != parent:  # (the parent died before the signal was armed)
+        os._exit(0)
+
+
+def processes_available() -> bool:
+    """Whether local workers are processes: forked ones (Linux), which share the loaded kernel and
+    need no ``if __name__ == "__main__"`` guard; elsewhere local workers are threads."""
+    return (sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+            and not multiprocessing.current_process().daemon)  # (daemons may have no children)
+
+
+def _process_pool(workers: int) -> ProcessPoolExecutor:
+    """The kept pool of ``workers`` forked worker processes (started now if there is none)."""
+    pool = _PROCESS_POOLS.get(workers)
+    if pool is None or getattr(pool, "_broken", False):
+        from granwave.solver.batch import warm_up
+
+        warm_up()  # the kernel is loaded before the fork: the workers have it
+        with warnings.catch_warnings():  # (3.12+ warns of fork next to threads: see _LocalPool)
+            warnings.simplefilter("ignore", DeprecationWarning)
+            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                       initializer=_worker_start, initargs=(os.getpid(),))
+            pool.submit(int).result()  # fork all the workers now
+        _PROCESS_POOLS[workers] = pool
+    return pool
+
+
+def _stop_process_pools() -> None:
+    """Stop the kept worker processes now (they are also stopped when this process exits)."""
+    while _PROCESS_POOLS:
+        _, pool = _PROCESS_POOLS.popitem()
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _forget_process_pools_in_child() -> None:
+    _PROCESS_POOLS.clear()  # (a forked child does not own its parent's workers)
+
+
+atexit.register(_stop_process_pools)
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_process_pools_in_child)
+
+
+class _LocalPool:
+    """Batches on ``workers`` worker processes, each batch prepared and integrated by one of them.
+
+    Processes, not threads: the preparation of a run is Python (it holds the GIL), and threads
+    that prepare next to threads that integrate were measured to use a core for 0.75-0.85 ms per
+    point where a process uses 0.53 ms (``benchmarks/bench_sweep.py``).
+
+    The workers are forked, started before the sweep opens its store. This process may run other
+    threads by then (Zarr's event loop, a progress bar, a notebook's): a forked worker has only
+    the forking thread and touches none of their state (it computes batches and sends arrays back).
+    """
+
+    def __init__(self, workers: int):
+        self.pool = _process_pool(workers)
+
+    def submit(self, spec_json, points, key):
+        return self.pool.submit(compute_points, spec_json, points, 1)
+
+    as_completed = staticmethod(_as_completed)
 
     def close(self, cancel: bool = False):
-        self.pool.shutdown(wait=not cancel, cancel_futures=cancel)
+        if cancel:  # (interrupted: the workers' batches are lost anyway, stop them now)
+            _stop_process_pools()
 
 
 class _DaskPool:
@@ -161,7 +265,10 @@ def _executor(executor, workers):
     if hasattr(executor, "submit") and hasattr(executor, "scheduler"):  # a distributed.Client
         return _DaskPool(executor)
     if executor in (None, "local"):
-        return _LocalPool(workers or default_threads())
+        n = workers or default_threads()
+        if n == 1:
+            return _InProcess()
+        return _LocalPool(n) if processes_available() else _ThreadPool(n)
     if executor == "dask":
         from distributed import Client, LocalCluster
 
@@ -201,13 +308,16 @@ def run_sweep(
     out : path of the Zarr store. If it exists and holds the same sweep, only the missing points
         are computed; if it holds another sweep, ValueError (unless ``overwrite``).
     executor : "local", "dask", "tcp://HOST:PORT" or a ``distributed.Client``
-    workers : local threads or LocalCluster workers (default: all cores)
+    workers : local worker processes or LocalCluster workers (default: all cores)
     batch_size : points per batch (= per store chunk); fixed when the store is created
     retry_failed : also recompute the points recorded as failed
     on_batch : called as ``on_batch(points_done, points_total)`` after each written batch
     """
     spec = load_spec(spec)
     out = Path(out)
+    n_local = workers or default_threads()
+    if executor in (None, "local") and n_local > 1 and processes_available():
+        _process_pool(n_local)  # forked before the store starts its threads
     if overwrite and out.exists():
         shutil.rmtree(out)
     if out.exists():
@@ -250,7 +360,7 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
     if executor in (None, "local"):
         from granwave.solver.batch import warm_up
 
-        warm_up()  # compile / load the kernel once, before the threads start
+        warm_up()  # compile / load the kernel once, before the workers start
     pool = _executor(executor, workers)
     spec_json = spec.to_json()
     bar = tqdm(total=total, initial=n_done, unit="sim", disable=not progress, smoothing=0.1,
@@ -264,7 +374,12 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
             futures[pool.submit(spec_json, pts.tolist(), key)] = (region, fresh)
         for fut in pool.as_completed(list(futures)):
             region, fresh = futures.pop(fut)
-            res = fut.result()
+            try:
+                res = fut.result()
+            except BrokenProcessPool as e:
+                raise RuntimeError(
+                    f"a local worker process died ({e}); the finished batches are in the store: "
+                    "run the same sweep again to compute the rest") from None
             writer.write(region, res, fresh=fresh)
             n = int(np.prod([r.stop - r.start for r in region]))
             n_done += n
