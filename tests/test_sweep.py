@@ -229,6 +229,35 @@ def test_local_executors_give_identical_stores(tmp_path, monkeypatch):
     assert not R._PROCESS_POOLS
 
 
+@pytest.mark.parametrize("d", [
+    {"axes": {"striker.velocity": [0.3, 0.5], "medium.material": ["steel_440c", "ptfe"]},
+     "outputs": ["psw_tof_s", "sensor_force"]},
+    {"combine": "zip", "axes": {"striker.velocity": [0.3, 0.5], "chain.beads": [8, 9]},
+     "outputs": ["psw_tof_s", "ssw_ratio"]}])
+def test_new_store_has_the_layout_xarray_writes(tmp_path, d):
+    """The store is created with Zarr directly; xarray writing the same Dataset writes the same
+    metadata (dimension names, fill values, dtypes, chunks, coordinates) and reads it back alike."""
+    import json
+
+    from granwave.solver.batch import prepare
+    from granwave.sweep import store as S
+
+    spec = SweepSpec.from_dict({"base": {"t_end": 2e-4}, **d})
+    t = prepare(spec.run(0)).t_out if spec.histories else None
+    S.create(tmp_path / "a.zarr", spec, S.chunk_shape(spec.shape, 2), t, 3)
+    ds = open_sweep(tmp_path / "a.zarr").load()
+    assert np.isnan(ds.psw_tof_s).all() and not ds.done.any() and (ds.error == "").all()
+    assert set(ds.data_vars) == {*spec.outputs, *spec.histories, "failed", "error", "warning",
+                                 "done"}
+    assert {a.name for a in spec.axes} <= set(ds.coords)
+    ds.to_zarr(tmp_path / "b.zarr", consolidated=False)
+    xr.testing.assert_identical(open_sweep(tmp_path / "b.zarr").load(), ds)
+    for name in ds.variables:
+        a, b = (json.loads((tmp_path / f"{s}.zarr" / name / "zarr.json").read_text())
+                for s in "ab")
+        assert a == b, name
+
+
 def test_failed_points_are_recorded_and_the_sweep_goes_on(tmp_path):
     spec = {"base": {"t_end": T}, "outputs": ["psw_tof_s"],
             "axes": {"dt": [1e-7, 2e-5, 1.5e-7]}}

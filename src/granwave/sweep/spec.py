@@ -18,6 +18,7 @@ option name of :data:`granwave.config.DEFAULTS`. Errors are ``ValueError`` namin
 from __future__ import annotations
 
 import difflib
+import functools
 import hashlib
 import json
 import math
@@ -288,7 +289,11 @@ def apply_point(base: dict, assignment: dict[str, object]) -> Run:
 
 @dataclass(frozen=True)
 class SweepSpec:
-    """A validated sweep: base options, axes, combination, outputs (see the module docstring)."""
+    """A validated sweep: base options, axes, combination, outputs (see the module docstring).
+
+    Immutable (its canonical JSON and config hash are computed once): change a sweep with
+    :func:`dataclasses.replace` or build a new one, do not edit ``base`` in place.
+    """
 
     base: dict
     axes: tuple[Axis, ...]
@@ -401,9 +406,13 @@ class SweepSpec:
         }
 
     def to_json(self) -> str:
+        return self._canonical_json
+
+    @functools.cached_property
+    def _canonical_json(self) -> str:  # (once: a 10,000-value axis takes ~7 ms to encode)
         return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
 
-    @property
+    @functools.cached_property
     def config_hash(self) -> str:
         """SHA-256 of the canonical form (batch size and title excluded: they change no result)."""
         return hashlib.sha256(self.to_json().encode()).hexdigest()

@@ -11,6 +11,7 @@ sweep description and its SHA-256 are in the attributes; a different sweep is re
 
 from __future__ import annotations
 
+import base64
 import itertools
 import json
 import math
@@ -95,39 +96,22 @@ def _coords(spec: SweepSpec) -> dict:
     return coords
 
 
+#: the xarray attribute of a float variable's fill value (NaN, base64 of its 8 little-endian
+#: bytes), as xarray writes it: so that xarray masks it the same way
+_NAN_FILL = base64.standard_b64encode(np.array(np.nan, "<f8").tobytes()).decode()
+
+
 def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray | None,
            sensor: int) -> None:
-    """Write the empty store: coordinates, metadata and fill values only (no data chunks)."""
-    import dask.array as da
+    """Write the empty store: coordinates, metadata and fill values only (no data chunks).
+
+    Written with Zarr directly, in the layout ``xarray.Dataset.to_zarr`` writes (dimension names,
+    ``_FillValue``), which :func:`open_sweep` reads; through xarray and Dask it took ~90 ms.
+    """
+    import zarr
 
     dims, shape = spec.dims, spec.shape
-    data = {}
-    enc = {}
-    for name in spec.outputs:
-        units, long_name = OUTPUT_META[name]
-        data[name] = xr.Variable(dims, da.full(shape, np.nan, chunks=chunks),
-                                 attrs={"units": units, "long_name": long_name})
-    for name in spec.histories:
-        units, long_name = OUTPUT_META[name]
-        data[name] = xr.Variable((*dims, "time"),
-                                 da.full((*shape, t.size), np.nan, chunks=(*chunks, t.size)),
-                                 attrs={"units": units, "long_name": long_name})
-    data["failed"] = xr.Variable(dims, np.zeros(shape, bool),
-                                 attrs={"long_name": "the point's run failed (see error)"})
-    data["error"] = xr.Variable(dims, np.full(shape, "", dtype=object),
-                                attrs={"long_name": "why the point failed (empty if it did not)"})
-    data["warning"] = xr.Variable(dims, np.full(shape, "", dtype=object),
-                                  attrs={"long_name": "warnings of the point's run"})
-    data["done"] = xr.Variable(dims, np.zeros(shape, bool),
-                               attrs={"long_name": "the point has been computed"})
-    for name in ("failed", "error", "warning", "done"):
-        enc[name] = {"chunks": chunks}
-    coords = _coords(spec)
-    if spec.histories:
-        coords["time"] = xr.Variable(("time",), t, attrs={"units": "s",
-                                                          "long_name": "time since the impact"})
-    ds = xr.Dataset(data, coords=coords)
-    ds.attrs = {
+    attrs = {
         "title": spec.title or "granwave parameter sweep",
         "granwave_version": __version__,
         "citation": CITATION,
@@ -137,9 +121,46 @@ def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray |
         ATTR_SPEC: spec.to_json(),
         ATTR_HASH: spec.config_hash,
     }
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        ds.to_zarr(path, mode="w-", compute=False, encoding=enc, consolidated=False)
+    group = zarr.open_group(str(path), mode="w-", zarr_format=3, attributes=attrs)
+    coords = _coords(spec)
+    # (zip: the axes are coordinates along "point", which xarray names in each variable)
+    others = " ".join(sorted(n for n, v in coords.items() if v.dims != (n,)))
+
+    def array(name, var_dims, var_shape, var_chunks, dtype, fill, var_attrs, data=None):
+        var_attrs = dict(var_attrs)
+        if data is None and others:
+            var_attrs["coordinates"] = others
+        if np.dtype(dtype).kind == "f":
+            var_attrs["_FillValue"] = _NAN_FILL
+        with warnings.catch_warnings():  # (Zarr: fixed-width unicode has no v3 spec yet)
+            warnings.simplefilter("ignore")
+            arr = group.create_array(name, shape=var_shape, dtype=dtype, chunks=var_chunks,
+                                     fill_value=fill, attributes=var_attrs,
+                                     dimension_names=var_dims)
+        if data is not None:
+            arr[...] = data
+
+    for name in spec.outputs:
+        units, long_name = OUTPUT_META[name]
+        array(name, dims, shape, chunks, "float64", np.nan,
+              {"units": units, "long_name": long_name})
+    for name in spec.histories:
+        units, long_name = OUTPUT_META[name]
+        array(name, (*dims, "time"), (*shape, t.size), (*chunks, t.size), "float64", np.nan,
+              {"units": units, "long_name": long_name})
+    array("failed", dims, shape, chunks, "bool", False,
+          {"long_name": "the point's run failed (see error)"})
+    array("error", dims, shape, chunks, str, "",
+          {"long_name": "why the point failed (empty if it did not)"})
+    array("warning", dims, shape, chunks, str, "", {"long_name": "warnings of the point's run"})
+    array("done", dims, shape, chunks, "bool", False, {"long_name": "the point has been computed"})
+    for name, var in coords.items():
+        vals = np.asarray(var.values)  # (str values: fixed-width unicode, as xarray writes them)
+        fill = {"U": "", "f": np.nan}.get(vals.dtype.kind, 0)
+        array(name, var.dims, vals.shape, vals.shape, vals.dtype, fill, var.attrs, data=vals)
+    if spec.histories:
+        array("time", ("time",), t.shape, t.shape, "float64", np.nan,
+              {"units": "s", "long_name": "time since the impact"}, data=t)
 
 
 def _diff(old: dict, new: dict, prefix: str = "") -> list[str]:
