@@ -18,6 +18,8 @@ each reports its median (and its fastest round), and the ratios (2 workers over 
 local) are medians of the ratios within a round:
   local 1 / local 2 : ``run_sweep(executor="local", workers=1|2)``, store writes included, kernel
                       loaded beforehand (compile excluded; it is cached on disk once per machine).
+                      One worker runs in this process; two are forked worker processes, started
+                      once per process by the first sweep (that start is shown apart).
   dask 2            : ``run_sweep(executor=client)`` on a ``LocalCluster(n_workers=2,
                       threads_per_worker=1)``, workers warmed up first; cluster start shown apart.
   verlet            : the same sweep with ``method = "verlet"`` (second order), 2 local workers.
@@ -114,8 +116,11 @@ def main() -> None:
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        # a short untimed sweep first: imports, zarr, thread pool
+        # a short untimed sweep first: imports, zarr, the worker processes (kept for the others)
+        t0 = time.perf_counter()
         timed_sweep(make_spec(8), tmp, "warm.zarr", workers=2)
+        print(f"first sweep of this process (forks the 2 local workers): "
+              f"{time.perf_counter() - t0:.2f} s, not in the sweep times")
         timed_sweep(make_spec(8, "verlet"), tmp, "warmv.zarr", workers=2)
         # the main columns run round-robin, one sweep of each per round, so that a drift of this
         # shared machine hits all of them alike; ratios are taken within a round

@@ -218,6 +218,7 @@ def test_local_executors_give_identical_stores(tmp_path, monkeypatch):
     assert set(R._PROCESS_POOLS) == {2}
     pids = {p.pid for p in R._PROCESS_POOLS[2]._processes.values()}
     assert len(pids) == 2 and os.getpid() not in pids
+    monkeypatch.setattr(R, "PIECE_POINTS", 2)  # batches of 5 points in pieces of 2, 2, 1
     _, again = _sweep(tmp_path, "again.zarr", batch_size=5, workers=2)  # the kept workers
     assert {p.pid for p in R._PROCESS_POOLS[2]._processes.values()} == pids
     _, one = _sweep(tmp_path, "one.zarr", batch_size=2, workers=1)

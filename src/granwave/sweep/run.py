@@ -1,4 +1,4 @@
-"""Running a sweep: batches of points on local threads or on a Dask cluster, written as they finish.
+"""Running a sweep: batches of points on local worker processes or a Dask cluster, written as they finish.
 
 Executors (same results, bit for bit):
 
@@ -28,10 +28,11 @@ import os
 import shutil
 import signal
 import sys
+import threading
 import time
 import warnings
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
@@ -156,7 +157,16 @@ class _ThreadPool:
     close = _InProcess.close
 
 
+#: points per task of the local worker processes (a store batch is split into such pieces)
+PIECE_POINTS = 64
 _PR_SET_PDEATHSIG = 1  # <sys/prctl.h>
+
+
+def _merge(parts: list[dict]) -> dict:
+    """One :func:`compute_points` result from those of consecutive pieces of its points."""
+    return {k: (sum((p[k] for p in parts), []) if isinstance(v, list)
+                else np.concatenate([p[k] for p in parts]))
+            for k, v in parts[0].items()}
 #: worker pools kept for the next sweep of this process, by number of workers
 _PROCESS_POOLS: dict[int, ProcessPoolExecutor] = {}
 
@@ -231,7 +241,29 @@ class _LocalPool:
         self.pool = _process_pool(workers)
 
     def submit(self, spec_json, points, key):
-        return self.pool.submit(compute_points, spec_json, points, 1)
+        """The batch's result, computed in pieces of at most PIECE_POINTS points (so that no
+        worker idles for long at the end of the sweep), merged when the last piece is done."""
+        futs = [self.pool.submit(compute_points, spec_json, points[i:i + PIECE_POINTS], 1)
+                for i in range(0, len(points), PIECE_POINTS)]
+        if len(futs) == 1:
+            return futs[0]
+        whole: Future = Future()
+        left = [len(futs)]
+        lock = threading.Lock()
+
+        def piece_done(_):
+            with lock:
+                left[0] -= 1
+                if left[0]:
+                    return
+            try:
+                whole.set_result(_merge([f.result() for f in futs]))
+            except BaseException as e:  # (a worker died: the batch fails as a whole)
+                whole.set_exception(e)
+
+        for f in futs:
+            f.add_done_callback(piece_done)
+        return whole
 
     as_completed = staticmethod(_as_completed)
 
