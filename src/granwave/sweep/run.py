@@ -228,9 +228,8 @@ if hasattr(os, "register_at_fork"):
 class _LocalPool:
     """Batches on ``workers`` worker processes, each batch prepared and integrated by one of them.
 
-    Processes, not threads: the preparation of a run is Python (it holds the GIL), and threads
-    that prepare next to threads that integrate were measured to use a core for 0.75-0.85 ms per
-    point where a process uses 0.53 ms (``benchmarks/bench_sweep.py``).
+    Processes, not threads: the preparation of a run is Python (it holds the GIL); on two cores
+    the thread executor was 1.19x slower (median of five interleaved 2,000-point sweeps).
 
     The workers are forked, started before the sweep opens its store. This process may run other
     threads by then (Zarr's event loop, a progress bar, a notebook's): a forked worker has only
