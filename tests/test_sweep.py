@@ -235,6 +235,7 @@ def test_local_executors_give_identical_stores(tmp_path, monkeypatch):
      "outputs": ["psw_tof_s", "sensor_force"]},
     {"combine": "zip", "axes": {"striker.velocity": [0.3, 0.5], "chain.beads": [8, 9]},
      "outputs": ["psw_tof_s", "ssw_ratio"]}])
+@pytest.mark.filterwarnings("ignore:The data type .* does not have a Zarr V3 specification")
 def test_new_store_has_the_layout_xarray_writes(tmp_path, d):
     """The store is created with Zarr directly; xarray writing the same Dataset writes the same
     metadata (dimension names, fill values, dtypes, chunks, coordinates) and reads it back alike."""
