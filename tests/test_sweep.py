@@ -260,6 +260,93 @@ def test_new_store_has_the_layout_xarray_writes(tmp_path, d):
         assert a == b, name
 
 
+def _small(n=12):
+    return {"base": {"t_end": 2e-4}, "outputs": ["psw_tof_s", "sensor_force"],
+            "axes": {"striker.velocity": {"linspace": [0.2, 0.6, n]}}}
+
+
+def _pids(R):
+    return {p.pid for pool in R._PROCESS_POOLS.values() for p in pool._processes.values()}
+
+
+def test_stopped_sweep_cancels_only_its_pieces_and_the_workers_stay(tmp_path, monkeypatch, caplog):
+    """A sweep stopped mid-way (here: on_batch raises) cancels its own pieces, logs no callback
+    errors, and leaves the kept workers to a sweep of another thread, which completes."""
+    import threading
+
+    from granwave.sweep import run as R
+
+    monkeypatch.setattr(R, "PIECE_POINTS", 2)
+    want = run_sweep(_small(), tmp_path / "want.zarr", progress=False, workers=1).load()
+    many = run_sweep(_small(200), tmp_path / "many.zarr", progress=False, workers=1).load()
+    run_sweep(_small(4), tmp_path / "first.zarr", progress=False, workers=2)
+    pids = _pids(R)
+
+    def stop(done, total):
+        raise KeyboardInterrupt
+
+    other = {}
+
+    def in_thread():
+        other["ds"] = run_sweep(_small(), tmp_path / "other.zarr", progress=False, workers=2,
+                                batch_size=6).load()
+
+    th = threading.Thread(target=in_thread)
+    th.start()
+    with pytest.raises(KeyboardInterrupt):  # (pieces of later batches are still queued)
+        run_sweep(_small(200), tmp_path / "stopped.zarr", progress=False, workers=2,
+                  batch_size=50, on_batch=stop)
+    th.join(60)
+    assert "exception calling callback" not in caplog.text
+    xr.testing.assert_identical(other["ds"], want)
+    assert _pids(R) == pids  # the same workers, not a new pool
+    assert 50 <= int(open_sweep(tmp_path / "stopped.zarr").done.sum()) < 200
+    got = run_sweep(_small(200), tmp_path / "stopped.zarr", progress=False, workers=2,
+                    batch_size=50).load()
+    xr.testing.assert_identical(got, many)
+
+
+def test_workers_forked_by_a_thread_outlive_it(tmp_path):
+    """Workers are forked by a thread that lives as long as the process: their parent-death
+    signal does not fire when the thread that ran the first sweep ends."""
+    import threading
+
+    from granwave.sweep import run as R
+
+    R._stop_process_pools()
+    th = threading.Thread(target=run_sweep, args=(_small(4), tmp_path / "a.zarr"),
+                          kwargs={"progress": False, "workers": 2})
+    th.start()
+    th.join(60)
+    pids = _pids(R)
+    assert len(pids) == 2
+    time.sleep(1.0)
+    assert all(Path(f"/proc/{p}").exists() for p in pids)
+    run_sweep(_small(4), tmp_path / "b.zarr", progress=False, workers=2)
+    assert _pids(R) == pids
+    run_sweep(_small(6), tmp_path / "c.zarr", progress=False, workers=3)  # another size
+    assert len(R._PROCESS_POOLS) == 1 and len(_pids(R)) == 3
+    assert _gone(pids)
+    R._stop_process_pools()
+
+
+def test_store_whose_creation_was_interrupted_is_refused_then_overwritten(tmp_path, monkeypatch):
+    import zarr
+
+    def interrupted(self, *a, **k):
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as m:
+        m.setattr(zarr.core.attributes.Attributes, "update", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep(_small(4), tmp_path / "s.zarr", progress=False, workers=1)
+    assert (tmp_path / "s.zarr").exists()
+    with pytest.raises(ValueError, match="creation was interrupted.*--overwrite"):
+        run_sweep(_small(4), tmp_path / "s.zarr", progress=False, workers=1)
+    ds = run_sweep(_small(4), tmp_path / "s.zarr", progress=False, workers=1, overwrite=True)
+    assert bool(ds.done.all())
+
+
 def test_failed_points_are_recorded_and_the_sweep_goes_on(tmp_path):
     spec = {"base": {"t_end": T}, "outputs": ["psw_tof_s"],
             "axes": {"dt": [1e-7, 2e-5, 1.5e-7]}}

@@ -2,11 +2,11 @@
 
 Executors (same results, bit for bit):
 
-* ``"local"`` (default): one worker process per core, each preparing and integrating whole
-  batches on its one thread; this process writes each finished batch into the store. The workers
-  are forked (started in a few milliseconds, sharing the loaded kernel) when this process runs
-  no other thread, else started by a fork server, and kept for the next sweep. With one worker
-  (``workers=1``) everything runs in this process: one thread prepares and integrates.
+* ``"local"`` (default): one worker process per core, each preparing and integrating pieces of
+  the batches on its one thread; this process writes each finished batch into the store. The
+  workers are forked (Linux; they share the loaded kernel) by the first sweep that needs them and
+  kept for the next ones. With one worker (``workers=1``) everything runs in this process; where
+  fork is unavailable the workers are threads.
 * ``"dask"``: an embedded ``dask.distributed.LocalCluster`` (one single-threaded worker process
   per core).
 * ``"tcp://HOST:PORT"`` (or a ``distributed.Client``): an existing Dask cluster, e.g. started by
@@ -167,13 +167,17 @@ def _merge(parts: list[dict]) -> dict:
     return {k: (sum((p[k] for p in parts), []) if isinstance(v, list)
                 else np.concatenate([p[k] for p in parts]))
             for k, v in parts[0].items()}
-#: worker pools kept for the next sweep of this process, by number of workers
+#: the worker pool kept for the next sweep of this process (one: a new size replaces it)
 _PROCESS_POOLS: dict[int, ProcessPoolExecutor] = {}
+_POOL_LOCK = threading.Lock()
+#: the one thread that forks the workers: their parent-death signal follows the thread that
+#: forked them, so it must live as long as the process (not the thread that ran a sweep)
+_FORKER: list[ThreadPoolExecutor] = []
 
 
 def _worker_start(parent: int) -> None:
-    """In a worker process: Ctrl-C is for the sweep's process (which stops the workers), and the
-    worker ends with it even when it is killed (Linux's parent-death signal)."""
+    """In a worker process: Ctrl-C is for the sweep's process, and the worker ends with it even
+    when that process is killed (Linux's parent-death signal)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # (not a handler the parent may have set)
     try:
@@ -191,33 +195,48 @@ def processes_available() -> bool:
             and not multiprocessing.current_process().daemon)  # (daemons may have no children)
 
 
-def _process_pool(workers: int) -> ProcessPoolExecutor:
-    """The kept pool of ``workers`` forked worker processes (started now if there is none)."""
-    pool = _PROCESS_POOLS.get(workers)
-    if pool is None or getattr(pool, "_broken", False):
-        from granwave.solver.batch import warm_up
-
-        warm_up()  # the kernel is loaded before the fork: the workers have it
-        with warnings.catch_warnings():  # (3.12+ warns of fork next to threads: see _LocalPool)
-            warnings.simplefilter("ignore", DeprecationWarning)
-            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                       initializer=_worker_start, initargs=(os.getpid(),))
-            pool.submit(int).result()  # fork all the workers now
-        _PROCESS_POOLS[workers] = pool
+def _fork_pool(workers: int) -> ProcessPoolExecutor:
+    with warnings.catch_warnings():  # (3.12+ warns of fork next to threads: see _LocalPool)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=_worker_start, initargs=(os.getpid(),))
+        pool.submit(int).result()  # fork all the workers now, from this thread
     return pool
 
 
-def _stop_process_pools() -> None:
+def _process_pool(workers: int) -> ProcessPoolExecutor:
+    """The kept pool of ``workers`` forked worker processes (started now if there is none)."""
+    with _POOL_LOCK:
+        pool = _PROCESS_POOLS.get(workers)
+        if pool is not None and not getattr(pool, "_broken", False):
+            return pool
+        _stop_process_pools(locked=True)  # (a broken pool, or one of another size)
+        from granwave.solver.batch import warm_up
+
+        warm_up()  # the kernel is loaded before the fork: the workers have it
+        if not _FORKER:
+            _FORKER.append(ThreadPoolExecutor(1, thread_name_prefix="granwave-fork"))
+        pool = _PROCESS_POOLS[workers] = _FORKER[0].submit(_fork_pool, workers).result()
+        return pool
+
+
+def _stop_process_pools(locked: bool = False) -> None:
     """Stop the kept worker processes now (they are also stopped when this process exits)."""
+    if not locked:
+        with _POOL_LOCK:
+            return _stop_process_pools(locked=True)
     while _PROCESS_POOLS:
         _, pool = _PROCESS_POOLS.popitem()
-        for proc in list(getattr(pool, "_processes", {}).values()):
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
             proc.terminate()
         pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _forget_process_pools_in_child() -> None:
-    _PROCESS_POOLS.clear()  # (a forked child does not own its parent's workers)
+    global _POOL_LOCK
+    _PROCESS_POOLS.clear()  # (a forked child does not own its parent's workers, nor its threads)
+    _FORKER.clear()
+    _POOL_LOCK = threading.Lock()
 
 
 atexit.register(_stop_process_pools)
@@ -231,22 +250,26 @@ class _LocalPool:
     Processes, not threads: the preparation of a run is Python (it holds the GIL); on two cores
     the thread executor was 1.19x slower (median of five interleaved 2,000-point sweeps).
 
-    The workers are forked, started before the sweep opens its store. This process may run other
-    threads by then (Zarr's event loop, a progress bar, a notebook's): a forked worker has only
-    the forking thread and touches none of their state (it computes batches and sends arrays back).
+    This process may run other threads when the workers are forked (Zarr's event loop, a
+    progress bar, a notebook's): a forked worker has only the forking thread and touches none of
+    their state (it computes batches and sends arrays back). Sweeps of several threads may share
+    the pool; stopping one sweep cancels only its own pieces.
     """
 
     def __init__(self, workers: int):
         self.pool = _process_pool(workers)
+        self.pieces: list = []
 
     def submit(self, spec_json, points, key):
         """The batch's result, computed in pieces of at most PIECE_POINTS points (so that no
         worker idles for long at the end of the sweep), merged when the last piece is done."""
         futs = [self.pool.submit(compute_points, spec_json, points[i:i + PIECE_POINTS], 1)
                 for i in range(0, len(points), PIECE_POINTS)]
+        self.pieces += futs
         if len(futs) == 1:
             return futs[0]
         whole: Future = Future()
+        whole.set_running_or_notify_cancel()  # (cancelled through its pieces only)
         left = [len(futs)]
         lock = threading.Lock()
 
@@ -257,7 +280,7 @@ class _LocalPool:
                     return
             try:
                 whole.set_result(_merge([f.result() for f in futs]))
-            except BaseException as e:  # (a worker died: the batch fails as a whole)
+            except BaseException as e:  # (a worker died, or the sweep was stopped)
                 whole.set_exception(e)
 
         for f in futs:
@@ -267,8 +290,9 @@ class _LocalPool:
     as_completed = staticmethod(_as_completed)
 
     def close(self, cancel: bool = False):
-        if cancel:  # (interrupted: the workers' batches are lost anyway, stop them now)
-            _stop_process_pools()
+        if cancel:  # the pieces not started yet (a running piece ends within ~30 ms)
+            for f in self.pieces:
+                f.cancel()
 
 
 class _DaskPool:
@@ -346,9 +370,6 @@ def run_sweep(
     """
     spec = load_spec(spec)
     out = Path(out)
-    n_local = workers or default_threads()
-    if executor in (None, "local") and n_local > 1 and processes_available():
-        _process_pool(n_local)  # forked before the store starts its threads
     if overwrite and out.exists():
         shutil.rmtree(out)
     if out.exists():
@@ -392,6 +413,8 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
         from granwave.solver.batch import warm_up
 
         warm_up()  # compile / load the kernel once, before the workers start
+        n_todo = sum(int(np.prod([r.stop - r.start for r in region])) for _, region, _ in todo)
+        workers = min(workers or default_threads(), n_todo)  # (no idle workers forked)
     pool = _executor(executor, workers)
     spec_json = spec.to_json()
     bar = tqdm(total=total, initial=n_done, unit="sim", disable=not progress, smoothing=0.1,
@@ -405,12 +428,7 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
             futures[pool.submit(spec_json, pts.tolist(), key)] = (region, fresh)
         for fut in pool.as_completed(list(futures)):
             region, fresh = futures.pop(fut)
-            try:
-                res = fut.result()
-            except BrokenProcessPool as e:
-                raise RuntimeError(
-                    f"a local worker process died ({e}); the finished batches are in the store: "
-                    "run the same sweep again to compute the rest") from None
+            res = fut.result()
             writer.write(region, res, fresh=fresh)
             n = int(np.prod([r.stop - r.start for r in region]))
             n_done += n
@@ -418,6 +436,9 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
             if on_batch is not None:
                 on_batch(n_done, total)
         ok = True
+    except BrokenProcessPool as e:
+        raise RuntimeError(f"a local worker process died ({e}); the finished batches are in the "
+                           "store: run the same sweep again to compute the rest") from None
     finally:
         bar.close()
         for fut in futures:

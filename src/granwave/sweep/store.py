@@ -119,8 +119,7 @@ def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray |
         "axes": json.dumps([a.path for a in spec.axes]),
         "sensor": int(sensor),
         ATTR_SPEC: spec.to_json(),
-        ATTR_HASH: spec.config_hash,
-    }
+    }  # (the hash comes last: a store whose creation was interrupted has none, and is refused)
     group = zarr.open_group(str(path), mode="w-", zarr_format=3, attributes=attrs)
     coords = _coords(spec)
     # (zip: the axes are coordinates along "point", which xarray names in each variable)
@@ -161,6 +160,7 @@ def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray |
     if spec.histories:
         array("time", ("time",), t.shape, t.shape, "float64", np.nan,
               {"units": "s", "long_name": "time since the impact"}, data=t)
+    group.attrs.update({ATTR_HASH: spec.config_hash})
 
 
 def _diff(old: dict, new: dict, prefix: str = "") -> list[str]:
@@ -185,7 +185,8 @@ def open_existing(path: Path, spec: SweepSpec):
         raise ValueError(f"{path} exists but is not a readable Zarr store ({e})") from None
     attrs = dict(group.attrs)
     if ATTR_HASH not in attrs:
-        raise ValueError(f"{path} exists and is not a granwave sweep store; choose another --out")
+        raise ValueError(f"{path} exists and is not a granwave sweep store (or its creation was "
+                         "interrupted): choose another --out, or --overwrite to start again")
     if attrs[ATTR_HASH] != spec.config_hash:
         diffs = _diff(json.loads(attrs[ATTR_SPEC]), spec.to_dict())
         raise ValueError(
