@@ -401,7 +401,9 @@ def simulate(
         (``method="rk4"``: the step then follows the stiffest contact, see
         :mod:`granwave.solver.rk4`; the ``dt_s`` attribute is the largest step taken).
     accuracy : float
-        Target relative error of the sensor force when ``dt`` is automatic.
+        Target relative error of the sensor force (of its peak, over the record) when ``dt`` is
+        automatic. Calibrated on damped chains; with no damping at all the paper's case comes out
+        at 1.4x (rk4) to 1.9x (Verlet) the target: ask for half of it there.
     output_interval : float, optional
         Sampling interval of the outputs [s] (default 0.5 us, or t_end / 200 if that is smaller).
     sensors : sequence of int
