@@ -167,6 +167,8 @@ def _merge(parts: list[dict]) -> dict:
     return {k: (sum((p[k] for p in parts), []) if isinstance(v, list)
                 else np.concatenate([p[k] for p in parts]))
             for k, v in parts[0].items()}
+
+
 #: the worker pool kept for the next sweep of this process (one: a new size replaces it)
 _PROCESS_POOLS: dict[int, ProcessPoolExecutor] = {}
 _POOL_LOCK = threading.Lock()
@@ -406,6 +408,11 @@ def run_sweep(
     return S.open_sweep(out)
 
 
+def _size(region) -> int:
+    """Number of points of a region of the grid."""
+    return math.prod(r.stop - r.start for r in region)
+
+
 def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, on_batch):
     from tqdm.auto import tqdm
 
@@ -413,7 +420,7 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
         from granwave.solver.batch import warm_up
 
         warm_up()  # compile / load the kernel once, before the workers start
-        n_todo = sum(int(np.prod([r.stop - r.start for r in region])) for _, region, _ in todo)
+        n_todo = sum(_size(region) for _, region, _ in todo)
         workers = min(workers or default_threads(), n_todo)  # (no idle workers forked)
     pool = _executor(executor, workers)
     spec_json = spec.to_json()
@@ -430,9 +437,8 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
             region, fresh = futures.pop(fut)
             res = fut.result()
             writer.write(region, res, fresh=fresh)
-            n = int(np.prod([r.stop - r.start for r in region]))
-            n_done += n
-            bar.update(n)
+            n_done += _size(region)
+            bar.update(_size(region))
             if on_batch is not None:
                 on_batch(n_done, total)
         ok = True

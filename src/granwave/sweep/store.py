@@ -122,6 +122,9 @@ def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray |
     }  # (the hash comes last: a store whose creation was interrupted has none, and is refused)
     group = zarr.open_group(str(path), mode="w-", zarr_format=3, attributes=attrs)
     coords = _coords(spec)
+    if spec.histories:
+        coords["time"] = xr.Variable(("time",), t, attrs={"units": "s",
+                                                          "long_name": "time since the impact"})
     # (zip: the axes are coordinates along "point", which xarray names in each variable)
     others = " ".join(sorted(n for n, v in coords.items() if v.dims != (n,)))
 
@@ -157,9 +160,6 @@ def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray |
         vals = np.asarray(var.values)  # (str values: fixed-width unicode, as xarray writes them)
         fill = {"U": "", "f": np.nan}.get(vals.dtype.kind, 0)
         array(name, var.dims, vals.shape, vals.shape, vals.dtype, fill, var.attrs, data=vals)
-    if spec.histories:
-        array("time", ("time",), t.shape, t.shape, "float64", np.nan,
-              {"units": "s", "long_name": "time since the impact"}, data=t)
     group.attrs.update({ATTR_HASH: spec.config_hash})
 
 
