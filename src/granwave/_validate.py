@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import math
 
+from granwave.errors import InputError, show
+
 
 def finite(field: str, value: float) -> float:
     """Return ``value`` as a float, raising if it is not a finite number."""
     try:
         x = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{field} must be a number, got {value!r}") from None
+        raise InputError(f"{field} must be a number, got {show(value)}") from None
     if not math.isfinite(x):
-        raise ValueError(f"{field} must be finite, got {value!r}")
+        raise InputError(f"{field} must be finite, got {show(value)}")
     return x
 
 
@@ -21,7 +23,7 @@ def positive(field: str, value: float, unit: str = "") -> float:
     x = finite(field, value)
     if x <= 0.0:
         u = f" {unit}" if unit else ""
-        raise ValueError(f"{field} must be > 0{u}, got {value!r}")
+        raise InputError(f"{field} must be > 0{u}, got {show(value)}")
     return x
 
 
@@ -30,7 +32,7 @@ def non_negative(field: str, value: float, unit: str = "") -> float:
     x = finite(field, value)
     if x < 0.0:
         u = f" {unit}" if unit else ""
-        raise ValueError(f"{field} must be >= 0{u}, got {value!r}")
+        raise InputError(f"{field} must be >= 0{u}, got {show(value)}")
     return x
 
 
@@ -38,5 +40,5 @@ def in_range(field: str, value: float, lo: float, hi: float) -> float:
     """Return ``value`` as a float, raising unless lo < value < hi (open interval)."""
     x = finite(field, value)
     if not lo < x < hi:
-        raise ValueError(f"{field} must lie in ({lo}, {hi}), got {value!r}")
+        raise InputError(f"{field} must lie in ({lo}, {hi}), got {show(value)}")
     return x

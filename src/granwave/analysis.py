@@ -1,34 +1,34 @@
 """Analysis of a run: incident, primary (PSW) and secondary (SSW) reflected waves, contact times.
 
-Detection rule (documented in the README):
-
-1. The *incident* wave is the first peak of the sensor force whose height is at least half the
-   largest force of the record.
-2. Later peaks count as *reflected solitary waves* when their topographic prominence is at least
-   ``threshold`` (default 5 %) of the incident peak and they come at least ``min_separation`` after
-   the incident peak. The first is the PSW, the second the SSW.
-3. Peak times are refined by a parabola through the sampled maximum and its two neighbours.
-4. An SSW that does not pass the threshold is *absent* (``None``), never a noise ripple.
-
+The rules are those of :mod:`granwave.metrics.rules` (one implementation, also used by sweeps):
+the incident wave is the first peak of at least half the record's maximum; reflected waves are
+later peaks with a prominence of at least 5 % of the incident peak, the first the PSW and the second
+the SSW; peak times are refined by a parabola; an SSW below the threshold is absent (``None``).
 Time of flight = reflected peak time - incident peak time (Fig. 3); amplitude ratio = reflected
-peak / incident peak.
+peak / incident peak. Names and units of every metric: :data:`granwave.metrics.METRICS`.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
-from scipy.signal import find_peaks
 
-DEFAULT_THRESHOLD = 0.05
-DEFAULT_MIN_SEPARATION = 20e-6  # [s]
-DEFAULT_CONTACT_LEVEL = 0.05
-#: the errors of :func:`find_pulses` (shared with the compiled batch metrics)
-NON_FINITE_FORCE = "sensor force contains non-finite values"
-NO_PULSE = "no compressive pulse at the sensor"
-NOT_PEAKED = "the incident wave has not peaked at the sensor within the record: lengthen t_end"
+from granwave.errors import InputError
+from granwave.metrics import rules as R
+from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
+
+__all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD", "Pulse",
+           "WaveDetection", "amplitude_ratio", "contact_interval", "detect_waves", "find_pulses",
+           "max_bead_displacement", "max_last_bead_displacement", "max_medium_displacement",
+           "max_wall_penetration", "restitution", "run_metrics", "summary", "time_of_flight",
+           "wall_contact_interval", "wall_contact_time", "wave_metrics"]
+
+
+class NoWaveError(InputError):
+    """No solitary wave could be detected at a sensor (the reason is the message)."""
 
 
 @dataclass(frozen=True)
@@ -64,16 +64,18 @@ class WaveDetection:
     def ssw_amplitude_ratio(self) -> float | None:
         return None if self.ssw is None else self.ssw.peak / self.incident.peak
 
+    def metrics(self) -> dict[str, float | None]:
+        """The wave metrics (:data:`granwave.metrics.WAVE_METRICS`), None where absent."""
+        def get(p: Pulse | None, attr: str):
+            return None if p is None else getattr(p, attr)
 
-def _refine(t: np.ndarray, f: np.ndarray, i: int) -> Pulse:
-    if 0 < i < len(f) - 1:
-        y0, y1, y2 = f[i - 1], f[i], f[i + 1]
-        den = y0 - 2 * y1 + y2
-        if den < 0:
-            x = 0.5 * (y0 - y2) / den
-            h = t[i + 1] - t[i]
-            return Pulse(float(t[i] + x * h), float(y1 - 0.25 * (y0 - y2) * x))
-    return Pulse(float(t[i]), float(f[i]))
+        return {
+            "incident_peak_N": self.incident.peak, "incident_time_s": self.incident.time,
+            "psw_peak_N": get(self.psw, "peak"), "psw_time_s": get(self.psw, "time"),
+            "psw_tof_s": self.psw_time_of_flight, "psw_ratio": self.psw_amplitude_ratio,
+            "ssw_peak_N": get(self.ssw, "peak"), "ssw_time_s": get(self.ssw, "time"),
+            "ssw_tof_s": self.ssw_time_of_flight, "ssw_ratio": self.ssw_amplitude_ratio,
+        }
 
 
 def find_pulses(
@@ -82,23 +84,35 @@ def find_pulses(
     *,
     threshold: float = DEFAULT_THRESHOLD,
     min_separation: float = DEFAULT_MIN_SEPARATION,
+    min_prominence: float = 0.0,
 ) -> tuple[Pulse, Pulse | None, Pulse | None]:
-    """(incident, PSW, SSW) in a force history ``f(t)`` by the rule of this module's docstring."""
-    if not np.all(np.isfinite(f)):
-        raise ValueError(NON_FINITE_FORCE)
-    fmax = float(f.max())
-    if fmax <= 0:
-        raise ValueError(NO_PULSE)
-    peaks, _ = find_peaks(f, height=0.5 * fmax)
-    if not len(peaks):
-        raise ValueError(NOT_PEAKED)
-    i_inc = int(peaks[0])
-    incident = _refine(t, f, i_inc)
-    cand, _ = find_peaks(f, prominence=threshold * incident.peak)
-    later = [int(i) for i in cand if t[i] >= incident.time + min_separation]
-    psw = _refine(t, f, later[0]) if later else None
-    ssw = _refine(t, f, later[1]) if len(later) > 1 else None
-    return incident, psw, ssw
+    """(incident, PSW, SSW) in a force history ``f(t)`` (:mod:`granwave.metrics.rules`).
+
+    Raises :class:`NoWaveError` (a ValueError) saying why when there is no incident wave.
+    """
+    out = np.empty(6)
+    status = R.find_pulses(np.ascontiguousarray(t, dtype=float),
+                           np.ascontiguousarray(f, dtype=float), float(threshold),
+                           float(min_separation), float(min_prominence), out)
+    if status != R.OK:
+        raise NoWaveError(R.STATUS_TEXT[status])
+
+    def pulse(k: int) -> Pulse | None:
+        return None if math.isnan(out[k]) else Pulse(float(out[k]), float(out[k + 1]))
+
+    return pulse(R.INC_TIME), pulse(R.PSW_TIME), pulse(R.SSW_TIME)  # type: ignore[return-value]
+
+
+def _sensor(result: xr.Dataset, sensor: int | None) -> int:
+    recorded = [int(s) for s in result.sensor.values] if "sensor" in result.dims else []
+    if not recorded:
+        raise InputError("the run has no sensor (sensors=() or a chain of 0 beads): no wave "
+                         "metrics; give sensors=(7,) to simulate")
+    if sensor is None:
+        return recorded[0]
+    if int(sensor) not in recorded:
+        raise InputError(f"sensor {int(sensor)} was not recorded; recorded sensors: {recorded}")
+    return int(sensor)
 
 
 def detect_waves(
@@ -121,15 +135,14 @@ def detect_waves(
     min_separation : float
         Reflected peaks closer than this to the incident peak are ignored [s].
     """
-    if sensor is None:
-        sensor = int(result.sensor.values[0])
-    if sensor not in result.sensor.values:
-        raise ValueError(
-            f"sensor {sensor} was not recorded; recorded sensors: {list(result.sensor.values)}"
-        )
+    sensor = _sensor(result, sensor)
     f = result.sensor_force.sel(sensor=sensor).values
-    incident, psw, ssw = find_pulses(result.time.values, f, threshold=threshold,
-                                     min_separation=min_separation)
+    try:
+        incident, psw, ssw = find_pulses(result.time.values, f, threshold=threshold,
+                                         min_separation=min_separation)
+    except NoWaveError as e:
+        t_end = float(result.time.values[-1])
+        raise NoWaveError(f"sensor {sensor} (record of {t_end:.4g} s): {e}") from None
     return WaveDetection(sensor, incident, psw, ssw)
 
 
@@ -147,38 +160,23 @@ def amplitude_ratio(result: xr.Dataset, sensor: int | None = None, wave: str = "
 
 def contact_interval(t: np.ndarray, f: np.ndarray, static_load: float,
                      level: float = DEFAULT_CONTACT_LEVEL) -> tuple[float, float]:
-    """Start and end [s] of the main dynamic pulse of a medium force history ``f(t)``.
+    """Start and end [s] of the first dynamic pulse of a medium force history ``f(t)``.
 
-    The pulse is the interval around the largest force during which the force exceeds the static
-    load by more than ``level`` times the pulse's dynamic peak (also without gravity: the solitary
-    wave's precursor, nanonewtons long before the impact, is not contact). Crossings are
-    interpolated linearly between samples.
+    From where the force first exceeds the static load by ``level`` times its largest dynamic
+    value to where it first falls back to that level (rule 4 of :mod:`granwave.metrics.rules`).
     """
-    dyn = f - static_load
-    ipk = int(np.argmax(dyn))
-    thr = level * dyn[ipk]
-    below = np.flatnonzero(dyn <= thr)
-    before = below[below < ipk]
-    after = below[below > ipk]
-    i0 = int(before[-1]) + 1 if before.size else 0  # first sample of the pulse
-    i1 = int(after[0]) - 1 if after.size else len(f) - 1  # last sample of the pulse
-
-    def cross(a: int, b: int) -> float:
-        ya, yb = dyn[a] - thr, dyn[b] - thr
-        return float(t[a] + (t[b] - t[a]) * ya / (ya - yb)) if ya != yb else float(t[a])
-
-    start = cross(i0 - 1, i0) if i0 > 0 else float(t[0])
-    end = cross(i1, i1 + 1) if i1 < len(f) - 1 else float(t[-1])
-    return start, end
+    out = np.empty(2)
+    R.first_pulse(np.ascontiguousarray(t, dtype=float), np.ascontiguousarray(f, dtype=float),
+                  float(static_load), float(level), out)
+    return float(out[0]), float(out[1])
 
 
 def wall_contact_interval(result: xr.Dataset, level: float = DEFAULT_CONTACT_LEVEL) -> tuple[float, float]:
     """Start and end [s] of the first dynamic contact of the last bead on the medium.
 
     Under gravity the last bead never leaves the medium (the chain's weight keeps it pressed), so
-    the "contact" of Fig. 5 is the main dynamic pulse of the medium force, measured where it exceeds
-    the static load by ``level`` (5 %) of its dynamic peak; the weak tail that follows (the chain
-    settling, a few % of the peak) is excluded. See :func:`contact_interval`.
+    the contact of Fig. 5 is the first dynamic pulse of the medium force above the static load
+    (:func:`contact_interval`).
     """
     f = result.medium_force.values
     f_static = float(result.attrs.get("static_medium_load_N", f[0]))
@@ -186,47 +184,94 @@ def wall_contact_interval(result: xr.Dataset, level: float = DEFAULT_CONTACT_LEV
 
 
 def wall_contact_time(result: xr.Dataset) -> float:
-    """Duration of the first contact between the last bead and the medium [s] (Fig. 5)."""
+    """Duration of the first dynamic contact between the last bead and the medium [s] (Fig. 5)."""
     a, b = wall_contact_interval(result)
     return b - a
 
 
 def max_wall_penetration(result: xr.Dataset) -> float:
-    """Largest overlap of the last bead and the medium top [m] (tracked at every step)."""
+    """Largest overlap of the last bead and the medium top [m], static part included."""
     return float(result.attrs["max_medium_overlap_m"])
 
 
+def _bead_extremes(result: xr.Dataset) -> tuple[float, float, float]:
+    u = result.displacement.values
+    first = int(np.searchsorted(result.bead.values, 1))
+    out = np.zeros(3)
+    R.displacement_extremes(np.ascontiguousarray(u), first, u.shape[1] - 1, out)
+    return float(out[0]), float(out[1]), float(out[2])
+
+
 def max_bead_displacement(result: xr.Dataset) -> float:
-    """Largest displacement of any recorded bead (striker excluded) from its initial position [m]."""
-    u = result.displacement.sel(bead=result.bead > 0)
-    return float(np.abs(u - u.isel(time=0)).max()) if u.sizes["bead"] else 0.0
+    """Largest displacement of any recorded bead toward the medium from rest [m] (striker
+    excluded)."""
+    return _bead_extremes(result)[0]
+
+
+def max_last_bead_displacement(result: xr.Dataset) -> float:
+    """Largest displacement of the last bead toward the medium from rest [m] (Fig. 5)."""
+    return _bead_extremes(result)[1]
 
 
 def max_medium_displacement(result: xr.Dataset) -> float:
     """Largest displacement of the medium top from its initial (static) position [m]."""
-    m = result.medium_displacement.values
-    return float(np.max(np.abs(m - m[0])))
+    return float(R.largest_change(np.ascontiguousarray(result.medium_displacement.values)))
 
 
-def summary(result: xr.Dataset, sensor: int | None = None) -> dict:
-    """The standard scalar metrics of a run, as plain Python numbers (None where absent)."""
-    d = detect_waves(result, sensor)
+def restitution(result: xr.Dataset) -> float | None:
+    """Separation over impact velocity of the striker (the single-ball test, 0 beads).
+
+    None if the sphere has not left the medium within the record.
+    """
+    return R.restitution(result.time.values, result.displacement.sel(bead=0).values,
+                         result.velocity.sel(bead=0).values, result.medium_displacement.values,
+                         float(result.attrs["impact_velocity_m_per_s"]))
+
+
+def run_metrics(result: xr.Dataset) -> dict:
+    """The metrics of a run that do not depend on a sensor (:data:`granwave.metrics.RUN_METRICS`)."""
+    a, b = wall_contact_interval(result)
+    toward, last, rebound = _bead_extremes(result)
     return {
-        "sensor": d.sensor,
-        "incident_peak_N": d.incident.peak,
-        "incident_time_s": d.incident.time,
-        "psw_peak_N": None if d.psw is None else d.psw.peak,
-        "psw_tof_s": d.psw_time_of_flight,
-        "psw_ratio": d.psw_amplitude_ratio,
-        "ssw_peak_N": None if d.ssw is None else d.ssw.peak,
-        "ssw_tof_s": d.ssw_time_of_flight,
-        "ssw_ratio": d.ssw_amplitude_ratio,
-        "wall_contact_time_s": wall_contact_time(result),
+        "wall_contact_time_s": b - a,
         "max_wall_penetration_m": max_wall_penetration(result),
-        "max_bead_displacement_m": max_bead_displacement(result),
+        "max_last_bead_displacement_m": last,
+        "max_bead_displacement_m": toward,
+        "max_bead_rebound_m": rebound,
         "max_medium_displacement_m": max_medium_displacement(result),
+    }
+
+
+def _stats(result: xr.Dataset) -> dict:
+    return {
         "energy_balance_error": float(result.attrs["energy_balance_error"]),
         "dt_s": float(result.attrs["dt_s"]),
         "steps": int(result.attrs["steps"]),
         "wall_time_s": float(result.attrs["wall_time_s"]),
     }
+
+
+def wave_metrics(result: xr.Dataset, sensor: int | None = None) -> dict:
+    """The wave metrics of one sensor (None where absent)."""
+    return detect_waves(result, sensor).metrics()
+
+
+def summary(result: xr.Dataset, sensor: int | None = None, *, all_sensors: bool = False) -> dict:
+    """The standard metrics of a run as plain Python numbers (None where absent).
+
+    The wave metrics are those of ``sensor`` (default: the first); with ``all_sensors`` a key
+    ``"sensors"`` maps every recorded sensor (as a string) to its own wave metrics. A run with no
+    bead (the single-ball test) gives the ``restitution`` and the contact metrics instead.
+    """
+    recorded = [int(s) for s in result.sensor.values] if "sensor" in result.dims else []
+    if not recorded and int(result.bead.values.max()) == 0:
+        out = {"restitution": restitution(result), **run_metrics(result), **_stats(result)}
+        for k in ("max_last_bead_displacement_m", "max_bead_displacement_m",
+                  "max_bead_rebound_m"):
+            out.pop(k)
+        return out
+    s = _sensor(result, sensor)
+    out = {"sensor": s, **wave_metrics(result, s), **run_metrics(result), **_stats(result)}
+    if all_sensors:
+        out["sensors"] = {str(k): wave_metrics(result, k) for k in recorded}
+    return out

@@ -33,32 +33,17 @@ import numpy as np
 from numba import njit
 from numba.typed import List as TypedList
 
-from granwave.analysis import (
-    DEFAULT_CONTACT_LEVEL,
-    DEFAULT_MIN_SEPARATION,
-    DEFAULT_THRESHOLD,
-    NO_PULSE,
-    NON_FINITE_FORCE,
-    NOT_PEAKED,
-    Pulse,
-    contact_interval,
-    find_pulses,
-)
+from granwave.analysis import Pulse, contact_interval, find_pulses
+from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
+from granwave.metrics import rules as R
+from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
+from granwave.solver import _layout as L
 from granwave.solver import kernels as K
 from granwave.solver import measure as M
 from granwave.solver import rk4 as RK4
+from granwave.solver.methods import RK4 as RK4_METHOD
+from granwave.solver.methods import VERLET, RunStats
 from granwave.solver.simulate import PreparedRun, check_run, judge_run, prepare_run, step_taken
-
-#: scalar metrics a batch can return (the numeric keys of :func:`granwave.analysis.summary`)
-SCALAR_METRICS = (
-    "incident_peak_N", "incident_time_s", "psw_peak_N", "psw_tof_s", "psw_ratio", "ssw_peak_N",
-    "ssw_tof_s", "ssw_ratio", "wall_contact_time_s", "max_wall_penetration_m",
-    "max_bead_displacement_m", "max_medium_displacement_m", "energy_balance_error", "dt_s",
-    "steps",
-)
-#: history outputs (arrays over time)
-HISTORY_OUTPUTS = ("sensor_force", "medium_force")
-
 
 # ----------------------------------------------------------------------------------------------
 # the compiled batch loop
@@ -92,9 +77,7 @@ def _load_kernel_first() -> None:
     """
     global _KERNEL_LOADED
     if not _KERNEL_LOADED:
-        from granwave.solver.simulate import warm_up as _warm_single
-
-        _warm_single()
+        VERLET.warm_up()
         _KERNEL_LOADED = True
 
 
@@ -144,8 +127,9 @@ def _on_threads(chunk, n: int, threads: int, step: int) -> None:
 def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
                 missing_sensor) -> PointResult:
     """A :class:`PointResult` from a row of :func:`_rk4_rows` (the rules and messages of _finish)."""
+    stats = RunStats.from_array(stats)
     try:  # in the order of _finish: the run's checks, then the sensor, then the pulses
-        omega_dt = float(stats[8]) if p.step_control else float(x[M.OMEGA_DT])
+        omega_dt = stats.max_omega_h if p.step_control else float(x[M.OMEGA_DT])
         check = judge_run(p, stats, omega_dt, 0.0, bool(x[M.FINITE]),
                           float(x[M.OVERLAP_RATIO]), float(x[M.ENERGY_BALANCE]))
         if not p.sensors:
@@ -154,9 +138,8 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
             raise ValueError(f"sensor {missing_sensor} was not recorded; recorded sensors: "
                              f"{list(p.sensors)}")
         status = int(x[M.STATUS])
-        if status != M.OK:
-            raise ValueError({M.NON_FINITE: NON_FINITE_FORCE, M.NO_PULSE: NO_PULSE,
-                              M.NOT_PEAKED: NOT_PEAKED}[status])
+        if status != R.OK:
+            raise ValueError(R.STATUS_TEXT[status])
     except Exception as e:
         return PointResult(None, _error_text(e))
     def pulse(k):  # a Pulse from its (time, peak) slots, None where absent (NaN)
@@ -164,8 +147,9 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
 
     metrics = _metrics_dict(pulse(M.INC_TIME), pulse(M.PSW_TIME), pulse(M.SSW_TIME),
                             x[M.CONTACT_END] - x[M.CONTACT_START], medium_overlap,
-                            x[M.MAX_BEAD_DISP], x[M.MAX_MEDIUM_DISP], check.energy_balance_error,
-                            step_taken(p, stats), stats[0])
+                            (x[M.MAX_BEAD_DISP], x[M.MAX_LAST_BEAD_DISP], x[M.MAX_BEAD_REBOUND]),
+                            x[M.MAX_MEDIUM_DISP], check.energy_balance_error,
+                            step_taken(p, stats), stats.steps)
     hist = {}
     if "sensor_force" in histories:
         hist["sensor_force"] = hist_rows[0]
@@ -189,6 +173,7 @@ def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk,
         u, _v, f, top, _e, e_steps, st, overlap = RK4.integrate_rk4(
             mass[i], fext[i], u0[i], v0[i], lk[i], lgam[i], lalp[i], clip[i], term[i], tk[i],
             tgam[i], talp[i], dt[i], t_end, t_out, rec_bodies, rec_links, False, 10, control[i])
+        top[:, 0] = 0.0  # the kernel keeps the last bead there; a wall's top does not move
         m, sf = M.measure(t_out, f, col_a[i], col_b[i], top, u, first_bead_col, static_load[i],
                           threshold, min_separation, level, mass[i], lk[i], tk[i],
                           term[i] == RK4.TERM_WALL, overlap, radii[i], e_steps, impact_energy[i],
@@ -230,7 +215,7 @@ def _pack_rk4(preps: list[PreparedRun], sensor, histories):
             int(p0.asm.medium_link), DEFAULT_THRESHOLD, DEFAULT_MIN_SEPARATION,
             DEFAULT_CONTACT_LEVEL, bool(histories))
     nh = n if histories else 0
-    outs = (np.zeros((n, M.N_MEASURES)), np.zeros((n, 10)), np.zeros(n), np.zeros((nh, nout)),
+    outs = (np.zeros((n, M.N_MEASURES)), np.zeros((n, L.N_STATS)), np.zeros(n), np.zeros((nh, nout)),
             np.zeros((nh, nout)))
     missing = [None if o else s for s, o in zip(sens, ok, strict=True)]
     return args, outs, missing
@@ -352,7 +337,7 @@ def _tie_cache_to(func, *modules) -> None:
 
 
 _tie_cache_to(_integrate_one, K)
-_tie_cache_to(_rk4_rows, RK4, M)
+_tie_cache_to(_rk4_rows, RK4, M, R)
 
 
 def default_threads() -> int:
@@ -379,36 +364,50 @@ def _normalise(x):
 
 def prepare(run, record: str = "sensors") -> PreparedRun:
     """The validation and set-up of :func:`granwave.simulate` for one :class:`Run` (no kernel)."""
-    kw = dict(run.kwargs)
-    kw.setdefault("record", record)
-    return prepare_run(run.chain, run.medium, striker=run.striker, **kw)
+    return prepare_run(run.chain, run.medium, run.striker, run.options, record=record)
 
 
 def metrics(t, sensor_force, medium_force, medium_disp, u_beads, static_load, max_med_overlap,
             balance, dt, steps) -> dict:
-    """The scalar metrics of :func:`granwave.analysis.summary` from raw arrays (same rules)."""
+    """The scalar metrics of :func:`granwave.analysis.summary` from raw arrays (same rules).
+
+    ``u_beads``: displacements of the recorded beads, the last bead last.
+    """
     inc, psw, ssw = find_pulses(t, sensor_force)
     start, end = contact_interval(t, medium_force, static_load)
-    mbd = float(np.abs(u_beads - u_beads[0]).max()) if u_beads.shape[1] else 0.0
-    mmd = float(np.max(np.abs(medium_disp - medium_disp[0])))
-    return _metrics_dict(inc, psw, ssw, end - start, max_med_overlap, mbd, mmd, balance, dt, steps)
+    ext = np.zeros(3)
+    R.displacement_extremes(np.ascontiguousarray(u_beads), 0, u_beads.shape[1] - 1, ext)
+    mmd = R.largest_change(np.ascontiguousarray(medium_disp))
+    return _metrics_dict(inc, psw, ssw, end - start, max_med_overlap, tuple(ext), mmd, balance,
+                         dt, steps)
 
 
 def _metrics_dict(inc: Pulse, psw: Pulse | None, ssw: Pulse | None, contact_time, max_med_overlap,
-                  mbd, mmd, balance, dt, steps) -> dict:
-    """The metrics dict of :func:`granwave.analysis.summary` from the detected pulses and scalars."""
+                  beads, mmd, balance, dt, steps) -> dict:
+    """The metrics dict of :func:`granwave.analysis.summary` from the detected pulses and scalars.
+
+    ``beads``: (largest displacement toward the medium, of the last bead, largest rebound).
+    """
+    def get(p: Pulse | None, attr: str):
+        return None if p is None else getattr(p, attr)
+
+    toward, last, rebound = beads
     return {
         "incident_peak_N": inc.peak,
         "incident_time_s": inc.time,
-        "psw_peak_N": None if psw is None else psw.peak,
+        "psw_peak_N": get(psw, "peak"),
+        "psw_time_s": get(psw, "time"),
         "psw_tof_s": None if psw is None else psw.time - inc.time,
         "psw_ratio": None if psw is None else psw.peak / inc.peak,
-        "ssw_peak_N": None if ssw is None else ssw.peak,
+        "ssw_peak_N": get(ssw, "peak"),
+        "ssw_time_s": get(ssw, "time"),
         "ssw_tof_s": None if ssw is None else ssw.time - inc.time,
         "ssw_ratio": None if ssw is None else ssw.peak / inc.peak,
         "wall_contact_time_s": float(contact_time),
         "max_wall_penetration_m": float(max_med_overlap),
-        "max_bead_displacement_m": float(mbd),
+        "max_last_bead_displacement_m": float(last),
+        "max_bead_displacement_m": float(toward),
+        "max_bead_rebound_m": float(rebound),
         "max_medium_displacement_m": float(mmd),
         "energy_balance_error": balance,
         "dt_s": float(dt),
@@ -476,7 +475,7 @@ def run_batch(
             except Exception as e:  # a bad parameter combination: record it, go on
                 out[i] = PointResult(None, _error_text(e))
                 continue
-            if p.method == "rk4":
+            if p.method is RK4_METHOD:
                 pipe.add(i, p)
             else:
                 preps.append((i, p))
@@ -490,10 +489,10 @@ def run_batch(
         for _, p in preps:
             nout = p.t_out.shape[0]
             nb = p.asm.n_bodies
-            args.append(tuple(_normalise(x) for x in p.kernel_args))
+            args.append(tuple(_normalise(x) for x in p.kernel_args()))
             outs.append((np.zeros((nout, p.rec_bodies.shape[0])),
                          np.zeros((nout, p.rec_links.shape[0])), np.zeros((nout, 2)),
-                         np.zeros((nout, K.N_ENERGY)), np.zeros(8), np.zeros(nb + 1)))
+                         np.zeros((nout, K.N_ENERGY)), np.zeros(L.N_STATS), np.zeros(nb + 1)))
         _integrate_many(args, outs, n_threads)
         for (i, p), buf in zip(preps, outs, strict=True):
             out[i] = _finish(p, buf, histories, sensor)
@@ -502,6 +501,7 @@ def run_batch(
 
 def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
     u, f, top, e, stats, max_overlap = buf
+    stats = RunStats.from_array(stats)
     try:
         check = check_run(p, stats, max_overlap, f, e)
         balance, warn = check.energy_balance_error, list(check.warnings)
@@ -514,7 +514,7 @@ def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
         sf = 0.5 * (f[:, links[s]] + f[:, links[s + 1]])
         beads = p.rec_bodies > 0
         m = metrics(p.t_out, sf, top[:, 1], top[:, 0], u[:, beads], p.asm.static_load,
-                    max_overlap[p.asm.medium_link], balance, p.dt, stats[0])
+                    max_overlap[p.asm.medium_link], balance, p.dt, stats.steps)
     except Exception as e:
         return PointResult(None, _error_text(e))
     hist = {}

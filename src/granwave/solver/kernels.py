@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from granwave.solver import _layout as L
+
 # interior link kinds
 HERTZ = 0
 SPRING = 1
@@ -34,7 +36,7 @@ TERM_DASHPOT = 4
 FASTMATH = False
 GAP_EPS = 1e-15  # [m] a sign change smaller than this is not an event
 MAX_EVENTS_PER_STEP = 200
-N_ENERGY = 6  # kinetic, contact, gravity, medium, dissipated_chain, dissipated_wall
+N_ENERGY = L.N_ENERGY  # kinetic, contact, gravity, medium, dissipated_chain, dissipated_wall
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -291,7 +293,7 @@ def integrate(
     f_out = np.zeros((nout, rec_links.shape[0]))
     top_out = np.zeros((nout, 2))  # medium top displacement, medium contact force
     e_out = np.zeros((nout, N_ENERGY))
-    stats = np.zeros(8)
+    stats = np.zeros(L.N_STATS)
     max_overlap = np.zeros(nb + 1)
     inv_mass = 1.0 / mass
 
@@ -385,7 +387,7 @@ def integrate(
         rec_all = rec_all and rec_links[cc] == cc + 1
     nesc = 4 * ((max(nbc, nc + 1) + 3) // 4)
     esc = np.zeros((3, nesc))  # scratch: kinetic, gravity and contact energy terms (0 padded)
-    status = 0
+    status = L.STATUS_OK
     tiny = 1e-12 * dt
     for step in range(n_steps):
         t_target = t_end if step == n_steps - 1 else min((step + 1) * dt, t_end)
@@ -470,7 +472,7 @@ def integrate(
                 if nl > 0:
                     if not _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tn, False, nl, tau,
                                     a_st, b_st, A, B):
-                        stats[6] = 1.0
+                        stats[L.HISTORY_OVERFLOW] = 1.0
                     b1 = B[0]
                 # _forces(un, vp, ...) written out: an inlined call with array arguments costs
                 # an atomic incref and decref per array and call
@@ -691,7 +693,7 @@ def integrate(
                 vtop = vtop_n
                 t = tn
                 if not math.isfinite(F[nb] + u[nb - 1] + v[0] + a[nb - 1] + a[0]):
-                    status = 1
+                    status = L.STATUS_NON_FINITE
                     break
             elif iev < 0 and not at_bp:
                 t = t_target
@@ -727,8 +729,8 @@ def integrate(
                         if jump > jump_tol:
                             nbp_used = _add_bp(bp_t, nbp_used, t + tau[i], t_end, stats)
             if n_ev > MAX_EVENTS_PER_STEP:  # a chattering contact: fail rather than skip time
-                stats[7] = 1.0
-                status = 2
+                stats[L.EVENT_OVERFLOW] = 1.0
+                status = L.STATUS_CHATTER
                 break
         if status != 0:
             break
@@ -744,13 +746,13 @@ def integrate(
         top_out[k, 1] = np.nan
         for c in range(N_ENERGY):
             e_out[k, c] = np.nan
-    stats[0] = steps
-    stats[1] = events
-    stats[2] = nbp_hit
-    stats[4] = status
-    stats[5] = t
+    stats[L.STEPS] = steps
+    stats[L.EVENTS] = events
+    stats[L.BREAKPOINTS] = nbp_hit
+    stats[L.STATUS] = status
+    stats[L.T_STOP] = t
     if not def_ok:
-        stats[6] = 1.0
+        stats[L.HISTORY_OVERFLOW] = 1.0
     return u_out, v_out, f_out, top_out, e_out, stats, max_overlap
 
 
@@ -772,7 +774,7 @@ def _add_bp(bp_t, n_used, tb, t_end, stats):
             return n_used
     if free < 0:
         if n_used >= bp_t.shape[0]:
-            stats[3] = 1.0
+            stats[L.BREAKPOINTS_DROPPED] = 1.0
             return n_used
         free = n_used
     bp_t[free] = tb

@@ -34,6 +34,8 @@ import math
 import numpy as np
 from numba import njit
 
+from granwave.solver import _layout as L
+
 # Constants are repeated here, not imported: numba's on-disk cache of this module would not notice
 # a change in kernels.py (tests/test_rk4.py checks that they agree).
 FASTMATH = False
@@ -132,7 +134,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     n_steps = int(math.ceil(t_end / dt - 1e-9))
     ne_cap = n_steps // max(energy_every, 1) + 4
     e_out = np.zeros((ne_cap, 6))
-    stats = np.zeros(10)
+    stats = np.zeros(L.N_STATS)
     max_overlap = np.zeros(nb + 1)
     inv_mass = 1.0 / mass
     floor = 0.0 if clip else -np.inf
@@ -196,7 +198,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     iout = 0
     t = 0.0
     events = 0
-    status = 0
+    status = L.STATUS_OK
     steps = 0
     refresh = True  # the accelerations at the current state are not known yet
     n4 = (nb - 1) // 4
@@ -247,7 +249,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             omega = math.exp(0.1 * math.log(q)) if q > 0.0 else 0.0
             h_nom = dt if omega * dt <= step_control else step_control / omega
             if not h_nom > 0.0:  # a non-finite state
-                status = 1
+                status = L.STATUS_NON_FINITE
                 break
             t_target = t + h_nom
             if t_end - t_target < 0.1 * h_nom:  # no sliver of a step before t_end
@@ -553,7 +555,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             if wall and u[nb - 1] > max_overlap[nb]:
                 max_overlap[nb] = u[nb - 1]
             if not math.isfinite(u[0] + v[0] + u[nb - 1] + ak[0, nb - 1]):
-                status = 1
+                status = L.STATUS_NON_FINITE
                 break
             h_big = max(h_big, h)
             if iev >= 0:
@@ -567,8 +569,8 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                     t_ev0 = t
                 n_ev += 1
                 if n_ev > max_events:
-                    stats[7] = 1.0
-                    status = 2
+                    stats[L.EVENT_OVERFLOW] = 1.0
+                    status = L.STATUS_CHATTER
                     break
                 if adaptive:  # the next step starts at the event
                     break
@@ -587,12 +589,12 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             n_e += 1
     for j in range(1, nb):  # the last state (the step control's loop saw the others)
         max_overlap[j] = max(max_overlap[j], u[j - 1] - u[j])
-    stats[0] = steps
-    stats[1] = events
-    stats[8] = theta_max
-    stats[9] = h_big
-    stats[4] = status
-    stats[5] = t
+    stats[L.STEPS] = steps
+    stats[L.EVENTS] = events
+    stats[L.MAX_OMEGA_H] = theta_max
+    stats[L.MAX_STEP] = h_big
+    stats[L.STATUS] = status
+    stats[L.T_STOP] = t
     return u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap
 
 

@@ -6,29 +6,21 @@ import functools
 import math
 import time
 import warnings
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
 
-from granwave._validate import positive
 from granwave.chain import Chain, Striker
-from granwave.media import Rod, Wall
+from granwave.errors import InputError, SimulationError, UnderResolvedWarning
+from granwave.media import Wall
+from granwave.options import RunOptions
 from granwave.results import build_dataset
-from granwave.solver import kernels as K
-from granwave.solver import rk4 as RK4
+from granwave.solver import _layout as L
 from granwave.solver.assembly import Assembly, assemble
-from granwave.solver.timestep import (
-    METHODS,
-    OMEGA_DT_FAIL,
-    OMEGA_DT_LIMITS,
-    OMEGA_DT_WARN_SPRINGS,
-    choose_time_step,
-    max_omega_dt,
-    step_control,
-    time_scales,
-)
+from granwave.solver.methods import Method, RunStats, resolve_method
+from granwave.solver.methods import warm_up as _warm_up
+from granwave.solver.timestep import OMEGA_DT_FAIL, OMEGA_DT_WARN_SPRINGS, max_omega_dt, time_scales
 
 #: overlap / radius above which Hertz theory is out of its range (warning) or the run is garbage
 OVERLAP_WARN = 0.02
@@ -37,47 +29,13 @@ ENERGY_WARN = 1e-2
 ENERGY_FAIL = 0.1
 #: a run needing more steps than this is refused before it starts (it would look like a hang)
 MAX_STEPS = 2e8
+#: a run whose outputs would take more memory than this is refused before it starts [bytes]
+MAX_OUTPUT_BYTES = 2 * 1024**3
 
 
-class SimulationError(RuntimeError):
-    """A run that diverged or cannot be trusted."""
-
-
-class UnderResolvedWarning(UserWarning):
-    """A run whose time step or physics is near the limit of validity."""
-
-
-_WARM: set[str] = set()
-
-
-def _kernel_args(asm: Assembly, dt: float, t_end: float, t_out, rec_bodies, rec_links,
-                 cap_factor: int = 1):
-    tau_max = float(asm.tau.max()) if asm.tau.size else 0.0
-    cap = cap_factor * (int(2 * tau_max / dt) + 8192) if asm.n_layers else 1
-    jump_tol = 1e-6 * max(asm.impact_velocity, 1e-3)  # [m/s] smaller wave jumps are not tracked
-    return (
-        asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
-        asm.n_chain_links, asm.medium_link, asm.clip, asm.term, asm.tk, asm.tgam, asm.talp,
-        asm.toff, asm.n_layers, asm.zl, asm.tau, asm.a_st, asm.b_st, asm.utop0, asm.fixed_base,
-        cap, jump_tol, dt, t_end, t_out, rec_bodies, rec_links, asm.n_beads + 1,
-    )
-
-
-def warm_up(method: str = "verlet") -> float:
-    """Compile (or load from the on-disk cache) a kernel; returns the seconds it took."""
-    if method in _WARM:
-        return 0.0
-    t0 = time.perf_counter()
-    t_out = np.linspace(0, 1e-6, 3)
-    if method == "rk4":
-        asm = assemble(Chain.uniform(2), Wall("steel_440c"), Striker(velocity=0.1))
-        RK4.integrate_rk4(*RK4.kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3), np.arange(1, 4),
-                                           True))
-    else:
-        asm = assemble(Chain.uniform(2), Rod("steel_440c", 0.01, 0.01), Striker(velocity=0.1))
-        K.integrate(*_kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3), np.arange(1, 4)))
-    _WARM.add(method)
-    return time.perf_counter() - t0
+def warm_up(method: str = "auto") -> float:
+    """Compile (or load from the on-disk cache) the kernels; returns the seconds it took."""
+    return _warm_up(method)
 
 
 @dataclass(frozen=True)
@@ -88,33 +46,32 @@ class PreparedRun:
     medium: object
     striker: Striker
     asm: Assembly
+    options: RunOptions
+    method: Method
     dt: float
     dt_auto: float
-    accuracy: float
-    t_end: float
     output_interval: float
     t_out: np.ndarray
-    sensors: tuple[int, ...]
     rec_bodies: np.ndarray
     rec_links: np.ndarray
-    options: dict
-    method: str = "verlet"
     #: omega * h of the RK4 step control (0: fixed steps of dt; else dt is the largest step)
     step_control: float = 0.0
 
     @property
-    def kernel_args(self) -> tuple:
-        return self.kernel_args_with()
+    def t_end(self) -> float:
+        return self.options.t_end
 
-    def rk4_args(self, full_record: bool = True) -> tuple:
-        """Arguments of :func:`granwave.solver.rk4.integrate_rk4` (``method="rk4"``)."""
-        return RK4.kernel_args(self.asm, self.dt, self.t_end, self.t_out, self.rec_bodies,
-                               self.rec_links, full_record, step_control=self.step_control)
+    @property
+    def accuracy(self) -> float:
+        return self.options.accuracy
 
-    def kernel_args_with(self, cap_factor: int = 1) -> tuple:
-        """Kernel arguments; ``cap_factor`` enlarges the wave-history buffer of delay media."""
-        return _kernel_args(self.asm, self.dt, self.t_end, self.t_out, self.rec_bodies,
-                            self.rec_links, cap_factor)
+    @property
+    def sensors(self) -> tuple[int, ...]:
+        return self.options.sensors
+
+    def kernel_args(self, full_record: bool = True) -> tuple:
+        """The arguments of this run's compiled kernel."""
+        return self.method.kernel_args(self, full_record)
 
 
 @dataclass(frozen=True)
@@ -137,108 +94,119 @@ def _sample_times(t_end: float, output_interval: float) -> np.ndarray:
     return t_out
 
 
+def _model(name: str, value, kind: type, hint: str):
+    if not isinstance(value, kind):
+        raise InputError(f"{name} must be a {hint}, got {type(value).__name__} {value!r}"[:200])
+    return value
+
+
+def _medium(medium):
+    from granwave.media import LayeredStack, LumpedStack, Rod
+
+    kinds = (Wall, Rod, LayeredStack, LumpedStack)
+    if not isinstance(medium, kinds):
+        hint = " (a material name? use granwave.Wall(name))" if isinstance(medium, str) else ""
+        raise InputError(f"medium must be a Wall, Rod, LayeredStack or LumpedStack, got "
+                         f"{type(medium).__name__}{hint}")
+    return medium
+
+
+def run_options(options: RunOptions | None = None, **overrides) -> RunOptions:
+    """``options`` (default :class:`RunOptions`) with ``overrides`` applied."""
+    if options is None:
+        options = RunOptions()
+    elif not isinstance(options, RunOptions):
+        raise InputError(f"options must be a granwave.RunOptions, got {type(options).__name__}")
+    if "sensors" in overrides and isinstance(overrides["sensors"], (int, float)):
+        overrides["sensors"] = (overrides["sensors"],)
+    return options.replace(**overrides) if overrides else options
+
+
 def prepare_run(
     chain: Chain | None = None,
     medium=None,
-    *,
     striker: Striker | None = None,
-    t_end: float = 1.5e-3,
-    dt: float | None = None,
-    accuracy: float = 1e-4,
-    output_interval: float | None = None,
-    sensors: Sequence[int] = (7,),
-    gravity: bool | float = True,
-    initial: str = "static",
-    precompression: float = 0.0,
-    clip: bool = True,
-    record: str = "all",
-    method: str = "verlet",
+    options: RunOptions | None = None,
+    **overrides,
 ) -> PreparedRun:
-    """Validate the options of :func:`simulate` and assemble the run (no integration)."""
-    chain = Chain.uniform() if chain is None else chain
-    medium = Wall("steel_440c") if medium is None else medium
-    striker = Striker() if striker is None else striker
-    t_end = positive("t_end", t_end, "s")
-    if dt is not None:
-        dt = positive("dt", dt, "s")
-    accuracy = positive("accuracy", accuracy)
-    if accuracy > 0.1:
-        raise ValueError(f"accuracy must be <= 0.1, got {accuracy!r}")
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
-    if record not in ("all", "sensors"):
-        raise ValueError(f"record must be 'all' or 'sensors', got {record!r}")
-    if any(int(s) != s for s in sensors):
-        raise ValueError(f"sensors must be bead numbers (integers), got {tuple(sensors)!r}")
-    sensors = tuple(int(s) for s in sensors)
-    for s in sensors:
+    """Validate the inputs of :func:`simulate` and assemble the run (no integration)."""
+    chain = Chain.uniform() if chain is None else _model("chain", chain, Chain, "granwave.Chain")
+    medium = Wall("steel_440c") if medium is None else _medium(medium)
+    striker = Striker() if striker is None else _model(
+        "striker", striker, Striker, "granwave.Striker (e.g. Striker(velocity=0.44))")
+    opts = run_options(options, **overrides)
+    for s in opts.sensors:
         if not 1 <= s <= chain.n_beads:
-            raise ValueError(
-                f"sensor index {s} out of range: sensors are beads 1..{chain.n_beads} "
-                "(1-based from the struck end, striker not counted)"
-            )
-    asm = assemble(chain, medium, striker, gravity=gravity, initial=initial,
-                   precompression=precompression, clip=clip)
-    if method == "rk4" and not RK4.supports(asm):
-        raise ValueError(
-            f"method 'rk4' integrates a chain on a wall; this medium "
-            f"({type(medium).__name__}) needs method 'verlet'")
+            raise InputError(
+                f"sensor {s} out of range: sensors are beads 1..{chain.n_beads} "
+                "(1-based from the struck end, striker not counted)" if chain.n_beads else
+                f"sensor {s}: a chain of 0 beads has no sensor (give sensors=())")
+    asm = assemble(chain, medium, striker, gravity=opts.gravity, initial=opts.initial,
+                   precompression=opts.precompression, clip=opts.clip)
+    method = resolve_method(opts.method, asm, medium)
     ts = time_scales(asm)
-    dt_auto = choose_time_step(asm, accuracy, method, ts)
-    control = 0.0
-    if dt is None:
-        dt = dt_auto
-        if method == "rk4":  # the step follows the contacts, at most h_max
-            control, dt = step_control(ts, accuracy, method)
+    plan = method.step_plan(asm, opts.accuracy, ts, opts.dt)
+    dt = plan.dt
     if "layer_transit" in ts and dt > ts["layer_transit"]:
-        raise ValueError(
+        raise InputError(
             f"dt = {dt:.3g} s exceeds the shortest layer transit time {ts['layer_transit']:.3g} s; "
             f"use dt <= {0.5 * ts['layer_transit']:.3g} s"
         )
     if "element_transit" in ts and dt > ts["element_transit"]:
-        raise ValueError(
+        raise InputError(
             f"dt = {dt:.3g} s exceeds the lumped element transit time "
             f"{ts['element_transit']:.3g} s (unstable); "
             f"use dt <= {0.5 * ts['element_transit']:.3g} s"
         )
     if "dashpot_time" in ts and dt > ts["dashpot_time"]:
-        raise ValueError(
+        raise InputError(
             f"dt = {dt:.3g} s exceeds the dashpot time mass/gamma = {ts['dashpot_time']:.3g} s "
             f"(the explicit dashpot is unstable); use dt <= {0.05 * ts['dashpot_time']:.3g} s"
         )
+    t_end = opts.t_end
     if t_end / dt > MAX_STEPS:
         limiting = min((k for k in ts if ts[k] < math.inf), key=lambda k: ts[k])
-        raise ValueError(
+        raise InputError(
             f"dt = {dt:.3g} s would take {t_end / dt:.3g} steps (limit {MAX_STEPS:.0e}): the "
             f"shortest time scale is the {limiting.replace('_', ' ')} ({ts[limiting]:.3g} s); "
-            "check the masses, stiffnesses and damping, or shorten t_end"
+            "check the masses, stiffnesses and damping (radii in m?), or shorten t_end"
         )
+    output_interval = opts.output_interval
     if output_interval is None:
         output_interval = min(0.5e-6, t_end / 200)
-    output_interval = positive("output_interval", output_interval, "s")
-    t_out = _sample_times(t_end, output_interval).copy()
+    if output_interval > t_end / 2:
+        raise InputError(
+            f"output_interval = {output_interval:.3g} s gives fewer than 3 samples in t_end = "
+            f"{t_end:.3g} s; use output_interval <= {t_end / 2:.3g} s (default 0.5 µs)")
     n = chain.n_beads
-    if record == "all":
+    if opts.record == "all":
         rec_bodies = np.arange(n + 1)
         rec_links = np.arange(1, n + 2)
     else:
-        keep = sorted({0, n, *sensors})
+        keep = sorted({0, n, *opts.sensors})
         rec_bodies = np.array(keep, dtype=np.int64)
-        rec_links = np.array(sorted({n + 1, *sensors, *(s + 1 for s in sensors)}), dtype=np.int64)
-    options = {"gravity": gravity, "initial": initial, "precompression": precompression,
-               "clip": bool(clip), "record": record}
-    return PreparedRun(chain, medium, striker, asm, dt, dt_auto, accuracy, t_end,
-                       output_interval, t_out, sensors, rec_bodies, rec_links, options, method,
-                       control)
+        rec_links = np.array(sorted({n + 1, *opts.sensors, *(s + 1 for s in opts.sensors)}),
+                             dtype=np.int64)
+    n_samples = math.floor(t_end / output_interval + 1e-9) + 2
+    columns = 2 * rec_bodies.size + rec_links.size + len(opts.sensors) + 2 + 2 * L.N_ENERGY
+    need = 8.0 * n_samples * columns
+    if need > MAX_OUTPUT_BYTES:
+        raise InputError(
+            f"the outputs would take {need / 1024**3:.1f} GiB ({n_samples:,} samples x {columns} "
+            f"columns; limit {MAX_OUTPUT_BYTES / 1024**3:.0f} GiB): raise output_interval (now "
+            f"{output_interval:.3g} s), shorten t_end, record='sensors' or use fewer beads")
+    t_out = _sample_times(t_end, output_interval).copy()
+    return PreparedRun(chain, medium, striker, asm, opts, method, dt, plan.dt_auto,
+                       output_interval, t_out, rec_bodies, rec_links, plan.control)
 
 
-def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
+def check_run(prep: PreparedRun, stats: RunStats, max_overlap, f, e) -> RunCheck:
     """The post-run checks: raise :class:`SimulationError` for garbage, collect the warnings."""
     asm = prep.asm
     _raise_for_status(prep, stats)
     omega_dt, omega_dt_springs = max_omega_dt(asm, max_overlap, prep.dt)
     if prep.step_control:  # the step followed the contacts: the kernel's own largest omega * h
-        omega_dt = float(stats[8])
+        omega_dt = stats.max_omega_h
     finite = bool(np.all(np.isfinite(f)) and np.all(np.isfinite(e)))
     # overlap / the smaller radius of the two bodies (a wall or medium top counts as infinite)
     r_below = np.append(asm.radii[1:], math.inf)
@@ -253,14 +221,14 @@ def check_run(prep: PreparedRun, stats, max_overlap, f, e) -> RunCheck:
 
 def step_taken(prep: PreparedRun, stats) -> float:
     """The time step of a run: dt, or the largest step where the step followed the contacts."""
-    return float(stats[9]) if prep.step_control else float(prep.dt)
+    return stats.max_step if prep.step_control else float(prep.dt)
 
 
 def _raise_for_status(prep: PreparedRun, stats) -> None:
     """Raise for a run the kernel stopped (chattering contact, non-finite state)."""
-    status, t_stop = stats[4], stats[5]
+    status, t_stop = stats.status, stats.t_stop
     dt, dt_auto = prep.dt, prep.dt_auto
-    if status == 2:
+    if status == L.STATUS_CHATTER:
         within = ("in one step" if not prep.step_control else
                   f"plus two per contact within {dt:.3g} s (the largest step)")
         raise SimulationError(
@@ -268,7 +236,7 @@ def _raise_for_status(prep: PreparedRun, stats) -> None:
             f"{t_stop:.6g} s: the dashpot is too strong for this dt or the contact is grazing. "
             f"Use a smaller dt (automatic choice: {dt_auto:.3g} s) or less damping."
         )
-    if status != 0:
+    if status != L.STATUS_OK:
         raise SimulationError(
             f"non-finite state at t = {t_stop:.6g} s (dt = {dt:.3g} s): the run diverged. "
             f"Use a smaller dt (automatic choice: {dt_auto:.3g} s) or check the inputs."
@@ -282,7 +250,8 @@ def judge_run(prep: PreparedRun, stats, omega_dt: float, omega_dt_springs: float
     ``ratio``: largest overlap / smaller radius; ``balance``: energy balance error.
     """
     dt, dt_auto = prep.dt, prep.dt_auto
-    bp_dropped, t_stop, hist_over, ev_over = stats[3], stats[5], stats[6], stats[7]
+    bp_dropped, t_stop = stats.breakpoints_dropped, stats.t_stop
+    hist_over, ev_over = stats.history_overflow, stats.event_overflow
     warn: list[str] = []
     _raise_for_status(prep, stats)  # (again, for callers that come here directly)
     if omega_dt_springs > OMEGA_DT_FAIL:
@@ -300,11 +269,12 @@ def judge_run(prep: PreparedRun, stats, omega_dt: float, omega_dt_springs: float
     if bp_dropped:
         warn.append("more wave jumps than the breakpoint table holds: some were not tracked and "
                     "the delay media are only first order near them")
-    omega_warn, omega_fail, omega_limit = OMEGA_DT_LIMITS[prep.method]
+    m = prep.method
+    omega_warn, omega_fail, omega_limit = m.omega_dt_warn, m.omega_dt_fail, m.omega_dt_stable
     if omega_dt > omega_fail:
         raise SimulationError(
             f"time step too large for the contact stiffness: omega*dt reached {omega_dt:.3g} "
-            f"({prep.method} is unstable above {omega_limit:g}). Use dt <= "
+            f"({m.name} is unstable above {omega_limit:g}). Use dt <= "
             f"{dt * omega_warn / omega_dt:.3g} s for stability; the automatic step for accuracy "
             f"{prep.accuracy:g} is {dt_auto:.3g} s."
         )
@@ -346,11 +316,12 @@ def describe_run(prep: PreparedRun) -> dict:
         "output_interval_s": prep.output_interval,
         "sensors": list(prep.sensors),
         "gravity_m_per_s2": float(asm.fext[0] / asm.mass[0]),
-        "initial": prep.options["initial"],
-        "precompression_N": prep.options["precompression"],
-        "clip": prep.options["clip"],
-        "record": prep.options["record"],
-        "method": prep.method,
+        "initial": prep.options.initial,
+        "precompression_N": prep.options.precompression,
+        "clip": prep.options.clip,
+        "record": prep.options.record,
+        "method": prep.method.name,
+        "method_requested": prep.options.method,
     }
 
 
@@ -370,19 +341,9 @@ def describe_assembly(prep: PreparedRun) -> dict:
 def simulate(
     chain: Chain | None = None,
     medium=None,
-    *,
     striker: Striker | None = None,
-    t_end: float = 1.5e-3,
-    dt: float | None = None,
-    accuracy: float = 1e-4,
-    output_interval: float | None = None,
-    sensors: Sequence[int] = (7,),
-    gravity: bool | float = True,
-    initial: str = "static",
-    precompression: float = 0.0,
-    clip: bool = True,
-    record: str = "all",
-    method: str = "verlet",
+    options: RunOptions | None = None,
+    **overrides,
 ) -> xr.Dataset:
     """Simulate a striker impact on a granular chain resting on a linear elastic medium (Eq. 1).
 
@@ -394,36 +355,17 @@ def simulate(
         Default: a 440C steel wall with its Table 2 damping.
     striker : Striker, optional
         Default: identical to bead 1, dropped from 1 cm.
-    t_end : float
-        Simulated time after the impact [s].
-    dt : float, optional
-        Time step [s], fixed; by default chosen from the contact time scales for ``accuracy``
-        (``method="rk4"``: the step then follows the stiffest contact, see
-        :mod:`granwave.solver.rk4`; the ``dt_s`` attribute is the largest step taken).
-    accuracy : float
-        Target relative error of the sensor force (of its peak, over the record) when ``dt`` is
-        automatic. Calibrated on damped chains; with no damping at all the paper's case comes out
-        at 1.4x (rk4) to 1.9x (Verlet) the target: ask for half of it there.
-    output_interval : float, optional
-        Sampling interval of the outputs [s] (default 0.5 us, or t_end / 200 if that is smaller).
-    sensors : sequence of int
-        Instrumented beads, 1-based from the struck end (striker not counted).
-    gravity : bool or float
-        Gravity along the chain (True: 9.80665 m/s^2; a number sets g).
-    initial : {"static", "touching"}
-        "static": beads in static equilibrium under gravity and precompression (the default, since
-        a vertical chain has settled before the impact); "touching": all contacts at zero overlap.
-    precompression : float
-        Static force on bead 1 [N].
-    clip : bool
-        If True (default) a contact force never pulls: F = max(A delta^1.5 + gamma d(delta)/dt, 0).
-        False is the literal Eq. (1), whose dashpot pulls while a contact opens.
-    record : {"all", "sensors"}
-        Record every bead and contact, or only the sensors, the last bead and their contacts.
-    method : {"verlet", "rk4"}
-        "verlet" (default): second-order velocity Verlet, every medium. "rk4": fourth-order
-        Runge-Kutta (:mod:`granwave.solver.rk4`) for a chain on a wall: the same
-        accuracy with far fewer force evaluations (what sweeps use).
+    options : RunOptions, optional
+        How the run is integrated and recorded (default :class:`granwave.RunOptions`).
+    **overrides
+        Fields of :class:`granwave.RunOptions` that replace those of ``options``: ``t_end`` [s],
+        ``dt`` [s] (fixed step; default automatic for ``accuracy``, the relative error of the
+        sensor force: with no damping at all the paper's case comes out at 1.4x (rk4) to 1.9x
+        (Verlet) the target, ask for half of it there), ``output_interval`` [s], ``sensors``
+        (beads, 1-based from the struck end), ``gravity`` [m/s^2] (True: 9.80665, False: 0),
+        ``initial`` ("static" | "touching"), ``precompression`` [N], ``clip`` (a dashpot never
+        pulls; False: the literal Eq. 1), ``record`` ("all" | "sensors") and ``method``
+        ("auto": rk4 for a chain on a wall, else Verlet; "verlet"; "rk4").
 
     Returns
     -------
@@ -432,51 +374,40 @@ def simulate(
         ``sensor_force`` (time, sensor), ``medium_displacement``, ``medium_force``, the energies and
         ``energy_total``; run statistics and the full configuration in the attributes.
     """
-    prep = prepare_run(
-        chain, medium, striker=striker, t_end=t_end, dt=dt, accuracy=accuracy,
-        output_interval=output_interval, sensors=sensors, gravity=gravity, initial=initial,
-        precompression=precompression, clip=clip, record=record, method=method,
-    )
-    compile_s = warm_up(method)
+    prep = prepare_run(chain, medium, striker, options, **overrides)
+    compile_s = prep.method.warm_up()
     t0 = time.perf_counter()
-    if method == "rk4":
-        u, v, f, top, e, e_steps, stats, max_overlap = RK4.integrate_rk4(*prep.rk4_args())
-    else:
-        for cap_factor in (1, 8, 64):  # many tracked wave jumps (layered stacks) need more history
-            u, v, f, top, e, stats, max_overlap = K.integrate(*prep.kernel_args_with(cap_factor))
-            if not stats[6]:
-                break
-        e_steps = e
+    res = prep.method.integrate(prep)
     wall_s = time.perf_counter() - t0
-    check = check_run(prep, stats, max_overlap, f, e_steps)
+    stats = res.stats
+    check = check_run(prep, stats, res.max_overlap, res.f, res.energies_steps)
     for message in check.warnings:
         warnings.warn(message, UnderResolvedWarning, stacklevel=2)
 
     asm = prep.asm
     config = {**describe_run(prep), "dt_s": prep.dt, "step_control": prep.step_control,
               "accuracy": prep.accuracy}
-    steps, events, n_bp = stats[0], stats[1], stats[2]
     run_attrs = {
-        "method": prep.method,
+        "method": prep.method.name,
         "dt_s": step_taken(prep, stats),
         "step_control": prep.step_control,
-        "steps": int(steps),
-        "contact_events": int(events),
-        "delay_breakpoints": int(n_bp),
+        "steps": stats.steps,
+        "contact_events": stats.events,
+        "delay_breakpoints": stats.breakpoints,
         "max_omega_dt": float(check.omega_dt),
         "max_omega_dt_medium": float(check.omega_dt_medium),
         "wall_time_s": wall_s,
         "compile_time_s": compile_s,
         "energy_balance_error": check.energy_balance_error,
-        "max_medium_overlap_m": float(max_overlap[asm.medium_link]),
+        "max_medium_overlap_m": float(res.max_overlap[asm.medium_link]),
         **describe_assembly(prep),
     }
     return build_dataset(
-        t=prep.t_out, bodies=prep.rec_bodies, u=u, v=v, contacts=prep.rec_links, f=f,
-        sensors=prep.sensors, top=top, energies=e, config=config, run_attrs=run_attrs,
+        t=prep.t_out, bodies=prep.rec_bodies, u=res.u, v=res.v, contacts=prep.rec_links, f=res.f,
+        sensors=prep.sensors, top=res.top, energies=res.energies, config=config,
+        run_attrs=run_attrs,
     )
 
 
 __all__ = ["PreparedRun", "RunCheck", "SimulationError", "UnderResolvedWarning", "check_run",
-           "judge_run",
-           "prepare_run", "simulate", "warm_up"]
+           "judge_run", "prepare_run", "run_options", "simulate", "warm_up"]

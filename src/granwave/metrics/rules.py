@@ -1,0 +1,248 @@
+"""The detection rules, compiled once and used everywhere (datasets, batches, sweeps, studies).
+
+1. **Incident wave**: the first local maximum of the sensor force whose height is at least half the
+   record's largest force. A record whose dynamic force (force minus its value at t = 0, the static
+   preload) never exceeds ``MIN_DYNAMIC_FRACTION`` of that preload carries no solitary wave: it is
+   reported as such (status ``NO_WAVE``), never as numbers.
+2. **Reflected waves**: later local maxima whose topographic prominence is at least
+   max(``threshold`` x the incident peak, ``min_prominence``) and that come at least
+   ``min_separation`` after the incident peak; the first is the PSW, the second the SSW. An SSW that
+   does not pass is *absent*.
+3. Peak times and heights are refined by a parabola through the sampled maximum and its neighbours.
+4. **Wall contact**: the first dynamic pulse of the medium force: from where it first exceeds the
+   static load by ``level`` (5 %) of its largest dynamic value to where it first falls back below
+   that level (crossings interpolated linearly), or to the bottom of a valley after which it rises
+   again by more than that level (the next collision of the last bead begins there).
+5. **Displacements** from rest (the state at t = 0), positive toward the medium: the largest of any
+   bead, the largest of the last bead, and the largest rebound (away from the medium).
+
+The peak search follows ``scipy.signal.find_peaks`` (plateaus resolved to their middle, prominence
+without a window); ``tests/test_measure.py`` checks it against SciPy on random signals. The
+functions are Numba-compiled (``nogil``) so that sweep threads call them next to the kernel.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+DEFAULT_THRESHOLD = 0.05
+DEFAULT_MIN_SEPARATION = 20e-6  # [s]
+DEFAULT_CONTACT_LEVEL = 0.05
+#: the dynamic force must exceed this fraction of the static preload at the sensor
+MIN_DYNAMIC_FRACTION = 1e-3
+
+#: status of :func:`find_pulses`
+OK, NON_FINITE, NO_PULSE, NOT_PEAKED, NO_WAVE = 0, 1, 2, 3, 4
+#: what each status means (completed with the sensor and the record by the callers)
+STATUS_TEXT = {
+    NON_FINITE: "the sensor force contains non-finite values",
+    NO_PULSE: "no compressive pulse at the sensor",
+    NOT_PEAKED: "the incident wave has not peaked at the sensor within the record: lengthen t_end",
+    NO_WAVE: "no solitary wave reached the sensor within the record (its dynamic force stays "
+             "below 1e-3 of the static preload): lengthen t_end or raise the impact velocity",
+}
+#: slots of the ``out`` array of :func:`find_pulses`
+INC_TIME, INC_PEAK, PSW_TIME, PSW_PEAK, SSW_TIME, SSW_PEAK = range(6)
+
+
+@njit(cache=True, nogil=True)
+def local_maxima(x):
+    """Indices of the local maxima of x, plateaus resolved to their middle (as SciPy does)."""
+    n = x.shape[0]
+    out = np.empty(max(n // 2, 1), dtype=np.int64)
+    m = 0
+    i = 1
+    i_max = n - 1
+    while i < i_max:
+        if x[i - 1] < x[i]:
+            i_ahead = i + 1
+            while i_ahead < i_max and x[i_ahead] == x[i]:
+                i_ahead += 1
+            if x[i_ahead] < x[i]:
+                out[m] = (i + i_ahead - 1) // 2
+                m += 1
+                i = i_ahead
+        i += 1
+    return out[:m]
+
+
+@njit(cache=True, nogil=True)
+def prominence(x, peak):
+    """Topographic prominence of the peak at index ``peak`` (no window), as SciPy computes it."""
+    n = x.shape[0]
+    xp = x[peak]
+    left_min = xp
+    i = peak
+    while i >= 0 and x[i] <= xp:
+        if x[i] < left_min:
+            left_min = x[i]
+        i -= 1
+    right_min = xp
+    i = peak
+    while i <= n - 1 and x[i] <= xp:
+        if x[i] < right_min:
+            right_min = x[i]
+        i += 1
+    return xp - max(left_min, right_min)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _refine(t, f, i, out, k):
+    """Parabola through the sampled maximum and its neighbours: time into out[k], peak out[k+1]."""
+    if 0 < i < f.shape[0] - 1:
+        y0 = f[i - 1]
+        y1 = f[i]
+        y2 = f[i + 1]
+        den = y0 - 2.0 * y1 + y2
+        if den < 0.0:
+            x = 0.5 * (y0 - y2) / den
+            out[k] = t[i] + x * (t[i + 1] - t[i])
+            out[k + 1] = y1 - 0.25 * (y0 - y2) * x
+            return
+    out[k] = t[i]
+    out[k + 1] = f[i]
+
+
+@njit(cache=True, nogil=True)
+def find_pulses(t, f, threshold, min_separation, min_prominence, out):
+    """Incident, PSW and SSW of ``f(t)`` into out[0:6] (NaN where absent); returns a status."""
+    for k in range(6):
+        out[k] = np.nan
+    n = f.shape[0]
+    fmax = -np.inf
+    for i in range(n):
+        if not math.isfinite(f[i]):
+            return NON_FINITE
+        if f[i] > fmax:
+            fmax = f[i]
+    if fmax <= 0.0:
+        return NO_PULSE
+    if fmax - f[0] <= MIN_DYNAMIC_FRACTION * abs(f[0]):
+        return NO_WAVE
+    peaks = local_maxima(f)
+    i_inc = -1
+    for p in peaks:
+        if f[p] >= 0.5 * fmax:
+            i_inc = p
+            break
+    if i_inc < 0:
+        return NOT_PEAKED
+    _refine(t, f, i_inc, out, INC_TIME)
+    p_min = max(threshold * out[INC_PEAK], min_prominence)
+    t_min = out[INC_TIME] + min_separation
+    found = 0
+    fmin = np.min(f)
+    for p in peaks:
+        # prominence <= f[p] - min(f): low ripples are rejected without their (long) scan
+        if t[p] >= t_min and f[p] - fmin >= p_min and prominence(f, p) >= p_min:
+            _refine(t, f, p, out, PSW_TIME if found == 0 else SSW_TIME)
+            found += 1
+            if found == 2:
+                break
+    return OK
+
+
+@njit(cache=True, nogil=True)
+def first_pulse(t, f, static_load, level, out):
+    """Start and end of the first dynamic pulse of a medium force ``f(t)`` into out[0:2].
+
+    With ``d = f - static_load`` and ``D`` its largest value, the pulse starts where ``d`` first
+    exceeds ``level * D`` and ends where it first falls back to that level, or at the bottom of the
+    first valley after which ``d`` rises again by more than ``level * D`` (the next collision of
+    the last bead with the medium begins there), whichever comes first. NaN, NaN if the force
+    never rises above the static load; the end is t[-1] if the record ends inside the pulse.
+    """
+    n = f.shape[0]
+    peak = 0.0
+    for i in range(n):
+        peak = max(peak, f[i] - static_load)
+    if not peak > 0.0:
+        out[0] = np.nan
+        out[1] = np.nan
+        return
+    thr = level * peak
+    i0 = -1
+    for i in range(n):
+        if f[i] - static_load > thr:
+            i0 = i
+            break
+    if i0 > 0:
+        ya = f[i0 - 1] - static_load - thr
+        yb = f[i0] - static_load - thr
+        out[0] = t[i0 - 1] + (t[i0] - t[i0 - 1]) * ya / (ya - yb) if ya != yb else t[i0 - 1]
+    else:
+        out[0] = t[0]
+    out[1] = t[n - 1]
+    run_max = f[i0] - static_load
+    valley = np.inf
+    i_valley = -1
+    for i in range(i0 + 1, n):
+        d = f[i] - static_load
+        if d <= thr:
+            ya = f[i - 1] - static_load - thr
+            yb = d - thr
+            out[1] = t[i - 1] + (t[i] - t[i - 1]) * ya / (ya - yb) if ya != yb else t[i - 1]
+            return
+        if valley < np.inf and d - valley > thr and run_max - valley > thr:
+            out[1] = t[i_valley]
+            return
+        if d >= run_max:
+            run_max = d
+            valley = np.inf
+        elif d < valley:
+            valley = d
+            i_valley = i
+
+
+@njit(cache=True, nogil=True)
+def displacement_extremes(u, first_bead_col, last_bead_col, out):
+    """Largest displacement toward the medium of any bead and of the last bead, and the largest
+    rebound, from rest (columns ``first_bead_col..`` of ``u`` are beads) into out[0:3]."""
+    toward = 0.0
+    rebound = 0.0
+    last = 0.0
+    nt = u.shape[0]
+    for c in range(first_bead_col, u.shape[1]):
+        for k in range(nt):
+            d = u[k, c] - u[0, c]
+            toward = max(toward, d)
+            rebound = max(rebound, -d)
+            if c == last_bead_col:
+                last = max(last, d)
+    out[0] = toward
+    out[1] = last
+    out[2] = rebound
+
+
+@njit(cache=True, nogil=True)
+def largest_change(x):
+    """max |x - x[0]| (the medium top's largest displacement from rest)."""
+    m = 0.0
+    for k in range(x.shape[0]):
+        m = max(m, abs(x[k] - x[0]))
+    return m
+
+
+def restitution(t: np.ndarray, u: np.ndarray, v: np.ndarray, u_top: np.ndarray,
+                impact_velocity: float) -> float | None:
+    """Separation over impact velocity of a sphere on a medium (the single-ball test, Eq. 16).
+
+    The sphere separates where its overlap ``u - u_top`` first falls below zero after its largest
+    value; its velocity is interpolated there. None if it has not separated within the record.
+    """
+    d = u - u_top
+    k0 = int(np.argmax(d))
+    out = np.flatnonzero(d[k0:] < 0.0)
+    if out.size == 0 or impact_velocity <= 0:
+        return None
+    k = k0 + int(out[0])
+    lam = d[k - 1] / (d[k - 1] - d[k])
+    return float(-(v[k - 1] + lam * (v[k] - v[k - 1])) / impact_velocity)
+
+
+__all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD",
+           "MIN_DYNAMIC_FRACTION", "STATUS_TEXT", "displacement_extremes", "find_pulses",
+           "first_pulse", "largest_change", "local_maxima", "prominence", "restitution"]

@@ -1,0 +1,179 @@
+"""How a run is integrated and recorded, written once: :class:`RunOptions`.
+
+Every field carries its unit, default and help text (:func:`option_info`). The command line
+(``granwave simulate --t-end ...``), the run and sweep files (``t_end = "1.5ms"``) and the sweep
+axes (``"t_end" = [...]``) are derived from these fields, so a default exists in one place only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from granwave.chain import STANDARD_GRAVITY
+from granwave.errors import InputError, show
+
+#: the integrators a run can name; "auto" picks the fastest one that supports the medium
+METHOD_NAMES = ("auto", "verlet", "rk4")
+
+
+@dataclass(frozen=True)
+class OptionInfo:
+    """What the front ends need to know of an option: unit, help, allowed choices."""
+
+    name: str
+    default: Any
+    unit: str  # SI unit ("1": dimensionless, "": not a quantity)
+    help: str
+    choices: tuple[str, ...] = ()
+    #: the command-line flag and file key where it differs from the field name
+    flag: str = ""
+
+    @property
+    def key(self) -> str:
+        """The name in run files and on the command line (with ``-`` for ``_`` there)."""
+        return self.flag or self.name
+
+
+def _opt(default, unit: str, help: str, choices: tuple[str, ...] = (), flag: str = ""):
+    return field(default=default, metadata={"unit": unit, "help": help, "choices": choices,
+                                            "flag": flag})
+
+
+def _number(name: str, value, unit: str, *, allow_zero: bool = False,
+            upper: float | None = None) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        try:
+            import numpy as np
+
+            if isinstance(value, np.generic) and not isinstance(value, np.bool_):
+                value = value.item()
+            else:
+                raise TypeError
+        except TypeError:
+            raise InputError(f"{name} must be a number in {unit or 'SI'}, got {show(value)}") from None
+    x = float(value)
+    low = ">= 0" if allow_zero else "> 0"
+    if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
+        rng = f"{low} {unit}".strip() if upper is None else f"in ({0}, {upper:g}]"
+        raise InputError(f"{name} must be {rng}, got {x!r}")
+    if upper is not None and x > upper:
+        raise InputError(f"{name} must be <= {upper:g}, got {x!r}")
+    return x
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Options of one run of :func:`granwave.simulate` (SI units; validated on construction).
+
+    Examples
+    --------
+    >>> RunOptions(t_end=1e-3).replace(method="verlet").t_end
+    0.001
+    """
+
+    t_end: float = _opt(1.5e-3, "s", "simulated time after the impact")
+    dt: float | None = _opt(None, "s", "fixed time step (default: automatic, from accuracy)")
+    accuracy: float = _opt(1e-4, "1", "target error of the sensor force relative to its peak, "
+                                      "for the automatic step (0 < accuracy <= 0.1)")
+    output_interval: float | None = _opt(None, "s", "sampling interval of the outputs "
+                                                    "(default 0.5 µs, or t_end / 200 if smaller)")
+    sensors: tuple[int, ...] = _opt((7,), "", "instrumented beads, 1-based from the struck end "
+                                               "(striker not counted)", flag="sensor")
+    gravity: float = _opt(STANDARD_GRAVITY, "m/s^2", "gravity along the chain, toward the "
+                                                     "medium (0: none)")
+    initial: str = _opt("static", "", "initial state: beads settled under gravity and "
+                                      "precompression, or every contact at zero overlap",
+                        ("static", "touching"))
+    precompression: float = _opt(0.0, "N", "static force on bead 1")
+    clip: bool = _opt(True, "", "a dashpot never pulls (F = max(A d^1.5 + gamma d', 0)); "
+                                "false: the literal Eq. (1)")
+    record: str = _opt("all", "", "record every bead and contact, or only the sensors, the last "
+                                  "bead and their contacts", ("all", "sensors"))
+    method: str = _opt("auto", "", "integrator: auto (the fastest that supports the medium), "
+                                   "verlet (2nd order, every medium) or rk4 (4th order)",
+                       METHOD_NAMES)
+
+    def __post_init__(self) -> None:
+        s = object.__setattr__
+        s(self, "t_end", _number("t_end", self.t_end, "s"))
+        if self.dt is not None:
+            s(self, "dt", _number("dt", self.dt, "s"))
+        s(self, "accuracy", _number("accuracy", self.accuracy, "", upper=0.1))
+        if self.output_interval is not None:
+            s(self, "output_interval", _number("output_interval", self.output_interval, "s"))
+        s(self, "sensors", _sensors(self.sensors))
+        g = self.gravity
+        if isinstance(g, bool):
+            g = STANDARD_GRAVITY if g else 0.0
+        s(self, "gravity", _number("gravity", g, "m/s^2", allow_zero=True))
+        s(self, "precompression", _number("precompression", self.precompression, "N",
+                                          allow_zero=True))
+        if not isinstance(self.clip, bool):
+            raise InputError(f"clip must be true or false, got {self.clip!r}")
+        for name in ("initial", "record", "method"):
+            value = getattr(self, name)
+            choices = _FIELDS[name].metadata["choices"]
+            if value not in choices:
+                raise InputError(f"{name} must be one of {', '.join(choices)}, got {show(value)}")
+
+    def replace(self, **changes) -> RunOptions:
+        """A copy with some fields changed (unknown names are an error naming them)."""
+        unknown = sorted(set(changes) - set(_FIELDS))
+        if unknown:
+            raise InputError(f"unknown run option(s) {', '.join(unknown)}; known: "
+                             f"{', '.join(_FIELDS)}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (lists for tuples), the form of the run files."""
+        return {k: (list(v) if isinstance(v, tuple) else v)
+                for k, v in dataclasses.asdict(self).items()}
+
+
+def _sensors(value) -> tuple[int, ...]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = (value,)
+    try:
+        items = list(value)
+    except TypeError:
+        raise InputError(f"sensors must be bead numbers, got {show(value)}") from None
+    out = []
+    for s in items:
+        if isinstance(s, bool) or not isinstance(s, (int, float)) or int(s) != s:
+            try:
+                import numpy as np
+
+                if isinstance(s, np.integer):
+                    out.append(int(s))
+                    continue
+            except ImportError:  # pragma: no cover
+                pass
+            raise InputError(f"sensors must be bead numbers (integers), got {show(s)}")
+        out.append(int(s))
+    repeated = sorted({s for s in out if out.count(s) > 1})
+    if repeated:
+        raise InputError(f"sensors: bead {', '.join(map(str, repeated))} given more than once")
+    return tuple(out)
+
+
+_FIELDS = {f.name: f for f in dataclasses.fields(RunOptions)}
+
+
+def option_info() -> tuple[OptionInfo, ...]:
+    """Unit, default, help and choices of every :class:`RunOptions` field, in order."""
+    return tuple(OptionInfo(f.name, f.default, f.metadata["unit"], f.metadata["help"],
+                            f.metadata["choices"], f.metadata["flag"])
+                 for f in dataclasses.fields(RunOptions))
+
+
+def split_overrides(overrides: dict) -> tuple[dict, dict]:
+    """(the RunOptions fields, the rest) of a keyword dictionary."""
+    mine = {k: v for k, v in overrides.items() if k in _FIELDS}
+    return mine, {k: v for k, v in overrides.items() if k not in _FIELDS}
+
+
+__all__ = ["METHOD_NAMES", "OptionInfo", "RunOptions", "STANDARD_GRAVITY", "option_info",
+           "split_overrides"]

@@ -1,0 +1,252 @@
+"""The integrators as objects: :data:`VERLET` and :data:`RK4` behind one interface.
+
+A method knows its name and order, which media it supports, how it chooses its step for an
+accuracy target (:meth:`Method.step_plan`), the stability margins of its checks, the arguments of
+its compiled kernel and how to call it (:meth:`Method.integrate`, returning a :class:`KernelResult`
+whose ``stats`` are read through :class:`RunStats`). Names are looked up only at the edges
+(:func:`get_method`, :func:`resolve_method` for ``"auto"``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from granwave.errors import InputError
+from granwave.solver import _layout as L
+from granwave.solver import kernels as K
+from granwave.solver import rk4 as _rk4
+from granwave.solver import timestep as T
+
+
+@dataclass(frozen=True)
+class RunStats:
+    """The kernel's run statistics by name (:mod:`granwave.solver._layout` slots)."""
+
+    steps: int
+    events: int
+    breakpoints: int
+    breakpoints_dropped: bool
+    status: int
+    t_stop: float
+    history_overflow: bool
+    event_overflow: bool
+    max_omega_h: float
+    max_step: float
+
+    @classmethod
+    def from_array(cls, a) -> RunStats:
+        return cls(int(a[L.STEPS]), int(a[L.EVENTS]), int(a[L.BREAKPOINTS]),
+                   bool(a[L.BREAKPOINTS_DROPPED]), int(a[L.STATUS]), float(a[L.T_STOP]),
+                   bool(a[L.HISTORY_OVERFLOW]), bool(a[L.EVENT_OVERFLOW]),
+                   float(a[L.MAX_OMEGA_H]), float(a[L.MAX_STEP]))
+
+
+class KernelResult(NamedTuple):
+    """What a kernel returns: the sampled outputs and the run statistics."""
+
+    u: np.ndarray  # (time, recorded body) displacements [m]
+    v: np.ndarray  # (time, recorded body) velocities [m/s]
+    f: np.ndarray  # (time, recorded link) forces [N]
+    top: np.ndarray  # (time, 2): medium top displacement [m] and force on the medium [N]
+    energies: np.ndarray  # (time, N_ENERGY) at the samples [J]
+    energies_steps: np.ndarray  # (k, N_ENERGY) at step ends, for the energy balance [J]
+    stats: RunStats
+    max_overlap: np.ndarray  # (link,) largest overlap of every link [m]
+
+
+@dataclass(frozen=True)
+class StepPlan:
+    """The step of a run: ``dt`` (fixed, or the largest step), the automatic ``dt_auto`` and the
+    ``control`` target omega * h of a step that follows the contacts (0: fixed steps)."""
+
+    dt: float
+    dt_auto: float
+    control: float = 0.0
+
+
+class Method:
+    """An integrator of the chain and its medium (see the module docstring)."""
+
+    name: str = ""
+    order: int = 0
+    #: the largest contact omega * dt: warn above, fail above, and the scheme's stability limit
+    omega_dt_warn: float = 0.0
+    omega_dt_fail: float = 0.0
+    omega_dt_stable: float = 0.0
+
+    def supports(self, asm) -> bool:
+        """Whether this method can integrate the assembly ``asm``."""
+        raise NotImplementedError
+
+    def step_plan(self, asm, accuracy: float, ts: dict, dt: float | None = None) -> StepPlan:
+        """The step for ``accuracy`` (``ts``: :func:`granwave.solver.timestep.time_scales`)."""
+        raise NotImplementedError
+
+    def kernel_args(self, prep, full_record: bool = True) -> tuple:
+        """The positional arguments of the compiled kernel for a prepared run."""
+        raise NotImplementedError
+
+    def integrate(self, prep) -> KernelResult:
+        """Run the compiled kernel on a :class:`granwave.solver.simulate.PreparedRun`."""
+        raise NotImplementedError
+
+    def warm_up(self) -> float:
+        """Compile the kernel (or load it from numba's disk cache); seconds it took."""
+        if self.name in _WARM:
+            return 0.0
+        from granwave.chain import Chain, Striker
+        from granwave.solver.assembly import assemble
+
+        t0 = time.perf_counter()
+        self._warm(Chain.uniform(2), Striker(velocity=0.1), assemble)
+        _WARM.add(self.name)
+        return time.perf_counter() - t0
+
+    def _warm(self, chain, striker, assemble) -> None:
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"<granwave method {self.name!r} (order {self.order})>"
+
+
+_WARM: set[str] = set()
+
+
+class Verlet(Method):
+    """Velocity Verlet (second order) with contact events and delay breakpoints; every medium."""
+
+    name = "verlet"
+    order = 2
+    omega_dt_warn = T.OMEGA_DT_WARN
+    omega_dt_fail = T.OMEGA_DT_FAIL
+    omega_dt_stable = 2.0
+
+    def supports(self, asm) -> bool:
+        return True
+
+    def step_plan(self, asm, accuracy, ts, dt=None):
+        dt_auto = T.choose_time_step(asm, accuracy, self.name, ts)
+        return StepPlan(dt_auto if dt is None else dt, dt_auto)
+
+    def kernel_args(self, prep, full_record=True, cap_factor: int = 1) -> tuple:
+        asm, dt = prep.asm, prep.dt
+        tau_max = float(asm.tau.max()) if asm.tau.size else 0.0
+        cap = cap_factor * (int(2 * tau_max / dt) + 8192) if asm.n_layers else 1
+        jump_tol = 1e-6 * max(asm.impact_velocity, 1e-3)  # [m/s] smaller wave jumps not tracked
+        return (
+            asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
+            asm.n_chain_links, asm.medium_link, asm.clip, asm.term, asm.tk, asm.tgam, asm.talp,
+            asm.toff, asm.n_layers, asm.zl, asm.tau, asm.a_st, asm.b_st, asm.utop0,
+            asm.fixed_base, cap, jump_tol, dt, prep.t_end, prep.t_out, prep.rec_bodies,
+            prep.rec_links, asm.n_beads + 1,
+        )
+
+    def integrate(self, prep) -> KernelResult:
+        for cap_factor in (1, 8, 64):  # many tracked wave jumps (layered stacks) need more history
+            u, v, f, top, e, stats, max_overlap = K.integrate(*self.kernel_args(prep, True,
+                                                                                 cap_factor))
+            if not stats[L.HISTORY_OVERFLOW]:
+                break
+        return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap)
+
+    def _warm(self, chain, striker, assemble) -> None:
+        from granwave.media import Rod
+
+        asm = assemble(chain, Rod("steel_440c", 0.01, 0.01), striker)
+        t_out = np.linspace(0, 1e-6, 3)
+        K.integrate(*self.kernel_args(_Probe(asm, 1e-7, 1e-6, t_out)))
+
+
+class RungeKutta4(Method):
+    """Classical fourth-order Runge-Kutta with located contact events and a step that follows the
+    stiffest contact (:mod:`granwave.solver.rk4`); a chain on a wall or alone."""
+
+    name = "rk4"
+    order = 4
+    omega_dt_warn = T.OMEGA_DT_WARN_RK4
+    omega_dt_fail = T.OMEGA_DT_FAIL_RK4
+    omega_dt_stable = 2.83
+
+    def supports(self, asm) -> bool:
+        return _rk4.supports(asm)
+
+    def step_plan(self, asm, accuracy, ts, dt=None):
+        dt_auto = T.choose_time_step(asm, accuracy, self.name, ts)
+        if dt is not None:
+            return StepPlan(dt, dt_auto)
+        control, h_max = T.step_control(ts, accuracy, self.name)
+        return StepPlan(h_max, dt_auto, control)
+
+    def kernel_args(self, prep, full_record=True) -> tuple:
+        return _rk4.kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
+                                prep.rec_links, full_record, step_control=prep.step_control)
+
+    def integrate(self, prep) -> KernelResult:
+        u, v, f, top, e, e_steps, stats, max_overlap = _rk4.integrate_rk4(*self.kernel_args(prep))
+        top[:, 0] = 0.0  # the kernel keeps the last bead there; a wall's top does not move
+        return KernelResult(u, v, f, top, e, e_steps, RunStats.from_array(stats), max_overlap)
+
+    def _warm(self, chain, striker, assemble) -> None:
+        from granwave.media import Wall
+
+        asm = assemble(chain, Wall("steel_440c"), striker)
+        t_out = np.linspace(0, 1e-6, 3)
+        _rk4.integrate_rk4(*_rk4.kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3),
+                                             np.arange(1, 4), True))
+
+
+class _Probe(NamedTuple):
+    """The few fields of a prepared run that :meth:`Verlet.kernel_args` reads (for warm-up)."""
+
+    asm: object
+    dt: float
+    t_end: float
+    t_out: np.ndarray
+    rec_bodies: np.ndarray = np.arange(3)
+    rec_links: np.ndarray = np.arange(1, 4)
+
+
+VERLET = Verlet()
+RK4 = RungeKutta4()
+#: every method by name; "auto" is resolved per run by :func:`resolve_method`
+METHODS: dict[str, Method] = {m.name: m for m in (VERLET, RK4)}
+#: the fastest first: what "auto" takes if it supports the medium
+_PREFERENCE = (RK4, VERLET)
+
+
+def get_method(name: str | Method) -> Method:
+    """The method called ``name`` (an error lists the known ones)."""
+    if isinstance(name, Method):
+        return name
+    try:
+        return METHODS[name]
+    except (KeyError, TypeError):
+        raise InputError(f"method must be one of auto, {', '.join(METHODS)}, got {name!r}") from None
+
+
+def resolve_method(name: str | Method, asm, medium=None) -> Method:
+    """The method a run uses: ``"auto"`` is the fastest that supports the medium."""
+    if name == "auto":
+        return next(m for m in _PREFERENCE if m.supports(asm))
+    method = get_method(name)
+    if not method.supports(asm):
+        kind = type(medium).__name__ if medium is not None else "this medium"
+        ok = [m.name for m in METHODS.values() if m.supports(asm)]
+        raise InputError(f"method {method.name!r} does not support a {kind}; use "
+                         f"{' or '.join(ok)} or auto")
+    return method
+
+
+def warm_up(method: str = "auto") -> float:
+    """Compile (or load from the disk cache) the kernel of ``method`` ("auto": all of them)."""
+    chosen = METHODS.values() if method == "auto" else (get_method(method),)
+    return math.fsum(m.warm_up() for m in chosen)
+
+
+__all__ = ["METHODS", "RK4", "VERLET", "KernelResult", "Method", "RunStats", "StepPlan",
+           "get_method", "resolve_method", "warm_up"]
