@@ -171,3 +171,80 @@ def test_fit_rejects_beads_missing_from_data():
     ds = _synthetic(t_end=0.1e-3)
     with pytest.raises(ValueError, match="not in the data"):
         cal.fit_chain_damping(ds, beads=(3,))
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad force files: one-line errors that say what is expected
+# ---------------------------------------------------------------------------------------------
+
+
+def test_read_force_csv_refuses_binary_files(tmp_path):
+    nc = gw.save(_synthetic(t_end=0.05e-3), tmp_path / "run.nc")
+    with pytest.raises(ValueError, match=r"run\.nc: a netCDF/HDF5 file, not a CSV: expected a CSV "
+                                         r"with a time column \[s\] and one force column \[N\] per bead"):
+        cal.read_force_csv(nc)
+    blob = tmp_path / "scope.bin"
+    blob.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(ValueError, match=r"scope\.bin: not a UTF-8 text file: expected a CSV with a "
+                                         r"time column \[s\] and one force column \[N\] per bead"):
+        cal.read_force_csv(blob)
+    nul = tmp_path / "nul.csv"
+    nul.write_bytes(b"time,bead_2\x00\n0,1\n1e-6,2\n")
+    with pytest.raises(ValueError, match=r"nul\.csv: not a UTF-8 text file"):
+        cal.read_force_csv(nul)
+
+
+def test_fit_takes_a_granwave_netcdf_result(tmp_path):
+    ds = _synthetic(t_end=0.3e-3)
+    nc = gw.save(ds, tmp_path / "run.nc")
+    want = cal.chain_damping_residual(ds, [3.0, 6.0], beads=(2, 4), t_final=0.25e-3)
+    got = cal.chain_damping_residual(nc, [3.0, 6.0], beads=(2, 4), t_final=0.25e-3)
+    np.testing.assert_array_equal(got, want)
+    none = gw.save(gw.simulate(gw.Chain.uniform(4), gw.Wall("steel_440c"), t_end=0.02e-3,
+                               sensors=()), tmp_path / "none.nc")
+    with pytest.raises(ValueError, match=r"none\.nc: the result records no sensor forces"):
+        cal.fit_chain_damping(none)
+
+
+@pytest.mark.parametrize(("t_end", "n", "spans"), [
+    (0.6e-3, 1201, "0.6 s, sampled every 0.0005 s"),  # 0.5 us (granwave's default) in ms
+    (0.6e-3, 6001, "0.6 s, sampled every 0.0001 s"),  # 10 MHz in ms
+    (1.5e-3, 75001, "1.5 s, sampled every 2e-05 s"),  # 50 MHz in ms: only the span is wrong
+    (0.6e-3, 61, "600 s, sampled every 10 s")])  # us
+def test_read_force_csv_refuses_times_not_in_seconds(tmp_path, t_end, n, spans):
+    """A record of about a millisecond written in ms or us: the span or the sampling interval
+    gives it away."""
+    t = np.linspace(0.0, t_end, n) * (1e6 if n == 61 else 1e3)
+    path = tmp_path / "ms.csv"
+    _write_csv(path, t, np.ones((n, 1)), (2,), names=["bead_2"])
+    path.write_text(path.read_text().replace("time_s", "time_ms"))
+    with pytest.raises(ValueError, match=rf"ms\.csv: time column 'time_ms' spans {spans} .*: times "
+                                         r"must be in seconds \(SI\); convert ms or us to s"):
+        cal.read_force_csv(path)
+
+
+def test_fit_window_without_samples_names_the_time_span():
+    ds = _synthetic(t_end=0.1e-3)
+    ms = ds.assign_coords(time=ds.time * 1e3)  # times in ms: one sample in [0, t_f]
+    with pytest.raises(ValueError, match=r"fewer than 3 samples in the window \[0, 0.0001\] s: the "
+                                         r"data hold \d+ samples from 0 to 0.1 s \(times must be in "
+                                         r"seconds since the impact\)"):
+        cal.chain_damping_residual(ms, [4.0], t_final=0.1e-3)
+
+
+def test_cli_chain_damping_bad_files_are_one_line(tmp_path):
+    from typer.testing import CliRunner
+
+    from granwave.cli import app
+
+    blob = tmp_path / "run.bin"
+    blob.write_bytes(b"CDF\x01" + bytes(range(256)))  # (a netCDF-3 file, say)
+    ms = tmp_path / "ms.csv"
+    ms.write_text("t_ms,bead_2\n0,1\n0.001,2\n0.002,3\n")
+    runner = CliRunner()
+    for path, message in [(blob, "run.bin: not a UTF-8 text file: expected a CSV with a time column"),
+                          (ms, "time column 't_ms' spans 0.002 s, sampled every 0.001 s")]:
+        res = runner.invoke(app, ["calibrate", "chain-damping", str(path)])
+        assert res.exit_code == 2, res.output
+        lines = res.stderr.strip().splitlines()
+        assert len(lines) == 1 and message in lines[0], res.stderr
