@@ -242,6 +242,16 @@ def resolve_method(name: str | Method, asm, medium=None) -> Method:
     return method
 
 
+def kernels_cached() -> bool:
+    """Whether the kernels are in numba's disk cache (loaded in ~0.01 s, not compiled for ~20 s)."""
+    import os
+
+    try:
+        return all(os.path.exists(f._cache._index_path) for f in (K.integrate, _rk4.integrate_rk4))
+    except AttributeError:  # pragma: no cover - numba internals changed
+        return True
+
+
 def warm_up(method: str = "auto") -> float:
     """Compile (or load from the disk cache) the kernel of ``method`` ("auto": all of them)."""
     chosen = METHODS.values() if method == "auto" else (get_method(method),)
@@ -249,4 +259,4 @@ def warm_up(method: str = "auto") -> float:
 
 
 __all__ = ["METHODS", "RK4", "VERLET", "KernelResult", "Method", "RunStats", "StepPlan",
-           "get_method", "resolve_method", "warm_up"]
+           "get_method", "kernels_cached", "resolve_method", "warm_up"]

@@ -19,25 +19,20 @@ is recorded (``failed``, ``error``) and the sweep goes on.
 
 from __future__ import annotations
 
-import atexit
-import ctypes
 import functools
 import math
-import multiprocessing
-import os
 import shutil
-import signal
 import sys
 import threading
 import time
-import warnings
 from collections.abc import Callable
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
 
+from granwave import _workers
 from granwave.solver.batch import default_threads, run_batch
 from granwave.sweep import store as S
 from granwave.sweep.spec import SweepSpec, load_spec
@@ -159,7 +154,6 @@ class _ThreadPool:
 
 #: points per task of the local worker processes (a store batch is split into such pieces)
 PIECE_POINTS = 64
-_PR_SET_PDEATHSIG = 1  # <sys/prctl.h>
 
 
 def _merge(parts: list[dict]) -> dict:
@@ -167,83 +161,6 @@ def _merge(parts: list[dict]) -> dict:
     return {k: (sum((p[k] for p in parts), []) if isinstance(v, list)
                 else np.concatenate([p[k] for p in parts]))
             for k, v in parts[0].items()}
-
-
-#: the worker pool kept for the next sweep of this process (one: a new size replaces it)
-_PROCESS_POOLS: dict[int, ProcessPoolExecutor] = {}
-_POOL_LOCK = threading.Lock()
-#: the one thread that forks the workers: their parent-death signal follows the thread that
-#: forked them, so it must live as long as the process (not the thread that ran a sweep)
-_FORKER: list[ThreadPoolExecutor] = []
-
-
-def _worker_start(parent: int) -> None:
-    """In a worker process: Ctrl-C is for the sweep's process, and the worker ends with it even
-    when that process is killed (Linux's parent-death signal)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # (not a handler the parent may have set)
-    try:
-        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
-    except (OSError, AttributeError):  # pragma: no cover - not Linux
-        pass
-    if os.getppid() != parent:  # (the parent died before the signal was armed)
-        os._exit(0)
-
-
-def processes_available() -> bool:
-    """Whether local workers are processes: forked ones (Linux), which share the loaded kernel and
-    need no ``if __name__ == "__main__"`` guard; elsewhere local workers are threads."""
-    return (sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
-            and not multiprocessing.current_process().daemon)  # (daemons may have no children)
-
-
-def _fork_pool(workers: int) -> ProcessPoolExecutor:
-    with warnings.catch_warnings():  # (3.12+ warns of fork next to threads: see _LocalPool)
-        warnings.simplefilter("ignore", DeprecationWarning)
-        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                   initializer=_worker_start, initargs=(os.getpid(),))
-        pool.submit(int).result()  # fork all the workers now, from this thread
-    return pool
-
-
-def _process_pool(workers: int) -> ProcessPoolExecutor:
-    """The kept pool of ``workers`` forked worker processes (started now if there is none)."""
-    with _POOL_LOCK:
-        pool = _PROCESS_POOLS.get(workers)
-        if pool is not None and not getattr(pool, "_broken", False):
-            return pool
-        _stop_process_pools(locked=True)  # (a broken pool, or one of another size)
-        from granwave.solver.batch import warm_up
-
-        warm_up()  # the kernel is loaded before the fork: the workers have it
-        if not _FORKER:
-            _FORKER.append(ThreadPoolExecutor(1, thread_name_prefix="granwave-fork"))
-        pool = _PROCESS_POOLS[workers] = _FORKER[0].submit(_fork_pool, workers).result()
-        return pool
-
-
-def _stop_process_pools(locked: bool = False) -> None:
-    """Stop the kept worker processes now (they are also stopped when this process exits)."""
-    if not locked:
-        with _POOL_LOCK:
-            return _stop_process_pools(locked=True)
-    while _PROCESS_POOLS:
-        _, pool = _PROCESS_POOLS.popitem()
-        for proc in list((getattr(pool, "_processes", None) or {}).values()):
-            proc.terminate()
-        pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _forget_process_pools_in_child() -> None:
-    global _POOL_LOCK
-    _PROCESS_POOLS.clear()  # (a forked child does not own its parent's workers, nor its threads)
-    _FORKER.clear()
-    _POOL_LOCK = threading.Lock()
-
-
-atexit.register(_stop_process_pools)
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_forget_process_pools_in_child)
 
 
 class _LocalPool:
@@ -255,11 +172,14 @@ class _LocalPool:
     This process may run other threads when the workers are forked (Zarr's event loop, a
     progress bar, a notebook's): a forked worker has only the forking thread and touches none of
     their state (it computes batches and sends arrays back). Sweeps of several threads may share
-    the pool; stopping one sweep cancels only its own pieces.
+    the pool (kept by :mod:`granwave._workers`); stopping one sweep cancels only its own pieces.
     """
 
     def __init__(self, workers: int):
-        self.pool = _process_pool(workers)
+        from granwave.solver.batch import warm_up
+
+        # (the kernel is loaded before a fork: the workers have it)
+        self.pool = _workers.process_pool(workers, before_fork=warm_up)
         self.pieces: list = []
 
     def submit(self, spec_json, points, key):
@@ -325,7 +245,7 @@ def _executor(executor, workers):
         n = workers or default_threads()
         if n == 1:
             return _InProcess()
-        return _LocalPool(n) if processes_available() else _ThreadPool(n)
+        return _LocalPool(n) if _workers.processes_available() else _ThreadPool(n)
     if executor == "dask":
         from distributed import Client, LocalCluster
 
@@ -384,7 +304,7 @@ def run_sweep(
         from granwave.solver.batch import prepare
 
         t = prepare(first).t_out if spec.histories else None
-        sensor = spec.sensor or first.kwargs["sensors"][0]
+        sensor = spec.sensor or first.options.sensors[0]
         S.create(out, spec, chunks, t, sensor)
         import zarr
 

@@ -23,56 +23,23 @@ import hashlib
 import json
 import math
 import re
-import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from granwave.config import DEFAULTS, Run, build_run, parse_quantity
-from granwave.solver.batch import HISTORY_OUTPUTS, SCALAR_METRICS
+from granwave import parameters as P
+from granwave.config import DEFAULTS, MaterialTable, Run, build_run, read_toml, user_materials
+from granwave.errors import InputError
+from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
+from granwave.units import parse_quantity
 
 COMBINES = ("product", "zip")
 DEFAULT_OUTPUTS = ("psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "wall_contact_time_s")
 TOP_LEVEL_KEYS = ("combine", "outputs", "base", "axes", "sensor", "batch_size", "title",
-                  "description")
-
-#: dotted path -> (run option it sets, kind, unit, description)
-PATHS: dict[str, tuple[str, str, str, str]] = {
-    "chain.beads": ("beads", "int", "1", "number of beads N"),
-    "chain.damping": ("chain_damping", "float", "kg/s", "chain dissipation gamma_c"),
-    "chain.radius": ("bead_radius", "float", "m", "bead radius R (striker too)"),
-    "chain.material": ("bead_material", "str", "", "bead material (striker too)"),
-    "striker.velocity": ("velocity", "float", "m/s", "impact velocity (replaces drop_height)"),
-    "striker.drop_height": ("drop_height", "float", "m", "drop height (replaces velocity)"),
-    "medium.youngs_modulus": ("wall_modulus", "float", "Pa",
-                              "E of the material the last bead touches (wall / rod / top layer)"),
-    "medium.damping": ("wall_damping", "float", "kg/s", "wall dissipation gamma_w"),
-    "medium.material": ("", "str", "", "material of the wall or rod (top layer of a stack)"),
-    "medium.length": ("length", "float", "m", "rod length (rods only)"),
-    "medium.radius": ("radius", "float", "m", "rod / layer radius"),
-    "medium.base": ("base", "str", "", "base of a rod / stack: fixed | absorbing"),
-    "medium.lumped_elements": ("lumped_elements", "int", "1", "elements per layer (lumped)"),
-}
-#: medium.layers[i].<field> (stacks; a rod has layer 0): field -> (kind, unit, description)
-LAYER_FIELDS: dict[str, tuple[str, str, str]] = {
-    "length": ("float", "m", "thickness of layer i (top layer first)"),
-    "material": ("str", "", "material of layer i"),
-    "youngs_modulus": ("float", "Pa", "E of layer i"),
-}
-_LAYER_RE = re.compile(r"medium\.layers\[(\d+)\]\.(\w+)")
-#: plain option name -> kind (for the coordinates); unit where it has one
-_OPTION_KIND = {
-    "wall": "str", "rod": "str", "layers": "str", "base": "str", "bead_material": "str",
-    "initial": "str", "beads": "int", "lumped_elements": "int", "sensor": "int",
-    "no_damping": "bool", "gravity": "bool", "clip": "bool",
-}
-_OPTION_UNIT = {
-    "length": "m", "radius": "m", "wall_modulus": "Pa", "bead_radius": "m", "drop_height": "m",
-    "velocity": "m/s", "t_end": "s", "dt": "s", "output_interval": "s", "chain_damping": "kg/s",
-    "wall_damping": "kg/s", "precompression": "N",
-}
-_EXCLUSIVE = {"velocity": "drop_height", "drop_height": "velocity"}
+                  "description", "materials")
+#: the most values one axis may have (a larger one is almost certainly a typo)
+MAX_AXIS_VALUES = 1_000_000
 
 
 def _q(path: str) -> str:
@@ -82,11 +49,6 @@ def _q(path: str) -> str:
 def dim_name(path: str) -> str:
     """Dimension name of an axis: the path with every non-alphanumeric run turned into ``_``."""
     return re.sub(r"[^0-9A-Za-z]+", "_", path).strip("_")
-
-
-def known_paths() -> list[str]:
-    """Every accepted axis path (layer paths shown for layer i)."""
-    return [*PATHS, *(f"medium.layers[i].{f}" for f in LAYER_FIELDS), *DEFAULTS]
 
 
 @dataclass(frozen=True)
@@ -102,41 +64,33 @@ class Axis:
         return dim_name(self.path)
 
     @property
+    def parameter(self) -> P.Parameter:
+        return P.parameter(self.path)
+
+    @property
     def kind(self) -> str:
-        return _path_info(self.path)[1]
+        return self.parameter.kind
 
     @property
     def unit(self) -> str:
-        return _path_info(self.path)[2]
+        return self.parameter.unit
 
     @property
     def description(self) -> str:
-        return _path_info(self.path)[3]
+        return self.parameter.description
 
     def __len__(self) -> int:
         return len(self.values)
 
 
-def _path_info(path: str) -> tuple[str, str, str, str]:
-    """(option, kind, unit, description) of a path, or ValueError naming it."""
-    if path in PATHS:
-        return PATHS[path]
-    m = _LAYER_RE.fullmatch(path)
-    if m:
-        fld = m.group(2)
-        if fld not in LAYER_FIELDS:
-            raise ValueError(f"{_q(path)}: unknown layer field {fld!r}; known: "
-                             f"{', '.join(LAYER_FIELDS)}")
-        kind, unit, desc = LAYER_FIELDS[fld]
-        return "", kind, unit, desc.replace(" i", f" {m.group(1)}")
-    if path in DEFAULTS:
-        return path, _OPTION_KIND.get(path, "float"), _OPTION_UNIT.get(path, ""), f"option {path}"
-    close = difflib.get_close_matches(path, known_paths(), n=3, cutoff=0.5)
-    hint = f" (did you mean {', '.join(close)}?)" if close else ""
-    raise ValueError(f"{_q(path)}: unknown parameter{hint}; known: {', '.join(known_paths())}")
+def _param(path: str) -> P.Parameter:
+    try:
+        return P.parameter(path)
+    except InputError as e:
+        raise InputError(f"axes.{e}") from None
 
 
-def _expand(path: str, raw, kind: str) -> tuple[tuple, str]:
+def _expand(path: str, raw, kind: str, unit: str = "") -> tuple[tuple, str]:
     """Axis values from a list or a {linspace|logspace|range = [...]} table."""
     where = _q(path)
     if isinstance(raw, dict):
@@ -145,7 +99,7 @@ def _expand(path: str, raw, kind: str) -> tuple[tuple, str]:
                              f"{sorted(raw)}")
         (how, spec), = raw.items()
         if how == "values":
-            return _expand(path, spec, kind)
+            return _expand(path, spec, kind, unit)
         if how not in ("linspace", "logspace", "range"):
             raise ValueError(f"{where}: unknown value generator {how!r}; use linspace = [a, b, n], "
                              "logspace = [a, b, n] (10^a..10^b), range = [start, stop, step] "
@@ -157,16 +111,28 @@ def _expand(path: str, raw, kind: str) -> tuple[tuple, str]:
             raise ValueError(f"{where}.{how}: expected [start, stop, n]"
                              if how != "range" else f"{where}.range: expected [start, stop, step]")
         if how == "range":
-            vals = tuple(range(*(int(x) for x in spec)))
+            if not all(isinstance(x, int) and not isinstance(x, bool) for x in spec):
+                raise ValueError(f"{where}.range: expected integers [start, stop, step], got "
+                                 f"{list(spec)}")
+            if len(spec) == 3 and spec[2] == 0:
+                raise ValueError(f"{where}.range[2]: the step must not be 0")
+            r = range(*spec)
+            if len(r) > MAX_AXIS_VALUES:
+                raise ValueError(f"{where}.range: {len(r):,} values (limit {MAX_AXIS_VALUES:,})")
+            vals = tuple(r)
             if not vals:
                 raise ValueError(f"{where}.range = {list(spec)}: empty axis")
             return vals, "range"
-        a = parse_quantity(spec[0], f"{where}.{how}[0]")
-        b = parse_quantity(spec[1], f"{where}.{how}[1]")
+        bound_unit = unit if how == "linspace" else "1"  # logspace bounds are exponents
+        a = parse_quantity(spec[0], bound_unit or "1", f"{where}.{how}[0]")
+        b = parse_quantity(spec[1], bound_unit or "1", f"{where}.{how}[1]")
         n = spec[2]
         if not isinstance(n, int) or isinstance(n, bool) or n < 1:
             raise ValueError(f"{where}.{how}[2]: the number of points must be an integer >= 1, "
                              f"got {n!r}")
+        if n > MAX_AXIS_VALUES:
+            raise ValueError(f"{where}.{how}[2]: {n:,} points (limit {MAX_AXIS_VALUES:,}); the "
+                             "third number is the count of points, e.g. [0.1, 1, 10]")
         if not (math.isfinite(a) and math.isfinite(b)):
             raise ValueError(f"{where}.{how}: bounds must be finite, got {a!r}, {b!r}")
         arr = np.linspace(a, b, n) if how == "linspace" else np.logspace(a, b, n)
@@ -189,7 +155,7 @@ def _expand(path: str, raw, kind: str) -> tuple[tuple, str]:
         if kind == "float":
             if isinstance(v, bool):
                 raise ValueError(f"{w}: expected a number, got {v!r}")
-            out.append(parse_quantity(v, w))
+            out.append(parse_quantity(v, unit or "1", w))
         elif kind == "int":
             if isinstance(v, bool) or not isinstance(v, (int, float)) or int(v) != v:
                 raise ValueError(f"{w}: expected an integer, got {v!r}")
@@ -207,84 +173,12 @@ def _expand(path: str, raw, kind: str) -> tuple[tuple, str]:
     return tuple(out), "list"
 
 
-def _split_layers(text: str) -> list[list[str]]:
-    items = [s.strip() for s in str(text).split(",") if s.strip()]
-    out = []
-    for i, item in enumerate(items):
-        if ":" not in item:
-            raise ValueError(f"base.layers[{i}]: expected MATERIAL:LENGTH, got {item!r}")
-        out.append([p.strip() for p in item.split(":", 1)])
-    return out
-
-
-def _medium_kind(options: dict) -> str:
-    for k in ("rod", "layers"):
-        if options.get(k) is not None:
-            return k
-    return "wall"
-
-
-def apply_point(base: dict, assignment: dict[str, object]) -> Run:
+def apply_point(base: dict, assignment: dict[str, object],
+                materials: dict | None = None) -> Run:
     """The :class:`Run` of ``base`` options with ``{path: value}`` applied (errors name the path)."""
-    options = dict(base)
-    layer_moduli: list[tuple[str, int, float]] = []
-    for path, value in assignment.items():
-        opt, kind, _, _ = _path_info(path)
-        kind_m = _medium_kind(options)
-        m = _LAYER_RE.fullmatch(path)
-        if m:
-            i, fld = int(m.group(1)), m.group(2)
-            if kind_m == "rod":
-                if i != 0:
-                    raise ValueError(f"{_q(path)}: a rod has one layer, layers[0]")
-                if fld == "length":
-                    options["length"] = value
-                elif fld == "material":
-                    options["rod"] = value
-                else:
-                    options["wall_modulus"] = value
-                continue
-            if kind_m != "layers":
-                raise ValueError(f"{_q(path)}: needs a layered medium (base.layers = "
-                                 "\"MATERIAL:LENGTH,...\") or a rod")
-            parts = _split_layers(options["layers"])
-            if i >= len(parts):
-                raise ValueError(f"{_q(path)}: base.layers has {len(parts)} layer(s), "
-                                 f"indices 0..{len(parts) - 1}")
-            if fld == "length":
-                parts[i][1] = repr(float(value))
-            elif fld == "material":
-                parts[i][0] = str(value)
-            elif i == 0:
-                options["wall_modulus"] = value
-            else:
-                layer_moduli.append((path, i, value))
-            options["layers"] = ",".join(f"{a}:{b}" for a, b in parts)
-            continue
-        if path == "medium.material":
-            if kind_m == "layers":
-                parts = _split_layers(options["layers"])
-                parts[0][0] = str(value)
-                options["layers"] = ",".join(f"{a}:{b}" for a, b in parts)
-            else:
-                options[kind_m] = value
-            continue
-        if path == "medium.length" and kind_m != "rod":
-            raise ValueError(f"{_q(path)}: applies to a rod (base.rod = MATERIAL); for a stack "
-                             "use medium.layers[i].length")
-        options[opt] = [value] if opt == "sensor" else value
-        if opt in _EXCLUSIVE:
-            options.pop(_EXCLUSIVE[opt], None)
-    run = build_run(options)
-    if layer_moduli:
-        medium = run.medium
-        layers = list(medium.layers)
-        for path, i, e in layer_moduli:
-            if not (isinstance(e, (int, float)) and math.isfinite(e) and e > 0):
-                raise ValueError(f"{_q(path)} must be > 0 Pa, got {e!r}")
-            layers[i] = replace(layers[i], material=layers[i].material.with_modulus(float(e)))
-        run = replace(run, medium=replace(medium, layers=tuple(layers)))
-    return run
+    table = MaterialTable(materials)
+    run = build_run(base, table.user)
+    return P.apply(run, assignment, table)
 
 
 @dataclass(frozen=True)
@@ -303,6 +197,8 @@ class SweepSpec:
     sensor: int | None = None
     batch_size: int | None = None
     title: str = ""
+    #: user materials, as their [materials.NAME] tables
+    materials: dict = field(default_factory=dict)
 
     # -- construction ----------------------------------------------------------------------------
     @classmethod
@@ -334,14 +230,12 @@ class SweepSpec:
         seen: dict[str, str] = {}
         for path, raw in raw_axes.items():
             path = str(path).strip()
-            opt, kind, _, _ = _path_info(path)
-            key = opt or path
-            if path == "medium.material":
-                key = "medium.material"
+            param = _param(path)
+            key = P.ALIASES.get(path, path)
             if key in seen or dim_name(path) in {dim_name(p) for p in seen.values()}:
                 raise ValueError(f"{_q(path)}: the same parameter as {_q(seen.get(key, path))}")
             seen[key] = path
-            vals, how = _expand(path, raw, kind)
+            vals, how = _expand(path, raw, param.kind, param.unit)
             axes.append(Axis(path, vals, how))
         if combine == "zip":
             lens = {a.path: len(a) for a in axes}
@@ -375,8 +269,10 @@ class SweepSpec:
         bs = d.get("batch_size")
         if bs is not None and (not isinstance(bs, int) or isinstance(bs, bool) or bs < 1):
             raise ValueError(f"batch_size must be an integer >= 1, got {bs!r}")
+        materials = d.get("materials") or {}
+        user_materials(materials)  # checked here, built again where the runs are
         spec = cls(dict(base), tuple(axes), combine, tuple(scalars), tuple(hists), sensor, bs,
-                   str(d.get("title", "")))
+                   str(d.get("title", "")), dict(materials))
         if validate:
             spec.validate()
         return spec
@@ -384,16 +280,7 @@ class SweepSpec:
     @classmethod
     def from_toml(cls, path: str | Path) -> SweepSpec:
         """Read a sweep file."""
-        path = Path(path)
-        try:
-            text = path.read_text("utf-8")
-        except FileNotFoundError:
-            raise ValueError(f"sweep file {str(path)!r} not found") from None
-        try:
-            d = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as e:
-            raise ValueError(f"{path.name}: not valid TOML: {e}") from None
-        return cls.from_dict(d)
+        return cls.from_dict(read_toml(path, "sweep file"))
 
     def to_dict(self) -> dict:
         """The canonical form (what the store records and what the config hash is taken of)."""
@@ -403,6 +290,7 @@ class SweepSpec:
             "axes": {a.path: list(a.values) for a in self.axes},
             "outputs": list(self.outputs) + list(self.histories),
             "sensor": self.sensor,
+            **({"materials": self.materials} if self.materials else {}),
         }
 
     def to_json(self) -> str:
@@ -437,9 +325,19 @@ class SweepSpec:
         idx = np.unravel_index(flat, self.shape)
         return {a.path: a.values[int(i)] for a, i in zip(self.axes, idx, strict=True)}
 
+    @functools.cached_property
+    def material_table(self) -> MaterialTable:
+        """The built-in and the sweep's own materials."""
+        return MaterialTable(user_materials(self.materials))
+
+    @functools.cached_property
+    def base_run(self) -> Run:
+        """The base run, built once (each point sets its parameters on it)."""
+        return build_run(self.base, self.material_table.user)
+
     def run(self, flat: int) -> Run:
         """The :class:`Run` of point ``flat``."""
-        return apply_point(self.base, self.assignment(flat))
+        return P.apply(self.base_run, self.assignment(flat), self.material_table)
 
     # -- validation ------------------------------------------------------------------------------
     def validate(self) -> None:
@@ -455,9 +353,9 @@ class SweepSpec:
 
         def check(assign: dict) -> str | None:
             try:
-                prepare(apply_point(self.base, assign))
+                prepare(P.apply(self.base_run, assign, self.material_table))
             except (ValueError, KeyError, TypeError) as e:
-                return str(e).strip("'\"")
+                return str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
             return None
 
         first = {a.path: a.values[0] for a in self.axes}
@@ -475,7 +373,7 @@ class SweepSpec:
                 if msg is not None:
                     raise ValueError(f"{_q(a.path)}[{k}] = {v!r}: {msg}")
         if self.sensor is not None:
-            sensors = apply_point(self.base, first).kwargs["sensors"]
+            sensors = self.run(0).options.sensors
             if self.sensor not in sensors:
                 raise ValueError(f"sensor = {self.sensor}: not among base.sensor {list(sensors)}")
 

@@ -9,43 +9,13 @@ that module). Like the rest of the command line they are thin shells over the pu
 
 from __future__ import annotations
 
-import inspect
-import json
-import math
-import typing
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
-#: parameters of ``granwave simulate`` that are outputs, not model options
-_OUTPUT_PARAMS = ("out", "plot", "as_json")
-
-
-def _run_guarded(fn):
-    """:func:`granwave.cli.run_guarded`, imported late: granwave.cli imports this module."""
-    from granwave.cli import run_guarded
-
-    return run_guarded(fn)
-
-
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
-def _echo_mapping(data: dict, as_json: bool) -> None:
-    if as_json:
-        typer.echo(json.dumps(_jsonable(data)))
-        return
-    for k, v in data.items():
-        typer.echo(f"{k:28s} {v}")
-
+from granwave.cli._common import echo_mapping as _echo_mapping
+from granwave.cli._common import run_guarded as _run_guarded
 
 # ------------------------------------------------------------------------------------------------
 # granwave reproduce
@@ -95,71 +65,12 @@ def reproduce(
 
 
 # ------------------------------------------------------------------------------------------------
-# granwave theory: the options of `granwave simulate`
-# ------------------------------------------------------------------------------------------------
-
-
-def _simulate_callback(app: typer.Typer):
-    """The function behind ``granwave simulate`` in ``app``."""
-    for info in app.registered_commands:
-        if (info.name or getattr(info.callback, "__name__", None)) == "simulate":
-            return info.callback
-    raise RuntimeError("the granwave app has no 'simulate' command to take the options from")
-
-
-def _simulate_parameters(simulate) -> list[inspect.Parameter]:
-    """The model options of ``granwave simulate`` (its signature minus the output options)."""
-    hints = typing.get_type_hints(simulate, include_extras=True)
-    params = []
-    for p in inspect.signature(simulate).parameters.values():
-        if p.name in _OUTPUT_PARAMS:
-            continue
-        params.append(p.replace(annotation=hints[p.name], kind=inspect.Parameter.KEYWORD_ONLY))
-    return params
-
-
-def _build_theory_command(simulate):
-    from granwave.config import DEFAULTS
-
-    def theory(**kwargs) -> None:
-        """Closed-form estimates of Sec. IV (Eqs. 2, 7-14) for a configuration.
-
-        Same model options as `granwave simulate`. Prints the stiffnesses, the critical modulus,
-        the contact and transit times, the PSW (Eq. 10 or 12) and SSW (Eq. 14) times of flight and
-        the characteristic rod length.
-        """
-        as_json = kwargs.pop("as_json")
-        options = {k: v for k, v in kwargs.items() if k in DEFAULTS}
-        options["sensor"] = options.get("sensor") or [7]
-
-        def go():
-            from granwave.config import build_run
-            from granwave.theory import predict
-
-            run = build_run(options)
-            sensors = run.kwargs["sensors"]
-            if not sensors:
-                raise ValueError("theory needs a chain of at least one bead and a sensor")
-            pred = predict(run.chain, run.medium, run.striker, sensor=sensors[0])
-            _echo_mapping(dict(pred), as_json)
-
-        _run_guarded(go)
-
-    as_json = inspect.Parameter(
-        "as_json", inspect.Parameter.KEYWORD_ONLY, default=False,
-        annotation=Annotated[bool, typer.Option("--json", help="print the predictions as JSON")])
-    params = [*_simulate_parameters(simulate), as_json]
-    theory.__signature__ = inspect.Signature(params, return_annotation=None)
-    theory.__annotations__ = {p.name: p.annotation for p in params} | {"return": None}
-    return theory
-
-
-# ------------------------------------------------------------------------------------------------
 # granwave calibrate
 # ------------------------------------------------------------------------------------------------
 
 calibrate_app = typer.Typer(
     no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
+    rich_markup_mode=None, context_settings={"help_option_names": ["-h", "--help"]},
     help="Dissipation coefficients (Appendix): Eq. (16) restitution <-> wall damping, Eq. (15) "
          "chain damping fit.")
 
@@ -172,9 +83,9 @@ Gravity = Annotated[bool, typer.Option("--gravity/--no-gravity")]
 
 def _speed(speed: str | None) -> float:
     from granwave.chain import Striker
-    from granwave.config import parse_quantity
+    from granwave.units import parse_quantity
 
-    return Striker().impact_velocity() if speed is None else parse_quantity(speed, "speed")
+    return Striker().impact_velocity() if speed is None else parse_quantity(speed, "m/s", "--speed")
 
 
 @calibrate_app.command("restitution")
@@ -245,19 +156,19 @@ def calibrate_chain_damping(
     def go():
         from granwave.calibration import fit_chain_damping
         from granwave.chain import Chain, Striker
-        from granwave.config import parse_quantity
         from granwave.media import Wall
+        from granwave.units import parse_quantity
 
         if not data.is_file():
             raise ValueError(f"no such file: {data}")
         striker = Striker(
-            velocity=None if velocity is None else parse_quantity(velocity, "velocity"),
-            drop_height=None if drop_height is None else parse_quantity(drop_height,
-                                                                        "drop_height"))
+            velocity=None if velocity is None else parse_quantity(velocity, "m/s", "--velocity"),
+            drop_height=None if drop_height is None else parse_quantity(drop_height, "m",
+                                                                        "--drop-height"))
         fit = fit_chain_damping(
             data, beads=fit_bead or None, chain=Chain.uniform(beads), medium=Wall(wall),
             striker=striker,
-            t_final=None if t_final is None else parse_quantity(t_final, "t_final"),
+            t_final=None if t_final is None else parse_quantity(t_final, "s", "--t-final"),
             simulate_options={"gravity": gravity})
         _echo_mapping({
             "chain_damping_kg_per_s": fit.gamma, "standard_error_kg_per_s": fit.stderr,
@@ -271,7 +182,6 @@ def calibrate_chain_damping(
 def register(app: typer.Typer) -> None:
     """Add ``reproduce``, ``theory`` and ``calibrate`` to the granwave typer ``app``."""
     app.command("reproduce")(reproduce)
-    app.command("theory")(_build_theory_command(_simulate_callback(app)))
     app.add_typer(calibrate_app, name="calibrate")
 
 

@@ -14,19 +14,6 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def _hint_rk4(s) -> None:
-    """Say so when a sweep of chains on a wall runs the (slower) Verlet kernel."""
-    from granwave.media import Wall
-
-    try:
-        run = s.run(0)
-    except Exception:  # the sweep's own checks report it
-        return
-    if run.kwargs.get("method", "verlet") == "verlet" and isinstance(run.medium, Wall):
-        typer.echo('hint: the medium is a wall: method = "rk4" in [base] integrates at the same '
-                   "accuracy about 3x faster (docs/sweeps.md)", err=True)
-
-
 def sweep(
     spec: Annotated[Path, typer.Argument(help="sweep file (TOML), see docs/sweeps.md")],
     out: Annotated[Path, typer.Option(help="Zarr store to write (resumed if it exists)")],
@@ -45,17 +32,23 @@ def sweep(
     progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
 ) -> None:
     """Run a parameter sweep (resumable: run the same command again to finish it)."""
-    from granwave.cli import _fail, run_guarded
+    from granwave.cli._common import check_output, fail, run_guarded
 
     if dask and scheduler:
-        _fail("give --dask or --scheduler, not both")
+        fail("give --dask or --scheduler, not both")
+    for name, value in (("--workers", workers), ("--batch-size", batch_size)):
+        if value is not None and value < 1:
+            fail(f"{name} must be an integer >= 1, got {value}")
     executor = scheduler or ("dask" if dask else "local")
 
     def go():
         from granwave.sweep import load_spec, run_sweep, to_netcdf
 
+        check_output(out, "--out", store=True)
+        for name, path in (("--netcdf", netcdf), ("--plot", plot)):
+            if path is not None:
+                check_output(path, name)
         s = load_spec(spec)
-        _hint_rk4(s)
         # SIGTERM (e.g. a batch system's time limit) interrupts like Ctrl-C: finished batches stay
         signal.signal(signal.SIGTERM, _interrupt)
         try:
@@ -101,12 +94,15 @@ def sweep_export(
     plot: Annotated[Path | None, typer.Option(help="draw the sweep's figure (PNG/PDF)")] = None,
 ) -> None:
     """Export a sweep store to netCDF and/or draw its figure."""
-    from granwave.cli import _fail, run_guarded
+    from granwave.cli._common import check_output, fail, run_guarded
 
     if netcdf is None and plot is None:
-        _fail("give a netCDF path and/or --plot")
+        fail("give a netCDF path and/or --plot")
     if not store.exists():
-        _fail(f"{store}: no such store")
+        fail(f"{store}: no such store")
+    for name, path in (("NETCDF", netcdf), ("--plot", plot)):
+        if path is not None:
+            check_output(path, name)
 
     def go():
         from granwave.sweep import open_sweep, to_netcdf
@@ -127,9 +123,3 @@ def register(app: typer.Typer) -> None:
     """Add ``sweep`` and ``sweep-export`` to the granwave command line."""
     app.command("sweep")(sweep)
     app.command("sweep-export")(sweep_export)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    app = typer.Typer(add_completion=False)
-    register(app)
-    sys.exit(app())

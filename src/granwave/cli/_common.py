@@ -1,0 +1,116 @@
+"""What every command shares: one-line errors, warnings on stderr, output paths checked first."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import typer
+
+#: exit codes: 2 bad input, 3 a run that failed its checks
+EXIT_INPUT, EXIT_SIMULATION = 2, 3
+
+
+def fail(message: str, code: int = EXIT_INPUT) -> None:
+    """Print ``error: MESSAGE`` (one line) on stderr and exit with ``code``."""
+    typer.echo(f"error: {' '.join(str(message).split())}", err=True)
+    raise typer.Exit(code)
+
+
+def _warn_line(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def run_guarded(fn):
+    """Run ``fn()``; bad inputs and failed simulations become one line on stderr."""
+    from granwave.errors import GranwaveError, SimulationError
+
+    warnings.showwarning = _warn_line
+    try:
+        return fn()
+    except SimulationError as e:
+        fail(str(e), EXIT_SIMULATION)
+    except KeyError as e:  # str() of a KeyError quotes its message
+        fail(str(e.args[0]) if e.args else str(e))
+    except (GranwaveError, ValueError, TypeError) as e:
+        fail(str(e))
+    except MemoryError:
+        fail("out of memory: reduce the problem (fewer beads, a longer output interval, a "
+             "shorter t_end or fewer sweep points)")
+    except OSError as e:
+        where = f" {e.filename}" if getattr(e, "filename", None) else ""
+        fail(f"cannot write or read{where}: {e.strerror or e}")
+
+
+def check_output(path: Path, option: str, *, store: bool = False) -> None:
+    """Refuse an output path that cannot be written, before any work is done.
+
+    ``store``: the path is a folder store (Zarr): an existing folder must be one.
+    """
+    path = Path(path)
+    if path.is_dir() and not store:
+        raise ValueError(f"{option} {path} is a directory; give a file name (e.g. {path}/run.nc)")
+    if store and path.exists() and not path.is_dir():
+        raise ValueError(f"{option} {path} is a file; give a new folder name for the store "
+                         "(e.g. result.zarr)")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.exists():
+        raise ValueError(f"{option} {path}: the folder {parent} does not exist; create it first")
+    if not parent.is_dir():
+        raise ValueError(f"{option} {path}: {parent} is not a folder")
+    target = path if path.exists() else parent
+    if not os.access(target, os.W_OK):
+        raise ValueError(f"{option} {path}: no permission to write in {target}")
+
+
+def jsonable(obj):
+    """Plain JSON data: non-finite floats as null, tuples as lists, NumPy scalars as numbers."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v) for v in obj]
+    item = getattr(obj, "item", None)
+    if item is not None and getattr(obj, "ndim", None) == 0:
+        obj = item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+def readable(name: str, value) -> str:
+    """A metric value for people: 4 significant digits with a unit prefix (``--json`` stays SI)."""
+    from granwave.metrics import METRICS
+    from granwave.units import format_quantity
+
+    if value is None:
+        return "absent"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    m = METRICS.get(name)
+    if name in ("steps", "sensor") or isinstance(value, int):
+        return f"{value:,}" if isinstance(value, int) else str(value)
+    if m is not None and m.unit not in ("", "1"):
+        return format_quantity(float(value), m.unit)
+    return f"{value:.4g}"
+
+
+def echo_mapping(data: dict, as_json: bool) -> None:
+    """Print a mapping as JSON (SI) or as readable ``name value`` lines."""
+    if as_json:
+        typer.echo(json.dumps(jsonable(data)))
+        return
+    for k, v in data.items():
+        if isinstance(v, dict):
+            typer.echo(f"{k}:")
+            for k2, v2 in v.items():
+                typer.echo(f"  {k2:26s} {readable(k2, v2) if not isinstance(v2, dict) else v2}")
+            continue
+        typer.echo(f"{k:28s} {readable(k, v)}")
+
+
+__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "check_output", "echo_mapping", "fail", "jsonable",
+           "readable", "run_guarded"]
