@@ -210,24 +210,25 @@ def test_local_sweep_matches_single_runs(tmp_path):
 def test_local_executors_give_identical_stores(tmp_path, monkeypatch):
     """Forked worker processes (the default on Linux), one in-process thread, and the thread
     executor used where processes are not available, write the same store."""
+    from granwave import _workers as W
     from granwave.sweep import run as R
 
-    assert R.processes_available()
-    R._stop_process_pools()
+    assert W.processes_available()
+    W.stop_process_pools()
     _, procs = _sweep(tmp_path, "procs.zarr", batch_size=2, workers=2)
-    assert set(R._PROCESS_POOLS) == {2}
-    pids = {p.pid for p in R._PROCESS_POOLS[2]._processes.values()}
+    assert set(W._PROCESS_POOLS) == {2}
+    pids = {p.pid for p in W._PROCESS_POOLS[2]._processes.values()}
     assert len(pids) == 2 and os.getpid() not in pids
     monkeypatch.setattr(R, "PIECE_POINTS", 2)  # batches of 5 points in pieces of 2, 2, 1
     _, again = _sweep(tmp_path, "again.zarr", batch_size=5, workers=2)  # the kept workers
-    assert {p.pid for p in R._PROCESS_POOLS[2]._processes.values()} == pids
+    assert {p.pid for p in W._PROCESS_POOLS[2]._processes.values()} == pids
     _, one = _sweep(tmp_path, "one.zarr", batch_size=2, workers=1)
-    monkeypatch.setattr(R, "processes_available", lambda: False)
+    monkeypatch.setattr(W, "processes_available", lambda: False)
     _, threads = _sweep(tmp_path, "threads.zarr", batch_size=2, workers=2)
     for other in (again, one, threads):
         xr.testing.assert_identical(procs, other)
-    R._stop_process_pools()
-    assert not R._PROCESS_POOLS
+    W.stop_process_pools()
+    assert not W._PROCESS_POOLS
 
 
 @pytest.mark.parametrize("d", [
@@ -265,8 +266,11 @@ def _small(n=12):
             "axes": {"striker.velocity": {"linspace": [0.2, 0.6, n]}}}
 
 
-def _pids(R):
-    return {p.pid for pool in R._PROCESS_POOLS.values() for p in pool._processes.values()}
+def _pids():
+    """The kept worker processes."""
+    from granwave import _workers as W
+
+    return {p.pid for pool in W._PROCESS_POOLS.values() for p in pool._processes.values()}
 
 
 def test_stopped_sweep_cancels_only_its_pieces_and_the_workers_stay(tmp_path, monkeypatch, caplog):
@@ -280,7 +284,7 @@ def test_stopped_sweep_cancels_only_its_pieces_and_the_workers_stay(tmp_path, mo
     want = run_sweep(_small(), tmp_path / "want.zarr", progress=False, workers=1).load()
     many = run_sweep(_small(200), tmp_path / "many.zarr", progress=False, workers=1).load()
     run_sweep(_small(4), tmp_path / "first.zarr", progress=False, workers=2)
-    pids = _pids(R)
+    pids = _pids()
 
     def stop(done, total):
         raise KeyboardInterrupt
@@ -299,7 +303,7 @@ def test_stopped_sweep_cancels_only_its_pieces_and_the_workers_stay(tmp_path, mo
     th.join(60)
     assert "exception calling callback" not in caplog.text
     xr.testing.assert_identical(other["ds"], want)
-    assert _pids(R) == pids  # the same workers, not a new pool
+    assert _pids() == pids  # the same workers, not a new pool
     assert 50 <= int(open_sweep(tmp_path / "stopped.zarr").done.sum()) < 200
     got = run_sweep(_small(200), tmp_path / "stopped.zarr", progress=False, workers=2,
                     batch_size=50).load()
@@ -311,23 +315,23 @@ def test_workers_forked_by_a_thread_outlive_it(tmp_path):
     signal does not fire when the thread that ran the first sweep ends."""
     import threading
 
-    from granwave.sweep import run as R
+    from granwave import _workers as W
 
-    R._stop_process_pools()
+    W.stop_process_pools()
     th = threading.Thread(target=run_sweep, args=(_small(4), tmp_path / "a.zarr"),
                           kwargs={"progress": False, "workers": 2})
     th.start()
     th.join(60)
-    pids = _pids(R)
+    pids = _pids()
     assert len(pids) == 2
     time.sleep(1.0)
     assert all(Path(f"/proc/{p}").exists() for p in pids)
     run_sweep(_small(4), tmp_path / "b.zarr", progress=False, workers=2)
-    assert _pids(R) == pids
+    assert _pids() == pids
     run_sweep(_small(6), tmp_path / "c.zarr", progress=False, workers=3)  # another size
-    assert len(R._PROCESS_POOLS) == 1 and len(_pids(R)) == 3
+    assert len(W._PROCESS_POOLS) == 1 and len(_pids()) == 3
     assert _gone(pids)
-    R._stop_process_pools()
+    W.stop_process_pools()
 
 
 def test_store_whose_creation_was_interrupted_is_refused_then_overwritten(tmp_path, monkeypatch):

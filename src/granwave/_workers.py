@@ -1,0 +1,115 @@
+"""Local worker processes: the operating-system plumbing of parallel work (no science here).
+
+* :func:`processes_available`: whether workers can be forked processes (Linux); elsewhere the
+  callers use threads.
+* :func:`process_pool`: the kept pool of forked worker processes (one: a new size replaces it),
+  started on first use and reused by the next callers; :func:`stop_process_pools` stops it.
+
+A worker ignores Ctrl-C (it is for this process) and ends with this process even when that is
+killed (Linux's parent-death signal, ``PR_SET_PDEATHSIG``). That signal follows the *thread* that
+forked the worker, so all workers are forked by one thread that lives as long as the process
+(``granwave-fork``), not by the thread that asked for the pool. The pool is stopped when this
+process exits, and forgotten in a child forked from it (which owns neither its workers nor its
+threads).
+
+This process may run other threads when the workers are forked (Zarr's event loop, a progress
+bar, a notebook's): a forked worker has only the forking thread, which is safe as long as the work
+sent to it touches none of their state (Python 3.12+ warns of such forks; the warning is silenced).
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import warnings
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+
+_PR_SET_PDEATHSIG = 1  # <sys/prctl.h>
+
+#: the worker pool kept for the next user of this process (one: a new size replaces it)
+_PROCESS_POOLS: dict[int, ProcessPoolExecutor] = {}
+_POOL_LOCK = threading.Lock()
+#: the one thread that forks the workers: their parent-death signal follows the thread that
+#: forked them, so it must live as long as the process (not the thread that asked for the pool)
+_FORKER: list[ThreadPoolExecutor] = []
+
+
+def _worker_start(parent: int) -> None:
+    """In a worker process: Ctrl-C is for the parent process, and the worker ends with it even
+    when that process is killed (Linux's parent-death signal)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # (not a handler the parent may have set)
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):  # pragma: no cover - not Linux
+        pass
+    if os.getppid() != parent:  # (the parent died before the signal was armed)
+        os._exit(0)
+
+
+def processes_available() -> bool:
+    """Whether local workers are processes: forked ones (Linux), which share the loaded kernel and
+    need no ``if __name__ == "__main__"`` guard; elsewhere local workers are threads."""
+    return (sys.platform.startswith("linux") and "fork" in multiprocessing.get_all_start_methods()
+            and not multiprocessing.current_process().daemon)  # (daemons may have no children)
+
+
+def _fork_pool(workers: int) -> ProcessPoolExecutor:
+    with warnings.catch_warnings():  # (3.12+ warns of fork next to threads: module docstring)
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=_worker_start, initargs=(os.getpid(),))
+        pool.submit(int).result()  # fork all the workers now, from this thread
+    return pool
+
+
+def process_pool(workers: int, before_fork: Callable[[], object] | None = None) -> ProcessPoolExecutor:
+    """The kept pool of ``workers`` forked worker processes (started now if there is none, or if
+    the kept one is broken or of another size, which is stopped first).
+
+    ``before_fork`` is called before a new pool is forked (e.g. to load what the workers should
+    inherit), not when the kept pool is returned.
+    """
+    with _POOL_LOCK:
+        pool = _PROCESS_POOLS.get(workers)
+        if pool is not None and not getattr(pool, "_broken", False):
+            return pool
+        _stop_process_pools_locked()  # (a broken pool, or one of another size)
+        if before_fork is not None:
+            before_fork()
+        if not _FORKER:
+            _FORKER.append(ThreadPoolExecutor(1, thread_name_prefix="granwave-fork"))
+        pool = _PROCESS_POOLS[workers] = _FORKER[0].submit(_fork_pool, workers).result()
+        return pool
+
+
+def stop_process_pools() -> None:
+    """Stop the kept worker processes now (they are also stopped when this process exits)."""
+    with _POOL_LOCK:
+        _stop_process_pools_locked()
+
+
+def _stop_process_pools_locked() -> None:
+    while _PROCESS_POOLS:
+        _, pool = _PROCESS_POOLS.popitem()
+        for proc in list((getattr(pool, "_processes", None) or {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _forget_process_pools_in_child() -> None:
+    global _POOL_LOCK
+    _PROCESS_POOLS.clear()  # (a forked child does not own its parent's workers, nor its threads)
+    _FORKER.clear()
+    _POOL_LOCK = threading.Lock()
+
+
+atexit.register(stop_process_pools)
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_process_pools_in_child)
