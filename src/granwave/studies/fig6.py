@@ -128,7 +128,15 @@ def metrics(ds: xr.Dataset) -> dict:
 
 
 def plot(ds: xr.Dataset, paper: dict | None = None):
-    """Fig. 6 (a)-(d); ``paper`` maps material -> {"psw_tof_s", "psw_ratio"} experimental points."""
+    """Fig. 6 (a)-(d); ``paper`` maps material -> {"psw_tof_s", "psw_ratio"} experimental points.
+
+    The materials are discrete points on the modulus axis: each is marked by a faint vertical line
+    in every panel and named at the top of (a) and (b), the names never overlapping. Where a wave
+    is absent the value is NaN: a gap in the line, with a cross at the bottom of the panel
+    ("no SSW"), never a 0 joined to its neighbours.
+    """
+    from granwave.plotting import label_positions, plot_with_gaps
+
     plt = C.plt()
     if paper is None:
         from granwave.studies.paper import paper_value as pv
@@ -136,18 +144,19 @@ def plot(ds: xr.Dataset, paper: dict | None = None):
         paper = {m: {"psw_tof_s": pv(f"fig6.{k}_psw_tof").value,
                      "psw_ratio": pv(f"fig6.{k}_psw_ratio").value}
                  for m, k in (("steel_440c", "steel"), ("ptfe", "ptfe"))}
-    fig, axes = plt.subplots(2, 2, figsize=(9.5, 7), constrained_layout=True, sharex=True)
+    fig, axes = plt.subplots(2, 2, figsize=(10, 7.5), constrained_layout=True, sharex=True)
     e = ds.youngs_modulus.values / 1e9
     names = [str(m) for m in ds.material.values]
+    short = [m.split("_")[0].replace("ptfe", "PTFE") for m in names]
     (a, b), (c, d) = axes
+    num = {"ms": 5, "color": "b", "label": "granwave (numerical)"}
     a.plot(ds.curve_modulus.values / 1e9, ds.curve_psw_tof_eq10_s.values * 1e3, "r-",
-           label=f"Eq. (10), nu_w = {CURVE_POISSON}")
-    a.plot(e, ds.psw_tof_s.values * 1e3, "b--o", ms=5, label="granwave (numerical)")
+           label=rf"Eq. (10), $\nu_w$ = {CURVE_POISSON}")
+    plot_with_gaps(a, e, ds.psw_tof_s.values * 1e3, "--o", missing="no PSW", **num)
     a.plot(e, ds.psw_tof_eq10_s.values * 1e3, "rx", ms=6, label="Eq. (10) at each material")
-    b.plot(e, ds.psw_ratio.values, "b--o", ms=5, label="granwave (numerical)")
-    c.plot(e, ds.ssw_tof_s.values * 1e3, "b--o", ms=5, label="granwave (numerical)")
-    d.plot(e, np.nan_to_num(ds.ssw_ratio.values, nan=0.0), "b--o", ms=5,
-           label="granwave (0: no SSW)")
+    plot_with_gaps(b, e, ds.psw_ratio.values, "--o", missing="no PSW", **num)
+    plot_with_gaps(c, e, ds.ssw_tof_s.values * 1e3, "--o", missing="no SSW", **num)
+    plot_with_gaps(d, e, ds.ssw_ratio.values, "--o", missing="no SSW", **num)
     for m, vals in paper.items():
         if m not in names:
             continue
@@ -157,18 +166,17 @@ def plot(ds: xr.Dataset, paper: dict | None = None):
         b.plot(em, vals["psw_ratio"], "ks", mfc="none", ms=8,
                label="paper (experiment, text)" if m == "steel_440c" else None)
     for ax, title, ylabel in ((a, "(a) PSW time of flight", "TOF [ms]"),
-                              (b, "(b) PSW amplitude ratio", "A_PSW / A_in"),
+                              (b, "(b) PSW amplitude ratio", r"$A_\mathrm{PSW}\,/\,A_\mathrm{in}$"),
                               (c, "(c) SSW time of flight", "TOF [ms]"),
-                              (d, "(d) SSW amplitude ratio", "A_SSW / A_in")):
+                              (d, "(d) SSW amplitude ratio", r"$A_\mathrm{SSW}\,/\,A_\mathrm{in}$")):
         ax.set_xscale("log")
         ax.set_title(title, fontsize=10, loc="left")
         ax.set_ylabel(ylabel)
         ax.legend(fontsize=7)
     for ax in (c, d):
         ax.set_xlabel("wall Young's modulus [GPa]")
-    for m, em, tof in zip(names, e, ds.psw_tof_s.values, strict=True):
-        a.annotate(m.split("_")[0], (em, tof * 1e3), xytext=(3, 4), textcoords="offset points",
-                   fontsize=6)
     fig.suptitle("Fig. 6 (granwave): reflected waves vs. wall modulus (Table 1 materials)",
                  fontsize=11)
+    for ax in (a, b, c, d):  # (names in the top panels, guide lines through all)
+        label_positions(ax, e, short if ax in (a, b) else [""] * len(short))
     return fig

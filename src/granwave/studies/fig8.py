@@ -74,8 +74,59 @@ def metrics(ds: xr.Dataset) -> dict:
     return _composite.stack_metrics(ds, DIM)
 
 
+def plot_stack(ds: xr.Dataset, dim: str, xlabel: str, figname: str, paper: dict | None = None):
+    """Four panels of Figs. 8 and 9: PSW TOF, PSW ratio, SSW TOF, SSW ratio vs the swept height.
+
+    ``paper`` maps a panel key (``psw_tof_s``, ``psw_ratio``, ``ssw_tof_s``, ``ssw_ratio``) to a list
+    of ``(height_m or None, value or (lo, hi), label)``: a point, or a band over all heights. Where
+    a wave is absent the value is NaN: a gap in the line, with a cross at the bottom of the panel
+    ("no SSW"), never a 0 joined to its neighbours.
+    """
+    import numpy as np
+
+    from granwave.plotting import plot_with_gaps
+
+    plt = C.plt()
+    paper = paper or {}
+    fig, axes = plt.subplots(2, 2, figsize=(9.5, 7), constrained_layout=True, sharex=True)
+    h_mm = ds[dim].values * 1e3
+    (a, b), (c, d) = axes
+    num = {"ms": 5, "color": "b", "label": "granwave (numerical)"}
+    plot_with_gaps(a, h_mm, ds.psw_tof_s.values * 1e3, "--o", missing="no PSW", **num)
+    a.plot(h_mm, ds.psw_tof_eq12_s.values * 1e3, "r-", label="Eq. (12)")
+    plot_with_gaps(b, h_mm, ds.psw_ratio.values, "--o", missing="no PSW", **num)
+    plot_with_gaps(c, h_mm, ds.ssw_tof_s.values * 1e3, "--o", missing="no SSW", **num)
+    c.plot(h_mm, ds.ssw_tof_eq14_s.values * 1e3, "r-", label="Eq. (14)")
+    plot_with_gaps(d, h_mm, ds.ssw_ratio.values, "--o", missing="no SSW", **num)
+    panels = {"psw_tof_s": a, "psw_ratio": b, "ssw_tof_s": c, "ssw_ratio": d}
+    for key, items in paper.items():
+        ax = panels[key]
+        scale = 1e3 if key.endswith("_s") else 1.0
+        for k, (hh, val, label) in enumerate(items):
+            if hh is None:
+                lo, hi = val
+                ax.axhspan(lo * scale, hi * scale, color="0.8", alpha=0.6,
+                           label=label if k == 0 else None)
+            else:
+                ax.plot(hh * 1e3, val * scale, "ks", mfc="none", ms=8,
+                        label=label if k == 0 or label != items[k - 1][2] else None)
+    for ax, title, ylabel in ((a, "(a) PSW time of flight", "TOF [ms]"),
+                              (b, "(b) PSW amplitude ratio", r"$A_\mathrm{PSW}\,/\,A_\mathrm{in}$"),
+                              (c, "(c) SSW time of flight", "TOF [ms]"),
+                              (d, "(d) SSW amplitude ratio", r"$A_\mathrm{SSW}\,/\,A_\mathrm{in}$")):
+        ax.set_title(title, fontsize=10, loc="left")
+        ax.set_ylabel(ylabel)
+        if np.all(h_mm > 0):
+            ax.set_xscale("log")
+        ax.legend(fontsize=7)
+    for ax in (c, d):
+        ax.set_xlabel(xlabel)
+    fig.suptitle(figname, fontsize=11)
+    return fig
+
+
 def plot(ds: xr.Dataset, paper: dict | None = None):
-    """Fig. 8 (a)-(d) against L_u; ``paper`` as in :func:`_composite.plot_stack`."""
+    """Fig. 8 (a)-(d) against L_u; ``paper`` as in :func:`plot_stack`."""
     if paper is None:
         from granwave.studies.paper import paper_value as pv
 
@@ -88,6 +139,5 @@ def plot(ds: xr.Dataset, paper: dict | None = None):
             "ssw_tof_s": [(h0, pv("fig8.ssw_tof_first").value, "paper (experiment, text)"),
                           (h1, pv("fig8.ssw_tof_last").value, "paper (experiment, text)")],
         }
-    return _composite.plot_stack(ds, DIM, "upper layer height L_u [mm]",
-                                 "Fig. 8 (granwave): steel on 25.4 mm PTFE, upper height swept",
-                                 paper)
+    return plot_stack(ds, DIM, "upper layer height L_u [mm]",
+                      "Fig. 8 (granwave): steel on 25.4 mm PTFE, upper height swept", paper)

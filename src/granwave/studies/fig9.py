@@ -73,12 +73,13 @@ def metrics(ds: xr.Dataset) -> dict:
 
 
 def plot(ds: xr.Dataset, paper: dict | None = None):
-    """Fig. 9 (a)-(d) against L_d; ``paper`` as in :func:`_composite.plot_stack`."""
+    """Fig. 9 (a)-(d) against L_d; ``paper`` as in :func:`granwave.studies.fig8.plot_stack`."""
+    from granwave.studies.fig8 import plot_stack
+
     if paper is None:
         from granwave.studies.paper import paper_value as pv
 
         paper = {"psw_tof_s": [(None, pv("fig9.tof_range").range, "paper: range (text)")],
                  "psw_ratio": [(None, pv("fig9.ratio_range").range, "paper: range (text)")]}
-    return _composite.plot_stack(ds, DIM, "lower layer height L_d [mm]",
-                                 "Fig. 9 (granwave): 6.35 mm steel on PTFE, lower height swept",
-                                 paper)
+    return plot_stack(ds, DIM, "lower layer height L_d [mm]",
+                      "Fig. 9 (granwave): 6.35 mm steel on PTFE, lower height swept", paper)

@@ -161,6 +161,19 @@ def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray |
         fill = {"U": "", "f": np.nan}.get(vals.dtype.kind, 0)
         array(name, var.dims, vals.shape, vals.shape, vals.dtype, fill, var.attrs, data=vals)
     group.attrs.update({ATTR_HASH: spec.config_hash})
+    consolidate(path)
+
+
+def consolidate(path: Path) -> None:
+    """Write the store's consolidated metadata (all array metadata in the root ``zarr.json``), so
+    that xarray opens it without listing the arrays (and without its "Failed to open Zarr store
+    with consolidated metadata" warning). Done once the metadata is complete: the later writes
+    change only data chunks, never metadata, so it stays valid."""
+    import zarr
+
+    with warnings.catch_warnings():  # (Zarr: consolidated metadata is not in the v3 spec yet)
+        warnings.filterwarnings("ignore", message="Consolidated metadata is currently not part")
+        zarr.consolidate_metadata(str(path))
 
 
 def _diff(old: dict, new: dict, prefix: str = "") -> list[str]:
@@ -195,6 +208,9 @@ def open_existing(path: Path, spec: SweepSpec):
             + ("; ..." if len(diffs) > 8 else "")
             + ". Refusing to mix them: use another --out, or --overwrite to start again."
         )
+    if group.metadata.consolidated_metadata is None:  # (made before stores were consolidated)
+        consolidate(path)
+        group = zarr.open_group(str(path), mode="r+")
     return group
 
 
@@ -239,8 +255,12 @@ class Writer:
 
 
 def open_sweep(path: str | Path) -> xr.Dataset:
-    """Open a sweep store as an xarray Dataset (lazily)."""
-    return xr.open_zarr(str(path), consolidated=False)
+    """Open a sweep store as an xarray Dataset (lazily), from its consolidated metadata (a store
+    without any, written before they were, is read array by array, silently)."""
+    try:
+        return xr.open_zarr(str(path), consolidated=True)
+    except (KeyError, ValueError):
+        return xr.open_zarr(str(path), consolidated=False)
 
 
 def to_netcdf(store: str | Path, path: str | Path) -> Path:
