@@ -1,12 +1,12 @@
-"""The compiled batch metrics (granwave.solver.measure) against SciPy, granwave.analysis and simulate.
+"""The compiled detection rules (granwave.metrics.rules) and batch metrics (granwave.solver.measure)
+against independent implementations: SciPy's find_peaks / peak_prominences, a plain NumPy/SciPy
+version of the wave detection and of the wall-contact rule written here, and check_run.
 
-measure.py re-implements, in Numba, rules that exist in plain Python: SciPy's local maxima and
-topographic prominence, the wave detection and contact interval of :mod:`granwave.analysis`, and the
-numbers of :func:`granwave.solver.simulate.check_run`. Both sides do the same floating-point
-operations in the same order, so the peak indices and prominences are compared exactly and the
-refined times and peaks to rtol 1e-13 (a few ulps: room for a harmless reordering of one sum, far
-below anything physical). The energy balance is a sum of six energies: NumPy sums them pairwise, the
-kernel in sequence, so it may differ in the last bits (rel 1e-9).
+Both sides do the same floating-point operations in the same order, so the peak indices and
+prominences are compared exactly and the refined times and peaks to rtol 1e-13 (a few ulps: room for
+a harmless reordering of one sum, far below anything physical). The energy balance is a sum of six
+energies: NumPy sums them pairwise, the kernel in sequence, so it may differ in the last bits
+(rel 1e-9).
 """
 
 from __future__ import annotations
@@ -25,23 +25,26 @@ from scipy.signal import find_peaks, peak_prominences
 import granwave as gw
 from granwave import analysis as A
 from granwave.config import build_run
+from granwave.metrics import SCALAR_METRICS
+from granwave.metrics import rules as R
 from granwave.solver import measure as M
 from granwave.solver import rk4 as RK4
-from granwave.solver.batch import SCALAR_METRICS, run_batch
+from granwave.solver.batch import run_batch
+from granwave.solver.methods import RunStats
 from granwave.solver.simulate import SimulationError, check_run, prepare_run, simulate
 from granwave.solver.timestep import max_omega_dt
 
-#: measure.find_pulses status -> the message analysis.find_pulses raises
-STATUS_MESSAGE = {M.NON_FINITE: A.NON_FINITE_FORCE, M.NO_PULSE: A.NO_PULSE, M.NOT_PEAKED: A.NOT_PEAKED}
+#: find_pulses status -> the message analysis.find_pulses raises
+STATUS_MESSAGE = R.STATUS_TEXT
 
 
 def _peaks_equal_scipy(x) -> None:
     x = np.asarray(x, dtype=np.float64)
     want, _ = find_peaks(x)
-    got = M.local_maxima(x)
+    got = R.local_maxima(x)
     np.testing.assert_array_equal(got, want)
     if want.size:
-        prom = np.array([M.prominence(x, int(p)) for p in want])
+        prom = np.array([R.prominence(x, int(p)) for p in want])
         np.testing.assert_array_equal(prom, peak_prominences(x, want)[0])
 
 
@@ -102,38 +105,66 @@ def test_local_maxima_and_prominence_on_seeded_plateau_signals():
 ])
 def test_plateaus_and_edges(x, peaks):
     x = np.array(x, dtype=np.float64)
-    np.testing.assert_array_equal(M.local_maxima(x), peaks)
+    np.testing.assert_array_equal(R.local_maxima(x), peaks)
     _peaks_equal_scipy(x)
 
 
 # ---------------------------------------------------------------------------------------------
-# find_pulses and contact_interval against granwave.analysis
+# find_pulses and the wall contact against independent NumPy / SciPy versions of the rules
 
 
 def _measure_pulses(t, f, threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_MIN_SEPARATION):
     out = np.zeros(6)
-    status = M.find_pulses(t, np.ascontiguousarray(f, dtype=np.float64), threshold, min_separation,
-                           out)
+    status = R.find_pulses(t, np.ascontiguousarray(f, dtype=np.float64), threshold, min_separation,
+                           0.0, out)
     return int(status), out
 
 
-def _analysis_pulses(t, f, **kw) -> np.ndarray:
-    inc, psw, ssw = A.find_pulses(t, f, **kw)
+def _refine(t, f, i):
+    """The parabola through a sampled maximum and its neighbours (rule 3)."""
+    if 0 < i < len(f) - 1:
+        y0, y1, y2 = f[i - 1], f[i], f[i + 1]
+        den = y0 - 2 * y1 + y2
+        if den < 0:
+            x = 0.5 * (y0 - y2) / den
+            return [t[i] + x * (t[i + 1] - t[i]), y1 - 0.25 * (y0 - y2) * x]
+    return [t[i], f[i]]
+
+
+def _scipy_pulses(t, f, threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_MIN_SEPARATION):
+    """The detection rules written with scipy.signal.find_peaks: (status, pulses)."""
     nan2 = [math.nan, math.nan]
-    return np.array([inc.time, inc.peak, *([psw.time, psw.peak] if psw else nan2),
-                     *([ssw.time, ssw.peak] if ssw else nan2)])
+    if not np.all(np.isfinite(f)):
+        return R.NON_FINITE, None
+    fmax = float(f.max())
+    if fmax <= 0:
+        return R.NO_PULSE, None
+    if fmax - f[0] <= R.MIN_DYNAMIC_FRACTION * abs(f[0]):
+        return R.NO_WAVE, None
+    peaks, _ = find_peaks(f, height=0.5 * fmax)
+    if not len(peaks):
+        return R.NOT_PEAKED, None
+    inc = _refine(t, f, int(peaks[0]))
+    cand, _ = find_peaks(f, prominence=threshold * inc[1])
+    later = [int(i) for i in cand if t[i] >= inc[0] + min_separation]
+    psw = _refine(t, f, later[0]) if later else nan2
+    ssw = _refine(t, f, later[1]) if len(later) > 1 else nan2
+    return R.OK, np.array([*inc, *psw, *ssw])
 
 
 def _assert_same_pulses(t, f, **kw) -> np.ndarray:
-    """measure.find_pulses == analysis.find_pulses, errors included; returns the pulses (or None)."""
+    """rules.find_pulses == the SciPy version, errors included (and analysis raises the status's
+    message); returns the pulses (or None)."""
     status, out = _measure_pulses(t, f, **kw)
-    try:
-        want = _analysis_pulses(t, f, **kw)
-    except ValueError as e:
-        assert status in STATUS_MESSAGE and STATUS_MESSAGE[status] == str(e), (status, str(e))
+    want_status, want = _scipy_pulses(t, f, **kw)
+    assert status == want_status
+    if want is None:
         assert np.all(np.isnan(out))
+        with pytest.raises(ValueError) as e:
+            A.find_pulses(t, f, **kw)
+        assert str(e.value) == STATUS_MESSAGE[status]
         return None
-    assert status == M.OK
+    assert status == R.OK
     np.testing.assert_array_equal(np.isnan(out), np.isnan(want))
     np.testing.assert_allclose(out, want, rtol=1e-13, atol=0)
     return out
@@ -172,8 +203,8 @@ def test_find_pulses_equals_analysis_on_simulated_sensor_forces(histories):
                        {"min_separation": 1e-4}, {"threshold": 0.01, "min_separation": 5e-6}):
                 out = _assert_same_pulses(t, f, **kw)
                 assert out is not None, (name, s, kw)
-                seen["psw"] += not np.isnan(out[M.PSW_TIME])
-                seen["ssw" if not np.isnan(out[M.SSW_TIME]) else "no_ssw"] += 1
+                seen["psw"] += not np.isnan(out[R.PSW_TIME])
+                seen["ssw" if not np.isnan(out[R.SSW_TIME]) else "no_ssw"] += 1
     # the histories exercise every branch: a PSW, an SSW, no SSW
     assert min(seen.values()) > 5, seen
 
@@ -198,7 +229,7 @@ def test_find_pulses_equals_analysis_on_sums_of_gaussian_pulses():
         status, _ = _measure_pulses(t, f, **kw)
         statuses.add(status)
         _assert_same_pulses(t, f, **kw)
-    assert {M.OK, M.NO_PULSE, M.NOT_PEAKED} <= statuses  # every outcome was met
+    assert {R.OK, R.NO_PULSE, R.NOT_PEAKED} <= statuses  # every outcome was met
 
 
 @settings(max_examples=300, deadline=None)
@@ -221,18 +252,20 @@ def test_reflected_wave_exactly_at_the_threshold(f, psw):
     f = np.array(f, dtype=np.float64)
     t = np.arange(f.size) * 1e-6
     out = _assert_same_pulses(t, f, threshold=0.25, min_separation=1e-6)
-    assert out[M.INC_PEAK] == 8.0
-    assert (np.isnan(out[M.PSW_PEAK]) if psw is None else out[M.PSW_PEAK] == psw)
+    assert out[R.INC_PEAK] == 8.0
+    assert (np.isnan(out[R.PSW_PEAK]) if psw is None else out[R.PSW_PEAK] == psw)
 
 
 @pytest.mark.parametrize(("f", "status"), [
-    (np.full(50, np.nan), M.NON_FINITE),
-    (np.where(np.arange(50) == 20, np.nan, np.sin(np.arange(50) / 5.0)), M.NON_FINITE),
-    (np.where(np.arange(50) == 49, np.inf, np.sin(np.arange(50) / 5.0)), M.NON_FINITE),
-    (np.zeros(50), M.NO_PULSE),
-    (-1.0 - np.sin(np.arange(50) / 5.0) ** 2, M.NO_PULSE),
-    (np.linspace(0, 10, 50), M.NOT_PEAKED),                                  # still rising
-    (np.linspace(0, 10, 50) + 2 * np.exp(-((np.arange(50) - 5.0) / 2) ** 2), M.NOT_PEAKED),  # small bump
+    (np.full(50, np.nan), R.NON_FINITE),
+    (np.where(np.arange(50) == 20, np.nan, np.sin(np.arange(50) / 5.0)), R.NON_FINITE),
+    (np.where(np.arange(50) == 49, np.inf, np.sin(np.arange(50) / 5.0)), R.NON_FINITE),
+    (np.zeros(50), R.NO_PULSE),
+    (-1.0 - np.sin(np.arange(50) / 5.0) ** 2, R.NO_PULSE),
+    (np.linspace(0, 10, 50), R.NOT_PEAKED),                                  # still rising
+    (np.linspace(0, 10, 50) + 2 * np.exp(-((np.arange(50) - 5.0) / 2) ** 2), R.NOT_PEAKED),  # small bump
+    # a static preload with a ripple far below it: no solitary wave (the wave has not arrived)
+    (0.24 + 1e-9 * np.sin(np.arange(50) / 3.0), R.NO_WAVE),
 ])
 def test_status_codes_are_the_errors_of_analysis(f, status):
     t = np.arange(f.size) * 1e-6
@@ -244,10 +277,40 @@ def test_status_codes_are_the_errors_of_analysis(f, status):
     assert str(e.value) == STATUS_MESSAGE[status]
 
 
+def _reference_interval(t, f, static, level):
+    """Rule 4 written plainly: first crossing up, then the first crossing down or the bottom of the
+    first valley followed by a rise of more than the level (the next collision)."""
+    d = np.asarray(f, dtype=float) - static
+    peak = d.max()
+    if not peak > 0:
+        return (math.nan, math.nan)
+    thr = level * peak
+    above = np.flatnonzero(d > thr)
+    i0 = int(above[0])
+
+    def cross(a, b):
+        ya, yb = d[a] - thr, d[b] - thr
+        return t[a] + (t[b] - t[a]) * ya / (ya - yb) if ya != yb else t[a]
+
+    start = cross(i0 - 1, i0) if i0 > 0 else t[0]
+    top, bottom, k_bottom = d[i0], math.inf, -1
+    for i in range(i0 + 1, len(d)):
+        if d[i] <= thr:
+            return (start, cross(i - 1, i))
+        if bottom < math.inf and d[i] - bottom > thr and top - bottom > thr:
+            return (start, t[k_bottom])
+        if d[i] >= top:
+            top, bottom = d[i], math.inf
+        elif d[i] < bottom:
+            bottom, k_bottom = d[i], i
+    return (start, t[-1])
+
+
 def _assert_same_interval(t, f, static, level):
     out = np.zeros(2)
-    M.contact_interval(t, np.ascontiguousarray(f), float(static), float(level), out)
-    np.testing.assert_allclose(out, A.contact_interval(t, f, static, level), rtol=1e-13, atol=0)
+    R.first_pulse(t, np.ascontiguousarray(f), float(static), float(level), out)
+    np.testing.assert_allclose(out, _reference_interval(t, f, static, level), rtol=1e-13, atol=0)
+    np.testing.assert_allclose(out, A.contact_interval(t, f, static, level), rtol=0, atol=0)
 
 
 @pytest.mark.parametrize(("f", "level", "interval"), [
@@ -256,6 +319,8 @@ def _assert_same_interval(t, f, static, level):
     ([1, 1, 4, 1, 1], 0.25, (1.0, 3.0)),        # flat at the level on both sides
     ([4, 2, 0], 0.5, (0.0, 1.0)),               # the pulse starts with the record
     ([0, 2, 4], 0.5, (1.0, 2.0)),               # and ends with it
+    ([0, 4, 8, 5, 4, 7, 1, 0], 0.25, (0.5, 4.0)),  # a second collision from a valley above the
+    ([0, 4, 8, 5, 4, 5, 1, 0], 0.25, (0.5, 5.75)),  # level ends the first; a ripple does not
 ])
 def test_contact_interval_at_the_level(f, level, interval):
     t = np.arange(len(f), dtype=np.float64)
@@ -305,7 +370,7 @@ def _call_by_name(kernel, **values):
 
 
 def _measure_run(prep, f=None):
-    u, _v, f_k, top, _e, e_steps, stats, overlap = RK4.integrate_rk4(*prep.rk4_args(full_record=False))
+    u, _v, f_k, top, _e, e_steps, stats, overlap = RK4.integrate_rk4(*prep.kernel_args(full_record=False))
     f = f_k if f is None else f
     s = prep.sensors[0]
     cols = list(prep.rec_links)
@@ -317,7 +382,7 @@ def _measure_run(prep, f=None):
         level=A.DEFAULT_CONTACT_LEVEL, mass=asm.mass, lk=asm.lk, tk=asm.tk, has_wall=True,
         max_overlap=overlap, radii=asm.radii, e_steps=e_steps,
         impact_energy=0.5 * asm.mass[0] * asm.impact_velocity**2, dt=prep.dt)
-    return x, sf, (f_k, top, e_steps, stats, overlap)
+    return x, sf, (f_k, top, e_steps, RunStats.from_array(stats), overlap)
 
 
 TAPERED = gw.Chain(("steel_440c",) * 12, tuple(np.linspace(4.76e-3, 2.5e-3, 12)))
@@ -340,25 +405,29 @@ def test_measure_scalars_equal_check_run_and_analysis(kw):
     assert x[M.ENERGY_BALANCE] == pytest.approx(ds.attrs["energy_balance_error"], rel=1e-9)
     assert x[M.OMEGA_DT] == pytest.approx(max_omega_dt(prep.asm, overlap, prep.dt)[0], rel=1e-12)
     # with the step control (the automatic step) the run reports the kernel's own omega * h
-    assert prep.step_control > 0 and ds.attrs["max_omega_dt"] == stats[8]
+    assert prep.step_control > 0 and ds.attrs["max_omega_dt"] == stats.max_omega_h
     # overlap / the smaller radius of the two bodies (the wall counts as infinite), as check_run
     radii = prep.asm.radii
     r_min = np.minimum(radii, np.append(radii[1:], np.inf))
     assert x[M.OVERLAP_RATIO] == pytest.approx(np.max(overlap[1:] / r_min), rel=1e-12)
-    want = _analysis_pulses(ds.time.values, ds.sensor_force.isel(sensor=0).values)
+    _, want = _scipy_pulses(ds.time.values, ds.sensor_force.isel(sensor=0).values)
     np.testing.assert_allclose(x[:6], want, rtol=1e-13, atol=0)
-    start, end = A.wall_contact_interval(ds)
+    start, end = _reference_interval(ds.time.values, ds.medium_force.values,
+                                     ds.attrs["static_medium_load_N"], A.DEFAULT_CONTACT_LEVEL)
     assert (x[M.CONTACT_START], x[M.CONTACT_END]) == pytest.approx((start, end), rel=1e-13)
-    assert x[M.MAX_BEAD_DISP] == pytest.approx(A.max_bead_displacement(ds), rel=1e-13)
-    assert x[M.MAX_MEDIUM_DISP] == pytest.approx(A.max_medium_displacement(ds), rel=1e-13)
+    u = ds.displacement.sel(bead=ds.bead > 0).values
+    assert x[M.MAX_BEAD_DISP] == pytest.approx(float((u - u[0]).max()), rel=1e-13)
+    assert x[M.MAX_BEAD_REBOUND] == pytest.approx(float((u[0] - u).max()), rel=1e-13)
+    assert x[M.MAX_LAST_BEAD_DISP] == pytest.approx(float((u[:, -1] - u[0, -1]).max()), rel=1e-13)
+    assert x[M.MAX_MEDIUM_DISP] == 0.0  # a wall
 
 
 def test_measure_flags_non_finite_forces():
     prep = prepare_run(t_end=8e-4, record="sensors", method="rk4")
-    f = RK4.integrate_rk4(*prep.rk4_args(full_record=False))[2].copy()
+    f = RK4.integrate_rk4(*prep.kernel_args(full_record=False))[2].copy()
     f[100, :] = np.nan
     x, _, _ = _measure_run(prep, f)
-    assert x[M.FINITE] == 0.0 and x[M.STATUS] == M.NON_FINITE
+    assert x[M.FINITE] == 0.0 and x[M.STATUS] == R.NON_FINITE
     assert np.all(np.isnan(x[:6]))
 
 
@@ -379,7 +448,7 @@ BATCH_OPTIONS = [
 @pytest.mark.parametrize("options", BATCH_OPTIONS)
 def test_batch_rk4_metrics_equal_summary_of_simulate(options):
     run = build_run({**options, "method": "rk4"})
-    ds = simulate(run.chain, run.medium, striker=run.striker, record="sensors", **run.kwargs)
+    ds = run.simulate(record="sensors")
     assert ds.attrs["method"] == "rk4"
     want = A.summary(ds)
     (got,) = run_batch([run], histories=("sensor_force", "medium_force"))
@@ -398,11 +467,11 @@ def test_batch_rk4_metrics_equal_summary_of_simulate(options):
 
 def test_batch_rk4_other_sensor_and_threads():
     run = build_run({"t_end": T, "method": "rk4", "sensor": [3, 7]})
-    ds = simulate(run.chain, run.medium, striker=run.striker, record="sensors", **run.kwargs)
+    ds = run.simulate(record="sensors")
     (got,) = run_batch([run], sensor=7)
     assert got.metrics["psw_tof_s"] == pytest.approx(A.summary(ds, sensor=7)["psw_tof_s"], rel=1e-12)
     assert got.metrics["psw_tof_s"] != run_batch([run])[0].metrics["psw_tof_s"]  # sensor 3 by default
-    verlet = build_run({"t_end": T, "sensor": [3, 7]})
+    verlet = build_run({"t_end": T, "sensor": [3, 7], "method": "verlet"})
     assert run_batch([run], sensor=5)[0].error == run_batch([verlet], sensor=5)[0].error \
         == "ValueError: sensor 5 was not recorded; recorded sensors: [3, 7]"
     runs = [build_run({"t_end": T, "velocity": v, "method": "rk4"}) for v in (0.2, 0.3, 0.4, 0.5)]
@@ -410,7 +479,7 @@ def test_batch_rk4_other_sensor_and_threads():
     b = run_batch(runs, threads=2)
     assert [r.metrics for r in a] == [r.metrics for r in b]
     # mixed batches keep their order
-    mixed = run_batch([runs[0], build_run({"t_end": T, "velocity": 0.2})])
+    mixed = run_batch([runs[0], build_run({"t_end": T, "velocity": 0.2, "method": "verlet"})])
     assert mixed[0].metrics == a[0].metrics and mixed[1].metrics["dt_s"] != a[0].metrics["dt_s"]
 
 
@@ -443,7 +512,7 @@ def test_batch_rk4_warnings_equal_simulate(options):
     run = build_run({**options, "method": "rk4"})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", gw.UnderResolvedWarning)
-        ds = simulate(run.chain, run.medium, striker=run.striker, record="sensors", **run.kwargs)
+        ds = run.simulate(record="sensors")
     messages = [str(w.message) for w in caught if issubclass(w.category, gw.UnderResolvedWarning)]
     assert messages
     (got,) = run_batch([run])
@@ -454,7 +523,7 @@ def test_batch_rk4_warnings_equal_simulate(options):
 def test_batch_rk4_failures_carry_the_message_of_simulate():
     run = build_run({"t_end": T, "dt": 2e-5, "method": "rk4"})
     with pytest.raises(SimulationError) as e:
-        simulate(run.chain, run.medium, striker=run.striker, record="sensors", **run.kwargs)
+        run.simulate(record="sensors")
     good = build_run({"t_end": T, "method": "rk4"})
     got = run_batch([run, good, ValueError("bad combination")])
     assert got[0].metrics is None and got[0].error == f"SimulationError: {e.value}"
@@ -462,10 +531,9 @@ def test_batch_rk4_failures_carry_the_message_of_simulate():
     assert got[2].error == "ValueError: bad combination"
     # runs too short for the wave metrics: the errors analysis raises (no gravity: the sensor force
     # is exactly 0 before the wave arrives at 1e-4 s, still rising at 2e-4 s)
-    for t_end, message in ((1e-4, A.NO_PULSE), (2e-4, A.NOT_PEAKED)):
+    for t_end, message in ((1e-4, R.STATUS_TEXT[R.NO_PULSE]), (2e-4, R.STATUS_TEXT[R.NOT_PEAKED])):
         short = build_run({"t_end": t_end, "method": "rk4", "sensor": [16], "gravity": False})
-        ds = simulate(short.chain, short.medium, striker=short.striker, record="sensors",
-                      **short.kwargs)
+        ds = short.simulate(record="sensors")
         with pytest.raises(ValueError, match=re.escape(message)):
             A.summary(ds)
         assert run_batch([short])[0].error == f"ValueError: {message}"

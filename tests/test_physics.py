@@ -74,7 +74,7 @@ def test_convergence_order_on_damped_problem(wall, clip):
     between two runs that jump shows in a max-norm difference, which is not integration error.
     """
     kw = {"medium": gw.Wall(wall), "clip": clip, "output_interval": 1e-6, "record": "sensors",
-          "t_end": 0.9e-3}
+          "t_end": 0.9e-3, "method": "verlet"}
     ref = gw.simulate(dt=2.5e-8, **kw).sensor_force.sel(sensor=7).values
     dts = np.array([1.6e-6, 8e-7, 4e-7, 2e-7])
     err = []

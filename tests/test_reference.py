@@ -122,11 +122,11 @@ def test_energies_match_and_balance(runs, name):
 
 
 def test_kernel_is_second_order():
-    """Halving dt divides the error by ~4 (paper case, short run)."""
+    """Halving dt divides the error by ~4 (paper case, short run, Verlet)."""
     kw = dict(t_end=0.4e-3)
     ref = simulate_reference(rtol=RTOL, **kw).sensor_force.values
-    e1 = _rel(granwave.simulate(dt=2e-7, **kw).sensor_force.values, ref)
-    e2 = _rel(granwave.simulate(dt=1e-7, **kw).sensor_force.values, ref)
+    e1 = _rel(granwave.simulate(dt=2e-7, method="verlet", **kw).sensor_force.values, ref)
+    e2 = _rel(granwave.simulate(dt=1e-7, method="verlet", **kw).sensor_force.values, ref)
     assert 3.0 < e1 / e2 < 5.0, (e1, e2)
 
 

@@ -84,7 +84,7 @@ def test_detection_on_synthetic_pulses():
 
 
 def test_bad_inputs_raise_clear_errors():
-    with pytest.raises(ValueError, match="sensor index 21 out of range"):
+    with pytest.raises(ValueError, match="sensor 21 out of range"):
         gw.simulate(sensors=(21,))
     with pytest.raises(ValueError, match="t_end must be > 0"):
         gw.simulate(t_end=0.0)
@@ -97,7 +97,7 @@ def test_bad_inputs_raise_clear_errors():
 
 
 def test_diverging_run_fails_loudly():
-    with pytest.raises(gw.SimulationError, match="omega\\*dt|non-finite|overlap"):
+    with pytest.raises(gw.SimulationError, match="omega\\*dt|non-finite|overlap|energy balance"):
         gw.simulate(dt=2e-5, t_end=1e-3)
 
 
@@ -130,7 +130,7 @@ def test_cli_layers_and_modulus_override():
 
 @pytest.mark.parametrize(
     ("args", "message"),
-    [(["--wall", "ptfee"], "unknown material"), (["--sensor", "0"], "sensor index 0"),
+    [(["--wall", "ptfee"], "unknown material"), (["--sensor", "0"], "sensor must be an integer >= 1"),
      (["--t-end", "-1"], "t_end must be > 0"), (["--rod", "steel_440c"], "--length"),
      (["--bead-radius", "-2mm"], "radii")],
 )

@@ -19,6 +19,7 @@ event too (test_clipped_contacts_converge_like_unclipped_ones).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 
@@ -279,20 +280,20 @@ def test_single_sphere_contact_time_matches_eq7_and_restitution_is_one():
     gw.LumpedStack((gw.Layer("steel_440c", 6.35e-3, 9.525e-3),), 4),
 ], ids=["rod", "stack", "lumped"])
 def test_media_with_internal_dynamics_need_verlet(medium):
-    with pytest.raises(ValueError, match=r"needs method 'verlet'"):
+    with pytest.raises(ValueError, match=r"method 'rk4' does not support a \w+; use verlet or auto"):
         gw.simulate(medium=medium, method="rk4", t_end=1e-4)
     gw.simulate(medium=medium, t_end=2e-5)  # the same run with the default method is fine
 
 
 def test_bad_method_name_lists_the_methods():
-    with pytest.raises(ValueError, match=r"method must be one of verlet, rk4, got 'euler'"):
+    with pytest.raises(ValueError, match=r"method must be one of auto, verlet, rk4, got 'euler'"):
         gw.simulate(method="euler", t_end=1e-4)
     from granwave.config import build_run
     from granwave.solver.batch import run_batch
 
     (res,) = run_batch([build_run({"method": "rk4", "rod": "steel_440c", "length": 0.1,
                                    "t_end": 1e-4})])
-    assert res.metrics is None and "needs method 'verlet'" in res.error
+    assert res.metrics is None and "method 'rk4' does not support a Rod" in res.error
 
 
 def test_constants_equal_those_of_kernels():
@@ -314,7 +315,7 @@ def test_supports_only_chains_on_a_wall():
 
 def test_dataset_has_the_verlet_layout():
     a = gw.simulate(method="rk4", t_end=2e-4)
-    b = gw.simulate(t_end=2e-4)
+    b = gw.simulate(t_end=2e-4, method="verlet")
     assert set(a.data_vars) == set(b.data_vars)
     assert set(a.coords) == set(b.coords)
     assert dict(a.sizes) == dict(b.sizes)
@@ -425,17 +426,18 @@ def test_controlled_steps_never_exceed_the_largest_step_and_end_at_t_end():
     """A quiet chain (no impact, no gravity) takes steps of the largest step h_max; a record of
     10.05 or 10.09 h_max must not end with a step longer than h_max (found by review: the last
     step was stretched to 1.09 h_max), and every sample, t_end included, is finite."""
-    prep = prepare_run(method="rk4", record="all", gravity=False, initial="touching")
+    quiet = gw.Striker(velocity=1e-12)
+    prep = prepare_run(striker=quiet, method="rk4", record="all", gravity=False,
+                       initial="touching")
     for frac in (10.05, 10.09, 3.5):
         t_end = frac * prep.dt
-        args = list(prep.rk4_args(full_record=False))
-        args[3] = np.zeros_like(args[3])  # v0 = 0
-        args[13] = t_end
-        args[14] = np.linspace(0.0, t_end, 11)
-        u, _v, f, top, _e, _es, stats, _ov = RK4.integrate_rk4(*args)
-        assert stats[4] == 0 and stats[5] == t_end
-        assert stats[9] <= prep.dt * (1 + 1e-12)
-        assert np.isfinite(u).all() and np.isfinite(f).all() and np.isfinite(top).all()
+        p = dataclasses.replace(prep, options=prep.options.replace(t_end=t_end),
+                                t_out=np.linspace(0.0, t_end, 11))
+        res = gw.RK4.integrate(p)
+        assert res.stats.status == 0 and res.stats.t_stop == t_end
+        assert res.stats.max_step <= prep.dt * (1 + 1e-12)
+        assert np.isfinite(res.u).all() and np.isfinite(res.f).all()
+        assert np.isfinite(res.top).all()
 
 
 def test_config_and_command_line_select_rk4():
@@ -443,9 +445,8 @@ def test_config_and_command_line_select_rk4():
     from granwave.config import build_run
 
     run = build_run({"method": "rk4", "wall": "ptfe", "t_end": "0.8ms"})
-    assert run.kwargs["method"] == "rk4"
-    want = summary(gw.simulate(run.chain, run.medium, striker=run.striker, record="sensors",
-                               **run.kwargs))
+    assert run.options.method == "rk4"
+    want = summary(run.simulate(record="sensors"))
     runner = CliRunner()
     res = runner.invoke(app, ["simulate", "--method", "rk4", "--wall", "ptfe", "--t-end", "0.8ms",
                               "--json"])

@@ -15,7 +15,6 @@ import xarray as xr
 
 from granwave.analysis import summary
 from granwave.solver.batch import SCALAR_METRICS, run_batch
-from granwave.solver.simulate import simulate
 from granwave.sweep import SweepSpec, apply_point, open_sweep, run_sweep
 
 T = 0.8e-3  # short records keep the file fast
@@ -75,9 +74,9 @@ def test_value_generators():
      r'combine = "zip" needs axes of equal length.*"striker\.velocity" \(2\).*"chain\.beads" \(3\)'),
     ({"striker.velocity": {"linspace": [0.3, 0.5, 0]}}, {},
      r'axes\."striker\.velocity"\.linspace\[2\]'),
-    ({"medium.length": [0.1]}, {}, r'axes\."medium\.length": applies to a rod'),
+    ({"medium.length": [0.1]}, {}, r'axes\."medium\.length"\[0\] = 0\.1: applies to a rod'),
     ({"medium.layers[3].length": [0.1]}, {"base": {"layers": "steel_440c:6.35e-3"}},
-     r'axes\."medium\.layers\[3\]\.length": base\.layers has 1 layer'),
+     r'axes\."medium\.layers\[3\]\.length"\[0\] = 0\.1: the medium has 1 layer'),
     ({"chain.beads": [20, 2.5]}, {}, r'axes\."chain\.beads"\[1\]: expected an integer'),
     ({"striker.velocity": [0.3]}, {"outputs": ["psw_tof"]}, r"outputs\[0\]: unknown output"),
     ({"striker.velocity": [0.3]}, {"base": {"wal": "ptfe"}}, r"base: unknown option.*wall"),
@@ -146,7 +145,7 @@ def test_batch_metrics_equal_summary_of_simulate(options):
     from granwave.config import build_run
 
     run = build_run(options)
-    ds = simulate(run.chain, run.medium, striker=run.striker, record="sensors", **run.kwargs)
+    ds = run.simulate(record="sensors")
     want = summary(ds)
     (got,) = run_batch([run], histories=("sensor_force",))
     assert got.error is None and got.warnings == []
@@ -165,7 +164,7 @@ def test_batch_failures_carry_the_message_of_simulate():
 
     run = build_run({"t_end": T, "dt": 2e-5})
     with pytest.raises(SimulationError) as e:
-        simulate(run.chain, run.medium, striker=run.striker, record="sensors", **run.kwargs)
+        run.simulate(record="sensors")
     (got,) = run_batch([run, ValueError("bad combination")])[:1]
     assert got.metrics is None and got.error == f"SimulationError: {e.value}"
     assert run_batch([ValueError("bad combination")])[0].error == "ValueError: bad combination"
@@ -198,8 +197,7 @@ def test_local_sweep_matches_single_runs(tmp_path):
     assert ds.medium_youngs_modulus.attrs["path"] == "medium.youngs_modulus"
     s = SweepSpec.from_dict(spec)
     run = s.run(7)  # (2, 1)
-    want = summary(simulate(run.chain, run.medium, striker=run.striker, record="sensors",
-                            **run.kwargs))
+    want = summary(run.simulate(record="sensors"))
     pt = ds.isel(medium_youngs_modulus=2, striker_velocity=1)
     assert float(pt.psw_tof_s) == pytest.approx(want["psw_tof_s"], rel=1e-12)
     assert np.isnan(pt.ssw_tof_s) == (want["ssw_tof_s"] is None)
@@ -457,6 +455,7 @@ outputs = ["psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "sensor_force"]
 wall = "ptfe"
 t_end = 0.8e-3
 accuracy = 4e-6
+method = "verlet"                # slow points, so that an interrupt arrives mid-sweep
 [axes]
 "medium.youngs_modulus" = { logspace = [9.0, 11.0, 8] }
 "striker.velocity" = [0.3, 0.6]

@@ -4,10 +4,13 @@ from granwave import analysis, calibration, theory
 from granwave._version import __version__
 from granwave.chain import PAPER_CHAIN_DAMPING, STANDARD_GRAVITY, Chain, Striker
 from granwave.contact import Dissipation, KuwabaraKono, LinearDashpot, hertz_stiffness
+from granwave.errors import GranwaveError, InputError, SimulationError, UnderResolvedWarning
 from granwave.materials import Material, UnknownMaterialError, builtin_materials, get_material
 from granwave.media import Layer, LayeredStack, LumpedStack, Rod, Wall
+from granwave.options import RunOptions
 from granwave.results import CITATION, open_result, save
-from granwave.solver.simulate import SimulationError, UnderResolvedWarning, simulate
+from granwave.solver.methods import RK4, VERLET
+from granwave.solver.simulate import simulate
 
 
 def citation() -> str:
@@ -16,7 +19,8 @@ def citation() -> str:
 
 
 __all__ = [
-    "CITATION", "PAPER_CHAIN_DAMPING", "STANDARD_GRAVITY", "Chain", "Dissipation", "KuwabaraKono",
+    "CITATION", "GranwaveError", "InputError", "RK4", "RunOptions", "VERLET",
+    "PAPER_CHAIN_DAMPING", "STANDARD_GRAVITY", "Chain", "Dissipation", "KuwabaraKono",
     "Layer", "LayeredStack", "LinearDashpot", "LumpedStack", "Material", "Rod", "SimulationError",
     "Striker", "UnderResolvedWarning", "UnknownMaterialError", "Wall", "__version__",
     "builtin_materials", "citation", "get_material", "hertz_stiffness", "open_result", "save",

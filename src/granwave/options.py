@@ -106,7 +106,7 @@ class RunOptions:
             s(self, "output_interval", _number("output_interval", self.output_interval, "s"))
         s(self, "sensors", _sensors(self.sensors))
         g = self.gravity
-        if isinstance(g, bool):
+        if type(g).__name__ in ("bool", "bool_"):  # Python or NumPy bool
             g = STANDARD_GRAVITY if g else 0.0
         s(self, "gravity", _number("gravity", g, "m/s^2", allow_zero=True))
         s(self, "precompression", _number("precompression", self.precompression, "N",

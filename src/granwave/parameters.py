@@ -40,10 +40,11 @@ class Parameter:
         """``run`` with this parameter set to ``value`` (errors name the path)."""
         try:
             return self.setter(run, value, materials or MaterialTable())
-        except InputError as e:
+        except (InputError, ValueError) as e:
             msg = str(e)
-            raise InputError(msg if msg.startswith(f'"{self.path}"') else
-                             f'"{self.path}" = {value!r}: {msg}') from None
+            if not msg.startswith(f'"{self.path}"'):
+                msg = f'"{self.path}" = {value!r}: {msg}'
+            raise InputError(msg) from None
 
 
 # ------------------------------------------------------------------------------------------------

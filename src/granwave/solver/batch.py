@@ -173,7 +173,6 @@ def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk,
         u, _v, f, top, _e, e_steps, st, overlap = RK4.integrate_rk4(
             mass[i], fext[i], u0[i], v0[i], lk[i], lgam[i], lalp[i], clip[i], term[i], tk[i],
             tgam[i], talp[i], dt[i], t_end, t_out, rec_bodies, rec_links, False, 10, control[i])
-        top[:, 0] = 0.0  # the kernel keeps the last bead there; a wall's top does not move
         m, sf = M.measure(t_out, f, col_a[i], col_b[i], top, u, first_bead_col, static_load[i],
                           threshold, min_separation, level, mass[i], lk[i], tk[i],
                           term[i] == RK4.TERM_WALL, overlap, radii[i], e_steps, impact_energy[i],

@@ -188,7 +188,6 @@ class RungeKutta4(Method):
 
     def integrate(self, prep) -> KernelResult:
         u, v, f, top, e, e_steps, stats, max_overlap = _rk4.integrate_rk4(*self.kernel_args(prep))
-        top[:, 0] = 0.0  # the kernel keeps the last bead there; a wall's top does not move
         return KernelResult(u, v, f, top, e, e_steps, RunStats.from_array(stats), max_overlap)
 
     def _warm(self, chain, striker, assemble) -> None:

@@ -113,8 +113,8 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     """Integrate from 0 to t_end; sample at the times t_out.
 
     Returns (u_out, v_out, f_out, top_out, e_out, e_steps, stats, max_overlap): displacements and
-    velocities of the bodies rec_bodies, forces of the links rec_links, top_out[k] = (last bead's
-    displacement, wall force), the energies (kinetic, contact, gravity, 0, dissipated in the chain,
+    velocities of the bodies rec_bodies, forces of the links rec_links, top_out[k] = (the wall's
+    displacement, 0, and the wall force), the energies (kinetic, contact, gravity, 0, dissipated in the chain,
     at the wall) at the samples, and at the step ends every ``energy_every`` steps and at the last
     (e_steps); stats and max_overlap as :func:`granwave.solver.kernels.integrate`, and stats[8]
     the largest omega * h of the step control, stats[9] the largest step taken. Without
@@ -501,10 +501,11 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 for c in range(nrb):
                     u_out[iout, c] = c00 * Yu[c, 0] + c10 * Yu[c, 1] + c01 * Yu[c, 2] + c11 * Yu[c, 3]
                 if c_last >= 0:
-                    top_out[iout, 0] = u_out[iout, c_last]
+                    u_last = u_out[iout, c_last]
                 else:
-                    top_out[iout, 0] = (c00 * Yu[nrb, 0] + c10 * Yu[nrb, 1] + c01 * Yu[nrb, 2]
-                                        + c11 * Yu[nrb, 3])
+                    u_last = (c00 * Yu[nrb, 0] + c10 * Yu[nrb, 1] + c01 * Yu[nrb, 2]
+                              + c11 * Yu[nrb, 3])
+                top_out[iout, 0] = 0.0  # the top of a wall does not move
                 if nonlin:
                     for c in range(nrl + 1):
                         if cubic[c]:
@@ -519,7 +520,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                         else:
                             lb = nb - 1
                             dd = (c00 * v[lb] + c10 * ak[0, lb] + c01 * vn[lb] + c11 * ak[4, lb])
-                            fl = _link_force(True, tk, tgam, talp, floor, top_out[iout, 0], dd)
+                            fl = _link_force(True, tk, tgam, talp, floor, u_last, dd)
                         if c < nrl:
                             f_out[iout, c] = fl
                         else:

@@ -11,8 +11,9 @@
 See docs/sweeps.md for the file format, the parameter paths and running on a cluster.
 """
 
+from granwave.parameters import LAYER_FIELDS, PATHS
 from granwave.sweep.run import compute_points, run_sweep
-from granwave.sweep.spec import LAYER_FIELDS, PATHS, Axis, SweepSpec, apply_point, load_spec
+from granwave.sweep.spec import Axis, SweepSpec, apply_point, load_spec
 from granwave.sweep.store import open_sweep, to_netcdf
 
 __all__ = ["LAYER_FIELDS", "PATHS", "Axis", "SweepSpec", "apply_point", "compute_points",

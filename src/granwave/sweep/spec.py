@@ -363,7 +363,8 @@ class SweepSpec:
             for a in self.axes:
                 msg = check({a.path: a.values[0]})
                 if msg is not None and check({}) is None:
-                    raise ValueError(f"{_q(a.path)}[0] = {a.values[0]!r}: {msg}")
+                    raise ValueError(f"{_q(a.path)}[0] = {a.values[0]!r}: "
+                                     f"{_own(msg, a.path, a.values[0])}")
             msg = check({}) or check(first)
             raise ValueError(f"base: {msg}")
         for a in self.axes:
@@ -371,11 +372,18 @@ class SweepSpec:
                 v = a.values[k]
                 msg = check({**first, a.path: v})
                 if msg is not None:
-                    raise ValueError(f"{_q(a.path)}[{k}] = {v!r}: {msg}")
+                    raise ValueError(f"{_q(a.path)}[{k}] = {v!r}: {_own(msg, a.path, v)}")
         if self.sensor is not None:
             sensors = self.run(0).options.sensors
             if self.sensor not in sensors:
                 raise ValueError(f"sensor = {self.sensor}: not among base.sensor {list(sensors)}")
+
+
+def _own(msg: str, path: str, value) -> str:
+    """A parameter's error without the path and value its caller states already."""
+    for prefix in (f'"{path}" = {value!r}: ', f'"{path}": '):
+        msg = msg.removeprefix(prefix)
+    return msg
 
 
 #: numeric axes longer than this are validated at their ends and extremes only
