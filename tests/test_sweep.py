@@ -259,6 +259,21 @@ def test_new_store_has_the_layout_xarray_writes(tmp_path, d):
         assert a == b, name
 
 
+def test_store_units_and_long_names_are_those_of_granwave_metrics(tmp_path):
+    """Every output a sweep may store (each scalar metric and history) gets the unit and long name
+    of granwave.metrics.METRICS, the one vocabulary (no second table in the store)."""
+    from granwave.metrics import HISTORY_OUTPUTS, METRICS
+    from granwave.solver.batch import prepare
+    from granwave.sweep import store as S
+
+    spec = SweepSpec.from_dict({"base": {"t_end": 2e-4}, "axes": {"striker.velocity": [0.3]},
+                                "outputs": [*SCALAR_METRICS, *HISTORY_OUTPUTS]})
+    S.create(tmp_path / "a.zarr", spec, (1,), prepare(spec.run(0)).t_out, 3)
+    ds = open_sweep(tmp_path / "a.zarr")
+    for name in (*SCALAR_METRICS, *HISTORY_OUTPUTS):
+        assert {k: ds[name].attrs[k] for k in ("units", "long_name")} == METRICS[name].attrs, name
+
+
 def _small(n=12):
     return {"base": {"t_end": 2e-4}, "outputs": ["psw_tof_s", "sensor_force"],
             "axes": {"striker.velocity": {"linspace": [0.2, 0.6, n]}}}

@@ -22,31 +22,12 @@ import numpy as np
 import xarray as xr
 
 from granwave._version import __version__
+from granwave.metrics import METRICS
 from granwave.results import CITATION
 from granwave.sweep.spec import SweepSpec
 
 ATTR_HASH = "granwave_sweep_hash"
 ATTR_SPEC = "granwave_sweep"
-
-OUTPUT_META = {
-    "incident_peak_N": ("N", "incident wave peak force at the sensor"),
-    "incident_time_s": ("s", "incident wave peak time"),
-    "psw_peak_N": ("N", "primary reflected solitary wave peak force"),
-    "psw_tof_s": ("s", "time of flight of the primary reflected solitary wave"),
-    "psw_ratio": ("1", "PSW amplitude / incident amplitude"),
-    "ssw_peak_N": ("N", "secondary reflected solitary wave peak force"),
-    "ssw_tof_s": ("s", "time of flight of the secondary reflected solitary wave"),
-    "ssw_ratio": ("1", "SSW amplitude / incident amplitude"),
-    "wall_contact_time_s": ("s", "duration of the first dynamic contact with the medium"),
-    "max_wall_penetration_m": ("m", "largest overlap of the last bead and the medium"),
-    "max_bead_displacement_m": ("m", "largest displacement of a recorded bead"),
-    "max_medium_displacement_m": ("m", "largest displacement of the medium top"),
-    "energy_balance_error": ("1", "energy balance error / impact energy"),
-    "dt_s": ("s", "time step"),
-    "steps": ("1", "number of time steps"),
-    "sensor_force": ("N", "sensor force history"),
-    "medium_force": ("N", "force of the last bead on the medium"),
-}
 
 
 def chunk_shape(shape: tuple[int, ...], batch: int) -> tuple[int, ...]:
@@ -142,14 +123,11 @@ def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray |
         if data is not None:
             arr[...] = data
 
-    for name in spec.outputs:
-        units, long_name = OUTPUT_META[name]
-        array(name, dims, shape, chunks, "float64", np.nan,
-              {"units": units, "long_name": long_name})
+    for name in spec.outputs:  # (units and long names: the one vocabulary, granwave.metrics)
+        array(name, dims, shape, chunks, "float64", np.nan, METRICS[name].attrs)
     for name in spec.histories:
-        units, long_name = OUTPUT_META[name]
         array(name, (*dims, "time"), (*shape, t.size), (*chunks, t.size), "float64", np.nan,
-              {"units": units, "long_name": long_name})
+              METRICS[name].attrs)
     array("failed", dims, shape, chunks, "bool", False,
           {"long_name": "the point's run failed (see error)"})
     array("error", dims, shape, chunks, str, "",
