@@ -395,13 +395,63 @@ def test_retry_clears_the_failures_it_fixes(tmp_path):
 def test_changed_config_is_refused(tmp_path):
     spec, ds = _sweep(tmp_path, batch_size=6)
     spec["base"]["wall"] = "steel_440c"
-    with pytest.raises(ValueError, match=r"different sweep.*base\.wall: \"ptfe\" in the store, "
-                                         r"\"steel_440c\" now.*Refusing to mix"):
+    with pytest.raises(ValueError, match=r"another sweep; changed: base\.wall: \"ptfe\" -> "
+                                         r"\"steel_440c\"\. Refusing to mix.*--overwrite"):
         run_sweep(spec, tmp_path / "r.zarr", progress=False)
     xr.testing.assert_identical(open_sweep(tmp_path / "r.zarr").load(), ds)  # untouched
     # the same sweep again: nothing to compute, same result
     spec["base"]["wall"] = "ptfe"
     xr.testing.assert_identical(run_sweep(spec, tmp_path / "r.zarr", progress=False).load(), ds)
+
+
+def test_spec_diff_is_short():
+    """The refusal of a changed sweep lists what changed, one short line each: base options,
+    axes (count and ends, or the first differing value; never every value), outputs, materials."""
+    from granwave.sweep.store import spec_diff
+
+    old = SweepSpec.from_dict({
+        "base": {"t_end": 1.5e-3, "wall": "ptfe"}, "outputs": ["psw_tof_s", "ssw_ratio"],
+        "axes": {"striker.velocity": [0.3, 0.45, 0.6], "chain.beads": [10, 12, 14]},
+        "materials": {"mine": {"youngs_modulus": 2e11, "density": 7800, "poisson_ratio": 0.3},
+                      "gone": {"youngs_modulus": 1e9, "density": 1000, "poisson_ratio": 0.3}}},
+        validate=False).to_dict()
+    new = SweepSpec.from_dict({
+        "base": {"t_end": 1e-3, "gravity": False}, "outputs": ["psw_tof_s", "psw_peak_N"],
+        "axes": {"striker.velocity": {"linspace": [0.3, 0.7, 5]}, "chain.beads": [10, 13, 14],
+                 "medium.youngs_modulus": {"logspace": [9, 11, 200]}},
+        "materials": {"mine": {"youngs_modulus": 2e11, "density": 7900, "poisson_ratio": 0.3},
+                      "added": {"youngs_modulus": 1e9, "density": 1000, "poisson_ratio": 0.3}}},
+        validate=False).to_dict()
+    assert spec_diff(old, new) == [
+        "base.gravity: unset -> false",
+        "base.t_end: 0.0015 -> 0.001",
+        'base.wall: "ptfe" -> unset',
+        'axes."chain.beads": 3 values [10 .. 14], [1] 12 -> 13',
+        'axes."medium.youngs_modulus": + 200 values [1000000000.0 .. 100000000000.0]',
+        'axes."striker.velocity": 3 values [0.3 .. 0.6] -> 5 values [0.3 .. 0.7]',
+        "outputs: + psw_peak_N, - ssw_ratio",
+        "materials: + added",
+        "materials: - gone",
+        "materials.mine.density: 7800 -> 7900",
+    ]
+    assert spec_diff(old, old) == []
+    assert spec_diff({"combine": "product", "sensor": None}, {"combine": "zip", "sensor": 7}) == [
+        'combine: "product" -> "zip"', "sensor: unset -> 7"]
+    assert spec_diff({"outputs": ["a", "b"]}, {"outputs": ["b", "a"]}) == [
+        "outputs: the same, another order (a, b -> b, a)"]
+
+
+def test_swapped_axes_are_refused(tmp_path):
+    """The order of the axes is the order of the store's dimensions (the config hash does not see
+    it): a product sweep with its axes swapped is another grid, refused, not resumed."""
+    a = {"base": {"t_end": 2e-4}, "outputs": ["psw_tof_s"],
+         "axes": {"striker.velocity": [0.3, 0.4, 0.5], "chain.beads": [10, 12]}}
+    b = {**a, "axes": {"chain.beads": [10, 12], "striker.velocity": [0.3, 0.4, 0.5]}}
+    ds = run_sweep(a, tmp_path / "s.zarr", progress=False, workers=1).load()
+    with pytest.raises(ValueError, match=r'changed: axes: order "striker\.velocity", '
+                                         r'"chain\.beads" -> "chain\.beads", "striker\.velocity"'):
+        run_sweep(b, tmp_path / "s.zarr", progress=False, workers=1)
+    xr.testing.assert_identical(open_sweep(tmp_path / "s.zarr").load(), ds)
 
 
 def test_netcdf_export_and_plots(tmp_path):

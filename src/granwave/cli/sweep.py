@@ -42,40 +42,28 @@ def sweep(
     executor = scheduler or ("dask" if dask else "local")
 
     def go():
-        from granwave.sweep import load_spec, run_sweep, to_netcdf
+        from granwave.sweep import load_spec, open_sweep, to_netcdf
+        from granwave.sweep.run import sweep_progress
 
         check_output(out, "--out", store=True)
         for name, path in (("--netcdf", netcdf), ("--plot", plot)):
             if path is not None:
                 check_output(path, name)
         s = load_spec(spec)
-        # SIGTERM (e.g. a batch system's time limit) interrupts like Ctrl-C: finished batches stay
-        signal.signal(signal.SIGTERM, _interrupt)
-        try:
-            ds = run_sweep(s, out, executor=executor, workers=workers, batch_size=batch_size,
-                           progress=progress, overwrite=overwrite, retry_failed=retry_failed)
-        except KeyboardInterrupt:
-            # no second interrupt while we report; say it before anything else can fail
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
-            sys.stderr.write(f"interrupted: finished points are kept in {out}; run the same "
-                             "command again to compute the rest\n")
-            sys.stderr.flush()
-            from granwave.sweep import open_sweep
-
-            try:
-                n = int(open_sweep(out).done.sum())
-                sys.stderr.write(f"{n} of {s.n_points} points are done\n")
-                sys.stderr.flush()
-            except Exception:
-                pass
-            raise typer.Exit(130) from None
-        n_failed = int(ds.failed.sum())
-        typer.echo(f"wrote {out}: {s.n_points} points ({n_failed} failed), dims "
-                   + ", ".join(f"{d}={n}" for d, n in ds.sizes.items()))
-        if n_failed:
-            first = next(e for e in ds.error.values.ravel() if str(e))
-            typer.echo(f"first failure: {first}", err=True)
+        state = None if overwrite else sweep_progress(s, out)  # (another sweep: refused here)
+        if state is not None and state[0] == s.n_points and not (retry_failed and state[1]):
+            _say_complete(out, s.n_points, 0 if retry_failed else state[1])
+            ds = open_sweep(out)
+        else:
+            ds = _run_interruptible(s, out, executor=executor, workers=workers,
+                                    batch_size=batch_size, progress=progress,
+                                    overwrite=overwrite, retry_failed=retry_failed)
+            n_failed = int(ds.failed.sum())
+            typer.echo(f"wrote {out}: {s.n_points} points ({n_failed} failed), dims "
+                       + ", ".join(f"{d}={n}" for d, n in ds.sizes.items()))
+            if n_failed:
+                first = next(e for e in ds.error.values.ravel() if str(e))
+                typer.echo(f"first failure: {first}", err=True)
         if netcdf is not None:
             to_netcdf(out, netcdf)
             typer.echo(f"wrote {netcdf}")
@@ -86,6 +74,39 @@ def sweep(
             typer.echo(f"wrote {plot}")
 
     run_guarded(go)
+
+
+def _say_complete(out: Path, n_points: int, n_failed: int) -> None:
+    """The message of a rerun of a finished sweep (nothing computed, no worker started)."""
+    msg = f"{out}: all {n_points} points are already done (nothing to compute)"
+    if n_failed:
+        msg += (f"; --retry-failed recomputes the {n_failed} failed "
+                + ("one" if n_failed == 1 else "ones"))
+    typer.echo(msg)
+
+
+def _run_interruptible(s, out: Path, **kw):
+    """``run_sweep``; Ctrl-C or SIGTERM (e.g. a batch system's time limit) stops it, keeps the
+    finished batches, says how many points are done and exits 130."""
+    from granwave.sweep import open_sweep, run_sweep
+
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        return run_sweep(s, out, **kw)
+    except KeyboardInterrupt:
+        # no second interrupt while we report; say it before anything else can fail
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        sys.stderr.write(f"interrupted: finished points are kept in {out}; run the same "
+                         "command again to compute the rest\n")
+        sys.stderr.flush()
+        try:
+            n = int(open_sweep(out).done.sum())
+            sys.stderr.write(f"{n} of {s.n_points} points are done\n")
+            sys.stderr.flush()
+        except Exception:
+            pass
+        raise typer.Exit(130) from None
 
 
 def sweep_export(

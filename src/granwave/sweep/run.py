@@ -265,6 +265,19 @@ def _executor(executor, workers):
                      f"distributed.Client, got {executor!r}")
 
 
+def sweep_progress(spec, out: str | Path) -> tuple[int, int] | None:
+    """``(points done, failed points among them)`` of the store ``out`` of the sweep ``spec``, or
+    None where there is no store yet. A store of another sweep is refused as by :func:`run_sweep`
+    (InputError listing what changed)."""
+    spec = load_spec(spec)
+    out = Path(out)
+    if not out.exists():
+        return None
+    writer = S.Writer(S.open_existing(out, spec), spec)
+    done, failed = writer.done(), writer.failed()
+    return int(done.sum()), int((done & failed).sum())
+
+
 def run_sweep(
     spec,
     out: str | Path,
@@ -289,6 +302,8 @@ def run_sweep(
     batch_size : points per batch (= per store chunk); fixed when the store is created
     retry_failed : also recompute the points recorded as failed
     on_batch : called as ``on_batch(points_done, points_total)`` after each written batch
+
+    :func:`sweep_progress` tells whether an existing store is complete.
     """
     spec = load_spec(spec)
     out = Path(out)

@@ -22,6 +22,7 @@ import numpy as np
 import xarray as xr
 
 from granwave._version import __version__
+from granwave.errors import InputError
 from granwave.metrics import METRICS
 from granwave.results import CITATION
 from granwave.sweep.spec import SweepSpec
@@ -154,38 +155,121 @@ def consolidate(path: Path) -> None:
         zarr.consolidate_metadata(str(path))
 
 
-def _diff(old: dict, new: dict, prefix: str = "") -> list[str]:
+#: lines of a changed sweep's diff shown in the refusal (the rest are counted)
+DIFF_LINES = 8
+
+
+def _show(value) -> str:
+    """A setting's value for a diff line: JSON, ``unset`` for None, a long list summarised."""
+    if value is None:
+        return "unset"
+    text = json.dumps(value)
+    return _values(value) if isinstance(value, list) and len(text) > 40 else text
+
+
+def _values(values: list) -> str:
+    """An axis's values in short: ``3 values [0.3 .. 0.6]`` (up to two values: all of them)."""
+    n = len(values)
+    word = "value" if n == 1 else "values"
+    if n <= 2:
+        return f"{n} {word} [{', '.join(json.dumps(v) for v in values)}]"
+    return f"{n} {word} [{json.dumps(values[0])} .. {json.dumps(values[-1])}]"
+
+
+def _axis_diff(key: str, old: list, new: list) -> str:
+    a, b = _values(old), _values(new)
+    if a != b:
+        return f"{key}: {a} -> {b}"
+    changed = [k for k, (u, v) in enumerate(zip(old, new, strict=True)) if u != v]
+    k = changed[0]
+    more = f" (and {len(changed) - 1} more)" if len(changed) > 1 else ""
+    return f"{key}: {a}, [{k}] {json.dumps(old[k])} -> {json.dumps(new[k])}{more}"
+
+
+def _table_diff(prefix: str, old: dict, new: dict, by_name: bool = False) -> list[str]:
+    """Changed keys of two tables (nested tables key by key). ``by_name``: a key added or removed
+    is named (``materials: + mine``) rather than shown as ``unset -> value``."""
     out = []
     for k in sorted(set(old) | set(new), key=str):
-        a, b = old.get(k, "<unset>"), new.get(k, "<unset>")
-        key = f"{prefix}{k}"
-        if isinstance(a, dict) and isinstance(b, dict):
-            out += _diff(a, b, key + ".")
-        elif a != b:
-            out.append(f"{key}: {json.dumps(a)} in the store, {json.dumps(b)} now")
+        key = f"{prefix}.{k}"
+        if by_name and k not in old:
+            out.append(f"{prefix}: + {k}")
+        elif by_name and k not in new:
+            out.append(f"{prefix}: - {k}")
+        elif isinstance(old.get(k), dict) and isinstance(new.get(k), dict):
+            out += _table_diff(key, old[k], new[k])
+        elif old.get(k) != new.get(k):
+            out.append(f"{key}: {_show(old.get(k))} -> {_show(new.get(k))}")
     return out
 
 
+def spec_diff(old: dict, new: dict) -> list[str]:
+    """What changed between two canonical sweep descriptions (:meth:`SweepSpec.to_dict`), one
+    short line per change: ``base.t_end: 0.0015 -> 0.001``,
+    ``axes."striker.velocity": 3 values [0.3 .. 0.6] -> 4 values [0.3 .. 0.7]``,
+    ``axes."chain.beads": + 3 values [10 .. 14]``, ``outputs: + psw_peak_N, - ssw_ratio``,
+    ``materials: + mine``, ``materials.mine.density: 7800 -> 7900``; axis values are summarised
+    (count and ends, or the first value that differs), never listed whole."""
+    out = []
+    for key in [*new, *(k for k in old if k not in new)]:  # (in the canonical order)
+        a, b = old.get(key), new.get(key)
+        if a == b:
+            continue
+        if key == "axes":
+            a, b = a or {}, b or {}
+            for path in sorted(set(a) | set(b)):
+                name = f'axes."{path}"'
+                if path not in a:
+                    out.append(f"{name}: + {_values(b[path])}")
+                elif path not in b:
+                    out.append(f"{name}: - {_values(a[path])}")
+                elif a[path] != b[path]:
+                    out.append(_axis_diff(name, a[path], b[path]))
+        elif key == "outputs":
+            a, b = a or [], b or []
+            changes = [f"+ {o}" for o in b if o not in a] + [f"- {o}" for o in a if o not in b]
+            out.append("outputs: " + (", ".join(changes) if changes else
+                                      f"the same, another order ({', '.join(a)} -> "
+                                      f"{', '.join(b)})"))
+        elif isinstance(a, dict) or isinstance(b, dict):
+            out += _table_diff(key, a or {}, b or {}, by_name=key == "materials")
+        else:
+            out.append(f"{key}: {_show(a)} -> {_show(b)}")
+    return out
+
+
+def _refuse_other_sweep(path: Path, changes: list[str]) -> None:
+    shown = changes[:DIFF_LINES]
+    if len(changes) > DIFF_LINES:
+        shown.append(f"and {len(changes) - DIFF_LINES} more")
+    raise InputError(f"{path} holds another sweep; changed: {'; '.join(shown)}. Refusing to mix "
+                     "them: use --overwrite to start again, or another --out.")
+
+
 def open_existing(path: Path, spec: SweepSpec):
-    """The zarr group of an existing store of the same sweep; ValueError if it is another."""
+    """The zarr group of an existing store of the same sweep; ValueError if it is another (the
+    message lists what changed, see :func:`spec_diff`)."""
     import zarr
 
     try:
         group = zarr.open_group(str(path), mode="r+")
     except Exception as e:
-        raise ValueError(f"{path} exists but is not a readable Zarr store ({e})") from None
+        raise InputError(f"{path} exists but is not a readable Zarr store ({e})") from None
     attrs = dict(group.attrs)
     if ATTR_HASH not in attrs:
-        raise ValueError(f"{path} exists and is not a granwave sweep store (or its creation was "
+        raise InputError(f"{path} exists and is not a granwave sweep store (or its creation was "
                          "interrupted): choose another --out, or --overwrite to start again")
     if attrs[ATTR_HASH] != spec.config_hash:
-        diffs = _diff(json.loads(attrs[ATTR_SPEC]), spec.to_dict())
-        raise ValueError(
-            f"{path} holds a different sweep (config hash {attrs[ATTR_HASH][:12]}, this one "
-            f"{spec.config_hash[:12]}): " + "; ".join(diffs[:8])
-            + ("; ..." if len(diffs) > 8 else "")
-            + ". Refusing to mix them: use another --out, or --overwrite to start again."
-        )
+        changes = spec_diff(json.loads(attrs[ATTR_SPEC]), spec.to_dict())
+        _refuse_other_sweep(path, changes or [
+            f"nothing in the settings, but the config hash ({attrs[ATTR_HASH][:12]} in the store, "
+            f"{spec.config_hash[:12]} now: another granwave version?)"])
+    stored_axes = json.loads(attrs.get("axes", "[]"))
+    axes = [a.path for a in spec.axes]
+    if spec.combine == "product" and stored_axes and stored_axes != axes:
+        # (the config hash does not see the order of the axes, the grid's dimensions do)
+        _refuse_other_sweep(path, ["axes: order " + ", ".join(f'"{p}"' for p in stored_axes)
+                                   + " -> " + ", ".join(f'"{p}"' for p in axes)])
     if group.metadata.consolidated_metadata is None:  # (made before stores were consolidated)
         consolidate(path)
         group = zarr.open_group(str(path), mode="r+")
