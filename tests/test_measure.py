@@ -139,7 +139,7 @@ def _scipy_pulses(t, f, threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_
     fmax = float(f.max())
     if fmax <= 0:
         return R.NO_PULSE, None
-    if fmax - f[0] <= R.MIN_DYNAMIC_FRACTION * abs(f[0]):
+    if fmax - f[0] <= R.MIN_DYNAMIC_TO_STATIC * abs(f[0]):
         return R.NO_WAVE, None
     peaks, _ = find_peaks(f, height=0.5 * fmax)
     if not len(peaks):
@@ -266,6 +266,7 @@ def test_reflected_wave_exactly_at_the_threshold(f, psw):
     (np.linspace(0, 10, 50) + 2 * np.exp(-((np.arange(50) - 5.0) / 2) ** 2), R.NOT_PEAKED),  # small bump
     # a static preload with a ripple far below it: no solitary wave (the wave has not arrived)
     (0.24 + 1e-9 * np.sin(np.arange(50) / 3.0), R.NO_WAVE),
+    (0.24 + 0.2 * np.exp(-((np.arange(50) - 20.0) / 4) ** 2), R.NO_WAVE),  # below the preload
 ])
 def test_status_codes_are_the_errors_of_analysis(f, status):
     t = np.arange(f.size) * 1e-6

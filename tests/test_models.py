@@ -46,8 +46,10 @@ def test_hertz_prefactors_reduce_to_eq1():
 
 
 def test_chain_and_media_validation():
-    with pytest.raises(ValueError, match="radii"):
+    with pytest.raises(ValueError, match="chain.radius must be > 0 m"):
         gw.Chain.uniform(5, radius=-1e-3)
+    with pytest.raises(ValueError, match=r"chain.radii\[1\] must be > 0 m"):
+        gw.Chain(("steel_440c",) * 2, (1e-3, -1e-3))
     with pytest.raises(ValueError, match="length"):
         gw.Rod("steel_440c", length=0.0, radius=0.01)
     with pytest.raises(ValueError, match="base"):

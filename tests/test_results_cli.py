@@ -88,7 +88,7 @@ def test_bad_inputs_raise_clear_errors():
         gw.simulate(sensors=(21,))
     with pytest.raises(ValueError, match="t_end must be > 0"):
         gw.simulate(t_end=0.0)
-    with pytest.raises(ValueError, match="radii"):
+    with pytest.raises(ValueError, match="chain.radius must be > 0 m"):
         gw.simulate(gw.Chain.uniform(3, radius=-1.0))
     with pytest.raises(ValueError, match="poisson_ratio"):
         gw.Material("x", 1000.0, 1e9, 0.6)
@@ -132,7 +132,7 @@ def test_cli_layers_and_modulus_override():
     ("args", "message"),
     [(["--wall", "ptfee"], "unknown material"), (["--sensor", "0"], "sensor must be an integer >= 1"),
      (["--t-end", "-1"], "t_end must be > 0"), (["--rod", "steel_440c"], "--length"),
-     (["--bead-radius", "-2mm"], "radii")],
+     (["--bead-radius", "-2mm"], "bead_radius must be > 0 m")],
 )
 def test_cli_errors_are_one_line_without_traceback(args, message):
     proc = subprocess.run([sys.executable, "-m", "granwave.cli", "simulate", *args],

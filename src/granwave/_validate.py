@@ -18,9 +18,19 @@ def finite(field: str, value: float) -> float:
     return x
 
 
+def _quantity(field: str, value, unit: str):
+    """A string with a unit (``"4.76mm"``) in the SI unit ``unit``; other values unchanged."""
+    if isinstance(value, str) and unit:
+        from granwave.units import parse_quantity
+
+        return parse_quantity(value, unit, field)
+    return value
+
+
 def positive(field: str, value: float, unit: str = "") -> float:
-    """Return ``value`` as a float, raising unless it is finite and > 0."""
-    x = finite(field, value)
+    """Return ``value`` as a float, raising unless it is finite and > 0 (``unit``: a string may
+    carry a unit of that dimension)."""
+    x = finite(field, _quantity(field, value, unit))
     if x <= 0.0:
         u = f" {unit}" if unit else ""
         raise InputError(f"{field} must be > 0{u}, got {show(value)}")
@@ -29,7 +39,7 @@ def positive(field: str, value: float, unit: str = "") -> float:
 
 def non_negative(field: str, value: float, unit: str = "") -> float:
     """Return ``value`` as a float, raising unless it is finite and >= 0."""
-    x = finite(field, value)
+    x = finite(field, _quantity(field, value, unit))
     if x < 0.0:
         u = f" {unit}" if unit else ""
         raise InputError(f"{field} must be >= 0{u}, got {show(value)}")

@@ -9,6 +9,7 @@ from functools import lru_cache
 
 from granwave._validate import positive
 from granwave.contact import Dissipation, LinearDashpot, hertz_stiffness
+from granwave.errors import InputError, show
 from granwave.materials import Material, get_material
 
 #: Chain dissipation gamma_c of the paper's Appendix (Eq. 15 fit, printed as -4.582 kg/s).
@@ -43,11 +44,11 @@ class Chain:
         mats = tuple(get_material(m) for m in self.materials)
         radii = tuple(positive(f"chain.radii[{i}]", r, "m") for i, r in enumerate(self.radii))
         if len(mats) != len(radii):
-            raise ValueError(
+            raise InputError(
                 f"chain.materials has {len(mats)} entries but chain.radii has {len(radii)}"
             )
         if not isinstance(self.damping, Dissipation):
-            raise TypeError("chain.damping must be a Dissipation law (e.g. LinearDashpot(4.582))")
+            raise InputError("chain.damping must be a Dissipation law (e.g. LinearDashpot(4.582))")
         object.__setattr__(self, "materials", mats)
         object.__setattr__(self, "radii", radii)
 
@@ -60,12 +61,14 @@ class Chain:
         damping: Dissipation | float | None = None,
     ) -> Chain:
         """A monodisperse chain (the paper's default: 20 beads of 440C, R = 4.76 mm, gamma_c)."""
-        if int(n_beads) != n_beads or n_beads < 0:
-            raise ValueError(f"chain.beads must be an integer >= 0, got {n_beads!r}")
+        if isinstance(n_beads, bool) or not isinstance(n_beads, (int, float)) \
+                or int(n_beads) != n_beads or n_beads < 0:
+            raise InputError(f"chain.beads must be an integer >= 0, got {show(n_beads)}")
         mat = get_material(material)
+        radius = positive("chain.radius", radius, "m")
         if cls is Chain:  # immutable: sweeps build the same chain for every point
-            return _uniform_chain(int(n_beads), mat, float(radius), _as_law(damping))
-        return cls((mat,) * int(n_beads), (float(radius),) * int(n_beads), _as_law(damping))
+            return _uniform_chain(int(n_beads), mat, radius, _as_law(damping))
+        return cls((mat,) * int(n_beads), (radius,) * int(n_beads), _as_law(damping))
 
     @classmethod
     def from_beads(
@@ -133,7 +136,7 @@ class Striker:
 
     def __post_init__(self) -> None:
         if self.velocity is not None and self.drop_height is not None:
-            raise ValueError("striker: give either velocity or drop_height, not both")
+            raise InputError("striker: give either velocity or drop_height, not both")
         if self.velocity is not None:
             object.__setattr__(self, "velocity", positive("striker.velocity", self.velocity, "m/s"))
         if self.drop_height is not None:

@@ -290,6 +290,9 @@ def build_run(options: Mapping[str, Any], materials: Mapping[str, Material] | No
     q = {k: (_quantity(k, o[k]) if o[k] is not None else None)
          for k in ("length", "radius", "wall_modulus", "bead_radius", "drop_height", "velocity",
                    "chain_damping", "wall_damping")}
+    for k in ("length", "radius", "bead_radius", "drop_height", "velocity", "wall_modulus"):
+        if q[k] is not None and not q[k] > 0:
+            raise InputError(f"{k} must be > 0 {option_unit(k)}, got {q[k]!r}")
     no_damp = _bool("no_damping", o["no_damping"])
     if no_damp:
         both = [k for k in ("chain_damping", "wall_damping") if k in given]

@@ -10,9 +10,10 @@ from functools import cache, lru_cache
 from importlib import resources
 
 from granwave._validate import finite, in_range, positive
+from granwave.errors import InputError
 
 
-class UnknownMaterialError(KeyError):
+class UnknownMaterialError(InputError, KeyError):
     """Raised for a material name that is not in the built-in table."""
 
     def __str__(self) -> str:

@@ -44,6 +44,10 @@ def _opt(default, unit: str, help: str, choices: tuple[str, ...] = (), flag: str
 
 def _number(name: str, value, unit: str, *, allow_zero: bool = False,
             upper: float | None = None) -> float:
+    if isinstance(value, str):  # "1.5ms": a unit of the option's dimension
+        from granwave.units import parse_quantity
+
+        value = parse_quantity(value, unit or "1", name)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         try:
             import numpy as np

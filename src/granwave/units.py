@@ -37,6 +37,8 @@ import threading
 from decimal import Decimal
 from typing import Any
 
+from granwave.errors import InputError
+
 #: SI unit of an option -> what it measures
 _DIMENSIONS: dict[str, str] = {
     "1": "dimensionless",
@@ -105,7 +107,7 @@ def dimension_name(unit: str) -> str:
     try:
         return _DIMENSIONS[unit]
     except KeyError:
-        raise ValueError(f"unknown SI unit {unit!r}; known: {', '.join(_DIMENSIONS)}") from None
+        raise InputError(f"unknown SI unit {unit!r}; known: {', '.join(_DIMENSIONS)}") from None
 
 
 def parse_quantity(value: object, unit: str, name: str) -> float:
@@ -137,11 +139,11 @@ def parse_quantity(value: object, unit: str, name: str) -> float:
     """
     _describe(unit, name)  # checks `unit` even where the value is a number
     if isinstance(value, bool) or (type(value).__module__ == "numpy" and type(value).__name__ in ("bool", "bool_")):
-        raise ValueError(f"{name}: expected a number or text, got the bool {value}")
+        raise InputError(f"{name}: expected a number or text, got the bool {value}")
     if isinstance(value, numbers.Real):
         return _finite(float(value), name, value)
     if not isinstance(value, str):
-        raise ValueError(f"{name}: expected a number or text, got {type(value).__name__}")
+        raise InputError(f"{name}: expected a number or text, got {type(value).__name__}")
     text = value.strip()
     try:
         number = float(text)  # a plain number: no pint
@@ -152,7 +154,7 @@ def parse_quantity(value: object, unit: str, name: str) -> float:
     m = _NUMBER_PREFIX.fullmatch(text)
     if m is None:
         example = _EXAMPLES.get(unit, "6.35mm")
-        raise ValueError(f"{name}: cannot read {value!r} as a number (SI [{unit}], or with a unit suffix "
+        raise InputError(f"{name}: cannot read {value!r} as a number (SI [{unit}], or with a unit suffix "
                          f"such as {example})")
     number_text, unit_text = m.group(1), m.group(2).strip()
     return _finite(_convert(number_text, unit_text, unit, name, value), name, value)
@@ -181,7 +183,7 @@ def format_quantity(value: float | None, unit: str, digits: int = 4) -> str:
         1e5 on, are written in exponent form (``"1.200e-07 kg/s"``).
     """
     if digits < 1:
-        raise ValueError(f"digits: expected at least 1, got {digits}")
+        raise InputError(f"digits: expected at least 1, got {digits}")
     if value is None:
         return "\u2014"
     x = float(value)
@@ -210,7 +212,7 @@ def _describe(unit: str, name: str) -> str:
     try:
         dim = _DIMENSIONS[unit]
     except KeyError:
-        raise ValueError(f"{name}: unknown SI unit {unit!r} for the option; known: "
+        raise InputError(f"{name}: unknown SI unit {unit!r} for the option; known: "
                          f"{', '.join(_DIMENSIONS)}") from None
     return f"{_article(dim)} [{unit}]"
 
@@ -223,7 +225,7 @@ def _article(dim: str) -> str:
 
 def _finite(number: float, name: str, given: object) -> float:
     if not math.isfinite(number):
-        raise ValueError(f"{name}: {_show(given)} is not a finite number")
+        raise InputError(f"{name}: {_show(given)} is not a finite number")
     return number
 
 
@@ -271,7 +273,7 @@ def _convert(number_text: str, unit_text: str, unit: str, name: str, given: str)
     try:
         factor, power = _factor(unit_text, unit)
     except _BadUnit as exc:
-        raise ValueError(f"{name}: {exc.message(given)}") from None
+        raise InputError(f"{name}: {exc.message(given)}") from None
     if power is not None:
         return float(Decimal(number_text).scaleb(power))  # exact: "6.35mm" -> 6.35e-3
     return float(number_text) * factor

@@ -40,10 +40,7 @@ def _model_params() -> list[inspect.Parameter]:
         if o.kind == "bool":
             ann = Annotated[bool, typer.Option(flag, help=h)]
             default = False
-        elif o.kind == "int":
-            ann = Annotated[int | None, typer.Option(flag, help=h)]
-            default = None
-        else:
+        else:  # numbers are parsed (units, integers) and checked by granwave.config
             ann = Annotated[str | None, typer.Option(flag, help=h)]
             default = None
         params.append(inspect.Parameter(o.name, inspect.Parameter.KEYWORD_ONLY, default=default,

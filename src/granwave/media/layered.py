@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 
 from granwave._validate import positive
 from granwave.contact import Dissipation
+from granwave.errors import InputError
 from granwave.materials import Material, get_material
 from granwave.media.base import resolve_contact_damping
 from granwave.media.wall import _material_dict
@@ -68,14 +69,21 @@ class Layer:
 
 
 def _check_layers(layers, base: str, owner: str) -> tuple[Layer, ...]:
-    layers = tuple(layers)
+    if isinstance(layers, Layer):
+        raise InputError(f"{owner}.layers must be a sequence of Layer, got one Layer: write "
+                         f"{owner}((layer,)) or {owner}([layer])")
+    try:
+        layers = tuple(layers)
+    except TypeError:
+        raise InputError(f"{owner}.layers must be a sequence of Layer, got "
+                         f"{type(layers).__name__}") from None
     if not layers:
-        raise ValueError(f"{owner}.layers must hold at least one layer")
+        raise InputError(f"{owner}.layers must hold at least one layer")
     for i, lay in enumerate(layers):
         if not isinstance(lay, Layer):
-            raise TypeError(f"{owner}.layers[{i}] must be a Layer, got {type(lay).__name__}")
+            raise InputError(f"{owner}.layers[{i}] must be a Layer, got {type(lay).__name__}")
     if base not in BASES:
-        raise ValueError(f"{owner}.base must be one of {BASES}, got {base!r}")
+        raise InputError(f"{owner}.base must be one of {', '.join(BASES)}, got {base!r}")
     return layers
 
 
@@ -92,7 +100,7 @@ class LayeredStack:
     base: str = "fixed"
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "layers", _check_layers(self.layers, self.base, "stack"))
+        object.__setattr__(self, "layers", _check_layers(self.layers, self.base, "LayeredStack"))
 
     @property
     def contact_material(self) -> Material:
@@ -132,7 +140,7 @@ class Rod:
         object.__setattr__(self, "material", lay.material)
         object.__setattr__(self, "length", lay.length)
         object.__setattr__(self, "radius", lay.radius)
-        _check_layers([lay], self.base, "rod")
+        _check_layers([lay], self.base, "Rod")
 
     @property
     def layers(self) -> tuple[Layer, ...]:
@@ -169,7 +177,7 @@ class LumpedStack:
     base: str = "fixed"
 
     def __post_init__(self) -> None:
-        layers = _check_layers(self.layers, self.base, "lumped")
+        layers = _check_layers(self.layers, self.base, "LumpedStack")
         n = self.elements_per_layer
         n = (n,) * len(layers) if isinstance(n, int) else tuple(n)
         if len(n) != len(layers) or any(int(k) != k or k < 1 for k in n):

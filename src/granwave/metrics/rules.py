@@ -2,7 +2,8 @@
 
 1. **Incident wave**: the first local maximum of the sensor force whose height is at least half the
    record's largest force. A record whose dynamic force (force minus its value at t = 0, the static
-   preload) never exceeds ``MIN_DYNAMIC_FRACTION`` of that preload carries no solitary wave: it is
+   preload of the beads above) never exceeds that preload carries no highly nonlinear solitary
+   wave (the wave has not arrived, or the impact is too weak to dominate the preload): it is
    reported as such (status ``NO_WAVE``), never as numbers.
 2. **Reflected waves**: later local maxima whose topographic prominence is at least
    max(``threshold`` x the incident peak, ``min_prominence``) and that come at least
@@ -31,8 +32,8 @@ from numba import njit
 DEFAULT_THRESHOLD = 0.05
 DEFAULT_MIN_SEPARATION = 20e-6  # [s]
 DEFAULT_CONTACT_LEVEL = 0.05
-#: the dynamic force must exceed this fraction of the static preload at the sensor
-MIN_DYNAMIC_FRACTION = 1e-3
+#: the dynamic force must exceed this multiple of the static preload at the sensor
+MIN_DYNAMIC_TO_STATIC = 1.0
 
 #: status of :func:`find_pulses`
 OK, NON_FINITE, NO_PULSE, NOT_PEAKED, NO_WAVE = 0, 1, 2, 3, 4
@@ -41,8 +42,9 @@ STATUS_TEXT = {
     NON_FINITE: "the sensor force contains non-finite values",
     NO_PULSE: "no compressive pulse at the sensor",
     NOT_PEAKED: "the incident wave has not peaked at the sensor within the record: lengthen t_end",
-    NO_WAVE: "no solitary wave reached the sensor within the record (its dynamic force stays "
-             "below 1e-3 of the static preload): lengthen t_end or raise the impact velocity",
+    NO_WAVE: "no solitary wave at the sensor within the record (its dynamic force stays below "
+             "the static preload of the beads above): lengthen t_end or raise the impact "
+             "velocity",
 }
 #: slots of the ``out`` array of :func:`find_pulses`
 INC_TIME, INC_PEAK, PSW_TIME, PSW_PEAK, SSW_TIME, SSW_PEAK = range(6)
@@ -120,7 +122,7 @@ def find_pulses(t, f, threshold, min_separation, min_prominence, out):
             fmax = f[i]
     if fmax <= 0.0:
         return NO_PULSE
-    if fmax - f[0] <= MIN_DYNAMIC_FRACTION * abs(f[0]):
+    if fmax - f[0] <= MIN_DYNAMIC_TO_STATIC * abs(f[0]):
         return NO_WAVE
     peaks = local_maxima(f)
     i_inc = -1
@@ -244,5 +246,5 @@ def restitution(t: np.ndarray, u: np.ndarray, v: np.ndarray, u_top: np.ndarray,
 
 
 __all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD",
-           "MIN_DYNAMIC_FRACTION", "STATUS_TEXT", "displacement_extremes", "find_pulses",
+           "MIN_DYNAMIC_TO_STATIC", "STATUS_TEXT", "displacement_extremes", "find_pulses",
            "first_pulse", "largest_change", "local_maxima", "prominence", "restitution"]

@@ -96,7 +96,10 @@ def _sample_times(t_end: float, output_interval: float) -> np.ndarray:
 
 def _model(name: str, value, kind: type, hint: str):
     if not isinstance(value, kind):
-        raise InputError(f"{name} must be a {hint}, got {type(value).__name__} {value!r}"[:200])
+        swapped = " (arguments swapped? the order is chain, medium, striker, options)" \
+            if type(value).__name__ in ("Wall", "Rod", "LayeredStack", "LumpedStack", "Chain",
+                                        "Striker") else ""
+        raise InputError(f"{name} must be a {hint}, got {type(value).__name__}{swapped}")
     return value
 
 

@@ -14,9 +14,10 @@ import numpy as np
 import xarray as xr
 
 from granwave import theory
-from granwave.chain import Chain, Striker
 from granwave.materials import get_material
 from granwave.media import Wall
+from granwave.metrics import WAVE_METRICS
+from granwave.solver.simulate import simulate
 from granwave.studies import _common as C
 
 NAME = "fig3"
@@ -27,66 +28,56 @@ WALLS = ("steel_440c", "ptfe")
 def run(
     walls: Sequence[str] = WALLS,
     *,
-    chain: Chain | None = None,
-    striker: Striker | None = None,
-    sensor: int = C.SENSOR,
-    t_end: float = C.T_END,
+    setup: C.StudySetup | None = None,
     quick: bool = False,
-    progress: bool = False,
-    **options,
+    **keywords,
 ) -> xr.Dataset:
-    """Simulate the chain on each wall and detect the incident, PSW and SSW at ``sensor``.
+    """Simulate the chain on each wall and detect the incident, PSW and SSW at the sensor.
 
     Parameters
     ----------
     walls : sequence of str
         Wall materials (semi-infinite walls with their Table 2 damping); default steel and PTFE.
-    chain, striker : optional
-        Default: the paper's 20-bead 440C chain and 1 cm drop.
-    sensor : int
-        Instrumented bead (7 in the paper).
-    t_end : float
-        Simulated time [s].
+    setup : StudySetup, optional
+        Chain, striker, sensor, t_end, run options, progress (default: the paper's 20-bead 440C
+        chain, 1 cm drop, sensor 7, 1.5 ms; :class:`granwave.studies.StudySetup`).
     quick : bool
         Unused (the study is two runs already); accepted for a uniform interface.
-    progress : bool
-        Show a progress bar.
-    **options
-        Extra :func:`granwave.simulate` options (``gravity``, ``clip``, ``initial``, ...).
+    **keywords
+        Set-up fields replacing those of ``setup`` (``chain=``, ``striker=``, ``sensor=``,
+        ``t_end=``, ``progress=``) and :class:`granwave.RunOptions` fields (``gravity=0``,
+        ``clip=False``, ``method="verlet"``, ...) added to its options.
 
     Returns
     -------
     xarray.Dataset
         ``sensor_force(wall, time)`` and per wall the wave metrics of
-        :func:`granwave.studies._common.wave_metrics` plus ``psw_tof_eq10_s`` (Eq. 10).
+        :data:`granwave.metrics.WAVE_METRICS` plus ``psw_tof_eq10_s`` (Eq. 10).
     """
     del quick
-    options = C.check_options(options)
-    chain = C.paper_chain() if chain is None else chain
-    striker = Striker() if striker is None else striker
+    setup = C.study_setup(setup, **keywords)
+    chain, striker = setup.models()
+    sensor = setup.sensor
+    opts = setup.run_options(sensors=(sensor,), record="sensors")
     walls = tuple(get_material(w).name for w in walls)
     forces, rows, eq10 = [], [], []
     time = None
-    for w in C.progress_iter(walls, "fig3 walls", progress):
+    for w in setup.iterate(walls, "fig3 walls"):
         medium = Wall(w)
-        ds = C.run_point(chain, medium, striker, sensors=(sensor,), t_end=t_end,
-                         record="sensors", **options)
+        ds = simulate(chain, medium, striker, opts)
         time = ds.time.values
         forces.append(ds.sensor_force.sel(sensor=sensor).values)
-        rows.append(C.wave_metrics(ds, sensor))
+        rows.append(C.wave_values(ds, sensor))
         eq10.append(theory.psw_time_of_flight(chain, medium, striker, sensor))
     data = {
         "sensor_force": C.var(("wall", "time"), np.array(forces), "N",
                               f"force at bead {sensor} (mean of its two contacts)"),
         "psw_tof_eq10_s": C.var(("wall",), eq10, "s", "PSW time of flight of Eq. (10)"),
+        **C.metric_vars(("wall",), rows),
     }
-    for key in C.WAVE_KEYS:
-        units, long_name = C.WAVE_ATTRS[key]
-        data[key] = C.var(("wall",), [r[key] for r in rows], units, long_name)
     coords = {"wall": ("wall", list(walls)),
               "time": ("time", time, {"units": "s", "long_name": "time since the striker impact"})}
-    config = C.base_config(chain, striker, sensor=sensor, t_end=t_end, options=options,
-                           walls=list(walls))
+    config = C.base_config(setup, chain, striker, opts, sensor=sensor, walls=list(walls))
     return C.study_dataset(NAME, TITLE, data, coords, config=config, attrs={"sensor": sensor})
 
 
@@ -94,7 +85,7 @@ def metrics(ds: xr.Dataset) -> dict:
     """The quantities compared with the paper (keys of ``paper_values.toml``)."""
     out: dict = {}
     for w in ds.wall.values:
-        for key in C.WAVE_KEYS:
+        for key in WAVE_METRICS:
             out[f"{w}.{key}"] = C.sel_value(ds, key, wall=w)
         out[f"{w}.has_ssw"] = bool(np.isfinite(C.sel_value(ds, "ssw_tof_s", wall=w)))
     walls = set(ds.wall.values)
@@ -119,7 +110,7 @@ def plot(ds: xr.Dataset):
     for ax, w, letter in zip(axes[:, 0], walls, "abcdefgh", strict=False):
         f = ds.sensor_force.sel(wall=w).values
         ax.plot(t_ms, f, color="k", lw=1.0)
-        m = {k: C.sel_value(ds, k, wall=w) for k in C.WAVE_KEYS}
+        m = {k: C.sel_value(ds, k, wall=w) for k in WAVE_METRICS}
         for label, tk, pk, color in (("incident", "incident_time_s", "incident_peak_N", "tab:blue"),
                                      ("PSW", "psw_time_s", "psw_peak_N", "tab:red"),
                                      ("SSW", "ssw_time_s", "ssw_peak_N", "tab:green")):

@@ -23,8 +23,8 @@ import xarray as xr
 
 from granwave import theory
 from granwave.analysis import wall_contact_interval
-from granwave.chain import Chain, Striker
 from granwave.media import Wall
+from granwave.solver.simulate import simulate
 from granwave.studies import _common as C
 
 NAME = "fig4"
@@ -43,13 +43,9 @@ def run(
     *,
     wall: str = "steel_440c",
     wall_damping: float | None = None,
-    chain: Chain | None = None,
-    striker: Striker | None = None,
-    sensor: int = C.SENSOR,
-    t_end: float = C.T_END,
+    setup: C.StudySetup | None = None,
     quick: bool = False,
-    progress: bool = False,
-    **options,
+    **keywords,
 ) -> xr.Dataset:
     """Sweep the wall modulus and record the sensor force and the reflected waves.
 
@@ -61,7 +57,7 @@ def run(
         Material giving the wall's Poisson ratio and, unless ``wall_damping`` is set, gamma_w.
     wall_damping : float, optional
         gamma_w [kg/s] at every modulus (default: Table 2 value of ``wall``).
-    chain, striker, sensor, t_end, progress, **options
+    setup, **keywords
         As in :func:`granwave.studies.fig3.run`.
 
     Returns
@@ -71,21 +67,21 @@ def run(
         contact opens during the wall contact) and ``min_last_overlap_m``; attributes
         ``critical_modulus_pa`` (Eq. 2), ``ssw_onset_modulus_pa``, ``gap_onset_modulus_pa``.
     """
-    options = C.check_options(options)
-    chain = C.paper_chain() if chain is None else chain
-    striker = Striker() if striker is None else striker
+    setup = C.study_setup(setup, **keywords)
+    chain, striker = setup.models()
+    sensor = setup.sensor
+    opts = setup.run_options(sensors=(sensor,), record="all")
     if moduli is None:
         moduli = default_moduli(7 if quick else N_MODULI)
     moduli = np.sort(np.asarray(moduli, dtype=float))
     base = Wall(wall, damping=wall_damping)
     forces, rows, gaps, min_overlap = [], [], [], []
     time = None
-    for e in C.progress_iter(moduli, "fig4 moduli", progress):
-        ds = C.run_point(chain, base.with_contact_modulus(float(e)), striker, sensors=(sensor,),
-                         t_end=t_end, record="all", **options)
+    for e in setup.iterate(moduli, "fig4 moduli"):
+        ds = simulate(chain, base.with_contact_modulus(float(e)), striker, opts)
         time = ds.time.values
         forces.append(ds.sensor_force.sel(sensor=sensor).values.astype(np.float32))
-        rows.append(C.wave_metrics(ds, sensor))
+        rows.append(C.wave_values(ds, sensor))
         a, b = wall_contact_interval(ds)
         t = ds.time.values
         win = (t >= a) & (t <= b)
@@ -103,10 +99,8 @@ def run(
         "psw_tof_eq10_s": C.var(("modulus",), [
             theory.psw_time_of_flight(chain, base.with_contact_modulus(float(e)), striker, sensor)
             for e in moduli], "s", "PSW time of flight of Eq. (10)"),
+        **C.metric_vars(("modulus",), rows),
     }
-    for key in C.WAVE_KEYS:
-        units, long_name = C.WAVE_ATTRS[key]
-        data[key] = C.var(("modulus",), [r[key] for r in rows], units, long_name)
     coords = {"modulus": ("modulus", moduli, {"units": "Pa", "long_name": "wall Young's modulus"}),
               "time": ("time", time, {"units": "s", "long_name": "time since the striker impact"})}
     has_ssw = np.isfinite(data["ssw_tof_s"].values)
@@ -118,8 +112,8 @@ def run(
         "ssw_onset_modulus_pa": _onset(moduli, has_ssw),
         "gap_onset_modulus_pa": _onset(moduli, np.array(gaps, dtype=bool)),
     }
-    config = C.base_config(chain, striker, sensor=sensor, t_end=t_end, options=options,
-                           wall=base.to_dict(), moduli_pa=moduli.tolist())
+    config = C.base_config(setup, chain, striker, opts, sensor=sensor, wall=base.to_dict(),
+                           moduli_pa=moduli.tolist())
     return C.study_dataset(NAME, TITLE, data, coords, config=config, attrs=attrs)
 
 

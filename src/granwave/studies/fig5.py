@@ -16,10 +16,11 @@ import numpy as np
 import xarray as xr
 
 from granwave import theory
-from granwave.analysis import max_wall_penetration, wall_contact_interval
-from granwave.chain import Chain, Striker
+from granwave.analysis import wall_contact_interval
 from granwave.materials import get_material
 from granwave.media import Wall
+from granwave.metrics import RUN_METRICS
+from granwave.solver.simulate import simulate
 from granwave.studies import _common as C
 
 NAME = "fig5"
@@ -31,12 +32,9 @@ MAX_COLLISIONS = 6
 def run(
     walls: Sequence[str] = WALLS,
     *,
-    chain: Chain | None = None,
-    striker: Striker | None = None,
-    t_end: float = C.T_END,
+    setup: C.StudySetup | None = None,
     quick: bool = False,
-    progress: bool = False,
-    **options,
+    **keywords,
 ) -> xr.Dataset:
     """Simulate the chain on each wall and extract penetration, contact time and collisions.
 
@@ -44,54 +42,51 @@ def run(
     ----------
     walls : sequence of str
         Wall materials (Table 2 damping); default steel and PTFE.
-    chain, striker, t_end, progress, **options
-        As in :func:`granwave.studies.fig3.run`.
+    setup, **keywords
+        As in :func:`granwave.studies.fig3.run` (the sensor is unused: no sensor is recorded).
 
     Returns
     -------
     xarray.Dataset
         ``displacement(wall, time, bead)`` (bead 0: striker), ``medium_displacement(wall, time)``,
-        ``last_contact_overlap(wall, time)`` and per wall ``last_bead_displacement_m``,
-        ``max_wall_penetration_m`` (overlap incl. the static part), ``wall_contact_start_s``,
-        ``wall_contact_end_s``, ``wall_contact_time_s``, ``n_collisions``,
-        ``collision_time_s(wall, collision)`` (NaN-padded), ``wall_stiffness`` (A|_w, Eq. 1).
+        ``last_contact_overlap(wall, time)``, per wall the run metrics of
+        :data:`granwave.metrics.RUN_METRICS` (``max_last_bead_displacement_m``: the penetration of
+        Fig. 5, ``max_wall_penetration_m``: overlap incl. the static part,
+        ``wall_contact_time_s``, ...), ``wall_contact_start_s``, ``wall_contact_end_s``,
+        ``n_collisions``, ``n_openings``, ``collision_time_s(wall, collision)`` (NaN-padded),
+        ``wall_stiffness`` (A|_w, Eq. 1) and ``contact_time_eq7_s``.
     """
     del quick
-    options = C.check_options(options)
-    chain = C.paper_chain() if chain is None else chain
-    striker = Striker() if striker is None else striker
+    setup = C.study_setup(setup, **keywords)
+    chain, striker = setup.models()
     if chain.n_beads < 2:
         raise ValueError("fig5 needs a chain of at least 2 beads")
+    opts = setup.run_options(sensors=(), record="all")
     walls = tuple(get_material(w).name for w in walls)
     disp, top, overlap, rows = [], [], [], []
     time = beads = None
-    for w in C.progress_iter(walls, "fig5 walls", progress):
+    for w in setup.iterate(walls, "fig5 walls"):
         medium = Wall(w)
-        ds = C.run_point(chain, medium, striker, sensors=(), t_end=t_end, record="all", **options)
+        ds = simulate(chain, medium, striker, opts)
         time, beads = ds.time.values, ds.bead.values
         disp.append(ds.displacement.values)
         top.append(ds.medium_displacement.values)
         overlap.append(C.last_contact_overlap(ds))
         closings, openings, _ = C.collisions(ds)
         a, b = wall_contact_interval(ds)
-        u_last = ds.displacement.sel(bead=chain.n_beads).values
         times = np.full(MAX_COLLISIONS, np.nan)
         times[: min(len(closings), MAX_COLLISIONS)] = closings[:MAX_COLLISIONS]
         rows.append({
-            "last_bead_displacement_m": float(np.max(u_last - u_last[0])),
-            "max_wall_penetration_m": max_wall_penetration(ds),
-            "wall_contact_start_s": a, "wall_contact_end_s": b, "wall_contact_time_s": b - a,
+            **C.run_values(ds),
+            "wall_contact_start_s": a, "wall_contact_end_s": b,
             "n_collisions": len(closings), "n_openings": len(openings),
             "collision_time_s": times,
             "wall_stiffness": theory.wall_stiffness(chain, medium, striker),
             "contact_time_eq7_s": theory.contact_time(chain, medium, striker),
         })
     specs = {
-        "last_bead_displacement_m": ("m", "largest displacement of the last bead toward the wall"),
-        "max_wall_penetration_m": ("m", "largest bead-wall overlap (static part included)"),
         "wall_contact_start_s": ("s", "start of the first dynamic wall contact"),
         "wall_contact_end_s": ("s", "end of the first dynamic wall contact"),
-        "wall_contact_time_s": ("s", "duration of the first dynamic wall contact"),
         "n_collisions": ("1", "closings of contact N after the wall impact"),
         "n_openings": ("1", "openings of contact N after the wall impact"),
         "wall_stiffness": ("N/m^1.5", "A|_w of Eq. (1)"),
@@ -107,6 +102,7 @@ def run(
         "collision_time_s": C.var(("wall", "collision"), np.array([r["collision_time_s"]
                                                                    for r in rows]), "s",
                                   "times at which contact N closes again after the wall impact"),
+        **C.metric_vars(("wall",), rows, RUN_METRICS),
     }
     for key, (units, long_name) in specs.items():
         data[key] = C.var(("wall",), [r[key] for r in rows], units, long_name)
@@ -117,8 +113,7 @@ def run(
         "collision": ("collision", np.arange(1, MAX_COLLISIONS + 1),
                       {"units": "1", "long_name": "collision number"}),
     }
-    config = C.base_config(chain, striker, sensor=None, t_end=t_end, options=options,
-                           walls=list(walls))
+    config = C.base_config(setup, chain, striker, opts, sensor=None, walls=list(walls))
     return C.study_dataset(NAME, TITLE, data, coords, config=config)
 
 
@@ -126,7 +121,7 @@ def metrics(ds: xr.Dataset) -> dict:
     """The quantities compared with the paper (keys of ``paper_values.toml``)."""
     out: dict = {}
     for w in ds.wall.values:
-        for key in ("last_bead_displacement_m", "max_wall_penetration_m", "wall_contact_time_s",
+        for key in ("max_last_bead_displacement_m", "max_wall_penetration_m", "wall_contact_time_s",
                     "wall_stiffness"):
             out[f"{w}.{key}"] = C.sel_value(ds, key, wall=w)
         n = int(ds.n_collisions.sel(wall=w))
@@ -138,8 +133,8 @@ def metrics(ds: xr.Dataset) -> dict:
         out[f"{w}.second_collision_s"] = float(c[1])
         out[f"{w}.collision_delay_s"] = float(c[1] - c[0])
     if {"steel_440c", "ptfe"} <= set(ds.wall.values):
-        out["penetration_ratio_ptfe_steel"] = (out["ptfe.last_bead_displacement_m"]
-                                               / out["steel_440c.last_bead_displacement_m"])
+        out["penetration_ratio_ptfe_steel"] = (out["ptfe.max_last_bead_displacement_m"]
+                                               / out["steel_440c.max_last_bead_displacement_m"])
         out["stiffness_ratio_steel_ptfe"] = (out["steel_440c.wall_stiffness"]
                                              / out["ptfe.wall_stiffness"])
     return out
@@ -178,7 +173,7 @@ def plot(ds: xr.Dataset, t_max: float = 1.0e-3):
         b_ = float(ds.wall_contact_end_s.sel(wall=w))
         ax.axvspan(a * 1e3, b_ * 1e3, color="tab:red", alpha=0.08,
                    label=f"wall contact {1e6 * (b_ - a):.0f} us")
-        pen = float(ds.last_bead_displacement_m.sel(wall=w))
+        pen = float(ds.max_last_bead_displacement_m.sel(wall=w))
         u_last = u.sel(bead=last).values
         k = int(np.argmax(u_last))
         ax.annotate(f"penetration {pen * 1e6:.2f} um", xy=(t_ms[k], u_last[k]),

@@ -14,9 +14,9 @@ import numpy as np
 import xarray as xr
 
 from granwave import theory
-from granwave.chain import Chain, Striker
 from granwave.materials import Material, builtin_materials, get_material
 from granwave.media import Wall
+from granwave.solver.simulate import simulate
 from granwave.studies import _common as C
 
 NAME = "fig6"
@@ -35,14 +35,10 @@ def table1_materials() -> list[str]:
 def run(
     materials: Sequence[str] | None = None,
     *,
-    chain: Chain | None = None,
-    striker: Striker | None = None,
-    sensor: int = C.SENSOR,
-    t_end: float = C.T_END,
     n_curve: int = 120,
+    setup: C.StudySetup | None = None,
     quick: bool = False,
-    progress: bool = False,
-    **options,
+    **keywords,
 ) -> xr.Dataset:
     """Simulate the chain on a wall of each material; Eq. (10) at each and as a curve.
 
@@ -52,7 +48,7 @@ def run(
         Wall materials; default the 8 of Table 1 (3 with ``quick``).
     n_curve : int
         Points of the continuous Eq. (10) curve.
-    chain, striker, sensor, t_end, progress, **options
+    setup, **keywords
         As in :func:`granwave.studies.fig3.run`.
 
     Returns
@@ -61,18 +57,18 @@ def run(
         Per material (sorted by modulus): ``youngs_modulus``, ``wall_damping``, the wave metrics and
         ``psw_tof_eq10_s``; on dimension ``curve_modulus``: ``curve_psw_tof_eq10_s``.
     """
-    options = C.check_options(options)
-    chain = C.paper_chain() if chain is None else chain
-    striker = Striker() if striker is None else striker
+    setup = C.study_setup(setup, **keywords)
+    chain, striker = setup.models()
+    sensor = setup.sensor
+    opts = setup.run_options(sensors=(sensor,), record="sensors")
     if materials is None:
         materials = QUICK_MATERIALS if quick else table1_materials()
     mats = sorted((get_material(m) for m in materials), key=lambda m: m.youngs_modulus)
     rows, eq10, damping = [], [], []
-    for m in C.progress_iter(mats, "fig6 materials", progress):
+    for m in setup.iterate(mats, "fig6 materials"):
         medium = Wall(m)
-        ds = C.run_point(chain, medium, striker, sensors=(sensor,), t_end=t_end,
-                         record="sensors", **options)
-        rows.append(C.wave_metrics(ds, sensor))
+        ds = simulate(chain, medium, striker, opts)
+        rows.append(C.wave_values(ds, sensor))
         eq10.append(theory.psw_time_of_flight(chain, medium, striker, sensor))
         damping.append(np.nan if m.wall_damping is None else m.wall_damping)
     e_curve = np.logspace(9, np.log10(300e9), int(n_curve))
@@ -88,14 +84,12 @@ def run(
         "psw_tof_eq10_s": C.var(("material",), eq10, "s", "PSW time of flight of Eq. (10)"),
         "curve_psw_tof_eq10_s": C.var(("curve_modulus",), curve, "s",
                                       f"Eq. (10) for a wall of Poisson ratio {CURVE_POISSON}"),
+        **C.metric_vars(("material",), rows),
     }
-    for key in C.WAVE_KEYS:
-        units, long_name = C.WAVE_ATTRS[key]
-        data[key] = C.var(("material",), [r[key] for r in rows], units, long_name)
     coords = {"material": ("material", [m.name for m in mats]),
               "curve_modulus": ("curve_modulus", e_curve,
                                 {"units": "Pa", "long_name": "wall modulus of the Eq. (10) curve"})}
-    config = C.base_config(chain, striker, sensor=sensor, t_end=t_end, options=options,
+    config = C.base_config(setup, chain, striker, opts, sensor=sensor,
                            materials=[m.name for m in mats], curve_poisson_ratio=CURVE_POISSON)
     return C.study_dataset(NAME, TITLE, data, coords, config=config, attrs={"sensor": sensor})
 

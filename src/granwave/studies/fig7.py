@@ -17,8 +17,9 @@ import numpy as np
 import xarray as xr
 
 from granwave import theory
-from granwave.chain import Chain, Striker
 from granwave.media import Rod
+from granwave.metrics import RUN_METRICS, WAVE_METRICS
+from granwave.solver.simulate import simulate
 from granwave.studies import _common as C
 
 NAME = "fig7"
@@ -34,13 +35,9 @@ def run(
     *,
     material: str = "steel_440c",
     radius: float = C.ROD_RADIUS,
-    chain: Chain | None = None,
-    striker: Striker | None = None,
-    sensor: int = C.SENSOR,
-    t_end: float = C.T_END,
+    setup: C.StudySetup | None = None,
     quick: bool = False,
-    progress: bool = False,
-    **options,
+    **keywords,
 ) -> xr.Dataset:
     """Simulate the chain on rods of each height.
 
@@ -50,51 +47,42 @@ def run(
         Rod lengths [m]; default the 14 of :data:`HEIGHTS` (3 with ``quick``).
     material, radius
         Rod material and radius [m] (440C, 9.525 mm).
-    chain, striker, sensor, t_end, progress, **options
+    setup, **keywords
         As in :func:`granwave.studies.fig3.run`.
 
     Returns
     -------
     xarray.Dataset
-        Per height: the wave metrics, ``psw_tof_eq10_s``, ``max_rod_tip_displacement_m`` and
-        ``max_bead_displacement_m`` (largest displacement of any bead toward the rod); attribute
-        ``characteristic_length_m`` (c T_c / 2).
+        Per height: the wave metrics, the run metrics of :data:`granwave.metrics.RUN_METRICS`
+        (``max_medium_displacement_m``: the rod top's, ``max_bead_displacement_m``: any bead's
+        toward the rod, ...) and ``psw_tof_eq10_s``; attribute ``characteristic_length_m``
+        (c T_c / 2).
     """
-    options = C.check_options(options)
-    chain = C.paper_chain() if chain is None else chain
-    striker = Striker() if striker is None else striker
+    setup = C.study_setup(setup, **keywords)
+    chain, striker = setup.models()
+    sensor = setup.sensor
+    opts = setup.run_options(sensors=(sensor,), record="all")
     if heights is None:
         heights = QUICK_HEIGHTS if quick else HEIGHTS
     heights = np.sort(np.asarray(heights, dtype=float))
-    rows, tip, bead_max, eq10 = [], [], [], []
-    for h in C.progress_iter(heights, "fig7 rods", progress):
+    rows, eq10 = [], []
+    for h in setup.iterate(heights, "fig7 rods"):
         medium = Rod(material, float(h), radius)
-        ds = C.run_point(chain, medium, striker, sensors=(sensor,), t_end=t_end, record="all",
-                         **options)
-        rows.append(C.wave_metrics(ds, sensor))
-        m = ds.medium_displacement.values
-        tip.append(float(np.max(np.abs(m - m[0]))))
-        u = ds.displacement.sel(bead=ds.bead > 0)
-        bead_max.append(float((u - u.isel(time=0)).max()))
+        ds = simulate(chain, medium, striker, opts)
+        rows.append({**C.wave_values(ds, sensor), **C.run_values(ds)})
         eq10.append(theory.psw_time_of_flight(chain, medium, striker, sensor))
     ref = Rod(material, float(heights[0]), radius)
     l_star = theory.characteristic_rod_length(chain, ref, striker)
     data = {
-        "max_rod_tip_displacement_m": C.var(("height",), tip, "m",
-                                            "largest displacement of the rod top"),
-        "max_bead_displacement_m": C.var(("height",), bead_max, "m",
-                                         "largest displacement of any bead toward the rod"),
         "psw_tof_eq10_s": C.var(("height",), eq10, "s", "PSW time of flight of Eq. (10)"),
+        **C.metric_vars(("height",), rows, WAVE_METRICS + RUN_METRICS),
     }
-    for key in C.WAVE_KEYS:
-        units, long_name = C.WAVE_ATTRS[key]
-        data[key] = C.var(("height",), [r[key] for r in rows], units, long_name)
     coords = {"height": ("height", heights, {"units": "m", "long_name": "rod height"})}
     attrs = {"sensor": sensor, "characteristic_length_m": l_star,
              "contact_time_eq7_s": theory.contact_time(chain, ref, striker),
              "rod_wave_speed_m_per_s": ref.layers[0].wave_speed, "rod_radius_m": radius}
-    config = C.base_config(chain, striker, sensor=sensor, t_end=t_end, options=options,
-                           rod_material=material, rod_radius_m=radius, heights_m=heights.tolist())
+    config = C.base_config(setup, chain, striker, opts, sensor=sensor, rod_material=material,
+                           rod_radius_m=radius, heights_m=heights.tolist())
     return C.study_dataset(NAME, TITLE, data, coords, config=config, attrs=attrs)
 
 
@@ -126,7 +114,7 @@ def metrics(ds: xr.Dataset) -> dict:
         "ratio_transition_height_m": _transition_height(h, ratio),
         "characteristic_length_m": float(ds.attrs["characteristic_length_m"]),
         "any_ssw": bool(np.isfinite(ds.ssw_tof_s.values).any()),
-        "max_rod_tip_displacement_m": float(np.max(ds.max_rod_tip_displacement_m.values)),
+        "max_medium_displacement_m": float(np.max(ds.max_medium_displacement_m.values)),
         "max_bead_displacement_m": float(np.max(ds.max_bead_displacement_m.values)),
     }
 
