@@ -67,6 +67,20 @@ def check_output(path: Path, option: str, *, store: bool = False) -> None:
         raise ValueError(f"{option} {path}: no permission to write in {target}")
 
 
+def check_folder(path: Path, option: str) -> None:
+    """Refuse an output folder (created with its parents) that cannot be made or written."""
+    path = Path(path)
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"{option} {path}: {probe} is a file, not a folder; give another path")
+    if not os.access(probe, os.W_OK):
+        raise ValueError(f"{option} {path}: no permission to write in {probe}")
+
+
 def jsonable(obj):
     """Plain JSON data: non-finite floats as null, tuples as lists, NumPy scalars as numbers."""
     if isinstance(obj, dict):
@@ -112,5 +126,5 @@ def echo_mapping(data: dict, as_json: bool) -> None:
         typer.echo(f"{k:28s} {readable(k, v)}")
 
 
-__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "check_output", "echo_mapping", "fail", "jsonable",
+__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "check_folder", "check_output", "echo_mapping", "fail", "jsonable",
            "readable", "run_guarded"]

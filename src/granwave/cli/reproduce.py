@@ -37,9 +37,13 @@ def reproduce(
     """Regenerate the paper's studies: figures (PNG, PDF), data (netCDF, CSV) and report.md."""
 
     def go():
+        from granwave.cli._common import check_folder, check_output
         from granwave.studies.reproduce import reproduce as _reproduce
         from granwave.studies.reproduce import resolve_names
 
+        check_folder(out, "--out")
+        if doc is not None:
+            check_output(doc, "--doc")
         names = resolve_names(studies)
         if dpi < 10 or doc_dpi < 10:
             raise ValueError("dpi must be >= 10")
