@@ -179,6 +179,30 @@ def test_batch_threads_give_identical_results():
     assert [r.metrics for r in a] == [r.metrics for r in b]
 
 
+def test_kernel_threads_keep_the_switch_interval_short_while_they_run(monkeypatch):
+    """The kernel thread pools are kept per size (granwave._workers); the switch interval is
+    shortened by the first batch that uses them and restored by the last (nested batches)."""
+    import granwave._workers as W
+    from granwave.config import build_run
+
+    before = sys.getswitchinterval()
+    assert W.kernel_pool(2) is W.kernel_pool(2)
+    W.shorten_switch_interval()
+    W.shorten_switch_interval()
+    assert sys.getswitchinterval() == min(before, 5e-4)
+    W.restore_switch_interval()
+    assert sys.getswitchinterval() == min(before, 5e-4)
+    W.restore_switch_interval()
+    assert sys.getswitchinterval() == before
+    seen = []  # the interval while the batch ran (just before it is restored)
+    real = W.restore_switch_interval
+    monkeypatch.setattr(W, "restore_switch_interval",
+                        lambda: seen.append(sys.getswitchinterval()) or real())
+    run_batch([build_run({"t_end": 2e-4, "method": "rk4"})] * 2, threads=2)
+    assert seen == [min(before, 5e-4)]
+    assert sys.getswitchinterval() == before and W._SWITCH["users"] == 0
+
+
 # ---------------------------------------------------------------------------------------------
 # sweeps, the store, failures
 

@@ -1,9 +1,13 @@
-"""Local worker processes: the operating-system plumbing of parallel work (no science here).
+"""Local workers: the operating-system plumbing of parallel work (no science here).
 
+* :func:`default_threads`: the cores this process may use (its CPU affinity).
 * :func:`processes_available`: whether workers can be forked processes (Linux); elsewhere the
   callers use threads.
 * :func:`process_pool`: the kept pool of forked worker processes (one: a new size replaces it),
   started on first use and reused by the next callers; :func:`stop_process_pools` stops it.
+* :func:`kernel_pool`: the process-wide pools of threads for GIL-free compiled calls (one per
+  size), and :func:`shorten_switch_interval` / :func:`restore_switch_interval`, which keep the
+  interpreter's switch interval short while such threads run (counted: the last user restores it).
 
 A worker ignores Ctrl-C (it is for this process) and ends with this process even when that is
 killed (Linux's parent-death signal, ``PR_SET_PDEATHSIG``). That signal follows the *thread* that
@@ -11,6 +15,9 @@ forked the worker, so all workers are forked by one thread that lives as long as
 (``granwave-fork``), not by the thread that asked for the pool. The pool is stopped when this
 process exits, and forgotten in a child forked from it (which owns neither its workers nor its
 threads).
+
+The kernel threads are forgotten in a forked child too (it inherits the pools but not their
+threads; its switch interval is restored), so that a child gets fresh pools instead of dead ones.
 
 This process may run other threads when the workers are forked (Zarr's event loop, a progress
 bar, a notebook's): a forked worker has only the forking thread, which is safe as long as the work
@@ -38,6 +45,23 @@ _POOL_LOCK = threading.Lock()
 #: the one thread that forks the workers: their parent-death signal follows the thread that
 #: forked them, so it must live as long as the process (not the thread that asked for the pool)
 _FORKER: list[ThreadPoolExecutor] = []
+
+
+#: the kernel thread pools of this process, by number of threads
+_KERNEL_POOLS: dict[int, ThreadPoolExecutor] = {}
+_KERNEL_LOCK = threading.Lock()
+#: users of the short switch interval, and the interval they replaced
+_SWITCH = {"users": 0, "saved": 0.0}
+#: the switch interval while kernel threads run (their return must not wait 5 ms for the GIL)
+_SWITCH_TARGET = 5e-4
+
+
+def default_threads() -> int:
+    """Cores this process may use (CPU affinity where the OS tells it)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def _worker_start(parent: int) -> None:
@@ -110,6 +134,47 @@ def _forget_process_pools_in_child() -> None:
     _POOL_LOCK = threading.Lock()
 
 
+def kernel_pool(threads: int) -> ThreadPoolExecutor:
+    """A process-wide pool of ``threads`` threads for the GIL-free compiled calls."""
+    with _KERNEL_LOCK:
+        pool = _KERNEL_POOLS.get(threads)
+        if pool is None:
+            pool = _KERNEL_POOLS[threads] = ThreadPoolExecutor(
+                threads, thread_name_prefix="granwave-kernel")
+        return pool
+
+
+def shorten_switch_interval() -> None:
+    """Keep the interpreter's switch interval at most 0.5 ms until the matching
+    :func:`restore_switch_interval` (so that a kernel thread returning from a compiled call is
+    not kept waiting for the GIL for the default 5 ms). Calls nest: the first saves the interval,
+    the last restore puts it back."""
+    with _KERNEL_LOCK:
+        if _SWITCH["users"] == 0:
+            _SWITCH["saved"] = sys.getswitchinterval()
+            sys.setswitchinterval(min(_SWITCH["saved"], _SWITCH_TARGET))
+        _SWITCH["users"] += 1
+
+
+def restore_switch_interval() -> None:
+    """End one :func:`shorten_switch_interval` (the last one restores the saved interval)."""
+    with _KERNEL_LOCK:
+        _SWITCH["users"] -= 1
+        if _SWITCH["users"] == 0:
+            sys.setswitchinterval(_SWITCH["saved"])
+
+
+def _forget_kernel_threads_in_child() -> None:
+    """A forked child inherits the kernel pools but not their threads: start afresh there."""
+    global _KERNEL_LOCK
+    _KERNEL_LOCK = threading.Lock()
+    _KERNEL_POOLS.clear()
+    if _SWITCH["users"]:
+        sys.setswitchinterval(_SWITCH["saved"])
+    _SWITCH["users"] = 0
+
+
 atexit.register(stop_process_pools)
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_process_pools_in_child)
+    os.register_at_fork(after_in_child=_forget_kernel_threads_in_child)

@@ -4,11 +4,12 @@
 scalar metrics of :func:`granwave.analysis.summary` (and optionally the sensor force history) or
 the error that made it fail. Each run is prepared in Python (validation and assembly, ~0.04 ms,
 holding the GIL). Runs of ``method="rk4"`` are then packed, up to ``CHUNK_POINTS`` of one shape at
-a time, into rows of 2-D arrays and handed to a process-wide pool of kernel threads, where
-:func:`_rk4_rows` integrates them and computes their metrics without the GIL while the caller
-prepares the next ones; Verlet runs are integrated together afterwards by
-:func:`_integrate_many`. One process, as many threads as asked, no pickling and no recompilation
-per batch (the kernels are compiled once per machine and then loaded from numba's on-disk cache).
+a time, into rows of 2-D arrays and handed to the process-wide pool of kernel threads
+(:func:`granwave._workers.kernel_pool`), where :func:`_rk4_rows` integrates them and computes
+their metrics without the GIL while the caller prepares the next ones; Verlet runs are integrated
+together afterwards by :func:`_integrate_many`. One process, as many threads as asked, no
+pickling and no recompilation per batch (the kernels are compiled once per machine and then loaded
+from numba's on-disk cache).
 
 The checks are those of :func:`granwave.solver.simulate.simulate` (same thresholds, same messages):
 a run that :func:`simulate` would reject fails here with the same message; its warnings are kept
@@ -21,11 +22,8 @@ from __future__ import annotations
 import hashlib
 import itertools
 import math
-import os
-import sys
 import threading
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,6 +31,7 @@ import numpy as np
 from numba import njit
 from numba.typed import List as TypedList
 
+from granwave import _workers
 from granwave.analysis import Pulse, contact_interval, find_pulses
 from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
 from granwave.metrics import rules as R
@@ -222,42 +221,15 @@ def _pack_rk4(preps: list[PreparedRun], sensor, histories):
 
 #: points per compiled call of the pipeline (fewer for small batches, so that every thread works)
 CHUNK_POINTS = 64
-_POOLS: dict[int, ThreadPoolExecutor] = {}
-_POOL_LOCK = threading.Lock()
-_SWITCH = {"users": 0, "saved": 0.0}
-#: the switch interval while kernel threads run (their return must not wait 5 ms for the GIL)
-_SWITCH_TARGET = 5e-4
-
-
-def _forget_pools_in_child() -> None:
-    """A forked child inherits the pools but not their threads: start afresh there."""
-    global _POOL_LOCK
-    _POOL_LOCK = threading.Lock()
-    _POOLS.clear()
-    if _SWITCH["users"]:
-        sys.setswitchinterval(_SWITCH["saved"])
-    _SWITCH["users"] = 0
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_forget_pools_in_child)
-
-
-def _kernel_pool(threads: int) -> ThreadPoolExecutor:
-    """A process-wide pool of ``threads`` threads for the GIL-free compiled calls."""
-    with _POOL_LOCK:
-        pool = _POOLS.get(threads)
-        if pool is None:
-            pool = _POOLS[threads] = ThreadPoolExecutor(threads, thread_name_prefix="granwave-kernel")
-        return pool
 
 
 class _Rk4Pipeline:
     """Runs of method rk4 packed into chunks and integrated on the kernel threads while the
     caller goes on preparing the next runs (the preparation holds the GIL, the kernel does not).
 
-    While a pipeline is open the interpreter's switch interval is at most 0.5 ms, so that a kernel
-    thread returning from a chunk is not kept waiting for the GIL for the default 5 ms.
+    While a pipeline is open the interpreter's switch interval is short
+    (:func:`granwave._workers.shorten_switch_interval`), so that a kernel thread returning from a
+    chunk is not kept waiting for the GIL for the default 5 ms.
     """
 
     def __init__(self, sensor, histories, threads: int, n_runs: int):
@@ -265,15 +237,11 @@ class _Rk4Pipeline:
         self.histories = histories
         self.threads = threads
         self.chunk = max(8, min(CHUNK_POINTS, math.ceil(n_runs / (4 * threads))))
-        self.pool = _kernel_pool(threads) if threads > 1 else None
+        self.pool = _workers.kernel_pool(threads) if threads > 1 else None
         self.pending: dict[tuple, list[tuple[int, PreparedRun]]] = {}
         self.jobs: list = []
         if self.pool is not None:
-            with _POOL_LOCK:
-                if _SWITCH["users"] == 0:
-                    _SWITCH["saved"] = sys.getswitchinterval()
-                    sys.setswitchinterval(min(_SWITCH["saved"], _SWITCH_TARGET))
-                _SWITCH["users"] += 1
+            _workers.shorten_switch_interval()
 
     def add(self, i: int, p: PreparedRun) -> None:
         key = (p.asm.n_bodies, p.t_end, p.t_out.shape[0], p.output_interval,
@@ -313,10 +281,7 @@ class _Rk4Pipeline:
     def close(self) -> None:
         if self.pool is not None:
             self.pool = None
-            with _POOL_LOCK:
-                _SWITCH["users"] -= 1
-                if _SWITCH["users"] == 0:
-                    sys.setswitchinterval(_SWITCH["saved"])
+            _workers.restore_switch_interval()
 
 
 def _tie_cache_to(func, *modules) -> None:
@@ -337,14 +302,6 @@ def _tie_cache_to(func, *modules) -> None:
 
 _tie_cache_to(_integrate_one, K)
 _tie_cache_to(_rk4_rows, RK4, M, R)
-
-
-def default_threads() -> int:
-    """Cores this process may use (CPU affinity where the OS tells it)."""
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
 
 
 def _normalise(x):
@@ -459,7 +416,7 @@ def run_batch(
         if h not in HISTORY_OUTPUTS:
             raise ValueError(f"histories: unknown history {h!r}; known: {', '.join(HISTORY_OUTPUTS)}")
     out: list[PointResult | None] = [None] * len(runs)
-    n_threads = default_threads() if threads is None else max(1, int(threads))
+    n_threads = _workers.default_threads() if threads is None else max(1, int(threads))
     # rk4 runs go to the kernel threads in chunks as soon as they are prepared; the others
     # (Verlet) are integrated together afterwards
     pipe = _Rk4Pipeline(sensor, histories, n_threads, len(runs))

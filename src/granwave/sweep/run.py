@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from granwave import _workers
-from granwave.solver.batch import default_threads, run_batch
+from granwave.solver.batch import run_batch
 from granwave.sweep import store as S
 from granwave.sweep.spec import SweepSpec, load_spec
 
@@ -242,15 +242,16 @@ def _executor(executor, workers):
     if hasattr(executor, "submit") and hasattr(executor, "scheduler"):  # a distributed.Client
         return _DaskPool(executor)
     if executor in (None, "local"):
-        n = workers or default_threads()
+        n = workers or _workers.default_threads()
         if n == 1:
             return _InProcess()
         return _LocalPool(n) if _workers.processes_available() else _ThreadPool(n)
     if executor == "dask":
         from distributed import Client, LocalCluster
 
-        cluster = LocalCluster(n_workers=workers or default_threads(), threads_per_worker=1,
-                               processes=True, dashboard_address=None, silence_logs=40)
+        cluster = LocalCluster(n_workers=workers or _workers.default_threads(),
+                               threads_per_worker=1, processes=True, dashboard_address=None,
+                               silence_logs=40)
         client = Client(cluster)
         return _DaskPool(client, owned=(client, cluster))
     if isinstance(executor, str) and "://" in executor:
@@ -312,7 +313,7 @@ def run_sweep(
     if out.exists():
         group = S.open_existing(out, spec)
     else:
-        pool_size = workers or default_threads()
+        pool_size = workers or _workers.default_threads()
         target = batch_size or spec.batch_size or batch_points(spec.n_points, pool_size)
         chunks = S.chunk_shape(spec.shape, target)
         first = spec.run(0)
@@ -356,7 +357,7 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
 
         warm_up()  # compile / load the kernel once, before the workers start
         n_todo = sum(_size(region) for _, region, _ in todo)
-        workers = min(workers or default_threads(), n_todo)  # (no idle workers forked)
+        workers = min(workers or _workers.default_threads(), n_todo)  # (no idle workers forked)
     pool = _executor(executor, workers)
     spec_json = spec.to_json()
     bar = tqdm(total=total, initial=n_done, unit="sim", disable=not progress, smoothing=0.1,
