@@ -371,6 +371,21 @@ def test_workers_forked_by_a_thread_outlive_it(tmp_path):
     W.stop_process_pools()
 
 
+@pytest.mark.parametrize("kw, match", [
+    ({"workers": 0}, r"workers must be an integer >= 1 \(or None: one per core\), got 0"),
+    ({"workers": -1}, r"workers must be an integer >= 1 .*got -1"),
+    ({"workers": 1.5}, r"workers must be an integer >= 1 .*got 1\.5"),
+    ({"batch_size": 0}, r"batch_size must be an integer >= 1 \(or None: about four batches per "
+                        r"worker, 256\.\.2048 points\), got 0"),
+])
+def test_run_sweep_refuses_bad_worker_and_batch_counts(tmp_path, kw, match):
+    from granwave.errors import InputError
+
+    with pytest.raises(InputError, match=match):
+        run_sweep(_small(4), tmp_path / "s.zarr", progress=False, **kw)
+    assert not (tmp_path / "s.zarr").exists()
+
+
 def test_store_whose_creation_was_interrupted_is_refused_then_overwritten(tmp_path, monkeypatch):
     import zarr
 

@@ -33,6 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from granwave import _workers
+from granwave.errors import InputError
 from granwave.solver.batch import run_batch
 from granwave.sweep import store as S
 from granwave.sweep.spec import SweepSpec, load_spec
@@ -266,6 +267,14 @@ def _executor(executor, workers):
                      f"distributed.Client, got {executor!r}")
 
 
+def _check_count(name: str, value, default: str) -> None:
+    """Refuse a worker or batch count that is not a whole number >= 1 (None: ``default``)."""
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise InputError(f"{name} must be an integer >= 1 (or None: {default}), got {value!r}")
+
+
 def sweep_progress(spec, out: str | Path) -> tuple[int, int] | None:
     """``(points done, failed points among them)`` of the store ``out`` of the sweep ``spec``, or
     None where there is no store yet. A store of another sweep is refused as by :func:`run_sweep`
@@ -304,8 +313,12 @@ def run_sweep(
     retry_failed : also recompute the points recorded as failed
     on_batch : called as ``on_batch(points_done, points_total)`` after each written batch
 
-    :func:`sweep_progress` tells whether an existing store is complete.
+    A ``workers`` or ``batch_size`` below 1 is refused (InputError, a ValueError) before anything
+    is written. :func:`sweep_progress` tells whether an existing store is complete.
     """
+    _check_count("workers", workers, "one per core")
+    _check_count("batch_size", batch_size, "about four batches per worker, "
+                 f"{MIN_BATCH}..{MAX_BATCH} points")
     spec = load_spec(spec)
     out = Path(out)
     if overwrite and out.exists():
