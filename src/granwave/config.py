@@ -375,10 +375,8 @@ def read_run_file(path: str | Path) -> tuple[dict, dict[str, Material]]:
     table (a sweep file's ``[base]`` is a run file); ``[materials.NAME]`` tables are materials."""
     d = read_toml(path, "run file")
     materials = user_materials(d.pop("materials", None))
-    if "base" in d:
+    if isinstance(d.get("base"), dict):  # ([base] as in a sweep; base = "fixed" is an option)
         base = d.pop("base")
-        if not isinstance(base, dict):
-            raise InputError("base: expected a table of run options")
         other = sorted(k for k in d if k not in ("title", "description"))
         if other:
             raise InputError(f"{', '.join(other)}: put the options in [base] or at the top level, "
@@ -423,15 +421,24 @@ def _toml_value(v) -> str:
 def dump_run(options: Mapping[str, Any], materials: Mapping[str, Material] | None = None) -> str:
     """The complete TOML of a run: every option spelled out (defaults included), the user
     materials, and the unset ones as comments. Read back by :func:`read_run_file`."""
-    o = {**DEFAULTS, **{k: v for k, v in options.items() if v is not None}}
+    given = {k: v for k, v in options.items() if v is not None}
+    o = {**DEFAULTS, **given}
+    if not any(k in given for k in ("wall", "rod", "layers")):
+        o["wall"] = "steel_440c"
+    if "velocity" not in given and "drop_height" not in given:
+        o["drop_height"] = 0.01  # the striker's default drop
+    is_wall = "rod" not in given and "layers" not in given
     lines = ["# granwave run file: `granwave simulate THIS.toml` runs it (SI units; a string may",
-             '# carry a unit, e.g. "6.35mm"). Unset options are comments (their default applies).',
-             ""]
+             '# carry a unit, e.g. "6.35mm"). Options that are comments do not apply or are unset',
+             "# (their default applies).", ""]
     for name, value in o.items():
         unit = option_unit(name)
         help_text = (_MODEL[name].help if name in _MODEL else _RUN[name].help)
         note = f"  # [{unit}] {help_text}" if unit not in ("", "1") else f"  # {help_text}"
-        if value is None:
+        if is_wall and name in ("radius", "length", "lumped_elements", "base"):
+            lines.append(f"# {name} = {_toml_value(value) if value is not None else '(unset)'}"
+                         f"  # rods and layers only")
+        elif value is None:
             lines.append(f"# {name} = (unset){note}")
         else:
             lines.append(f"{name} = {_toml_value(value)}{note}")

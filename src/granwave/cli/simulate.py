@@ -101,9 +101,10 @@ def _load(run_file: Path | None, given: dict) -> tuple[dict, dict]:
     if run_file is None:
         return given, {}
     table, materials = read_run_file(run_file)
-    for medium in ("wall", "rod", "layers"):  # a medium on the command line replaces the file's
-        if medium in given:
-            for k in ("wall", "rod", "layers"):
+    # a medium or an impact on the command line replaces the file's
+    for group in (("wall", "rod", "layers"), ("velocity", "drop_height")):
+        if any(k in given for k in group):
+            for k in group:
                 table.pop(k, None)
     return {**table, **given}, materials
 

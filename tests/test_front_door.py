@@ -1,0 +1,289 @@
+"""One vocabulary from the API to the command line to files: RunOptions, methods, metrics, run files.
+
+Each metric defect the front-door issue lists is checked against an independent computation: the
+restitution against the ODE of the single-ball impact (granwave.calibration, a second method), the
+displacements against NumPy on the dataset, the first wall pulse against the record's own minima.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import granwave as gw
+from granwave import calibration
+from granwave.analysis import summary
+from granwave.cli import app
+from granwave.config import DEFAULTS, build_run, read_run_file
+from granwave.metrics import METRICS, SCALAR_METRICS
+from granwave.solver.simulate import prepare_run
+
+runner = CliRunner()
+T = 8e-4
+
+
+def _json(args) -> dict:
+    res = runner.invoke(app, [*args, "--json"])
+    assert res.exit_code == 0, res.stderr
+    return json.loads(res.stdout)
+
+
+# ------------------------------------------------------------------------------------------------
+# RunOptions: one place for every default
+
+
+def test_defaults_exist_once():
+    opts = gw.RunOptions()
+    assert DEFAULTS["accuracy"] == opts.accuracy == 1e-4
+    assert DEFAULTS["t_end"] == opts.t_end and DEFAULTS["method"] == opts.method == "auto"
+    assert DEFAULTS["sensor"] == list(opts.sensors)
+    help_text = runner.invoke(app, ["simulate", "--help"]).stdout
+    assert "(default 0.0001)" in help_text and "[s; unit suffixes work]" in help_text
+
+
+def test_simulate_takes_options_and_overrides():
+    opts = gw.RunOptions(t_end=T, record="sensors")
+    a = gw.simulate(options=opts, method="verlet")
+    b = gw.simulate(t_end=T, record="sensors", method="verlet")
+    np.testing.assert_array_equal(a.sensor_force.values, b.sensor_force.values)
+    assert opts.replace(t_end=1e-3).t_end == 1e-3 and opts.t_end == T  # immutable
+    with pytest.raises(gw.InputError, match="unknown run option"):
+        opts.replace(tend=1.0)
+
+
+def test_gravity_is_a_value():
+    ds = gw.simulate(t_end=T, gravity=9.81, record="sensors")
+    assert json.loads(ds.attrs["config"])["gravity_m_per_s2"] == pytest.approx(9.81, rel=1e-12)
+    assert gw.RunOptions(gravity=True).gravity == gw.STANDARD_GRAVITY
+    assert gw.RunOptions(gravity=False).gravity == 0.0
+    g = _json(["simulate", "--gravity", "9.81", "--t-end", "0.8ms"])
+    std = _json(["simulate", "--t-end", "0.8ms"])
+    no = _json(["simulate", "--no-gravity", "--t-end", "0.8ms"])
+    # the static preload scales with g: 0.02 % of the incident force for this change of g
+    assert g["incident_peak_N"] != std["incident_peak_N"] != no["incident_peak_N"]
+    assert abs(g["incident_peak_N"] / std["incident_peak_N"] - 1) < 1e-3
+
+
+# ------------------------------------------------------------------------------------------------
+# methods as objects, "auto" by default
+
+
+def test_auto_is_rk4_on_a_wall_and_verlet_on_delay_media():
+    assert prepare_run(t_end=T).method is gw.RK4
+    rod = gw.Rod("steel_440c", 0.1, 9.525e-3)
+    assert prepare_run(medium=rod, t_end=T).method is gw.VERLET
+    assert gw.RK4.order == 4 and gw.VERLET.order == 2
+    assert gw.simulate(t_end=T).attrs["method"] == "rk4"
+    assert json.loads(gw.simulate(t_end=T).attrs["config"])["method_requested"] == "auto"
+    # the sweep default too
+    assert build_run({}).options.method == "auto"
+
+
+def test_both_methods_agree_at_the_default_accuracy():
+    a = summary(gw.simulate(method="rk4"))
+    b = summary(gw.simulate(method="verlet"))
+    for key in ("incident_peak_N", "psw_tof_s", "psw_ratio", "wall_contact_time_s",
+                "max_bead_displacement_m", "max_last_bead_displacement_m"):
+        assert a[key] == pytest.approx(b[key], rel=2e-4), key
+
+
+# ------------------------------------------------------------------------------------------------
+# metrics with the paper's definitions
+
+
+def test_metric_vocabulary_is_one_table():
+    for name in SCALAR_METRICS:
+        assert METRICS[name].unit and METRICS[name].long_name
+    keys = set(summary(gw.simulate(t_end=T, record="sensors")))
+    assert set(SCALAR_METRICS) <= keys
+
+
+@pytest.mark.parametrize("t_end", [1.5e-3, 20e-3, 50e-3])
+def test_restitution_is_the_separation_velocity_and_independent_of_t_end(t_end):
+    """The single-ball test (0 beads): separation over impact velocity, the same whatever the
+    record's length (before: -v[-1]/v[0], 0.787 / 0.378 / -0.287 at these t_end); against the
+    ODE of the same impact (a second method), within 1e-4."""
+    steel = gw.get_material("steel_440c")
+    ds = gw.simulate(gw.Chain((), ()), gw.Wall(steel), gw.Striker(material=steel, radius=4.76e-3),
+                     t_end=t_end, sensors=())
+    e = summary(ds)["restitution"]
+    want = calibration.restitution_coefficient(steel, steel.wall_damping,
+                                               ds.attrs["impact_velocity_m_per_s"])
+    assert e == pytest.approx(want, abs=1e-4)
+    assert e == pytest.approx(0.8195, abs=2e-4)
+
+
+def test_restitution_on_the_command_line_equals_calibrate():
+    got = _json(["simulate", "--beads", "0", "--t-end", "20ms"])
+    want = _json(["calibrate", "restitution", "--material", "steel_440c", "--damping",
+                  str(gw.get_material("steel_440c").wall_damping)])
+    assert got["restitution"] == pytest.approx(want["restitution"], abs=1e-4)
+
+
+def test_bead_displacement_is_toward_the_medium():
+    """Figs. 5 and 7 mean the largest displacement toward the medium (8.34 um on the steel wall),
+    not bead 1's rebound (28.9 um, now max_bead_rebound_m)."""
+    ds = gw.simulate()
+    s = summary(ds)
+    u = ds.displacement.sel(bead=ds.bead > 0).values
+    assert s["max_bead_displacement_m"] == pytest.approx(float((u - u[0]).max()), rel=1e-12)
+    assert s["max_bead_rebound_m"] == pytest.approx(float((u[0] - u).max()), rel=1e-12)
+    assert s["max_last_bead_displacement_m"] == pytest.approx(float((u[:, -1] - u[0, -1]).max()),
+                                                              rel=1e-12)
+    assert s["max_bead_displacement_m"] == pytest.approx(8.34e-6, rel=0.01)
+    assert s["max_bead_rebound_m"] > 2 * s["max_bead_displacement_m"]
+
+
+def test_penetration_and_last_bead_displacement_are_separate_metrics():
+    s = summary(gw.simulate(medium=gw.Wall("ptfe")))
+    # overlap with its static part (21.7 um) and Fig. 5's displacement from rest (19.2 um)
+    assert s["max_wall_penetration_m"] == pytest.approx(21.7e-6, rel=0.01)
+    assert s["max_last_bead_displacement_m"] == pytest.approx(19.2e-6, rel=0.01)
+
+
+@pytest.mark.parametrize("initial", ["static", "touching"])
+def test_wall_contact_time_is_the_first_pulse(initial):
+    """On PTFE the wall force has a first pulse (~155 us) and later collisions; the contact time
+    is the first pulse only (before: 418 us static, 1,112 us touching), independent of t_end."""
+    ds = gw.simulate(medium=gw.Wall("ptfe"), initial=initial)
+    s = summary(ds)
+    short = summary(gw.simulate(medium=gw.Wall("ptfe"), initial=initial, t_end=6e-4))
+    assert s["wall_contact_time_s"] == pytest.approx(short["wall_contact_time_s"], rel=1e-9)
+    assert 130e-6 < s["wall_contact_time_s"] < 190e-6
+    # independent check: the pulse ends at the first valley after the largest force, from which
+    # the force rises again (the next collision)
+    t, f = ds.time.values, ds.medium_force.values
+    a, b = gw.analysis.wall_contact_interval(ds)
+    k = np.searchsorted(t, b)
+    assert f[k] <= f[k - 3 : k + 4].min() + 1e-9 and f[k + 40] > f[k]
+
+
+def test_medium_displacement_does_not_depend_on_the_method():
+    a = summary(gw.simulate(medium=gw.Wall("ptfe"), method="rk4"))
+    b = summary(gw.simulate(medium=gw.Wall("ptfe"), method="verlet"))
+    assert a["max_medium_displacement_m"] == b["max_medium_displacement_m"] == 0.0
+    assert gw.simulate(method="rk4", t_end=T).medium_displacement.values.max() == 0.0
+
+
+def test_every_sensor_gets_its_metrics():
+    got = _json(["simulate", "--sensor", "7", "--sensor", "16", "--t-end", "1ms"])
+    assert got["sensor"] == 7 and set(got["sensors"]) == {"7", "16"}
+    ds = gw.simulate(sensors=(7, 16), t_end=1e-3)
+    for k in ("7", "16"):
+        want = gw.analysis.wave_metrics(ds, int(k))
+        assert got["sensors"][k]["psw_tof_s"] == pytest.approx(want["psw_tof_s"], rel=1e-9)
+    assert got["sensors"]["16"]["incident_time_s"] > got["sensors"]["7"]["incident_time_s"]
+
+
+# ------------------------------------------------------------------------------------------------
+# run files, --dump-config, user materials
+
+
+def test_dump_config_fed_back_gives_the_same_run(tmp_path):
+    args = ["--wall", "ptfe", "--velocity", "0.3m/s", "--t-end", "0.9ms", "--sensor", "5"]
+    res = runner.invoke(app, ["simulate", *args, "--dump-config"])
+    assert res.exit_code == 0, res.stderr
+    text = res.stdout
+    for key in DEFAULTS:  # every option spelled out (unset ones as comments)
+        assert f"{key} = " in text, key
+    f = tmp_path / "run.toml"
+    f.write_text(text)
+    a, b = _json(["simulate", *args]), _json(["simulate", str(f)])
+    for key in a:
+        if key != "wall_time_s":
+            assert a[key] == b[key], key
+    # command-line options override the file's (an impact or a medium replaces the file's)
+    c = _json(["simulate", str(f), "--velocity", "0.4"])
+    assert c["incident_peak_N"] > a["incident_peak_N"]
+    f.write_text(runner.invoke(app, ["simulate", "--dump-config"]).stdout)  # drop_height = 0.01
+    d = _json(["simulate", str(f), "--velocity", "0.3", "--wall", "ptfe", "--t-end", "0.9ms",
+               "--sensor", "5"])
+    assert d["psw_tof_s"] == a["psw_tof_s"]
+
+
+def test_run_file_with_a_base_table_and_user_material(tmp_path):
+    f = tmp_path / "run.toml"
+    f.write_text('[materials.my_polymer]\ndensity = 1300\nyoungs_modulus = "3GPa"\n'
+                 'poisson_ratio = 0.36\nwall_damping = 10.0\n'
+                 '[base]\nwall = "my_polymer"\nt_end = "0.9ms"\n')
+    table, materials = read_run_file(f)
+    run = build_run(table, materials)
+    assert run.medium.material.youngs_modulus == 3e9 and run.medium.damping is None
+    got = _json(["simulate", str(f)])
+    mat = gw.Material("my_polymer", 1300, 3e9, 0.36, wall_damping=10.0)
+    want = summary(gw.simulate(medium=gw.Wall(mat), t_end=0.9e-3))
+    assert got["psw_tof_s"] == pytest.approx(want["psw_tof_s"], rel=1e-12)
+    listed = runner.invoke(app, ["materials", "--file", str(f)]).stdout
+    assert "my_polymer" in listed and "ptfe" in listed
+
+
+def test_user_material_from_restitution_is_calibrated_by_eq16(tmp_path):
+    f = tmp_path / "run.toml"
+    f.write_text('wall = "mine"\n[materials.mine]\ndensity = 2151\nyoungs_modulus = 1.53e9\n'
+                 'poisson_ratio = 0.46\nrestitution = 0.602\nrestitution_speed = 0.443\n')
+    table, materials = read_run_file(f)
+    gamma = materials["mine"].wall_damping
+    want = calibration.wall_damping_from_restitution("ptfe", restitution=0.602, speed=0.443)
+    assert gamma == pytest.approx(want, rel=1e-9)
+
+
+def test_user_materials_in_a_sweep_file(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text('[materials.soft]\ndensity = 1200\nyoungs_modulus = "2GPa"\npoisson_ratio = 0.4\n'
+                 '[base]\nt_end = "0.9ms"\n[axes]\n"medium.material" = ["steel_440c", "soft"]\n')
+    out = tmp_path / "s.zarr"
+    res = runner.invoke(app, ["sweep", str(f), "--out", str(out), "--no-progress", "--workers", "1"])
+    assert res.exit_code == 0, res.stderr
+    from granwave.sweep import open_sweep
+
+    ds = open_sweep(out)
+    assert not ds.failed.any()
+    soft = gw.Material("soft", 1200, 2e9, 0.4)
+    want = summary(gw.simulate(medium=gw.Wall(soft), t_end=0.9e-3, record="sensors"))
+    assert float(ds.psw_tof_s.sel(medium_material="soft")) == pytest.approx(want["psw_tof_s"],
+                                                                            rel=1e-9)
+
+
+# ------------------------------------------------------------------------------------------------
+# typed sweep parameters
+
+
+def test_sweep_parameters_set_typed_values_on_the_models():
+    from granwave import parameters as P
+
+    base = build_run({"layers": "steel_440c:6.35mm,ptfe:25.4mm", "t_end": T})
+    run = P.apply(base, {"medium.layers[1].length": 0.0127, "medium.youngs_modulus": 5e9,
+                         "striker.velocity": 0.3, "t_end": 1e-3})
+    assert run.medium.layers[1].length == 0.0127
+    assert run.medium.layers[0].material.youngs_modulus == 5e9
+    assert run.striker.velocity == 0.3 and run.options.t_end == 1e-3
+    assert base.medium.layers[1].length == 0.0254  # the base run is untouched
+    p = P.parameter("medium.layers[1].length")
+    assert (p.unit, p.kind) == ("m", "float")
+    zero = P.apply(build_run({}), {"chain.beads": 0})
+    assert zero.chain.n_beads == 0 and zero.options.sensors == ()
+
+
+# ------------------------------------------------------------------------------------------------
+# command-line habits
+
+
+def test_version_and_short_help():
+    res = runner.invoke(app, ["--version"])
+    assert res.exit_code == 0 and res.stdout.startswith("granwave ")
+    for cmd in (["-h"], ["simulate", "-h"], ["sweep", "-h"], ["calibrate", "damping", "-h"]):
+        res = runner.invoke(app, cmd)
+        assert res.exit_code == 0 and "Usage" in res.stdout, cmd
+    text = runner.invoke(app, ["simulate", "-h"]).stdout
+    assert "--bead-radius" in text and "[m; unit suffixes work]" in text  # units survive
+
+
+def test_text_output_is_readable():
+    res = runner.invoke(app, ["simulate", "--t-end", "1ms"])
+    assert res.exit_code == 0
+    lines = dict(line.split(None, 1) for line in res.stdout.strip().splitlines())
+    assert lines["psw_tof_s"].endswith(" µs") and lines["incident_peak_N"].endswith(" N")
+    assert lines["max_bead_displacement_m"].endswith(" µm") and lines["ssw_ratio"] == "absent"
