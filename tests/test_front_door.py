@@ -287,3 +287,17 @@ def test_text_output_is_readable():
     lines = dict(line.split(None, 1) for line in res.stdout.strip().splitlines())
     assert lines["psw_tof_s"].endswith(" µs") and lines["incident_peak_N"].endswith(" N")
     assert lines["max_bead_displacement_m"].endswith(" µm") and lines["ssw_ratio"] == "absent"
+
+
+def test_shipped_examples_work_from_any_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    path = runner.invoke(app, ["examples", "--path", "forces.csv"]).stdout.strip()
+    got = _json(["calibrate", "chain-damping", path])
+    assert got["chain_damping_kg_per_s"] == pytest.approx(gw.PAPER_CHAIN_DAMPING, rel=0.01)
+    from granwave.examples import example_path
+    from granwave.sweep import load_spec
+
+    spec = load_spec(example_path("sweep_modulus.toml"))
+    assert spec.n_points == 36 and spec.title
+    res = runner.invoke(app, ["examples", "--copy", "mine"])
+    assert res.exit_code == 0 and (tmp_path / "mine" / "sweep_modulus.toml").is_file()

@@ -279,8 +279,31 @@ def warmup() -> None:
     run_guarded(go)
 
 
+def examples(
+    path: Annotated[str | None, typer.Option(help="print the path of this example only")] = None,
+    copy: Annotated[Path | None, typer.Option(help="copy the examples into this folder")] = None,
+) -> None:
+    """The example files shipped with granwave (usable from any directory)."""
+
+    def go():
+        from granwave.examples import EXAMPLES, copy_examples, example_path
+
+        if path is not None:
+            typer.echo(str(example_path(path)))
+            return
+        if copy is not None:
+            for p in copy_examples(copy):
+                typer.echo(f"wrote {p}")
+            return
+        for name, what in EXAMPLES.items():
+            typer.echo(f"{name:20s} {what}\n{'':20s} {example_path(name)}")
+
+    run_guarded(go)
+
+
 def register(app: typer.Typer) -> None:
     app.command("simulate")(simulate)
+    app.command("examples")(examples)
     app.command("theory")(theory)
     app.command("materials")(materials)
     app.command("warmup")(warmup)
