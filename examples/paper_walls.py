@@ -16,9 +16,9 @@ from granwave.plotting import plot_run
 # values stated in the paper's text (numerical model, Fig. 5; experiments, Sec. V.A)
 PAPER = {
     "steel_440c": {"psw_tof_s": 0.483e-3, "psw_ratio": 0.770, "wall_contact_time_s": 85e-6,
-                   "max_wall_penetration_m": 4.39e-6},
+                   "max_last_bead_displacement_m": 4.39e-6},
     "ptfe": {"psw_tof_s": 0.616e-3, "psw_ratio": 0.421, "wall_contact_time_s": 241e-6,
-             "max_wall_penetration_m": 16.66e-6},
+             "max_last_bead_displacement_m": 16.66e-6},
 }
 ROWS = [
     ("incident_peak_N", "incident peak [N]", 1.0),
@@ -26,8 +26,9 @@ ROWS = [
     ("psw_ratio", "PSW amplitude ratio", 1.0),
     ("ssw_tof_s", "SSW time of flight [ms]", 1e3),
     ("ssw_ratio", "SSW amplitude ratio", 1.0),
-    ("wall_contact_time_s", "wall contact time [us]", 1e6),
-    ("max_wall_penetration_m", "max wall penetration [um]", 1e6),
+    ("wall_contact_time_s", "wall contact time [µs]", 1e6),
+    ("max_last_bead_displacement_m", "last bead displacement [µm]", 1e6),
+    ("max_wall_penetration_m", "wall overlap incl. static [µm]", 1e6),
     ("energy_balance_error", "energy balance error", 1.0),
     ("wall_time_s", "integration time [s]", 1.0),
 ]
@@ -58,8 +59,9 @@ def main(argv: list[str] | None = None) -> dict:
             paper = PAPER[wall].get(key)
             line += f"{fmt(metrics[key], scale):>22s}{fmt(paper, scale) if paper else '':>20s}"
         print(line)
-    print("paper: TOF and ratio are the experimental values of Sec. V.A; contact time and "
-          "penetration the numerical values of Fig. 5.")
+    print("paper: TOF and ratio are the experimental values of Sec. V.A; contact time and the "
+          "last bead's displacement from rest the numerical values of Fig. 5 (granwave's contact "
+          "time: the first dynamic pulse of the wall force, see README).")
     print(f"figures and netCDF results written under {args.out}/")
     return results
 
