@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 import granwave as gw
 from granwave import theory
 from granwave.cli import app
-from granwave.studies import STUDIES, fig4, fig7, get_study
+from granwave.studies import STUDIES, StudySetup, fig3, fig4, fig7, get_study
 from granwave.studies import paper as P
 from granwave.studies.reproduce import run_study, write_csv
 
@@ -137,12 +137,82 @@ def test_studies_accept_a_user_set_up():
     ds = get_study("fig3").run(["aluminum_6061"], chain=chain, sensor=4,
                                striker=gw.Striker(velocity=0.3), gravity=False, t_end=1.0e-3)
     cfg = json.loads(ds.attrs["config"])
-    assert cfg["chain"]["radii_m"] == [3e-3] * 12 and cfg["simulate_options"] == {
-        "gravity": False}
+    assert cfg["chain"]["radii_m"] == [3e-3] * 12 and cfg["simulate_options"] == {"gravity": 0.0}
+    assert cfg["run_options"]["sensors"] == [4] and cfg["run_options"]["t_end"] == 1.0e-3
     assert float(ds.psw_tof_eq10_s.values[0]) == pytest.approx(theory.psw_time_of_flight(
         chain, gw.Wall("aluminum_6061"), gw.Striker(velocity=0.3), 4))
-    with pytest.raises(ValueError, match="unknown simulation option"):
+    with pytest.raises(ValueError, match="unknown run option.*gravitee"):
         get_study("fig7").run(quick=True, gravitee=False)
+
+
+def test_study_setup_object_is_the_keywords():
+    """One set-up object; the keywords are a thin layer over it and override its fields."""
+    chain = gw.Chain.uniform(12, radius=3e-3)
+    striker = gw.Striker(velocity=0.3)
+    setup = StudySetup(chain=chain, striker=striker, sensor=4, t_end=1.0e-3,
+                       options={"gravity": 0})
+    a = fig3.run(["aluminum_6061"], setup=setup)
+    b = fig3.run(["aluminum_6061"], chain=chain, striker=striker, sensor=4, t_end=1.0e-3,
+                 gravity=False)
+    xr.testing.assert_identical(a, b)
+    c = fig3.run(["aluminum_6061"], setup=setup, sensor=5, clip=False)
+    cfg = json.loads(c.attrs["config"])
+    assert c.attrs["sensor"] == 5 and cfg["simulate_options"] == {"gravity": 0.0, "clip": False}
+    assert StudySetup(options=gw.RunOptions(method="verlet")).options == {"method": "verlet"}
+    assert setup.replace(t_end=2e-3).t_end == 2e-3 and setup.t_end == 1e-3
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [(lambda: StudySetup(options={"gravitee": 0}), "unknown run option"),
+     (lambda: StudySetup(options={"gravity": -1.0}), "gravity must be"),
+     (lambda: StudySetup(options={"method": "euler"}), "method must be one of"),
+     (lambda: StudySetup(options={"t_end": 1e-3}), "set by the study"),
+     (lambda: StudySetup(sensor=0), "sensor must be"),
+     (lambda: StudySetup(t_end=-1.0), "t_end must be"),
+     (lambda: StudySetup(chain="steel"), "chain must be"),
+     (lambda: StudySetup().replace(sensors=(3,)), "unknown study set-up field"),
+     (lambda: fig7.run(quick=True, sensors=(3,)), "set by the study"),
+     (lambda: get_study("table2").run(quick=True, chain=gw.Chain.uniform(3)), "uses only")],
+)
+def test_study_setup_errors_name_the_option(make, message):
+    with pytest.raises(gw.InputError, match=message):
+        make()
+
+
+def test_study_numbers_are_the_metrics_module_s():
+    """Every study number is computed by granwave.analysis and described by granwave.metrics."""
+    from granwave.metrics import METRICS, RUN_METRICS, WAVE_METRICS
+
+    rod = gw.Rod("steel_440c", 0.1, 9.525e-3)
+    ds = fig7.run([0.1])
+    direct = gw.simulate(medium=rod, sensors=(7,), record="all")
+    expected = {**gw.analysis.detect_waves(direct, 7).metrics(), **gw.analysis.run_metrics(direct)}
+    for name in WAVE_METRICS + RUN_METRICS:
+        assert ds[name].attrs == METRICS[name].attrs, name
+        want = math.nan if expected[name] is None else expected[name]
+        assert float(ds[name].values[0]) == pytest.approx(want, nan_ok=True), name
+    assert fig7.metrics(ds)["max_bead_displacement_m"] == gw.analysis.max_bead_displacement(direct)
+    assert fig7.metrics(ds)["max_medium_displacement_m"] == \
+        gw.analysis.max_medium_displacement(direct)
+    walls = get_study("fig5").run(["steel_440c"])
+    steel = gw.simulate(medium=gw.Wall("steel_440c"), sensors=(), record="all")
+    assert float(walls.max_last_bead_displacement_m[0]) == \
+        gw.analysis.max_last_bead_displacement(steel)
+    assert (float(walls.wall_contact_start_s[0]), float(walls.wall_contact_end_s[0])) == \
+        gw.analysis.wall_contact_interval(steel)
+
+
+def test_fig8_and_fig9_are_one_composite_sweep():
+    """The same stack reached from either sweep gives the same numbers."""
+    fig8, fig9 = get_study("fig8"), get_study("fig9")
+    assert fig8.STUDY.varied == "upper" and fig9.STUDY.varied == "lower"
+    a = fig8.run([6.35e-3], lower_height=25.4e-3)
+    b = fig9.run([25.4e-3], upper_height=6.35e-3)
+    for name in ("psw_tof_s", "psw_ratio", "ssw_tof_s", "psw_tof_eq12_s", "ssw_tof_eq14_s"):
+        assert float(a[name].values[0]) == float(b[name].values[0]), name
+    assert json.loads(a.attrs["config"])["lower_height_m"] == 25.4e-3
+    assert json.loads(b.attrs["config"])["upper_height_m"] == 6.35e-3
 
 
 def test_study_netcdf_and_csv_round_trip(tmp_path):
@@ -230,6 +300,7 @@ def test_cli_reproduce_fig3_writes_figure_data_and_report(tmp_path):
 
 def test_cli_reproduce_writes_the_validation_document(tmp_path):
     doc = tmp_path / "docs" / "validation.md"
+    doc.parent.mkdir()  # the command line checks its output paths first (no folder is made)
     res = runner.invoke(app, ["reproduce", "fig7", "table2", "--quick", "--out",
                               str(tmp_path / "out"), "--doc", str(doc), "--no-progress"])
     assert res.exit_code == 0, res.output

@@ -2,20 +2,25 @@
 
 Each module (``fig3`` ... ``fig10``, ``table2``) has
 
-* ``run(..., quick=False, progress=False, **options) -> xarray.Dataset``: the study, on the paper's
-  set-up by default or on your own (``chain=``, ``striker=``, the swept values, and any
-  :func:`granwave.simulate` option such as ``gravity=False``); ``quick=True`` is a reduced grid;
+* ``run(<grid>, *, <its own parameters>, setup=None, quick=False, **keywords) -> xarray.Dataset``:
+  the study on the paper's set-up by default or on your own: a :class:`StudySetup` (chain,
+  striker, sensor, t_end, :class:`granwave.RunOptions` overrides, progress), or its fields and
+  RunOptions fields as keywords (``chain=``, ``t_end=``, ``gravity=0``, ...); ``quick=True`` is a
+  reduced grid;
 * ``metrics(ds) -> dict``: the quantities compared with the paper's published numbers;
 * ``plot(ds) -> matplotlib.figure.Figure``: the figure.
 
-The published numbers live in ``paper_values.toml`` (:mod:`granwave.studies.paper`);
+The measured quantities carry the names, units and definitions of :mod:`granwave.metrics`
+(computed by :mod:`granwave.analysis`), like every other output of granwave. The published numbers
+live in ``paper_values.toml`` (:mod:`granwave.studies.paper`);
 :func:`granwave.studies.reproduce.reproduce` runs studies, writes figures, data and a report, and
 ``granwave reproduce`` is its command line.
 
 Example
 -------
 >>> from granwave import studies
->>> ds = studies.fig7.run(heights=[0.01, 0.1, 1.0], gravity=False)    # doctest: +SKIP
+>>> setup = studies.StudySetup(options={"gravity": 0})
+>>> ds = studies.fig7.run(heights=[0.01, 0.1, 1.0], setup=setup)      # doctest: +SKIP
 >>> studies.fig7.metrics(ds)["characteristic_length_m"]                # doctest: +SKIP
 """
 
@@ -24,6 +29,7 @@ from __future__ import annotations
 from types import ModuleType
 
 from granwave.studies import fig3, fig4, fig5, fig6, fig7, fig8, fig9, fig10, table2
+from granwave.studies._common import StudySetup
 
 #: study name -> module, in the order of the paper
 STUDIES: dict[str, ModuleType] = {
@@ -40,5 +46,5 @@ def get_study(name: str) -> ModuleType:
     return STUDIES[key]
 
 
-__all__ = ["STUDIES", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10",
+__all__ = ["STUDIES", "StudySetup", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10",
            "get_study", "table2"]

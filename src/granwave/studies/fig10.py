@@ -16,9 +16,8 @@ import numpy as np
 import xarray as xr
 
 from granwave import calibration
-from granwave.analysis import detect_waves
-from granwave.chain import Chain, Striker
 from granwave.media import Wall
+from granwave.solver.simulate import simulate
 from granwave.studies import _common as C
 
 NAME = "fig10"
@@ -33,15 +32,12 @@ OUTPUT_INTERVAL = 1e-6
 def run(
     sensors: Sequence[int] | None = None,
     *,
-    chain: Chain | None = None,
     wall: str = "steel_440c",
-    striker: Striker | None = None,
-    t_end: float = C.T_END,
     fit: bool = True,
     noise: float = FIT_NOISE_N,
+    setup: C.StudySetup | None = None,
     quick: bool = False,
-    progress: bool = False,
-    **options,
+    **keywords,
 ) -> xr.Dataset:
     """Simulate the Appendix chain and, optionally, refit gamma_c to its noisy profiles.
 
@@ -49,8 +45,6 @@ def run(
     ----------
     sensors : sequence of int, optional
         Instrumented beads; default every even bead 2 ... N.
-    chain : Chain, optional
-        Default: 28 beads of 440C, R = 4.76 mm, gamma_c = 4.582 kg/s.
     wall : str
         Wall material (Table 2 damping).
     fit : bool
@@ -58,8 +52,10 @@ def run(
         the wall contact).
     noise : float
         Standard deviation of the Gaussian noise added before fitting [N].
-    striker, t_end, quick, progress, **options
-        As in :func:`granwave.studies.fig3.run` (``quick`` is unused).
+    setup, **keywords
+        As in :func:`granwave.studies.fig3.run`, except that the chain defaults to 28 beads of
+        440C, R = 4.76 mm, gamma_c = 4.582 kg/s, the set-up's sensor is unused (``sensors``) and
+        the outputs are sampled every 1 us unless the options say otherwise; ``quick`` is unused.
 
     Returns
     -------
@@ -69,41 +65,36 @@ def run(
         ``chain_damping_fit``, ``chain_damping_stderr``, ``fit_t_final_s``.
     """
     del quick
-    options = C.check_options(options)
-    options.setdefault("output_interval", OUTPUT_INTERVAL)
-    chain = C.paper_chain(N_BEADS) if chain is None else chain
-    striker = Striker() if striker is None else striker
+    setup = C.study_setup(setup, **keywords)
+    chain, striker = setup.models(N_BEADS)
     if sensors is None:
         sensors = tuple(range(2, chain.n_beads + 1, 2))
     sensors = tuple(int(s) for s in sensors)
+    opts = setup.run_options(sensors=sensors, record="sensors", output_interval=OUTPUT_INTERVAL)
     medium = Wall(wall)
     steps = ["simulate"] + (["fit"] if fit else [])
     attrs: dict = {"chain_damping_true": chain.damping.coefficient, "n_beads": chain.n_beads}
     ds = None
-    for step in C.progress_iter(steps, "fig10", progress):
+    for step in setup.iterate(steps, "fig10"):
         if step == "simulate":
-            ds = C.run_point(chain, medium, striker, sensors=sensors, t_end=t_end,
-                             record="sensors", **options)
+            ds = simulate(chain, medium, striker, opts)
             continue
         fit_beads = tuple(s for s in sensors if s < chain.n_beads)
         rng = np.random.default_rng(FIT_SEED)
         noisy = ds[["sensor_force"]].copy(deep=True)
         noisy["sensor_force"] = noisy.sensor_force + rng.normal(0.0, noise,
                                                                 noisy.sensor_force.shape)
-        sim_opts = {k: v for k, v in options.items() if k != "output_interval"}
+        sim_opts = {k: v for k, v in setup.options.items() if k != "output_interval"}
         res = calibration.fit_chain_damping(noisy, beads=fit_beads, chain=chain, medium=medium,
                                             striker=striker, simulate_options=sim_opts)
         attrs.update({"chain_damping_fit": res.gamma, "chain_damping_stderr": res.stderr,
                       "fit_t_final_s": res.t_final, "fit_noise_N": noise,
                       "fit_beads": list(res.beads)})
-    det = [detect_waves(ds, s) for s in sensors]
+    rows = [C.wave_values(ds, s) for s in sensors]
     data = {
         "sensor_force": C.var(("time", "sensor"), ds.sensor_force.values, "N",
                               "force at the instrumented bead (mean of its two contacts)"),
-        "incident_peak_N": C.var(("sensor",), [d.incident.peak for d in det], "N",
-                                 "incident peak force"),
-        "incident_time_s": C.var(("sensor",), [d.incident.time for d in det], "s",
-                                 "incident peak time"),
+        **C.metric_vars(("sensor",), rows, ("incident_peak_N", "incident_time_s")),
         "max_force_N": C.var(("sensor",), ds.sensor_force.max("time").values, "N",
                              "largest force of the record"),
     }
@@ -111,7 +102,7 @@ def run(
                        {"units": "s", "long_name": "time since the striker impact"}),
               "sensor": ("sensor", np.array(sensors),
                          {"units": "1", "long_name": "instrumented bead"})}
-    config = C.base_config(chain, striker, sensor=list(sensors), t_end=t_end, options=options,
+    config = C.base_config(setup, chain, striker, opts, sensor=list(sensors),
                            wall=medium.to_dict(), fit=fit, noise_N=noise, seed=FIT_SEED)
     return C.study_dataset(NAME, TITLE, data, coords, config=config, attrs=attrs)
 

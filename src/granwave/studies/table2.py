@@ -18,6 +18,7 @@ import xarray as xr
 
 from granwave import calibration
 from granwave.chain import Striker
+from granwave.errors import InputError
 from granwave.studies import _common as C
 
 NAME = "table2"
@@ -31,9 +32,9 @@ def run(
     *,
     speed: float | None = None,
     n_speeds: int = 41,
-    gravity: bool = True,
+    setup: C.StudySetup | None = None,
     quick: bool = False,
-    progress: bool = False,
+    **keywords,
 ) -> xr.Dataset:
     """Reproduce Table 2 both ways, for the clipped and the literal dashpot.
 
@@ -47,10 +48,12 @@ def run(
     n_speeds : int
         Log-spaced points of the mismatch-vs-speed scan, 0.1-3 m/s (5 with ``quick``); the
         consistent speeds and the 1 cm drop speed are added to them.
-    gravity : bool
-        Gravity during the impact (Eq. 16's F).
-    quick, progress
-        Reduced grid; progress bar.
+    setup, **keywords
+        As in :func:`granwave.studies.fig3.run`; the drop test of one 440C sphere uses only the
+        ``gravity`` option (Eq. 16's F; default on) and ``progress`` (a chain, striker, sensor,
+        t_end or other option is an error). The study sets ``clip`` itself.
+    quick : bool
+        Reduced grid.
 
     Returns
     -------
@@ -61,6 +64,15 @@ def run(
         the rms of e(gamma_table) - e_table over the materials; per variant
         ``consistent_speed_m_per_s``, ``consistent_drop_height_m`` and ``consistent_rms``.
     """
+    setup = C.study_setup(setup, **keywords)
+    default = C.StudySetup()
+    unused = [f for f in ("chain", "striker") if getattr(setup, f) is not None]
+    unused += [f for f in ("sensor", "t_end") if getattr(setup, f) != getattr(default, f)]
+    unused += [k for k in setup.options if k != "gravity"]
+    if unused:
+        raise InputError(f"table2 is the drop test of one 440C sphere (Eq. 16): of the study "
+                         f"set-up it uses only gravity and progress, not {', '.join(unused)}")
+    gravity = setup.options.get("gravity", True)
     if materials is None:
         materials = QUICK_MATERIALS if quick else None
     v0 = Striker().impact_velocity() if speed is None else float(speed)
@@ -70,7 +82,7 @@ def run(
     steps += [(v, "scan") for v in variants]
     res: dict = {v: {} for v in variants}
     speeds_scan = speeds
-    for variant, step in C.progress_iter(steps, "table2", progress):
+    for variant, step in setup.iterate(steps, "table2"):
         clip = variant == "clipped"
         r = res[variant]
         if step == "paper":
