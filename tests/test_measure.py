@@ -28,9 +28,7 @@ from granwave.config import build_run
 from granwave.metrics import SCALAR_METRICS
 from granwave.metrics import rules as R
 from granwave.solver import measure as M
-from granwave.solver import rk4 as RK4
 from granwave.solver.batch import run_batch
-from granwave.solver.methods import RunStats
 from granwave.solver.simulate import SimulationError, check_run, prepare_run, simulate
 from granwave.solver.timestep import max_omega_dt
 
@@ -371,7 +369,9 @@ def _call_by_name(kernel, **values):
 
 
 def _measure_run(prep, f=None):
-    u, _v, f_k, top, _e, e_steps, stats, overlap = RK4.integrate_rk4(*prep.kernel_args(full_record=False))
+    res = gw.RK4.integrate(prep)
+    u, f_k, top, e_steps, stats, overlap = (res.u, res.f, res.top, res.energies_steps, res.stats,
+                                            res.max_overlap)
     f = f_k if f is None else f
     s = prep.sensors[0]
     cols = list(prep.rec_links)
@@ -383,7 +383,7 @@ def _measure_run(prep, f=None):
         level=A.DEFAULT_CONTACT_LEVEL, mass=asm.mass, lk=asm.lk, tk=asm.tk, has_wall=True,
         max_overlap=overlap, radii=asm.radii, e_steps=e_steps,
         impact_energy=0.5 * asm.mass[0] * asm.impact_velocity**2, dt=prep.dt)
-    return x, sf, (f_k, top, e_steps, RunStats.from_array(stats), overlap)
+    return x, sf, (f_k, top, e_steps, stats, overlap)
 
 
 TAPERED = gw.Chain(("steel_440c",) * 12, tuple(np.linspace(4.76e-3, 2.5e-3, 12)))
@@ -425,7 +425,7 @@ def test_measure_scalars_equal_check_run_and_analysis(kw):
 
 def test_measure_flags_non_finite_forces():
     prep = prepare_run(t_end=8e-4, record="sensors", method="rk4")
-    f = RK4.integrate_rk4(*prep.kernel_args(full_record=False))[2].copy()
+    f = gw.RK4.integrate(prep).f.copy()
     f[100, :] = np.nan
     x, _, _ = _measure_run(prep, f)
     assert x[M.FINITE] == 0.0 and x[M.STATUS] == R.NON_FINITE

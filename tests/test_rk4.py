@@ -407,19 +407,20 @@ def test_many_legitimate_events_are_not_taken_for_chatter():
                        t_end=1e-4)
     nb = prep.asm.n_bodies
 
+    # every contact open by 3 um, random velocities
+    asm = dataclasses.replace(prep.asm, u0=3e-6 * (nb - np.arange(nb)).astype(float),
+                              v0=np.random.default_rng(1).uniform(-1.0, 1.0, nb))
+
     def run(control, dt):
-        args = list(RK4.kernel_args(prep.asm, dt, prep.t_end, prep.t_out, prep.rec_bodies,
-                                    prep.rec_links, False, step_control=control))
-        args[2] = 3e-6 * (nb - np.arange(nb)).astype(float)  # u0: every contact open by 3 um
-        args[3] = np.random.default_rng(1).uniform(-1.0, 1.0, nb)  # v0
-        return RK4.integrate_rk4(*args)[6]
+        p = dataclasses.replace(prep, asm=asm, dt=dt, step_control=control)
+        return gw.RK4.integrate(p).stats
 
     fixed = run(0.0, prep.dt_auto)
     controlled = run(prep.step_control, prep.dt)
-    assert fixed[4] == 0 and controlled[4] == 0  # status: finished
-    assert controlled[5] == prep.t_end
-    assert controlled[1] == pytest.approx(fixed[1], rel=0.02)  # the same events, about
-    assert controlled[1] > 1000
+    assert fixed.status == 0 and controlled.status == 0  # finished
+    assert controlled.t_stop == prep.t_end
+    assert controlled.events == pytest.approx(fixed.events, rel=0.02)  # the same events, about
+    assert controlled.events > 1000
 
 
 def test_controlled_steps_never_exceed_the_largest_step_and_end_at_t_end():
