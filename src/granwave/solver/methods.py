@@ -130,7 +130,15 @@ class Verlet(Method):
         return True
 
     def step_plan(self, asm, accuracy, ts, dt=None):
-        dt_auto = T.choose_time_step(asm, accuracy, self.name, ts)
+        """dt = STEP_CONSTANT sqrt(accuracy) x the shortest time scale, and below half the layer
+        and element transit times and 1/20 of the dashpot time mass/gamma."""
+        dt_auto = T.STEP_CONSTANT * math.sqrt(accuracy) * T.shortest_scale(ts)
+        if "element_transit" in ts:
+            dt_auto = min(dt_auto, 0.5 * ts["element_transit"])
+        if "layer_transit" in ts:
+            dt_auto = min(dt_auto, 0.5 * ts["layer_transit"])
+        if "dashpot_time" in ts:
+            dt_auto = min(dt_auto, 0.05 * ts["dashpot_time"])
         return StepPlan(dt_auto if dt is None else dt, dt_auto)
 
     def kernel_args(self, prep, full_record=True, cap_factor: int = 1) -> tuple:
@@ -176,11 +184,18 @@ class RungeKutta4(Method):
         return _rk4.supports(asm)
 
     def step_plan(self, asm, accuracy, ts, dt=None):
-        dt_auto = T.choose_time_step(asm, accuracy, self.name, ts)
+        """Fixed steps: dt = STEP_CONSTANT_RK4 accuracy^(1/4) x the shortest time scale (RK4 is
+        stable for dt < 2.78 mass/gamma: at most a quarter of that). Automatic: omega h =
+        STEP_CONTROL_RK4 accuracy^(1/4) for the stiffest contact, h at most RK4_MAX_STEP_FACTOR
+        times the fixed step."""
+        raw = T.STEP_CONSTANT_RK4 * accuracy**0.25 * T.shortest_scale(ts)
+        h_max = T.RK4_MAX_STEP_FACTOR * raw
+        if "dashpot_time" in ts:
+            raw = min(raw, 0.25 * ts["dashpot_time"])
+            h_max = min(h_max, 0.25 * ts["dashpot_time"])
         if dt is not None:
-            return StepPlan(dt, dt_auto)
-        control, h_max = T.step_control(ts, accuracy, self.name)
-        return StepPlan(h_max, dt_auto, control)
+            return StepPlan(dt, raw)
+        return StepPlan(h_max, raw, T.STEP_CONTROL_RK4 * accuracy**0.25)
 
     def kernel_args(self, prep, full_record=True) -> tuple:
         return _rk4.kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,

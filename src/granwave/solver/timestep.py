@@ -26,16 +26,11 @@ RK4_MAX_STEP_FACTOR = 4.0
 #: RK4 is stable for omega * dt < 2.83 (imaginary axis); the same margins as for Verlet.
 OMEGA_DT_WARN_RK4 = 0.9
 OMEGA_DT_FAIL_RK4 = 2.7
-METHODS = ("verlet", "rk4")
 #: Verlet is stable for omega * dt < 2; warn above this fraction of a contact period.
 OMEGA_DT_WARN = 0.5
 OMEGA_DT_FAIL = 1.9
 #: The highest modes of a lumped medium are discretisation artefacts: warn only near instability.
 OMEGA_DT_WARN_SPRINGS = 1.5
-#: method -> (warn, fail) limits of the largest contact omega * dt, and the stability limit
-OMEGA_DT_LIMITS = {"verlet": (OMEGA_DT_WARN, OMEGA_DT_FAIL, 2.0),
-                   "rk4": (OMEGA_DT_WARN_RK4, OMEGA_DT_FAIL_RK4, 2.83)}
-
 
 def time_scales(asm: Assembly) -> dict[str, float]:
     """The shortest contact time, linear contact period and element period of an assembly [s].
@@ -87,39 +82,22 @@ def _contact_scales(mass, lkind, lk, lgam, lalp, u0, term, tk, tgam, talp, utop0
     return t_contact, t_lin, t_dash
 
 
+def shortest_scale(ts: dict) -> float:
+    """The time scale the step follows: the shortest contact time, linear contact period or
+    element period of :func:`time_scales`."""
+    return min(ts["contact_time"], ts["linear_contact_period"], ts.get("element_period", math.inf))
+
+
 def choose_time_step(asm: Assembly, accuracy: float = 1e-4, method: str = "verlet",
                      ts: dict | None = None) -> float:
-    """dt for a target relative accuracy of the sensor force.
+    """The automatic fixed dt of ``method`` (by name) for a target relative accuracy.
 
-    ``method`` "verlet" (second order) or "rk4" (fourth order); ``ts`` the :func:`time_scales` of
-    ``asm`` if already known.
+    The rules live in the method objects (:meth:`granwave.solver.methods.Method.step_plan`).
     """
+    from granwave.solver.methods import get_method
+
     ts = time_scales(asm) if ts is None else ts
-    scale = min(ts["contact_time"], ts["linear_contact_period"], ts.get("element_period", math.inf))
-    if method == "rk4":
-        dt = STEP_CONSTANT_RK4 * accuracy**0.25 * scale
-        if "dashpot_time" in ts:  # stable for dt < 2.78 mass/gamma; well inside for accuracy
-            dt = min(dt, 0.25 * ts["dashpot_time"])
-        return dt
-    dt = STEP_CONSTANT * math.sqrt(accuracy) * scale
-    if "element_transit" in ts:
-        dt = min(dt, 0.5 * ts["element_transit"])
-    if "layer_transit" in ts:
-        dt = min(dt, 0.5 * ts["layer_transit"])
-    if "dashpot_time" in ts:
-        dt = min(dt, 0.05 * ts["dashpot_time"])
-    return dt
-
-
-def step_control(ts: dict, accuracy: float, method: str) -> tuple[float, float]:
-    """(omega * h target, largest step) of the automatic step control; (0, 0) for Verlet."""
-    if method != "rk4":
-        return 0.0, 0.0
-    scale = min(ts["contact_time"], ts["linear_contact_period"], ts.get("element_period", math.inf))
-    h_max = RK4_MAX_STEP_FACTOR * STEP_CONSTANT_RK4 * accuracy**0.25 * scale
-    if "dashpot_time" in ts:
-        h_max = min(h_max, 0.25 * ts["dashpot_time"])
-    return STEP_CONTROL_RK4 * accuracy**0.25, h_max
+    return get_method(method).step_plan(asm, accuracy, ts).dt_auto
 
 
 def max_omega_dt(asm: Assembly, max_overlap: np.ndarray, dt: float) -> tuple[float, float]:
