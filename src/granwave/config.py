@@ -18,7 +18,7 @@ import difflib
 import math
 import tomllib
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -224,8 +224,6 @@ def user_materials(table: Mapping[str, Any] | None, where: str = "materials") ->
 
             gamma = wall_damping_from_restitution(mat, restitution=mat.restitution,
                                                   speed=v["restitution_speed"])
-            from dataclasses import replace
-
             mat = replace(mat, wall_damping=float(gamma),
                           source=f"user-defined; gamma_w from e = {mat.restitution:g} at "
                                  f"{v['restitution_speed']:g} m/s (Eq. 16)")
