@@ -49,7 +49,7 @@ import json, sys, time
 t0 = time.perf_counter()
 import granwave
 t1 = time.perf_counter()
-ds = granwave.simulate(dt=float(sys.argv[1]), record="sensors")
+ds = granwave.simulate(dt=float(sys.argv[1]), record="sensors", method="verlet")
 t2 = time.perf_counter()
 print(json.dumps({"import_s": t1 - t0, "first_call_s": t2 - t1,
                   "compile_s": ds.attrs["compile_time_s"], "integrate_s": ds.attrs["wall_time_s"]}))
@@ -151,7 +151,7 @@ def big_chain(quick: bool) -> dict:
     """Bead-steps per second of an undamped 10^5-bead chain (only the kernel time counts)."""
     chain = granwave.Chain.uniform(100_000, damping=granwave.LinearDashpot(0.0))
     wall = granwave.Wall("steel_440c", damping=0.0)
-    kw = dict(gravity=False, initial="touching", record="sensors", sensors=(1,))
+    kw = dict(gravity=False, initial="touching", record="sensors", sensors=(1,), method="verlet")
     asm = assemble(chain, wall, granwave.Striker(), gravity=False, initial="touching")
     dt = choose_time_step(asm)
     # calibrate: seconds per step on a short run, then aim at a few seconds

@@ -165,8 +165,7 @@ def main() -> None:
         t0 = time.perf_counter()
         for i in range(m):
             run = spec.run(i * (n // m))
-            summary(granwave.simulate(run.chain, run.medium, striker=run.striker,
-                                      record="sensors", **run.kwargs))
+            summary(run.simulate(record="sensors"))
         wl = (time.perf_counter() - t0) * n / m
         rows.append((f"python loop over simulate() ({m} run, scaled)", wl, wl))
         try:
@@ -181,10 +180,14 @@ def main() -> None:
                 warnings.simplefilter("ignore")
                 for i in range(n_sp):
                     run = spec.run(i * (n // n_sp))
-                    kw = {k: v for k, v in run.kwargs.items() if k not in ("dt", "accuracy", "method")}
+                    o = run.options
                     ds = simulate_reference(run.chain, run.medium, striker=run.striker,
                                             method="DOP853", rtol=args.scipy_rtol,
-                                            record="sensors", **kw)
+                                            record="sensors", t_end=o.t_end,
+                                            output_interval=o.output_interval,
+                                            sensors=o.sensors, gravity=o.gravity,
+                                            initial=o.initial, precompression=o.precompression,
+                                            clip=o.clip)
                     detect_waves(ds)  # the same outputs as the sweep
                     wall_contact_time(ds)
             ws = (time.perf_counter() - t0) * n / n_sp
