@@ -98,7 +98,7 @@ def test_metric_vocabulary_is_one_table():
     for name in SCALAR_METRICS:
         assert METRICS[name].unit and METRICS[name].long_name
     keys = set(summary(gw.simulate(t_end=T, record="sensors")))
-    assert set(SCALAR_METRICS) <= keys
+    assert set(SCALAR_METRICS) - {"restitution"} <= keys  # (the restitution: single balls)
 
 
 @pytest.mark.parametrize("t_end", [1.5e-3, 20e-3, 50e-3])
@@ -264,7 +264,8 @@ def test_sweep_parameters_set_typed_values_on_the_models():
     p = P.parameter("medium.layers[1].length")
     assert (p.unit, p.kind) == ("m", "float")
     zero = P.apply(build_run({}), {"chain.beads": 0})
-    assert zero.chain.n_beads == 0 and zero.options.sensors == ()
+    assert zero.chain.n_beads == 0 and prepare_run(zero.chain, zero.medium, zero.striker,
+                                                   zero.options).sensors == ()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -301,3 +302,130 @@ def test_shipped_examples_work_from_any_directory(tmp_path, monkeypatch):
     assert spec.n_points == 36 and spec.title
     res = runner.invoke(app, ["examples", "--copy", "mine"])
     assert res.exit_code == 0 and (tmp_path / "mine" / "sweep_modulus.toml").is_file()
+
+
+# ------------------------------------------------------------------------------------------------
+# found by review: each once misbehaved
+
+
+def test_chain_beads_axis_through_zero_keeps_sensors_and_damping(tmp_path):
+    from granwave import parameters as P
+
+    base = build_run({"beads": 0, "chain_damping": 1.0, "t_end": T})
+    grown = P.apply(base, {"chain.beads": 20})
+    direct = build_run({"beads": 20, "chain_damping": 1.0, "t_end": T})
+    assert grown.options.sensors == direct.options.sensors == (7,)
+    assert grown.chain == direct.chain and grown.striker == direct.striker
+    f = tmp_path / "s.toml"
+    f.write_text('outputs = ["psw_tof_s", "restitution", "wall_contact_time_s"]\n'
+                 '[base]\nt_end = "2ms"\n[axes]\n"chain.beads" = [0, 20]\n')
+    res = runner.invoke(app, ["sweep", str(f), "--out", str(tmp_path / "s.zarr"), "--workers",
+                              "1", "--no-progress"])
+    assert res.exit_code == 0, res.stderr
+    from granwave.sweep import open_sweep
+
+    ds = open_sweep(tmp_path / "s.zarr")
+    assert not ds.failed.any()
+    assert float(ds.restitution.sel(chain_beads=0)) == pytest.approx(0.8195, abs=2e-4)
+    assert np.isnan(float(ds.restitution.sel(chain_beads=20)))
+    assert float(ds.psw_tof_s.sel(chain_beads=20)) > 0
+
+
+def test_all_bead_metrics_need_every_bead():
+    s = summary(gw.simulate(record="sensors"))
+    assert s["max_bead_displacement_m"] is None and s["max_bead_rebound_m"] is None
+    assert s["max_last_bead_displacement_m"] == pytest.approx(
+        summary(gw.simulate())["max_last_bead_displacement_m"], rel=1e-12)
+    assert "max_bead_displacement_m" not in SCALAR_METRICS  # sweeps record the sensors only
+
+
+@pytest.mark.parametrize("args", [["--initial", "touching", "--velocity", "1e-9"],
+                                  ["--velocity", "1e-9"], ["--t-end", "1e-6"]])
+def test_no_wave_from_gravity_alone(args):
+    res = runner.invoke(app, ["simulate", *args, "--json"])
+    assert res.exit_code == 2 and "no solitary wave" in res.stderr
+
+
+@pytest.mark.parametrize("force", [20.0, 100.0])
+def test_precompressed_chains_keep_their_waves(force):
+    """A precompression larger than the wave is no reason to refuse it; the PSW is the reflection,
+    not a ripple of the dispersive tail (which comes before a reflection can)."""
+    ds = gw.simulate(precompression=force)
+    s = summary(ds)
+    f = ds.sensor_force.sel(sensor=7).values
+    t = ds.time.values
+    k = np.searchsorted(t, s["psw_time_s"])
+    assert f[k - 5 : k + 6].max() == pytest.approx(s["psw_peak_N"], rel=1e-3)
+    # the reflection comes after the wave's round trip to the wall: ~ (2 x 13 / 7) x t_incident
+    assert s["psw_tof_s"] > (13 / 7) * s["incident_time_s"]
+    assert s["incident_peak_N"] > force + 10
+
+
+def test_wall_contact_time_is_continuous_in_the_modulus():
+    w = gw.Wall("ptfe")
+    times = [summary(gw.simulate(medium=w.with_contact_modulus(e), record="sensors"))
+             ["wall_contact_time_s"] for e in (2.0e9, 2.25e9, 2.5e9, 2.75e9)]
+    assert max(abs(a - b) / a for a, b in zip(times, times[1:], strict=False)) < 0.05, times
+
+
+def test_dump_config_round_trips_no_damping_and_a_single_ball(tmp_path):
+    for args in (["--no-damping"], ["--beads", "0", "--t-end", "2ms"]):
+        text = runner.invoke(app, ["simulate", *args, "--dump-config"]).stdout
+        f = tmp_path / "d.toml"
+        f.write_text(text)
+        a, b = _json(["simulate", *args]), _json(["simulate", str(f)])
+        assert {k: v for k, v in a.items() if k != "wall_time_s"} == \
+            {k: v for k, v in b.items() if k != "wall_time_s"}, args
+
+
+def test_command_line_overrides_a_dumped_file(tmp_path):
+    f = tmp_path / "rod.toml"
+    f.write_text(runner.invoke(app, ["simulate", "--rod", "steel_440c", "--length", "0.1",
+                                     "--dump-config"]).stdout)
+    d = tmp_path / "default.toml"
+    d.write_text(runner.invoke(app, ["simulate", "--dump-config"]).stdout)
+    for args in ([str(d), "--no-damping"], [str(d), "--beads", "0"], [str(f), "--wall", "ptfe"],
+                 [str(f), "--layers", "ptfe:1cm"]):
+        res = runner.invoke(app, ["simulate", *args, "--t-end", "1ms", "--json"])
+        assert res.exit_code == 0, (args, res.stderr)
+
+
+def test_sweep_refuses_a_base_modulus_with_a_material_axis():
+    from granwave.sweep import SweepSpec
+
+    with pytest.raises(ValueError, match="base.wall_modulus overrides the modulus"):
+        SweepSpec.from_dict({"base": {"wall": "ptfe", "wall_modulus": "2GPa"},
+                             "axes": {"wall": ["ptfe", "nylon"]}})
+    with pytest.raises(ValueError, match="no_damping.: not a sweep axis"):
+        SweepSpec.from_dict({"base": {}, "axes": {"no_damping": [True, False]}})
+
+
+def test_layers_axis_on_a_lumped_base():
+    from granwave import parameters as P
+
+    base = build_run({"layers": "steel_440c:6.35mm,ptfe:25.4mm", "lumped_elements": 10})
+    run = P.apply(base, {"layers": "ptfe:5mm"})
+    assert run.medium.layers[0].length == 5e-3 and len(run.medium.layers) == 1
+
+
+def test_a_run_without_waves_is_still_written(tmp_path):
+    out = tmp_path / "short.nc"
+    res = runner.invoke(app, ["simulate", "--t-end", "0.05ms", "--out", str(out)])
+    assert res.exit_code == 2 and out.is_file() and "was written" in res.stderr
+    assert gw.open_result(out).sizes["time"] > 10
+
+
+def test_text_output_of_several_sensors_is_readable():
+    res = runner.invoke(app, ["simulate", "--sensor", "7", "--sensor", "16", "--t-end", "1ms"])
+    assert res.exit_code == 0
+    block = res.stdout.split("sensors:")[1]
+    assert "psw_tof_s" in block and " µs" in block and "{" not in block
+
+
+def test_api_takes_a_single_ball_without_sensors():
+    ds = gw.simulate(gw.Chain((), ()), gw.Wall("steel_440c"),
+                     gw.Striker(material="steel_440c", radius=4.76e-3), t_end=2e-3)
+    assert ds.sizes["sensor"] == 0 and summary(ds)["restitution"] > 0.8
+    assert gw.RunOptions(sensors=np.int64(7)).sensors == (7,)
+    with pytest.raises(gw.InputError, match="summary needs a granwave result"):
+        summary(__import__("xarray").Dataset())

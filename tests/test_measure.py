@@ -111,10 +111,11 @@ def test_plateaus_and_edges(x, peaks):
 # find_pulses and the wall contact against independent NumPy / SciPy versions of the rules
 
 
-def _measure_pulses(t, f, threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_MIN_SEPARATION):
+def _measure_pulses(t, f, threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_MIN_SEPARATION,
+                    min_dynamic=0.0, travel_ratio=0.0):
     out = np.zeros(6)
     status = R.find_pulses(t, np.ascontiguousarray(f, dtype=np.float64), threshold, min_separation,
-                           0.0, out)
+                           0.0, min_dynamic, travel_ratio, out)
     return int(status), out
 
 
@@ -129,7 +130,8 @@ def _refine(t, f, i):
     return [t[i], f[i]]
 
 
-def _scipy_pulses(t, f, threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_MIN_SEPARATION):
+def _scipy_pulses(t, f, threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_MIN_SEPARATION,
+                  min_dynamic=0.0, travel_ratio=0.0):
     """The detection rules written with scipy.signal.find_peaks: (status, pulses)."""
     nan2 = [math.nan, math.nan]
     if not np.all(np.isfinite(f)):
@@ -137,14 +139,15 @@ def _scipy_pulses(t, f, threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_
     fmax = float(f.max())
     if fmax <= 0:
         return R.NO_PULSE, None
-    if fmax - f[0] <= R.MIN_DYNAMIC_TO_STATIC * abs(f[0]):
+    if fmax - f[0] <= max(min_dynamic, R.MIN_DYNAMIC_FRACTION * abs(f[0])):
         return R.NO_WAVE, None
-    peaks, _ = find_peaks(f, height=0.5 * fmax)
+    peaks, _ = find_peaks(f)
+    peaks = [p for p in peaks if f[p] - f[0] >= 0.5 * (fmax - f[0])]  # half the dynamic maximum
     if not len(peaks):
         return R.NOT_PEAKED, None
     inc = _refine(t, f, int(peaks[0]))
     cand, _ = find_peaks(f, prominence=threshold * inc[1])
-    later = [int(i) for i in cand if t[i] >= inc[0] + min_separation]
+    later = [int(i) for i in cand if t[i] >= inc[0] + max(min_separation, travel_ratio * inc[0])]
     psw = _refine(t, f, later[0]) if later else nan2
     ssw = _refine(t, f, later[1]) if len(later) > 1 else nan2
     return R.OK, np.array([*inc, *psw, *ssw])
@@ -264,7 +267,6 @@ def test_reflected_wave_exactly_at_the_threshold(f, psw):
     (np.linspace(0, 10, 50) + 2 * np.exp(-((np.arange(50) - 5.0) / 2) ** 2), R.NOT_PEAKED),  # small bump
     # a static preload with a ripple far below it: no solitary wave (the wave has not arrived)
     (0.24 + 1e-9 * np.sin(np.arange(50) / 3.0), R.NO_WAVE),
-    (0.24 + 0.2 * np.exp(-((np.arange(50) - 20.0) / 4) ** 2), R.NO_WAVE),  # below the preload
 ])
 def test_status_codes_are_the_errors_of_analysis(f, status):
     t = np.arange(f.size) * 1e-6
@@ -276,14 +278,29 @@ def test_status_codes_are_the_errors_of_analysis(f, status):
     assert str(e.value) == STATUS_MESSAGE[status]
 
 
+def test_a_wave_below_what_gravity_makes_is_no_wave():
+    t = np.arange(50) * 1e-6
+    f = 0.24 + 0.2 * np.exp(-((np.arange(50) - 20.0) / 4) ** 2)
+    assert _measure_pulses(t, f)[0] == R.OK
+    assert _measure_pulses(t, f, min_dynamic=0.24)[0] == R.NO_WAVE
+    assert _scipy_pulses(t, f, min_dynamic=0.24)[0] == R.NO_WAVE
+    # and a reflection cannot come before the incident wave's own travel time allows
+    t = np.arange(50) * 1e-5
+    g = f + 0.1 * np.exp(-((np.arange(50) - 30.0) / 2) ** 2)  # incident at 200 us, a bump at 300
+    assert _measure_pulses(t, g)[1][R.PSW_TIME] == pytest.approx(3e-4, rel=1e-3)
+    assert np.isnan(_measure_pulses(t, g, travel_ratio=0.6)[1][R.PSW_TIME])  # not before 320 us
+    assert _measure_pulses(t, g, travel_ratio=0.4)[1][R.PSW_TIME] == pytest.approx(3e-4, rel=1e-3)
+
+
 def _reference_interval(t, f, static, level):
     """Rule 4 written plainly: first crossing up, then the first crossing down or the bottom of the
-    first valley followed by a rise of more than the level (the next collision)."""
+    first valley followed by a rise of more than VALLEY_RISE of the peak (the next collision)."""
     d = np.asarray(f, dtype=float) - static
     peak = d.max()
     if not peak > 0:
         return (math.nan, math.nan)
     thr = level * peak
+    rise = R.VALLEY_RISE * peak
     above = np.flatnonzero(d > thr)
     i0 = int(above[0])
 
@@ -296,7 +313,7 @@ def _reference_interval(t, f, static, level):
     for i in range(i0 + 1, len(d)):
         if d[i] <= thr:
             return (start, cross(i - 1, i))
-        if bottom < math.inf and d[i] - bottom > thr and top - bottom > thr:
+        if bottom < math.inf and d[i] - bottom > rise and top - bottom > rise:
             return (start, t[k_bottom])
         if d[i] >= top:
             top, bottom = d[i], math.inf
@@ -318,8 +335,9 @@ def _assert_same_interval(t, f, static, level):
     ([1, 1, 4, 1, 1], 0.25, (1.0, 3.0)),        # flat at the level on both sides
     ([4, 2, 0], 0.5, (0.0, 1.0)),               # the pulse starts with the record
     ([0, 2, 4], 0.5, (1.0, 2.0)),               # and ends with it
-    ([0, 4, 8, 5, 4, 7, 1, 0], 0.25, (0.5, 4.0)),  # a second collision from a valley above the
-    ([0, 4, 8, 5, 4, 5, 1, 0], 0.25, (0.5, 5.75)),  # level ends the first; a ripple does not
+    ([0, 4, 8, 5, 4, 5, 1, 0], 0.25, (0.5, 4.0)),  # a second collision from a valley above the
+    ([0, 4, 8, 5, 4, 4.05, 1, 0], 0.25, (0.5, 5 + 2.05 / 3.05)),  # level ends the first; a ripple
+    # (a rise below VALLEY_RISE of the peak) does not
 ])
 def test_contact_interval_at_the_level(f, level, interval):
     t = np.arange(len(f), dtype=np.float64)
@@ -380,6 +398,7 @@ def _measure_run(prep, f=None):
         M.measure, t=prep.t_out, f=f, col_a=cols.index(s), col_b=cols.index(s + 1), top=top, u=u,
         first_bead_col=int(np.searchsorted(prep.rec_bodies, 1)), static_load=asm.static_load,
         threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_MIN_SEPARATION,
+        min_dynamic=prep.min_dynamic_force(s), travel_ratio=prep.travel_ratio(s),
         level=A.DEFAULT_CONTACT_LEVEL, mass=asm.mass, lk=asm.lk, tk=asm.tk, has_wall=True,
         max_overlap=overlap, radii=asm.radii, e_steps=e_steps,
         impact_energy=0.5 * asm.mass[0] * asm.impact_velocity**2, dt=prep.dt)
@@ -411,7 +430,10 @@ def test_measure_scalars_equal_check_run_and_analysis(kw):
     radii = prep.asm.radii
     r_min = np.minimum(radii, np.append(radii[1:], np.inf))
     assert x[M.OVERLAP_RATIO] == pytest.approx(np.max(overlap[1:] / r_min), rel=1e-12)
-    _, want = _scipy_pulses(ds.time.values, ds.sensor_force.isel(sensor=0).values)
+    s = prep.sensors[0]
+    _, want = _scipy_pulses(ds.time.values, ds.sensor_force.isel(sensor=0).values,
+                            min_dynamic=prep.min_dynamic_force(s),
+                            travel_ratio=prep.travel_ratio(s))
     np.testing.assert_allclose(x[:6], want, rtol=1e-13, atol=0)
     start, end = _reference_interval(ds.time.values, ds.medium_force.values,
                                      ds.attrs["static_medium_load_N"], A.DEFAULT_CONTACT_LEVEL)
@@ -456,7 +478,7 @@ def test_batch_rk4_metrics_equal_summary_of_simulate(options):
     assert got.error is None and got.warnings == []
     assert set(got.metrics) == set(SCALAR_METRICS)
     for k in SCALAR_METRICS:
-        if want[k] is None:
+        if want.get(k) is None:  # (absent, or not a metric of a chain: the restitution)
             assert got.metrics[k] is None, k
         else:
             rel = 1e-9 if k == "energy_balance_error" else 1e-12
@@ -540,15 +562,19 @@ def test_batch_rk4_failures_carry_the_message_of_simulate():
         assert run_batch([short])[0].error == f"ValueError: {message}"
 
 
-def test_batch_rk4_single_ball_fails_like_verlet():
-    """A 0-bead chain in an rk4 batch is one failed point with verlet's message (it once raised
-    IndexError for the whole batch)."""
-    opts = {"t_end": 2e-4, "beads": 0, "sensor": []}
-    want = run_batch([build_run(opts)])[0].error
-    assert want == "ValueError: the run has no sensor (a chain of 0 beads): no wave metrics"
-    got = run_batch([build_run({**opts, "method": "rk4"}), build_run({"t_end": T, "method": "rk4"})])
-    assert got[0].error == want
-    assert got[1].error is None
+def test_batch_single_ball_gives_its_restitution():
+    """A 0-bead point of a batch (the Appendix's single-ball test, as a sweep over its speed would
+    have it) gives the restitution and contact metrics of summary(simulate()), whatever the
+    method, next to chain points (it once raised IndexError for the whole batch, then failed)."""
+    for method in ("verlet", "rk4"):
+        run = build_run({"t_end": 2e-3, "beads": 0, "method": method})
+        want = A.summary(run.simulate())
+        got = run_batch([run, build_run({"t_end": T, "method": method})])
+        assert got[0].error is None and got[1].error is None
+        assert got[0].metrics["restitution"] == pytest.approx(want["restitution"], rel=1e-12)
+        assert got[0].metrics["restitution"] == pytest.approx(0.8195, abs=2e-4)
+        assert got[0].metrics["wall_contact_time_s"] == want["wall_contact_time_s"]
+        assert got[0].metrics["psw_tof_s"] is None and got[1].metrics["restitution"] is None
 
 
 def test_kernel_threads_work_in_a_forked_child():

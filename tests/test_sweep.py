@@ -150,7 +150,7 @@ def test_batch_metrics_equal_summary_of_simulate(options):
     (got,) = run_batch([run], histories=("sensor_force",))
     assert got.error is None and got.warnings == []
     for k in SCALAR_METRICS:
-        if want[k] is None:
+        if want.get(k) is None:  # (absent, or not a metric of a chain: the restitution)
             assert got.metrics[k] is None, k
         else:
             assert got.metrics[k] == pytest.approx(want[k], rel=1e-12, abs=0), k

@@ -85,15 +85,20 @@ def find_pulses(
     threshold: float = DEFAULT_THRESHOLD,
     min_separation: float = DEFAULT_MIN_SEPARATION,
     min_prominence: float = 0.0,
+    min_dynamic: float = 0.0,
+    travel_ratio: float = 0.0,
 ) -> tuple[Pulse, Pulse | None, Pulse | None]:
-    """(incident, PSW, SSW) in a force history ``f(t)`` (:mod:`granwave.metrics.rules`).
+    """(incident, PSW, SSW) in a force history ``f(t)`` (rules 1-3 of :mod:`granwave.metrics.rules`).
 
+    ``min_dynamic`` [N]: the dynamic force an incident wave must exceed; ``travel_ratio``: the
+    earliest reflection over the incident time (0: none; only for a record starting at the impact).
     Raises :class:`NoWaveError` (a ValueError) saying why when there is no incident wave.
     """
     out = np.empty(6)
     status = R.find_pulses(np.ascontiguousarray(t, dtype=float),
                            np.ascontiguousarray(f, dtype=float), float(threshold),
-                           float(min_separation), float(min_prominence), out)
+                           float(min_separation), float(min_prominence), float(min_dynamic),
+                           float(travel_ratio), out)
     if status != R.OK:
         raise NoWaveError(R.STATUS_TEXT[status])
 
@@ -137,9 +142,15 @@ def detect_waves(
     """
     sensor = _sensor(result, sensor)
     f = result.sensor_force.sel(sensor=sensor).values
+    k = [int(s) for s in result.sensor.values].index(sensor)
+    floors = {}
+    for attr, key in (("sensor_min_dynamic_force_N", "min_dynamic"),
+                      ("sensor_travel_ratio", "travel_ratio")):
+        if attr in result.attrs:  # a granwave simulation: the floors of its own model
+            floors[key] = float(np.atleast_1d(result.attrs[attr])[k])
     try:
         incident, psw, ssw = find_pulses(result.time.values, f, threshold=threshold,
-                                         min_separation=min_separation)
+                                         min_separation=min_separation, **floors)
     except NoWaveError as e:
         t_end = float(result.time.values[-1])
         raise NoWaveError(f"sensor {sensor} (record of {t_end:.4g} s): {e}") from None
@@ -194,17 +205,26 @@ def max_wall_penetration(result: xr.Dataset) -> float:
     return float(result.attrs["max_medium_overlap_m"])
 
 
-def _bead_extremes(result: xr.Dataset) -> tuple[float, float, float]:
+def _every_bead(result: xr.Dataset) -> bool:
+    beads = result.bead.values
+    return beads.size == int(beads.max()) + 1
+
+
+def _bead_extremes(result: xr.Dataset) -> tuple[float | None, float, float | None]:
+    """(any bead toward the medium, the last bead, any bead away), None where not every bead was
+    recorded (``record="sensors"``: the largest of a few beads is not the chain's)."""
     u = result.displacement.values
     first = int(np.searchsorted(result.bead.values, 1))
     out = np.zeros(3)
     R.displacement_extremes(np.ascontiguousarray(u), first, u.shape[1] - 1, out)
+    if not _every_bead(result):
+        return None, float(out[1]), None
     return float(out[0]), float(out[1]), float(out[2])
 
 
-def max_bead_displacement(result: xr.Dataset) -> float:
-    """Largest displacement of any recorded bead toward the medium from rest [m] (striker
-    excluded)."""
+def max_bead_displacement(result: xr.Dataset) -> float | None:
+    """Largest displacement of any bead toward the medium from rest [m] (striker excluded; None
+    for a run that did not record every bead)."""
     return _bead_extremes(result)[0]
 
 
@@ -262,7 +282,16 @@ def summary(result: xr.Dataset, sensor: int | None = None, *, all_sensors: bool 
     The wave metrics are those of ``sensor`` (default: the first); with ``all_sensors`` a key
     ``"sensors"`` maps every recorded sensor (as a string) to its own wave metrics. A run with no
     bead (the single-ball test) gives the ``restitution`` and the contact metrics instead.
+    ``max_bead_displacement_m`` and ``max_bead_rebound_m`` need every bead recorded (None with
+    ``record="sensors"``).
     """
+    if not isinstance(result, xr.Dataset) or "bead" not in result.coords:
+        raise InputError("summary needs a granwave result (a Dataset from granwave.simulate or "
+                         "granwave.open_result)")
+    return _summary(result, sensor, all_sensors)
+
+
+def _summary(result: xr.Dataset, sensor: int | None, all_sensors: bool) -> dict:
     recorded = [int(s) for s in result.sensor.values] if "sensor" in result.dims else []
     if not recorded and int(result.bead.values.max()) == 0:
         out = {"restitution": restitution(result), **run_metrics(result), **_stats(result)}

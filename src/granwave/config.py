@@ -304,8 +304,9 @@ def build_run(options: Mapping[str, Any], materials: Mapping[str, Material] | No
     wall_damping = 0.0 if no_damp else q["wall_damping"]
     beads = _integer("beads", o["beads"], 0)
     bead_material = table.get(o["bead_material"], "bead_material")
-    chain = Chain.uniform(beads, bead_material, q["bead_radius"],
-                          LinearDashpot(chain_damping)) if beads > 0 else Chain((), ())
+    # (a chain of 0 beads keeps its damping law: a sweep may give it beads again)
+    chain = Chain.uniform(beads, bead_material, q["bead_radius"], LinearDashpot(chain_damping)) \
+        if beads > 0 else Chain((), (), LinearDashpot(chain_damping))
     damping = None if wall_damping is None else LinearDashpot(wall_damping)
     kinds = [k for k in ("wall", "rod", "layers") if k in given]
     if len(kinds) > 1:
@@ -344,12 +345,9 @@ def build_run(options: Mapping[str, Any], materials: Mapping[str, Material] | No
                           material=bead_material, radius=q["bead_radius"])
     else:
         striker = Striker(velocity=q["velocity"], drop_height=q["drop_height"])
-    run_opts = dict(o)
-    if beads == 0:
-        if "sensor" in given and given["sensor"] not in ([], ()):
-            raise InputError("sensor: a chain of 0 beads (the single-ball test) has no sensor")
-        run_opts["sensor"] = []
-    opts = run_options_from(run_opts)
+    if beads == 0 and "sensor" in given and given["sensor"] not in ([], ()):
+        raise InputError("sensor: a chain of 0 beads (the single-ball test) has no sensor")
+    opts = run_options_from(o)  # (a chain of 0 beads ignores its sensors: simulate drops them)
     used = tuple(m for m in table.user.values())
     return Run(chain, medium, striker, opts, used)
 
@@ -426,6 +424,9 @@ def dump_run(options: Mapping[str, Any], materials: Mapping[str, Material] | Non
     if "velocity" not in given and "drop_height" not in given:
         o["drop_height"] = 0.01  # the striker's default drop
     is_wall = "rod" not in given and "layers" not in given
+    no_damp = given.get("no_damping") in (True, "true")
+    if str(o.get("beads")) == "0":
+        o["sensor"] = []  # the single-ball test has no sensor
     lines = ["# granwave run file: `granwave simulate THIS.toml` runs it (SI units; a string may",
              '# carry a unit, e.g. "6.35mm"). Options that are comments do not apply or are unset',
              "# (their default applies).", ""]
@@ -433,7 +434,9 @@ def dump_run(options: Mapping[str, Any], materials: Mapping[str, Material] | Non
         unit = option_unit(name)
         help_text = (_MODEL[name].help if name in _MODEL else _RUN[name].help)
         note = f"  # [{unit}] {help_text}" if unit not in ("", "1") else f"  # {help_text}"
-        if is_wall and name in ("radius", "length", "lumped_elements", "base"):
+        if no_damp and name in ("chain_damping", "wall_damping"):
+            lines.append(f"# {name} = (no_damping){note}")
+        elif is_wall and name in ("radius", "length", "lumped_elements", "base"):
             lines.append(f"# {name} = {_toml_value(value) if value is not None else '(unset)'}"
                          f"  # rods and layers only")
         elif value is None:

@@ -8,6 +8,7 @@ axes (``"t_end" = [...]``) are derived from these fields, so a default exists in
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -129,7 +130,10 @@ class RunOptions:
         if unknown:
             raise InputError(f"unknown run option(s) {', '.join(unknown)}; known: "
                              f"{', '.join(_FIELDS)}")
-        return dataclasses.replace(self, **changes)
+        try:  # (sweeps ask the same change of the same options for every point)
+            return _replaced(self, tuple(sorted(changes.items())))
+        except TypeError:  # an unhashable value (a list): validated afresh
+            return dataclasses.replace(self, **changes)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (lists for tuples), the form of the run files."""
@@ -138,6 +142,8 @@ class RunOptions:
 
 
 def _sensors(value) -> tuple[int, ...]:
+    if getattr(value, "ndim", None) == 0:  # a NumPy scalar
+        value = value.item()
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = (value,)
     try:
@@ -164,6 +170,11 @@ def _sensors(value) -> tuple[int, ...]:
 
 
 _FIELDS = {f.name: f for f in dataclasses.fields(RunOptions)}
+
+
+@functools.lru_cache(maxsize=512)
+def _replaced(options: RunOptions, changes: tuple) -> RunOptions:
+    return dataclasses.replace(options, **dict(changes))
 
 
 def option_info() -> tuple[OptionInfo, ...]:

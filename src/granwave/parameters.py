@@ -65,10 +65,9 @@ def _chain(run: Run, n=None, material=None, radius=None, damping=None) -> Run:
     r = radius if radius is not None else (c.radii[0] if c.n_beads else s.radius)
     n = c.n_beads if n is None else n
     law = c.damping if damping is None else damping
-    opts = run.options
-    if n == 0:
+    if n == 0:  # (the sensors and the damping law are kept for a chain that grows again)
         striker = replace(s, material=mat, radius=r)
-        return replace(run, chain=Chain((), ()), striker=striker, options=opts.replace(sensors=()))
+        return replace(run, chain=Chain((), (), law), striker=striker)
     if c.n_beads == 0:  # from the single-ball test to a chain: the striker is a bead again
         s = replace(s, material=None, radius=None)
     return replace(run, chain=Chain.uniform(n, mat, r, law), striker=s)
@@ -200,18 +199,15 @@ def _layers_text(run, v, m):
     if isinstance(med, Wall):
         raise InputError('"layers": the base medium is a wall; give base.layers')
     layers = parse_layers(str(v), med.layers[0].radius, m)
-    cls = LumpedStack if isinstance(med, LumpedStack) else LayeredStack
-    if cls is LumpedStack:
-        return replace(run, medium=LumpedStack(layers, med.elements_per_layer, med.damping,
-                                               med.base))
+    if isinstance(med, LumpedStack):
+        per = med.elements_per_layer
+        if not isinstance(per, int):  # one count per layer: the new layers take the first's
+            if len(set(per)) > 1:
+                raise InputError('"layers": the base has a different element count per layer; '
+                                 "give one count (lumped_elements) to sweep the layers")
+            per = per[0]
+        return replace(run, medium=LumpedStack(layers, per, med.damping, med.base))
     return replace(run, medium=LayeredStack(layers, med.damping, med.base))
-
-
-def _no_damping(run, v, _):
-    if not v:
-        return run
-    run = _chain_damping(run, 0.0, None)
-    return _medium_damping(run, 0.0, None)
 
 
 def _run_option(field: str) -> Setter:
@@ -288,7 +284,8 @@ def parameter(path: str) -> Parameter:
     if path == "layers":
         return Parameter(path, "str", "", "the layers, MATERIAL:LENGTH,...", _layers_text, 0)
     if path == "no_damping":
-        return Parameter(path, "bool", "", "gamma_c = gamma_w = 0", _no_damping, 3)
+        raise InputError('"no_damping": not a sweep axis (it cannot give back the damping it '
+                         "removes); sweep chain.damping and medium.damping instead")
     if path in _RUN_FIELDS:
         info = _RUN_FIELDS[path]
         kind = option_kind(path)

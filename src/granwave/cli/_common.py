@@ -121,7 +121,12 @@ def echo_mapping(data: dict, as_json: bool) -> None:
         if isinstance(v, dict):
             typer.echo(f"{k}:")
             for k2, v2 in v.items():
-                typer.echo(f"  {k2:26s} {readable(k2, v2) if not isinstance(v2, dict) else v2}")
+                if isinstance(v2, dict):
+                    typer.echo(f"  {k2}:")
+                    for k3, v3 in v2.items():
+                        typer.echo(f"    {k3:24s} {readable(k3, v3)}")
+                else:
+                    typer.echo(f"  {k2:26s} {readable(k2, v2)}")
             continue
         typer.echo(f"{k:28s} {readable(k, v)}")
 

@@ -61,7 +61,7 @@ def _run_params() -> list[inspect.Parameter]:
             ann = Annotated[bool | None, typer.Option("--clip/--no-clip", help=h + " (default "
                                                                                   "--clip)")]
         elif o.key == "gravity":
-            ann = Annotated[str | None, typer.Option(flag, help=h + " (default 9.80665)")]
+            ann = Annotated[str | None, typer.Option(flag, help=h)]
         else:
             ann = Annotated[str | None, typer.Option(flag, help=h)]
         params.append(inspect.Parameter(o.key, inspect.Parameter.KEYWORD_ONLY, default=None,
@@ -94,6 +94,9 @@ def _with_signature(fn, extra: list[inspect.Parameter], front: list[inspect.Para
     return fn
 
 
+_MEDIUM_KINDS = ("wall", "rod", "layers")
+
+
 def _load(run_file: Path | None, given: dict) -> tuple[dict, dict]:
     """(run table, user materials) of a run file overridden by the command-line options."""
     from granwave.config import read_run_file
@@ -101,9 +104,15 @@ def _load(run_file: Path | None, given: dict) -> tuple[dict, dict]:
     if run_file is None:
         return given, {}
     table, materials = read_run_file(run_file)
-    # a medium or an impact on the command line replaces the file's
-    for group in (("wall", "rod", "layers"), ("velocity", "drop_height")):
-        if any(k in given for k in group):
+    # a medium, an impact, a damping or a chain on the command line replaces the file's
+    for trigger, group in (
+            (_MEDIUM_KINDS, _MEDIUM_KINDS + ("length", "radius", "lumped_elements", "base",
+                                            "wall_modulus")),
+            (("velocity", "drop_height"), ("velocity", "drop_height")),
+            (("no_damping",), ("chain_damping", "wall_damping")),
+            (("chain_damping", "wall_damping"), ("no_damping",)),
+            (("beads",), ("sensor",) if str(given.get("beads")) == "0" else ())):
+        if any(k in given for k in trigger):
             for k in group:
                 table.pop(k, None)
     return {**table, **given}, materials
@@ -141,11 +150,14 @@ def simulate(**kwargs) -> None:
             typer.echo(f"warning: {warning}", err=True)
         _announce_compile(run)
         ds = run.simulate()
-        metrics = _metrics(ds)
-        if out is not None:
+        if out is not None:  # (written first: a run whose waves cannot be found is kept)
             from granwave.results import save
 
             save(ds, out)
+        try:
+            metrics = _metrics(ds)
+        except ValueError as e:
+            raise ValueError(f"{e} ({out} was written)" if out is not None else str(e)) from None
         if plot is not None:
             from granwave.plotting import plot_run
 

@@ -71,8 +71,11 @@ RUN_METRICS = ("wall_contact_time_s", "max_wall_penetration_m", "max_last_bead_d
                "max_bead_displacement_m", "max_bead_rebound_m", "max_medium_displacement_m")
 #: statistics of the integration
 STAT_METRICS = ("energy_balance_error", "dt_s", "steps")
+#: metrics over every bead: not in sweeps, which record only the sensors and the last bead
+ALL_BEAD_METRICS = ("max_bead_displacement_m", "max_bead_rebound_m")
 #: what a batch or a sweep can store per point (scalars, NaN where absent)
-SCALAR_METRICS = WAVE_METRICS + RUN_METRICS + STAT_METRICS
+SCALAR_METRICS = WAVE_METRICS + tuple(m for m in RUN_METRICS if m not in ALL_BEAD_METRICS) \
+    + STAT_METRICS + ("restitution",)
 #: arrays over time a sweep can store
 HISTORY_OUTPUTS = tuple(n for n, _, _ in _HISTORIES)
 
@@ -91,5 +94,5 @@ def metric(name: str) -> Metric:
         raise InputError(f"unknown metric {name!r}{hint}; known: {', '.join(METRICS)}") from None
 
 
-__all__ = ["HISTORY_OUTPUTS", "METRICS", "Metric", "RUN_METRICS", "SCALAR_METRICS",
+__all__ = ["ALL_BEAD_METRICS", "HISTORY_OUTPUTS", "METRICS", "Metric", "RUN_METRICS", "SCALAR_METRICS",
            "STAT_METRICS", "WAVE_METRICS", "metric"]

@@ -1,19 +1,29 @@
 """The detection rules, compiled once and used everywhere (datasets, batches, sweeps, studies).
 
-1. **Incident wave**: the first local maximum of the sensor force whose height is at least half the
-   record's largest force. A record whose dynamic force (force minus its value at t = 0, the static
-   preload of the beads above) never exceeds that preload carries no highly nonlinear solitary
-   wave (the wave has not arrived, or the impact is too weak to dominate the preload): it is
-   reported as such (status ``NO_WAVE``), never as numbers.
+1. **Incident wave**: the first local maximum of the sensor force whose dynamic height (force minus
+   its value at t = 0, the preload) is at least half the record's largest dynamic force. A record
+   whose dynamic force never exceeds ``min_dynamic`` (for a simulation: what gravity alone makes
+   at the sensor, the weight of the beads above, five times that when the chain starts touching
+   and settles, which overshoots it several times; 1e-3 of the force at t = 0 at least) carries no
+   solitary wave from the impact (the wave has not arrived, or the impact is too weak): it is
+   reported as such (status ``NO_WAVE``), never as numbers. Peak heights are total forces, the
+   preload included, as the paper's sensor forces.
 2. **Reflected waves**: later local maxima whose topographic prominence is at least
    max(``threshold`` x the incident peak, ``min_prominence``) and that come at least
-   ``min_separation`` after the incident peak; the first is the PSW, the second the SSW. An SSW that
-   does not pass is *absent*.
+   max(``min_separation``, ``travel_ratio`` x the incident time) after the incident peak; the first
+   is the PSW, the second the SSW. An SSW that does not pass is *absent*. ``travel_ratio`` is a
+   physical lower bound for a record that starts at the impact: a reflection travels 2 (N - s)
+   bead spacings after the incident wave's s, so it cannot come sooner than (N - s) / s x the
+   incident time; half of that is used (granwave's simulations), which rejects the ripples of a
+   dispersive tail (precompressed chains). Reflected waves are searched in the whole record: a
+   record far longer than the round trip can pick up later re-impacts of the chain.
 3. Peak times and heights are refined by a parabola through the sampled maximum and its neighbours.
 4. **Wall contact**: the first dynamic pulse of the medium force: from where it first exceeds the
    static load by ``level`` (5 %) of its largest dynamic value to where it first falls back below
-   that level (crossings interpolated linearly), or to the bottom of a valley after which it rises
-   again by more than that level (the next collision of the last bead begins there).
+   that level (crossings interpolated linearly), or to the bottom of the first valley after which
+   it rises again by more than ``VALLEY_RISE`` (1 %) of its dynamic peak (the next collision of the
+   last bead begins there; a small fraction, so that the end does not jump between neighbouring
+   configurations whose valleys differ a little).
 5. **Displacements** from rest (the state at t = 0), positive toward the medium: the largest of any
    bead, the largest of the last bead, and the largest rebound (away from the medium).
 
@@ -32,8 +42,11 @@ from numba import njit
 DEFAULT_THRESHOLD = 0.05
 DEFAULT_MIN_SEPARATION = 20e-6  # [s]
 DEFAULT_CONTACT_LEVEL = 0.05
-#: the dynamic force must exceed this multiple of the static preload at the sensor
-MIN_DYNAMIC_TO_STATIC = 1.0
+#: a record whose dynamic force stays below this fraction of its force at t = 0 has no wave
+MIN_DYNAMIC_FRACTION = 1e-3
+#: a valley of the medium force from which it rises again by this fraction of its dynamic peak
+#: ends the first pulse
+VALLEY_RISE = 0.01
 
 #: status of :func:`find_pulses`
 OK, NON_FINITE, NO_PULSE, NOT_PEAKED, NO_WAVE = 0, 1, 2, 3, 4
@@ -42,8 +55,8 @@ STATUS_TEXT = {
     NON_FINITE: "the sensor force contains non-finite values",
     NO_PULSE: "no compressive pulse at the sensor",
     NOT_PEAKED: "the incident wave has not peaked at the sensor within the record: lengthen t_end",
-    NO_WAVE: "no solitary wave at the sensor within the record (its dynamic force stays below "
-             "the static preload of the beads above): lengthen t_end or raise the impact "
+    NO_WAVE: "no solitary wave from the impact at the sensor within the record (its dynamic force "
+             "stays below what gravity alone makes there): lengthen t_end or raise the impact "
              "velocity",
 }
 #: slots of the ``out`` array of :func:`find_pulses`
@@ -109,7 +122,7 @@ def _refine(t, f, i, out, k):
 
 
 @njit(cache=True, nogil=True)
-def find_pulses(t, f, threshold, min_separation, min_prominence, out):
+def find_pulses(t, f, threshold, min_separation, min_prominence, min_dynamic, travel_ratio, out):
     """Incident, PSW and SSW of ``f(t)`` into out[0:6] (NaN where absent); returns a status."""
     for k in range(6):
         out[k] = np.nan
@@ -122,19 +135,19 @@ def find_pulses(t, f, threshold, min_separation, min_prominence, out):
             fmax = f[i]
     if fmax <= 0.0:
         return NO_PULSE
-    if fmax - f[0] <= MIN_DYNAMIC_TO_STATIC * abs(f[0]):
+    if fmax - f[0] <= max(min_dynamic, MIN_DYNAMIC_FRACTION * abs(f[0])):
         return NO_WAVE
     peaks = local_maxima(f)
     i_inc = -1
     for p in peaks:
-        if f[p] >= 0.5 * fmax:
+        if f[p] - f[0] >= 0.5 * (fmax - f[0]):  # half the record's largest dynamic force
             i_inc = p
             break
     if i_inc < 0:
         return NOT_PEAKED
     _refine(t, f, i_inc, out, INC_TIME)
     p_min = max(threshold * out[INC_PEAK], min_prominence)
-    t_min = out[INC_TIME] + min_separation
+    t_min = out[INC_TIME] + max(min_separation, travel_ratio * out[INC_TIME])
     found = 0
     fmin = np.min(f)
     for p in peaks:
@@ -153,8 +166,8 @@ def first_pulse(t, f, static_load, level, out):
 
     With ``d = f - static_load`` and ``D`` its largest value, the pulse starts where ``d`` first
     exceeds ``level * D`` and ends where it first falls back to that level, or at the bottom of the
-    first valley after which ``d`` rises again by more than ``level * D`` (the next collision of
-    the last bead with the medium begins there), whichever comes first. NaN, NaN if the force
+    first valley after which ``d`` rises again by more than ``VALLEY_RISE * D`` (the next collision
+    of the last bead with the medium begins there), whichever comes first. NaN, NaN if the force
     never rises above the static load; the end is t[-1] if the record ends inside the pulse.
     """
     n = f.shape[0]
@@ -166,6 +179,7 @@ def first_pulse(t, f, static_load, level, out):
         out[1] = np.nan
         return
     thr = level * peak
+    rise = VALLEY_RISE * peak
     i0 = -1
     for i in range(n):
         if f[i] - static_load > thr:
@@ -188,7 +202,7 @@ def first_pulse(t, f, static_load, level, out):
             yb = d - thr
             out[1] = t[i - 1] + (t[i] - t[i - 1]) * ya / (ya - yb) if ya != yb else t[i - 1]
             return
-        if valley < np.inf and d - valley > thr and run_max - valley > thr:
+        if valley < np.inf and d - valley > rise and run_max - valley > rise:
             out[1] = t[i_valley]
             return
         if d >= run_max:
@@ -246,5 +260,5 @@ def restitution(t: np.ndarray, u: np.ndarray, v: np.ndarray, u_top: np.ndarray,
 
 
 __all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD",
-           "MIN_DYNAMIC_TO_STATIC", "STATUS_TEXT", "displacement_extremes", "find_pulses",
+           "MIN_DYNAMIC_FRACTION", "VALLEY_RISE", "STATUS_TEXT", "displacement_extremes", "find_pulses",
            "first_pulse", "largest_change", "local_maxima", "prominence", "restitution"]

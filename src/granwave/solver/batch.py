@@ -146,7 +146,7 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
 
     metrics = _metrics_dict(pulse(M.INC_TIME), pulse(M.PSW_TIME), pulse(M.SSW_TIME),
                             x[M.CONTACT_END] - x[M.CONTACT_START], medium_overlap,
-                            (x[M.MAX_BEAD_DISP], x[M.MAX_LAST_BEAD_DISP], x[M.MAX_BEAD_REBOUND]),
+                            x[M.MAX_LAST_BEAD_DISP],
                             x[M.MAX_MEDIUM_DISP], check.energy_balance_error,
                             step_taken(p, stats), stats.steps)
     hist = {}
@@ -160,8 +160,9 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
 @njit(nogil=True, cache=True)
 def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk, tgam, talp, dt,
               control, t_end, t_out, rec_bodies, rec_links, col_a, col_b, first_bead_col, static_load,
-              impact_energy, medium_link, threshold, min_separation, level, keep_histories,
-              meas, stats, medium_overlap, sensor_hist, medium_hist):  # pragma: no cover
+              impact_energy, medium_link, threshold, min_separation, min_dynamic, travel_ratio,
+              level, keep_histories, meas, stats, medium_overlap, sensor_hist,
+              medium_hist):  # pragma: no cover
     """Kernel and metrics of the packed runs i0..i1-1 (one row each), without the GIL.
 
     Row i of the 2-D inputs is run i's assembly (:mod:`granwave.solver.rk4` arguments); the
@@ -173,9 +174,9 @@ def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk,
             mass[i], fext[i], u0[i], v0[i], lk[i], lgam[i], lalp[i], clip[i], term[i], tk[i],
             tgam[i], talp[i], dt[i], t_end, t_out, rec_bodies, rec_links, False, 10, control[i])
         m, sf = M.measure(t_out, f, col_a[i], col_b[i], top, u, first_bead_col, static_load[i],
-                          threshold, min_separation, level, mass[i], lk[i], tk[i],
-                          term[i] == RK4.TERM_WALL, overlap, radii[i], e_steps, impact_energy[i],
-                          dt[i])
+                          threshold, min_separation, min_dynamic[i], travel_ratio[i], level,
+                          mass[i], lk[i], tk[i], term[i] == RK4.TERM_WALL, overlap, radii[i],
+                          e_steps, impact_energy[i], dt[i])
         meas[i, :] = m
         stats[i, :] = st
         medium_overlap[i] = overlap[medium_link]
@@ -211,6 +212,10 @@ def _pack_rk4(preps: list[PreparedRun], sensor, histories):
             p0.rec_bodies, p0.rec_links, col_a, col_b, int(np.searchsorted(p0.rec_bodies, 1)),
             col("static_load"), 0.5 * mass[:, 0] * col("impact_velocity") ** 2,
             int(p0.asm.medium_link), DEFAULT_THRESHOLD, DEFAULT_MIN_SEPARATION,
+            np.array([p.min_dynamic_force(s) if o else 0.0 for p, s, o in zip(preps, sens, ok,
+                                                                               strict=True)]),
+            np.array([p.travel_ratio(s) if o else 0.0 for p, s, o in zip(preps, sens, ok,
+                                                                          strict=True)]),
             DEFAULT_CONTACT_LEVEL, bool(histories))
     nh = n if histories else 0
     outs = (np.zeros((n, M.N_MEASURES)), np.zeros((n, L.N_STATS)), np.zeros(n), np.zeros((nh, nout)),
@@ -324,30 +329,30 @@ def prepare(run, record: str = "sensors") -> PreparedRun:
 
 
 def metrics(t, sensor_force, medium_force, medium_disp, u_beads, static_load, max_med_overlap,
-            balance, dt, steps) -> dict:
+            balance, dt, steps, min_dynamic=0.0, travel_ratio=0.0) -> dict:
     """The scalar metrics of :func:`granwave.analysis.summary` from raw arrays (same rules).
 
-    ``u_beads``: displacements of the recorded beads, the last bead last.
+    ``u_beads``: displacements of the recorded beads, the last bead last; ``min_dynamic`` and
+    ``travel_ratio``: the detection floors of the sensor (:mod:`granwave.metrics.rules`).
     """
-    inc, psw, ssw = find_pulses(t, sensor_force)
+    inc, psw, ssw = find_pulses(t, sensor_force, min_dynamic=min_dynamic,
+                                travel_ratio=travel_ratio)
     start, end = contact_interval(t, medium_force, static_load)
     ext = np.zeros(3)
     R.displacement_extremes(np.ascontiguousarray(u_beads), 0, u_beads.shape[1] - 1, ext)
     mmd = R.largest_change(np.ascontiguousarray(medium_disp))
-    return _metrics_dict(inc, psw, ssw, end - start, max_med_overlap, tuple(ext), mmd, balance,
+    return _metrics_dict(inc, psw, ssw, end - start, max_med_overlap, ext[1], mmd, balance,
                          dt, steps)
 
 
 def _metrics_dict(inc: Pulse, psw: Pulse | None, ssw: Pulse | None, contact_time, max_med_overlap,
-                  beads, mmd, balance, dt, steps) -> dict:
-    """The metrics dict of :func:`granwave.analysis.summary` from the detected pulses and scalars.
-
-    ``beads``: (largest displacement toward the medium, of the last bead, largest rebound).
-    """
+                  last_bead, mmd, balance, dt, steps) -> dict:
+    """The metrics of :data:`granwave.metrics.SCALAR_METRICS` from the detected pulses and scalars
+    (those over every bead are not recorded in batches; ``last_bead``: the last bead's largest
+    displacement toward the medium)."""
     def get(p: Pulse | None, attr: str):
         return None if p is None else getattr(p, attr)
 
-    toward, last, rebound = beads
     return {
         "incident_peak_N": inc.peak,
         "incident_time_s": inc.time,
@@ -361,13 +366,12 @@ def _metrics_dict(inc: Pulse, psw: Pulse | None, ssw: Pulse | None, contact_time
         "ssw_ratio": None if ssw is None else ssw.peak / inc.peak,
         "wall_contact_time_s": float(contact_time),
         "max_wall_penetration_m": float(max_med_overlap),
-        "max_last_bead_displacement_m": float(last),
-        "max_bead_displacement_m": float(toward),
-        "max_bead_rebound_m": float(rebound),
+        "max_last_bead_displacement_m": float(last_bead),
         "max_medium_displacement_m": float(mmd),
         "energy_balance_error": balance,
         "dt_s": float(dt),
         "steps": int(steps),
+        "restitution": None,
     }
 
 
@@ -426,6 +430,9 @@ def run_batch(
             if isinstance(run, BaseException):
                 out[i] = PointResult(None, _error_text(run))
                 continue
+            if run.chain.n_beads == 0:  # the single-ball test: its restitution, in Python
+                out[i] = _single_ball(run, histories)
+                continue
             try:
                 p = prepare(run)
             except Exception as e:  # a bad parameter combination: record it, go on
@@ -470,7 +477,8 @@ def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
         sf = 0.5 * (f[:, links[s]] + f[:, links[s + 1]])
         beads = p.rec_bodies > 0
         m = metrics(p.t_out, sf, top[:, 1], top[:, 0], u[:, beads], p.asm.static_load,
-                    max_overlap[p.asm.medium_link], balance, p.dt, stats.steps)
+                    max_overlap[p.asm.medium_link], balance, p.dt, stats.steps,
+                    p.min_dynamic_force(s), p.travel_ratio(s))
     except Exception as e:
         return PointResult(None, _error_text(e))
     hist = {}
@@ -479,6 +487,28 @@ def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
     if "medium_force" in histories:
         hist["medium_force"] = top[:, 1].copy()
     return PointResult(m, None, warn, hist, p.t_out)
+
+
+def _single_ball(run, histories) -> PointResult:
+    """A run of 0 beads (the Appendix's single-ball test): the metrics of
+    :func:`granwave.analysis.summary` (restitution, contact), no wave metrics."""
+    import warnings
+
+    from granwave.analysis import summary
+    from granwave.metrics import SCALAR_METRICS
+
+    try:
+        if "sensor_force" in histories:
+            raise ValueError("sensor_force: a chain of 0 beads has no sensor")
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ds = run.simulate(record="all")
+        got = summary(ds)
+    except Exception as e:
+        return PointResult(None, _error_text(e))
+    metrics = {k: got.get(k) for k in SCALAR_METRICS}
+    hist = {"medium_force": ds.medium_force.values} if "medium_force" in histories else {}
+    return PointResult(metrics, None, [str(w.message) for w in caught], hist, ds.time.values)
 
 
 def warm_up() -> None:

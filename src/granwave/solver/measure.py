@@ -28,7 +28,8 @@ OK = R.OK
 
 @njit(cache=True, nogil=True)
 def measure(t, f, col_a, col_b, top, u, first_bead_col, static_load, threshold, min_separation,
-            level, mass, lk, tk, has_wall, max_overlap, radii, e_steps, impact_energy, dt):
+            min_dynamic, travel_ratio, level, mass, lk, tk, has_wall, max_overlap, radii, e_steps,
+            impact_energy, dt):
     """All the scalars of one run of a chain on a wall (see the index constants).
 
     The sensor force is the mean of the link forces f[:, col_a] and f[:, col_b]; top holds the
@@ -50,7 +51,8 @@ def measure(t, f, col_a, col_b, top, u, first_bead_col, static_load, threshold, 
     out[FINITE] = 1.0 if finite else 0.0  # the outputs the metrics use (and the energies)
     medium_force = top[:, 1]
     medium_disp = top[:, 0]
-    status = R.find_pulses(t, sensor_force, threshold, min_separation, 0.0, out)
+    status = R.find_pulses(t, sensor_force, threshold, min_separation, 0.0, min_dynamic,
+                           travel_ratio, out)
     out[STATUS] = status
     tmp = np.zeros(3)
     R.first_pulse(t, medium_force, static_load, level, tmp)

@@ -73,6 +73,22 @@ class PreparedRun:
         """The arguments of this run's compiled kernel."""
         return self.method.kernel_args(self, full_record)
 
+    def min_dynamic_force(self, sensor: int) -> float:
+        """What gravity alone makes at bead ``sensor`` [N] (the mean of its two contacts carries
+        the weight of the beads above); five times that when the chain starts touching (its
+        settling under its weight overshoots the static force several times). The impact's
+        dynamic force must exceed it (rule 1 of :mod:`granwave.metrics.rules`)."""
+        asm = self.asm
+        g = float(asm.fext[0] / asm.mass[0])
+        beads = asm.mass[1 : sensor + 1]
+        preload = g * (float(beads[:-1].sum()) + float(beads.sum())) / 2.0
+        return preload * (5.0 if self.options.initial == "touching" else 1.0)
+
+    def travel_ratio(self, sensor: int) -> float:
+        """The earliest reflection over the incident time at ``sensor`` (rule 2 of
+        :mod:`granwave.metrics.rules`): half of (N - s) / s."""
+        return 0.5 * (self.chain.n_beads - sensor) / sensor
+
 
 @dataclass(frozen=True)
 class RunCheck:
@@ -138,6 +154,8 @@ def prepare_run(
     striker = Striker() if striker is None else _model(
         "striker", striker, Striker, "granwave.Striker (e.g. Striker(velocity=0.44))")
     opts = run_options(options, **overrides)
+    if chain.n_beads == 0 and opts.sensors:  # the single-ball test has no sensor
+        opts = opts.replace(sensors=())
     for s in opts.sensors:
         if not 1 <= s <= chain.n_beads:
             raise InputError(
@@ -405,6 +423,9 @@ def simulate(
         "max_medium_overlap_m": float(res.max_overlap[asm.medium_link]),
         **describe_assembly(prep),
     }
+    if prep.sensors:  # the detection floors of each sensor (granwave.metrics.rules)
+        run_attrs["sensor_min_dynamic_force_N"] = [prep.min_dynamic_force(k) for k in prep.sensors]
+        run_attrs["sensor_travel_ratio"] = [prep.travel_ratio(k) for k in prep.sensors]
     return build_dataset(
         t=prep.t_out, bodies=prep.rec_bodies, u=res.u, v=res.v, contacts=prep.rec_links, f=res.f,
         sensors=prep.sensors, top=res.top, energies=res.energies, config=config,

@@ -333,7 +333,8 @@ def run_sweep(
         from granwave.solver.batch import prepare
 
         t = prepare(first).t_out if spec.histories else None
-        sensor = spec.sensor or first.options.sensors[0]
+        sensors = first.options.sensors if first.chain.n_beads else ()
+        sensor = spec.sensor or (sensors[0] if sensors else 0)  # 0: no sensor (a single ball)
         S.create(out, spec, chunks, t, sensor)
         import zarr
 

@@ -38,6 +38,8 @@ COMBINES = ("product", "zip")
 DEFAULT_OUTPUTS = ("psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "wall_contact_time_s")
 TOP_LEVEL_KEYS = ("combine", "outputs", "base", "axes", "sensor", "batch_size", "title",
                   "description", "materials")
+#: axes that replace the material the last bead touches (and so its modulus)
+_CONTACT_MATERIAL_PATHS = ("medium.material", "wall", "rod", "layers", "medium.layers[0].material")
 #: the most values one axis may have (a larger one is almost certainly a typo)
 MAX_AXIS_VALUES = 1_000_000
 
@@ -237,6 +239,12 @@ class SweepSpec:
             seen[key] = path
             vals, how = _expand(path, raw, param.kind, param.unit)
             axes.append(Axis(path, vals, how))
+        if base.get("wall_modulus") is not None:
+            changes = [a.path for a in axes if a.path in _CONTACT_MATERIAL_PATHS]
+            if changes:
+                raise ValueError(f"base.wall_modulus overrides the modulus of the material that "
+                                 f'{_q(changes[0])} changes: remove one of them (or sweep '
+                                 '"medium.youngs_modulus" too)')
         if combine == "zip":
             lens = {a.path: len(a) for a in axes}
             if len(set(lens.values())) > 1:

@@ -150,8 +150,10 @@ def consolidate(path: Path) -> None:
     change only data chunks, never metadata, so it stays valid."""
     import zarr
 
-    with warnings.catch_warnings():  # (Zarr: consolidated metadata is not in the v3 spec yet)
+    with warnings.catch_warnings():  # (Zarr: consolidated metadata and fixed-width unicode
+        # coordinates are not in the v3 spec yet; xarray writes both the same way)
         warnings.filterwarnings("ignore", message="Consolidated metadata is currently not part")
+        warnings.filterwarnings("ignore", message="The data type .* does not have a Zarr V3")
         zarr.consolidate_metadata(str(path))
 
 
