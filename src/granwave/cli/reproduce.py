@@ -75,8 +75,8 @@ def reproduce(
 calibrate_app = typer.Typer(
     no_args_is_help=True, add_completion=False, pretty_exceptions_enable=False,
     rich_markup_mode=None, context_settings={"help_option_names": ["-h", "--help"]},
-    help="Dissipation coefficients (Appendix): Eq. (16) restitution <-> wall damping, Eq. (15) "
-         "chain damping fit.")
+    help="Dissipation coefficients of the Appendix: restitution <-> wall damping (Eq 16) and "
+         "the chain damping fit (Eq 15).")
 
 Speed = Annotated[str | None, typer.Option(
     help="impact speed [m/s] (unit suffix allowed; default: a 1 cm drop, 0.443 m/s)")]

@@ -30,6 +30,16 @@ def _help(text: str, unit: str, default: Any) -> str:
     return out
 
 
+def _metavar(kind: str, unit: str) -> str:
+    if kind == "material":
+        return "MATERIAL"
+    if kind == "int":
+        return "N"
+    if kind == "str":
+        return "TEXT"
+    return "VALUE" if unit in ("", "1") else "QUANTITY"
+
+
 def _model_params() -> list[inspect.Parameter]:
     params = []
     for o in MODEL_OPTIONS:
@@ -41,7 +51,8 @@ def _model_params() -> list[inspect.Parameter]:
             ann = Annotated[bool, typer.Option(flag, help=h)]
             default = False
         else:  # numbers are parsed (units, integers) and checked by granwave.config
-            ann = Annotated[str | None, typer.Option(flag, help=h)]
+            ann = Annotated[str | None, typer.Option(flag, help=h, metavar=_metavar(o.kind,
+                                                                                    o.unit))]
             default = None
         params.append(inspect.Parameter(o.name, inspect.Parameter.KEYWORD_ONLY, default=default,
                                         annotation=ann))
@@ -56,14 +67,16 @@ def _run_params() -> list[inspect.Parameter]:
         if o.choices:
             h += f" ({' | '.join(o.choices)})"
         if o.key == "sensor":
-            ann = Annotated[list[int] | None, typer.Option(flag, help=h + "; repeatable")]
+            ann = Annotated[list[int] | None, typer.Option(flag, help=h + "; repeatable",
+                                                           metavar="BEAD")]
         elif o.key == "clip":
             ann = Annotated[bool | None, typer.Option("--clip/--no-clip", help=h + " (default "
                                                                                   "--clip)")]
         elif o.key == "gravity":
             ann = Annotated[str | None, typer.Option(flag, help=h)]
         else:
-            ann = Annotated[str | None, typer.Option(flag, help=h)]
+            ann = Annotated[str | None, typer.Option(
+                flag, help=h, metavar="CHOICE" if o.choices else _metavar("float", o.unit))]
         params.append(inspect.Parameter(o.key, inspect.Parameter.KEYWORD_ONLY, default=None,
                                         annotation=ann))
         if o.key == "gravity":
@@ -148,8 +161,11 @@ def simulate(**kwargs) -> None:
         warning = large_radius_warning(run)
         if warning:
             typer.echo(f"warning: {warning}", err=True)
-        _announce_compile(run)
+        compiling = _announce_compile(run)
         ds = run.simulate()
+        if compiling:
+            typer.echo(f"kernels compiled in {ds.attrs['compile_time_s']:.0f} s (loaded from the "
+                       "disk cache from now on)", err=True)
         if out is not None:  # (written first: a run whose waves cannot be found is kept)
             from granwave.results import save
 
@@ -171,13 +187,15 @@ def simulate(**kwargs) -> None:
     run_guarded(go)
 
 
-def _announce_compile(run) -> None:
-    """Say so (on stderr) when the kernel is compiled now rather than loaded from the cache."""
+def _announce_compile(run) -> bool:
+    """Say so (on stderr) when the kernels are compiled now rather than loaded from the cache."""
     from granwave.solver.methods import kernels_cached
 
-    if not kernels_cached():
-        typer.echo("compiling kernels (once per machine, ~20 s each; `granwave warmup` does it "
-                   "ahead) ...", err=True)
+    if kernels_cached():
+        return False
+    typer.echo("compiling kernels (once per machine, ~20 s each; `granwave warmup` does it "
+               "ahead) ...", err=True)
+    return True
 
 
 _with_signature(simulate, [
@@ -199,7 +217,7 @@ _with_signature(simulate, [
 
 
 def theory(**kwargs) -> None:
-    """Closed-form estimates of Sec. IV (Eqs. 2, 7-14) for a configuration.
+    """Closed-form estimates (Sec IV of the paper, Eqs 2 and 7-14) for a configuration.
 
     Same model options as `granwave simulate`. Prints the stiffnesses, the critical modulus, the
     contact and transit times, the PSW (Eq. 10 or 12) and SSW (Eq. 14) times of flight and the
