@@ -9,7 +9,9 @@
    reported as such (status ``NO_WAVE``), never as numbers. Peak heights are total forces, the
    preload included, as the paper's sensor forces.
 2. **Reflected waves**: later local maxima whose topographic prominence is at least
-   max(``threshold`` x the incident peak, ``min_prominence``) and that come at least
+   max(``threshold`` x the incident peak, ``min_prominence``) (and, with a ``min_prominence``, the
+   noise floor of measured data, whose height above the start is at least that) and that come at
+   least
    max(``min_separation``, ``travel_ratio`` x the incident time) after the incident peak; the first
    is the PSW, the second the SSW. An SSW that does not pass is *absent*. ``travel_ratio`` is a
    physical lower bound for a record that starts at the impact: a reflection travels 2 (N - s)
@@ -152,6 +154,8 @@ def find_pulses(t, f, threshold, min_separation, min_prominence, min_dynamic, tr
     fmin = np.min(f)
     for p in peaks:
         # prominence <= f[p] - min(f): low ripples are rejected without their (long) scan
+        if min_prominence > 0.0 and f[p] - f[0] < min_prominence:
+            continue  # (a noise floor: a noise spike's prominence spans the noise's range)
         if t[p] >= t_min and f[p] - fmin >= p_min and prominence(f, p) >= p_min:
             _refine(t, f, p, out, PSW_TIME if found == 0 else SSW_TIME)
             found += 1

@@ -1,0 +1,164 @@
+"""Wave features of measured strikes, with their uncertainties (the detection rules of
+:mod:`granwave.metrics.rules`, plus a noise floor).
+
+A reflected peak of a measured trace must stand out of the noise: its prominence must be at least
+max(``threshold`` x the incident peak, ``k_sigma`` x the noise sigma of the pre-trigger), and its
+height ``k_sigma`` sigma above the baseline; the
+incident wave must rise ``k_sigma`` sigma above the baseline. Each detected peak is refined by a
+least-squares parabola over its top (:func:`refine_peak`), whose covariance, from the noise sigma,
+gives the standard errors of its time and height (white noise assumed; after a low-pass filter the
+samples are correlated and the errors are lower bounds). A strike whose incident wave or PSW cannot
+be found is reported with the reason, never dropped silently. Times are relative (a trigger offset
+does not matter) and the ratio is calibration-free (an unknown sensor sensitivity does not matter
+either).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from granwave.analysis import NoWaveError, Pulse, find_pulses
+from granwave.errors import InputError
+from granwave.metrics.rules import DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
+
+#: the noise floor of a reflected peak's prominence, in noise sigmas
+DEFAULT_K_SIGMA = 5.0
+#: the features of a strike (their standard errors carry the suffix _err)
+FEATURES = ("incident_time_s", "incident_peak", "psw_tof_s", "psw_ratio", "ssw_tof_s",
+            "ssw_ratio")
+
+
+def parabola_errors(f: np.ndarray, i: int, sigma: float, dt: float) -> tuple[float, float]:
+    """Standard errors (time [s], height) of the vertex of the parabola through samples i-1, i,
+    i+1 of ``f`` (spacing ``dt``) when each sample carries white noise ``sigma``."""
+    if not 0 < i < len(f) - 1:
+        return dt / math.sqrt(12.0), sigma
+    y0, y1, y2 = float(f[i - 1]), float(f[i]), float(f[i + 1])
+    d = y0 - 2.0 * y1 + y2
+    n = y0 - y2
+    if d >= 0.0:  # no maximum there: the sample itself, to within a sampling interval
+        return dt / math.sqrt(12.0), sigma
+    dx = (0.5 * (d - n) / d**2, n / d**2, -0.5 * (d + n) / d**2)
+    dh = (-n * (2.0 * d - n) / (8.0 * d**2), 1.0 - n**2 / (4.0 * d**2),
+          n * (2.0 * d + n) / (8.0 * d**2))
+    return (dt * sigma * math.sqrt(sum(x * x for x in dx)),
+            sigma * math.sqrt(sum(x * x for x in dh)))
+
+
+#: a peak of a noisy trace is refined over at least this many samples
+MIN_TOP_SAMPLES = 5
+
+
+def refine_peak(t: np.ndarray, f: np.ndarray, time: float, sigma: float) -> tuple[Pulse, float,
+                                                                                 float]:
+    """A detected peak of a noisy trace refined by a least-squares parabola over its top (the middle
+    half of the pulse's width at half height around its highest sample, at least
+    ``MIN_TOP_SAMPLES``),
+    with the standard errors (time [s], height) of its vertex from white noise ``sigma``.
+
+    Three samples (the rule of noise-free records) leave a noisy top to chance; the fit over the
+    top averages the noise out and its covariance is the uncertainty.
+    """
+    i = int(np.argmin(np.abs(t - time)))
+    # a noise maximum on the pulse's flank may have been detected: go to the pulse's top (the
+    # highest sample of the contiguous run above half the detected height)
+    a = b = i
+    while a > 0 and f[a - 1] > 0.5 * f[i]:
+        a -= 1
+    while b < len(f) - 1 and f[b + 1] > 0.5 * f[i]:
+        b += 1
+    i = a + int(np.argmax(f[a : b + 1]))
+    # the top: the middle half of the pulse's width at half height, centred on its highest sample
+    # (a parabola fits a pulse there; contiguity above a level would break on noise dips)
+    half = max((b - a) // 4, (MIN_TOP_SAMPLES - 1) // 2)
+    a, b = max(i - half, 0), min(i + half, len(f) - 1)
+    x = t[a : b + 1] - t[i]
+    design = np.vander(x, 3)  # columns x^2, x, 1
+    coef, *_ = np.linalg.lstsq(design, f[a : b + 1], rcond=None)
+    c2, c1, c0 = coef
+    if not c2 < 0:  # no maximum in the window: the sample, to within a sampling interval
+        dt = float(np.median(np.diff(t)))
+        return Pulse(float(t[i]), float(f[i])), dt / math.sqrt(12.0), sigma
+    xv = -c1 / (2.0 * c2)
+    hv = c0 - c1**2 / (4.0 * c2)
+    cov = sigma**2 * np.linalg.inv(design.T @ design)
+    gx = np.array([c1 / (2.0 * c2**2), -1.0 / (2.0 * c2), 0.0])
+    gh = np.array([c1**2 / (4.0 * c2**2), -c1 / (2.0 * c2), 1.0])
+    return (Pulse(float(t[i] + xv), float(hv)), float(math.sqrt(gx @ cov @ gx)),
+            float(math.sqrt(gh @ cov @ gh)))
+
+
+@dataclass
+class StrikeFeatures:
+    """The features of one strike (None where absent) and their standard errors."""
+
+    strike: int
+    values: dict[str, float | None] = field(default_factory=dict)
+    errors: dict[str, float | None] = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        out: dict = {"strike": self.strike}
+        for k in FEATURES:
+            out[k] = self.values.get(k)
+            out[f"{k}_err"] = self.errors.get(k)
+        return out
+
+
+def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike: int = 0,
+                    k_sigma: float = DEFAULT_K_SIGMA, threshold: float = DEFAULT_THRESHOLD,
+                    min_separation: float = DEFAULT_MIN_SEPARATION) -> StrikeFeatures:
+    """Incident, PSW and SSW of one baseline-corrected strike ``f(t)`` with their uncertainties.
+
+    Raises :class:`granwave.analysis.NoWaveError` (a ValueError) with the reason when the incident
+    wave or the PSW cannot be found.
+    """
+    t = np.asarray(t, dtype=float)
+    f = np.asarray(f, dtype=float)
+    if t.shape != f.shape or t.ndim != 1 or t.size < 3:
+        raise InputError("a strike needs matching 1-D time and signal arrays of >= 3 samples")
+    if not (noise_sigma >= 0.0 and math.isfinite(noise_sigma)):
+        raise InputError(f"noise_sigma must be a finite value >= 0, got {noise_sigma!r}")
+    if not k_sigma > 0:
+        raise InputError(f"k_sigma must be > 0, got {k_sigma!r}")
+    floor = k_sigma * noise_sigma
+    # (baseline-corrected data: the incident must rise k sigma above 0, whatever f[0]'s noise)
+    inc, psw, ssw = find_pulses(t, f, threshold=threshold, min_separation=min_separation,
+                                min_prominence=floor, min_dynamic=floor - float(f[0]))
+    if psw is None:
+        raise NoWaveError(f"no reflected wave (PSW) with a prominence of max({threshold:g} x the "
+                          f"incident peak, {k_sigma:g} sigma = {floor:.3g}) after the incident "
+                          f"wave at {inc.time:.6g} s")
+    out = StrikeFeatures(strike)
+    inc, ti, hi = refine_peak(t, f, inc.time, noise_sigma)
+    out.values.update(incident_time_s=inc.time, incident_peak=inc.peak)
+    out.errors.update(incident_time_s=ti, incident_peak=hi)
+    for name, p in (("psw", psw), ("ssw", ssw)):
+        if p is None:
+            out.values.update({f"{name}_tof_s": None, f"{name}_ratio": None})
+            out.errors.update({f"{name}_tof_s": None, f"{name}_ratio": None})
+            continue
+        p, tp, hp = refine_peak(t, f, p.time, noise_sigma)
+        ratio = p.peak / inc.peak
+        out.values.update({f"{name}_tof_s": p.time - inc.time, f"{name}_ratio": ratio})
+        out.errors.update({f"{name}_tof_s": math.hypot(ti, tp),
+                           f"{name}_ratio": abs(ratio) * math.hypot(hp / p.peak, hi / inc.peak)})
+    return out
+
+
+def summarize(features: list[StrikeFeatures]) -> dict[str, dict[str, float | None]]:
+    """Mean, standard deviation and standard error of the mean of every feature over the strikes
+    where it is present (std and sem need two strikes; None otherwise)."""
+    mean, std, sem = {}, {}, {}
+    for k in FEATURES:
+        x = np.array([s.values[k] for s in features if s.values.get(k) is not None], dtype=float)
+        mean[k] = float(x.mean()) if x.size else None
+        std[k] = float(x.std(ddof=1)) if x.size > 1 else None
+        sem[k] = float(x.std(ddof=1) / math.sqrt(x.size)) if x.size > 1 else None
+    return {"mean": mean, "std": std, "sem": sem}
+
+
+__all__ = ["DEFAULT_K_SIGMA", "FEATURES", "StrikeFeatures", "parabola_errors", "refine_peak",
+           "strike_features", "summarize"]

@@ -1,0 +1,78 @@
+"""Features of noisy measured strikes: the noise floor of the detection and honest uncertainties.
+
+The uncertainties are checked against Monte Carlo over noise realisations (an independent
+computation), the detection against the noise-free truth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import granwave as gw
+from granwave.analysis import NoWaveError, detect_waves, find_pulses
+from granwave.features import parabola_errors, strike_features, summarize
+
+
+@pytest.fixture(scope="module")
+def ptfe():
+    ds = gw.simulate(medium=gw.Wall("ptfe"), record="sensors", output_interval=0.5e-6)
+    return ds.time.values, ds.sensor_force.sel(sensor=7).values, detect_waves(ds)
+
+
+def test_parabola_errors_equal_monte_carlo():
+    rng = np.random.default_rng(1)
+    x = np.arange(7.0)
+    clean = 10.0 - 0.8 * (x - 3.3) ** 2
+    sigma, dt = 0.05, 1e-6
+    st, sh = parabola_errors(clean, 3, sigma, dt)
+    times, heights = [], []
+    for _ in range(4000):
+        y = clean + rng.normal(0, sigma, x.size)
+        d = y[2] - 2 * y[3] + y[4]
+        u = 0.5 * (y[2] - y[4]) / d
+        times.append((3 + u) * dt)
+        heights.append(y[3] - 0.25 * (y[2] - y[4]) * u)
+    assert np.std(times) == pytest.approx(st, rel=0.06)
+    assert np.std(heights) == pytest.approx(sh, rel=0.06)
+
+
+def test_noise_floor_keeps_noise_from_being_the_psw(ptfe):
+    """1.5 % of the peak of white noise: 5 % of the incident peak is only 3.3 sigma, so without a
+    noise floor the detector takes a noise spike after the incident wave for the PSW; with the
+    5-sigma floor it finds the true one, within its stated uncertainty."""
+    t, f, truth = ptfe
+    rng = np.random.default_rng(7)
+    sigma = 0.015 * f.max()
+    fooled = 0
+    for _ in range(20):
+        noisy = f + rng.normal(0, sigma, f.size)
+        got = strike_features(t, noisy, noise_sigma=sigma)
+        assert abs(got.values["psw_tof_s"] - truth.psw_time_of_flight) < 5 * got.errors["psw_tof_s"]
+        assert abs(got.values["psw_ratio"] - truth.psw_amplitude_ratio) < 5 * got.errors["psw_ratio"]
+        _, naive, _ = find_pulses(t, noisy)
+        fooled += naive is not None and abs(naive.time - truth.psw.time) > 2e-5
+    assert fooled >= 5  # the naive detector is fooled by the noise often
+
+
+def test_feature_errors_equal_the_scatter_over_noise(ptfe):
+    t, f, _ = ptfe
+    rng = np.random.default_rng(11)
+    sigma = 0.002 * f.max()
+    runs = [strike_features(t, f + rng.normal(0, sigma, f.size), noise_sigma=sigma)
+            for _ in range(300)]
+    for k in ("psw_tof_s", "psw_ratio", "incident_time_s"):
+        scatter = np.std([r.values[k] for r in runs])
+        reported = np.median([r.errors[k] for r in runs])
+        assert reported == pytest.approx(scatter, rel=0.35), k
+    summary = summarize(runs)
+    assert summary["sem"]["psw_tof_s"] == pytest.approx(summary["std"]["psw_tof_s"] / np.sqrt(300))
+
+
+def test_a_strike_without_waves_is_refused_with_the_reason(ptfe):
+    t, f, _ = ptfe
+    rng = np.random.default_rng(3)
+    with pytest.raises(NoWaveError, match="no reflected wave"):
+        strike_features(t[:400], f[:400] + rng.normal(0, 0.01, 400), noise_sigma=0.01)
+    with pytest.raises(NoWaveError):
+        strike_features(t, rng.normal(0, 0.1, t.size), noise_sigma=0.1)
