@@ -76,3 +76,40 @@ def test_a_strike_without_waves_is_refused_with_the_reason(ptfe):
         strike_features(t[:400], f[:400] + rng.normal(0, 0.01, 400), noise_sigma=0.01)
     with pytest.raises(NoWaveError):
         strike_features(t, rng.normal(0, 0.1, t.size), noise_sigma=0.1)
+
+
+def test_analyze_command_on_a_csv_of_strikes(ptfe, tmp_path):
+    """Four strikes of the PTFE case in volts (22.5 mV/N, an AC offset, 0.4 % noise, 12-bit
+    quantisation, 100 us of pre-trigger) and one strike of noise alone: the features of the four
+    equal the noise-free truth within their uncertainty, the fifth is rejected with its reason."""
+    import json
+
+    from typer.testing import CliRunner
+
+    from granwave.cli import app
+
+    t, f, truth = ptfe
+    rng = np.random.default_rng(2011)
+    pre = 200
+    dyn = np.concatenate([np.zeros(pre), f - f[0]])
+    cols = [0.0225 * dyn + 0.3 + rng.normal(0, 0.004 * 0.0225 * f.max(), dyn.size)
+            for _ in range(4)]
+    cols.append(0.3 + rng.normal(0, 0.004 * 0.0225 * f.max(), dyn.size))
+    cols = [np.round(c / (4 / 4096)) * (4 / 4096) for c in cols]
+    tt = (np.arange(dyn.size) - pre) * 0.5e-6
+    path = tmp_path / "strikes.csv"
+    np.savetxt(path, np.column_stack([tt * 1e3, *cols]), delimiter=",", comments="",
+               header="time_ms,a,b,c,d,noise")
+    res = CliRunner().invoke(app, ["analyze", str(path), "--json", "--plot",
+                                   str(tmp_path / "s.png")])
+    assert res.exit_code == 0, res.stderr
+    out = json.loads(res.stdout)
+    assert out["n_strikes"] == 5 and [r["strike"] for r in out["rejected"]] == [4]
+    assert (tmp_path / "s.png").is_file()
+    for s in out["strikes"]:
+        assert abs(s["psw_tof_s"] - truth.psw_time_of_flight) < 5 * s["psw_tof_s_err"] + 0.5e-6
+        assert abs(s["ssw_tof_s"] - truth.ssw_time_of_flight) < 5 * s["ssw_tof_s_err"] + 0.5e-6
+        # the ratio of dynamic forces (the piezo is AC-coupled: the preload is not seen)
+        want = (truth.psw.peak - f[0]) / (truth.incident.peak - f[0])
+        assert abs(s["psw_ratio"] - want) < 5 * s["psw_ratio_err"] + 2e-3
+    assert out["sem"]["psw_tof_s"] is not None and out["mean"]["ssw_ratio"] > 0.2

@@ -50,6 +50,33 @@ def parabola_errors(f: np.ndarray, i: int, sigma: float, dt: float) -> tuple[flo
 
 #: a peak of a noisy trace is refined over at least this many samples
 MIN_TOP_SAMPLES = 5
+#: a detected noise maximum climbs to its hill's top through windows of this half-width [s]
+CLIMB_WINDOW_S = 2e-6
+
+
+def hill(t: np.ndarray, f: np.ndarray, time: float, sigma: float) -> tuple[int, int, int]:
+    """(top, first, last) sample of the hill of a detected peak of a noisy trace: a noise maximum
+    on its flank climbs to its top (through windows of ``CLIMB_WINDOW_S``), and the hill extends
+    down to half its height or to the valley where the next pulse begins (a rise of 6 sigma)."""
+    i = int(np.argmin(np.abs(t - time)))
+    dt = float(np.median(np.diff(t)))
+    m = max(2, int(round(CLIMB_WINDOW_S / dt)))
+    while True:
+        lo, hi = max(i - m, 0), min(i + m, len(f) - 1)
+        j = lo + int(np.argmax(f[lo : hi + 1]))
+        if j == i:
+            break
+        i = j
+    rise = 6.0 * sigma
+    a, low = i, f[i]
+    while a > 0 and f[a - 1] > 0.5 * f[i] and f[a - 1] <= low + rise:
+        a -= 1
+        low = min(low, f[a])
+    b, low = i, f[i]
+    while b < len(f) - 1 and f[b + 1] > 0.5 * f[i] and f[b + 1] <= low + rise:
+        b += 1
+        low = min(low, f[b])
+    return i, a, b
 
 
 def refine_peak(t: np.ndarray, f: np.ndarray, time: float, sigma: float) -> tuple[Pulse, float,
@@ -62,17 +89,9 @@ def refine_peak(t: np.ndarray, f: np.ndarray, time: float, sigma: float) -> tupl
     Three samples (the rule of noise-free records) leave a noisy top to chance; the fit over the
     top averages the noise out and its covariance is the uncertainty.
     """
-    i = int(np.argmin(np.abs(t - time)))
-    # a noise maximum on the pulse's flank may have been detected: go to the pulse's top (the
-    # highest sample of the contiguous run above half the detected height)
-    a = b = i
-    while a > 0 and f[a - 1] > 0.5 * f[i]:
-        a -= 1
-    while b < len(f) - 1 and f[b + 1] > 0.5 * f[i]:
-        b += 1
-    i = a + int(np.argmax(f[a : b + 1]))
-    # the top: the middle half of the pulse's width at half height, centred on its highest sample
-    # (a parabola fits a pulse there; contiguity above a level would break on noise dips)
+    i, a, b = hill(t, f, time, sigma)
+    # the top: the middle half of the hill's width, centred on its highest sample (a parabola
+    # fits a pulse there; a level's crossings would break on noise dips)
     half = max((b - a) // 4, (MIN_TOP_SAMPLES - 1) // 2)
     a, b = max(i - half, 0), min(i + half, len(f) - 1)
     x = t[a : b + 1] - t[i]
@@ -125,8 +144,24 @@ def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike:
         raise InputError(f"k_sigma must be > 0, got {k_sigma!r}")
     floor = k_sigma * noise_sigma
     # (baseline-corrected data: the incident must rise k sigma above 0, whatever f[0]'s noise)
-    inc, psw, ssw = find_pulses(t, f, threshold=threshold, min_separation=min_separation,
-                                min_prominence=floor, min_dynamic=floor - float(f[0]))
+    def detect(separation: float):
+        return find_pulses(t, f, threshold=threshold, min_separation=separation,
+                           min_prominence=floor, min_dynamic=floor - float(f[0]))
+
+    inc, psw, ssw = detect(min_separation)
+    # quantised noise makes equal maxima on one hill, each with the hill's whole prominence: a
+    # reflected wave on the hill of the wave before it is searched again beyond that hill
+    for _ in range(4):
+        tops = [hill(t, f, p.time, noise_sigma) for p in (inc, psw, ssw) if p is not None]
+        dup = next((k for k in range(1, len(tops)) if tops[k][0] <= tops[k - 1][2]), None)
+        if dup is None:
+            break
+        beyond = t[tops[dup - 1][2]] - inc.time
+        _, nxt, nxt2 = detect(max(min_separation, beyond))
+        if dup == 1:
+            psw, ssw = nxt, nxt2
+        else:
+            ssw = nxt
     if psw is None:
         raise NoWaveError(f"no reflected wave (PSW) with a prominence of max({threshold:g} x the "
                           f"incident peak, {k_sigma:g} sigma = {floor:.3g}) after the incident "
@@ -160,5 +195,41 @@ def summarize(features: list[StrikeFeatures]) -> dict[str, dict[str, float | Non
     return {"mean": mean, "std": std, "sem": sem}
 
 
-__all__ = ["DEFAULT_K_SIGMA", "FEATURES", "StrikeFeatures", "parabola_errors", "refine_peak",
+def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = DEFAULT_THRESHOLD,
+                   min_separation: float = DEFAULT_MIN_SEPARATION) -> dict:
+    """The features of every strike of a traces Dataset (:func:`granwave.signals.read_traces`,
+    each strike baseline-corrected by :func:`granwave.signals.remove_baseline` here if it was not;
+    a strike whose baseline or waves cannot be found is rejected with the reason), their
+    mean, standard deviation and standard error, and the strikes rejected with their reasons.
+
+    Returns the structure ``granwave analyze --json`` prints (SI; None for an absent SSW).
+    """
+    from granwave.signals import remove_baseline
+
+    var = "force" if "force" in ds else "signal"
+    if var not in ds or "strike" not in ds[var].dims:
+        raise InputError("analyze needs a traces Dataset with force or signal over (strike, time)")
+    t = ds.time.values
+    found, rejected, sigmas = [], [], []
+    for k in range(ds.sizes["strike"]):
+        one = ds.isel(strike=[k])
+        try:
+            if "noise_sigma" not in one:  # each strike's own baseline and noise
+                one = remove_baseline(one)
+            sigma = float(one.noise_sigma.values[0])
+            sigmas.append(sigma)
+            found.append(strike_features(t, one[var].values[0], noise_sigma=sigma, strike=k,
+                                         k_sigma=k_sigma, threshold=threshold,
+                                         min_separation=min_separation))
+        except (NoWaveError, InputError) as e:
+            rejected.append({"strike": k, "reason": str(e)})
+    out = {"n_strikes": int(ds.sizes["strike"]), "strikes": [f.as_dict() for f in found],
+           **(summarize(found) if found else {"mean": {}, "std": {}, "sem": {}}),
+           "rejected": rejected, "k_sigma": k_sigma, "threshold": threshold,
+           "units": ds[var].attrs.get("units", ""),
+           "noise_sigma": sigmas}
+    return out
+
+
+__all__ = ["DEFAULT_K_SIGMA", "analyze_traces", "FEATURES", "StrikeFeatures", "hill", "parabola_errors", "refine_peak",
            "strike_features", "summarize"]

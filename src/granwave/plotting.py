@@ -246,5 +246,50 @@ def run_figure(result: xr.Dataset, sensor: int | None = None):
     return fig
 
 
+def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
+                 compare: xr.Dataset | None = None) -> Path:
+    """Measured strikes normalised by their incident peak, against the time from the incident
+    peak, with the detected PSW and SSW marked (``result``: :func:`granwave.features.
+    analyze_traces`); ``compare``: a granwave result overlaid the same way (its first sensor)."""
+    plt = _plt()
+    var = "force" if "force" in traces else "signal"
+    fig, ax = plt.subplots(figsize=(9, 4.8), constrained_layout=True)
+    t = traces.time.values
+    by_strike = {s["strike"]: s for s in result["strikes"]}
+    for k in range(traces.sizes["strike"]):
+        y = traces[var].isel(strike=k).values
+        s = by_strike.get(k)
+        if s is None:  # rejected: drawn faint, against its own maximum
+            ax.plot((t - t[np.argmax(y)]) * 1e3, y / max(np.max(y), 1e-300), color="0.8", lw=0.7)
+            continue
+        t0, a = s["incident_time_s"], s["incident_peak"]
+        line, = ax.plot((t - t0) * 1e3, y / a, lw=0.8, alpha=0.8, label=f"strike {k}")
+        for name, marker in (("psw", "o"), ("ssw", "s")):
+            if s[f"{name}_tof_s"] is not None:
+                ax.plot(s[f"{name}_tof_s"] * 1e3, s[f"{name}_ratio"], marker, color=line.get_color(),
+                        ms=5)
+    if compare is not None:
+        d = detect_waves(compare)
+        f = compare.sensor_force.sel(sensor=d.sensor).values
+        ax.plot((compare.time.values - d.incident.time) * 1e3, f / d.incident.peak, "k--", lw=1.2,
+                label=f"granwave (bead {d.sensor})")
+    mean = result["mean"]
+    text = [f"{len(by_strike)} of {result['n_strikes']} strikes"]
+    for name in ("psw", "ssw"):
+        if mean.get(f"{name}_tof_s") is not None:
+            sem = result["sem"].get(f"{name}_tof_s")
+            text.append(f"{name.upper()}: TOF {_us(mean[f'{name}_tof_s'])}"
+                        + (f" ± {_us(sem)}" if sem is not None else "")
+                        + f", ratio {mean[f'{name}_ratio']:.3f}")
+    ax.text(0.98, 0.95, "\n".join(text), transform=ax.transAxes, ha="right", va="top", fontsize=8)
+    ax.set_xlabel("time from the incident peak [ms]")
+    ax.set_ylabel("signal / incident peak")
+    ax.legend(loc="center right", fontsize=7)
+    path = Path(path)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 __all__ = ["MICRO", "label_positions", "mark_missing", "plot_displacements", "plot_run",
-           "plot_sensor_force", "plot_with_gaps", "run_figure"]
+           "plot_sensor_force", "plot_strikes", "plot_with_gaps", "run_figure"]

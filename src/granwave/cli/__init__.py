@@ -39,11 +39,12 @@ def _main(
 
 
 def _register() -> None:
-    from granwave.cli import reproduce, simulate, sweep
+    from granwave.cli import analyze, reproduce, simulate, sweep
 
     simulate.register(app)
     sweep.register(app)
     reproduce.register(app)
+    analyze.register(app)
 
 
 _register()
