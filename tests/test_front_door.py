@@ -429,3 +429,39 @@ def test_api_takes_a_single_ball_without_sensors():
     assert gw.RunOptions(sensors=np.int64(7)).sensors == (7,)
     with pytest.raises(gw.InputError, match="summary needs a granwave result"):
         summary(__import__("xarray").Dataset())
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_product_sweep_with_axes_out_of_alphabetical_order(tmp_path, workers):
+    """Found by review: the workers rebuilt the spec from its sorted JSON, reordering the axes, so
+    a product sweep whose axes were not in alphabetical order stored points under the wrong
+    coordinates. Every point must equal its own direct run."""
+    f = tmp_path / "s.toml"
+    f.write_text('outputs = ["incident_peak_N", "psw_tof_s"]\n[base]\nt_end = "0.9ms"\n'
+                 '[axes]\n"striker.velocity" = [0.3, 0.443]\n'
+                 '"medium.youngs_modulus" = { logspace = [9, 10, 3] }\n')
+    out = tmp_path / "s.zarr"
+    res = runner.invoke(app, ["sweep", str(f), "--out", str(out), "--no-progress", "--workers",
+                              workers])
+    assert res.exit_code == 0, res.stderr
+    from granwave.sweep import open_sweep
+
+    ds = open_sweep(out)
+    for v in (0.3, 0.443):
+        for e in (1e9, 10**9.5, 1e10):
+            want = summary(gw.simulate(medium=gw.Wall("steel_440c").with_contact_modulus(e),
+                                       striker=gw.Striker(velocity=v), t_end=0.9e-3,
+                                       record="sensors"))
+            got = ds.sel(striker_velocity=v).sel(medium_youngs_modulus=e, method="nearest")
+            assert float(got.incident_peak_N) == pytest.approx(want["incident_peak_N"], rel=1e-9)
+            if want["psw_tof_s"] is None:
+                assert np.isnan(float(got.psw_tof_s))
+            else:
+                assert float(got.psw_tof_s) == pytest.approx(want["psw_tof_s"], rel=1e-9)
+
+
+def test_integer_linspace_with_repeated_values_is_refused_up_front():
+    from granwave.sweep import SweepSpec
+
+    with pytest.raises(ValueError, match=r'axes."chain.beads".linspace = \[8, 10, 5\]: repeated'):
+        SweepSpec.from_dict({"base": {}, "axes": {"chain.beads": {"linspace": [8, 10, 5]}}})

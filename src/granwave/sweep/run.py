@@ -373,7 +373,7 @@ def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, 
         n_todo = sum(_size(region) for _, region, _ in todo)
         workers = min(workers or _workers.default_threads(), n_todo)  # (no idle workers forked)
     pool = _executor(executor, workers)
-    spec_json = spec.to_json()
+    spec_json = spec.transport_json  # (axes in their order: the workers' flat indices)
     bar = tqdm(total=total, initial=n_done, unit="sim", disable=not progress, smoothing=0.1,
                dynamic_ncols=True, file=sys.stderr, desc="sweep")
     futures = {}

@@ -141,6 +141,11 @@ def _expand(path: str, raw, kind: str, unit: str = "") -> tuple[tuple, str]:
         vals = tuple(float(x) for x in arr)
         if kind == "int":
             vals = tuple(int(round(x)) for x in vals)
+        if len(set(vals)) != len(vals):
+            raise ValueError(f"{where}.{how} = {list(spec)}: repeated values "
+                             f"{sorted(x for x in set(vals) if vals.count(x) > 1)} (an integer "
+                             "parameter rounds them); use range = [start, stop, step] or fewer "
+                             "points")
         return vals, how
     if isinstance(raw, (str, int, float, bool)):
         raw = [raw]
@@ -307,6 +312,13 @@ class SweepSpec:
     @functools.cached_property
     def _canonical_json(self) -> str:  # (once: a 10,000-value axis takes ~7 ms to encode)
         return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+
+    @functools.cached_property
+    def transport_json(self) -> str:
+        """The spec as workers rebuild it (:func:`granwave.sweep.run.compute_points`): the
+        canonical form with the axes in their order (the hash's sorted keys would reorder them,
+        and a product sweep's flat point index depends on that order)."""
+        return json.dumps(self.to_dict(), separators=(",", ":"))
 
     @functools.cached_property
     def config_hash(self) -> str:
