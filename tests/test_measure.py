@@ -319,7 +319,7 @@ def _reference_interval(t, f, static, level):
             top, bottom = d[i], math.inf
         elif d[i] < bottom:
             bottom, k_bottom = d[i], i
-    return (start, t[-1])
+    return (start, math.nan)  # the record ends inside the pulse: no end
 
 
 def _assert_same_interval(t, f, static, level):
@@ -334,7 +334,7 @@ def _assert_same_interval(t, f, static, level):
     ([0, 1, 2, 4, 2, 1, 0], 0.2, (0.8, 5.2)),
     ([1, 1, 4, 1, 1], 0.25, (1.0, 3.0)),        # flat at the level on both sides
     ([4, 2, 0], 0.5, (0.0, 1.0)),               # the pulse starts with the record
-    ([0, 2, 4], 0.5, (1.0, 2.0)),               # and ends with it
+    ([0, 2, 4], 0.5, (1.0, math.nan)),          # and ends with it: no end
     ([0, 4, 8, 5, 4, 5, 1, 0], 0.25, (0.5, 4.0)),  # a second collision from a valley above the
     ([0, 4, 8, 5, 4, 4.05, 1, 0], 0.25, (0.5, 5 + 2.05 / 3.05)),  # level ends the first; a ripple
     # (a rise below VALLEY_RISE of the peak) does not
@@ -343,7 +343,7 @@ def test_contact_interval_at_the_level(f, level, interval):
     t = np.arange(len(f), dtype=np.float64)
     f = np.array(f, dtype=np.float64)
     _assert_same_interval(t, f, 0.0, level)
-    assert A.contact_interval(t, f, 0.0, level) == pytest.approx(interval, abs=1e-12)
+    assert A.contact_interval(t, f, 0.0, level) == pytest.approx(interval, abs=1e-12, nan_ok=True)
 
 
 def test_contact_interval_equals_analysis_on_simulated_medium_forces(histories):

@@ -380,7 +380,7 @@ def test_cli_calibrate_chain_damping_recovers_gamma(tmp_path):
 @pytest.mark.parametrize(
     ("args", "message"),
     [(["reproduce", "fig99", "--out", "unused"], "unknown study"),
-     (["theory", "--sensor", "30"], "sensor index 30"),
+     (["theory", "--sensor", "30"], "--sensor 30 out of range"),
      (["theory", "--wall", "unobtainium"], "unknown material"),
      (["calibrate", "restitution", "--material", "ptfe", "--damping", "-1"], "damping"),
      (["calibrate", "damping", "--material", "steel", "--restitution", "1.5"], "restitution"),

@@ -1,9 +1,11 @@
 """Analysis of a run: incident, primary (PSW) and secondary (SSW) reflected waves, contact times.
 
 The rules are those of :mod:`granwave.metrics.rules` (one implementation, also used by sweeps):
-the incident wave is the first peak of at least half the record's maximum; reflected waves are
-later peaks with a prominence of at least 5 % of the incident peak, the first the PSW and the second
-the SSW; peak times are refined by a parabola; an SSW below the threshold is absent (``None``).
+the incident wave is the first peak whose height above the preload is at least half the record's
+largest (and above what gravity alone makes at the sensor); reflected waves are later peaks with a
+prominence of at least 5 % of the incident peak, no sooner than the wave's round trip allows, the
+first the PSW and the second the SSW; peak times are refined by a parabola; an SSW below the
+threshold is absent (``None``).
 Time of flight = reflected peak time - incident peak time (Fig. 3); amplitude ratio = reflected
 peak / incident peak. Names and units of every metric: :data:`granwave.metrics.METRICS`.
 """
@@ -195,7 +197,8 @@ def wall_contact_interval(result: xr.Dataset, level: float = DEFAULT_CONTACT_LEV
 
 
 def wall_contact_time(result: xr.Dataset) -> float:
-    """Duration of the first dynamic contact between the last bead and the medium [s] (Fig. 5)."""
+    """Duration of the first dynamic contact between the last bead and the medium [s] (Fig. 5);
+    NaN if the record ends inside it."""
     a, b = wall_contact_interval(result)
     return b - a
 
@@ -253,7 +256,7 @@ def run_metrics(result: xr.Dataset) -> dict:
     a, b = wall_contact_interval(result)
     toward, last, rebound = _bead_extremes(result)
     return {
-        "wall_contact_time_s": b - a,
+        "wall_contact_time_s": None if math.isnan(b - a) else b - a,  # (a pulse not ended)
         "max_wall_penetration_m": max_wall_penetration(result),
         "max_last_bead_displacement_m": last,
         "max_bead_displacement_m": toward,
@@ -281,7 +284,8 @@ def summary(result: xr.Dataset, sensor: int | None = None, *, all_sensors: bool 
 
     The wave metrics are those of ``sensor`` (default: the first); with ``all_sensors`` a key
     ``"sensors"`` maps every recorded sensor (as a string) to its own wave metrics. A run with no
-    bead (the single-ball test) gives the ``restitution`` and the contact metrics instead.
+    bead (the single-ball test) gives the ``restitution`` and the contact metrics instead, a run
+    without sensors its contact and displacement metrics.
     ``max_bead_displacement_m`` and ``max_bead_rebound_m`` need every bead recorded (None with
     ``record="sensors"``).
     """
@@ -299,6 +303,8 @@ def _summary(result: xr.Dataset, sensor: int | None, all_sensors: bool) -> dict:
                   "max_bead_rebound_m"):
             out.pop(k)
         return out
+    if not recorded:  # (sensors=(): the run's own metrics, no wave metrics)
+        return {**run_metrics(result), **_stats(result)}
     s = _sensor(result, sensor)
     out = {"sensor": s, **wave_metrics(result, s), **run_metrics(result), **_stats(result)}
     if all_sensors:

@@ -130,6 +130,8 @@ def _quantity(name: str, value) -> float:
 
 
 def _integer(name: str, value, low: int) -> int:
+    if getattr(value, "ndim", None) == 0:  # a NumPy scalar
+        value = value.item()
     if isinstance(value, bool) or not isinstance(value, (int, float, str)):
         raise InputError(f"{name} must be an integer >= {low}, got {show(value)}")
     try:

@@ -130,8 +130,9 @@ class RunOptions:
         if unknown:
             raise InputError(f"unknown run option(s) {', '.join(unknown)}; known: "
                              f"{', '.join(_FIELDS)}")
-        try:  # (sweeps ask the same change of the same options for every point)
-            return _replaced(self, tuple(sorted(changes.items())))
+        try:  # (sweeps ask the same change of the same options for every point; the key has
+            # the types: True, 1 and 1.0 are equal but mean different things here)
+            return _replaced(self, tuple(sorted((k, type(v), v) for k, v in changes.items())))
         except TypeError:  # an unhashable value (a list): validated afresh
             return dataclasses.replace(self, **changes)
 
@@ -172,9 +173,24 @@ def _sensors(value) -> tuple[int, ...]:
 _FIELDS = {f.name: f for f in dataclasses.fields(RunOptions)}
 
 
+def _document(cls) -> None:
+    """Append the fields (unit, default, help: the metadata) to the class docstring."""
+    lines = ["", "    Attributes", "    ----------"]
+    for f in dataclasses.fields(cls):
+        unit = f.metadata["unit"]
+        unit = f" [{unit}]" if unit not in ("", "1") else ""
+        choices = f" ({' | '.join(f.metadata['choices'])})" if f.metadata["choices"] else ""
+        lines += [f"    {f.name}{unit}", f"        {f.metadata['help']}{choices}; default "
+                                          f"{f.default!r}."]
+    cls.__doc__ = (cls.__doc__ or "").rstrip() + "\n" + "\n".join(lines) + "\n"
+
+
+_document(RunOptions)
+
+
 @functools.lru_cache(maxsize=512)
 def _replaced(options: RunOptions, changes: tuple) -> RunOptions:
-    return dataclasses.replace(options, **dict(changes))
+    return dataclasses.replace(options, **{k: v for k, _, v in changes})
 
 
 def option_info() -> tuple[OptionInfo, ...]:

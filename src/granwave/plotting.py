@@ -125,8 +125,11 @@ def plot_displacements(result: xr.Dataset, ax, n_last: int = 3) -> None:
             ax.set_ylim(lo - pad, hi + pad)
     a, b = wall_contact_interval(result)
     what = "wall contact" if result.attrs.get("medium_kind") == "wall" else "contact with the medium"
-    ax.axvspan(a * 1e3, b * 1e3, color="tab:red", alpha=0.1, zorder=0,
-               label=f"{what} {_us(b - a)}")
+    if np.isfinite(a):
+        ended = np.isfinite(b)
+        b = b if ended else float(result.time.values[-1])
+        ax.axvspan(a * 1e3, b * 1e3, color="tab:red", alpha=0.1, zorder=0,
+                   label=f"{what} {_us(b - a)}" if ended else f"{what} (not ended in the record)")
     ax.set_xlim(t_ms[0], t_ms[-1])
     ax.set_xlabel("time since impact [ms]")
     ax.set_ylabel(f"displacement [{MICRO}m]\n({DISPLACEMENT_CONVENTION})", fontsize=9)
@@ -237,6 +240,13 @@ def plot_run(result: xr.Dataset, path: str | Path, sensor: int | None = None) ->
 def run_figure(result: xr.Dataset, sensor: int | None = None):
     """The standard two-panel figure of one run: sensor force and displacements near the medium."""
     plt = _plt()
+    if "sensor" not in result.dims or not result.sizes["sensor"]:  # no sensor: displacements
+        fig, ax = plt.subplots(1, 1, figsize=(9.5, 4), constrained_layout=True)
+        plot_displacements(result, ax)
+        n_beads = int(result.bead.values.max())
+        what = f"{n_beads} beads" if n_beads else "a single sphere"
+        fig.suptitle(f"granwave: {what} on {_describe_medium(result)}")
+        return fig
     fig, axes = plt.subplots(2, 1, figsize=(9.5, 7), constrained_layout=True, sharex=True)
     plot_sensor_force(result, axes[0], sensor)
     plot_displacements(result, axes[1])

@@ -53,7 +53,9 @@ def check_output(path: Path, option: str, *, store: bool = False) -> None:
     """
     path = Path(path)
     if path.is_dir() and not store:
-        raise ValueError(f"{option} {path} is a directory; give a file name (e.g. {path}/run.nc)")
+        example = {"--plot": "fig.png", "--doc": "validation.md"}.get(option, "run.nc")
+        raise ValueError(f"{option} {path} is a directory; give a file name (e.g. "
+                         f"{path / example})")
     if store and path.exists() and not path.is_dir():
         raise ValueError(f"{option} {path} is a file; give a new folder name for the store "
                          "(e.g. result.zarr)")

@@ -82,7 +82,25 @@ Speed = Annotated[str | None, typer.Option(
     help="impact speed [m/s] (unit suffix allowed; default: a 1 cm drop, 0.443 m/s)")]
 Clip = Annotated[bool, typer.Option(
     "--clip/--no-clip", help="dashpot never pulls (granwave's contact) / literal Eq. (16)")]
-Gravity = Annotated[bool, typer.Option("--gravity/--no-gravity")]
+Gravity = Annotated[str | None, typer.Option(
+    metavar="QUANTITY", help="gravity [m/s^2; unit suffixes work] (default 9.80665)")]
+NoGravity = Annotated[bool, typer.Option("--no-gravity", help="gravity = 0")]
+
+
+def _gravity(gravity: str | None, no_gravity: bool) -> float | bool:
+    from granwave.units import parse_quantity
+
+    if no_gravity:
+        if gravity is not None:
+            raise ValueError("--gravity contradicts --no-gravity: give one")
+        return 0.0
+    return True if gravity is None else parse_quantity(gravity, "m/s^2", "--gravity")
+
+
+def _value(text: str, unit: str, name: str) -> float:
+    from granwave.units import parse_quantity
+
+    return parse_quantity(text, unit, name)
 
 
 def _speed(speed: str | None) -> float:
@@ -95,10 +113,12 @@ def _speed(speed: str | None) -> float:
 @calibrate_app.command("restitution")
 def calibrate_restitution(
     material: Annotated[str, typer.Option(help="wall material")],
-    damping: Annotated[float, typer.Option(help="wall damping gamma_w [kg/s] (magnitude)")],
+    damping: Annotated[str, typer.Option(metavar="QUANTITY",
+                                         help="wall damping gamma_w [kg/s] (magnitude)")],
     speed: Speed = None,
     clip: Clip = True,
-    gravity: Gravity = True,
+    gravity: Gravity = None,
+    no_gravity: NoGravity = False,
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Restitution of a 440C sphere (R = 4.76 mm) on MATERIAL with dashpot DAMPING (Eq. 16)."""
@@ -106,12 +126,14 @@ def calibrate_restitution(
     def go():
         from granwave.calibration import restitution_coefficient
 
-        if not damping >= 0:
+        gamma = _value(damping, "kg/s", "--damping")
+        if not gamma >= 0:
             raise ValueError(f"--damping must be a magnitude >= 0 kg/s (the paper prints it "
-                             f"negative), got {damping!r}")
+                             f"negative), got {gamma!r}")
         v = _speed(speed)
-        e = restitution_coefficient(material, damping, v, clip=clip, gravity=gravity)
-        _echo_mapping({"restitution": e, "material": material, "damping_kg_per_s": damping,
+        e = restitution_coefficient(material, gamma, v, clip=clip,
+                                    gravity=_gravity(gravity, no_gravity))
+        _echo_mapping({"restitution": e, "material": material, "damping_kg_per_s": gamma,
                        "speed_m_per_s": v, "clip": clip}, as_json)
 
     _run_guarded(go)
@@ -120,10 +142,12 @@ def calibrate_restitution(
 @calibrate_app.command("damping")
 def calibrate_damping(
     material: Annotated[str, typer.Option(help="wall material")],
-    restitution: Annotated[float, typer.Option(help="measured restitution coefficient")],
+    restitution: Annotated[str, typer.Option(metavar="VALUE",
+                                             help="measured restitution coefficient")],
     speed: Speed = None,
     clip: Clip = True,
-    gravity: Gravity = True,
+    gravity: Gravity = None,
+    no_gravity: NoGravity = False,
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Wall damping gamma_w [kg/s] giving RESTITUTION on MATERIAL (Eq. 16 inverted)."""
@@ -132,8 +156,10 @@ def calibrate_damping(
         from granwave.calibration import wall_damping_from_restitution
 
         v = _speed(speed)
-        g = wall_damping_from_restitution(material, restitution, v, clip=clip, gravity=gravity)
-        _echo_mapping({"damping_kg_per_s": g, "material": material, "restitution": restitution,
+        e = _value(restitution, "1", "--restitution")
+        g = wall_damping_from_restitution(material, e, v, clip=clip,
+                                          gravity=_gravity(gravity, no_gravity))
+        _echo_mapping({"damping_kg_per_s": g, "material": material, "restitution": e,
                        "speed_m_per_s": v, "clip": clip}, as_json)
 
     _run_guarded(go)
@@ -152,7 +178,8 @@ def calibrate_chain_damping(
     = None,
     drop_height: Annotated[str | None, typer.Option(help="striker drop height [m]")] = None,
     velocity: Annotated[str | None, typer.Option(help="striker impact velocity [m/s]")] = None,
-    gravity: Gravity = True,
+    gravity: Gravity = None,
+    no_gravity: NoGravity = False,
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Fit the chain damping gamma_c to measured force histories (Eq. 15, Appendix set-up)."""
@@ -173,7 +200,7 @@ def calibrate_chain_damping(
             data, beads=fit_bead or None, chain=Chain.uniform(beads), medium=Wall(wall),
             striker=striker,
             t_final=None if t_final is None else parse_quantity(t_final, "s", "--t-final"),
-            simulate_options={"gravity": gravity})
+            simulate_options={"gravity": _gravity(gravity, no_gravity)})
         _echo_mapping({
             "chain_damping_kg_per_s": fit.gamma, "standard_error_kg_per_s": fit.stderr,
             "residual_N2_s": fit.residual, "residual_sd_N": fit.sigma,

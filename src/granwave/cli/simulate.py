@@ -108,6 +108,8 @@ def _with_signature(fn, extra: list[inspect.Parameter], front: list[inspect.Para
 
 
 _MEDIUM_KINDS = ("wall", "rod", "layers")
+#: the command-line keys of the RunOptions fields
+_RUN_KEYS = tuple(o.key for o in option_info())
 
 
 def _load(run_file: Path | None, given: dict) -> tuple[dict, dict]:
@@ -230,11 +232,22 @@ def theory(**kwargs) -> None:
         from granwave.config import build_run
         from granwave.theory import predict
 
-        options, materials = _load(run_file, collect_options(kwargs))
+        given = collect_options(kwargs)
+        options, materials = _load(run_file, given)
         run = build_run(options, materials)
         sensors = run.options.sensors
-        if not sensors:
-            raise ValueError("theory needs a chain of at least one bead and a sensor")
+        if not run.chain.n_beads or not sensors:
+            raise ValueError("theory needs a chain of at least one bead and a sensor (--beads, "
+                             "--sensor)")
+        if sensors[0] > run.chain.n_beads:
+            raise ValueError(f"--sensor {sensors[0]} out of range: the chain has beads "
+                             f"1..{run.chain.n_beads}")
+        ignored = [k for k in given if k in _RUN_KEYS and k != "sensor"]
+        if ignored:
+            typer.echo(f"warning: theory's closed forms do not depend on {', '.join(ignored)} "
+                       "(ignored)", err=True)
+        if len(sensors) > 1:
+            typer.echo(f"warning: theory uses the first sensor, bead {sensors[0]}", err=True)
         pred = predict(run.chain, run.medium, run.striker, sensor=sensors[0])
         echo_mapping(dict(pred), as_json)
 

@@ -121,12 +121,17 @@ def sweep_export(
         fail("give a netCDF path and/or --plot")
     if not store.exists():
         fail(f"{store}: no such store")
-    for name, path in (("NETCDF", netcdf), ("--plot", plot)):
-        if path is not None:
-            check_output(path, name)
 
     def go():
         from granwave.sweep import open_sweep, to_netcdf
+
+        for name, path in (("NETCDF", netcdf), ("--plot", plot)):
+            if path is not None:
+                check_output(path, name)
+        if not store.is_dir() or not (store / "zarr.json").exists() and not (
+                store / ".zgroup").exists():
+            raise ValueError(f"{store} is not a sweep store (a Zarr folder written by granwave "
+                             "sweep --out)")
 
         if netcdf is not None:
             to_netcdf(store, netcdf)

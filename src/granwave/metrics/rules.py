@@ -172,7 +172,8 @@ def first_pulse(t, f, static_load, level, out):
     exceeds ``level * D`` and ends where it first falls back to that level, or at the bottom of the
     first valley after which ``d`` rises again by more than ``VALLEY_RISE * D`` (the next collision
     of the last bead with the medium begins there), whichever comes first. NaN, NaN if the force
-    never rises above the static load; the end is t[-1] if the record ends inside the pulse.
+    never rises above the static load; the end is NaN if the record ends inside the pulse (no
+    contact time is reported for a pulse that has not ended).
     """
     n = f.shape[0]
     peak = 0.0
@@ -195,7 +196,7 @@ def first_pulse(t, f, static_load, level, out):
         out[0] = t[i0 - 1] + (t[i0] - t[i0 - 1]) * ya / (ya - yb) if ya != yb else t[i0 - 1]
     else:
         out[0] = t[0]
-    out[1] = t[n - 1]
+    out[1] = np.nan  # (unless the pulse ends within the record)
     run_max = f[i0] - static_load
     valley = np.inf
     i_valley = -1

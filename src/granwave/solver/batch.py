@@ -364,7 +364,7 @@ def _metrics_dict(inc: Pulse, psw: Pulse | None, ssw: Pulse | None, contact_time
         "ssw_time_s": get(ssw, "time"),
         "ssw_tof_s": None if ssw is None else ssw.time - inc.time,
         "ssw_ratio": None if ssw is None else ssw.peak / inc.peak,
-        "wall_contact_time_s": float(contact_time),
+        "wall_contact_time_s": None if math.isnan(contact_time) else float(contact_time),
         "max_wall_penetration_m": float(max_med_overlap),
         "max_last_bead_displacement_m": float(last_bead),
         "max_medium_displacement_m": float(mmd),

@@ -386,7 +386,9 @@ def simulate(
         (beads, 1-based from the struck end), ``gravity`` [m/s^2] (True: 9.80665, False: 0),
         ``initial`` ("static" | "touching"), ``precompression`` [N], ``clip`` (a dashpot never
         pulls; False: the literal Eq. 1), ``record`` ("all" | "sensors") and ``method``
-        ("auto": rk4 for a chain on a wall, else Verlet; "verlet"; "rk4").
+        ("auto": rk4 for a chain on a wall or a single sphere, else Verlet; "verlet"; "rk4").
+        A drop height converts to the impact velocity with standard gravity, whatever
+        ``gravity`` (give ``Striker(velocity=...)`` to set it directly).
 
     Returns
     -------

@@ -84,7 +84,7 @@ def run(
         rows.append(C.wave_values(ds, sensor))
         a, b = wall_contact_interval(ds)
         t = ds.time.values
-        win = (t >= a) & (t <= b)
+        win = (t >= a) & (t <= (b if np.isfinite(b) else t[-1]))  # (a pulse the record ends in)
         d_min = float(C.last_contact_overlap(ds)[win].min())
         min_overlap.append(d_min)
         gaps.append(int(d_min < -C.GAP_TOLERANCE))

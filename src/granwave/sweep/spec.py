@@ -229,6 +229,12 @@ class SweepSpec:
             hint = "".join(f" (base.{b}: did you mean {c[0]}?)" for b, c in close.items() if c)
             raise ValueError(f"base: unknown option(s) {', '.join(bad)}{hint}; known: "
                              f"{', '.join(DEFAULTS)}")
+        for key, value in base.items():  # (the spec travels as JSON to its workers)
+            if not isinstance(value, (str, int, float, bool, list, type(None))):
+                kind = type(value).__name__
+                hint = (": give its name, and define your own in [materials.NAME]"
+                        if kind == "Material" else ": give a number, text or list")
+                raise ValueError(f"base.{key}: a {kind} cannot be written in a sweep file{hint}")
         raw_axes = d.get("axes")
         if not raw_axes or not isinstance(raw_axes, dict):
             raise ValueError("axes: give at least one axis, e.g. "
