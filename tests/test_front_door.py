@@ -465,3 +465,29 @@ def test_integer_linspace_with_repeated_values_is_refused_up_front():
 
     with pytest.raises(ValueError, match=r'axes."chain.beads".linspace = \[8, 10, 5\]: repeated'):
         SweepSpec.from_dict({"base": {}, "axes": {"chain.beads": {"linspace": [8, 10, 5]}}})
+
+
+def test_review_two_findings(tmp_path):
+    o = gw.RunOptions()
+    assert o.replace(gravity=True).gravity == gw.STANDARD_GRAVITY
+    assert o.replace(gravity=1).gravity == 1.0  # (not the cached True)
+    with pytest.raises(gw.InputError):
+        o.replace(clip=True), o.replace(clip=1)
+    # a record that ends inside the wall pulse has no contact time
+    assert summary(gw.simulate(t_end=0.32e-3))["wall_contact_time_s"] is None
+    # a run without sensors: its own metrics
+    s = summary(gw.simulate(medium=gw.Rod("steel_440c", 0.1, 9.525e-3), sensors=()))
+    assert s["wall_contact_time_s"] > 0 and "psw_tof_s" not in s
+    # sweep-export: one-line errors
+    res = runner.invoke(app, ["sweep-export", str(tmp_path), str(tmp_path / "x.nc")])
+    assert res.exit_code == 2 and "not a sweep store" in res.stderr
+    # theory says what it ignores
+    res = runner.invoke(app, ["theory", "--precompression", "5N", "--json"])
+    assert res.exit_code == 0 and "ignored" in res.stderr
+    # calibrate takes units like simulate
+    a = _json(["calibrate", "restitution", "--material", "ptfe", "--damping", "16.51kg/s"])
+    b = _json(["calibrate", "restitution", "--material", "ptfe", "--damping", "16.51"])
+    assert a["restitution"] == b["restitution"]
+    c = _json(["calibrate", "restitution", "--material", "ptfe", "--damping", "16.51",
+               "--no-gravity"])
+    assert c["restitution"] != a["restitution"]
