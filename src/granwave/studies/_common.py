@@ -14,7 +14,6 @@ import json
 import math
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -111,7 +110,7 @@ class StudySetup:
         if not isinstance(self.progress, (bool, np.bool_)):
             raise InputError(f"progress must be true or false, got {show(self.progress)}")
         s(self, "progress", bool(self.progress))
-        s(self, "options", MappingProxyType(_overrides(self.options)))
+        s(self, "options", dict(_overrides(self.options)))  # (a dict: picklable, for workers)
 
     def replace(self, **changes) -> StudySetup:
         """A copy with some fields changed (``options`` replaces the options as a whole)."""
