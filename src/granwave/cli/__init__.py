@@ -45,6 +45,7 @@ def _register() -> None:
     sweep.register(app)
     reproduce.register(app)
     analyze.register(app)
+    __import__("granwave.cli.fit", fromlist=["register"]).register(app)
 
 
 _register()

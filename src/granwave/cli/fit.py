@@ -1,0 +1,76 @@
+"""``granwave fit``: the posterior of a medium's (and the set-up's) unknowns from measured strikes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from granwave.cli._common import check_output, echo_mapping, run_guarded
+
+
+def _interval_line(path: str, row: dict, level: float) -> str:
+    from granwave.units import format_quantity
+
+    def q(v) -> str:
+        if v is None:
+            return "absent"
+        return format_quantity(float(v), row["unit"]) if row["unit"] not in ("", "1") else f"{v:.4g}"
+
+    return (f"{path:26s} {q(row['median'])}  [{q(row['low'])}, {q(row['high'])}] "
+            f"({100 * level:g} %), best {q(row['map'])}")
+
+
+def fit(
+    fit_file: Annotated[Path, typer.Argument(
+        help="fit file (TOML): [base] the known set-up, [unknowns] PATH = { range, prior }, [data] file "
+             "(traces or a features table), optional [materials.NAME] and [sampler]", show_default=False)],
+    as_json: Annotated[bool, typer.Option("--json", help="print the result as JSON (SI)")] = False,
+    out: Annotated[Path | None, typer.Option(
+        help="write the samples, the observed features and the fit file to this netCDF file")] = None,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
+) -> None:
+    """Infer the unknowns of a run from measured wave features (emcee's ensemble MCMC).
+
+    The likelihood is Gaussian in the features (mean over the strikes; their standard error, the
+    detection error and an optional discrepancy as the uncertainty); all walkers of a step run as
+    one batch of the compiled kernels. Prints the posterior median, the 95 % interval and the best
+    point of every unknown, the observed and predicted features, the autocorrelation time and the
+    warnings (a chain too short, a posterior like its prior, features the model cannot reach).
+    """
+
+    def go():
+        from granwave.inverse import FitSpec
+        from granwave.inverse import fit as run_fit
+
+        if out is not None:
+            check_output(out, "--out")
+        spec = FitSpec.from_toml(fit_file)
+        result = run_fit(spec, progress=not no_progress)
+        summary = result.summary
+        if out is not None:
+            result.to_netcdf(out)
+        if as_json:
+            echo_mapping(summary, True)
+        else:
+            for path, row in summary["unknowns"].items():
+                typer.echo(_interval_line(path, row, summary["level"]))
+            echo_mapping({"observed": summary["features"]["observed"],
+                          "predicted": summary["features"]["predicted"],
+                          "autocorr_time": summary["autocorr_time"],
+                          "effective_samples": summary["effective_samples"],
+                          "evaluations": summary["evaluations"], "wall_time_s": summary["wall_time_s"]}, False)
+            if out is not None:
+                typer.echo(f"wrote {out}")
+        for w in summary["warnings"]:
+            typer.echo(f"warning: {w}", err=True)
+
+    run_guarded(go)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("fit")(fit)
+
+
+__all__ = ["register"]
