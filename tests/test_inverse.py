@@ -203,3 +203,15 @@ def test_cli_bad_fit_file_exits_2(tmp_path):
     res = runner.invoke(app, ["fit", str(f), "--json", "--no-progress"])
     assert res.exit_code == 2
     assert "inverted range" in res.output and len(res.output.strip().splitlines()) == 1
+
+
+def test_traces_without_an_incident_wave_are_refused(tmp_path):
+    rng = np.random.default_rng(0)
+    t = np.arange(3000) * 0.5e-6
+    np.savetxt(tmp_path / "noise.csv", np.column_stack([t, rng.normal(0, 0.01, (3000, 2))]), delimiter=",",
+               header="time [s],a,b", comments="")
+    d = {"base": {"wall": "ptfe"}, "unknowns": {"medium.youngs_modulus": {"range": ["1GPa", "2GPa"]}},
+         "data": {"file": "noise.csv"}}
+    with pytest.raises(InputError, match="data.file noise.csv: no incident wave") as e:
+        FitSpec.from_dict(d, root=tmp_path)
+    assert "\n" not in str(e.value)
