@@ -1,7 +1,8 @@
 """Command line: a thin shell over the public API (``granwave --help``).
 
 One module per group of commands: :mod:`.simulate` (simulate, theory, materials, warmup),
-:mod:`.sweep` (sweep, sweep-export), :mod:`.reproduce` (reproduce, calibrate); :mod:`._common`
+:mod:`.sweep` (sweep, sweep-export), :mod:`.reproduce` (reproduce, calibrate), :mod:`.analyze`
+(measured strikes), :mod:`.fit` (the Bayesian fit of the medium); :mod:`._common`
 holds the error handling they share. Errors are one line on stderr with a non-zero exit code.
 """
 
@@ -39,13 +40,13 @@ def _main(
 
 
 def _register() -> None:
-    from granwave.cli import analyze, reproduce, simulate, sweep
+    from granwave.cli import analyze, fit, reproduce, simulate, sweep
 
     simulate.register(app)
     sweep.register(app)
     reproduce.register(app)
     analyze.register(app)
-    __import__("granwave.cli.fit", fromlist=["register"]).register(app)
+    fit.register(app)
 
 
 _register()
