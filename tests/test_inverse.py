@@ -15,6 +15,7 @@ from granwave.analysis import summary
 from granwave.cli import app
 from granwave.errors import InputError
 from granwave.inverse import FeatureLikelihood, FitSpec, fit
+from granwave.metrics import dynamic_ratio
 from granwave.solver.batch import run_batch
 
 E_TRUE = 1.5e9  # a PTFE-like polymer wall [Pa]
@@ -27,11 +28,26 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def strikes() -> list[dict]:
-    """Six noisy 'strikes' of the features granwave predicts at E_TRUE."""
+    """Six noisy 'strikes' of the features granwave predicts at E_TRUE, as an AC-coupled sensor
+    measures them (ratios of dynamic forces: the fit's default coupling)."""
     ds = gw.simulate(medium=gw.Wall("ptfe").with_contact_modulus(E_TRUE), t_end=1.2e-3)
     m = summary(ds)
+    m = {**m, "psw_ratio": dynamic_ratio(m, "psw"), "ssw_ratio": dynamic_ratio(m, "ssw")}
+    assert m["psw_ratio"] < summary(ds)["psw_ratio"]  # (the preload is out of the dynamic ratio)
     rng = np.random.default_rng(7)
     return [{f: m[f] + rng.normal(0.0, NOISE[f]) for f in FEATURES} for _ in range(6)]
+
+
+def test_dc_coupling_compares_total_forces(strikes):
+    """The same strikes taken as total-force ratios (coupling = "dc") miss the truth: the
+    coupling matters at the level of the fit's precision."""
+    d_ac, d_dc = fit_dict(strikes), fit_dict(strikes)
+    d_ac["data"] = {**d_ac["data"], "features": ["psw_ratio"]}
+    d_dc["data"] = {**d_dc["data"], "coupling": "dc", "features": ["psw_ratio"]}
+    ac = fit(FitSpec.from_dict(d_ac))
+    dc = fit(FitSpec.from_dict(d_dc))
+    assert dc.summary["unknowns"]["medium.youngs_modulus"]["median"] != pytest.approx(
+        ac.summary["unknowns"]["medium.youngs_modulus"]["median"], rel=1e-3)
 
 
 def fit_dict(strikes, **sampler) -> dict:
@@ -70,7 +86,7 @@ def test_posterior_equals_a_grid_posterior(long_fit):
     log_e = np.log(e["median"]) + np.linspace(-3 * half, 3 * half, 41)
     like = FeatureLikelihood(spec)
     runs = spec.runs(np.exp(log_e)[:, None])
-    preds = [{f: r.metrics[f] for f in spec.data.features} for r in run_batch(runs)]
+    preds = [like.features_of(r.metrics) for r in run_batch(runs)]
     ll = np.array([like.log_likelihood(p) for p in preds])
     post = np.exp(ll - ll.max())
     assert post[0] < 1e-4 and post[-1] < 1e-4  # the grid holds the whole posterior

@@ -49,6 +49,8 @@ class WaveDetection:
     incident: Pulse
     psw: Pulse | None
     ssw: Pulse | None
+    #: the sensor force at t = 0 (the static preload) [N]
+    preload: float = 0.0
 
     @property
     def psw_time_of_flight(self) -> float | None:
@@ -77,6 +79,7 @@ class WaveDetection:
             "psw_tof_s": self.psw_time_of_flight, "psw_ratio": self.psw_amplitude_ratio,
             "ssw_peak_N": get(self.ssw, "peak"), "ssw_time_s": get(self.ssw, "time"),
             "ssw_tof_s": self.ssw_time_of_flight, "ssw_ratio": self.ssw_amplitude_ratio,
+            "sensor_preload_N": self.preload,
         }
 
 
@@ -156,7 +159,7 @@ def detect_waves(
     except NoWaveError as e:
         t_end = float(result.time.values[-1])
         raise NoWaveError(f"sensor {sensor} (record of {t_end:.4g} s): {e}") from None
-    return WaveDetection(sensor, incident, psw, ssw)
+    return WaveDetection(sensor, incident, psw, ssw, float(f[0]))
 
 
 def time_of_flight(result: xr.Dataset, sensor: int | None = None, wave: str = "psw") -> float | None:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from granwave.inverse.spec import FIT_FEATURES, FitSpec
+from granwave.metrics import dynamic_ratio
 from granwave.solver.batch import run_batch
 
 #: the credible level of the reported interval
@@ -67,7 +68,16 @@ class FeatureLikelihood:
         runs = self.spec.runs(values, self.base)
         results = run_batch(runs, threads=self.threads)
         self.evaluations += sum(1 for r in runs if not isinstance(r, Exception))
-        return [None if r.metrics is None else {f: r.metrics.get(f) for f in self.features} for r in results]
+        return [None if r.metrics is None else self.features_of(r.metrics) for r in results]
+
+    def features_of(self, metrics: dict) -> dict:
+        """The fitted features of one run, the ratios of dynamic forces for AC-coupled data."""
+        out = {f: metrics.get(f) for f in self.features}
+        if self.spec.data.coupling == "ac":
+            for f in self.features:
+                if f.endswith("_ratio"):
+                    out[f] = dynamic_ratio(metrics, f.split("_")[0])
+        return out
 
     def log_likelihood(self, predicted: dict | None) -> float:
         """Gaussian log-likelihood of one model prediction (-inf if it failed or lacks a feature)."""

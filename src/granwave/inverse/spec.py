@@ -13,7 +13,10 @@ A fit file (TOML) holds
   ``[[strikes]]``, JSON as ``granwave analyze --json`` prints it, one row per strike with the
   analyze keys) or inline ``strikes = [{...}, ...]``; ``features`` (default: those of
   :data:`FIT_FEATURES` present in at least two strikes); ``discrepancy = { FEATURE = VALUE }``,
-  an absolute model-discrepancy standard deviation per feature (default 0);
+  an absolute model-discrepancy standard deviation per feature (default 0); ``coupling`` ("ac",
+  the default: the measured ratios are of dynamic forces, as an AC-coupled piezo and
+  baseline-corrected traces give them, and the model's are taken the same way, peaks minus the
+  sensor preload; "dc": total forces, the paper's convention for its numerical values);
 - ``[sampler]``: ``walkers`` (24), ``steps`` (300), ``burn`` (half the steps), ``seed``,
   ``threads`` (default: all cores), ``start`` (``"scan"``: around the best point of a zooming
   scan of the prior box; ``"prior"``: prior draws).
@@ -143,6 +146,9 @@ class ObservedFeatures:
     n: dict[str, int]
     source: str = ""
     notes: tuple[str, ...] = ()
+    #: "ac": the ratios are of dynamic forces (an AC-coupled piezo, or baseline-corrected traces:
+    #: the model's are taken the same way, peaks minus the sensor preload); "dc": total forces
+    coupling: str = "ac"
 
 
 @dataclass(frozen=True)
@@ -376,7 +382,7 @@ def _rows_from_traces(path: Path, opts: Mapping[str, Any]) -> tuple[list[dict], 
 
 
 _DATA_KEYS = ("file", "strikes", "features", "discrepancy", "time_unit", "channel", "sensitivity",
-              "low_pass", "k_sigma")
+              "low_pass", "k_sigma", "coupling")
 
 
 def _data(table, root: Path) -> ObservedFeatures:
@@ -455,8 +461,12 @@ def _data(table, root: Path) -> ObservedFeatures:
                              f"data.discrepancy.{f} > 0")
         if n[f] < len(strikes):
             notes.append(f"{f}: in {n[f]} of {len(strikes)} strikes")
+    coupling = table.get("coupling", "ac")
+    if coupling not in ("ac", "dc"):
+        raise InputError(f"data.coupling must be ac (dynamic forces: a piezo, baseline-corrected "
+                         f"traces) or dc (total forces, the preload included), got {show(coupling)}")
     return ObservedFeatures(tuple(features), tuple(strikes), mean, sem, det, disc, sigma, n, source,
-                            tuple(notes))
+                            tuple(notes), coupling)
 
 
 # ------------------------------------------------------------------------------------------------

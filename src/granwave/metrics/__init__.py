@@ -38,6 +38,8 @@ _TABLE = (
     ("ssw_time_s", "s", "SSW peak time (absent: no SSW)"),
     ("ssw_tof_s", "s", "SSW time of flight (absent: no SSW)"),
     ("ssw_ratio", "1", "SSW amplitude ratio (absent: no SSW)"),
+    ("sensor_preload_N", "N", "sensor force at t = 0: the static preload, which an AC-coupled "
+                              "sensor does not see (peaks minus it are the dynamic amplitudes)"),
     ("wall_contact_time_s", "s", "duration of the first dynamic pulse of the medium force"),
     ("max_wall_penetration_m", "m", "largest overlap of the last bead and the medium "
                                     "(static part included)"),
@@ -65,7 +67,8 @@ METRICS: dict[str, Metric] = {
 }
 #: the wave metrics of one sensor (incident, PSW, SSW)
 WAVE_METRICS = ("incident_peak_N", "incident_time_s", "psw_peak_N", "psw_time_s", "psw_tof_s",
-                "psw_ratio", "ssw_peak_N", "ssw_time_s", "ssw_tof_s", "ssw_ratio")
+                "psw_ratio", "ssw_peak_N", "ssw_time_s", "ssw_tof_s", "ssw_ratio",
+                "sensor_preload_N")
 #: the scalars of a run that does not depend on a sensor
 RUN_METRICS = ("wall_contact_time_s", "max_wall_penetration_m", "max_last_bead_displacement_m",
                "max_bead_displacement_m", "max_bead_rebound_m", "max_medium_displacement_m")
@@ -78,6 +81,16 @@ SCALAR_METRICS = WAVE_METRICS + tuple(m for m in RUN_METRICS if m not in ALL_BEA
     + STAT_METRICS + ("restitution",)
 #: arrays over time a sweep can store
 HISTORY_OUTPUTS = tuple(n for n, _, _ in _HISTORIES)
+
+
+def dynamic_ratio(metrics: dict, wave: str = "psw") -> float | None:
+    """The amplitude ratio of dynamic forces (peaks minus the sensor preload), as an AC-coupled
+    piezo measures it, from a metrics dict; None where the wave is absent."""
+    peak, inc = metrics.get(f"{wave}_peak_N"), metrics.get("incident_peak_N")
+    pre = metrics.get("sensor_preload_N") or 0.0
+    if peak is None or inc is None or inc == pre:
+        return None
+    return (peak - pre) / (inc - pre)
 
 
 def metric(name: str) -> Metric:
@@ -94,5 +107,5 @@ def metric(name: str) -> Metric:
         raise InputError(f"unknown metric {name!r}{hint}; known: {', '.join(METRICS)}") from None
 
 
-__all__ = ["ALL_BEAD_METRICS", "HISTORY_OUTPUTS", "METRICS", "Metric", "RUN_METRICS", "SCALAR_METRICS",
+__all__ = ["ALL_BEAD_METRICS", "HISTORY_OUTPUTS", "dynamic_ratio", "METRICS", "Metric", "RUN_METRICS", "SCALAR_METRICS",
            "STAT_METRICS", "WAVE_METRICS", "metric"]

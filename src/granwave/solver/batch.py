@@ -148,7 +148,7 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
                             x[M.CONTACT_END] - x[M.CONTACT_START], medium_overlap,
                             x[M.MAX_LAST_BEAD_DISP],
                             x[M.MAX_MEDIUM_DISP], check.energy_balance_error,
-                            step_taken(p, stats), stats.steps)
+                            step_taken(p, stats), stats.steps, x[M.SENSOR_PRELOAD])
     hist = {}
     if "sensor_force" in histories:
         hist["sensor_force"] = hist_rows[0]
@@ -342,11 +342,11 @@ def metrics(t, sensor_force, medium_force, medium_disp, u_beads, static_load, ma
     R.displacement_extremes(np.ascontiguousarray(u_beads), 0, u_beads.shape[1] - 1, ext)
     mmd = R.largest_change(np.ascontiguousarray(medium_disp))
     return _metrics_dict(inc, psw, ssw, end - start, max_med_overlap, ext[1], mmd, balance,
-                         dt, steps)
+                         dt, steps, float(sensor_force[0]))
 
 
 def _metrics_dict(inc: Pulse, psw: Pulse | None, ssw: Pulse | None, contact_time, max_med_overlap,
-                  last_bead, mmd, balance, dt, steps) -> dict:
+                  last_bead, mmd, balance, dt, steps, preload) -> dict:
     """The metrics of :data:`granwave.metrics.SCALAR_METRICS` from the detected pulses and scalars
     (those over every bead are not recorded in batches; ``last_bead``: the last bead's largest
     displacement toward the medium)."""
@@ -364,6 +364,7 @@ def _metrics_dict(inc: Pulse, psw: Pulse | None, ssw: Pulse | None, contact_time
         "ssw_time_s": get(ssw, "time"),
         "ssw_tof_s": None if ssw is None else ssw.time - inc.time,
         "ssw_ratio": None if ssw is None else ssw.peak / inc.peak,
+        "sensor_preload_N": float(preload),
         "wall_contact_time_s": None if math.isnan(contact_time) else float(contact_time),
         "max_wall_penetration_m": float(max_med_overlap),
         "max_last_bead_displacement_m": float(last_bead),

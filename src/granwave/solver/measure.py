@@ -20,8 +20,8 @@ from granwave.metrics import rules as R
 INC_TIME, INC_PEAK, PSW_TIME, PSW_PEAK, SSW_TIME, SSW_PEAK = range(6)
 CONTACT_START, CONTACT_END, MAX_BEAD_DISP, MAX_MEDIUM_DISP = range(6, 10)
 ENERGY_BALANCE, OMEGA_DT, OVERLAP_RATIO, STATUS, FINITE = range(10, 15)
-MAX_LAST_BEAD_DISP, MAX_BEAD_REBOUND = range(15, 17)
-N_MEASURES = 17
+MAX_LAST_BEAD_DISP, MAX_BEAD_REBOUND, SENSOR_PRELOAD = range(15, 18)
+N_MEASURES = 18
 #: STATUS codes: those of granwave.metrics.rules.find_pulses
 OK = R.OK
 
@@ -49,6 +49,7 @@ def measure(t, f, col_a, col_b, top, u, first_bead_col, static_load, threshold, 
     for x in e_steps.ravel():
         finite = finite and math.isfinite(x)
     out[FINITE] = 1.0 if finite else 0.0  # the outputs the metrics use (and the energies)
+    out[SENSOR_PRELOAD] = sensor_force[0]
     medium_force = top[:, 1]
     medium_disp = top[:, 0]
     status = R.find_pulses(t, sensor_force, threshold, min_separation, 0.0, min_dynamic,
