@@ -11,30 +11,13 @@ import pytest
 
 import granwave as gw
 from granwave.analysis import NoWaveError, detect_waves, find_pulses
-from granwave.features import parabola_errors, strike_features, summarize
+from granwave.features import strike_features, summarize
 
 
 @pytest.fixture(scope="module")
 def ptfe():
     ds = gw.simulate(medium=gw.Wall("ptfe"), record="sensors", output_interval=0.5e-6)
     return ds.time.values, ds.sensor_force.sel(sensor=7).values, detect_waves(ds)
-
-
-def test_parabola_errors_equal_monte_carlo():
-    rng = np.random.default_rng(1)
-    x = np.arange(7.0)
-    clean = 10.0 - 0.8 * (x - 3.3) ** 2
-    sigma, dt = 0.05, 1e-6
-    st, sh = parabola_errors(clean, 3, sigma, dt)
-    times, heights = [], []
-    for _ in range(4000):
-        y = clean + rng.normal(0, sigma, x.size)
-        d = y[2] - 2 * y[3] + y[4]
-        u = 0.5 * (y[2] - y[4]) / d
-        times.append((3 + u) * dt)
-        heights.append(y[3] - 0.25 * (y[2] - y[4]) * u)
-    assert np.std(times) == pytest.approx(st, rel=0.06)
-    assert np.std(heights) == pytest.approx(sh, rel=0.06)
 
 
 def test_noise_floor_keeps_noise_from_being_the_psw(ptfe):

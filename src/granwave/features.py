@@ -31,23 +31,6 @@ FEATURES = ("incident_time_s", "incident_peak", "psw_tof_s", "psw_ratio", "ssw_t
             "ssw_ratio")
 
 
-def parabola_errors(f: np.ndarray, i: int, sigma: float, dt: float) -> tuple[float, float]:
-    """Standard errors (time [s], height) of the vertex of the parabola through samples i-1, i,
-    i+1 of ``f`` (spacing ``dt``) when each sample carries white noise ``sigma``."""
-    if not 0 < i < len(f) - 1:
-        return dt / math.sqrt(12.0), sigma
-    y0, y1, y2 = float(f[i - 1]), float(f[i]), float(f[i + 1])
-    d = y0 - 2.0 * y1 + y2
-    n = y0 - y2
-    if d >= 0.0:  # no maximum there: the sample itself, to within a sampling interval
-        return dt / math.sqrt(12.0), sigma
-    dx = (0.5 * (d - n) / d**2, n / d**2, -0.5 * (d + n) / d**2)
-    dh = (-n * (2.0 * d - n) / (8.0 * d**2), 1.0 - n**2 / (4.0 * d**2),
-          n * (2.0 * d + n) / (8.0 * d**2))
-    return (dt * sigma * math.sqrt(sum(x * x for x in dx)),
-            sigma * math.sqrt(sum(x * x for x in dh)))
-
-
 #: a peak of a noisy trace is refined over at least this many samples
 MIN_TOP_SAMPLES = 5
 #: a detected noise maximum climbs to its hill's top through windows of this half-width [s]
@@ -231,5 +214,5 @@ def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = D
     return out
 
 
-__all__ = ["DEFAULT_K_SIGMA", "analyze_traces", "FEATURES", "StrikeFeatures", "hill", "parabola_errors", "refine_peak",
+__all__ = ["DEFAULT_K_SIGMA", "analyze_traces", "FEATURES", "StrikeFeatures", "hill", "refine_peak",
            "strike_features", "summarize"]

@@ -43,22 +43,20 @@ def _opt(default, unit: str, help: str, choices: tuple[str, ...] = (), flag: str
                                             "flag": flag})
 
 
+def _scalar(value):
+    """A NumPy scalar as the Python number it holds (anything else unchanged)."""
+    return value.item() if getattr(value, "ndim", None) == 0 and hasattr(value, "item") else value
+
+
 def _number(name: str, value, unit: str, *, allow_zero: bool = False,
             upper: float | None = None) -> float:
     if isinstance(value, str):  # "1.5ms": a unit of the option's dimension
         from granwave.units import parse_quantity
 
         value = parse_quantity(value, unit or "1", name)
+    value = _scalar(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            import numpy as np
-
-            if isinstance(value, np.generic) and not isinstance(value, np.bool_):
-                value = value.item()
-            else:
-                raise TypeError
-        except TypeError:
-            raise InputError(f"{name} must be a number in {unit or 'SI'}, got {show(value)}") from None
+        raise InputError(f"{name} must be a number in {unit or 'SI'}, got {show(value)}")
     x = float(value)
     low = ">= 0" if allow_zero else "> 0"
     if not math.isfinite(x) or x < 0 or (x == 0 and not allow_zero):
@@ -143,25 +141,16 @@ class RunOptions:
 
 
 def _sensors(value) -> tuple[int, ...]:
-    if getattr(value, "ndim", None) == 0:  # a NumPy scalar
-        value = value.item()
+    value = _scalar(value)
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         value = (value,)
     try:
-        items = list(value)
+        items = [_scalar(s) for s in value]
     except TypeError:
         raise InputError(f"sensors must be bead numbers, got {show(value)}") from None
     out = []
     for s in items:
         if isinstance(s, bool) or not isinstance(s, (int, float)) or int(s) != s:
-            try:
-                import numpy as np
-
-                if isinstance(s, np.integer):
-                    out.append(int(s))
-                    continue
-            except ImportError:  # pragma: no cover
-                pass
             raise InputError(f"sensors must be bead numbers (integers), got {show(s)}")
         out.append(int(s))
     repeated = sorted({s for s in out if out.count(s) > 1})

@@ -14,7 +14,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from granwave.chain import Chain, Striker
+from granwave.chain import Chain
 from granwave.config import DEFAULTS, MaterialTable, Run, option_kind, option_unit, parse_layers
 from granwave.contact import LinearDashpot
 from granwave.errors import InputError
@@ -220,7 +220,6 @@ def _run_option(field: str) -> Setter:
 # ------------------------------------------------------------------------------------------------
 # the table
 
-_S = Striker  # (for the docs: striker fields)
 PATHS: dict[str, Parameter] = {p.path: p for p in (
     Parameter("chain.beads", "int", "1", "number of beads N", _beads, 0),
     Parameter("chain.damping", "float", "kg/s", "chain dissipation gamma_c", _chain_damping),

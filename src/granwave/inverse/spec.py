@@ -38,12 +38,13 @@ from typing import Any
 from granwave.config import MaterialTable, Run, build_run, read_toml, user_materials
 from granwave.errors import InputError, show
 from granwave.materials import Material
+from granwave.metrics import METRICS
 from granwave.parameters import Parameter, apply, parameter
 from granwave.units import parse_quantity
 
 #: the features a fit can use, and their SI units
-FIT_FEATURES: dict[str, str] = {"psw_tof_s": "s", "psw_ratio": "1", "ssw_tof_s": "s",
-                                "ssw_ratio": "1"}
+FIT_FEATURES: dict[str, str] = {f: METRICS[f].unit for f in ("psw_tof_s", "psw_ratio", "ssw_tof_s",
+                                                               "ssw_ratio")}
 #: the priors an unknown may have
 PRIORS = ("uniform", "log-uniform", "normal")
 #: the sampler's defaults
