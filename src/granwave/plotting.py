@@ -7,6 +7,9 @@ Units on the figures: time axes in ms, durations (times of flight, contact) in Â
 from __future__ import annotations
 
 import json
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -301,5 +304,387 @@ def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
     return path
 
 
-__all__ = ["MICRO", "label_positions", "mark_missing", "plot_displacements", "plot_run",
-           "plot_sensor_force", "plot_strikes", "plot_with_gaps", "run_figure"]
+# --- granwave fit --plot ------------------------------------------------------------------------
+
+#: readable names of the usual unknowns on the corner plot's axes (any other column: its path)
+FIT_NAMES = {
+    "medium.youngs_modulus": "E of the medium",
+    "wall_modulus": "E of the medium",
+    "medium.damping": r"$\gamma_w$ (medium damping)",
+    "wall_damping": r"$\gamma_w$ (medium damping)",
+    "striker.velocity": "striker velocity",
+    "velocity": "striker velocity",
+    "striker.drop_height": "drop height",
+    "chain.damping": r"$\gamma_c$ (chain damping)",
+    "chain.radius": "bead radius",
+    "medium.radius": "medium radius",
+    "medium.length": "rod length",
+}
+_LAYER_PATH = re.compile(r"medium\.layers\[(\d+)\]\.(\w+)")
+_DISCREPANCY_PATH = re.compile(r"discrepancy\.(\w+?)\.(\w+)")
+#: the 2.5 / 50 / 97.5 % quantiles marked on the corner plot (the summary's 95 % interval)
+FIT_QUANTILES = (0.025, 0.5, 0.975)
+#: short names of the fitted features on their panels
+_FEATURE_NAMES = {"psw_tof_s": "PSW time of flight", "psw_ratio": "PSW amplitude ratio",
+                  "ssw_tof_s": "SSW time of flight", "ssw_ratio": "SSW amplitude ratio"}
+
+
+@dataclass(frozen=True)
+class FitColumn:
+    """One column of a fit's samples as the corner plot shows it: its path, SI unit, and whether
+    it is drawn as log10 of the value (a log-uniform prior)."""
+
+    path: str
+    unit: str
+    log: bool = False
+
+    @property
+    def name(self) -> str:
+        """A readable name: 'E of the medium', 'layer 0 thickness', the path otherwise."""
+        if self.path in FIT_NAMES:
+            return FIT_NAMES[self.path]
+        m = _LAYER_PATH.fullmatch(self.path)
+        if m:
+            what = {"length": "thickness", "youngs_modulus": "E"}.get(m.group(2), m.group(2))
+            return f"layer {m.group(1)} {what}"
+        m = _DISCREPANCY_PATH.fullmatch(self.path)
+        if m:
+            return f"{m.group(1)} {m.group(2)}"
+        return self.path
+
+
+def _summary_rows(summary: Mapping) -> dict[str, dict]:
+    """The per-unknown rows of a fit summary: ``unknowns`` (and ``nuisances``, where it is a table)."""
+    rows: dict[str, dict] = {}
+    for key in ("unknowns", "nuisances"):
+        block = summary.get(key)
+        if isinstance(block, Mapping):
+            for name, row in block.items():
+                rows.setdefault(str(name), dict(row) if isinstance(row, Mapping) else {})
+    return rows
+
+
+def fit_columns(result) -> list[FitColumn]:
+    """The columns of ``result.samples`` (its last axis), named and with their units.
+
+    The order is that of ``result.spec.unknowns`` when they match the samples' columns; a
+    sample array with more columns is named by the keys of ``summary["unknowns"]`` in their order
+    (then the names in ``summary["nuisances"]``, a table or a list, and "column k" for any left
+    over). The unit and the prior come from the unknown of that path, or from the summary's row
+    (``unit``, ``prior``).
+    """
+    spec_unknowns = list(getattr(result.spec, "unknowns", ()) or ())
+    k = int(np.shape(result.samples)[-1])
+    rows = _summary_rows(result.summary)
+    if len(spec_unknowns) == k:
+        names = [u.path for u in spec_unknowns]
+    else:
+        unknowns = result.summary.get("unknowns")
+        names = [str(n) for n in unknowns] if isinstance(unknowns, Mapping) else []
+        nuisances = result.summary.get("nuisances")
+        if isinstance(nuisances, (Mapping, list, tuple)):
+            names += [str(n) for n in nuisances if isinstance(n, str) and str(n) not in names]
+        names += [u.path for u in spec_unknowns if u.path not in names]
+        names = (names + [f"column {j}" for j in range(len(names), k)])[:k]
+    by_path = {u.path: u for u in spec_unknowns}
+    cols = []
+    for name in names:
+        u, row = by_path.get(name), rows.get(name, {})
+        unit = (u.unit if u is not None else row.get("unit")) or "1"
+        prior = u.prior if u is not None else row.get("prior", "uniform")
+        cols.append(FitColumn(name, str(unit), prior == "log-uniform"))
+    return cols
+
+
+def _prefixed(unit: str, typical: float) -> tuple[float, str]:
+    """(factor, unit text) for showing values near ``typical`` (SI) with an engineering prefix:
+    value / factor in the returned unit ('GPa', 'mm', 'Âµs'); units without prefixes as they are."""
+    from granwave.units import _PREFIXABLE, _PREFIXES
+
+    if unit in ("", "1"):
+        return 1.0, ""
+    if unit not in _PREFIXABLE or not (np.isfinite(typical) and typical != 0):
+        return 1.0, unit
+    eng = int(np.clip(3 * (np.floor(np.log10(abs(typical))) // 3), min(_PREFIXES), max(_PREFIXES)))
+    return 10.0 ** eng, f"{_PREFIXES[eng]}{unit}"
+
+
+def _best_row(result, cols: list[FitColumn]) -> np.ndarray:
+    """The best point (the summary's MAP per column; else the sample of the highest log
+    posterior), SI, NaN where unknown."""
+    rows = _summary_rows(result.summary)
+    best = np.array([rows.get(c.path, {}).get("map") for c in cols], dtype=float)
+    if np.isnan(best).any():
+        lp = np.asarray(result.log_prob, dtype=float)
+        samples = np.asarray(result.samples, dtype=float)
+        if lp.shape == samples.shape[:-1] and np.isfinite(lp).any():
+            i = np.unravel_index(int(np.argmax(np.where(np.isfinite(lp), lp, -np.inf))), lp.shape)
+            best = np.where(np.isnan(best), samples[i], best)
+    return best
+
+
+def _kept_samples(result) -> np.ndarray:
+    """The samples as (n, columns), those of a finite log posterior only."""
+    samples = np.asarray(result.samples, dtype=float)
+    flat = samples.reshape(-1, samples.shape[-1])
+    lp = np.asarray(result.log_prob, dtype=float)
+    keep = np.all(np.isfinite(flat), axis=1)
+    if lp.shape == samples.shape[:-1]:
+        keep &= np.isfinite(lp.reshape(-1))
+    return flat[keep]
+
+
+@dataclass(frozen=True)
+class FeatureSet:
+    """The features of one data set of a fit as the figure shows them: the observed means, their
+    sigmas, the model at the best point (from the summary) and the per-strike values."""
+
+    name: str
+    observed: dict
+    sigma: dict
+    predicted: dict
+    strikes: tuple = ()
+
+
+def feature_sets(result) -> list[FeatureSet]:
+    """The specimen's features (``summary["features"]``) and those of any reference data sets
+    (``summary["references"]``), with their strikes from the spec (none for published means)."""
+    s, spec = result.summary, result.spec
+
+    def strikes_of(data) -> tuple:
+        if data is None or getattr(data, "source", "") == "published means":
+            return ()
+        return tuple(getattr(data, "strikes", ()) or ())
+
+    feats = s.get("features") or {}
+    sets = [FeatureSet("specimen", dict(feats.get("observed") or {}), dict(feats.get("sigma") or {}),
+                       dict(feats.get("predicted") or {}), strikes_of(getattr(spec, "data", None)))]
+    spec_refs = list(getattr(spec, "references", ()) or ())
+    for i, r in enumerate(s.get("references") or []):
+        if not isinstance(r, Mapping):
+            continue
+        data = getattr(spec_refs[i], "data", None) if i < len(spec_refs) else None
+        sets.append(FeatureSet(str(r.get("name") or f"reference {i + 1}"), dict(r.get("observed") or {}),
+                               dict(r.get("sigma") or {}), dict(r.get("predicted") or {}), strikes_of(data)))
+    return sets
+
+
+def posterior_predictive(result, draws: int = 64, seed: int = 0) -> tuple[list[dict], str | None]:
+    """The fitted features of the model at ``draws`` random posterior samples (one batch of
+    forward runs, the discrepancy terms applied where the fit has them): per data set (the
+    specimen first) ``{feature: (2.5 %, 50 %, 97.5 %)}``; and a note when they were not drawn."""
+    spec = result.spec
+    flat = _kept_samples(result)
+    unknowns = list(getattr(spec, "unknowns", ()) or ())
+    if draws <= 0 or not len(flat):
+        return [], None
+    if flat.shape[1] != len(unknowns):
+        return [], "posterior predictive not drawn: the samples have columns the fit's unknowns do not name"
+    try:
+        from granwave.inverse.mcmc import FeatureLikelihood
+
+        rng = np.random.default_rng(seed)
+        rows = flat[rng.choice(len(flat), size=min(draws, len(flat)), replace=False)]
+        like = FeatureLikelihood(spec)
+        preds = like.predict(rows)
+        per_set = preds if preds and isinstance(preds[0], list) else [preds]  # ([data set][row] or [row])
+        with_disc = getattr(like, "with_discrepancy", None)
+        if with_disc is None and any(u.path.startswith("discrepancy.") for u in unknowns):
+            return [], "posterior predictive not drawn: the forward model cannot take the discrepancy terms"
+        out = []
+        for plist in per_set:
+            qs = {}
+            vals: dict[str, list[float]] = {}
+            for row, p in zip(rows, plist, strict=True):
+                if p is None:
+                    continue
+                p = with_disc(p, row) if with_disc is not None else p
+                for f, v in p.items():
+                    if v is not None and np.isfinite(v):
+                        vals.setdefault(f, []).append(float(v))
+            for f, v in vals.items():
+                qs[f] = tuple(float(x) for x in np.quantile(v, FIT_QUANTILES))
+            out.append(qs)
+    except Exception as e:  # (a plot is not lost to it: the figure says so)
+        return [], f"posterior predictive not drawn: {e}"
+    return out, None
+
+
+def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: tuple[float, float],
+                   top_in: float) -> None:
+    """The corner plot of ``flat`` (n, columns) into the subfigure ``sub`` of ``size`` inches, its
+    panels ``top_in`` inches below the top."""
+    import corner
+
+    from granwave.units import format_quantity
+
+    k = len(cols)
+    shown, labels, factors = [], [], []
+    for j, c in enumerate(cols):
+        x = flat[:, j]
+        if c.log and np.all(x > 0):
+            shown.append(np.log10(x))
+            labels.append(f"log10({c.name} / {c.unit})" if c.unit not in ("", "1") else f"log10({c.name})")
+            factors.append(None)
+        else:
+            factor, unit = _prefixed(c.unit, float(np.max(np.abs(np.quantile(x, [0.025, 0.975])))))
+            shown.append(x / factor)
+            labels.append(f"{c.name} [{unit}]" if unit else c.name)
+            factors.append(factor)
+    ranges = []
+    for y in shown:
+        lo, hi = float(np.min(y)), float(np.max(y))
+        if not hi > lo:  # (a column that never moved: a small range around it)
+            pad = 1e-6 * abs(lo) if lo else 1e-6
+            lo, hi = lo - pad, hi + pad
+        ranges.append((lo, hi))
+    corner.corner(np.column_stack(shown), fig=sub, labels=labels, range=ranges, bins=20,
+                  quantiles=list(FIT_QUANTILES), show_titles=False, max_n_ticks=4,
+                  label_kwargs={"fontsize": 9}, plot_datapoints=True, data_kwargs={"alpha": 0.15, "ms": 1.5},
+                  hist_kwargs={"color": "k"})
+    w, h = size
+    panel = 2.0 * k + 0.1 * (k - 1)
+    sub.subplots_adjust(left=1.15 / w, right=1.0 - 0.25 / w, top=1.0 - top_in / h,
+                        bottom=1.0 - (top_in + panel) / h, wspace=0.05, hspace=0.05)
+    axes = np.array(sub.axes).reshape(k, k)
+    best = _best_row(result, cols)
+    best_shown = [np.log10(b) if f is None else b / f for b, f in zip(best, factors, strict=True)]
+    q = np.quantile(flat, FIT_QUANTILES, axis=0)
+    for i, c in enumerate(cols):
+        ax = axes[i, i]
+        ax.set_title(f"{c.name}\n{format_quantity(q[1, i], c.unit)}  [{format_quantity(q[0, i], c.unit)}, "
+                     f"{format_quantity(q[2, i], c.unit)}]", fontsize=8)
+        if np.isfinite(best_shown[i]):
+            ax.plot([best_shown[i]], [0.0], "^", color="tab:red", ms=7, clip_on=False, zorder=6,
+                    transform=ax.get_xaxis_transform())
+        for j in range(i):
+            if np.isfinite(best_shown[i]) and np.isfinite(best_shown[j]):
+                axes[i, j].plot([best_shown[j]], [best_shown[i]], "x", color="tab:red", ms=8, mew=2, zorder=6)
+    for ax in axes.flat:
+        ax.tick_params(labelsize=8)
+    sub.text(0.5, 1.0 - (top_in + panel + 1.0) / h, "dashed: the 2.5, 50 and 97.5 % quantiles;\nred: the best "
+             "point (MAP)", ha="center", va="top", fontsize=8, color="0.25")
+
+
+def _feature_panel(ax, fs: FeatureSet, f: str, ppc: dict, named: bool) -> None:
+    """One fitted feature of one data set: its strikes, their mean with its sigma, the model."""
+    from granwave.metrics import METRICS
+
+    obs, sig, pred = fs.observed[f], fs.sigma.get(f), fs.predicted.get(f)
+    metric = METRICS.get(f)
+    factor, unit = _prefixed(metric.unit if metric else "1", obs)
+    y = np.array([np.nan if s.get(f) is None else s[f] for s in fs.strikes], dtype=float) / factor
+    err = np.array([np.nan if s.get(f"{f}_err") is None else s[f"{f}_err"] for s in fs.strikes],
+                   dtype=float) / factor
+    n = y.size
+    ok = np.isfinite(y)
+    if ok.any():
+        yerr = np.where(np.isfinite(err[ok]), err[ok], 0.0) if np.isfinite(err[ok]).any() else None
+        ax.errorbar(np.arange(n)[ok], y[ok], yerr=yerr, fmt="o", color="0.5", ms=3.5, lw=0.8, label="strikes")
+    xm, xp = n + 0.8, n + 1.8
+    if sig is not None:
+        ax.axhspan((obs - sig) / factor, (obs + sig) / factor, color="0.88", zorder=0)
+        ax.errorbar([xm], [obs / factor], yerr=[sig / factor], fmt="s", color="k", capsize=4, ms=5,
+                    label=r"observed mean $\pm\,\sigma$")
+    ax.axhline(obs / factor, color="0.45", lw=0.8, zorder=1)
+    if f in ppc:
+        lo, med, hi = (v / factor for v in ppc[f])
+        ax.errorbar([xp], [med], yerr=[[max(med - lo, 0.0)], [max(hi - med, 0.0)]], fmt="none",
+                    ecolor="tab:red", capsize=4, alpha=0.6, lw=2, label="model, 95 % of posterior draws")
+    title = f"{fs.name}: {f}" if named else f
+    if pred is not None:
+        ax.plot([xp], [pred / factor], "D", color="tab:red", ms=6, label="model at the best point")
+        if sig:
+            title += f"\nbest model {(pred - obs) / sig:+.2f} $\\sigma$ from the mean"
+    else:
+        title += "\nthe best model has none"
+    ax.set_title(title, fontsize=9)
+    ticks, names = ([(n - 1) / 2], [f"{n} strikes"]) if n else ([], [])
+    ax.set_xticks([*ticks, xm, xp])
+    ax.set_xticklabels([*names, "mean", "model"], fontsize=8)
+    ax.set_xlim(-0.8, xp + 0.8)
+    ax.tick_params(axis="y", labelsize=8)
+    name = _FEATURE_NAMES.get(f, f)
+    ax.set_ylabel(f"{name} [{unit}]" if unit else name, fontsize=9)
+
+
+def fit_figure(result, *, predictive: int = 64, seed: int = 0):
+    """The figure of a fit (:class:`granwave.inverse.FitResult`): the corner plot of the samples
+    (left subfigure) and the measured vs predicted features (right subfigure).
+
+    Corner plot: every column of ``result.samples`` (:func:`fit_columns`), in SI with an
+    engineering prefix ('GPa', 'mm'), a log-uniform unknown as log10 of its value in SI (the label
+    says so); the 2.5, 50 and 97.5 % quantiles dashed on each histogram (and written above it),
+    the best point (MAP) in red; one unknown gives one histogram. Feature panels: per fitted
+    feature of each data set (:func:`feature_sets`) the per-strike values (with their detection
+    errors when known), the observed mean with the likelihood's sigma, the model at the best point
+    and, with ``predictive`` > 0, the 95 % range of the model at that many posterior draws
+    (:func:`posterior_predictive`, one batch of forward runs).
+
+    ``fig.subfigs[0]`` holds the corner axes (columns x columns, those above the diagonal
+    empty), ``fig.subfigs[1]`` one axes per feature and data set.
+    """
+    plt = _plt()
+    cols = fit_columns(result)
+    flat = _kept_samples(result)
+    if not len(flat):
+        raise ValueError("fit plot: no sample of a finite posterior to draw (every run failed or lacked a "
+                         "feature)")
+    sets = feature_sets(result)
+    panels = [(i, f) for i, fs in enumerate(sets) for f in fs.observed]
+    k, nf = len(cols), len(panels)
+    ncols = 1 if nf <= 2 else (2 if nf <= 8 else 3)  # (the feature panels)
+    nrows = -(-nf // ncols)
+    top, head, foot = 0.85, 0.55, 1.0  # inches: the diagonal's titles, the figure's title, the legend
+    w_corner = 1.15 + 2.0 * k + 0.1 * (k - 1) + 0.25
+    h_corner = top + 2.0 * k + 0.1 * (k - 1) + 1.5
+    w_feat = 4.4 * ncols + 0.3
+    h = max(h_corner, 2.5 * nrows + 0.35 + foot)
+    fig = plt.figure(figsize=(w_corner + w_feat, h + head))
+    sub_c, sub_f = fig.subfigures(1, 2, width_ratios=[w_corner, w_feat])
+    _corner_panels(result, sub_c, cols, flat, (w_corner, h + head), top + head)
+    ppc, note = posterior_predictive(result, predictive, seed) if predictive else ([], None)
+    axes = list(sub_f.subplots(nrows, ncols, squeeze=False).flat) if nf else []
+    for ax in axes[nf:]:  # (an odd number of panels: the last cells stay empty)
+        ax.remove()
+    axes = axes[:nf]
+    if nf:
+        sub_f.subplots_adjust(left=0.85 / w_feat, right=1.0 - 0.15 / w_feat, top=1.0 - (head + 0.45) / (h + head),
+                              bottom=(foot + 0.3) / (h + head), hspace=0.75, wspace=0.45)
+    for ax, (i, f) in zip(axes, panels, strict=True):
+        _feature_panel(ax, sets[i], f, ppc[i] if i < len(ppc) else {}, len(sets) > 1)
+    if axes:
+        seen: dict[str, object] = {}
+        for ax in axes:
+            for hd, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+                seen.setdefault(lab, hd)
+        sub_f.legend(list(seen.values()), list(seen), loc="lower center", ncols=2, fontsize=8, frameon=False,
+                     bbox_to_anchor=(0.5, 0.25 / (h + head)))
+    if note:
+        sub_f.text(0.5, 0.02 / (h + head), note, ha="center", va="bottom", fontsize=7, color="0.35")
+    s = result.summary
+    smp = s.get("sampler", {})
+    n_strikes = s.get("n_strikes", len(sets[0].strikes))
+    walkers = smp.get("walkers", np.shape(result.samples)[1])
+    refs = f" and {len(sets) - 1} reference data set{'s' if len(sets) > 2 else ''}" if len(sets) > 1 else ""
+    fig.suptitle(f"granwave fit: {k} unknown{'s' if k != 1 else ''} from {n_strikes} strikes{refs} ({walkers} "
+                 f"walkers x {smp.get('steps', '?')} steps, {s.get('evaluations', '?')} forward runs)", fontsize=11)
+    return fig
+
+
+def plot_fit(result, path: str | Path, *, predictive: int = 64, dpi: int = 120) -> Path:
+    """Write :func:`fit_figure` of a fit (:class:`granwave.inverse.FitResult`) to ``path`` (the
+    format from its suffix: PNG, PDF, SVG...)."""
+    plt = _plt()
+    fig = fit_figure(result, predictive=predictive)
+    path = Path(path)
+    try:
+        fig.savefig(path, dpi=dpi)
+    finally:
+        plt.close(fig)
+    return path
+
+
+__all__ = ["FIT_NAMES", "FIT_QUANTILES", "MICRO", "FeatureSet", "FitColumn", "feature_sets", "fit_columns",
+           "fit_figure", "label_positions", "mark_missing", "plot_displacements", "plot_fit", "plot_run",
+           "plot_sensor_force", "plot_strikes", "plot_with_gaps", "posterior_predictive", "run_figure"]

@@ -22,6 +22,18 @@ def _interval_line(path: str, row: dict, level: float) -> str:
             f"({100 * level:g} %), best {q(row['map'])}")
 
 
+def _check_image_format(path: Path) -> None:
+    """Refuse an image suffix matplotlib cannot write, before the run."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    formats = FigureCanvasAgg(Figure()).get_supported_filetypes()
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in formats:
+        raise ValueError(f"--plot {path}: {'no suffix' if not suffix else f'unknown image format .{suffix}'}; "
+                         f"give one of {', '.join('.' + f for f in sorted(formats))} (e.g. fit.png)")
+
+
 def fit(
     fit_file: Annotated[Path, typer.Argument(
         help="fit file (TOML): [base] the known set-up, [unknowns] PATH = { range, prior }, [data] file "
@@ -29,6 +41,9 @@ def fit(
     as_json: Annotated[bool, typer.Option("--json", help="print the result as JSON (SI)")] = False,
     out: Annotated[Path | None, typer.Option(
         help="write the samples, the observed features and the fit file to this netCDF file")] = None,
+    plot: Annotated[Path | None, typer.Option(
+        help="write the corner plot of the posterior and the measured vs predicted features to this image "
+             "(the format from its suffix: .png, .pdf, .svg)")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
 ) -> None:
     """Infer the unknowns of a run from measured wave features (emcee's ensemble MCMC).
@@ -38,6 +53,8 @@ def fit(
     one batch of the compiled kernels. Prints the posterior median, the 95 % interval and the best
     point of every unknown, the observed and predicted features, the autocorrelation time and the
     warnings (a chain too short, a posterior like its prior, features the model cannot reach).
+    --plot draws the pairwise posterior (corner plot) beside the features of every strike, their
+    mean and the model's.
     """
 
     def go():
@@ -46,6 +63,9 @@ def fit(
 
         if out is not None:
             check_output(out, "--out")
+        if plot is not None:
+            check_output(plot, "--plot")
+            _check_image_format(plot)
         spec = FitSpec.from_toml(fit_file)
         result = run_fit(spec, progress=not no_progress)
         summary = result.summary
@@ -65,6 +85,12 @@ def fit(
                 typer.echo(f"wrote {out}")
         for w in summary["warnings"]:
             typer.echo(f"warning: {w}", err=True)
+        if plot is not None:  # (last: the result is printed and kept even if the plot failed)
+            from granwave.plotting import plot_fit
+
+            plot_fit(result, plot)
+            if not as_json:
+                typer.echo(f"wrote {plot}")
 
     run_guarded(go)
 
