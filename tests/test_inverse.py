@@ -81,9 +81,9 @@ def test_posterior_equals_a_grid_posterior(long_fit):
     spec, result = long_fit
     e = result.summary["unknowns"]["medium.youngs_modulus"]
     half = (np.log(e["high"]) - np.log(e["low"])) / 2
-    # the grid: 41 values of log E over +-3 interval half-widths around the MCMC median, with
-    # the same likelihood and prior (uniform in log E)
-    log_e = np.log(e["median"]) + np.linspace(-3 * half, 3 * half, 41)
+    # the grid: 81 values of log E over +-6 interval half-widths around the MCMC median (the
+    # Student-t likelihood has heavy tails), with the same likelihood and prior (uniform in log E)
+    log_e = np.log(e["median"]) + np.linspace(-6 * half, 6 * half, 81)
     like = FeatureLikelihood(spec)
     runs = spec.runs(np.exp(log_e)[:, None])
     preds = [like.features_of(r.metrics) for r in run_batch(runs)]
@@ -146,11 +146,20 @@ def test_warnings_name_what_the_data_cannot_tell(strikes):
     """A prior box without the truth: the best model is far from the observed feature. An unknown
     the features do not depend on (t_end beyond the waves): its posterior is its prior."""
     d = fit_dict(strikes, walkers=8, steps=40)
+    d["base"] = {**d["base"], "wall_modulus": "10GPa"}  # (a start inside the box)
     d["unknowns"] = {"medium.youngs_modulus": {"range": ["5GPa", "20GPa"], "prior": "log-uniform"}}
     d["data"] = {**d["data"], "features": ["psw_tof_s"]}
     result = fit(FitSpec.from_dict(d)).summary
-    assert "sigma from the observed psw_tof_s" in " ".join(result["warnings"])
-    assert result["unknowns"]["medium.youngs_modulus"]["low"] < 5.1e9  # piled at the box's edge
+    text = " ".join(result["warnings"])
+    assert "the observed psw_tof_s" in text and "outside what the model produces in the prior box" in text
+    assert result["unknowns"]["medium.youngs_modulus"]["low"] < 5.5e9  # piled at the box's edge
+    # the model reaches the TOF, but not with the ratio: the best model is far from it
+    d["unknowns"] = {"medium.youngs_modulus": {"range": ["0.5GPa", "20GPa"], "prior": "log-uniform"}}
+    d["data"] = {**d["data"], "features": ["psw_tof_s", "psw_ratio"],
+                 "strikes": [{**s, "psw_ratio": s["psw_ratio"] * 1.3} for s in strikes]}
+    text = " ".join(fit(FitSpec.from_dict(d)).summary["warnings"])
+    assert "sigma from the observed psw_" in text, text
+    d["data"] = {**d["data"], "strikes": strikes}
     d["unknowns"] = {"medium.youngs_modulus": {"range": ["0.5GPa", "20GPa"], "prior": "log-uniform"},
                      "t_end": {"range": ["1.2ms", "1.4ms"]}}
     text = " ".join(fit(FitSpec.from_dict(d)).summary["warnings"])

@@ -19,6 +19,7 @@ from granwave.config import DEFAULTS, MaterialTable, Run, option_kind, option_un
 from granwave.contact import LinearDashpot
 from granwave.errors import InputError
 from granwave.media import Layer, LayeredStack, LumpedStack, Rod, Wall
+from granwave.media.base import resolve_contact_damping
 from granwave.options import option_info
 
 Setter = Callable[[Run, object, MaterialTable], Run]
@@ -83,6 +84,14 @@ def _bead_material(run, v, m):
 
 def _bead_radius(run, v, _):
     return _chain(run, radius=float(v))
+
+
+def _bead_modulus(run, v, _):
+    c = _uniform(run)
+    mat = c.materials[0] if c.n_beads else run.striker.material
+    if mat is None:
+        raise InputError('"chain.youngs_modulus": the chain has no beads and the striker no material')
+    return _chain(run, material=mat.with_modulus(float(v)))
 
 
 def _chain_damping(run, v, _):
@@ -225,6 +234,7 @@ PATHS: dict[str, Parameter] = {p.path: p for p in (
     Parameter("chain.damping", "float", "kg/s", "chain dissipation gamma_c", _chain_damping),
     Parameter("chain.radius", "float", "m", "bead radius R (striker too)", _bead_radius, 0),
     Parameter("chain.material", "str", "", "bead material (striker too)", _bead_material, 0),
+    Parameter("chain.youngs_modulus", "float", "Pa", "E of the beads (striker too)", _bead_modulus, 2),
     Parameter("striker.velocity", "float", "m/s", "impact velocity (replaces drop_height)",
               _striker(velocity=..., drop_height=None)),
     Parameter("striker.drop_height", "float", "m", "drop height (replaces velocity)",
@@ -295,6 +305,36 @@ def parameter(path: str) -> Parameter:
     raise InputError(f'"{path}": unknown parameter{hint}; known: {", ".join(known_paths())}')
 
 
+def current_value(run: Run, path: str) -> float | None:
+    """The value of the continuous parameter ``path`` in ``run`` (SI), or None where the run does
+    not hold one (a striker given by its drop height has no ``striker.velocity``)."""
+    p = parameter(path).path
+    p = ALIASES.get(p, p)
+    c, med, s = run.chain, run.medium, run.striker
+    m = _LAYER_RE.fullmatch(p)
+    try:
+        if m:
+            lay = med.layers[int(m.group(1))]
+            return float(lay.length if m.group(2) == "length" else lay.material.youngs_modulus)
+        value = {
+            "chain.damping": lambda: getattr(c.damping, "coefficient", None),
+            "chain.radius": lambda: c.radii[0] if c.n_beads else s.radius,
+            "chain.youngs_modulus": lambda: (c.materials[0] if c.n_beads else s.material).youngs_modulus,
+            "striker.velocity": lambda: s.velocity,
+            "striker.drop_height": lambda: s.drop_height,
+            "medium.youngs_modulus": lambda: med.contact_material.youngs_modulus,
+            "medium.damping": lambda: getattr(resolve_contact_damping(med), "coefficient", None),
+            "medium.length": lambda: med.length,
+            "medium.radius": lambda: med.layers[0].radius,
+        }.get(p)
+        if value is None:
+            value = lambda: getattr(run.options, _RUN_FIELDS[p].name)  # noqa: E731
+        v = value()
+    except (AttributeError, IndexError, KeyError, TypeError):
+        return None
+    return None if v is None or isinstance(v, (bool, str, tuple)) else float(v)
+
+
 def apply(run: Run, assignment: dict[str, object], materials: MaterialTable | None = None) -> Run:
     """``run`` with ``{path: value}`` set (structure first, then values, then moduli)."""
     params = sorted(((parameter(p), v) for p, v in assignment.items()), key=lambda pv: pv[0].order)
@@ -303,4 +343,4 @@ def apply(run: Run, assignment: dict[str, object], materials: MaterialTable | No
     return run
 
 
-__all__ = ["ALIASES", "LAYER_FIELDS", "PATHS", "Parameter", "apply", "known_paths", "parameter"]
+__all__ = ["ALIASES", "LAYER_FIELDS", "PATHS", "Parameter", "apply", "current_value", "known_paths", "parameter"]

@@ -1,17 +1,26 @@
-"""The posterior of a fit: a Gaussian likelihood in the wave features, sampled by emcee.
+"""The posterior of a fit: a Student-t likelihood in the wave features, sampled by emcee.
 
-Likelihood. For each fitted feature ``f`` the observed value is the mean over the strikes and its
-variance ``sigma_f^2 = sem_f^2 + (mean detection error_f / sqrt(n_f))^2 + discrepancy_f^2``: the
-strike-to-strike scatter (which holds the drop's velocity scatter), the peak-detection uncertainty
-of the mean, and an optional model discrepancy. ``log L = -1/2 sum_f ((model_f - observed_f) /
-sigma_f)^2``. A model point that fails, or lacks a fitted feature (no SSW where the data have one),
-has ``log L = -inf``.
+Likelihood. Each data set (the specimen and every reference) contributes one term. Its observed
+value of a feature is the mean over the strikes; the strikes' scatter estimates the uncertainty
+of that mean. With the scatter estimated from few strikes, the honest likelihood is not a
+Gaussian with the sample's standard error but a Student-t (the Gaussian's variance marginalised
+under the Jeffreys prior): for ``n`` strikes of ``p`` features, all present in every strike and
+``n >= p + 2``, a multivariate t with ``n - p`` degrees of freedom and the scale matrix
+``C / n x (n - 1) / (n - p)`` (``C`` the per-strike sample covariance: the speed scatter of a drop
+moves every TOF together); otherwise (``covariance = "diagonal"``, missing features, published
+means) one t per feature with ``n_f - 1`` degrees of freedom and scale ``sem_f``. Under the
+per-strike variance a floor: the detection error of a strike and the speed scatter (0.45 %,
+times the model's d feature / d ln v at the start), so that strikes that happen to agree too well
+do not make the posterior overconfident. An optional discrepancy (``[data] discrepancy``) adds in
+quadrature. A model point that fails, or lacks a fitted feature (no SSW where the data have one),
+has ``log L = -inf``. Discrepancy unknowns shift (``offset``) or scale (``scale``) the model's
+feature in every data set before the comparison.
 
 Sampler. emcee's affine-invariant ensemble (stretch move) with ``vectorize=True``: all walkers of a
-step are one :func:`granwave.solver.batch.run_batch` call, on all kernel threads. It needs no
-tuning and no gradient (the forward model has none), and the batch kernel evaluates a whole step at
-once. The walkers move in the unit interval of each unknown (linear, or in the logarithm for a
-log-uniform prior), started from prior draws.
+step, for every data set, are one :func:`granwave.solver.batch.run_batch` call, on all kernel
+threads. It needs no tuning and no gradient (the forward model has none), and the batch kernel
+evaluates a whole step at once. The walkers move in the unit interval of each unknown (linear, or
+in the logarithm for a log-uniform prior), started around the best point of a zooming scan.
 """
 
 from __future__ import annotations
@@ -24,8 +33,9 @@ from pathlib import Path
 
 import numpy as np
 
-from granwave.inverse.spec import FIT_FEATURES, FitSpec
+from granwave.inverse.spec import FIT_FEATURES, DataSet, FitSpec, ObservedFeatures
 from granwave.metrics import dynamic_ratio
+from granwave.parameters import apply
 from granwave.solver.batch import run_batch
 
 #: the credible level of the reported interval
@@ -36,57 +46,177 @@ MIN_TAU_MULTIPLE = 50
 PRIOR_LIKE = 0.8
 #: the best model further than this many sigma from an observed feature is flagged
 FAR_SIGMA = 3.0
+#: relative step in the impact velocity for the model's sensitivity to it
+SENSITIVITY_STEP = 0.01
+
+
+class DataSetLikelihood:
+    """The likelihood of one data set's features (a Student-t, see the module docstring).
+
+    ``sensitivity``: d(feature)/d(ln v) of the model, for the floor of the per-strike scatter that
+    the speed scatter sets. ``sigma``: the standard deviation the likelihood gives each feature's
+    mean; ``dof``: its degrees of freedom; ``mode``: "full" (correlated features) or "diagonal".
+    """
+
+    def __init__(self, dataset: DataSet, sensitivity: dict[str, float] | None = None):
+        data = dataset.data
+        self.name = dataset.name
+        self.data = data
+        self.features = data.features
+        self.observed = np.array([data.mean[f] for f in self.features])
+        sens = sensitivity or {}
+        det = np.array([data.detection[f] * math.sqrt(data.n[f]) for f in self.features])
+        speed = np.array([sens.get(f, 0.0) * data.speed_scatter for f in self.features])
+        floor = det ** 2 + speed ** 2  # the per-strike variance the detection and the drop alone give
+        disc2 = np.array([data.discrepancy[f] ** 2 for f in self.features])
+        n = np.array([data.n[f] for f in self.features], dtype=float)
+        p = len(self.features)
+        self.mode = "diagonal"
+        if data.covariance is not None:
+            s = np.array(data.covariance, dtype=float)
+            var = np.diag(s).copy()
+            zero = var <= 0
+            var_floored = np.maximum(var, floor)
+            scale = np.sqrt(np.divide(var_floored, var, out=np.ones_like(var), where=~zero))
+            s = s * scale[:, None] * scale[None, :]
+            s[zero, :] = 0.0
+            s[:, zero] = 0.0
+            s[np.diag_indices(p)] = var_floored
+            m = n[0]
+            cov = s / m * (m - 1.0) / (m - p) + np.diag(disc2)
+            try:
+                self._chol = np.linalg.cholesky(cov)
+                self.mode = "full"
+                self.dof = np.full(p, m - p)
+                self.sigma = np.sqrt(np.diag(cov))
+            except np.linalg.LinAlgError:
+                pass
+        if self.mode == "diagonal":
+            sem2 = np.array([data.sem[f] ** 2 for f in self.features])
+            self.dof = n - 1.0
+            self.sigma = np.sqrt(np.maximum(sem2, floor / n) + disc2)
+
+    def __call__(self, model: np.ndarray) -> float:
+        """log L of the model's features (in the order of ``features``), up to a constant."""
+        r = np.asarray(model, dtype=float) - self.observed
+        if self.mode == "full":
+            y = np.linalg.solve(self._chol, r)  # (lower-triangular: small p)
+            nu, p = self.dof[0], len(r)
+            return float(-0.5 * (nu + p) * np.log1p(float(y @ y) / nu))
+        t2 = (r / self.sigma) ** 2
+        return float(np.sum(-0.5 * (self.dof + 1.0) * np.log1p(t2 / self.dof)))
+
+
+def speed_sensitivity(spec: FitSpec, index: int, threads: int | None = None,
+                      step: float = SENSITIVITY_STEP) -> dict[str, float]:
+    """d(feature)/d(ln v) of data set ``index``'s model at its start (central difference in the
+    impact velocity, ``step`` relative); features the model lacks there get 0."""
+    ds = spec.datasets[index]
+    run = spec.dataset_run(index)
+    v = run.striker.impact_velocity()
+    runs = [apply(run, {"striker.velocity": v * (1.0 + k * step)}) for k in (-1.0, 1.0)]
+    res = run_batch(runs, threads=threads)
+    if any(r.metrics is None for r in res):
+        return {}
+    lo, hi = (features_of(r.metrics, ds.data) for r in res)
+    return {f: (0.0 if lo[f] is None or hi[f] is None else (hi[f] - lo[f]) / (2.0 * step))
+            for f in ds.data.features}
+
+
+def features_of(metrics: dict, data: ObservedFeatures) -> dict:
+    """The fitted features of one run, the ratios of dynamic forces for AC-coupled data."""
+    out = {f: metrics.get(f) for f in data.features}
+    if data.coupling == "ac":
+        for f in data.features:
+            if f.endswith("_ratio"):
+                out[f] = dynamic_ratio(metrics, f.split("_")[0])
+    return out
 
 
 class FeatureLikelihood:
     """The log posterior of a fit in the sampling coordinates, vectorised over walkers.
 
-    Keeps the number of forward runs (``evaluations``) and the best point evaluated (its value,
-    log posterior and predicted features).
+    Every walker is one run per data set (the specimen and each reference), all in one batch.
+    Keeps the number of forward runs (``evaluations``), the best point evaluated (its value, log
+    posterior and predicted features per data set) and the range of each feature over every
+    point evaluated (``feature_range``: what the model produces in the prior box).
     """
 
     def __init__(self, spec: FitSpec, threads: int | None = None):
         self.spec = spec
-        self.base = spec.base_run
         self.threads = threads if threads is not None else spec.sampler.threads
+        self.datasets = spec.datasets
+        self.base_runs = [spec.dataset_run(i) for i in range(len(self.datasets))]
+        self.base = self.base_runs[0]
+        self.sets = [DataSetLikelihood(ds, speed_sensitivity(spec, i, self.threads)
+                                       if ds.data.speed_scatter > 0 else None)
+                     for i, ds in enumerate(self.datasets)]
         self.features = spec.data.features
-        self.observed = np.array([spec.data.mean[f] for f in self.features])
-        self.sigma = np.array([spec.data.sigma[f] for f in self.features])
+        self.observed = self.sets[0].observed
+        self.sigma = self.sets[0].sigma
+        self.discrepancy = [(j, u) for j, u in enumerate(spec.unknowns) if u.role == "discrepancy"]
         self.evaluations = 0
         self.failures = 0
         self.best_logp = -np.inf
         self.best_z: np.ndarray | None = None
-        self.best_features: dict[str, float | None] = {}
+        self.best_sets: list[dict] = [{} for _ in self.datasets]
+        self.feature_range: list[dict[str, list[float]]] = [{} for _ in self.datasets]
+
+    @property
+    def best_features(self) -> dict[str, float | None]:
+        """The specimen's features at the best point evaluated."""
+        return self.best_sets[0]
 
     def values(self, z: np.ndarray) -> np.ndarray:
         """Sampling coordinates (walkers, unknowns) -> values (SI)."""
         z = np.atleast_2d(z)
         return np.column_stack([u.to_value(z[:, j]) for j, u in enumerate(self.spec.unknowns)])
 
-    def predict(self, values: np.ndarray) -> list[dict | None]:
-        """The fitted features of the model at each row of ``values`` (None for a failed run)."""
-        runs = self.spec.runs(values, self.base)
-        results = run_batch(runs, threads=self.threads)
-        self.evaluations += sum(1 for r in runs if not isinstance(r, Exception))
-        return [None if r.metrics is None else self.features_of(r.metrics) for r in results]
-
-    def features_of(self, metrics: dict) -> dict:
-        """The fitted features of one run, the ratios of dynamic forces for AC-coupled data."""
-        out = {f: metrics.get(f) for f in self.features}
-        if self.spec.data.coupling == "ac":
-            for f in self.features:
-                if f.endswith("_ratio"):
-                    out[f] = dynamic_ratio(metrics, f.split("_")[0])
+    def predict(self, values: np.ndarray) -> list[list[dict | None]]:
+        """The fitted features of each data set's model at each row of ``values`` (None for a
+        failed run), before the discrepancy terms: [data set][row]."""
+        runs = [self.spec.runs(values, self.base_runs[i], i) for i in range(len(self.datasets))]
+        flat = [r for rs in runs for r in rs]
+        results = run_batch(flat, threads=self.threads)
+        self.evaluations += sum(1 for r in flat if not isinstance(r, Exception))
+        out, k = [], 0
+        for i in range(len(self.datasets)):
+            rows = results[k:k + len(values)]
+            k += len(values)
+            out.append([None if r.metrics is None else self.features_of(r.metrics, i) for r in rows])
         return out
 
-    def log_likelihood(self, predicted: dict | None) -> float:
-        """Gaussian log-likelihood of one model prediction (-inf if it failed or lacks a feature)."""
-        if predicted is None or any(predicted.get(f) is None for f in self.features):
+    def features_of(self, metrics: dict, dataset: int = 0) -> dict:
+        """The fitted features of one run of data set ``dataset``."""
+        return features_of(metrics, self.datasets[dataset].data)
+
+    def with_discrepancy(self, predicted: dict, row) -> dict:
+        """``predicted`` with the discrepancy terms of the values ``row`` applied."""
+        out = dict(predicted)
+        for j, u in self.discrepancy:
+            if out.get(u.feature) is not None:
+                out[u.feature] = out[u.feature] + row[j] if u.kind == "offset" else out[u.feature] * row[j]
+        return out
+
+    def log_likelihood(self, predicted: dict | None, dataset: int = 0) -> float:
+        """log-likelihood of one model prediction for data set ``dataset`` (-inf if it failed or
+        lacks a feature)."""
+        feats = self.datasets[dataset].data.features
+        if predicted is None or any(predicted.get(f) is None for f in feats):
             return -np.inf
-        m = np.array([predicted[f] for f in self.features], dtype=float)
+        m = np.array([predicted[f] for f in feats], dtype=float)
         if not np.all(np.isfinite(m)):
             return -np.inf
-        return float(-0.5 * np.sum(((m - self.observed) / self.sigma) ** 2))
+        return self.sets[dataset](m)
+
+    def _track(self, i: int, predicted: dict | None) -> None:
+        if predicted is None:
+            return
+        rng = self.feature_range[i]
+        for f, v in predicted.items():
+            if v is not None and math.isfinite(v):
+                lo_hi = rng.setdefault(f, [v, v])
+                lo_hi[0], lo_hi[1] = min(lo_hi[0], v), max(lo_hi[1], v)
 
     def __call__(self, z: np.ndarray) -> np.ndarray:
         z = np.atleast_2d(np.asarray(z, dtype=float))
@@ -96,16 +226,23 @@ class FeatureLikelihood:
         ok = np.flatnonzero(np.isfinite(lp))
         out = np.full(z.shape[0], -np.inf)
         if ok.size:
-            preds = self.predict(self.values(z[ok]))
-            for i, p in zip(ok, preds, strict=True):
-                ll = self.log_likelihood(p)
-                out[i] = lp[i] + ll
-                if not np.isfinite(ll):
+            values = self.values(z[ok])
+            preds = self.predict(values)
+            for k, i in enumerate(ok):
+                total, sets = lp[i], []
+                for d in range(len(self.datasets)):
+                    p = preds[d][k]
+                    self._track(d, p)
+                    p = None if p is None else self.with_discrepancy(p, values[k])
+                    sets.append(p)
+                    total += self.log_likelihood(p, d)
+                out[i] = total
+                if not np.isfinite(total):
                     self.failures += 1
                 if out[i] > self.best_logp:
-                    self.best_logp, self.best_z, self.best_features = float(out[i]), z[i].copy(), dict(p)
+                    self.best_logp, self.best_z = float(out[i]), z[i].copy()
+                    self.best_sets = [dict(p) if p is not None else {} for p in sets]
         return out
-
 
 
 @dataclass
@@ -143,7 +280,7 @@ class FitResult:
         ds["observed_sigma"] = ("feature", [data.sigma[f] for f in data.features])
         ds["strike_features"] = (("strike", "feature"),
                                  np.array([[np.nan if s.get(f) is None else s[f] for f in data.features]
-                                           for s in data.strikes], dtype=float))
+                                           for s in data.strikes], dtype=float).reshape(-1, len(data.features)))
         ds.attrs.update(fit_file=json.dumps(jsonable(self.spec.raw)),
                         summary=json.dumps(jsonable(self.summary)),
                         data_source=data.source, burn=int(self.first_step),
@@ -213,6 +350,66 @@ def _start(like: FeatureLikelihood, rng, walkers: int) -> np.ndarray:
     return z0
 
 
+def _show(x: float, unit: str) -> str:
+    from granwave.units import format_quantity
+
+    return format_quantity(x, unit) if unit not in ("", "1") else f"{x:.4g}"
+
+
+def _reach_warnings(ds: DataSet, sigma: dict, predicted: dict, reach: dict, named: bool) -> list[str]:
+    """Warnings for the observed features the model does not reach: outside the range the model
+    produced over every point evaluated (the prior box), or the best model far from them."""
+    out = []
+    where = f" of {ds.name}" if named else ""
+    for f in ds.data.features:
+        obs, unit = ds.data.mean[f], FIT_FEATURES[f]
+        lo_hi = reach.get(f)
+        if lo_hi is not None and not lo_hi[0] <= obs <= lo_hi[1]:
+            gap = lo_hi[0] - obs if obs < lo_hi[0] else obs - lo_hi[1]
+            out.append(f"the observed {f}{where} ({_show(obs, unit)}) lies outside what the model produces in the "
+                       f"prior box ({_show(lo_hi[0], unit)} to {_show(lo_hi[1], unit)}), by {_show(gap, unit)} = "
+                       f"{gap / sigma[f]:.1f} sigma: widen the box, add a set-up unknown, or the model is biased")
+            continue
+        p = predicted.get(f)
+        if p is None:
+            continue
+        k = abs(p - obs) / sigma[f]
+        if k > FAR_SIGMA:
+            out.append(f"the best model is {k:.1f} sigma from the observed {f}{where} (observed {_show(obs, unit)}, "
+                       f"best {_show(p, unit)}): the model cannot reproduce it together with the other "
+                       "features inside the prior box, or the set-up is biased")
+    return out
+
+
+#: a mode of a marginal counts when its density is at least this fraction of the highest
+MODE_HEIGHT = 0.1
+#: two modes are separate when the density between them falls below this fraction of the lower
+MODE_DIP = 0.5
+
+
+def modes(z: np.ndarray, grid: int = 256) -> list[float]:
+    """The modes of a 1-D sample (a Gaussian kernel density, Scott's bandwidth): the maxima of at
+    least ``MODE_HEIGHT`` of the highest, separated by a dip below ``MODE_DIP`` of the lower."""
+    z = np.asarray(z, dtype=float)
+    if z.size < 20 or np.ptp(z) == 0:
+        return [float(np.median(z))] if z.size else []
+    from scipy.stats import gaussian_kde
+
+    x = np.linspace(z.min(), z.max(), grid)
+    d = gaussian_kde(z)(x)
+    peaks = [i for i in range(1, grid - 1) if d[i] >= d[i - 1] and d[i] > d[i + 1]]
+    peaks = [i for i in ([0] if d[0] > d[1] else []) + peaks + ([grid - 1] if d[-1] > d[-2] else [])
+             if d[i] >= MODE_HEIGHT * d.max()]
+    kept = [peaks[0]] if peaks else [int(np.argmax(d))]
+    for i in peaks[1:]:
+        j = kept[-1]
+        if d[j:i + 1].min() < MODE_DIP * min(d[i], d[j]):
+            kept.append(i)
+        elif d[i] > d[j]:
+            kept[-1] = i
+    return [float(x[i]) for i in kept]
+
+
 def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) -> FitResult:
     """Sample the posterior of ``spec``'s unknowns given its observed features.
 
@@ -266,7 +463,13 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) ->
             continue
         lo, med, hi = np.quantile(x, [q, 0.5, 1.0 - q])
         unknowns[u.path] = {"median": float(med), "low": float(lo), "high": float(hi),
-                            "map": None if best is None else float(best[j]), "unit": u.unit}
+                            "map": None if best is None else float(best[j]), "unit": u.unit, "role": u.role}
+        peaks = modes(flat[finite, j])
+        if len(peaks) > 1:
+            shown = ", ".join(_show(float(u.to_value(m)), u.unit) for m in peaks)
+            warnings.append(f"{u.path}: the posterior is multi-modal (modes near {shown}): the data admit "
+                            "several values; the interval spans them; a longer chain or more features may "
+                            "separate them")
         post_std = float(np.std(flat[finite, j]))
         prior_std = u.prior_std_unit()
         if post_std > PRIOR_LIKE * prior_std:
@@ -284,21 +487,21 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) ->
         warnings.append(f"the chain ({kept} steps after burn-in) is shorter than {MIN_TAU_MULTIPLE} "
                         f"autocorrelation times (tau = {shown} steps): the intervals are rough; give more "
                         "[sampler] steps")
-    predicted = {f: like.best_features.get(f) for f in spec.data.features}
-    for f in spec.data.features:
-        p = predicted.get(f)
-        if p is None:
-            continue
-        k = abs(p - spec.data.mean[f]) / spec.data.sigma[f]
-        if k > FAR_SIGMA:
-            warnings.append(f"the best model is {k:.1f} sigma from the observed {f} (observed "
-                            f"{spec.data.mean[f]:.6g}, best {p:.6g} {FIT_FEATURES[f]}): the model cannot "
-                            "reproduce it inside the prior box, or the set-up is biased")
+    sets = []
+    for i, (ds, dl) in enumerate(zip(like.datasets, like.sets, strict=True)):
+        predicted = {f: like.best_sets[i].get(f) for f in ds.data.features}
+        sigma = {f: float(x) for f, x in zip(ds.data.features, dl.sigma, strict=True)}
+        sets.append({"name": ds.name, "source": ds.data.source, "n_strikes": max(ds.data.n.values()),
+                     "likelihood": {"covariance": dl.mode, "dof": [float(x) for x in dl.dof]},
+                     "observed": dict(ds.data.mean), "sigma": sigma, "predicted": predicted})
+        warnings.extend(_reach_warnings(ds, sigma, predicted, like.feature_range[i], len(like.datasets) > 1))
     acc = np.asarray(sampler.acceptance_fraction, dtype=float)
     summary = {
         "unknowns": unknowns,
+        "nuisances": [u.path for u in spec.unknowns if u.role != "specimen"],
         "level": LEVEL,
-        "features": {"observed": dict(spec.data.mean), "sigma": dict(spec.data.sigma), "predicted": predicted},
+        "features": {k: sets[0][k] for k in ("observed", "sigma", "predicted", "likelihood")},
+        "references": sets[1:],
         "evaluations": int(like.evaluations),
         "wall_time_s": float(wall),
         "autocorr_time": autocorr,
@@ -306,10 +509,11 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) ->
         "acceptance_fraction": float(acc.mean()),
         "sampler": {"name": "emcee.EnsembleSampler", "walkers": s.walkers, "steps": s.steps, "burn": s.burn,
                     "seed": s.seed, "start": s.start},
-        "n_strikes": len(spec.data.strikes),
+        "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,
     }
     return FitResult(spec, summary, values, logp, s.burn, acc)
 
 
-__all__ = ["FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL", "MIN_TAU_MULTIPLE", "PRIOR_LIKE", "fit"]
+__all__ = ["DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL", "MIN_TAU_MULTIPLE",
+           "PRIOR_LIKE", "features_of", "fit", "modes", "speed_sensitivity"]

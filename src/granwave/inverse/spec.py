@@ -17,9 +17,25 @@ A fit file (TOML) holds
   the default: the measured ratios are of dynamic forces, as an AC-coupled piezo and
   baseline-corrected traces give them, and the model's are taken the same way, peaks minus the
   sensor preload; "dc": total forces, the paper's convention for its numerical values);
+  Instead of strikes, published summaries: ``mean = { FEATURE = VALUE }``, ``sem = { FEATURE =
+  VALUE }`` (standard errors of the means) and ``strikes_count`` (how many strikes averaged).
+  ``speed_scatter`` (0.0045: the paper's 0.45 % standard deviation of the impact velocity, Sec.
+  II) and the per-strike detection errors set a floor under the per-strike scatter;
+  ``covariance`` ("full", the default where every strike has every feature and there are at least
+  features + 2 strikes: the features' correlations from the strikes; "diagonal");
+- ``[[reference]]`` (any number): data sets on known media, measured with the same set-up. Each
+  holds the keys of ``[data]`` and run options naming its medium (``wall = "steel_440c"``; the
+  medium options of ``[base]`` are dropped for it, the others kept), and an optional ``name``;
 - ``[sampler]``: ``walkers`` (24), ``steps`` (300), ``burn`` (half the steps), ``seed``,
   ``threads`` (default: all cores), ``start`` (``"scan"``: around the best point of a zooming
   scan of the prior box; ``"prior"``: prior draws).
+
+Unknowns have a role. ``medium.*`` paths (and their run-option aliases ``wall_modulus``...) are
+the specimen's: they apply to ``[base]`` only. Every other path (``striker.velocity``,
+``chain.damping``, ``chain.youngs_modulus``...) is a set-up nuisance shared by the specimen and
+every reference. ``discrepancy.FEATURE.offset`` (in the feature's unit; the model's feature plus
+it) and ``discrepancy.FEATURE.scale`` (a factor; the model's feature times it) are model-
+discrepancy terms shared by all data sets: learned from the references, carried to the specimen.
 
 Every error is one line naming the key.
 """
@@ -39,7 +55,7 @@ from granwave.config import MaterialTable, Run, build_run, read_toml, user_mater
 from granwave.errors import InputError, show
 from granwave.materials import Material
 from granwave.metrics import METRICS
-from granwave.parameters import Parameter, apply, parameter
+from granwave.parameters import ALIASES, Parameter, apply, current_value, parameter
 from granwave.units import parse_quantity
 
 #: the features a fit can use, and their SI units
@@ -51,7 +67,15 @@ PRIORS = ("uniform", "log-uniform", "normal")
 DEFAULT_WALKERS, DEFAULT_STEPS = 24, 300
 #: a normal prior without a range is truncated at this many standard deviations
 NORMAL_SPAN = 5.0
-_TOP_KEYS = ("materials", "base", "unknowns", "data", "sampler", "title", "description")
+_TOP_KEYS = ("materials", "base", "unknowns", "data", "reference", "sampler", "title", "description")
+#: the relative standard deviation of the impact velocity (Sec. II: 0.45 %)
+PAPER_SPEED_SCATTER = 0.0045
+#: the roles of the unknowns (see the module docstring)
+ROLES = ("specimen", "set-up", "discrepancy")
+DISCREPANCY_KINDS = ("offset", "scale")
+#: the run options that belong to the medium (dropped from [base] for a reference)
+MEDIUM_OPTIONS = ("wall", "rod", "layers", "length", "radius", "lumped_elements", "base", "wall_modulus",
+                  "wall_damping")
 
 
 @dataclass(frozen=True)
@@ -69,6 +93,11 @@ class Unknown:
     prior: str = "uniform"
     mean: float | None = None
     std: float | None = None
+    #: "specimen" (a medium path: [base] only), "set-up" (shared by every data set) or
+    #: "discrepancy" (a model-discrepancy term of ``feature``: ``kind`` "offset" or "scale")
+    role: str = "specimen"
+    feature: str | None = None
+    kind: str | None = None
 
     @property
     def log(self) -> bool:
@@ -134,7 +163,10 @@ class ObservedFeatures:
 
     ``mean``, ``sem`` (standard error of the mean over the strikes), ``detection`` (the mean
     per-strike detection standard error divided by sqrt(n)), ``discrepancy`` and ``sigma``
-    (their quadrature sum) per feature; ``n`` the strikes that have each feature.
+    (sqrt(max(sem, detection)^2 + discrepancy^2): the data's part, before the likelihood's floor
+    from the speed scatter) per feature; ``n`` the strikes that have each feature;
+    ``covariance`` the per-strike sample covariance of the features (rows and columns in the order
+    of ``features``) where every strike has every feature, else None.
     """
 
     features: tuple[str, ...]
@@ -150,6 +182,19 @@ class ObservedFeatures:
     #: "ac": the ratios are of dynamic forces (an AC-coupled piezo, or baseline-corrected traces:
     #: the model's are taken the same way, peaks minus the sensor preload); "dc": total forces
     coupling: str = "ac"
+    covariance: tuple[tuple[float, ...], ...] | None = None
+    #: relative standard deviation of the impact velocity from strike to strike
+    speed_scatter: float = PAPER_SPEED_SCATTER
+
+
+@dataclass(frozen=True)
+class DataSet:
+    """One measured data set: its name, its run table (the set-up and the medium) and its data."""
+
+    name: str
+    run_table: dict
+    data: ObservedFeatures
+    reference: bool = False
 
 
 @dataclass(frozen=True)
@@ -167,7 +212,8 @@ class SamplerSettings:
 
 @dataclass(frozen=True)
 class FitSpec:
-    """A parsed fit file: the base run, the unknowns, the observed features, the sampler."""
+    """A parsed fit file: the base run, the unknowns, the observed features (of the specimen and
+    of the references), the sampler."""
 
     base: dict
     materials: dict[str, Material]
@@ -175,26 +221,43 @@ class FitSpec:
     data: ObservedFeatures
     sampler: SamplerSettings = SamplerSettings()
     raw: dict = field(default_factory=dict)
+    references: tuple[DataSet, ...] = ()
 
     @property
     def base_run(self) -> Run:
         """The :class:`granwave.config.Run` of ``[base]``."""
         return build_run(self.base, self.materials)
 
+    @property
+    def datasets(self) -> tuple[DataSet, ...]:
+        """The specimen's data set (``[base]``, ``[data]``) first, then the references."""
+        return (DataSet("specimen", self.base, self.data), *self.references)
+
+    def dataset_run(self, index: int) -> Run:
+        """The run of data set ``index`` (0: the specimen) with the unknowns at their start."""
+        return build_run(self.datasets[index].run_table, self.materials)
+
+    def model_unknowns(self, index: int = 0) -> list[tuple[int, Unknown]]:
+        """(column, unknown) of the unknowns that change data set ``index``'s run: all but the
+        discrepancy terms for the specimen, the set-up ones for a reference."""
+        roles = ("specimen", "set-up") if index == 0 else ("set-up",)
+        return [(j, u) for j, u in enumerate(self.unknowns) if u.role in roles]
+
     def material_table(self) -> MaterialTable:
         """The user materials as the table the parameter setters look names up in."""
         return MaterialTable(self.materials)
 
-    def runs(self, values, base: Run | None = None) -> list[Run | Exception]:
-        """One run per row of ``values`` (SI, one column per unknown) on ``base`` (default
-        :attr:`base_run`); an exception for a row that cannot be built."""
-        base = self.base_run if base is None else base
+    def runs(self, values, base: Run | None = None, dataset: int = 0) -> list[Run | Exception]:
+        """One run per row of ``values`` (SI, one column per unknown) for data set ``dataset``
+        (0: the specimen) on ``base`` (default: that data set's run); an exception for a row that
+        cannot be built."""
+        base = self.dataset_run(dataset) if base is None else base
         table = self.material_table()
+        model = self.model_unknowns(dataset)
         out: list[Run | Exception] = []
         for row in values:
             try:
-                out.append(apply(base, {u.path: float(x) for u, x in zip(self.unknowns, row, strict=True)},
-                                 table))
+                out.append(apply(base, {u.path: float(row[j]) for j, u in model}, table))
             except (InputError, ValueError) as e:
                 out.append(e)
         return out
@@ -225,14 +288,48 @@ class FitSpec:
             raise InputError(f"base: {e}") from None
         unknowns = _unknowns(d.get("unknowns"))
         table = MaterialTable(materials)
-        for u in unknowns:  # the path must apply to this base (e.g. no layer path on a wall)
-            try:
-                apply(base_run, {u.path: float(u.to_value(0.5))}, table)
-            except InputError as e:
-                raise InputError(f"unknowns.{u.path}: {e}") from None
+        for u in unknowns:
+            if u.role != "discrepancy":
+                _check_applies(u, base_run, table, "[base]")
         data = _data(d.get("data"), Path(root))
+        refs = d.get("reference", [])
+        if isinstance(refs, Mapping):
+            refs = [refs]
+        if not isinstance(refs, list) or not all(isinstance(r, Mapping) for r in refs):
+            raise InputError("reference: expected [[reference]] tables (file and the known medium)")
+        references = tuple(_reference(i, r, base, materials, Path(root), unknowns, data)
+                           for i, r in enumerate(refs))
+        if not references and any(u.role == "discrepancy" for u in unknowns):
+            disc = next(u.path for u in unknowns if u.role == "discrepancy")
+            raise InputError(f"unknowns.{disc}: a discrepancy term is learned from [[reference]] data sets; "
+                             "give at least one (without, it is not identifiable from the specimen)")
+        fitted = set(data.features).union(*(r.data.features for r in references))
+        for u in unknowns:
+            if u.role == "discrepancy" and u.feature not in fitted:
+                raise InputError(f"unknowns.{u.path}: {u.feature} is not a fitted feature of any data set "
+                                 f"({', '.join(sorted(fitted))})")
         sampler = _sampler(d.get("sampler"), len(unknowns))
-        return cls(base, materials, unknowns, data, sampler, dict(d))
+        return cls(base, materials, unknowns, data, sampler, dict(d), references)
+
+
+def _check_applies(u: Unknown, run: Run, table: MaterialTable, where: str) -> None:
+    """The path must apply to ``run`` (no layer path on a wall), and the prior box must hold the
+    value the run starts from."""
+    try:
+        apply(run, {u.path: float(u.to_value(0.5))}, table)
+    except InputError as e:
+        raise InputError(f"unknowns.{u.path}: {e} (in {where})") from None
+    start = current_value(run, u.path)
+    if u.path in ("striker.velocity", "velocity") and start is None:
+        start = run.striker.impact_velocity()
+    if start is not None and not u.low <= start <= u.high:
+        from granwave.units import format_quantity
+
+        def q(x: float) -> str:
+            return format_quantity(x, u.unit) if u.unit not in ("", "1") else f"{x:g}"
+
+        raise InputError(f"unknowns.{u.path}.range: the prior [{q(u.low)}, {q(u.high)}] excludes the value "
+                         f"{where} starts from ({q(start)}); widen the range or change the start")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -248,21 +345,35 @@ def _unknowns(table) -> tuple[Unknown, ...]:
     return tuple(_unknown(str(p), row) for p, row in table.items())
 
 
-def _unknown(path: str, row) -> Unknown:
+def _role(path: str) -> tuple[str, str, str | None, str | None]:
+    """(role, unit, feature, kind) of an unknown's path."""
     w = f"unknowns.{path}"
+    if path.startswith("discrepancy."):
+        parts = path.split(".")
+        if len(parts) != 3 or parts[1] not in FIT_FEATURES or parts[2] not in DISCREPANCY_KINDS:
+            raise InputError(f"{w}: a discrepancy term is discrepancy.FEATURE.KIND with FEATURE one of "
+                             f"{', '.join(FIT_FEATURES)} and KIND offset or scale")
+        unit = FIT_FEATURES[parts[1]] if parts[2] == "offset" else "1"
+        return "discrepancy", unit, parts[1], parts[2]
     try:
         par: Parameter = parameter(path)
     except InputError as e:
         raise InputError(f"{w}: {e}") from None
     if par.kind != "float":
         raise InputError(f"{w}: not a continuous parameter ({par.kind}); an unknown is a number")
+    canonical = ALIASES.get(path, path)
+    return ("specimen" if canonical.startswith("medium.") else "set-up"), par.unit or "1", None, None
+
+
+def _unknown(path: str, row) -> Unknown:
+    w = f"unknowns.{path}"
+    role, unit, feature, kind = _role(path)
     if not isinstance(row, Mapping):
         raise InputError(f"{w}: expected {{ range = [LO, HI], prior = ... }}, got {show(row)}")
     allowed = ("range", "prior", "mean", "std")
     bad = sorted(set(row) - set(allowed))
     if bad:
         raise InputError(f"{w}: unknown key(s) {', '.join(bad)}; known: {', '.join(allowed)}")
-    unit = par.unit or "1"
     prior = row.get("prior", "uniform")
     if prior not in PRIORS:
         raise InputError(f"{w}.prior: must be one of {', '.join(PRIORS)}, got {show(prior)}")
@@ -299,7 +410,9 @@ def _unknown(path: str, row) -> Unknown:
         raise InputError(f"{w}.range: a log-uniform prior needs LO > 0, got {low:g}")
     if prior == "normal" and not low <= mean <= high:
         raise InputError(f"{w}.mean: {mean:g} lies outside the range [{low:g}, {high:g}]")
-    return Unknown(path, par.unit, float(low), float(high), prior, mean, std)
+    if role == "discrepancy" and kind == "scale" and not low > 0:
+        raise InputError(f"{w}.range: a scale multiplies the model's {feature}: give LO > 0 (e.g. [0.9, 1.1])")
+    return Unknown(path, unit, float(low), float(high), prior, mean, std, role, feature, kind)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -382,66 +495,98 @@ def _rows_from_traces(path: Path, opts: Mapping[str, Any]) -> tuple[list[dict], 
     return result["strikes"], notes
 
 
-_DATA_KEYS = ("file", "strikes", "features", "discrepancy", "time_unit", "channel", "sensitivity",
-              "low_pass", "k_sigma", "coupling")
+_DATA_KEYS = ("file", "strikes", "mean", "sem", "strikes_count", "features", "discrepancy", "time_unit",
+              "channel", "sensitivity", "low_pass", "k_sigma", "coupling", "speed_scatter", "covariance")
 
 
-def _data(table, root: Path) -> ObservedFeatures:
+def _summary_rows(table, where: str) -> tuple[list[dict], dict[str, float], int]:
+    """Published means: ``mean``, ``sem`` and ``strikes_count`` -> (no strikes, sem, n)."""
+    mean, sem = table.get("mean"), table.get("sem")
+    if not isinstance(mean, Mapping) or not isinstance(sem, Mapping):
+        raise InputError(f"{where}: give mean = {{ FEATURE = VALUE }} and sem = {{ FEATURE = VALUE }} "
+                         "(standard errors) together")
+    n = table.get("strikes_count")
+    if isinstance(n, bool) or not isinstance(n, int) or n < 2:
+        raise InputError(f"{where}.strikes_count: the number of strikes averaged, an integer >= 2, got {show(n)}")
+    for k in (*mean, *sem):
+        if k not in FIT_FEATURES:
+            raise InputError(f"{where}: unknown feature {show(k)}; known: {', '.join(FIT_FEATURES)}")
+    missing = sorted(set(mean) ^ set(sem))
+    if missing:
+        raise InputError(f"{where}: {', '.join(missing)} needs both a mean and a sem")
+    row = {f: parse_quantity(mean[f], FIT_FEATURES[f], f"{where}.mean.{f}") for f in mean}
+    err = {f: parse_quantity(sem[f], FIT_FEATURES[f], f"{where}.sem.{f}") for f in sem}
+    for f, e in err.items():
+        if not (e > 0 and math.isfinite(e)):
+            raise InputError(f"{where}.sem.{f}: must be a finite value > 0, got {show(sem[f])}")
+    return [row], err, n
+
+
+def _data(table, root: Path, where: str = "data") -> ObservedFeatures:
     if not isinstance(table, Mapping) or not table:
-        raise InputError('data: missing; give [data] file = "strikes.csv" (traces or a features table)')
+        raise InputError(f'{where}: missing; give [data] file = "strikes.csv" (traces or a features table)')
     bad = sorted(set(table) - set(_DATA_KEYS))
     if bad:
-        raise InputError(f"data: unknown key(s) {', '.join(bad)}; known: {', '.join(_DATA_KEYS)}")
-    if ("file" in table) == ("strikes" in table):
-        raise InputError("data: give file (traces or a features table) or strikes (inline rows), one of them")
+        raise InputError(f"{where}: unknown key(s) {', '.join(bad)}; known: {', '.join(_DATA_KEYS)}")
+    given = [k for k in ("file", "strikes", "mean") if k in table]
+    if len(given) != 1:
+        raise InputError(f"{where}: give one of file (traces or a features table), strikes (inline rows) or "
+                         f"mean + sem + strikes_count (published means){'; got ' + ', '.join(given) if given else ''}")
     notes: list[str] = []
+    summary_sem: dict[str, float] | None = None
+    n_summary = 0
     if "file" in table:
         path = Path(str(table["file"]))
         path = path if path.is_absolute() else root / path
         if not path.is_file():
-            raise InputError(f"data.file: {str(path)!r} not found")
+            raise InputError(f"{where}.file: {str(path)!r} not found")
         source = str(path)
         if is_features_table(path):
             rows = _rows_from_table(path)
         else:
             rows, notes = _rows_from_traces(path, table)
-    else:
+    elif "strikes" in table:
         rows, source = table["strikes"], "inline"
         if not isinstance(rows, list) or not all(isinstance(r, Mapping) for r in rows):
-            raise InputError("data.strikes: expected a list of tables, one per strike")
+            raise InputError(f"{where}.strikes: expected a list of tables, one per strike")
+    else:
+        rows, summary_sem, n_summary = _summary_rows(table, where)
+        source = "published means"
     strikes = []
     for i, r in enumerate(rows):
-        strikes.append({k: _number(r.get(k), f"data strike {i}.{k}")
+        strikes.append({k: _number(r.get(k), f"{where} strike {i}.{k}")
                         for k in (*FIT_FEATURES, *(f"{f}_err" for f in FIT_FEATURES)) if k in r})
     if not strikes:
-        raise InputError(f"data: {source} has no strike")
+        raise InputError(f"{where}: {source} has no strike")
     counts = {f: sum(1 for s in strikes if s.get(f) is not None) for f in FIT_FEATURES}
+    if summary_sem is not None:
+        counts = {f: (n_summary if c else 0) for f, c in counts.items()}
     if all(c == 0 for c in counts.values()):
-        raise InputError(f"data: no incident wave or PSW in {source} (no strike has {', '.join(FIT_FEATURES)})")
+        raise InputError(f"{where}: no incident wave or PSW in {source} (no strike has {', '.join(FIT_FEATURES)})")
     features = table.get("features")
     if features is None:
         features = [f for f in FIT_FEATURES if counts[f] >= 2]
         if not features:
-            raise InputError(f"data: fewer than 2 strikes with a feature in {source}: the scatter "
+            raise InputError(f"{where}: fewer than 2 strikes with a feature in {source}: the scatter "
                              "(standard error) needs at least 2")
     if isinstance(features, str):
         features = [features]
     if not isinstance(features, list) or not features:
-        raise InputError(f"data.features: expected a list of {', '.join(FIT_FEATURES)}")
+        raise InputError(f"{where}.features: expected a list of {', '.join(FIT_FEATURES)}")
     for f in features:
         if f not in FIT_FEATURES:
-            raise InputError(f"data.features: unknown feature {show(f)}; known: {', '.join(FIT_FEATURES)}")
+            raise InputError(f"{where}.features: unknown feature {show(f)}; known: {', '.join(FIT_FEATURES)}")
         if counts[f] == 0:
-            raise InputError(f"data.features: the data lack {f} ({source}: no strike has it)")
+            raise InputError(f"{where}.features: the data lack {f} ({source}: no strike has it)")
         if counts[f] < 2:
-            raise InputError(f"data.features: {f} in only {counts[f]} strike of {source}: the scatter "
+            raise InputError(f"{where}.features: {f} in only {counts[f]} strike of {source}: the scatter "
                              "(standard error) needs at least 2 strikes")
     disc_in = table.get("discrepancy", {}) or {}
     if not isinstance(disc_in, Mapping):
-        raise InputError("data.discrepancy: expected a table FEATURE = VALUE")
+        raise InputError(f"{where}.discrepancy: expected a table FEATURE = VALUE")
     for k in disc_in:
         if k not in features:
-            raise InputError(f"data.discrepancy.{k}: not a fitted feature ({', '.join(features)})")
+            raise InputError(f"{where}.discrepancy.{k}: not a fitted feature ({', '.join(features)})")
     mean, sem, det, disc, sigma, n = {}, {}, {}, {}, {}, {}
     import numpy as np
 
@@ -449,25 +594,62 @@ def _data(table, root: Path) -> ObservedFeatures:
         x = np.array([s[f] for s in strikes if s.get(f) is not None])
         errs = [s.get(f"{f}_err") for s in strikes if s.get(f) is not None]
         e = np.array([v for v in errs if v is not None])
-        n[f] = int(x.size)
+        n[f] = int(x.size) if summary_sem is None else n_summary
         mean[f] = float(x.mean())
-        sem[f] = float(x.std(ddof=1) / math.sqrt(x.size))
-        det[f] = float(e.mean() / math.sqrt(x.size)) if e.size else 0.0
-        disc[f] = parse_quantity(disc_in.get(f, 0.0), FIT_FEATURES[f], f"data.discrepancy.{f}")
+        sem[f] = float(x.std(ddof=1) / math.sqrt(x.size)) if summary_sem is None else summary_sem[f]
+        det[f] = float(e.mean() / math.sqrt(n[f])) if e.size else 0.0
+        disc[f] = parse_quantity(disc_in.get(f, 0.0), FIT_FEATURES[f], f"{where}.discrepancy.{f}")
         if disc[f] < 0:
-            raise InputError(f"data.discrepancy.{f}: must be >= 0, got {disc[f]!r}")
-        sigma[f] = math.sqrt(sem[f] ** 2 + det[f] ** 2 + disc[f] ** 2)
+            raise InputError(f"{where}.discrepancy.{f}: must be >= 0, got {disc[f]!r}")
+        sigma[f] = math.sqrt(max(sem[f], det[f]) ** 2 + disc[f] ** 2)
         if not sigma[f] > 0:
-            raise InputError(f"data: {f} has no scatter and no detection error in {source}; give "
-                             f"data.discrepancy.{f} > 0")
-        if n[f] < len(strikes):
+            raise InputError(f"{where}: {f} has no scatter and no detection error in {source}; give "
+                             f"{where}.discrepancy.{f} > 0")
+        if summary_sem is None and n[f] < len(strikes):
             notes.append(f"{f}: in {n[f]} of {len(strikes)} strikes")
     coupling = table.get("coupling", "ac")
     if coupling not in ("ac", "dc"):
-        raise InputError(f"data.coupling must be ac (dynamic forces: a piezo, baseline-corrected "
+        raise InputError(f"{where}.coupling must be ac (dynamic forces: a piezo, baseline-corrected "
                          f"traces) or dc (total forces, the preload included), got {show(coupling)}")
-    return ObservedFeatures(tuple(features), tuple(strikes), mean, sem, det, disc, sigma, n, source,
-                            tuple(notes), coupling)
+    speed = table.get("speed_scatter", PAPER_SPEED_SCATTER)
+    if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not 0 <= speed < 0.5:
+        raise InputError(f"{where}.speed_scatter: the relative standard deviation of the impact velocity, "
+                         f"0 <= value < 0.5 (the paper's is 0.0045), got {show(speed)}")
+    mode = table.get("covariance", "full")
+    if mode not in ("full", "diagonal"):
+        raise InputError(f"{where}.covariance must be full (the features' correlations from the strikes) or "
+                         f"diagonal, got {show(mode)}")
+    cov = None
+    complete = all(s.get(f) is not None for s in strikes for f in features)
+    if mode == "full" and summary_sem is None and complete and len(strikes) >= len(features) + 2:
+        x = np.array([[s[f] for f in features] for s in strikes])
+        cov = tuple(tuple(float(v) for v in r) for r in np.atleast_2d(np.cov(x, rowvar=False, ddof=1)))
+    return ObservedFeatures(tuple(features), tuple(strikes) if summary_sem is None else (), mean, sem, det,
+                            disc, sigma, n, source, tuple(notes), coupling, cov, float(speed))
+
+
+def _reference(i: int, table: Mapping, base: Mapping, materials, root: Path, unknowns, specimen) -> DataSet:
+    """A ``[[reference]]``: its data (the keys of ``[data]``) and its run (``[base]`` without the
+    medium options, with its own)."""
+    where = f"reference[{i}]"
+    run_part = {k: v for k, v in table.items() if k not in _DATA_KEYS and k != "name"}
+    data_part = {k: v for k, v in table.items() if k in _DATA_KEYS}
+    data_part.setdefault("coupling", specimen.coupling)
+    data_part.setdefault("speed_scatter", specimen.speed_scatter)
+    if not any(k in run_part for k in ("wall", "rod", "layers")):
+        raise InputError(f"{where}: name its known medium (wall, rod or layers = ...), e.g. wall = \"steel_440c\"")
+    run_table = {k: v for k, v in base.items() if k not in MEDIUM_OPTIONS} | run_part
+    try:
+        run = build_run(run_table, materials)
+    except InputError as e:
+        raise InputError(f"{where}: {e}") from None
+    table_ = MaterialTable(materials)
+    for u in unknowns:
+        if u.role == "set-up":
+            _check_applies(u, run, table_, where)
+    data = _data(data_part, root, where)
+    name = table.get("name") or Path(str(table.get("file", f"reference {i}"))).stem
+    return DataSet(str(name), run_table, data, True)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -505,5 +687,5 @@ def _sampler(table, ndim: int) -> SamplerSettings:
     return SamplerSettings(walkers, steps, burn, integer("seed", None, 0), integer("threads", None, 1), start)
 
 
-__all__ = ["FIT_FEATURES", "FitSpec", "ObservedFeatures", "PRIORS", "SamplerSettings", "Unknown",
-           "is_features_table"]
+__all__ = ["DataSet", "FIT_FEATURES", "FitSpec", "ObservedFeatures", "PAPER_SPEED_SCATTER", "PRIORS", "ROLES",
+           "SamplerSettings", "Unknown", "is_features_table"]
