@@ -139,7 +139,8 @@ class FeatureLikelihood:
     Every walker is one run per data set (the specimen and each reference), all in one batch.
     Keeps the number of forward runs (``evaluations``), the best point evaluated (its value, log
     posterior and predicted features per data set) and the range of each feature over every
-    point evaluated (``feature_range``: what the model produces in the prior box).
+    point evaluated, discrepancy terms applied (``feature_range``: what the model produces in the
+    prior box).
     """
 
     def __init__(self, spec: FitSpec, threads: int | None = None):
@@ -232,8 +233,8 @@ class FeatureLikelihood:
                 total, sets = lp[i], []
                 for d in range(len(self.datasets)):
                     p = preds[d][k]
-                    self._track(d, p)
                     p = None if p is None else self.with_discrepancy(p, values[k])
+                    self._track(d, p)
                     sets.append(p)
                     total += self.log_likelihood(p, d)
                 out[i] = total
@@ -489,7 +490,8 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) ->
                         "[sampler] steps")
     sets = []
     for i, (ds, dl) in enumerate(zip(like.datasets, like.sets, strict=True)):
-        predicted = {f: like.best_sets[i].get(f) for f in ds.data.features}
+        predicted = {f: (None if like.best_sets[i].get(f) is None else float(like.best_sets[i][f]))
+                     for f in ds.data.features}
         sigma = {f: float(x) for f, x in zip(ds.data.features, dl.sigma, strict=True)}
         sets.append({"name": ds.name, "source": ds.data.source, "n_strikes": max(ds.data.n.values()),
                      "likelihood": {"covariance": dl.mode, "dof": [float(x) for x in dl.dof]},

@@ -26,7 +26,7 @@ A fit file (TOML) holds
 - ``[[reference]]`` (any number): data sets on known media, measured with the same set-up. Each
   holds the keys of ``[data]`` and run options naming its medium (``wall = "steel_440c"``; the
   medium options of ``[base]`` are dropped for it, the others kept), and an optional ``name``;
-- ``[sampler]``: ``walkers`` (24), ``steps`` (300), ``burn`` (half the steps), ``seed``,
+- ``[sampler]``: ``walkers`` (24), ``steps`` (1000), ``burn`` (a quarter of the steps), ``seed``,
   ``threads`` (default: all cores), ``start`` (``"scan"``: around the best point of a zooming
   scan of the prior box; ``"prior"``: prior draws).
 
@@ -64,7 +64,7 @@ FIT_FEATURES: dict[str, str] = {f: METRICS[f].unit for f in ("psw_tof_s", "psw_r
 #: the priors an unknown may have
 PRIORS = ("uniform", "log-uniform", "normal")
 #: the sampler's defaults
-DEFAULT_WALKERS, DEFAULT_STEPS = 24, 300
+DEFAULT_WALKERS, DEFAULT_STEPS = 24, 1000
 #: a normal prior without a range is truncated at this many standard deviations
 NORMAL_SPAN = 5.0
 _TOP_KEYS = ("materials", "base", "unknowns", "data", "reference", "sampler", "title", "description")
@@ -203,7 +203,7 @@ class SamplerSettings:
 
     walkers: int = DEFAULT_WALKERS
     steps: int = DEFAULT_STEPS
-    burn: int = DEFAULT_STEPS // 2
+    burn: int = DEFAULT_STEPS // 4
     seed: int | None = None
     threads: int | None = None
     #: "scan": walkers start around the best of a zooming prior scan; "prior": prior draws
@@ -678,7 +678,7 @@ def _sampler(table, ndim: int) -> SamplerSettings:
         raise InputError(f"sampler.walkers: emcee's ensemble needs at least 2 x {ndim} unknowns = "
                          f"{2 * ndim} walkers, got {walkers}")
     steps = integer("steps", DEFAULT_STEPS, 2)
-    burn = integer("burn", steps // 2, 0)
+    burn = integer("burn", steps // 4, 0)
     if burn >= steps:
         raise InputError(f"sampler.burn: must be < steps = {steps}, got {burn}")
     start = table.get("start", "scan")
