@@ -206,3 +206,28 @@ def test_bad_plot_path_refused_before_the_run(strikes, tmp_path, monkeypatch, na
     monkeypatch.setattr("granwave.inverse.fit", no_run)
     res = runner.invoke(app, ["fit", str(fit_file), "--no-progress", "--plot", str(tmp_path / name)])
     assert res.exit_code == 2 and message in res.output
+
+
+def test_reference_data_sets_and_nuisances(strikes):
+    """A fit with a reference data set, a shared set-up unknown and a discrepancy offset: every
+    column is in the corner plot and every data set's features have panels, the posterior
+    predictive drawn with the offset applied."""
+    ds = gw.simulate(medium=gw.Wall("steel_440c"), t_end=1.2e-3)
+    m = summary(ds)
+    rng = np.random.default_rng(5)
+    steel = [{"psw_tof_s": m["psw_tof_s"] + rng.normal(0.0, 2e-6),
+              "psw_ratio": dynamic_ratio(m, "psw") + rng.normal(0.0, 0.004)} for _ in range(6)]
+    d = fit_dict(strikes, {"medium.youngs_modulus": E_PRIOR, "striker.velocity": {"range": [0.40, 0.48]},
+                           "discrepancy.psw_tof_s.offset": {"range": ["-10us", "10us"]}})
+    d["reference"] = [{"wall": "steel_440c", "name": "steel wall", "strikes": steel}]
+    result = fit(FitSpec.from_dict(d))
+    fig = plotting.fit_figure(result, predictive=16)
+    corner_sub, feature_sub = fig.subfigs
+    assert len(corner_sub.axes) == 9 and len(drawn(corner_sub)) == 6
+    labels = [ax.get_xlabel() for ax in np.array(corner_sub.axes).reshape(3, 3)[2]]
+    assert labels[1] == "striker velocity [m/s]" and "psw_tof_s offset [" in labels[2]
+    titles = [ax.get_title().split("\n")[0] for ax in feature_sub.axes]
+    assert titles == [f"specimen: {f}" for f in FEATURES] + ["steel wall: psw_tof_s", "steel wall: psw_ratio"]
+    assert not feature_sub.texts  # (no note: the posterior predictive was drawn, for every panel)
+    for ax in feature_sub.axes:
+        assert "model, 95 % of posterior draws" in [c.get_label() for c in ax.containers]
