@@ -186,7 +186,7 @@ def test_fit_from_measured_traces(tmp_path):
                               "data": {"file": "traces.csv"}}, root=tmp_path)
     assert len(spec.data.strikes) == 3
     assert "psw_tof_s" in spec.data.features and spec.data.detection["psw_tof_s"] > 0
-    assert spec.sampler.walkers == 24 and spec.sampler.steps == 300 and spec.sampler.burn == 150
+    assert spec.sampler.walkers == 24 and spec.sampler.steps == 1000 and spec.sampler.burn == 250
 
 
 @pytest.mark.parametrize(("change", "message"), [
