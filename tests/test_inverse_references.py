@@ -243,3 +243,21 @@ def test_reference_and_nuisance_errors_are_one_line(biased):
     assert "speed_scatter" in _bad(d)
     d = _fit_dict(specimen, references=[{"wall": "steel_440c", "strikes": steel, "colour": 1}])
     assert "reference[0]" in _bad(d) and "colour" in _bad(d)
+
+
+def test_a_dask_cluster_gives_the_same_chain(biased):
+    """The batches on a Dask cluster's worker processes: the same samples, bit for bit."""
+    specimen, steel = biased
+    d = _fit_dict(specimen, references=[{"wall": "steel_440c", "strikes": steel}], steps=6)
+    d["sampler"] = {"walkers": 8, "steps": 6, "seed": 2, "start": "prior"}
+    local = fit(FitSpec.from_dict(d))
+    d["sampler"]["executor"] = "dask"
+    spec = FitSpec.from_dict(d)
+    remote = fit(spec, threads=2)
+    assert remote.summary["sampler"]["executor"] == "dask"
+    assert np.array_equal(local.samples, remote.samples)
+    assert remote.summary["evaluations"] == local.summary["evaluations"]
+    d["sampler"]["executor"] = "ssh:host"
+    assert "sampler.executor" in _bad(d)
+    d["sampler"]["executor"] = "cluster"
+    assert "tcp://HOST:PORT" in _bad(d)

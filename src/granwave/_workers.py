@@ -178,3 +178,24 @@ atexit.register(stop_process_pools)
 if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_process_pools_in_child)
     os.register_at_fork(after_in_child=_forget_kernel_threads_in_child)
+
+
+def dask_client(executor: str, workers: int | None = None):
+    """(client, owned) for ``executor``: ``"dask"`` starts an embedded ``LocalCluster`` (one
+    single-threaded worker process per core, or ``workers``); ``"tcp://HOST:PORT"`` connects to a
+    running scheduler. ``owned``: what the caller must close when done."""
+    from distributed import Client
+
+    if executor == "dask":
+        from distributed import LocalCluster
+
+        cluster = LocalCluster(n_workers=workers or default_threads(), threads_per_worker=1, processes=True,
+                               dashboard_address=None, silence_logs=40)
+        client = Client(cluster)
+        return client, (client, cluster)
+    try:
+        client = Client(executor, timeout="20s")
+    except OSError as e:
+        raise ValueError(f"scheduler {executor}: cannot connect ({e})") from None
+    return client, (client,)
+

@@ -107,6 +107,12 @@ class DataSetLikelihood:
         return float(np.sum(-0.5 * (self.dof + 1.0) * np.log1p(t2 / self.dof)))
 
 
+def batch_metrics(runs: list, threads: int | None = None) -> list[dict | None]:
+    """The metrics of each run (None where it failed): one batch of the compiled kernels (this is
+    what a Dask worker runs for a fit)."""
+    return [r.metrics for r in run_batch(runs, threads=threads)]
+
+
 def speed_sensitivity(spec: FitSpec, index: int, threads: int | None = None,
                       step: float = SENSITIVITY_STEP) -> dict[str, float]:
     """d(feature)/d(ln v) of data set ``index``'s model at its start (central difference in the
@@ -143,9 +149,11 @@ class FeatureLikelihood:
     prior box).
     """
 
-    def __init__(self, spec: FitSpec, threads: int | None = None):
+    def __init__(self, spec: FitSpec, threads: int | None = None, client=None):
         self.spec = spec
         self.threads = threads if threads is not None else spec.sampler.threads
+        #: a ``distributed.Client`` that runs the batches on its workers (None: this process)
+        self.client = client
         self.datasets = spec.datasets
         self.base_runs = [spec.dataset_run(i) for i in range(len(self.datasets))]
         self.base = self.base_runs[0]
@@ -178,13 +186,24 @@ class FeatureLikelihood:
         failed run), before the discrepancy terms: [data set][row]."""
         runs = [self.spec.runs(values, self.base_runs[i], i) for i in range(len(self.datasets))]
         flat = [r for rs in runs for r in rs]
-        results = run_batch(flat, threads=self.threads)
+        metrics = self._metrics(flat)
         self.evaluations += sum(1 for r in flat if not isinstance(r, Exception))
         out, k = [], 0
         for i in range(len(self.datasets)):
-            rows = results[k:k + len(values)]
+            rows = metrics[k:k + len(values)]
             k += len(values)
-            out.append([None if r.metrics is None else self.features_of(r.metrics, i) for r in rows])
+            out.append([None if m is None else self.features_of(m, i) for m in rows])
+        return out
+
+    def _metrics(self, runs: list) -> list[dict | None]:
+        if self.client is None:
+            return batch_metrics(runs, self.threads)
+        n = len(self.client.scheduler_info().get("workers", {})) or 1
+        chunks = [c for c in (runs[i::n] for i in range(n)) if c]
+        parts = self.client.gather(self.client.map(batch_metrics, chunks, pure=False))
+        out: list[dict | None] = [None] * len(runs)
+        for i, part in enumerate(parts):
+            out[i::n] = part
         return out
 
     def features_of(self, metrics: dict, dataset: int = 0) -> dict:
@@ -411,7 +430,7 @@ def modes(z: np.ndarray, grid: int = 256) -> list[float]:
     return [float(x[i]) for i in kept]
 
 
-def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) -> FitResult:
+def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, executor=None) -> FitResult:
     """Sample the posterior of ``spec``'s unknowns given its observed features.
 
     Parameters
@@ -422,6 +441,12 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) ->
         Show emcee's progress bar (tqdm, on stderr) over the steps.
     threads : int, optional
         Kernel threads of each batch (default: the file's ``[sampler] threads``, else all cores).
+    executor : "local", "dask", "tcp://HOST:PORT" or a ``distributed.Client``, optional
+        Where the batches run (default: the file's ``[sampler] executor``, else ``"local"``: this
+        process's kernel threads). ``"dask"`` starts a local cluster (``threads`` worker
+        processes); an address or a client uses a running cluster, each step's runs split over
+        its workers. Worth it where one step's runs take longer than shipping them (layered or
+        lumped media, long chains, many references), not for a 1 ms wall run.
 
     Returns
     -------
@@ -435,16 +460,28 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) ->
 
     s = spec.sampler
     ndim = len(spec.unknowns)
-    like = FeatureLikelihood(spec, threads)
-    rng = np.random.default_rng(s.seed)
-    z0 = _start(like, rng, s.walkers) if s.start == "scan" else \
-        np.column_stack([u.sample_prior(rng, s.walkers) for u in spec.unknowns])
-    sampler = emcee.EnsembleSampler(s.walkers, ndim, like, vectorize=True)
-    if s.seed is not None:
-        sampler.random_state = np.random.RandomState(s.seed).get_state()
     t0 = time.perf_counter()
-    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # (-inf - -inf in a proposal)
-        sampler.run_mcmc(z0, s.steps, progress=progress)
+    executor = s.executor if executor is None else executor
+    client, owned = None, ()
+    if hasattr(executor, "submit") and hasattr(executor, "scheduler"):  # a distributed.Client
+        client = executor
+    elif executor not in (None, "local"):
+        from granwave._workers import dask_client
+
+        client, owned = dask_client(executor, threads or s.threads)
+    try:
+        like = FeatureLikelihood(spec, threads, client)
+        rng = np.random.default_rng(s.seed)
+        z0 = _start(like, rng, s.walkers) if s.start == "scan" else \
+            np.column_stack([u.sample_prior(rng, s.walkers) for u in spec.unknowns])
+        sampler = emcee.EnsembleSampler(s.walkers, ndim, like, vectorize=True)
+        if s.seed is not None:
+            sampler.random_state = np.random.RandomState(s.seed).get_state()
+        with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # (-inf - -inf in a proposal)
+            sampler.run_mcmc(z0, s.steps, progress=progress)
+    finally:
+        for obj in owned:
+            obj.close()
     wall = time.perf_counter() - t0
     chain_z = sampler.get_chain(discard=s.burn)  # (step, walker, dim)
     logp = sampler.get_log_prob(discard=s.burn)
@@ -453,7 +490,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) ->
     values = np.stack([u.to_value(chain_z[:, :, j]) for j, u in enumerate(spec.unknowns)], axis=-1)
     tau = _autocorr(sampler, s.burn)
     kept = s.steps - s.burn
-    warnings: list[str] = list(spec.data.notes)
+    warnings: list[str] = list(spec.data.notes) + [f"{r.name}: {n}" for r in spec.references for n in r.data.notes]
     unknowns: dict[str, dict] = {}
     q = (1.0 - LEVEL) / 2.0
     best = like.values(like.best_z)[0] if like.best_z is not None else None
@@ -510,7 +547,8 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None) ->
         "effective_samples": ess,
         "acceptance_fraction": float(acc.mean()),
         "sampler": {"name": "emcee.EnsembleSampler", "walkers": s.walkers, "steps": s.steps, "burn": s.burn,
-                    "seed": s.seed, "start": s.start},
+                    "seed": s.seed, "start": s.start,
+                    "executor": executor if isinstance(executor, str) or executor is None else "client"},
         "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,
     }

@@ -28,7 +28,8 @@ A fit file (TOML) holds
   medium options of ``[base]`` are dropped for it, the others kept), and an optional ``name``;
 - ``[sampler]``: ``walkers`` (24), ``steps`` (1000), ``burn`` (a quarter of the steps), ``seed``,
   ``threads`` (default: all cores), ``start`` (``"scan"``: around the best point of a zooming
-  scan of the prior box; ``"prior"``: prior draws).
+  scan of the prior box; ``"prior"``: prior draws), ``executor`` (``"local"``, ``"dask"`` or
+  ``"tcp://HOST:PORT"``: where the batches run, see :func:`granwave.inverse.fit`).
 
 Unknowns have a role. ``medium.*`` paths (and their run-option aliases ``wall_modulus``...) are
 the specimen's: they apply to ``[base]`` only. Every other path (``striker.velocity``,
@@ -208,6 +209,8 @@ class SamplerSettings:
     threads: int | None = None
     #: "scan": walkers start around the best of a zooming prior scan; "prior": prior draws
     start: str = "scan"
+    #: where the batches run: "local" (this process), "dask" (a local cluster) or "tcp://HOST:PORT"
+    executor: str = "local"
 
 
 @dataclass(frozen=True)
@@ -659,8 +662,8 @@ def _reference(i: int, table: Mapping, base: Mapping, materials, root: Path, unk
 def _sampler(table, ndim: int) -> SamplerSettings:
     table = table or {}
     if not isinstance(table, Mapping):
-        raise InputError("sampler: expected a table (walkers, steps, burn, seed, threads, start)")
-    allowed = ("walkers", "steps", "burn", "seed", "threads", "start")
+        raise InputError("sampler: expected a table (walkers, steps, burn, seed, threads, start, executor)")
+    allowed = ("walkers", "steps", "burn", "seed", "threads", "start", "executor")
     bad = sorted(set(table) - set(allowed))
     if bad:
         raise InputError(f"sampler: unknown key(s) {', '.join(bad)}; known: {', '.join(allowed)}")
@@ -684,7 +687,12 @@ def _sampler(table, ndim: int) -> SamplerSettings:
     start = table.get("start", "scan")
     if start not in ("scan", "prior"):
         raise InputError(f"sampler.start: must be scan or prior, got {show(start)}")
-    return SamplerSettings(walkers, steps, burn, integer("seed", None, 0), integer("threads", None, 1), start)
+    executor = table.get("executor", "local")
+    if not isinstance(executor, str) or not (executor in ("local", "dask") or "://" in executor):
+        raise InputError(f"sampler.executor: must be local, dask or a scheduler address tcp://HOST:PORT, got "
+                         f"{show(executor)}")
+    return SamplerSettings(walkers, steps, burn, integer("seed", None, 0), integer("threads", None, 1), start,
+                           executor)
 
 
 __all__ = ["DataSet", "FIT_FEATURES", "FitSpec", "ObservedFeatures", "PAPER_SPEED_SCATTER", "PRIORS", "ROLES",

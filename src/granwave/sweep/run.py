@@ -247,22 +247,9 @@ def _executor(executor, workers):
         if n == 1:
             return _InProcess()
         return _LocalPool(n) if _workers.processes_available() else _ThreadPool(n)
-    if executor == "dask":
-        from distributed import Client, LocalCluster
-
-        cluster = LocalCluster(n_workers=workers or _workers.default_threads(),
-                               threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=40)
-        client = Client(cluster)
-        return _DaskPool(client, owned=(client, cluster))
-    if isinstance(executor, str) and "://" in executor:
-        from distributed import Client
-
-        try:
-            client = Client(executor, timeout="20s")
-        except OSError as e:
-            raise ValueError(f"scheduler {executor}: cannot connect ({e})") from None
-        return _DaskPool(client, owned=(client,))
+    if executor == "dask" or (isinstance(executor, str) and "://" in executor):
+        client, owned = _workers.dask_client(executor, workers)
+        return _DaskPool(client, owned=owned)
     raise ValueError(f"executor must be 'local', 'dask', a scheduler address tcp://HOST:PORT or a "
                      f"distributed.Client, got {executor!r}")
 
