@@ -197,7 +197,8 @@ def _grid_interval(spec: FitSpec, preds: list[dict], log_x: np.ndarray, log_prio
 
 def test_coverage_of_the_95_percent_interval():
     """100 data sets of 8 strikes each (seeds 0-99) of a PTFE-like wall at E = 1.5 GPa, fitted by
-    psw_tof_s and psw_ratio: the 95 % credible interval holds the truth 90-99 % of the time.
+    psw_tof_s and psw_ratio, and by all four features: the 95 % credible interval holds the truth
+    90-99 % of the time.
 
     The model's features on a grid of E do not depend on the data: they are computed once (one
     batch), and each data set's spec (its means, scatter, likelihood) weighs them."""
@@ -225,6 +226,6 @@ def test_coverage_of_the_95_percent_interval():
         results[tuple(features)] = (hits / DATA_SETS, width)
     text = "; ".join(f"{', '.join(f)}: {c:.0%} (median width {w:.2%})" for f, (c, w) in results.items())
     print(f"coverage of the 95 % interval over {DATA_SETS} data sets of {STRIKES} strikes: {text}")
-    coverage, width = results[("psw_tof_s", "psw_ratio")]
-    assert 0.90 <= coverage <= 0.99, text
-    assert width < 0.05, text  # and not by intervals too wide to mean anything
+    for coverage, width in results.values():  # (the four features: 85 % with a parabola's peak times)
+        assert 0.90 <= coverage <= 0.99, text
+        assert width < 0.05, text  # and not by intervals too wide to mean anything

@@ -3,14 +3,14 @@
 
 A reflected peak of a measured trace must stand out of the noise: its prominence must be at least
 max(``threshold`` x the incident peak, ``k_sigma`` x the noise sigma of the pre-trigger), and its
-height ``k_sigma`` sigma above the baseline; the
-incident wave must rise ``k_sigma`` sigma above the baseline. Each detected peak is refined by a
-least-squares parabola over its top (:func:`refine_peak`), whose covariance, from the noise sigma,
-gives the standard errors of its time and height (white noise assumed; after a low-pass filter the
-samples are correlated and the errors are lower bounds). A strike whose incident wave or PSW cannot
-be found is reported with the reason, never dropped silently. Times are relative (a trigger offset
-does not matter) and the ratio is calibration-free (an unknown sensor sensitivity does not matter
-either).
+height ``k_sigma`` sigma above the baseline; the incident wave must rise ``k_sigma`` sigma above
+the baseline. Each detected peak is refined by least-squares polynomials over its top
+(:func:`refine_peak`: a cubic for its time, a quartic for its height), whose covariance, from the
+noise sigma, gives the standard errors of its time and height (white noise assumed; after a
+low-pass filter the samples are correlated and the errors are lower bounds). A strike whose
+incident wave or PSW cannot be found is reported with the reason, never dropped silently. Times
+are relative (a trigger offset does not matter) and the ratio is calibration-free (an unknown
+sensor sensitivity does not matter either).
 """
 
 from __future__ import annotations
@@ -64,33 +64,56 @@ def hill(t: np.ndarray, f: np.ndarray, time: float, sigma: float) -> tuple[int, 
 
 def refine_peak(t: np.ndarray, f: np.ndarray, time: float, sigma: float) -> tuple[Pulse, float,
                                                                                  float]:
-    """A detected peak of a noisy trace refined by a least-squares parabola over its top (the middle
-    half of the pulse's width at half height around its highest sample, at least
-    ``MIN_TOP_SAMPLES``),
-    with the standard errors (time [s], height) of its vertex from white noise ``sigma``.
+    """A detected peak of a noisy trace refined by least-squares polynomials over its top (the
+    middle half of the pulse's width at half height around its highest sample, at least
+    ``MIN_TOP_SAMPLES``), with the standard errors (time [s], height) of its maximum from white
+    noise ``sigma`` (linearised in the coefficients).
 
-    Three samples (the rule of noise-free records) leave a noisy top to chance; the fit over the
-    top averages the noise out and its covariance is the uncertainty.
+    The time is the maximum of a cubic, the height a quartic's value there: a parabola's vertex
+    is biased on the asymmetric pulses of a chain (by 20-90 ns of TOF and 1e-4 of ratio on a PTFE
+    wall at 2 MHz, against the model's own peak rule), the cubic's and the quartic's leave 3-13 ns
+    and 5e-6. (The quartic's own maximum is not used for the time: its curvature, and so the
+    time, is unstable on a noisy top.) Three samples (the rule of noise-free records) leave a
+    noisy top to chance; the fit over the top averages the noise out and its covariance is the
+    uncertainty.
     """
     i, a, b = hill(t, f, time, sigma)
-    # the top: the middle half of the hill's width, centred on its highest sample (a parabola
+    # the top: the middle half of the hill's width, centred on its highest sample (a polynomial
     # fits a pulse there; a level's crossings would break on noise dips)
     half = max((b - a) // 4, (MIN_TOP_SAMPLES - 1) // 2)
     a, b = max(i - half, 0), min(i + half, len(f) - 1)
+    dt = float(np.median(np.diff(t)))
+    if b - a >= 4:  # centred again on a parabola's vertex: the highest sample is the noise's choice
+        c2, c1, _ = np.polyfit(t[a : b + 1] - t[i], f[a : b + 1], 2)
+        if c2 < 0:
+            i = int(np.clip(np.searchsorted(t, t[i] - c1 / (2.0 * c2)), a, b))
+            a, b = max(i - half, 0), min(i + half, len(f) - 1)
     x = t[a : b + 1] - t[i]
-    design = np.vander(x, 3)  # columns x^2, x, 1
-    coef, *_ = np.linalg.lstsq(design, f[a : b + 1], rcond=None)
-    c2, c1, c0 = coef
-    if not c2 < 0:  # no maximum in the window: the sample, to within a sampling interval
-        dt = float(np.median(np.diff(t)))
+    scale = max(float(np.abs(x).max()), dt)
+    u, y = x / scale, f[a : b + 1]
+
+    def lsq(deg: int):
+        design = np.vander(u, deg + 1)  # columns u^deg ... u, 1
+        coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+        return coef, sigma**2 * np.linalg.inv(design.T @ design), np.arange(deg, -1, -1)
+
+    deg = 3 if u.size >= 5 else 2
+    coef, cov, powers = lsq(deg)
+    d1, d2 = np.polyder(coef), np.polyder(coef, 2)
+    roots = np.roots(d1)
+    roots = roots[np.abs(roots.imag) < 1e-9].real
+    roots = roots[(roots >= u.min()) & (roots <= u.max()) & (np.polyval(d2, roots) < 0)]
+    if roots.size == 0:  # no maximum in the window: the sample, to within a sampling interval
         return Pulse(float(t[i]), float(f[i])), dt / math.sqrt(12.0), sigma
-    xv = -c1 / (2.0 * c2)
-    hv = c0 - c1**2 / (4.0 * c2)
-    cov = sigma**2 * np.linalg.inv(design.T @ design)
-    gx = np.array([c1 / (2.0 * c2**2), -1.0 / (2.0 * c2), 0.0])
-    gh = np.array([c1**2 / (4.0 * c2**2), -c1 / (2.0 * c2), 1.0])
-    return (Pulse(float(t[i] + xv), float(hv)), float(math.sqrt(gx @ cov @ gx)),
-            float(math.sqrt(gh @ cov @ gh)))
+    uv = float(roots[np.argmin(np.abs(roots))])
+    dbasis = np.where(powers > 0, powers * uv ** np.maximum(powers - 1, 0), 0.0)
+    gx = -dbasis / float(np.polyval(d2, uv))  # d(uv)/d(coef) from p'(uv) = 0
+    time_err = float(scale * math.sqrt(gx @ cov @ gx))
+    if u.size >= 6:
+        coef, cov, powers = lsq(4)
+    basis = uv ** powers  # d(height)/d(coef); the time's error adds p'(uv)^2 var(uv) ~ 0
+    return (Pulse(float(t[i] + uv * scale), float(np.polyval(coef, uv))), time_err,
+            float(math.sqrt(basis @ cov @ basis)))
 
 
 @dataclass
