@@ -1,8 +1,10 @@
 """Fit speed (issue 11, section 6): ``granwave fit`` on synthetic features, against the sweep throughput.
 
-Run ``python benchmarks/bench_fit.py`` (the default sampler, 24 walkers x 300 steps, on both cases:
-a few minutes on two cores) or ``--quick`` (12 walkers x 40 steps, a smoke run); ``--json`` prints
-one JSON object instead of the table. Everything is measured in this one run, on this machine.
+Run ``python benchmarks/bench_fit.py`` (the fit's default sampler, ``granwave.inverse.spec``'s
+DEFAULT_WALKERS x DEFAULT_STEPS, on both cases: minutes on two cores), ``--walkers N --steps N``
+for another one (``--steps 300``: the issue's 24 x 300), or ``--quick`` (12 walkers x 40 steps, a
+smoke run); ``--json`` prints one JSON object instead of the table. Everything is measured in this
+one run, on this machine.
 
 Cases (synthetic data: the features granwave predicts at the truth, as an AC-coupled sensor
 measures them, plus a per-strike scatter of 2 µs in the times of flight and 0.004 in the ratios,
@@ -15,9 +17,9 @@ measures them, plus a per-strike scatter of 2 µs in the times of flight and 0.0
           3..10 mm; truth 6.35 mm); 1.5 ms. Target: at most 5 minutes.
 
 Columns per case:
-  fit wall       : wall time of ``granwave.inverse.fit`` (the start scan, the sampler, the
-                   summary; the kernels loaded beforehand).
-  sampling       : the summary's ``wall_time_s`` (emcee's steps only).
+  fit wall       : wall time of ``granwave.inverse.fit`` (the likelihood's set-up, the start
+                   scan, the sampler, the summary; the kernels loaded beforehand).
+  sampling       : the summary's ``wall_time_s``.
   evaluations    : forward runs of the fit (the summary's ``evaluations``).
   fit evals/s    : evaluations / fit wall: the forward model's throughput inside the fit.
   batch pts/s    : ``run_batch`` on runs at parameter values drawn from the fit's own chain,
@@ -148,6 +150,9 @@ def fmt_value(x: float, unit: str) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="12 walkers x 40 steps (a smoke run)")
+    ap.add_argument("--walkers", type=int, default=None, help="walkers (default: the fit's default)")
+    ap.add_argument("--steps", type=int, default=None, help="steps (default: the fit's default; burn: the "
+                    "fit's rule)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--case", choices=[*CASES, "all"], default="all")
     ap.add_argument("--strikes", type=int, default=8, help="synthetic strikes per case (default 8)")
@@ -156,7 +161,8 @@ def main() -> None:
                          "240 on the layers; quick 48)")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
-    sampler = {"walkers": 12, "steps": 40} if args.quick else {}  # (else the defaults: 24 x 300)
+    sampler = {"walkers": 12, "steps": 40} if args.quick else {}  # (else the fit's defaults)
+    sampler.update({k: v for k, v in (("walkers", args.walkers), ("steps", args.steps)) if v is not None})
     names = list(CASES) if args.case == "all" else [args.case]
 
     header = {"granwave": granwave.__version__, "numba": numba.__version__, "python": platform.python_version(),
@@ -169,8 +175,11 @@ def main() -> None:
         print(f"granwave {header['granwave']}, numba {header['numba']}, python {header['python']}, "
               f"{header['cpus']} CPUs ({header['numba_threads']} kernel threads), load average "
               f"{' '.join(f'{x:.2f}' for x in header['load_average'])}")
+        from granwave.inverse.spec import DEFAULT_STEPS, DEFAULT_WALKERS
+
         print(f"kernel load (numba cache) {header['kernel_load_s']:.2f} s; sampler "
-              f"{'12 walkers x 40 steps (--quick)' if args.quick else 'the default, 24 walkers x 300 steps'}")
+              f"{sampler.get('walkers', DEFAULT_WALKERS)} walkers x {sampler.get('steps', DEFAULT_STEPS)} steps "
+              f"(the fit's default: {DEFAULT_WALKERS} x {DEFAULT_STEPS})")
     rows = []
     for name in names:
         case = CASES[name]
