@@ -96,3 +96,16 @@ def test_analyze_command_on_a_csv_of_strikes(ptfe, tmp_path):
         want = (truth.psw.peak - f[0]) / (truth.incident.peak - f[0])
         assert abs(s["psw_ratio"] - want) < 5 * s["psw_ratio_err"] + 2e-3
     assert out["sem"]["psw_tof_s"] is not None and out["mean"]["ssw_ratio"] > 0.2
+    # --compare a run file: it is simulated, overlaid, and its (AC-coupled) features printed
+    run = tmp_path / "run.toml"
+    run.write_text('wall = "ptfe"\n')
+    res = CliRunner().invoke(app, ["analyze", str(path), "--json", "--compare", str(run), "--plot",
+                                   str(tmp_path / "c.png")])
+    assert res.exit_code == 0, res.stderr
+    sim = json.loads(res.stdout)["simulation"]
+    assert sim["psw_tof_s"] == pytest.approx(truth.psw_time_of_flight, rel=1e-9)
+    assert sim["psw_ratio"] == pytest.approx((truth.psw.peak - f[0]) / (truth.incident.peak - f[0]), rel=1e-9)
+    assert abs(sim["psw_ratio"] - out["mean"]["psw_ratio"]) < 5 * out["sem"]["psw_ratio"] + 2e-3
+    assert (tmp_path / "c.png").stat().st_size > 10_000
+    res = CliRunner().invoke(app, ["analyze", str(path), "--compare", str(tmp_path / "none.toml")])
+    assert res.exit_code != 0 and "--compare" in res.stderr

@@ -282,10 +282,10 @@ def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
                 ax.plot(s[f"{name}_tof_s"] * 1e3, s[f"{name}_ratio"], marker, color=line.get_color(),
                         ms=5)
     if compare is not None:
-        d = detect_waves(compare)
-        f = compare.sensor_force.sel(sensor=d.sensor).values
-        ax.plot((compare.time.values - d.incident.time) * 1e3, f / d.incident.peak, "k--", lw=1.2,
-                label=f"granwave (bead {d.sensor})")
+        d = detect_waves(compare)  # (drawn as the strikes are: its preload removed, AC-coupled)
+        f = compare.sensor_force.sel(sensor=d.sensor).values - d.preload
+        ax.plot((compare.time.values - d.incident.time) * 1e3, f / (d.incident.peak - d.preload), "k--",
+                lw=1.2, label=f"granwave (bead {d.sensor})")
     mean = result["mean"]
     text = [f"{len(by_strike)} of {result['n_strikes']} strikes"]
     for name in ("psw", "ssw"):

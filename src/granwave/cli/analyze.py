@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from granwave.cli._common import check_output, echo_mapping, run_guarded
+from granwave.errors import InputError
 
 
 def analyze(
@@ -33,7 +34,9 @@ def analyze(
     as_json: Annotated[bool, typer.Option("--json", help="print the features as JSON (SI)")] = False,
     plot: Annotated[Path | None, typer.Option(help="overlay the strikes with their peaks")] = None,
     compare: Annotated[Path | None, typer.Option(
-        help="a granwave result (netCDF) to overlay, aligned on the incident peak")] = None,
+        help="a granwave result (netCDF) or a run file (TOML, the simulate options: it is run) to "
+             "overlay on the plot, aligned on the incident peak, and whose features are printed beside "
+             "the measured ones")] = None,
 ) -> None:
     """Detect the incident wave, PSW and SSW in measured strikes, with per-strike uncertainties.
 
@@ -57,15 +60,13 @@ def analyze(
                                      sensitivity=sensitivity)
         if low_pass is not None:
             ds = signals.low_pass(ds, low_pass)
+        sim = None if compare is None else _comparison(compare)
         result = analyze_traces(ds, k_sigma=k_sigma)
+        if sim is not None:
+            result["simulation"] = _simulated_features(sim)
         if plot is not None:
             from granwave.plotting import plot_strikes
 
-            sim = None
-            if compare is not None:
-                from granwave.results import open_result
-
-                sim = open_result(compare)
             try:  # (the strikes drawn as analysed: their baselines removed)
                 shown = signals.remove_baseline(ds)
             except ValueError:  # a strike without a pre-trigger (rejected): the others' view
@@ -76,13 +77,43 @@ def analyze(
         else:
             echo_mapping({"n_strikes": result["n_strikes"], "rejected": len(result["rejected"]),
                           **{f"mean {k}": v for k, v in result["mean"].items()},
-                          **{f"sem {k}": v for k, v in result["sem"].items()}}, False)
+                          **{f"sem {k}": v for k, v in result["sem"].items()},
+                          **{f"simulated {k}": v for k, v in result.get("simulation", {}).items()}}, False)
             for r in result["rejected"]:
                 typer.echo(f"rejected strike {r['strike']}: {r['reason']}", err=True)
             if plot is not None:
                 typer.echo(f"wrote {plot}")
 
     run_guarded(go)
+
+
+def _comparison(path: Path):
+    """The simulation to compare with: a result file, or a run file simulated now."""
+    if not path.is_file():
+        raise InputError(f"--compare: {str(path)!r} not found")
+    if path.suffix.lower() == ".toml":
+        from dataclasses import replace
+
+        from granwave import simulate
+        from granwave.config import build_run, read_run_file
+
+        table, materials = read_run_file(path)
+        run = build_run(table, materials)
+        options = replace(run.options, record="sensors") if run.options.record == "all" else run.options
+        return simulate(run.chain, run.medium, run.striker, options)
+    from granwave.results import open_result
+
+    return open_result(path)
+
+
+def _simulated_features(ds) -> dict:
+    """The simulation's features as a baseline-corrected (AC-coupled) sensor measures them."""
+    from granwave.analysis import summary
+    from granwave.metrics import dynamic_ratio
+
+    m = summary(ds)
+    return {"psw_tof_s": m.get("psw_tof_s"), "psw_ratio": dynamic_ratio(m, "psw"),
+            "ssw_tof_s": m.get("ssw_tof_s"), "ssw_ratio": dynamic_ratio(m, "ssw")}
 
 
 def register(app: typer.Typer) -> None:
