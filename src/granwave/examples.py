@@ -1,4 +1,4 @@
-"""Example files shipped with granwave (a sweep file, a force record), usable from any directory.
+"""Example files shipped with granwave (a sweep file, force records, fit files), usable from any directory.
 
 ``granwave examples`` lists them with their paths; ``granwave examples --path NAME`` prints one path
 (for the shell: ``granwave sweep "$(granwave examples --path sweep_modulus.toml)" --out m.zarr``);
@@ -18,6 +18,11 @@ EXAMPLES = {
     "sweep_modulus.toml": "Fig. 4 as a sweep: reflected waves vs wall modulus and striker velocity",
     "forces.csv": "force histories of the Appendix set-up (simulated, gamma_c = 4.582 kg/s, 0.5 N "
                   "noise) for `granwave calibrate chain-damping`",
+    "strikes_ptfe.csv": "eight strikes on a polymer wall as a 12-bit 2 MHz DAQ records a piezo's volts "
+                        "(simulated, E = 1.8 GPa) for `granwave analyze` and `granwave fit`",
+    "fit_wall.toml": "a fit of the wall's E and gamma_w to strikes_ptfe.csv: `granwave fit`",
+    "fit_paper_ptfe.toml": "the paper's measured means (Sec. V.A): the PTFE block's modulus with the steel "
+                           "block as the reference that calibrates the model",
 }
 
 

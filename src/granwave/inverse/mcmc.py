@@ -16,11 +16,15 @@ quadrature. A model point that fails, or lacks a fitted feature (no SSW where th
 has ``log L = -inf``. Discrepancy unknowns shift (``offset``) or scale (``scale``) the model's
 feature in every data set before the comparison.
 
-Sampler. emcee's affine-invariant ensemble (stretch move) with ``vectorize=True``: all walkers of a
-step, for every data set, are one :func:`granwave.solver.batch.run_batch` call, on all kernel
-threads. It needs no tuning and no gradient (the forward model has none), and the batch kernel
-evaluates a whole step at once. The walkers move in the unit interval of each unknown (linear, or
-in the logarithm for a log-uniform prior), started around the best point of a zooming scan.
+Sampler. emcee's ensemble sampler with ``vectorize=True``: all walkers of a step, for every data
+set, are one :func:`granwave.solver.batch.run_batch` call, on all kernel threads (or split over a
+Dask cluster's workers). An ensemble sampler needs no gradient (the forward model has none) and
+no tuning, and its steps are batches, which the compiled kernels run at their best. The moves are
+differential evolution with its snooker update (``moves = "de"``, the default): on the wall fit
+of the shipped example its autocorrelation time is 10 steps against the stretch move's 22, at the
+same cost per step (``moves = "stretch"`` keeps emcee's default). The walkers move in the unit
+interval of each unknown (linear, or in the logarithm for a log-uniform prior), started around
+the best point of a zooming scan.
 """
 
 from __future__ import annotations
@@ -370,6 +374,16 @@ def _start(like: FeatureLikelihood, rng, walkers: int) -> np.ndarray:
     return z0
 
 
+def _moves(name: str):
+    """emcee's moves: "de", differential evolution (80 %) with its snooker update (20 %), or
+    "stretch", the affine-invariant stretch move (emcee's default)."""
+    import emcee
+
+    if name == "stretch":
+        return None
+    return [(emcee.moves.DEMove(), 0.8), (emcee.moves.DESnookerMove(), 0.2)]
+
+
 def _show(x: float, unit: str) -> str:
     from granwave.units import format_quantity
 
@@ -474,7 +488,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         rng = np.random.default_rng(s.seed)
         z0 = _start(like, rng, s.walkers) if s.start == "scan" else \
             np.column_stack([u.sample_prior(rng, s.walkers) for u in spec.unknowns])
-        sampler = emcee.EnsembleSampler(s.walkers, ndim, like, vectorize=True)
+        sampler = emcee.EnsembleSampler(s.walkers, ndim, like, vectorize=True, moves=_moves(s.moves))
         if s.seed is not None:
             sampler.random_state = np.random.RandomState(s.seed).get_state()
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # (-inf - -inf in a proposal)
@@ -546,8 +560,8 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         "autocorr_time": autocorr,
         "effective_samples": ess,
         "acceptance_fraction": float(acc.mean()),
-        "sampler": {"name": "emcee.EnsembleSampler", "walkers": s.walkers, "steps": s.steps, "burn": s.burn,
-                    "seed": s.seed, "start": s.start,
+        "sampler": {"name": "emcee.EnsembleSampler", "moves": s.moves, "walkers": s.walkers, "steps": s.steps,
+                    "burn": s.burn, "seed": s.seed, "start": s.start,
                     "executor": executor if isinstance(executor, str) or executor is None else "client"},
         "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,

@@ -29,7 +29,8 @@ A fit file (TOML) holds
 - ``[sampler]``: ``walkers`` (24), ``steps`` (1000), ``burn`` (a quarter of the steps), ``seed``,
   ``threads`` (default: all cores), ``start`` (``"scan"``: around the best point of a zooming
   scan of the prior box; ``"prior"``: prior draws), ``executor`` (``"local"``, ``"dask"`` or
-  ``"tcp://HOST:PORT"``: where the batches run, see :func:`granwave.inverse.fit`).
+  ``"tcp://HOST:PORT"``: where the batches run, see :func:`granwave.inverse.fit`), ``moves``
+  (``"de"``: differential evolution with snooker updates; ``"stretch"``).
 
 Unknowns have a role. ``medium.*`` paths (and their run-option aliases ``wall_modulus``...) are
 the specimen's: they apply to ``[base]`` only. Every other path (``striker.velocity``,
@@ -211,6 +212,8 @@ class SamplerSettings:
     start: str = "scan"
     #: where the batches run: "local" (this process), "dask" (a local cluster) or "tcp://HOST:PORT"
     executor: str = "local"
+    #: emcee's moves: "de" (differential evolution + snooker) or "stretch"
+    moves: str = "de"
 
 
 @dataclass(frozen=True)
@@ -662,8 +665,8 @@ def _reference(i: int, table: Mapping, base: Mapping, materials, root: Path, unk
 def _sampler(table, ndim: int) -> SamplerSettings:
     table = table or {}
     if not isinstance(table, Mapping):
-        raise InputError("sampler: expected a table (walkers, steps, burn, seed, threads, start, executor)")
-    allowed = ("walkers", "steps", "burn", "seed", "threads", "start", "executor")
+        raise InputError("sampler: expected a table (walkers, steps, burn, seed, threads, start, executor, moves)")
+    allowed = ("walkers", "steps", "burn", "seed", "threads", "start", "executor", "moves")
     bad = sorted(set(table) - set(allowed))
     if bad:
         raise InputError(f"sampler: unknown key(s) {', '.join(bad)}; known: {', '.join(allowed)}")
@@ -691,8 +694,11 @@ def _sampler(table, ndim: int) -> SamplerSettings:
     if not isinstance(executor, str) or not (executor in ("local", "dask") or "://" in executor):
         raise InputError(f"sampler.executor: must be local, dask or a scheduler address tcp://HOST:PORT, got "
                          f"{show(executor)}")
+    moves = table.get("moves", "de")
+    if moves not in ("de", "stretch"):
+        raise InputError(f"sampler.moves: must be de (differential evolution) or stretch, got {show(moves)}")
     return SamplerSettings(walkers, steps, burn, integer("seed", None, 0), integer("threads", None, 1), start,
-                           executor)
+                           executor, moves)
 
 
 __all__ = ["DataSet", "FIT_FEATURES", "FitSpec", "ObservedFeatures", "PAPER_SPEED_SCATTER", "PRIORS", "ROLES",
