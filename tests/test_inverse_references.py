@@ -261,3 +261,21 @@ def test_a_dask_cluster_gives_the_same_chain(biased):
     assert "sampler.executor" in _bad(d)
     d["sampler"]["executor"] = "cluster"
     assert "tcp://HOST:PORT" in _bad(d)
+
+
+def test_the_shipped_fit_examples():
+    """fit_wall.toml on strikes_ptfe.csv (simulated at E = 1.8 GPa, gamma_w = 16.51 kg/s) finds
+    them (a short chain here); fit_paper_ptfe.toml parses with its steel reference."""
+    from dataclasses import replace
+
+    from granwave.examples import example_path
+    from granwave.inverse import SamplerSettings
+
+    spec = FitSpec.from_toml(example_path("fit_wall.toml"))
+    assert spec.data.n["psw_tof_s"] == 8 and spec.data.covariance is not None
+    result = fit(replace(spec, sampler=SamplerSettings(walkers=12, steps=80, burn=30, seed=1))).summary
+    e, g = result["unknowns"]["medium.youngs_modulus"], result["unknowns"]["medium.damping"]
+    assert e["low"] < 1.8e9 < e["high"] and g["low"] < 16.51 < g["high"]
+    paper = FitSpec.from_toml(example_path("fit_paper_ptfe.toml"))
+    assert [d.name for d in paper.datasets] == ["specimen", "steel block"]
+    assert [u.role for u in paper.unknowns] == ["specimen", "discrepancy", "discrepancy"]
