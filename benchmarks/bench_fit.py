@@ -24,8 +24,9 @@ Columns per case:
   fit evals/s    : evaluations / fit wall: the forward model's throughput inside the fit.
   batch pts/s    : ``run_batch`` on runs at parameter values drawn from the fit's own chain,
                    all in one batch (a sweep's throughput), and in batches of half the walkers
-                   (what emcee's stretch move hands the kernels per call: it updates the ensemble
-                   in two halves), measured right after the fit; and the time to build those
+                   (what emcee's stretch and DE moves hand the kernels per call: they update the
+                   ensemble in two halves; the snooker move in quarters), measured right after
+                   the fit; and the time to build those
                    runs (``FitSpec.runs``), which the fit pays too and run_batch does not.
   in 95 %        : whether each truth lies inside the summary's 95 % interval.
   tau            : the integrated autocorrelation time per unknown (steps), and the kept steps
@@ -131,6 +132,7 @@ def bench_case(name: str, case: dict, sampler: dict, n_strikes: int, batch_point
     return {
         "case": name, "title": case["title"], "target_s": case["target_s"],
         "walkers": spec.sampler.walkers, "steps": spec.sampler.steps, "burn": spec.sampler.burn,
+        "moves": s.get("sampler", {}).get("moves", "stretch"),
         "strikes": n_strikes, "fit_wall_s": wall, "sampling_wall_s": s["wall_time_s"],
         "evaluations": s["evaluations"], "fit_evals_per_s": s["evaluations"] / wall,
         "batch_points": len(values), "batch_pts_per_s": one, "batch_size_per_step": half,
@@ -190,7 +192,8 @@ def main() -> None:
             continue
         print()
         print(f"{name}: {row['title']} ({row['walkers']} walkers x {row['steps']} steps, burn {row['burn']}, "
-              f"{row['strikes']} strikes; load average {row['load_average_at_start']:.2f} at its start)")
+              f"moves {row['moves']}, {row['strikes']} strikes; load average {row['load_average_at_start']:.2f} at "
+              "its start)")
         print(f"  fit wall          {row['fit_wall_s']:8.1f} s   (target {row['target_s']:.0f} s: "
               f"{'met' if row['fit_wall_s'] <= row['target_s'] else 'missed'}); sampling alone "
               f"{row['sampling_wall_s']:.1f} s")

@@ -48,11 +48,12 @@ def fit(
 ) -> None:
     """Infer the unknowns of a run from measured wave features (emcee's ensemble MCMC).
 
-    The likelihood is Gaussian in the features (mean over the strikes; their standard error, the
-    detection error and an optional discrepancy as the uncertainty); all walkers of a step run as
-    one batch of the compiled kernels. Prints the posterior median, the 95 % interval and the best
-    point of every unknown, the observed and predicted features, the autocorrelation time and the
-    warnings (a chain too short, a posterior like its prior, features the model cannot reach).
+    The likelihood is in the features (mean over the strikes; their standard error, the detection
+    error and an optional discrepancy as the uncertainty; see granwave.inverse.mcmc); each half of
+    a step's walkers (emcee updates the ensemble in halves) runs as one batch of the compiled
+    kernels. Prints the posterior median, the 95 % interval and the best point of every unknown,
+    the observed and predicted features, the autocorrelation time and the warnings (a chain too
+    short, a posterior like its prior, features the model cannot reach).
     --plot draws the pairwise posterior (corner plot) beside the features of every strike, their
     mean and the model's.
     """
