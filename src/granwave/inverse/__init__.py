@@ -1,7 +1,7 @@
 """From measured wave features to the medium: Bayesian fits of a run's parameters (``granwave fit``).
 
 :class:`FitSpec` reads a fit file (the known set-up, the unknowns and their priors, the measured
-strikes); :func:`fit` samples the posterior with emcee, every step's walkers in one batch of the
+strikes); :func:`fit` samples the posterior with emcee, each half-step's walkers in one batch of the
 compiled kernels, and returns a :class:`FitResult` (its ``summary`` is what ``granwave fit --json``
 prints, :meth:`FitResult.to_netcdf` keeps the samples).
 

@@ -16,8 +16,9 @@ quadrature. A model point that fails, or lacks a fitted feature (no SSW where th
 has ``log L = -inf``. Discrepancy unknowns shift (``offset``) or scale (``scale``) the model's
 feature in every data set before the comparison.
 
-Sampler. emcee's ensemble sampler with ``vectorize=True``: all walkers of a step, for every data
-set, are one :func:`granwave.solver.batch.run_batch` call, on all kernel threads (or split over a
+Sampler. emcee's ensemble sampler with ``vectorize=True``: the walkers it moves at once (half the
+ensemble: it updates the two halves in turn), for every data set, are one
+:func:`granwave.solver.batch.run_batch` call, on all kernel threads (or split over a
 Dask cluster's workers). An ensemble sampler needs no gradient (the forward model has none) and
 no tuning, and its steps are batches, which the compiled kernels run at their best. The moves are
 differential evolution with its snooker update (``moves = "de"``, the default): on the wall fit
@@ -146,7 +147,8 @@ def features_of(metrics: dict, data: ObservedFeatures) -> dict:
 class FeatureLikelihood:
     """The log posterior of a fit in the sampling coordinates, vectorised over walkers.
 
-    Every walker is one run per data set (the specimen and each reference), all in one batch.
+    Every walker is one run per data set (the specimen and each reference), all in one batch (a
+    call holds the walkers emcee moves at once: half the ensemble).
     Keeps the number of forward runs (``evaluations``), the best point evaluated (its value, log
     posterior and predicted features per data set) and the range of each feature over every
     point evaluated, discrepancy terms applied (``feature_range``: what the model produces in the
