@@ -18,7 +18,7 @@ def _interval_line(path: str, row: dict, level: float) -> str:
             return "absent"
         return format_quantity(float(v), row["unit"]) if row["unit"] not in ("", "1") else f"{v:.4g}"
 
-    return (f"{path:26s} {q(row['median'])}  [{q(row['low'])}, {q(row['high'])}] "
+    return (f"{path:28s} {q(row['median'])}  [{q(row['low'])}, {q(row['high'])}] "
             f"({100 * level:g} %), best {q(row['map'])}")
 
 
@@ -76,9 +76,14 @@ def fit(
             echo_mapping(summary, True)
         else:
             for path, row in summary["unknowns"].items():
-                typer.echo(_interval_line(path, row, summary["level"]))
-            echo_mapping({"observed": summary["features"]["observed"],
-                          "predicted": summary["features"]["predicted"],
+                role = "" if row.get("role", "specimen") == "specimen" else f"  ({row['role']})"
+                typer.echo(_interval_line(path, row, summary["level"]) + role)
+            sets = {"observed": summary["features"]["observed"],
+                    "predicted": summary["features"]["predicted"]}
+            for ref in summary.get("references", []):
+                sets[f"{ref['name']} (reference) observed"] = ref["observed"]
+                sets[f"{ref['name']} (reference) predicted"] = ref["predicted"]
+            echo_mapping({**sets,
                           "autocorr_time": summary["autocorr_time"],
                           "effective_samples": summary["effective_samples"],
                           "evaluations": summary["evaluations"], "wall_time_s": summary["wall_time_s"]}, False)
