@@ -80,7 +80,12 @@ def build_dataset(
         "Conventions": "CF-1.8",
     }
     attrs.update(run_attrs)
-    return xr.Dataset(data, coords=coords, attrs=attrs)
+    # (the coordinates' indexes built here: xarray's default path infers and aligns them, 2-3x
+    # the cost of the rest of the assembly for a paper-sized run)
+    from xarray.indexes import PandasIndex
+
+    indexes = {k: PandasIndex(v.values, k) for k, v in coords.items()}
+    return xr.Dataset(data, coords=xr.Coordinates(coords, indexes=indexes), attrs=attrs)
 
 
 def run_config(ds: xr.Dataset) -> dict:
