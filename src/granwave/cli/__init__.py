@@ -40,13 +40,14 @@ def _main(
 
 
 def _register() -> None:
-    from granwave.cli import analyze, fit, reproduce, simulate, sweep
+    from granwave.cli import analyze, explore, fit, reproduce, simulate, sweep
 
     simulate.register(app)
     sweep.register(app)
     reproduce.register(app)
     analyze.register(app)
     fit.register(app)
+    explore.register(app)
 
 
 _register()
