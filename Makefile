@@ -4,14 +4,14 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.granwave-installed
 
-.PHONY: demo test install lint bench validation clean
+.PHONY: demo test install lint bench validation docs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 $(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/python -m pip install --quiet -e ".[test]"
+	$(BIN)/python -m pip install --quiet -e ".[test,docs]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -31,5 +31,9 @@ bench: $(STAMP)
 validation: $(STAMP)
 	$(BIN)/granwave reproduce all --out out/reproduce --doc docs/validation.md
 
+# the documentation site into site/ (not committed): tutorials executed, warnings are errors
+docs: $(STAMP)
+	$(BIN)/mkdocs build --strict --site-dir site
+
 clean:
-	rm -rf $(VENV) out build *.egg-info
+	rm -rf $(VENV) out build site *.egg-info
