@@ -1,24 +1,45 @@
-"""Core benchmark: accuracy and speed of the compiled kernel against SciPy on the paper's case.
+"""Core benchmark: accuracy and speed of granwave against tuned SciPy peers on the paper's case.
 
-Run ``python benchmarks/bench_core.py`` (about a minute or two) or ``--quick`` (fewer repeats,
-smaller searches, a shorter large-chain run). Everything is measured in this one run, side by side:
+Run ``python benchmarks/bench_core.py`` (a minute or two, most of it the cold compile of (ii)) or
+``--quick`` (fewer bisections, a shorter large-chain run); ``--json FILE`` also writes the figures
+as JSON (``-``: to stdout after the text). Everything is measured in this one run, side by side:
 
-(i)   a converged reference: sensor-7 force of granwave at dt = 2e-9 s (cross-checked against the
-      SciPy reference at rtol = 1e-11);
-(ii)  granwave, Verlet and RK4 (``method="rk4"``): the automatic dt for accuracy 1e-4 and its
-      sensor-force error against the reference (relative to the reference's maximum, over the whole
-      record), the largest dt within 1e-4, compile time (cold on-disk cache, fresh interpreter),
-      time of a first call that loads the cache, steady-state time at the automatic dt; and RK4
-      as users get it without a dt: the step control (the step follows the stiffest contact);
-(iii) scipy.integrate.solve_ivp (LSODA, DOP853) on the NumPy reference right-hand side, with rtol
-      tightened until the same accuracy is reached;
-(iv)  the speed-up of granwave over the faster SciPy method;
+(i)   a converged reference: sensor-7 force of granwave at dt = 2e-9 s (Verlet), cross-checked
+      against DOP853 at rtol = 1e-11 on the peers' own NumPy right-hand side (benchmarks/_peers.py:
+      the same model written independently; its arrays and static start are compared with
+      granwave's assembly, its RHS with granwave's solver/reference.py);
+(ii)  granwave, Verlet and RK4: the automatic dt for accuracy 1e-4 and its sensor-force error
+      against the reference (relative to the reference's maximum, over the whole record), the
+      largest dt within 1e-4, compile time (cold on-disk cache, fresh interpreter), time of a
+      first call that loads the cache; RK4 with its step control, what ``simulate()`` does by
+      default on a wall;
+(iii) the peers: scipy.integrate.solve_ivp with LSODA, DOP853 and Radau (analytic Jacobian), and
+      LSODA through scipy.integrate.odeint, on the vectorised NumPy RHS, with per-component atol
+      (1e-6 rtol m for positions, 0.1 rtol m/s for velocities) and rtol tightened by quarter
+      decades (then bisected, without --quick) until the whole-record error is <= 1e-4;
+(iv)  the timings: granwave's ``simulate()`` with its default options (``method="auto"``, which
+      is rk4 with step control here), ``method="rk4"`` at a fixed dt, ``method="verlet"``, and
+      each tuned peer, interleaved in this process, medians of ``--rounds`` (5) rounds; the
+      integration time (granwave: ``ds.attrs["wall_time_s"]``, the kernel and its sampling; a
+      peer: the time in solve_ivp / odeint, sampling at the output times included) and the whole
+      call (granwave: ``simulate()``, with validation, checks, energies and the xarray Dataset; a
+      peer: building its RHS, integrating and the forces of every link at every sample); ratios
+      against the tuned solve_ivp LSODA and against the fastest peer;
 (v)   throughput (bead-steps per second) on an undamped chain of 10^5 beads.
+
+Radau is given the analytic Jacobian: with finite differences (``jac=None``, or ``jac_sparsity``
+on the tridiagonal pattern) it returns garbage on this case (error ~1 of the peak and more; (iii)
+prints it), and so does granwave's solver/reference.py with Radau. The cause is the static start:
+the striker touches bead 1 exactly (delta = 0) while closing, where the clipped dashpot force jumps
+by gamma_c v0 = 2 N, and the first Jacobian is a difference quotient across that jump; moved
+1e-13 m apart, the same finite-difference runs reach 5e-5. LSODA never switches to its stiff mode
+here, so a Jacobian changes nothing for it.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import math
 import os
@@ -36,8 +57,12 @@ import scipy
 
 import granwave
 from granwave.solver.assembly import assemble
-from granwave.solver.reference import simulate_reference
+from granwave.solver.reference import rhs as reference_rhs
+from granwave.solver.simulate import prepare_run
 from granwave.solver.timestep import choose_time_step
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import _peers  # noqa: E402  (the peers' model, next to this file)
 
 TARGET = 1e-4  # relative sensor-force accuracy
 T_END = 1.5e-3  # the paper's default record
@@ -73,14 +98,6 @@ def run_granwave(dt: float, method: str = "verlet") -> tuple[np.ndarray, float, 
         ds = granwave.simulate(t_end=T_END, dt=dt, record="sensors", method=method)
     total = time.perf_counter() - t0
     return sensor(ds), ds.attrs["wall_time_s"], total
-
-
-def run_controlled() -> tuple[np.ndarray, float, float, dict]:
-    """run_granwave for RK4 with its automatic step control (dt not given); and the attributes."""
-    t0 = time.perf_counter()
-    ds = granwave.simulate(t_end=T_END, record="sensors", method="rk4")
-    total = time.perf_counter() - t0
-    return sensor(ds), ds.attrs["wall_time_s"], total, dict(ds.attrs)
 
 
 def largest_dt(ref: np.ndarray, dt0: float, quick: bool, method: str = "verlet"
@@ -128,25 +145,6 @@ def first_call_times(dt: float) -> tuple[dict, dict]:
     return out[0], out[1]
 
 
-def run_scipy(method: str, ref: np.ndarray, quick: bool) -> dict:
-    """Tighten rtol by half decades from 1e-4 until the sensor force is within TARGET."""
-    tried = []
-    for k in range(0, 15):
-        rtol = 10.0 ** (-4.0 - 0.5 * k)
-        ds = simulate_reference(t_end=T_END, method=method, rtol=rtol, record="sensors")
-        err = rel_err(sensor(ds), ref)
-        tried.append((rtol, err))
-        if err <= TARGET:
-            times = [ds.attrs["wall_time_s"]]
-            for _ in range(0 if quick else 2):
-                again = simulate_reference(t_end=T_END, method=method, rtol=rtol,
-                                           record="sensors")
-                times.append(again.attrs["wall_time_s"])
-            return {"method": method, "rtol": rtol, "err": err, "time": statistics.median(times),
-                    "nfev": ds.attrs["rhs_evaluations"], "tried": tried}
-    raise RuntimeError(f"{method}: accuracy {TARGET} not reached; tried {tried}")
-
-
 def big_chain(quick: bool) -> dict:
     """Bead-steps per second of an undamped 10^5-bead chain (only the kernel time counts)."""
     chain = granwave.Chain.uniform(100_000, damping=granwave.LinearDashpot(0.0))
@@ -168,98 +166,242 @@ def big_chain(quick: bool) -> dict:
             "events": ds.attrs["contact_events"]}
 
 
+def rhs_check(model: _peers.Model, u: np.ndarray, v: np.ndarray) -> float:
+    """Largest relative difference of the peers' RHS from granwave's solver/reference.py RHS."""
+    asm = prepare_run().asm
+    f = _peers.RHS(model)
+    worst = 0.0
+    for y in np.concatenate((u, v), axis=1):
+        a, b = f.fun(0.0, y), reference_rhs(0.0, y, asm)
+        worst = max(worst, float(np.max(np.abs(a - b)) / np.max(np.abs(b))))
+    return worst
+
+
+def tune_peer(model: _peers.Model, name: str, ref: np.ndarray, quick: bool) -> dict:
+    """The loosest rtol (quarter decades from 1e-3, then bisected) with error <= TARGET."""
+    method, jac = _peers.PEERS[name]
+    tried: dict[float, float] = {}
+
+    def err(rtol: float) -> float:
+        if rtol not in tried:
+            tried[rtol] = rel_err(_peers.solve(model, method, rtol, jac)["sensor"], ref)
+        return tried[rtol]
+
+    bad = None
+    for k in range(0, 33):
+        rtol = 10.0 ** (-3.0 - 0.25 * k)
+        if err(rtol) <= TARGET:
+            break
+        bad = rtol
+    else:
+        raise RuntimeError(f"{name}: accuracy {TARGET} not reached; tried {tried}")
+    good = rtol
+    if bad is not None:
+        for _ in range(0 if quick else 2):
+            mid = math.sqrt(good * bad)
+            if err(mid) <= TARGET:
+                good = mid
+            else:
+                bad = mid
+    return {"peer": name, "method": method, "jac": jac, "rtol": good, "err": tried[good],
+            "tried": sorted(tried.items(), reverse=True)}
+
+
+def run_gw(kw: dict) -> dict:
+    """One timed ``granwave.simulate(**kw)`` call (the paper case, default options otherwise)."""
+    t0 = time.perf_counter()
+    ds = granwave.simulate(**kw)
+    t_call = time.perf_counter() - t0
+    return {"sensor": sensor(ds), "t_int": ds.attrs["wall_time_s"], "t_call": t_call,
+            "attrs": ds.attrs}
+
+
+def median(xs) -> float:
+    return float(statistics.median(xs))
+
+
 def main(argv=None) -> None:
+    """Run the benchmark; granwave's warnings are collected and summarised at the end."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        _main(argv)
+    seen: dict[str, list] = {}
+    for w in caught:
+        seen.setdefault(w.category.__name__, [0, str(w.message)])[0] += 1
+    for cat, (count, msg) in seen.items():
+        print(f"  warnings: {count} x {cat}, the first: {msg}")
+
+
+def _main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer repeats and a shorter big run")
+    ap.add_argument("--quick", action="store_true",
+                    help="fewer bisections (dt and rtol) and a shorter big run")
+    ap.add_argument("--rounds", type=int, default=5,
+                    help="interleaved timing rounds; the medians are reported (default 5)")
+    ap.add_argument("--json", metavar="FILE", help="also write the figures as JSON ('-': stdout)")
     args = ap.parse_args(argv)
     quick = args.quick
-    repeats = 5 if quick else 21
+    rounds = max(1, args.rounds)
+    out: dict = {"quick": quick, "rounds": rounds, "target": TARGET, "t_end": T_END,
+                 "sensor": SENSOR, "load_before": os.getloadavg()}
 
     print("granwave core benchmark" + (" (--quick)" if quick else ""))
     print(f"  {platform.platform()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} CPUs; python {platform.python_version()}, numpy {np.__version__}, "
           f"scipy {scipy.__version__}, numba {numba.__version__}, granwave {granwave.__version__}")
+    print("  load average (1, 5, 15 min) at the start: "
+          + ", ".join(f"{x:.2f}" for x in out["load_before"]))
     print(f"  case: granwave.simulate() defaults (20 steel_440c beads, steel wall, gravity, "
           f"damping, static start), t_end = {T_END * 1e3:g} ms, sensor {SENSOR}, "
           f"target {TARGET:g} of max|F|")
 
-    # (i) converged reference
+    # (i) converged reference, and the peers' model against granwave's
     granwave.solver.simulate.warm_up()
+    granwave.solver.simulate.warm_up("verlet")
     ref, t_ref, _ = run_granwave(DT_REF)
     ref_half, _, _ = run_granwave(2 * DT_REF)
-    sp_ref = simulate_reference(t_end=T_END, rtol=1e-11, record="sensors")
+    model = _peers.paper_model(t_end=T_END, sensor=SENSOR)
+    d_arrays = _peers.check_against_granwave(model)
+    tight = _peers.solve(model, "DOP853", 1e-11)
+    d_rhs = rhs_check(model, tight["u"][::10], tight["v"][::10])
+    e_tight = rel_err(tight["sensor"], ref)
     print("\n(i) reference")
-    print(f"  granwave dt = {DT_REF:g} s: max sensor force {np.max(ref):.4f} N "
+    print(f"  granwave dt = {DT_REF:g} s (Verlet): max sensor force {np.max(ref):.4f} N "
           f"({t_ref:.2f} s); vs dt = {2 * DT_REF:g} s: {rel_err(ref_half, ref):.1e}; "
-          f"vs SciPy DOP853 rtol 1e-11: {rel_err(sensor(sp_ref), ref):.1e}")
+          f"vs DOP853 rtol 1e-11 on the peers' NumPy RHS: {e_tight:.1e} "
+          f"({tight['t_int']:.2f} s)")
+    print(f"  peers' model vs granwave's assembly (masses, stiffnesses, dashpots, static start, "
+          f"output times): {d_arrays:.1e}; its RHS vs solver/reference.py at "
+          f"{len(tight['u'][::10])} states of the record: {d_rhs:.1e}")
+    if e_tight > 1e-6 or d_arrays > 1e-12 or d_rhs > 1e-12:
+        raise RuntimeError("the peers' model does not match granwave's")
+    out["reference"] = {"dt": DT_REF, "peak_N": float(np.max(ref)), "time_s": t_ref,
+                        "vs_dt_x2": rel_err(ref_half, ref), "vs_dop853_1e-11": e_tight,
+                        "model_arrays_diff": d_arrays, "rhs_diff": d_rhs}
 
     # (ii) granwave at the largest dt reaching the target, both integrators
     asm = assemble(granwave.Chain.uniform(), granwave.Wall("steel_440c"), granwave.Striker())
-    gw = {}
+    dts = {}
     print("\n(ii) granwave")
     for method in ("verlet", "rk4"):
         granwave.solver.simulate.warm_up(method)
         dt_auto = choose_time_step(asm, TARGET, method)
         err_auto = rel_err(run_granwave(dt_auto, method)[0], ref)
         dt_m, err_m, n_tried = largest_dt(ref, dt_auto, quick, method)
-        # timed at the automatic dt (what users get), interleaved with nothing else
-        runs = [run_granwave(dt_auto, method) for _ in range(repeats)]
-        steps = int(math.ceil(T_END / dt_auto - 1e-9))
-        gw[method] = {"dt": dt_auto, "err": err_auto, "steps": steps,
-                      "t_int": statistics.median(r[1] for r in runs),
-                      "t_call": statistics.median(r[2] for r in runs)}
-        print(f"  {method}: automatic dt {dt_auto:.4g} s ({steps} steps) gives error "
-              f"{err_auto:.2e}; largest dt with error <= {TARGET:g}: {dt_m:.4g} s (error "
-              f"{err_m:.2e}; {n_tried} dt tried)")
-    # what users get from method="rk4" without a dt: the step follows the contacts
-    ctrl = [run_controlled() for _ in range(repeats)]
-    attrs = ctrl[0][3]
-    gw["rk4 step control"] = {"dt": attrs["dt_s"], "err": rel_err(ctrl[0][0], ref),
-                              "steps": attrs["steps"],
-                              "t_int": statistics.median(r[1] for r in ctrl),
-                              "t_call": statistics.median(r[2] for r in ctrl)}
-    g = gw["rk4 step control"]
-    print(f"  rk4, automatic step control (omega*h = {attrs['step_control']:.3g}): {g['steps']} "
-          f"steps (largest {g['dt']:.4g} s, events included) give error {g['err']:.2e}")
-    dt_gw = gw["verlet"]["dt"]
-    cold, warm = first_call_times(dt_gw)
+        dts[method] = dt_auto
+        print(f"  {method}: automatic dt {dt_auto:.4g} s "
+              f"({int(math.ceil(T_END / dt_auto - 1e-9))} steps) gives error {err_auto:.2e}; "
+              f"largest dt with error <= {TARGET:g}: {dt_m:.4g} s (error {err_m:.2e}; "
+              f"{n_tried} dt tried)")
+        out[f"largest_dt_{method}"] = {"dt_auto": dt_auto, "err_auto": err_auto,
+                                       "dt_largest": dt_m, "err_largest": err_m}
+    cold, warm = first_call_times(dts["verlet"])
     print(f"  fresh interpreter, empty numba cache: import {cold['import_s']:.2f} s, compile "
           f"{cold['compile_s']:.2f} s, first call {cold['first_call_s']:.2f} s")
     print(f"  fresh interpreter, cache hit:         import {warm['import_s']:.2f} s, cache load "
           f"{warm['compile_s']:.2f} s, first call {warm['first_call_s']:.2f} s")
+    out["first_call"] = {"cold": cold, "cache_hit": warm}
 
-    # (iii) SciPy on the NumPy reference RHS
-    print("\n(iii) SciPy solve_ivp on the NumPy right-hand side")
-    sp = [run_scipy(m, ref, quick) for m in ("LSODA", "DOP853")]
-    for r in sp:
-        path = ", ".join(f"{rt:.0e}: {e:.1e}" for rt, e in r["tried"])
-        print(f"  {r['method']}: rtol -> error  {path}")
+    # (iii) the peers, each tuned to the target
+    print("\n(iii) peers: NumPy RHS (benchmarks/_peers.py), atol 1e-6 rtol m / 0.1 rtol m/s; "
+          "rtol -> error")
+    tuned = {}
+    for name in _peers.PEERS:
+        r = tune_peer(model, name, ref, quick)
+        tuned[name] = r
+        path = ", ".join(f"{rt:.2e}: {e:.1e}" for rt, e in r["tried"])
+        print(f"  {name}: {path}")
+        print(f"  {'':{len(name)}}  -> rtol = {r['rtol']:.3g} (error {r['err']:.2e})")
+    rad = tuned["Radau"]
+    for jac in ("sparsity", None):
+        e = rel_err(_peers.solve(model, "Radau", rad["rtol"], jac)["sensor"], ref)
+        print(f"  Radau at rtol {rad['rtol']:.3g} with "
+              f"{'jac_sparsity (tridiagonal)' if jac else 'a dense finite-difference'} Jacobian "
+              f"instead of the analytic one: error {e:.2e}")
+        out[f"radau_fd_{jac or 'dense'}_err"] = e
 
-    # the table
-    label = {"verlet": "Verlet", "rk4": "RK4, fixed dt", "rk4 step control": "RK4, step control"}
-    rows = [(f"granwave ({label[m]})", f"{'dt =' if m != 'rk4 step control' else 'h <='} "
-             f"{g['dt']:.3g} s", g["err"], g["t_int"], g["t_call"], f"{g['steps']} steps")
-            for m, g in gw.items()]
-    for r in sp:
-        rows.append((f"SciPy {r['method']} (NumPy RHS)", f"rtol = {r['rtol']:.1e}", r["err"],
-                     r["time"], r["time"], f"{r['nfev']} RHS evals"))
-    print(f"\n  {'method':<28} {'setting':<18} {'error':>9} {'integrate':>11} {'call':>10}  work")
-    for name, setting, err, ti, tc, work in rows:
-        print(f"  {name:<28} {setting:<18} {err:>9.2e} {ti * 1e3:>9.2f} ms {tc * 1e3:>7.1f} ms"
-              f"  {work}")
-    print(f"  (granwave: median of {repeats} runs; 'integrate' = ds.attrs['wall_time_s'], "
-          "'call' = whole simulate() call; SciPy: time in solve_ivp, median of "
-          f"{1 if quick else 3})")
+    # (iv) the timings, interleaved: every round runs every contestant once, in a rotated order
+    contestants = {
+        "granwave simulate() (default)": ("gw", {}),
+        "granwave rk4": ("gw", {"method": "rk4"}),
+        "granwave rk4, fixed dt": ("gw", {"method": "rk4", "dt": dts["rk4"]}),
+        "granwave verlet": ("gw", {"method": "verlet"}),
+    }
+    for name, r in tuned.items():
+        contestants[f"SciPy {name}"] = ("peer", r)
 
-    # (iv) speed-up
-    best = min(sp, key=lambda r: r["time"])
-    for m, g in gw.items():
-        print(f"\n(iv) speed-up of {m} vs the faster SciPy method ({best['method']}): "
-              f"{best['time'] / g['t_int']:.0f}x (integration), "
-              f"{best['time'] / g['t_call']:.0f}x (whole call)", end="")
-    print(f"\n     rk4 vs verlet (integration, same accuracy target): "
-          f"{gw['verlet']['t_int'] / gw['rk4']['t_int']:.1f}x (fixed dt), "
-          f"{gw['verlet']['t_int'] / gw['rk4 step control']['t_int']:.1f}x (step control)")
+    def run_one(kind, arg) -> dict:
+        if kind == "gw":
+            return run_gw(arg)
+        return _peers.solve(model, arg["method"], arg["rtol"], arg["jac"])
+
+    for kind, arg in contestants.values():  # warm every path once
+        run_one(kind, arg)
+    times: dict[str, dict[str, list]] = {c: {"t_int": [], "t_call": []} for c in contestants}
+    first: dict[str, dict] = {}
+    names = list(contestants)
+    for k in range(rounds):
+        for c in names[k % len(names):] + names[:k % len(names)]:
+            gc.collect()  # (outside the timing: no contestant pays for another's garbage)
+            res = run_one(*contestants[c])
+            times[c]["t_int"].append(res["t_int"])
+            times[c]["t_call"].append(res["t_call"])
+            first.setdefault(c, res)
+    rows = []
+    for c, (kind, arg) in contestants.items():
+        res = first[c]
+        row = {"name": c, "err": rel_err(res["sensor"], ref),
+               "t_int": median(times[c]["t_int"]), "t_call": median(times[c]["t_call"]),
+               "t_int_all": times[c]["t_int"], "t_call_all": times[c]["t_call"]}
+        if kind == "gw":
+            at = res["attrs"]
+            ctrl = at["step_control"]
+            row["setting"] = (f"{at['method']}, h <= {at['dt_s']:.3g} s" if ctrl else
+                              f"{at['method']}, dt = {at['dt_s']:.3g} s")
+            row["work"] = f"{at['steps']} steps, {at['contact_events']} events"
+            row.update(method=at["method"], dt=at["dt_s"], step_control=ctrl, steps=at["steps"])
+        else:
+            row["setting"] = f"rtol = {arg['rtol']:.3g}"
+            row["work"] = (f"{res['nfev']} RHS evals"
+                           + (f", {res['njev']} Jacobians, {res['nlu']} LU" if res["njev"] else ""))
+            row.update(rtol=arg["rtol"], jac=arg["jac"], nfev=res["nfev"], njev=res["njev"])
+        rows.append(row)
+    peers = [r for r in rows if r["name"].startswith("SciPy")]
+    lsoda = next(r for r in peers if r["name"] == "SciPy LSODA")
+    best = min(peers, key=lambda r: r["t_int"])
+    best_call = min(peers, key=lambda r: r["t_call"])
+
+    print(f"\n(iv) timings: medians of {rounds} interleaved rounds")
+    hdr = (f"  {'':<30} {'setting':<28} {'error':>8} {'integrate':>10} {'call':>9}"
+           f" {'vs LSODA int/call':>18} {'vs best int/call':>17}  work")
+    print(hdr)
+    for r in rows:
+        ok = "" if r["err"] <= TARGET else " (!)"
+        print(f"  {r['name']:<30} {r['setting']:<28} {r['err']:>8.2e}"
+              f" {r['t_int'] * 1e3:>7.2f} ms {r['t_call'] * 1e3:>6.2f} ms"
+              f" {lsoda['t_int'] / r['t_int']:>8.1f}x/{lsoda['t_call'] / r['t_call']:>6.1f}x"
+              f" {best['t_int'] / r['t_int']:>8.1f}x/{best_call['t_call'] / r['t_call']:>6.1f}x"
+              f"  {r['work']}{ok}")
+    print(f"  error: max |F7 - ref| / max |ref| over the whole record (target {TARGET:g}; (!) "
+          "misses it); 'vs': the peer's median time over this row's (>1: this row is faster);")
+    print(f"  best peer: {best['name']} (integration), {best_call['name']} (whole call); "
+          "granwave's 'integrate' is ds.attrs['wall_time_s'] (kernel and sampling), a peer's the "
+          "time in solve_ivp/odeint")
+    for c in names:
+        print(f"  {c}: integrate "
+              + " ".join(f"{t * 1e3:.2f}" for t in times[c]["t_int"]) + " ms; call "
+              + " ".join(f"{t * 1e3:.2f}" for t in times[c]["t_call"]) + " ms")
+    gw_rows = [r for r in rows if not r["name"].startswith("SciPy")]
+    miss = [r["name"] for r in gw_rows if r["err"] > TARGET]
+    print("  granwave within the target 1e-4 of the peak: "
+          + ("all rows" if not miss else "NOT " + ", ".join(miss)))
+    gv = next(r for r in gw_rows if r["name"] == "granwave verlet")
+    gd = gw_rows[0]
+    print(f"  default (rk4, step control) vs verlet: {gv['t_int'] / gd['t_int']:.2f}x "
+          f"(integration), {gv['t_call'] / gd['t_call']:.2f}x (call)")
+    out["timings"] = rows
+    out["best_peer_integration"] = best["name"]
+    out["best_peer_call"] = best_call["name"]
 
     # (v) big chain
     big = big_chain(quick)
@@ -268,6 +410,17 @@ def main(argv=None) -> None:
           f"(t_end = {big['t_end'] * 1e6:.1f} us, {big['events']} contact events): "
           f"{big['wall']:.2f} s -> {big['rate']:.3g} bead-steps/s "
           f"({1e9 / big['rate']:.2f} ns per bead-step)")
+    out["big_chain"] = big
+    out["load_after"] = os.getloadavg()
+    print("\n  load average (1, 5, 15 min) at the end: "
+          + ", ".join(f"{x:.2f}" for x in out["load_after"]))
+    if args.json:
+        text = json.dumps(out, indent=1, default=float)
+        if args.json == "-":
+            print(text)
+        else:
+            with open(args.json, "w") as fh:
+                fh.write(text + "\n")
 
 
 if __name__ == "__main__":
