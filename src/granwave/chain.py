@@ -31,6 +31,8 @@ class Chain:
     damping : Dissipation
         Dissipation law of every bead-bead contact (and of the striker-bead contact), gamma_c.
 
+    Notes
+    -----
     A chain of 0 beads leaves the striker alone on the medium: the single-sphere impact of the
     Appendix (Eq. 16). Use :meth:`uniform` for a monodisperse chain; tapered, dimer or mass-defect chains are built by
     passing per-bead tuples or with :meth:`from_beads`.

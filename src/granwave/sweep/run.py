@@ -292,14 +292,27 @@ def run_sweep(
     Parameters
     ----------
     spec : SweepSpec, dict or path of a TOML file
-    out : path of the Zarr store. If it exists and holds the same sweep, only the missing points
-        are computed; if it holds another sweep, ValueError (unless ``overwrite``).
+        The sweep.
+    out : str or Path
+        The Zarr store. If it exists and holds the same sweep, only the missing points are
+        computed; if it holds another sweep, ValueError (unless ``overwrite``).
     executor : "local", "dask", "tcp://HOST:PORT" or a ``distributed.Client``
-    workers : local worker processes or LocalCluster workers (default: all cores)
-    batch_size : points per batch (= per store chunk); fixed when the store is created
-    retry_failed : also recompute the points recorded as failed
-    on_batch : called as ``on_batch(points_done, points_total)`` after each written batch
+        Where the batches run.
+    workers : int, optional
+        Local worker processes or LocalCluster workers (default: all cores).
+    batch_size : int, optional
+        Points per batch (= per store chunk); fixed when the store is created.
+    progress : bool
+        Show a progress bar.
+    overwrite : bool
+        Delete an existing store first.
+    retry_failed : bool
+        Also recompute the points recorded as failed.
+    on_batch : callable, optional
+        Called as ``on_batch(points_done, points_total)`` after each written batch.
 
+    Notes
+    -----
     A ``workers`` or ``batch_size`` below 1 is refused (InputError, a ValueError) before anything
     is written. :func:`sweep_progress` tells whether an existing store is complete.
     """
