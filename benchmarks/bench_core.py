@@ -319,6 +319,8 @@ def _main(argv=None) -> None:
               f"{'jac_sparsity (tridiagonal)' if jac else 'a dense finite-difference'} Jacobian "
               f"instead of the analytic one: error {e:.2e}")
         out[f"radau_fd_{jac or 'dense'}_err"] = e
+    out["peers_tuning"] = {name: {"rtol": r["rtol"], "err": r["err"], "tried": r["tried"]}
+                           for name, r in tuned.items()}
 
     # (iv) the timings, interleaved: every round runs every contestant once, in a rotated order
     contestants = {
