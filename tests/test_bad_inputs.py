@@ -31,7 +31,8 @@ def _one_line_error(args, *, contains, code=2, cwd=None, warnings=0):
     finally:
         os.chdir(old)
     assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
-    lines = res.stderr.strip().splitlines()
+    # (the onset-of-plasticity warning of a run is physics, not about the input: not counted)
+    lines = [ln for ln in res.stderr.strip().splitlines() if "onset of yield" not in ln]
     assert res.exit_code == code, (res.exit_code, res.stderr, res.stdout)
     assert len(lines) == 1 + warnings, res.stderr
     assert all(w.startswith("warning: ") for w in lines[:warnings])

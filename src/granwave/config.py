@@ -193,9 +193,9 @@ def user_materials(table: Mapping[str, Any] | None, where: str = "materials") ->
         raise InputError(f"{where}: expected tables [materials.NAME]")
     out = {}
     required = ("density", "youngs_modulus", "poisson_ratio")
-    allowed = (*required, "wall_damping", "restitution", "restitution_speed", "description")
+    allowed = (*required, "wall_damping", "restitution", "restitution_speed", "yield_strength", "description")
     units = {"density": "kg/m^3", "youngs_modulus": "Pa", "poisson_ratio": "1",
-             "wall_damping": "kg/s", "restitution": "1", "restitution_speed": "m/s"}
+             "wall_damping": "kg/s", "restitution": "1", "restitution_speed": "m/s", "yield_strength": "Pa"}
     for name, row in table.items():
         w = f"{where}.{name}"
         if not isinstance(row, Mapping):
@@ -218,7 +218,8 @@ def user_materials(table: Mapping[str, Any] | None, where: str = "materials") ->
         try:
             mat = Material(str(name), v["density"], v["youngs_modulus"], v["poisson_ratio"],
                            restitution=v.get("restitution"), wall_damping=v.get("wall_damping"),
-                           source="user-defined", long_name=str(row.get("description", "")))
+                           source="user-defined", long_name=str(row.get("description", "")),
+                           yield_strength=v.get("yield_strength"))
         except ValueError as e:
             raise InputError(f"{w}: {e}") from None
         if mat.restitution is not None:

@@ -23,6 +23,11 @@ class UnderResolvedWarning(UserWarning):
     """A run whose time step or physics is near the limit of validity."""
 
 
+class PlasticityWarning(UserWarning):
+    """A contact whose peak Hertz pressure passes the onset of yield: the elastic model no longer
+    holds there (:mod:`granwave.yielding`)."""
+
+
 def show(value) -> str:
     """``repr`` of a value for a message, NumPy scalars as plain numbers (``7``, not ``np.int64(7)``)."""
     item = getattr(value, "item", None)
@@ -31,4 +36,4 @@ def show(value) -> str:
     return repr(value)
 
 
-__all__ = ["GranwaveError", "InputError", "SimulationError", "UnderResolvedWarning", "show"]
+__all__ = ["GranwaveError", "InputError", "PlasticityWarning", "SimulationError", "UnderResolvedWarning", "show"]

@@ -40,6 +40,9 @@ class Material:
         Wall dashpot coefficient gamma_w [kg/s] as a positive dissipative magnitude (Table 2).
     source : str
         Where the numbers come from.
+    yield_strength : float, optional
+        Uniaxial (0.2 %) yield strength Y [Pa], for the onset of plasticity at a Hertz contact
+        (p0 = 1.6 Y, :mod:`granwave.yielding`).
     """
 
     name: str
@@ -50,6 +53,7 @@ class Material:
     wall_damping: float | None = None
     source: str = "user-defined"
     long_name: str = ""
+    yield_strength: float | None = None
 
     def __post_init__(self) -> None:
         n = f"material {self.name!r}"
@@ -73,6 +77,10 @@ class Material:
                     f"paper's negative coefficients), got {self.wall_damping!r}"
                 )
             object.__setattr__(self, "wall_damping", g)
+        if self.yield_strength is not None:
+            object.__setattr__(
+                self, "yield_strength", positive(f"{n}: yield_strength", self.yield_strength, "Pa")
+            )
 
     @property
     def plane_strain_modulus(self) -> float:
@@ -140,8 +148,9 @@ def _builtin(key: str) -> Material:
         poisson_ratio=row["poisson_ratio"],
         restitution=row.get("restitution"),
         wall_damping=row.get("wall_damping"),
-        source=row.get("source", ""),
+        source=row.get("source", "") + (f"; Y: {row['yield_source']}" if "yield_source" in row else ""),
         long_name=row.get("name", key),
+        yield_strength=row.get("yield_strength"),
     )
 
 

@@ -39,6 +39,7 @@ CHATTERJEE_VELOCITY_RATIO = 0.682
 NESTERENKO_SPEED_CONSTANT = 2.0 * (16.0 / 25.0) ** 0.2
 
 __all__ = [
+    "yield_onset",
     "CHATTERJEE_VELOCITY_RATIO",
     "NESTERENKO_SPEED_CONSTANT",
     "beads_between",
@@ -428,6 +429,60 @@ def characteristic_rod_length(chain: Chain, medium, striker: Striker | None = No
 # --------------------------------------------------------------------------------------------
 
 
+def _impact_pressure(stiffness: float, effective_radius: float, mass: float, velocity: float) -> float:
+    """Peak Hertz pressure of a free two-body impact: ``delta_m = (5 m v^2 / (4 A))^(2/5)``
+    (Hertz's impact, Johnson 1985, Sec. 11.4), ``p0 = 3 A sqrt(delta_m) / (2 pi R*)`` [Pa]."""
+    from granwave.yielding import hertz_peak_pressure
+
+    delta = (1.25 * mass * velocity**2 / stiffness) ** 0.4
+    return hertz_peak_pressure(stiffness, effective_radius, delta)
+
+
+def yield_onset(chain: Chain, medium, striker: Striker | None = None) -> dict:
+    """The drop height at which the first contact starts to yield (p0 = 1.6 Y of the softer
+    material, :mod:`granwave.yielding`), from two free Hertz impacts: the striker on bead 1 (its
+    impact speed, the reduced mass) and the last bead on the medium (the speed and mass of
+    :func:`contact_time`). Pressures scale as ``v^(2/5)``, so the onset speed is ``v (limit /
+    p0)^(5/2)``. An estimate: the chain shares the load, gravity and damping are left out.
+
+    Returns
+    -------
+    dict
+        ``yield_onset_drop_height_m`` (None when no material of a contact has a yield strength),
+        ``yield_onset_contact`` ("striker / bead 1" or "bead N / medium"), ``yield_onset_ratio``
+        (p0 / 1.6 Y of that contact at the given impact).
+    """
+    from granwave.yielding import YIELD_ONSET, drop_height
+
+    striker = _striker(striker)
+    v = striker.impact_velocity()
+    candidates = []
+    mat_n, r_n, m_n = _last_bead(chain, striker)
+    if chain.n_beads:
+        s_mat, s_r = striker.resolved(chain)
+        b_mat, b_r = chain.materials[0], chain.radii[0]
+        m_s = _striker_mass(chain, striker)
+        m_b = chain.masses[0]
+        mu = m_s * m_b / (m_s + m_b)
+        ys = [m.yield_strength for m in (s_mat, b_mat) if m.yield_strength is not None]
+        if ys:
+            p0 = _impact_pressure(hertz_stiffness(s_mat, s_r, b_mat, b_r), s_r * b_r / (s_r + b_r), mu, v)
+            candidates.append(("striker / bead 1", p0 / (YIELD_ONSET * min(ys))))
+        v_last = v * math.sqrt(m_s / m_n)
+    else:
+        v_last = v
+    ys = [m.yield_strength for m in (mat_n, medium.contact_material) if m.yield_strength is not None]
+    if ys:
+        p0 = _impact_pressure(wall_stiffness(chain, medium, striker), r_n, m_n, v_last)
+        name = f"bead {chain.n_beads} / medium" if chain.n_beads else "striker / medium"
+        candidates.append((name, p0 / (YIELD_ONSET * min(ys))))
+    if not candidates:
+        return {"yield_onset_drop_height_m": None, "yield_onset_contact": None, "yield_onset_ratio": None}
+    name, ratio = max(candidates, key=lambda c: c[1])
+    return {"yield_onset_drop_height_m": drop_height(v * ratio**-2.5), "yield_onset_contact": name,
+            "yield_onset_ratio": ratio}
+
+
 def predict(chain: Chain, medium, striker: Striker | None = None, sensor: int = 7) -> dict:
     """All Sec. IV estimates for one configuration.
 
@@ -442,7 +497,9 @@ def predict(chain: Chain, medium, striker: Striker | None = None, sensor: int = 
         else ``None``), ``lower_layer_delay_s`` (T_l), ``characteristic_length_m`` (c T_c / 2 for a
         single rod, else ``None``), and the inputs used: ``beads_between`` (N),
         ``sensor_wall_distance_m``, ``impact_velocity_m_s``, ``bead_velocity_m_s``,
-        ``last_bead_mass_kg``, ``upper_layer_mass_kg``.
+        ``last_bead_mass_kg``, ``upper_layer_mass_kg``; the onset of plasticity
+        (:func:`yield_onset`): ``yield_onset_drop_height_m``, ``yield_onset_contact``,
+        ``yield_onset_ratio``.
     """
     striker = _striker(striker)
     layers = _layers(medium)
@@ -463,6 +520,7 @@ def predict(chain: Chain, medium, striker: Striker | None = None, sensor: int = 
         "lower_layer_delay_s": None,
         "ssw_tof_s": None,
         "characteristic_length_m": None,
+        **yield_onset(chain, medium, striker),
     }
     if len(layers) > 1:
         out["psw_equation"] = "12"

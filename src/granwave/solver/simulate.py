@@ -12,7 +12,7 @@ import numpy as np
 import xarray as xr
 
 from granwave.chain import Chain, Striker
-from granwave.errors import InputError, SimulationError, UnderResolvedWarning
+from granwave.errors import InputError, PlasticityWarning, SimulationError, UnderResolvedWarning
 from granwave.media import Wall
 from granwave.options import RunOptions
 from granwave.results import build_dataset
@@ -21,6 +21,7 @@ from granwave.solver.assembly import Assembly, assemble
 from granwave.solver.methods import Method, RunStats, resolve_method
 from granwave.solver.methods import warm_up as _warm_up
 from granwave.solver.timestep import OMEGA_DT_FAIL, OMEGA_DT_WARN_SPRINGS, max_omega_dt, time_scales
+from granwave.yielding import contact_yields, drop_height, yield_message
 
 #: overlap / radius above which Hertz theory is out of its range (warning) or the run is garbage
 OVERLAP_WARN = 0.02
@@ -406,6 +407,10 @@ def simulate(
     check = check_run(prep, stats, res.max_overlap, res.f, res.energies_steps)
     for message in check.warnings:
         warnings.warn(message, UnderResolvedWarning, stacklevel=2)
+    yields = contact_yields(prep, res.max_overlap)
+    message = yield_message(yields, prep.asm.impact_velocity)
+    if message is not None:
+        warnings.warn(message, PlasticityWarning, stacklevel=2)
 
     asm = prep.asm
     config = {**describe_run(prep), "dt_s": prep.dt, "step_control": prep.step_control,
@@ -425,6 +430,11 @@ def simulate(
         "max_medium_overlap_m": float(res.max_overlap[asm.medium_link]),
         **describe_assembly(prep),
     }
+    if yields:  # the contact nearest to yield (granwave.yielding)
+        worst = max(yields, key=lambda y: y.ratio)
+        run_attrs.update(max_contact_pressure_pa=worst.peak_pressure_pa, max_contact_pressure_contact=worst.name,
+                         yield_onset_ratio=worst.ratio,
+                         yield_onset_drop_height_m=drop_height(worst.onset_velocity(asm.impact_velocity)))
     if prep.sensors:  # the detection floors of each sensor (granwave.metrics.rules)
         run_attrs["sensor_min_dynamic_force_N"] = [prep.min_dynamic_force(k) for k in prep.sensors]
         run_attrs["sensor_travel_ratio"] = [prep.travel_ratio(k) for k in prep.sensors]

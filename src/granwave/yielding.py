@@ -1,0 +1,114 @@
+"""The onset of plasticity at the Hertz contacts of a run.
+
+Hertz theory holds while both bodies stay elastic. Under a sphere pressed on a sphere or a flat,
+yield first starts below the surface when the peak contact pressure ``p0 = 3 F / (2 pi a^2)``
+reaches 1.6 times the yield strength ``Y`` of the softer material (von Mises; Johnson, *Contact
+Mechanics*, 1985, Sec. 6.2, for Poisson's ratio 0.3). With ``F = k delta^(3/2)`` and
+``a = sqrt(R* delta)``, ``p0 = 3 k sqrt(delta) / (2 pi R*)``, so the largest overlap of every
+contact, which the kernels keep, gives its largest pressure.
+
+For a Hertzian impact the overlap scales as ``v^(4/5)`` and the pressure as ``v^(2/5)``, in a
+chain as in a single collision (the undamped, gravity-free equations are invariant under that
+scaling): the impact speed at which a contact reaches the limit is ``v (limit / p0)^(5/2)``, and the
+drop height ``v^2 / (2 g)``. Gravity, the static preload and the dashpots break the scaling
+slightly; the height is an estimate, stated as such.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from granwave.chain import STANDARD_GRAVITY
+from granwave.materials import Material
+
+#: first yield of a Hertz contact: p0 = YIELD_ONSET x the yield strength of the softer body
+YIELD_ONSET = 1.6
+
+
+@dataclass(frozen=True)
+class ContactYield:
+    """The largest Hertz pressure of one contact against its yield onset."""
+
+    link: int  # contact index (k: between bodies k-1 and k; the last: the medium)
+    name: str  # e.g. "bead 20 / wall (ptfe)"
+    softer: str  # the material that yields first
+    peak_pressure_pa: float
+    limit_pa: float  # YIELD_ONSET x Y of the softer material
+
+    @property
+    def ratio(self) -> float:
+        """peak pressure / yield onset (> 1: the contact yields)."""
+        return self.peak_pressure_pa / self.limit_pa
+
+    def onset_velocity(self, impact_velocity: float) -> float:
+        """Impact speed at which this contact would start to yield (Hertz scaling) [m/s]."""
+        return impact_velocity * self.ratio ** -2.5
+
+
+def hertz_peak_pressure(stiffness: float, effective_radius: float, overlap: float) -> float:
+    """p0 = 3 F / (2 pi a^2) of a Hertz contact F = k delta^(3/2) at the overlap ``delta`` [Pa]."""
+    return 3.0 * stiffness * math.sqrt(max(overlap, 0.0)) / (2.0 * math.pi * effective_radius)
+
+
+def _limit(a: Material, b: Material | None) -> tuple[float, str] | None:
+    """(1.6 Y, name) of the softer of two materials with a yield strength (None if neither has)."""
+    known = [m for m in (a, b) if m is not None and m.yield_strength is not None]
+    if not known:
+        return None
+    m = min(known, key=lambda x: x.yield_strength)
+    return YIELD_ONSET * m.yield_strength, m.name
+
+
+def contact_yields(prep, max_overlap: np.ndarray) -> list[ContactYield]:
+    """Every Hertz contact of the prepared run ``prep`` whose materials have a yield strength,
+    from the largest overlap of each link."""
+    asm, chain = prep.asm, prep.chain
+    s_mat, _ = prep.striker.resolved(chain) if chain.n_beads else (prep.striker.material, None)
+    mats = [s_mat, *chain.materials]
+    medium_mat = prep.medium.contact_material
+    out: list[ContactYield] = []
+    n = chain.n_beads
+    for j in range(1, n + 1):  # the striker on bead 1, bead j-1 on bead j
+        ra, rb = asm.radii[j - 1], asm.radii[j]
+        lim = _limit(mats[j - 1], mats[j])
+        if lim is None or not asm.lk[j] > 0:
+            continue
+        r_eff = ra * rb / (ra + rb)
+        name = "striker / bead 1" if j == 1 else f"bead {j - 1} / bead {j}"
+        out.append(ContactYield(j, name, lim[1], hertz_peak_pressure(asm.lk[j], r_eff, max_overlap[j]), lim[0]))
+    link = asm.medium_link
+    k = asm.lk[link] if link < asm.n_bodies else asm.tk
+    lim = _limit(mats[n], medium_mat)
+    if lim is not None and k > 0 and link < len(max_overlap):
+        kind = type(prep.medium).__name__.replace("LayeredStack", "stack").replace("LumpedStack", "stack").lower()
+        out.append(ContactYield(link, f"bead {n} / {kind} ({medium_mat.name})", lim[1],
+                                hertz_peak_pressure(k, asm.radii[n], max_overlap[link]), lim[0]))
+    return out
+
+
+def drop_height(velocity: float) -> float:
+    """Drop height [m] of a free fall to ``velocity`` (standard gravity, as drop heights are
+    converted elsewhere)."""
+    return velocity * velocity / (2.0 * STANDARD_GRAVITY)
+
+
+def yield_message(yields: list[ContactYield], impact_velocity: float) -> str | None:
+    """One warning for the contacts that yield (the worst named), or None."""
+    bad = sorted((y for y in yields if y.ratio > 1.0), key=lambda y: -y.ratio)
+    if not bad:
+        return None
+    w = bad[0]
+    v_y = w.onset_velocity(impact_velocity)
+    others = f" (and {len(bad) - 1} other contact{'s' if len(bad) > 2 else ''})" if len(bad) > 1 else ""
+    return (f"contact {w.name}{others}: the peak Hertz pressure {w.peak_pressure_pa / 1e6:.4g} MPa exceeds "
+            f"the onset of yield of {w.softer}, 1.6 Y = {w.limit_pa / 1e6:.4g} MPa ({w.ratio:.2f} x): yield "
+            "begins below the surface and the elastic (Hertz) model no longer holds exactly. By Hertz "
+            f"scaling (p0 ~ v^2/5) yield starts at an impact of about {v_y:.3g} m/s, a drop height of "
+            f"{drop_height(v_y) * 1e3:.3g} mm")
+
+
+__all__ = ["ContactYield", "YIELD_ONSET", "contact_yields", "drop_height", "hertz_peak_pressure",
+           "yield_message"]
