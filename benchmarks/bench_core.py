@@ -389,10 +389,12 @@ def _main(argv=None) -> None:
     print(f"  best peer: {best['name']} (integration), {best_call['name']} (whole call); "
           "granwave's 'integrate' is ds.attrs['wall_time_s'] (kernel and sampling), a peer's the "
           "time in solve_ivp/odeint")
+    print("  every round (ms), and the fastest of them (a loaded machine preempts short runs):")
     for c in names:
-        print(f"  {c}: integrate "
-              + " ".join(f"{t * 1e3:.2f}" for t in times[c]["t_int"]) + " ms; call "
-              + " ".join(f"{t * 1e3:.2f}" for t in times[c]["t_call"]) + " ms")
+        ti, tc = times[c]["t_int"], times[c]["t_call"]
+        print(f"    {c:<30} integrate " + " ".join(f"{t * 1e3:.2f}" for t in ti)
+              + f" (min {min(ti) * 1e3:.2f}); call " + " ".join(f"{t * 1e3:.2f}" for t in tc)
+              + f" (min {min(tc) * 1e3:.2f})")
     gw_rows = [r for r in rows if not r["name"].startswith("SciPy")]
     miss = [r["name"] for r in gw_rows if r["err"] > TARGET]
     print("  granwave within the target 1e-4 of the peak: "
