@@ -396,6 +396,16 @@ def _main(argv=None) -> None:
               + f" (min {min(ti) * 1e3:.2f}); call " + " ".join(f"{t * 1e3:.2f}" for t in tc)
               + f" (min {min(tc) * 1e3:.2f})")
     gw_rows = [r for r in rows if not r["name"].startswith("SciPy")]
+    lo = {r["name"]: (min(r["t_int_all"]), min(r["t_call_all"])) for r in rows}
+    best_lo = min((lo[r["name"]][0], r["name"]) for r in peers)[1]
+    best_lo_call = min((lo[r["name"]][1], r["name"]) for r in peers)[1]
+    print(f"  the same ratios from the fastest rounds (best peer {best_lo}, {best_lo_call} for "
+          "the call):")
+    for r in gw_rows:
+        mi, mc = lo[r["name"]]
+        print(f"    {r['name']:<30} vs LSODA {lo['SciPy LSODA'][0] / mi:.1f}x/"
+              f"{lo['SciPy LSODA'][1] / mc:.1f}x, vs best {lo[best_lo][0] / mi:.1f}x/"
+              f"{lo[best_lo_call][1] / mc:.1f}x")
     miss = [r["name"] for r in gw_rows if r["err"] > TARGET]
     print("  granwave within the target 1e-4 of the peak: "
           + ("all rows" if not miss else "NOT " + ", ".join(miss)))
