@@ -54,6 +54,10 @@ _register()
 
 
 def main() -> None:
+    """The ``granwave`` command: this process runs one command and exits."""
+    from granwave.cli import _common
+
+    _common.STANDALONE = True
     app()
 
 

@@ -14,6 +14,48 @@ import typer
 #: exit codes: 2 bad input, 3 a run that failed its checks
 EXIT_INPUT, EXIT_SIMULATION = 2, 3
 
+#: True in the command line's own process (set by :func:`granwave.cli.main`, which runs one
+#: command and exits), False where the typer app runs inside another program (a test's CliRunner):
+#: only the former may hide installed modules from itself (:func:`hide_dask`)
+STANDALONE = False
+
+
+def hide_dask() -> None:
+    """Make dask absent for the rest of this command, which works on NumPy arrays only.
+
+    xarray imports every installed duck-array library the first time it builds a variable, to
+    learn that the data are not theirs, and asks again at every operation whether dask is
+    installed (importing ``dask.base``); ``to_netcdf`` imports ``dask.distributed`` and pint
+    imports ``dask.base`` when dask is installed. That is ~0.4-0.5 s (dask.array brings
+    scipy.fft and scipy.sparse) of a ~1.4 s ``granwave simulate``. In the command line's own
+    process (:data:`STANDALONE`), and when dask is not imported yet, ``sys.modules["dask"] =
+    None`` makes it absent (xarray and pint without dask are supported set-ups); elsewhere
+    nothing is done.
+    """
+    if STANDALONE and "dask" not in sys.modules:
+        sys.modules["dask"] = None  # type: ignore[assignment]
+
+
+def xarray_without_pint() -> None:
+    """Let xarray probe its duck-array libraries now, pint absent for that moment (~0.1 s).
+
+    xarray caches the answer (pint arrays cannot occur in a run: the data are NumPy arrays);
+    pint stays importable for granwave's unit strings. Only in the command line's own process
+    and when pint is not imported yet (a unit string parsed before); elsewhere nothing is done.
+    """
+    if not STANDALONE or "pint" in sys.modules:
+        return
+    sys.modules["pint"] = None  # type: ignore[assignment]
+    try:
+        import numpy as np
+        import xarray as xr
+
+        # a variable and an index: xarray probes (and caches) each duck-array library here
+        xr.DataArray(np.zeros(1), dims="x", coords={"x": [0.0]}).to_numpy()
+    finally:
+        if sys.modules.get("pint", 0) is None:
+            del sys.modules["pint"]
+
 
 def fail(message: str, code: int = EXIT_INPUT) -> None:
     """Print ``error: MESSAGE`` (one line) on stderr and exit with ``code``."""
@@ -133,5 +175,5 @@ def echo_mapping(data: dict, as_json: bool) -> None:
         typer.echo(f"{k:28s} {readable(k, v)}")
 
 
-__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "check_folder", "check_output", "echo_mapping", "fail", "jsonable",
-           "readable", "run_guarded"]
+__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_folder", "check_output", "echo_mapping", "fail",
+           "hide_dask", "jsonable", "readable", "run_guarded", "xarray_without_pint"]

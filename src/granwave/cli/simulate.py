@@ -13,7 +13,7 @@ from typing import Annotated, Any
 
 import typer
 
-from granwave.cli._common import check_output, echo_mapping, fail, run_guarded
+from granwave.cli._common import check_output, echo_mapping, fail, hide_dask, run_guarded, xarray_without_pint
 from granwave.config import MODEL_OPTIONS
 from granwave.options import option_info
 
@@ -152,6 +152,7 @@ def simulate(**kwargs) -> None:
     def go():
         from granwave.config import build_run, dump_run, large_radius_warning
 
+        hide_dask()  # (the command line's own process only: ~0.4 s of imports by xarray, pint)
         options, materials = _load(run_file, collect_options(kwargs))
         run = build_run(options, materials)
         if dump:
@@ -164,6 +165,7 @@ def simulate(**kwargs) -> None:
         if warning:
             typer.echo(f"warning: {warning}", err=True)
         compiling = _announce_compile(run)
+        xarray_without_pint()  # (the command line's own process only: ~0.1 s)
         ds = run.simulate()
         if compiling:
             typer.echo(f"kernels compiled in {ds.attrs['compile_time_s']:.0f} s (loaded from the "
