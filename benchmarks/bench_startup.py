@@ -9,7 +9,8 @@ gives the fastest and the median run; the cases run round-robin so that a drift 
 machine hits them alike.
 
 The heavy modules each case imports come from a second run of the same case inside a Python that
-prints ``sys.modules`` at exit (top-level packages among :data:`HEAVY`): the contract that keeps
+prints ``sys.modules`` at exit (top-level packages among :data:`HEAVY`; a module the command hid
+from itself, None in ``sys.modules``, is not imported): the contract that keeps
 start-up fast is that ``import granwave``, ``import granwave.cli`` and every ``--help`` import
 none of them (tests/test_startup.py checks it); ``simulate --json`` needs numba (the kernels) and
 xarray (the result is a Dataset), and whatever those pull in.
@@ -31,7 +32,7 @@ import time
 
 #: third-party packages that are slow to import; none may be loaded by ``--help``
 HEAVY = ("numba", "llvmlite", "xarray", "pandas", "dask", "distributed", "scipy", "matplotlib",
-         "pint", "zarr", "netCDF4", "h5netcdf", "emcee", "tqdm")
+         "pint", "zarr", "netCDF4", "h5netcdf", "emcee", "tqdm", "panel", "bokeh", "holoviews")
 
 #: (label, what to run): ``python -c CODE`` or the granwave command line with these arguments
 CASES: list[tuple[str, tuple[str, ...] | str]] = [
@@ -47,6 +48,7 @@ CASES: list[tuple[str, tuple[str, ...] | str]] = [
     ("granwave reproduce --help", ("reproduce", "--help")),
     ("granwave calibrate --help", ("calibrate", "--help")),
     ("granwave theory --help", ("theory", "--help")),
+    ("granwave explore --help", ("explore", "--help")),
     ("granwave materials", ("materials",)),
     ("granwave simulate --json", ("simulate", "--json")),
 ]
@@ -70,7 +72,7 @@ try:
 except SystemExit:
     pass
 finally:
-    loaded = sorted({{m.split(".")[0] for m in sys.modules}} & set(heavy))
+    loaded = sorted({{m.split(".")[0] for m, v in sys.modules.items() if v is not None}} & set(heavy))
     sys.stderr.write("\\nHEAVY " + ",".join(loaded) + "\\n")
 """
 

@@ -18,7 +18,7 @@ import granwave
 from granwave.cli import app
 
 HEAVY = ("numba", "llvmlite", "xarray", "pandas", "dask", "distributed", "scipy", "matplotlib",
-         "pint", "zarr", "emcee")
+         "pint", "zarr", "emcee", "panel", "bokeh", "holoviews")
 
 #: run CODE (or the command line with ARGV, as the ``granwave`` script does), then print the
 #: top-level packages it imported (a name hidden from the process, None in sys.modules, is not)
