@@ -20,7 +20,17 @@ from typing import Any
 import numpy as np
 import panel as pn
 import param
-from bokeh.models import ColorBar, ColumnDataSource, LabelSet, Legend, LegendItem, LinearColorMapper, Span
+from bokeh.models import (
+    ColorBar,
+    ColumnDataSource,
+    Div,
+    InlineStyleSheet,
+    LabelSet,
+    Legend,
+    LegendItem,
+    LinearColorMapper,
+    Span,
+)
 from bokeh.palettes import Viridis256
 from bokeh.plotting import figure
 
@@ -30,7 +40,9 @@ from granwave.explore import state as S
 from granwave.materials import builtin_names
 
 #: changes within this many milliseconds of the first one are simulated together
-DEBOUNCE_MS = 15
+DEBOUNCE_MS = 0
+#: the sweep that follows a change starts this long after the live views went out
+SWEEP_DELAY_MS = 40
 _RUN_ERRORS = (GranwaveError, ValueError, TypeError, KeyError, ArithmeticError)
 
 _CSS = """
@@ -72,6 +84,25 @@ class LimitedFileDropper(pn.widgets.FileDropper):
             if data.get("chunk") == data.get("total_chunks"):
                 self._received.pop(name, None)
         super()._process_event(event)
+
+
+class HtmlBox:
+    """A piece of HTML the page rewrites often: a Bokeh ``Div`` whose ``text`` alone changes (a Panel
+    HTML pane re-sends its style sheets with each new text, which makes Bokeh re-walk the whole
+    document: ~75 ms a change on this page), shown by ``.pane``."""
+
+    def __init__(self, text: str = "", **kw):
+        self.div = Div(text=text, stylesheets=[InlineStyleSheet(css=_CSS)], sizing_mode="stretch_width", **kw)
+        self.pane = pn.pane.Bokeh(self.div, sizing_mode="stretch_width")
+
+    @property
+    def object(self) -> str:
+        return self.div.text
+
+    @object.setter
+    def object(self, text: str) -> None:
+        if text != self.div.text:
+            self.div.text = text
 
 
 def _materials_options(user: dict) -> list[str]:
@@ -134,11 +165,10 @@ class Explorer:
         e = run.medium.contact_material.youngs_modulus
         self.w_modulus = W.EditableFloatSlider(name="E of the medium [GPa]",
                                                start=0.1, end=400.0, step=0.1, value=_disp(e, 9),
-                                               format="0[.]000", css_classes=["gw-modulus"], width=330,
-                                               description="Young's modulus of the material the last bead "
-                                                           "touches (wall, rod or top layer), replacing the "
-                                                           "material's own")
-        self.w_modulus_reset = W.Button(name="material's own E", button_type="light", width=140)
+                                               format="0[.]000", css_classes=["gw-modulus"], width=330)
+        self.w_modulus_reset = W.Button(name="material's own E", button_type="light", width=140,
+                                        description="E of the material the last bead touches (wall, rod or top "
+                                                    "layer); the slider replaces it")
         self.w_wall_damping = W.FloatInput(name="gamma_w at the medium [kg/s] (empty: Table 2 value)",
                                            value=_num(table.get("wall_damping")), start=0.0,
                                            placeholder="Table 2 value")
@@ -177,7 +207,7 @@ class Explorer:
         self.w_mat_damping = W.FloatInput(name="gamma_w against the chain [kg/s] (optional)", start=0.0, value=None)
         self.w_mat_add = W.Button(name="add material", button_type="primary")
         self.w_mat_add.on_click(self._add_material)
-        self.mat_list = pn.pane.HTML(self._materials_html(), sizing_mode="stretch_width")
+        self.mat_list = HtmlBox(self._materials_html())
         self.inputs = [self.w_kind, self.w_medium_material, self.w_layers, self.w_length, self.w_radius,
                        self.w_base, self.w_lumped, self.w_modulus, self.w_wall_damping, self.w_beads,
                        self.w_bead_material, self.w_bead_radius, self.w_chain_damping, self.w_no_damping,
@@ -328,7 +358,10 @@ class Explorer:
             return
         if not self._pending:
             self._pending = True
-            doc.add_timeout_callback(self._update, DEBOUNCE_MS)
+            if DEBOUNCE_MS:
+                doc.add_timeout_callback(self._update, DEBOUNCE_MS)
+            else:  # (the changes already queued are taken first: one update for them all)
+                doc.add_next_tick_callback(self._update)
 
     def _update(self) -> None:
         self._pending = False
@@ -365,8 +398,9 @@ class Explorer:
     def _draw(self, c: S.Computed) -> None:
         d = c.detection
         ds = c.ds
-        t_ms = ds.time.values * 1e3
-        self.src_force.data = {"t": t_ms, "f": ds.sensor_force.sel(sensor=d.sensor).values}
+        t_ms = (ds.time.values * 1e3).astype(np.float32)
+        _set_xy(self.src_force, t_ms, ds.sensor_force.sel(sensor=d.sensor).values)
+        _set_xy(self.src_wall, t_ms, ds.medium_force.values)
         marks = [(n, p) for n, p in (("incident", d.incident), ("PSW", d.psw), ("SSW", d.ssw)) if p is not None]
         self.src_marks.data = {"t": [p.time * 1e3 for _, p in marks], "f": [p.peak for _, p in marks],
                                "label": [f"{n} {p.peak:.1f} N" for n, p in marks],
@@ -377,11 +411,10 @@ class Explorer:
             self.src_measured.data = {"t": [t * 1e3 for t in self.measured.times], "f": self.measured.forces}
         img, t0, t1 = S.space_time(ds)
         self.map_mapper.high = float(max(img.max(), 1e-9))
-        self.src_map.data = {"image": [img], "x": [t0 * 1e3], "y": [0.5], "dw": [(t1 - t0) * 1e3],
+        self.src_map.data = {"image": [img.astype(np.float32)], "x": [t0 * 1e3], "y": [0.5], "dw": [(t1 - t0) * 1e3],
                              "dh": [img.shape[0]]}
         self.fig_map.y_range.start, self.fig_map.y_range.end = 0.5, img.shape[0] + 0.5
         self.fig_map.yaxis.axis_label = f"contact (k above bead k; {img.shape[0]}: medium)"
-        self.src_wall.data = {"t": t_ms, "f": ds.medium_force.values}
         self.readout.object = self._readout_html(c)
         self.title.object = self._title_html(c)
         self._mark_sweep_current()
@@ -450,9 +483,9 @@ class Explorer:
                    x_axis_label="time since impact [ms]", y_axis_label="force [N]", x_range=self.fig_force.x_range)
         w.line("t", "f", source=self.src_wall, color="#8c564b", line_width=1.5)
         self.fig_wall = w
-        self.title = pn.pane.HTML(self._title_html(None), sizing_mode="stretch_width")
-        self.readout = pn.pane.HTML("", sizing_mode="stretch_width", css_classes=["gw-readout-pane"])
-        self.status = pn.pane.HTML("", sizing_mode="stretch_width")
+        self.title = HtmlBox(self._title_html(None))
+        self.readout = HtmlBox("")
+        self.status = HtmlBox("")
 
     # -------------------------------------------------------------------------------------------
     # vary one parameter
@@ -468,7 +501,7 @@ class Explorer:
         self.w_log = W.Checkbox(name="log spacing", value=a.log)
         self.w_follow = W.Checkbox(name="re-run when the set-up changes", value=True)
         self.w_run_sweep = W.Button(name="run the sweep", button_type="primary")
-        self.sweep_status = pn.pane.HTML("", sizing_mode="stretch_width")
+        self.sweep_status = HtmlBox("")
         self.w_axis.param.watch(self._axis_changed, "value")
         for w in (self.w_low, self.w_high, self.w_points, self.w_log):
             w.param.watch(lambda _e: self._schedule_sweep(), "value")
@@ -521,7 +554,7 @@ class Explorer:
             return
         if not self._sweep_pending:
             self._sweep_pending = True
-            doc.add_timeout_callback(self._run_sweep, DEBOUNCE_MS)
+            doc.add_timeout_callback(self._run_sweep, SWEEP_DELAY_MS)
 
     def _run_sweep(self) -> None:
         self._sweep_pending = False
@@ -570,14 +603,14 @@ class Explorer:
         self.w_traces = LimitedFileDropper(name="traces", accepted_filetypes=list(S.TRACE_SUFFIXES), **common)
         self.w_sensitivity = W.TextInput(name="sensitivity of a volt record (optional, e.g. 22.5mV/N)", value="")
         self.w_clear_traces = W.Button(name="remove the overlay", button_type="light")
-        self.traces_status = pn.pane.HTML(f"<span class='gw-status'>CSV/TXT, .npz, netCDF or TDMS, up to "
-                                          f"{S.show_size(self.max_upload)}</span>", sizing_mode="stretch_width")
+        self.traces_status = HtmlBox(f"<span class='gw-status'>CSV/TXT, .npz, netCDF or TDMS, up to "
+                                     f"{S.show_size(self.max_upload)}</span>")
         self.w_traces.param.watch(self._traces_uploaded, "value")
         self.w_traces.param.watch(lambda e: self._refused(e, self.traces_status), "refused")
         self.w_clear_traces.on_click(self._clear_traces)
         self.w_fit = LimitedFileDropper(name="fit", accepted_filetypes=[".nc", ".nc4", ".h5"], **common)
-        self.fit_status = pn.pane.HTML(f"<span class='gw-status'>a fit.nc of granwave fit --out, up to "
-                                       f"{S.show_size(self.max_upload)}</span>", sizing_mode="stretch_width")
+        self.fit_status = HtmlBox(f"<span class='gw-status'>a fit.nc of granwave fit --out, up to "
+                                  f"{S.show_size(self.max_upload)}</span>")
         self.fit_plots = pn.FlexBox(sizing_mode="stretch_width")
         self.w_fit.param.watch(self._fit_uploaded, "value")
         self.w_fit.param.watch(lambda e: self._refused(e, self.fit_status), "refused")
@@ -743,28 +776,39 @@ class Explorer:
                           **card)
         run = pn.Card(self.w_t_end, self.w_method, self.w_gravity, self.w_clip, self.w_initial,
                       self.w_precompression, self.w_accuracy, title="Run and contact", collapsed=True, **card)
-        mats = pn.Card(self.mat_list, self.w_mat_name, self.w_mat_density, self.w_mat_modulus, self.w_mat_poisson,
+        mats = pn.Card(self.mat_list.pane, self.w_mat_name, self.w_mat_density, self.w_mat_modulus, self.w_mat_poisson,
                        self.w_mat_damping, self.w_mat_add, title="User materials", collapsed=True, **card)
         sidebar = pn.Column(medium, chain, striker, run, mats, width=370)
         exports = pn.Row(pn.pane.HTML("<b>download:</b>", margin=(12, 4)), self.dl_toml, self.dl_png, self.dl_nc)
         sweep = pn.Column(pn.Row(self.w_axis, self.w_low, self.w_high, self.w_points),
-                          pn.Row(self.w_log, self.w_follow, self.w_run_sweep), self.sweep_status,
+                          pn.Row(self.w_log, self.w_follow, self.w_run_sweep), self.sweep_status.pane,
                           pn.Row(pn.pane.Bokeh(self.fig_sweep_tof, sizing_mode="stretch_width"),
                                  pn.pane.Bokeh(self.fig_sweep_ratio, sizing_mode="stretch_width"),
                                  sizing_mode="stretch_width"),
                           sizing_mode="stretch_width")
-        measured = pn.Column(self.w_sensitivity, self.w_traces, self.w_clear_traces, self.traces_status,
+        measured = pn.Column(self.w_sensitivity, self.w_traces, self.w_clear_traces, self.traces_status.pane,
                              sizing_mode="stretch_width")
-        fit = pn.Column(self.w_fit, self.fit_status, self.fit_plots, sizing_mode="stretch_width")
+        fit = pn.Column(self.w_fit, self.fit_status.pane, self.fit_plots, sizing_mode="stretch_width")
         tabs = pn.Tabs(("Vary one parameter", sweep), ("Measured traces", measured), ("Fit (fit.nc)", fit),
                        sizing_mode="stretch_width", dynamic=False)
-        main = pn.Column(self.title, exports, self.readout, self.status,
+        main = pn.Column(self.title.pane, exports, self.readout.pane, self.status.pane,
                          pn.pane.Bokeh(self.fig_force, sizing_mode="stretch_width"),
                          pn.Row(pn.pane.Bokeh(self.fig_map, sizing_mode="stretch_width"),
                                 pn.pane.Bokeh(self.fig_wall, sizing_mode="stretch_width"),
                                 sizing_mode="stretch_width"),
                          tabs, sizing_mode="stretch_width")
         return pn.Row(sidebar, main, sizing_mode="stretch_width")
+
+
+def _set_xy(source: ColumnDataSource, t, f) -> None:
+    """Replace a line's data, sending only the force column when the times are the same (float32:
+    the page draws them, the readouts come from the float64 results)."""
+    f = np.asarray(f, dtype=np.float32)
+    old = source.data.get("t")
+    if old is not None and len(old) == len(t) and len(t) and old[0] == t[0] and old[-1] == t[-1]:
+        source.data["f"] = f
+    else:
+        source.data = {"t": t, "f": f}
 
 
 def _disp(si_value, exponent: int) -> float:
