@@ -204,10 +204,19 @@ def _griffe_package():
                        resolve_external=False)
 
 
+_ROLE_RE = re.compile(r":(?:py:)?[a-z]+:`~?(?P<name>[^`]+)`")
+
+
 def _first_line(doc) -> str:
+    """A docstring's first paragraph as Markdown for a table cell (roles and ``x`` as code)."""
     if doc is None or not doc.value.strip():
         return ""
-    return doc.value.strip().split("\n\n")[0].replace("\n", " ")
+    text = doc.value.strip().split("\n\n")[0].replace("\n", " ")
+    text = _ROLE_RE.sub(lambda m: f"`{m['name']}`", text).replace("``", "`")
+    parts = text.split("`")
+    if len(parts) % 2 == 0:  # an unbalanced backtick: all plain text
+        return _md(text)
+    return "`".join(_md(p) if i % 2 == 0 else p.replace("|", "\\|") for i, p in enumerate(parts))
 
 
 def _exports(pkg, name: str) -> tuple[list[str], list[tuple[str, str, str]]]:
@@ -230,9 +239,7 @@ def _exports(pkg, name: str) -> tuple[list[str], list[tuple[str, str, str]]]:
                 continue
             summary = _first_line(target.docstring)
             if target.is_attribute and target.value is not None:
-                summary = f"`= {target.value}`" + (f" {_md(summary)}" if summary else "")
-            else:
-                summary = _md(summary)
+                summary = f"`= {target.value}`" + (f" {summary}" if summary else "")
             reexported.append((n, target.path, summary))
         else:
             local.append(n)
@@ -267,8 +274,17 @@ def _api_page(pkg, name: str) -> str:
             lines.append(f"| `{n}` | {ref} | {summary} |")
         lines.append("")
     for sub in _submodules(name):
-        lines += [f"## `{sub}`", "", f"::: {sub}", "    options:", "      show_root_heading: false",
-                  "      show_root_toc_entry: false", "      heading_level: 3", ""]
+        sub_local, sub_reexported = _exports(pkg, sub)
+        sub_opts = ["    options:", "      show_root_heading: false", "      show_root_toc_entry: false",
+                    "      heading_level: 3"]
+        if pkg[sub.removeprefix("granwave.")].exports is not None:  # its __all__, less what it imports
+            sub_opts += (["      members:", *[f"        - {n}" for n in sub_local]] if sub_local
+                         else ["      members: false"])
+        lines += [f"## `{sub}`", "", f"::: {sub}", *sub_opts, ""]
+        if sub_reexported:
+            lines += ["Also importable from here: " + ", ".join(
+                f'<autoref identifier="{t}" optional><code>{n}</code></autoref>' for n, t, _ in sub_reexported)
+                + ".", ""]
     return "\n".join(lines)
 
 
@@ -285,7 +301,7 @@ def _api_index(modules: list[str], pkg) -> str:
     ]
     for m in modules:
         obj = pkg if m == "granwave" else pkg[m.removeprefix("granwave.")]
-        lines.append(f"| [`{m}`]({m}.md) | {_md(_first_line(obj.docstring))} |")
+        lines.append(f"| [`{m}`]({m}.md) | {_first_line(obj.docstring)} |")
     return "\n".join(lines) + "\n"
 
 

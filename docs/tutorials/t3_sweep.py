@@ -117,7 +117,9 @@ result = subprocess.run(
 print(result.stdout)
 example = open_sweep(work / "example.zarr")
 fig = sweep_figure(example)
+fig
 
+# %%
 E3, v1 = float(example.medium_youngs_modulus[3]), float(example.striker_velocity[1])
 single = gw.simulate(gw.Chain.uniform(20), gw.Wall("ptfe").with_contact_modulus(E3),
                      gw.Striker(velocity=v1), t_end=1.5e-3)

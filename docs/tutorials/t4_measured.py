@@ -105,6 +105,7 @@ for w in result.summary["warnings"]:
 
 # %%
 fig = fit_figure(result)
+fig
 
 # %% [markdown]
 # The strikes were made with E = 1.8 GPa and gamma_w = 16.51 kg/s: both lie inside the 95 % intervals,
