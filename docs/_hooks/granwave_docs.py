@@ -351,7 +351,34 @@ def _generic_table(data) -> str:
     return "\n\n".join(parts)
 
 
-RENDERERS = {"bench_fit": _bench_fit_table}
+def _bench_core_table(data: dict) -> str:
+    """bench_core.py --json: the timings table (falls back to the generic one on another layout)."""
+    try:
+        rows = ["| integrator | setting | error / peak | integration [ms] | whole call [ms] | work |",
+                "|---|---|---|---|---|---|"]
+        for r in data["timings"]:
+            rows.append(f"| {_md(r['name'])} | {_md(r['setting'])} | {r['err']:.2e} | {r['t_int'] * 1e3:.2f} | "
+                        f"{r['t_call'] * 1e3:.2f} | {_md(r['work'])} |")
+        ref, big = data["reference"], data.get("big_chain", {})
+        cold, hit = data["first_call"]["cold"], data["first_call"]["cache_hit"]
+        notes = [
+            f"Paper's case, {data['t_end'] * 1e3:g} ms, sensor {data['sensor']}; error: the largest "
+            f"|F - F_ref| over the record relative to the peak, target {data['target']:g}, against "
+            f"granwave at dt = {ref['dt']:g} s (itself within {ref['vs_dop853_1e-11']:.1e} of DOP853 at "
+            f"rtol 1e-11); medians of {data['rounds']} interleaved rounds"
+            + (" (`--quick`)" if data.get("quick") else "") + f"; load average {data['load_before'][0]:.2f}.",
+            f"Kernel compile, cold cache: {cold['compile_s']:.1f} s; a later process loads it in "
+            f"{hit['compile_s'] * 1e3:.0f} ms.",
+        ]
+        if big:
+            notes.append(f"Undamped chain of {big['n_bodies'] - 1:,} beads: {big['rate']:.3g} bead-steps/s "
+                         f"({1e9 / big['rate']:.1f} ns per bead-step, Verlet).")
+        return "\n".join(rows) + "\n\n" + "\n".join(f"- {n}" for n in notes)
+    except (KeyError, TypeError, IndexError):
+        return _generic_table(data)
+
+
+RENDERERS = {"bench_fit": _bench_fit_table, "bench_core": _bench_core_table}
 
 
 def _bench_include(name: str) -> str:
