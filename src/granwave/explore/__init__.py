@@ -9,7 +9,7 @@ space-time map of the contact forces, the force on the medium, and a one-paramet
 overlaid; the set-up (run TOML), the figure (PNG) and the run (netCDF) are downloads.
 
 The computations live in :mod:`granwave.explore.state` (no Panel), the page in
-:mod:`granwave.explore.app`; Panel is imported only when the page is built.
+:mod:`granwave.explore.page`; Panel is imported only when the page is built.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def app(run: str | Path | dict[str, Any] | None = None, materials: dict | None =
     """The explorer's Panel layout over ``run``: a run file (TOML), a run table (the options of
     :func:`granwave.config.build_run`) or None for the paper's set-up; ``materials``: user
     materials of a table (a run file brings its own); ``max_upload``: the largest upload taken."""
-    from granwave.explore.app import Explorer
+    from granwave.explore.page import Explorer
 
     return Explorer(run, materials, max_upload=max_upload).layout
 

@@ -84,7 +84,7 @@ def serve(run_file: str | Path | None = None, *, port: int = 0, host: str = "127
     _warm(table, materials)
     import panel as pn
 
-    from granwave.explore.app import Explorer
+    from granwave.explore.page import Explorer
 
     try:
         port = int(port) or free_port(host)

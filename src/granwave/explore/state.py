@@ -1,7 +1,7 @@
 """What ``granwave explore`` computes, without Panel: runs, sweeps, uploads, fits and exports.
 
 Everything here takes and returns plain data (run tables, Datasets, bytes), so the page
-(:mod:`granwave.explore.app`) only moves values between widgets and plots, and the tests can check
+(:mod:`granwave.explore.page`) only moves values between widgets and plots, and the tests can check
 the numbers without a browser. A set-up is a *run table* (the options of
 :func:`granwave.config.build_run`, SI floats) and its user materials: the exported run TOML is
 :func:`granwave.config.dump_run` of exactly the table that was simulated, so ``granwave simulate

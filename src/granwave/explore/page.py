@@ -68,20 +68,30 @@ class LimitedFileDropper(pn.widgets.FileDropper):
     def __init__(self, **params):
         super().__init__(**params)
         self._received: dict[str, int] = {}
+        self._refusing: set[str] = set()
 
     def _process_event(self, event):
         if event.event_name == "upload_event":
             data = event.data
             name = str(data.get("name", ""))
-            got = (0 if data.get("chunk") == 1 else self._received.get(name, 0)) + len(data.get("data") or b"")
+            first, last = data.get("chunk") == 1, data.get("chunk") == data.get("total_chunks")
+            if first:
+                self._refusing.discard(name)
+            if name in self._refusing:  # (the rest of a refused file: dropped as it comes)
+                if last:
+                    self._refusing.discard(name)
+                return
+            got = (0 if first else self._received.get(name, 0)) + len(data.get("data") or b"")
             if got > self.max_bytes:
                 self._file_buffer.pop(name, None)
                 self._received.pop(name, None)
+                if not last:
+                    self._refusing.add(name)
                 self.refused = ""  # (a refusal of the same name again is news too)
                 self.refused = name
                 return
             self._received[name] = got
-            if data.get("chunk") == data.get("total_chunks"):
+            if last:
                 self._received.pop(name, None)
         super()._process_event(event)
 
@@ -103,6 +113,22 @@ class HtmlBox:
     def object(self, text: str) -> None:
         if text != self.div.text:
             self.div.text = text
+
+
+#: Panel 1.9 names a widget's label ``label`` and a button's colour ``color`` (``name`` and
+#: ``button_type`` before)
+_LABEL = "label" if "label" in pn.widgets.TextInput.param else "name"
+_COLOR = "color" if "color" in pn.widgets.Button.param else "button_type"
+
+
+def _w(cls, label: str, **kw):
+    """A widget of ``cls`` labelled ``label``, in the spelling of the Panel installed."""
+    kw["label" if cls is pn.widgets.FileDownload else _LABEL] = label
+    if "button_type" in kw:
+        kw[_COLOR] = kw.pop("button_type")
+    if "button_style" in kw and "variant" in cls.param:
+        kw["variant"] = kw.pop("button_style")
+    return cls(**kw)
 
 
 def _materials_options(user: dict) -> list[str]:
@@ -149,63 +175,63 @@ class Explorer:
         W = pn.widgets
         kind = "layers" if table.get("layers") else "rod" if table.get("rod") else "wall"
         mat_opts = _materials_options(self.materials)
-        self.w_kind = W.RadioButtonGroup(name="medium", options=["wall", "rod", "layers"], value=kind,
+        self.w_kind = _w(W.RadioButtonGroup, "medium", options=["wall", "rod", "layers"], value=kind,
                                          button_type="primary", button_style="outline")
-        self.w_medium_material = W.Select(name="material (wall / rod)", options=mat_opts,
+        self.w_medium_material = _w(W.Select, "material (wall / rod)", options=mat_opts,
                                           value=str(table.get("rod") or table.get("wall") or "steel_440c"))
-        self.w_layers = W.TextInput(name="layers, top first (MATERIAL:THICKNESS, ...)",
+        self.w_layers = _w(W.TextInput, "layers, top first (MATERIAL:THICKNESS, ...)",
                                     value=str(table.get("layers") or "steel_440c:6.35mm,ptfe:25.4mm"))
-        self.w_length = W.EditableFloatSlider(name="rod length [mm]", start=1.0, end=500.0, step=0.1,
+        self.w_length = _w(W.EditableFloatSlider, "rod length [mm]", start=1.0, end=500.0, step=0.1,
                                               value=_disp(o.get("length") or 0.1524, -3))
-        self.w_radius = W.EditableFloatSlider(name="rod / layer radius [mm]", start=1.0, end=50.0, step=0.005,
+        self.w_radius = _w(W.EditableFloatSlider, "rod / layer radius [mm]", start=1.0, end=50.0, step=0.005,
                                               value=_disp(o["radius"], -3))
-        self.w_base = W.Select(name="base of the rod / stack", options=["fixed", "absorbing"], value=str(o["base"]))
-        self.w_lumped = W.IntInput(name="lumped elements per layer (0: exact waves)", start=0, end=2000,
+        self.w_base = _w(W.Select, "base of the rod / stack", options=["fixed", "absorbing"], value=str(o["base"]))
+        self.w_lumped = _w(W.IntInput, "lumped elements per layer (0: exact waves)", start=0, end=2000,
                                    value=int(o.get("lumped_elements") or 0))
         e = run.medium.contact_material.youngs_modulus
-        self.w_modulus = W.EditableFloatSlider(name="E of the medium [GPa]",
+        self.w_modulus = _w(W.EditableFloatSlider, "E of the medium [GPa]",
                                                start=0.1, end=400.0, step=0.1, value=_disp(e, 9),
                                                format="0[.]000", css_classes=["gw-modulus"], width=330)
-        self.w_modulus_reset = W.Button(name="material's own E", button_type="light", width=140,
+        self.w_modulus_reset = _w(W.Button, "material's own E", button_type="light", width=140,
                                         description="E of the material the last bead touches (wall, rod or top "
                                                     "layer); the slider replaces it")
-        self.w_wall_damping = W.FloatInput(name="gamma_w at the medium [kg/s] (empty: Table 2 value)",
+        self.w_wall_damping = _w(W.FloatInput, "gamma_w at the medium [kg/s] (empty: Table 2 value)",
                                            value=_num(table.get("wall_damping")), start=0.0,
                                            placeholder="Table 2 value")
-        self.w_beads = W.IntInput(name="beads", start=1, end=500, value=max(int(o["beads"]), 1))
-        self.w_bead_material = W.Select(name="bead (and striker) material", options=mat_opts,
+        self.w_beads = _w(W.IntInput, "beads", start=1, end=500, value=max(int(o["beads"]), 1))
+        self.w_bead_material = _w(W.Select, "bead (and striker) material", options=mat_opts,
                                         value=str(o["bead_material"]))
-        self.w_bead_radius = W.EditableFloatSlider(name="bead radius [mm]", start=0.5, end=20.0, step=0.01,
+        self.w_bead_radius = _w(W.EditableFloatSlider, "bead radius [mm]", start=0.5, end=20.0, step=0.01,
                                                    value=_disp(o["bead_radius"], -3))
-        self.w_chain_damping = W.FloatInput(name="gamma_c of the chain [kg/s]", start=0.0, step=0.1,
+        self.w_chain_damping = _w(W.FloatInput, "gamma_c of the chain [kg/s]", start=0.0, step=0.1,
                                             value=float(S.si(_num(o["chain_damping"]) or 0.0, 0)))
-        self.w_no_damping = W.Checkbox(name="no damping (gamma_c = gamma_w = 0)", value=bool(o["no_damping"]))
+        self.w_no_damping = _w(W.Checkbox, "no damping (gamma_c = gamma_w = 0)", value=bool(o["no_damping"]))
         by = "velocity" if table.get("velocity") is not None else "drop height"
-        self.w_strike_by = W.RadioButtonGroup(name="striker", options=["drop height", "velocity"], value=by,
+        self.w_strike_by = _w(W.RadioButtonGroup, "striker", options=["drop height", "velocity"], value=by,
                                               button_type="primary", button_style="outline")
-        self.w_drop = W.EditableFloatSlider(name="drop height [mm]", start=0.1, end=100.0, step=0.1,
+        self.w_drop = _w(W.EditableFloatSlider, "drop height [mm]", start=0.1, end=100.0, step=0.1,
                                             value=_disp(run.striker.drop_height or 0.01, -3), css_classes=["gw-drop"])
-        self.w_velocity = W.EditableFloatSlider(name="impact velocity [m/s]", start=0.01, end=3.0, step=0.001,
+        self.w_velocity = _w(W.EditableFloatSlider, "impact velocity [m/s]", start=0.01, end=3.0, step=0.001,
                                                 value=float(f"{run.striker.impact_velocity():.4g}"))
         sensors = list(run.options.sensors) or [7]
-        self.w_sensor = W.IntInput(name="sensor bead (1 = struck end)", start=1, end=500, value=int(sensors[0]))
-        self.w_t_end = W.EditableFloatSlider(name="t_end [ms]", start=0.1, end=10.0, step=0.05,
+        self.w_sensor = _w(W.IntInput, "sensor bead (1 = struck end)", start=1, end=500, value=int(sensors[0]))
+        self.w_t_end = _w(W.EditableFloatSlider, "t_end [ms]", start=0.1, end=10.0, step=0.05,
                                              value=_disp(run.options.t_end, -3))
-        self.w_method = W.Select(name="integrator", options=["auto", "verlet", "rk4"], value=run.options.method)
-        self.w_gravity = W.FloatInput(name="gravity [m/s^2] (0: none)", start=0.0, value=float(run.options.gravity))
-        self.w_clip = W.Checkbox(name="clip: a dashpot never pulls", value=bool(run.options.clip))
-        self.w_initial = W.Select(name="initial state", options=["static", "touching"], value=run.options.initial)
-        self.w_precompression = W.FloatInput(name="precompression on bead 1 [N]", start=0.0,
+        self.w_method = _w(W.Select, "integrator", options=["auto", "verlet", "rk4"], value=run.options.method)
+        self.w_gravity = _w(W.FloatInput, "gravity [m/s^2] (0: none)", start=0.0, value=float(run.options.gravity))
+        self.w_clip = _w(W.Checkbox, "clip: a dashpot never pulls", value=bool(run.options.clip))
+        self.w_initial = _w(W.Select, "initial state", options=["static", "touching"], value=run.options.initial)
+        self.w_precompression = _w(W.FloatInput, "precompression on bead 1 [N]", start=0.0,
                                              value=float(run.options.precompression))
-        self.w_accuracy = W.FloatInput(name="accuracy (relative error of the sensor force)", start=1e-8, end=0.1,
+        self.w_accuracy = _w(W.FloatInput, "accuracy (relative error of the sensor force)", start=1e-8, end=0.1,
                                        value=float(run.options.accuracy), format="0.[000000]")
         # user materials
-        self.w_mat_name = W.TextInput(name="name", placeholder="my_polymer")
-        self.w_mat_density = W.FloatInput(name="density [kg/m^3]", start=1.0, value=1300.0)
-        self.w_mat_modulus = W.FloatInput(name="Young's modulus [GPa]", start=1e-6, value=3.0)
-        self.w_mat_poisson = W.FloatInput(name="Poisson ratio", start=-1.0, end=0.5, value=0.35)
-        self.w_mat_damping = W.FloatInput(name="gamma_w against the chain [kg/s] (optional)", start=0.0, value=None)
-        self.w_mat_add = W.Button(name="add material", button_type="primary")
+        self.w_mat_name = _w(W.TextInput, "name", placeholder="my_polymer")
+        self.w_mat_density = _w(W.FloatInput, "density [kg/m^3]", start=1.0, value=1300.0)
+        self.w_mat_modulus = _w(W.FloatInput, "Young's modulus [GPa]", start=1e-6, value=3.0)
+        self.w_mat_poisson = _w(W.FloatInput, "Poisson ratio", start=-1.0, end=0.5, value=0.35)
+        self.w_mat_damping = _w(W.FloatInput, "gamma_w against the chain [kg/s] (optional)", start=0.0, value=None)
+        self.w_mat_add = _w(W.Button, "add material", button_type="primary")
         self.w_mat_add.on_click(self._add_material)
         self.mat_list = HtmlBox(self._materials_html())
         self.inputs = [self.w_kind, self.w_medium_material, self.w_layers, self.w_length, self.w_radius,
@@ -492,15 +518,15 @@ class Explorer:
 
     def _build_sweep(self) -> None:
         W = pn.widgets
-        self.w_axis = W.Select(name="parameter", width=330, value=S.SWEEP_AXES[0].path,
+        self.w_axis = _w(W.Select, "parameter", width=330, value=S.SWEEP_AXES[0].path,
                                options={f"{a.label} ({a.path})": a.path for a in S.SWEEP_AXES})
         a = S.SWEEP_AXES[0]
-        self.w_low = W.FloatInput(name=f"from [{a.unit}]", value=a.low, width=130)
-        self.w_high = W.FloatInput(name=f"to [{a.unit}]", value=a.high, width=130)
-        self.w_points = W.IntInput(name="points", start=2, end=200, value=30, width=100)
-        self.w_log = W.Checkbox(name="log spacing", value=a.log)
-        self.w_follow = W.Checkbox(name="re-run when the set-up changes", value=True)
-        self.w_run_sweep = W.Button(name="run the sweep", button_type="primary")
+        self.w_low = _w(W.FloatInput, f"from [{a.unit}]", value=a.low, width=130)
+        self.w_high = _w(W.FloatInput, f"to [{a.unit}]", value=a.high, width=130)
+        self.w_points = _w(W.IntInput, "points", start=2, end=200, value=30, width=100)
+        self.w_log = _w(W.Checkbox, "log spacing", value=a.log)
+        self.w_follow = _w(W.Checkbox, "re-run when the set-up changes", value=True)
+        self.w_run_sweep = _w(W.Button, "run the sweep", button_type="primary")
         self.sweep_status = HtmlBox("")
         self.w_axis.param.watch(self._axis_changed, "value")
         for w in (self.w_low, self.w_high, self.w_points, self.w_log):
@@ -537,7 +563,8 @@ class Explorer:
         a = self._axis()
         self._quiet = True
         try:
-            self.w_low.name, self.w_high.name = f"from [{a.unit}]", f"to [{a.unit}]"
+            setattr(self.w_low, _LABEL, f"from [{a.unit}]")
+            setattr(self.w_high, _LABEL, f"to [{a.unit}]")
             self.w_low.value, self.w_high.value, self.w_log.value = a.low, a.high, a.log
         finally:
             self._quiet = False
@@ -600,15 +627,16 @@ class Explorer:
         limit_kb = max(1, self.max_upload // 1024)
         common = {"multiple": False, "max_file_size": f"{limit_kb}KB", "chunk_size": self.upload_chunk,
                   "max_bytes": self.max_upload, "previews": [], "sizing_mode": "stretch_width"}
-        self.w_traces = LimitedFileDropper(name="traces", accepted_filetypes=list(S.TRACE_SUFFIXES), **common)
-        self.w_sensitivity = W.TextInput(name="sensitivity of a volt record (optional, e.g. 22.5mV/N)", value="")
-        self.w_clear_traces = W.Button(name="remove the overlay", button_type="light")
+        self.w_traces = LimitedFileDropper(css_classes=["gw-traces"], accepted_filetypes=list(S.TRACE_SUFFIXES),
+                                           **common)
+        self.w_sensitivity = _w(W.TextInput, "sensitivity of a volt record (optional, e.g. 22.5mV/N)", value="")
+        self.w_clear_traces = _w(W.Button, "remove the overlay", button_type="light")
         self.traces_status = HtmlBox(f"<span class='gw-status'>CSV/TXT, .npz, netCDF or TDMS, up to "
                                      f"{S.show_size(self.max_upload)}</span>")
         self.w_traces.param.watch(self._traces_uploaded, "value")
         self.w_traces.param.watch(lambda e: self._refused(e, self.traces_status), "refused")
         self.w_clear_traces.on_click(self._clear_traces)
-        self.w_fit = LimitedFileDropper(name="fit", accepted_filetypes=[".nc", ".nc4", ".h5"], **common)
+        self.w_fit = LimitedFileDropper(css_classes=["gw-fitfile"], accepted_filetypes=[".nc", ".nc4", ".h5"], **common)
         self.fit_status = HtmlBox(f"<span class='gw-status'>a fit.nc of granwave fit --out, up to "
                                   f"{S.show_size(self.max_upload)}</span>")
         self.fit_plots = pn.FlexBox(sizing_mode="stretch_width")
@@ -741,12 +769,10 @@ class Explorer:
 
     def _build_exports(self) -> None:
         W = pn.widgets
-        self.dl_toml = W.FileDownload(callback=self._toml_bytes, filename="run.toml", label="run file (TOML)",
-                                      button_type="success", embed=False)
-        self.dl_png = W.FileDownload(callback=self._png_bytes, filename="granwave.png", label="figure (PNG)",
-                                     button_type="success", embed=False)
-        self.dl_nc = W.FileDownload(callback=self._nc_bytes, filename="run.nc", label="run (netCDF)",
-                                    button_type="success", embed=False)
+        dl = {"button_type": "success", "embed": False}
+        self.dl_toml = _w(W.FileDownload, "run file (TOML)", callback=self._toml_bytes, filename="run.toml", **dl)
+        self.dl_png = _w(W.FileDownload, "figure (PNG)", callback=self._png_bytes, filename="granwave.png", **dl)
+        self.dl_nc = _w(W.FileDownload, "run (netCDF)", callback=self._nc_bytes, filename="run.nc", **dl)
 
     def _need_current(self) -> S.Computed:
         if self.current is None:
