@@ -86,8 +86,6 @@ SIMULATE_CASES = {
     "beads negative": (["--beads", "-1"], [r"beads must be an integer >= 0"]),
     "unknown material": (["--wall", "ptfee"], [r"unknown material 'ptfee' \(did you mean ptfe\?\)"]),
     "unknown method": (["--method", "euler"], [r"method must be one of auto, verlet, rk4"]),
-    "rk4 on a rod": (["--method", "rk4", "--rod", "steel_440c", "--length", "0.1"],
-                     [r"method 'rk4' does not support a Rod"]),
     "bad initial": (["--initial", "settled"], [r"initial must be one of static, touching"]),
     "accuracy too loose": (["--accuracy", "0.5"], [r"accuracy must be <= 0.1"]),
     "layer without length": (["--layers", "steel_440c:6.35mm,ptfe"], [r"layers\[1\]: expected"]),

@@ -279,38 +279,39 @@ def test_single_sphere_contact_time_matches_eq7_and_restitution_is_one():
     gw.LayeredStack((gw.Layer("steel_440c", 6.35e-3, 9.525e-3), gw.Layer("ptfe", 25.4e-3, 9.525e-3))),
     gw.LumpedStack((gw.Layer("steel_440c", 6.35e-3, 9.525e-3),), 4),
 ], ids=["rod", "stack", "lumped"])
-def test_media_with_internal_dynamics_need_verlet(medium):
-    with pytest.raises(ValueError, match=r"method 'rk4' does not support a \w+; use verlet or auto"):
-        gw.simulate(medium=medium, method="rk4", t_end=1e-4)
-    gw.simulate(medium=medium, t_end=2e-5)  # the same run with the default method is fine
+def test_media_with_internal_dynamics_run_on_rk4(medium):
+    """Rods, stacks and lumped media have their own kernel (tests/test_rk4_media.py)."""
+    ds = gw.simulate(medium=medium, method="rk4", t_end=1e-4)
+    assert ds.attrs["method"] == "rk4"
+    assert all(np.all(np.isfinite(ds[v].values)) for v in ds.data_vars)
 
 
 def test_bad_method_name_lists_the_methods():
     with pytest.raises(ValueError, match=r"method must be one of auto, verlet, rk4, got 'euler'"):
         gw.simulate(method="euler", t_end=1e-4)
-    from granwave.config import build_run
-    from granwave.solver.batch import run_batch
-
-    (res,) = run_batch([build_run({"method": "rk4", "rod": "steel_440c", "length": 0.1,
-                                   "t_end": 1e-4})])
-    assert res.metrics is None and "method 'rk4' does not support a Rod" in res.error
 
 
 def test_constants_equal_those_of_kernels():
-    for name in ("GAP_EPS", "MAX_EVENTS_PER_STEP", "TERM_NONE", "TERM_WALL", "FASTMATH"):
+    for name in ("GAP_EPS", "MAX_EVENTS_PER_STEP", "TERM_NONE", "TERM_WALL", "TERM_DALEMBERT",
+                 "TERM_SPRING", "TERM_DASHPOT", "HERTZ", "FASTMATH"):
         assert getattr(RK4, name) == getattr(K, name), name
         assert type(getattr(RK4, name)) is type(getattr(K, name)), name
 
 
-def test_supports_only_chains_on_a_wall():
+def test_supports_every_medium_and_keeps_the_wall_kernel_for_walls():
     from granwave.solver.assembly import assemble
 
     striker = gw.Striker()
-    assert RK4.supports(assemble(gw.Chain.uniform(5), gw.Wall("ptfe"), striker))
-    assert RK4.supports(assemble(gw.Chain((), ()), gw.Wall("ptfe"), STRIKER))
-    assert not RK4.supports(assemble(gw.Chain.uniform(5), gw.Rod("steel_440c", 0.1, 0.01), striker))
-    lumped = gw.LumpedStack((gw.Layer("steel_440c", 6.35e-3, 9.525e-3),), 4)
-    assert not RK4.supports(assemble(gw.Chain.uniform(5), lumped, striker))
+    wall = assemble(gw.Chain.uniform(5), gw.Wall("ptfe"), striker)
+    alone = assemble(gw.Chain((), ()), gw.Wall("ptfe"), STRIKER)
+    rod = assemble(gw.Chain.uniform(5), gw.Rod("steel_440c", 0.1, 0.01), striker)
+    lumped = assemble(gw.Chain.uniform(5), gw.LumpedStack((gw.Layer("steel_440c", 6.35e-3,
+                                                                    9.525e-3),), 4), striker)
+    for asm in (wall, alone, rod, lumped):
+        assert RK4.supports(asm)
+    # the wall kernel (and the sweeps' packed rows) for a wall or no medium, the media kernel else
+    assert RK4.wall_kernel(wall) and RK4.wall_kernel(alone)
+    assert not RK4.wall_kernel(rod) and not RK4.wall_kernel(lumped)
 
 
 def test_dataset_has_the_verlet_layout():
@@ -455,6 +456,12 @@ def test_config_and_command_line_select_rk4():
     got = json.loads(res.stdout)
     assert got["dt_s"] == want["dt_s"]
     assert got["psw_tof_s"] == pytest.approx(want["psw_tof_s"], rel=1e-12)
+    # a rod too (the media kernel)
     res = runner.invoke(app, ["simulate", "--method", "rk4", "--rod", "steel_440c", "--length", "0.1",
-                              "--t-end", "0.1ms"])
-    assert res.exit_code == 2 and "verlet" in res.output
+                              "--t-end", "0.8ms", "--json"])
+    assert res.exit_code == 0, res.output
+    got = json.loads(res.stdout)
+    want = summary(build_run({"method": "rk4", "rod": "steel_440c", "length": 0.1,
+                              "t_end": "0.8ms"}).simulate(record="sensors"))
+    assert got["steps"] == want["steps"]
+    assert got["psw_tof_s"] == pytest.approx(want["psw_tof_s"], rel=1e-12)

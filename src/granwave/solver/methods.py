@@ -170,9 +170,15 @@ class Verlet(Method):
         K.integrate(*self.kernel_args(_Probe(asm, 1e-7, 1e-6, t_out)))
 
 
+#: the largest RK4 step over the shortest layer transit time of a delay medium: the stages then
+#: read the wave history only where it is known (the past), and no stage straddles a breakpoint
+RK4_TRANSIT_FRACTION = 1.0
+
+
 class RungeKutta4(Method):
     """Classical fourth-order Runge-Kutta with located contact events and a step that follows the
-    stiffest contact (:mod:`granwave.solver.rk4`); a chain on a wall or alone."""
+    stiffest contact (:mod:`granwave.solver.rk4`); every medium (a wall or none, rods and layered
+    stacks through their wave history and breakpoints, lumped stacks as more bodies)."""
 
     name = "rk4"
     order = 4
@@ -187,31 +193,47 @@ class RungeKutta4(Method):
         """Fixed steps: dt = STEP_CONSTANT_RK4 accuracy^(1/4) x the shortest time scale (RK4 is
         stable for dt < 2.78 mass/gamma: at most a quarter of that). Automatic: omega h =
         STEP_CONTROL_RK4 accuracy^(1/4) for the stiffest contact, h at most RK4_MAX_STEP_FACTOR
-        times the fixed step."""
-        raw = T.STEP_CONSTANT_RK4 * accuracy**0.25 * T.shortest_scale(ts)
-        h_max = T.RK4_MAX_STEP_FACTOR * raw
+        times the fixed step of the contacts, and never longer than the fixed step of a lumped
+        medium's elements (their period does not change: the step cannot follow them) nor
+        RK4_TRANSIT_FRACTION of the shortest layer transit time."""
+        c = T.STEP_CONSTANT_RK4 * accuracy**0.25
+        raw = c * T.shortest_scale(ts)
+        h_max = T.RK4_MAX_STEP_FACTOR * c * min(ts["contact_time"], ts["linear_contact_period"])
+        if "element_period" in ts:
+            h_max = min(h_max, c * ts["element_period"])
         if "dashpot_time" in ts:
             raw = min(raw, 0.25 * ts["dashpot_time"])
             h_max = min(h_max, 0.25 * ts["dashpot_time"])
+        if "layer_transit" in ts:
+            raw = min(raw, RK4_TRANSIT_FRACTION * ts["layer_transit"])
+            h_max = min(h_max, RK4_TRANSIT_FRACTION * ts["layer_transit"])
         if dt is not None:
             return StepPlan(dt, raw)
         return StepPlan(h_max, raw, T.STEP_CONTROL_RK4 * accuracy**0.25)
 
     def kernel_args(self, prep, full_record=True) -> tuple:
-        return _rk4.kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
-                                prep.rec_links, full_record, step_control=prep.step_control)
+        if _rk4.wall_kernel(prep.asm):
+            return _rk4.kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
+                                    prep.rec_links, full_record, step_control=prep.step_control)
+        return _rk4.media_kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
+                                      prep.rec_links, full_record, step_control=prep.step_control,
+                                      accuracy=prep.accuracy)
 
     def integrate(self, prep) -> KernelResult:
-        u, v, f, top, e, e_steps, stats, max_overlap = _rk4.integrate_rk4(*self.kernel_args(prep))
+        kernel = _rk4.integrate_rk4 if _rk4.wall_kernel(prep.asm) else _rk4.integrate_rk4_media
+        u, v, f, top, e, e_steps, stats, max_overlap = kernel(*self.kernel_args(prep))
         return KernelResult(u, v, f, top, e, e_steps, RunStats.from_array(stats), max_overlap)
 
     def _warm(self, chain, striker, assemble) -> None:
-        from granwave.media import Wall
+        from granwave.media import Rod, Wall
 
-        asm = assemble(chain, Wall("steel_440c"), striker)
         t_out = np.linspace(0, 1e-6, 3)
+        asm = assemble(chain, Wall("steel_440c"), striker)
         _rk4.integrate_rk4(*_rk4.kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3),
                                              np.arange(1, 4), True))
+        asm = assemble(chain, Rod("steel_440c", 0.01, 0.01), striker)
+        _rk4.integrate_rk4_media(*_rk4.media_kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3),
+                                                         np.arange(1, 4), True))
 
 
 class _Probe(NamedTuple):
@@ -229,8 +251,12 @@ VERLET = Verlet()
 RK4 = RungeKutta4()
 #: every method by name; "auto" is resolved per run by :func:`resolve_method`
 METHODS: dict[str, Method] = {m.name: m for m in (VERLET, RK4)}
-#: the fastest first: what "auto" takes if it supports the medium
-_PREFERENCE = (RK4, VERLET)
+
+def _auto(asm) -> Method:
+    """The method "auto" takes for an assembly: rk4 for a chain on a wall or alone, Verlet for
+    rods, stacks and lumped media (where rk4 is not faster at the default accuracy: see
+    resolve_method)."""
+    return RK4 if _rk4.wall_kernel(asm) else VERLET
 
 
 def get_method(name: str | Method) -> Method:
@@ -244,9 +270,9 @@ def get_method(name: str | Method) -> Method:
 
 
 def resolve_method(name: str | Method, asm, medium=None) -> Method:
-    """The method a run uses: ``"auto"`` is the fastest that supports the medium."""
+    """The method a run uses: ``"auto"`` is the fastest for the medium (:func:`_auto`)."""
     if name == "auto":
-        return next(m for m in _PREFERENCE if m.supports(asm))
+        return _auto(asm)
     method = get_method(name)
     if not method.supports(asm):
         kind = type(medium).__name__ if medium is not None else "this medium"
@@ -261,7 +287,8 @@ def kernels_cached() -> bool:
     import os
 
     try:
-        return all(os.path.exists(f._cache._index_path) for f in (K.integrate, _rk4.integrate_rk4))
+        return all(os.path.exists(f._cache._index_path)
+                   for f in (K.integrate, _rk4.integrate_rk4, _rk4.integrate_rk4_media))
     except AttributeError:  # pragma: no cover - numba internals changed
         return True
 

@@ -48,6 +48,10 @@ MAX_EVENTS_PER_STEP = 200
 CLIP_MIN_THETA = 1e-2
 TERM_NONE = 0
 TERM_WALL = 1
+TERM_DALEMBERT = 2
+TERM_SPRING = 3
+TERM_DASHPOT = 4
+HERTZ = 0
 
 
 
@@ -692,19 +696,1005 @@ def _energy_row(u, v, nb, lk, term, tk, mass, fext, e):
     e[3] = 0.0
 
 
-def supports(asm) -> bool:
-    """Whether this kernel can integrate an assembly: Hertz links only, a wall or no medium."""
+# ---------------------------------------------------------------------------------------------
+# every medium: rods and layered stacks (d'Alembert delays), lumped media, walls
+
+
+#: the wave history of a delay medium starts with room for this many records (it grows)
+HIST_START = 1024
+#: capacity of the breakpoint heap (a full heap drops further breakpoints and flags the run)
+BP_CAP = 65536
+#: wave jumps below JUMP_TOL x accuracy x the impact velocity are not tracked (the history
+#: interpolates across them); calibrated on the paper's steel-on-PTFE stack (tests/test_rk4_media.py)
+JUMP_TOL = 0.1
+#: jumps that reach the top below TOP_TOL x accuracy x the impact velocity do not end a step
+TOP_TOL = 1.0
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _locate(ht, n, q, right, p, eps):
+    """The record interval [p, p + 1] of the history times ht[:n] that holds q, searched from p.
+
+    right=False: the largest p with ht[p] < q - eps (the left limit at a record time), right=True:
+    the largest p with ht[p] <= q + eps (the right limit). -1: before the first record; n - 1: at
+    or past the last one. eps > 0 where q is a step end: a breakpoint there is t_j + tau_i in
+    floating point, and t_b - tau_i may miss the records of t_j by a rounding error.
+    """
+    if p > n - 1:
+        p = n - 1
+    if p < -1:
+        p = -1
+    if right:
+        while p + 1 < n and ht[p + 1] <= q + eps:
+            p += 1
+        while p >= 0 and ht[p] > q + eps:
+            p -= 1
+    else:
+        while p + 1 < n and ht[p + 1] < q - eps:
+            p += 1
+        while p >= 0 and ht[p] >= q - eps:
+            p -= 1
+    return p
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _wave(ht, hw, n, p, q, col, static):
+    """(value, rate) at q of the wave in column col of hw (its rate in col + 1): the cubic
+    Hermite interpolant over the record interval p (:func:`_locate`); before the first record the
+    static value, past the last one its tangent."""
+    if p < 0:
+        return static, 0.0
+    if p >= n - 1:
+        d = hw[p, col + 1]
+        return hw[p, col] + d * (q - ht[p]), d
+    t0 = ht[p]
+    h = ht[p + 1] - t0
+    th = (q - t0) / h
+    y0 = hw[p, col]
+    d0 = hw[p, col + 1]
+    y1 = hw[p + 1, col]
+    d1 = hw[p + 1, col + 1]
+    t2 = th * th
+    val = _hermite(th, h, y0, d0, y1, d1)
+    der = (6.0 * t2 - 6.0 * th) * (y0 - y1) / h + (3.0 * t2 - 4.0 * th + 1.0) * d0 \
+        + (3.0 * t2 - 2.0 * th) * d1
+    return val, der
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _wave_integral(ht, hw, n, p, qa, qb, col, static, eps):
+    """The integral from qa to qb >= qa of the wave in column col of hw (its interpolant of
+    :func:`_wave`, piece by piece: exact across the jumps at records); p: a place to start the
+    search from, eps: as :func:`_locate`'s (qa is a right limit)."""
+    total = 0.0
+    q = qa
+    p = _locate(ht, n, qa, True, p, eps)
+    while q < qb:
+        if p < 0:  # the static state, up to the first record
+            q1 = min(qb, ht[0]) if n > 0 else qb
+            total += static * (q1 - q)
+            q = q1
+            p = 0
+        elif p >= n - 1:  # past the last record: its tangent
+            y = hw[p, col]
+            d = hw[p, col + 1]
+            total += y * (qb - q) + 0.5 * d * ((qb - ht[p]) ** 2 - (q - ht[p]) ** 2)
+            q = qb
+        else:
+            t0 = ht[p]
+            hi = ht[p + 1] - t0
+            q1 = min(qb, ht[p + 1])
+            if hi > 0.0:
+                y0 = hw[p, col]
+                d0 = hi * hw[p, col + 1]
+                y1 = hw[p + 1, col]
+                d1 = hi * hw[p + 1, col + 1]
+                acc = 0.0
+                for k in range(2):  # the antiderivative of the cubic at both ends
+                    th = ((q1 if k == 1 else q) - t0) / hi
+                    t2 = th * th
+                    t3 = t2 * th
+                    t4 = t3 * th
+                    a = (y0 * (0.5 * t4 - t3 + th) + d0 * (0.25 * t4 - 2.0 * t3 / 3.0 + 0.5 * t2)
+                         + y1 * (t3 - 0.5 * t4) + d1 * (0.25 * t4 - t3 / 3.0))
+                    acc += a if k == 1 else -a
+                total += hi * acc
+            q = q1
+            p += 1
+    return total
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _bp_push(bp, n, x):
+    """Add x to the binary min-heap bp[:n]; returns the new size (n where it is full)."""
+    if n >= bp.shape[0]:
+        return n
+    k = n
+    bp[k] = x
+    while k > 0:
+        parent = (k - 1) // 2
+        if bp[parent] <= bp[k]:
+            break
+        tmp = bp[parent]
+        bp[parent] = bp[k]
+        bp[k] = tmp
+        k = parent
+    return n + 1
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _bp_pop(bp, n):
+    """Remove the smallest element of the heap bp[:n]; returns the new size."""
+    n -= 1
+    bp[0] = bp[n]
+    k = 0
+    while True:
+        c = 2 * k + 1
+        if c >= n:
+            break
+        if c + 1 < n and bp[c + 1] < bp[c]:
+            c += 1
+        if bp[k] <= bp[c]:
+            break
+        tmp = bp[c]
+        bp[c] = bp[k]
+        bp[k] = tmp
+        k = c
+    return n
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _energy_state(u, v, ut, nb, n_body_chain, lkind, lk, term, tk, mass, fext, e):
+    """Kinetic (chain), contact, gravity and medium (lumped kinetic and spring) energies of the
+    state (u, v, top displacement ut) into e[0..3]; the caller adds the work done on a delay
+    medium or an absorbing base to e[3]."""
+    kin = 0.0
+    kin_med = 0.0
+    grav = 0.0
+    for i in range(nb):
+        ke = 0.5 * mass[i] * v[i] * v[i]
+        if i < n_body_chain:
+            kin += ke
+        else:
+            kin_med += ke
+        grav -= fext[i] * u[i]
+    pot = 0.0
+    pot_med = 0.0
+    for j in range(1, nb):
+        d = u[j - 1] - u[j]
+        if lkind[j] == HERTZ:
+            if d > 0.0:
+                pot += 0.4 * lk[j] * d * d * math.sqrt(d)
+        else:
+            pot_med += 0.5 * lk[j] * d * d
+    ul = u[nb - 1]
+    if term == TERM_WALL or term == TERM_DALEMBERT:
+        d = ul - (ut if term == TERM_DALEMBERT else 0.0)
+        if d > 0.0:
+            pot += 0.4 * tk * d * d * math.sqrt(d)
+    elif term == TERM_SPRING:
+        pot_med += 0.5 * tk * ul * ul
+    e[0] = kin
+    e[1] = pot
+    e[2] = grav
+    e[3] = kin_med + pot_med
+
+
+@njit(cache=True, nogil=True, fastmath=FASTMATH)
+def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links, imed, clip,
+                        term, tk, tgam, talp, toff, zl, tau, a_st, b_st, utop0, fixed_base,
+                        jump_tol, jump_tol_rate, top_tol, top_tol_rate, dt, t_end, t_out, rec_bodies, rec_links,
+                        n_body_chain, full_record, energy_every, step_control):
+    """:func:`integrate_rk4` for every medium (arguments of :func:`granwave.solver.kernels.integrate`
+    for the medium, of :func:`integrate_rk4` for the run; returns what :func:`integrate_rk4` does).
+
+    Bodies 0..nb-1 (striker, beads, lumped medium nodes), interior links Hertz (events located) or
+    linear springs, the terminal link a wall, a d'Alembert medium, a spring or a dashpot to the
+    ground (see the module docstring for the delay medium's history and breakpoints).
+    """
+    nb = mass.shape[0]
+    nc = n_chain_links
+    last = nb - 1
+    dal = term == TERM_DALEMBERT
+    wall = term == TERM_WALL
+    nl = zl.shape[0] if dal else 0
+    nout = t_out.shape[0]
+    nrb = rec_bodies.shape[0]
+    nrl = rec_links.shape[0]
+    u_out = np.full((nout, nrb), np.nan)
+    v_out = np.full((nout if full_record else 0, nrb), np.nan)
+    f_out = np.full((nout, nrl), np.nan)
+    top_out = np.full((nout, 2), np.nan)
+    e_smp = np.full((nout if full_record else 0, 6), np.nan)
+    adaptive = step_control > 0.0
+    n_steps = int(math.ceil(t_end / dt - 1e-9))
+    ne_cap = n_steps // max(energy_every, 1) + 4
+    e_out = np.zeros((ne_cap, 6))
+    stats = np.zeros(L.N_STATS)
+    max_overlap = np.zeros(nb + 1)
+    inv_mass = 1.0 / mass
+    floor = 0.0 if clip else -np.inf
+    lin = True
+    for j in range(1, nc + 1):
+        lin = lin and lalp[j] == 0.0
+    is_hertz = np.zeros(nb + 1, dtype=np.bool_)
+    hmask = np.zeros(nb + 1)  # 1.0 on the Hertz links, 0.0 on the springs
+    for j in range(1, nb):
+        is_hertz[j] = lkind[j] == HERTZ
+        hmask[j] = 1.0 if is_hertz[j] else 0.0
+    is_hertz[nb] = wall or dal
+    n4 = nc // 4
+
+    u = u0.copy()
+    v = v0.copy()
+    ut = utop0  # the top of a d'Alembert medium
+    us = np.empty(nb)
+    vs = np.empty(nb)
+    un = np.empty(nb)
+    vn = np.empty(nb)
+    ui = np.empty(nb)  # the interpolated state at a sample
+    vi = np.empty(nb)
+    utn = ut
+    uts = ut
+    jh = 0.0  # twice the history's integral of b1 over the step's first half and over all of it
+    j1 = 0.0
+    # per evaluation (0: step start, 1..3: the stages, 4: step end): accelerations, powers
+    # (dissipated in the chain, at the medium contact, into the medium), the unclipped force of
+    # every Hertz link, and for a d'Alembert medium the top's velocity, the up-going wave there
+    # (b1) and its rate, the top force and its rate and the rate of the unclipped top force
+    ak = np.zeros((5, nb))
+    pk = np.zeros((5, 3))
+    G = np.zeros((5, nb + 1))
+    vt = np.zeros(5)
+    b1s = np.zeros(5)
+    db1s = np.zeros(5)
+    ptop = np.zeros(5)
+    dptop = np.zeros(5)
+    grt = np.zeros(5)
+    F = np.zeros(nb + 1)
+    P = np.zeros(nb + 1)
+    clip_events = clip
+
+    # the wave history: at record k, time ht[k] and per layer i (a_i, a_i', b_i, b_i') in columns
+    # 4 i .. 4 i + 3 (a_i: the down-going wave at the top of layer i, b_i: the up-going one at its
+    # bottom, both as velocities)
+    nw = 4 * max(nl, 1)
+    ht = np.zeros(HIST_START if nl > 0 else 1)
+    hw = np.zeros((ht.shape[0], nw))
+    nrec = 0
+    ptr = np.full(max(nl, 1), -1, dtype=np.int64)
+    wv = np.zeros(nw)
+    wv2 = np.zeros(nw)
+    ps = -1  # the stage evaluations' place in the history
+    po = -1  # the samples'
+    z1 = zl[0] if nl > 0 else 1.0
+    tau0 = tau[0] if nl > 0 else 0.0
+    tau_max = 0.0
+    for i in range(nl):
+        tau_max = max(tau_max, tau[i])
+    # the breakpoints: every tracked jump's arrival at the far end of its layer (bp: the history
+    # gets its two records there), and among them the up-going jumps that reach the top of the
+    # medium (bq: the chain feels them; a step ends there unless the top is free)
+    bp = np.empty(BP_CAP if nl > 0 else 1)
+    nbp = 0
+    bq = np.empty(BP_CAP if nl > 0 else 1)
+    nbq = 0
+    nbp_hit = 0
+    tol_bp = 1e-12 * t_end
+
+    closed = np.zeros(nb + 1, dtype=np.bool_)
+    for j in range(1, nb + 1):
+        if not is_hertz[j]:
+            continue
+        if j < nb:
+            d = u[j - 1] - u[j]
+            dd = v[j - 1] - v[j]
+        else:
+            d = u[last] - (ut if dal else 0.0)
+            dd = v[last]
+        closed[j] = d > 0.0 or (d == 0.0 and dd > 0.0)
+        max_overlap[j] = d
+
+    diss_c = 0.0
+    diss_w = 0.0
+    med_work = 0.0
+    _energy_state(u, v, ut, nb, n_body_chain, lkind, lk, term, tk, mass, fext, e_out[0])
+    n_e = 1
+    iout = 0
+    t = 0.0
+    events = 0
+    status = L.STATUS_OK
+    steps = 0
+    refresh = True
+    tiny = 1e-12 * dt
+    # step control as integrate_rk4's, over every Hertz link (the terminal one with the last
+    # body's mass: a wall, or the top of a delay medium)
+    w5 = np.zeros(nb + 1)
+    c2 = np.zeros(nb + 1)
+    for j in range(1, nb + 1):
+        if not is_hertz[j]:
+            continue
+        if j < nb:
+            mu = mass[j - 1] * mass[j] / (mass[j - 1] + mass[j])
+            kj = lk[j]
+        else:
+            mu = mass[last]
+            kj = tk
+        if kj > 0.0:
+            w5[j] = (1.5 * kj / mu) ** 5
+            c2[j] = 1.25 * mu / kj
+    theta_max = 0.0
+    h_prev = 0.0
+    h_big = 0.0
+    n_ev = 0
+    t_ev0 = 0.0
+    max_events = MAX_EVENTS_PER_STEP + (2 * nb if adaptive else 0)
+    step = 0
+    while (t < t_end - tiny) if adaptive else (step < n_steps):
+        if adaptive:
+            for j in range(1, nb):
+                d = u[j - 1] - u[j]
+                max_overlap[j] = max(max_overlap[j], d * hmask[j])
+                dp = max(d, 0.0)
+                rp = max(v[j - 1] - v[j], 0.0)
+                P[j] = w5[j] * max(dp * dp * math.sqrt(dp), c2[j] * rp * rp)
+            q = _largest(P, 1, nb)
+            if is_hertz[nb]:
+                dp = max(u[last] - (ut if dal else 0.0), 0.0)
+                rp = max(v[last] - (vt[0] if dal else 0.0), 0.0)
+                q = max(q, w5[nb] * max(dp * dp * math.sqrt(dp), c2[nb] * rp * rp))
+            omega = math.exp(0.1 * math.log(q)) if q > 0.0 else 0.0
+            h_nom = dt if omega * dt <= step_control else step_control / omega
+            if not h_nom > 0.0:
+                status = L.STATUS_NON_FINITE
+                break
+            t_target = t + h_nom
+            if t_end - t_target < 0.1 * h_nom:
+                t_target = t_end if t_end - t <= dt else t + 0.5 * (t_end - t)
+            if nbq > 0 and closed[nb]:
+                # a jump that reaches the top ends the step (one just behind its nominal end
+                # too), unless the top is free: then the chain does not feel it
+                tb = bq[0]
+                if tb < t_target or (tb - t_target < 0.1 * h_nom and tb - t <= dt):
+                    t_target = tb
+            h_step = t_target - t
+            theta_max = max(theta_max, omega * max(h_step, h_prev))
+            h_prev = h_step
+        else:
+            t_target = t_end if step == n_steps - 1 else min((step + 1) * dt, t_end)
+            n_ev = 0
+        while t < t_target - tiny or refresh:
+            h = t_target - t
+            free_top = dal and not closed[nb]
+            if nbq > 0 and bq[0] < t + h and not free_top:
+                h = bq[0] - t
+            if h < tiny:
+                h = 0.0
+            hh = 0.5 * h
+            iev = -1
+            ev_clip = False
+            attempt = 0
+            s = 0 if refresh else 1
+            while s <= 4:
+                if s == 0:
+                    for i in range(nb):
+                        us[i] = u[i]
+                        vs[i] = v[i]
+                    uts = ut
+                    ts = t
+                elif s == 1:
+                    for i in range(nb):
+                        us[i] = u[i] + hh * v[i]
+                        vs[i] = v[i] + hh * ak[0, i]
+                    if dal:
+                        # u_top' = 2 b1 + P / Z: the history's part integrated exactly (across
+                        # breakpoints a free top goes past), RK4 for the rest
+                        jh = 2.0 * _wave_integral(ht, hw, nrec, ps, t - tau0, t + hh - tau0, 2,
+                                                  b_st[0], tol_bp)
+                        j1 = 2.0 * _wave_integral(ht, hw, nrec, ps, t - tau0, t + h - tau0, 2,
+                                                  b_st[0], tol_bp)
+                        uts = ut + jh + hh * ptop[0] / z1
+                    ts = t + hh
+                elif s == 2:
+                    for i in range(nb):
+                        us[i] = u[i] + hh * v[i] + 0.25 * h * h * ak[0, i]
+                        vs[i] = v[i] + hh * ak[1, i]
+                    uts = ut + jh + hh * ptop[1] / z1
+                    ts = t + hh
+                elif s == 3:
+                    for i in range(nb):
+                        us[i] = u[i] + h * v[i] + hh * h * ak[1, i]
+                        vs[i] = v[i] + h * ak[2, i]
+                    uts = ut + j1 + h * ptop[2] / z1
+                    ts = t + h
+                else:
+                    for i in range(nb):
+                        us[i] = un[i]
+                        vs[i] = vn[i]
+                    uts = utn
+                    ts = t + h
+                # the chain's Hertz links (branch-free, as integrate_rk4)
+                if lin:
+                    for j in range(1, nc + 1):
+                        d = us[j - 1] - us[j]
+                        dp = max(d, 0.0)
+                        fe = lk[j] * dp * math.sqrt(dp)
+                        dd = vs[j - 1] - vs[j]
+                        c = 1.0 if closed[j] else 0.0
+                        g = fe + lgam[j] * dd
+                        f = c * max(g, floor)
+                        P[j] = (f - c * fe) * dd
+                        F[j] = f
+                        G[s, j] = g
+                else:
+                    for j in range(1, nc + 1):
+                        d = us[j - 1] - us[j]
+                        dp = max(d, 0.0)
+                        fe = lk[j] * dp * math.sqrt(dp)
+                        dd = vs[j - 1] - vs[j]
+                        c = 1.0 if closed[j] else 0.0
+                        g = fe + lgam[j] * dp ** lalp[j] * dd
+                        f = c * max(g, floor)
+                        P[j] = (f - c * fe) * dd
+                        F[j] = f
+                        G[s, j] = g
+                p0 = 0.0
+                p1 = 0.0
+                p2 = 0.0
+                p3 = 0.0
+                for qq in range(n4):
+                    j = 4 * qq + 1
+                    p0 += P[j]
+                    p1 += P[j + 1]
+                    p2 += P[j + 2]
+                    p3 += P[j + 3]
+                for j in range(4 * n4 + 1, nc + 1):
+                    p0 += P[j]
+                pc = (p0 + p1) + (p2 + p3)
+                pw_ = 0.0
+                pm = 0.0
+                # a lumped medium: its Hertz contact with the last bead, then springs
+                for j in range(nc + 1, nb):
+                    d = us[j - 1] - us[j]
+                    dd = vs[j - 1] - vs[j]
+                    if is_hertz[j]:
+                        if closed[j]:
+                            dp = max(d, 0.0)
+                            fe = lk[j] * dp * math.sqrt(dp)
+                            g = lgam[j] if lalp[j] == 0.0 else lgam[j] * dp ** lalp[j]
+                            gg = fe + g * dd
+                            G[s, j] = gg
+                            f = max(gg, floor)
+                            pw_ += (f - fe) * dd
+                            F[j] = f
+                        else:
+                            F[j] = 0.0
+                    else:
+                        F[j] = lk[j] * d + lgam[j] * dd
+                F[nb] = 0.0
+                if wall:
+                    if closed[nb]:
+                        d = us[last]
+                        dp = max(d, 0.0)
+                        fe = tk * dp * math.sqrt(dp)
+                        dd = vs[last]
+                        g = tgam if talp == 0.0 else tgam * dp**talp
+                        G[s, nb] = fe + g * dd
+                        f = max(G[s, nb], floor)
+                        pw_ += (f - fe) * dd
+                        F[nb] = f
+                elif dal:
+                    # the up-going wave at the top, from the history (the right limit at a step
+                    # start: a breakpoint there is behind the step)
+                    qd = ts - tau0
+                    ps = _locate(ht, nrec, qd, s == 0, ps, tol_bp if s == 0 or s == 4 else 0.0)
+                    b1, db1 = _wave(ht, hw, nrec, ps, qd, 2, b_st[0])
+                    b1s[s] = b1
+                    db1s[s] = db1
+                    vtop = 2.0 * b1
+                    if closed[nb]:
+                        d = us[last] - uts
+                        dp = max(d, 0.0)
+                        fe = tk * dp * math.sqrt(dp)
+                        g = tgam if talp == 0.0 else tgam * dp**talp
+                        gg = fe + g * (vs[last] - 2.0 * b1)
+                        G[s, nb] = gg
+                        f = max(gg, floor) / (1.0 + g / z1)
+                        vtop = 2.0 * b1 + f / z1
+                        pw_ += (f - fe) * (vs[last] - vtop)
+                        pm += f * vtop
+                        F[nb] = f
+                    vt[s] = vtop
+                    ptop[s] = F[nb]
+                elif term == TERM_SPRING:
+                    F[nb] = tk * us[last] + tgam * vs[last]
+                elif term == TERM_DASHPOT:
+                    F[nb] = toff + tgam * vs[last]
+                    pm += F[nb] * vs[last]
+                for i in range(nb):
+                    ak[s, i] = (F[i] - F[i + 1] + fext[i]) * inv_mass[i]
+                pk[s, 0] = pc
+                pk[s, 1] = pw_
+                pk[s, 2] = pm
+                if dal and (s == 0 or s == 4):
+                    # at a step end: the rates of the unclipped top force (its kinks) and of the
+                    # top force (the history's)
+                    grt[s] = 0.0
+                    dptop[s] = 0.0
+                    if closed[nb]:
+                        d = us[last] - uts
+                        dp = max(d, 1e-300)
+                        rd = vs[last] - vt[s]
+                        g = tgam if talp == 0.0 else tgam * dp**talp
+                        dg = 0.0 if talp == 0.0 else tgam * talp * dp ** (talp - 1.0) * rd
+                        gr = (1.5 * tk * math.sqrt(dp) * rd + dg * (vs[last] - 2.0 * b1s[s])
+                              + g * (ak[s, last] - 2.0 * db1s[s]))
+                        grt[s] = gr
+                        if G[s, nb] > floor:
+                            dptop[s] = (gr - ptop[s] * dg / z1) / (1.0 + g / z1)
+                if s == 0:
+                    refresh = False
+                    if nl > 0:
+                        # the right limit at t: a new record, and the jumps from the record
+                        # before it (the left limit, or the static state at t = 0) are tracked
+                        if nrec == ht.shape[0]:
+                            ht, hw, nrec, k0 = _make_room(ht, hw, nrec, t - tau_max, ptr, nl)
+                            ps -= k0
+                            po -= k0
+                        _record(ht, hw, nrec, t, True, ptop[0], dptop[0], nl, zl, tau, a_st,
+                                b_st, fixed_base, ptr, wv, tol_bp)
+                        nrec += 1
+                        nbp, nbq = _track_jumps(hw, nrec - 1, t, nl, tau, a_st, b_st, jump_tol,
+                                                jump_tol_rate, top_tol, top_tol_rate, t_end, bp,
+                                                nbp, bq, nbq, stats)
+                    if h == 0.0:
+                        break
+                elif s == 4 and attempt == 0:
+                    attempt = 1
+                    th_ev = 2.0
+                    nchg = 0
+                    for j in range(1, nb):
+                        d1 = un[j - 1] - un[j]
+                        x = -d1 if closed[j] else d1
+                        nchg += 1 if (x > GAP_EPS and is_hertz[j]) else 0
+                        if clip_events and closed[j] and lgam[j] > 0.0 and is_hertz[j]:
+                            nchg += 1 if (G[0, j] > 0.0) != (G[4, j] > 0.0) else 0
+                    if is_hertz[nb]:
+                        d1 = un[last] - (utn if dal else 0.0)
+                        x = -d1 if closed[nb] else d1
+                        nchg += 1 if x > GAP_EPS else 0
+                        if clip_events and closed[nb] and tgam > 0.0:
+                            nchg += 1 if (G[0, nb] > 0.0) != (G[4, nb] > 0.0) else 0
+                    for j in range(1, nb + 1 if nchg > 0 else 1):
+                        if not is_hertz[j]:
+                            continue
+                        if j < nb:
+                            d0 = u[j - 1] - u[j]
+                            d1 = un[j - 1] - un[j]
+                            r0 = v[j - 1] - v[j]
+                            r1 = vn[j - 1] - vn[j]
+                            gj = lgam[j]
+                        else:
+                            d0 = u[last] - (ut if dal else 0.0)
+                            d1 = un[last] - (utn if dal else 0.0)
+                            r0 = v[last] - (vt[0] if dal else 0.0)
+                            r1 = vn[last] - (vt[4] if dal else 0.0)
+                            gj = tgam
+                        if (d1 < -GAP_EPS) if closed[j] else (d1 > GAP_EPS):
+                            th = _first_crossing(h, d0, r0, d1, r1, not closed[j])
+                            if th < th_ev:
+                                th_ev = th
+                                iev = j
+                                ev_clip = False
+                        if (clip_events and gj > 0.0 and closed[j]
+                                and (G[0, j] > 0.0) != (G[4, j] > 0.0)):
+                            if j < nb:
+                                g0 = _g_rate(lk[j], gj, lalp[j], d0, r0, ak[0, j - 1] - ak[0, j])
+                                g1 = _g_rate(lk[j], gj, lalp[j], d1, r1, ak[4, j - 1] - ak[4, j])
+                            elif wall:
+                                g0 = _g_rate(tk, gj, talp, d0, r0, ak[0, last])
+                                g1 = _g_rate(tk, gj, talp, d1, r1, ak[4, last])
+                            else:
+                                g0 = grt[0]
+                                g1 = grt[4]
+                            th = _first_crossing(h, G[0, j], g0, G[4, j], g1, G[0, j] <= 0.0)
+                            if CLIP_MIN_THETA < th < th_ev:
+                                th_ev = th
+                                iev = j
+                                ev_clip = True
+                    if iev == nb and free_top and nbq > 0 and bq[0] < t + h - tol_bp:
+                        # the top's interpolant is not a cubic past a breakpoint: go up to the
+                        # first one, and look for the closing again in that step
+                        h = bq[0] - t
+                        hh = 0.5 * h
+                        iev = -1
+                        attempt = 0
+                        s = 1
+                        continue
+                    if iev >= 0:
+                        h = th_ev * h
+                        hh = 0.5 * h
+                        s = 1
+                        continue
+                elif s == 3:
+                    h6 = h / 6.0
+                    for i in range(nb):
+                        un[i] = u[i] + h * v[i] + h6 * h * (ak[0, i] + ak[1, i] + ak[2, i])
+                        vn[i] = v[i] + h6 * (ak[0, i] + 2.0 * (ak[1, i] + ak[2, i]) + ak[3, i])
+                    if dal:
+                        utn = ut + j1 + h6 * (ptop[0] + 2.0 * (ptop[1] + ptop[2]) + ptop[3]) / z1
+                s += 1
+            if h == 0.0:
+                break
+            tn = t + h
+            if 0.0 < t_target - tn < tiny:
+                tn = t_target
+            h6 = h / 6.0
+            diss_c0 = diss_c
+            diss_w0 = diss_w
+            med_work0 = med_work
+            diss_c += h6 * (pk[0, 0] + 2.0 * (pk[1, 0] + pk[2, 0]) + pk[3, 0])
+            diss_w += h6 * (pk[0, 1] + 2.0 * (pk[1, 1] + pk[2, 1]) + pk[3, 1])
+            med_work += h6 * (pk[0, 2] + 2.0 * (pk[1, 2] + pk[2, 2]) + pk[3, 2])
+            # samples in [t, tn]: the step's Hermite interpolants of every body (and of the top
+            # of a delay medium), the forces of the interpolated state
+            inv_h = 1.0 / h
+            while iout < nout and t_out[iout] <= tn:
+                th = (t_out[iout] - t) * inv_h
+                t2 = th * th
+                t3 = t2 * th
+                c00 = 2.0 * t3 - 3.0 * t2 + 1.0
+                c10 = (t3 - 2.0 * t2 + th) * h
+                c01 = 3.0 * t2 - 2.0 * t3
+                c11 = (t3 - t2) * h
+                for i in range(nb):
+                    ui[i] = c00 * u[i] + c10 * v[i] + c01 * un[i] + c11 * vn[i]
+                    vi[i] = c00 * v[i] + c10 * ak[0, i] + c01 * vn[i] + c11 * ak[4, i]
+                uti = 0.0
+                fterm = 0.0
+                if wall:
+                    fterm = _link_force(closed[nb], tk, tgam, talp, floor, ui[last], vi[last])
+                elif dal:
+                    if closed[nb]:
+                        uti = c00 * ut + c10 * vt[0] + c01 * utn + c11 * vt[4]
+                        qd = t_out[iout] - tau0
+                        po = _locate(ht, nrec, qd, False, po, 0.0)
+                        b1, _db = _wave(ht, hw, nrec, po, qd, 2, b_st[0])
+                        dp = max(ui[last] - uti, 0.0)
+                        g = tgam if talp == 0.0 else tgam * dp**talp
+                        fterm = (max(tk * dp * math.sqrt(dp) + g * (vi[last] - 2.0 * b1), floor)
+                                 / (1.0 + g / z1))
+                    else:
+                        uti = ut + 2.0 * _wave_integral(ht, hw, nrec, po, t - tau0,
+                                                        t_out[iout] - tau0, 2, b_st[0], tol_bp)
+                elif term == TERM_SPRING:
+                    fterm = tk * ui[last] + tgam * vi[last]
+                elif term == TERM_DASHPOT:
+                    fterm = toff + tgam * vi[last]
+                for c in range(nrb):
+                    i = rec_bodies[c]
+                    u_out[iout, c] = ui[i]
+                    if full_record:
+                        v_out[iout, c] = vi[i]
+                for c in range(nrl):
+                    j = rec_links[c]
+                    if j == nb:
+                        f_out[iout, c] = fterm
+                    elif is_hertz[j]:
+                        f_out[iout, c] = _link_force(closed[j], lk[j], lgam[j], lalp[j], floor,
+                                                     ui[j - 1] - ui[j], vi[j - 1] - vi[j])
+                    else:
+                        f_out[iout, c] = lk[j] * (ui[j - 1] - ui[j]) + lgam[j] * (vi[j - 1] - vi[j])
+                if dal:
+                    top_out[iout, 0] = uti
+                elif imed < nb:
+                    top_out[iout, 0] = ui[imed]
+                else:
+                    top_out[iout, 0] = 0.0
+                if imed == nb:
+                    top_out[iout, 1] = fterm
+                elif is_hertz[imed]:
+                    top_out[iout, 1] = _link_force(closed[imed], lk[imed], lgam[imed],
+                                                   lalp[imed], floor, ui[imed - 1] - ui[imed],
+                                                   vi[imed - 1] - vi[imed])
+                else:
+                    top_out[iout, 1] = lk[imed] * (ui[imed - 1] - ui[imed])
+                if full_record:
+                    _energy_state(ui, vi, uti, nb, n_body_chain, lkind, lk, term, tk, mass, fext,
+                                  e_smp[iout])
+                    e_smp[iout, 3] += (c00 * med_work0 + c10 * pk[0, 2] + c01 * med_work
+                                       + c11 * pk[4, 2])
+                    e_smp[iout, 4] = c00 * diss_c0 + c10 * pk[0, 0] + c01 * diss_c + c11 * pk[4, 0]
+                    e_smp[iout, 5] = c00 * diss_w0 + c10 * pk[0, 1] + c01 * diss_w + c11 * pk[4, 1]
+                iout += 1
+            if nl > 0:
+                # breakpoints the step went past (the chain did not feel them) get their two
+                # records (the top force there from the step's interpolant), then the left
+                # limit at tn
+                while nbq > 0 and bq[0] < tn - tol_bp:
+                    nbq = _bp_pop(bq, nbq)
+                while nbp > 0 and bp[0] < tn - tol_bp:
+                    tb = bp[0]
+                    while nbp > 0 and bp[0] <= tb + tol_bp:
+                        nbp = _bp_pop(bp, nbp)
+                    th = (tb - t) / h
+                    t2 = th * th
+                    pb = _hermite(th, h, ptop[0], dptop[0], ptop[4], dptop[4])
+                    dpb = ((6.0 * t2 - 6.0 * th) * (ptop[0] - ptop[4]) / h
+                           + (3.0 * t2 - 4.0 * th + 1.0) * dptop[0] + (3.0 * t2 - 2.0 * th) * dptop[4])
+                    if nrec + 2 > ht.shape[0]:
+                        ht, hw, nrec, k0 = _make_room(ht, hw, nrec, tb - tau_max, ptr, nl)
+                        ps -= k0
+                        po -= k0
+                    _record_pair(ht, hw, nrec, tb, pb, dpb, nl, zl, tau, a_st, b_st, fixed_base,
+                                 ptr, wv, wv2, tol_bp)
+                    nrec += 2
+                    nbp, nbq = _track_jumps(hw, nrec - 1, tb, nl, tau, a_st, b_st, jump_tol,
+                                            jump_tol_rate, top_tol, top_tol_rate, t_end, bp, nbp,
+                                            bq, nbq, stats)
+                if nrec == ht.shape[0]:
+                    ht, hw, nrec, k0 = _make_room(ht, hw, nrec, tn - tau_max, ptr, nl)
+                    ps -= k0
+                    po -= k0
+                _record(ht, hw, nrec, tn, False, ptop[4], dptop[4], nl, zl, tau, a_st, b_st,
+                        fixed_base, ptr, wv, tol_bp)
+                nrec += 1
+            for i in range(nb):
+                u[i] = un[i]
+                v[i] = vn[i]
+                ak[0, i] = ak[4, i]
+            ut = utn
+            for c in range(3):
+                pk[0, c] = pk[4, c]
+            for j in range(nb + 1):
+                G[0, j] = G[4, j]
+            vt[0] = vt[4]
+            b1s[0] = b1s[4]
+            db1s[0] = db1s[4]
+            ptop[0] = ptop[4]
+            dptop[0] = dptop[4]
+            grt[0] = grt[4]
+            t = tn
+            if not adaptive:
+                for j in range(1, nb):
+                    d = u[j - 1] - u[j]
+                    if is_hertz[j] and d > max_overlap[j]:
+                        max_overlap[j] = d
+            if is_hertz[nb]:
+                d = u[last] - (ut if dal else 0.0)
+                if d > max_overlap[nb]:
+                    max_overlap[nb] = d
+            if not math.isfinite(u[0] + v[0] + u[last] + ak[0, last] + ut):
+                status = L.STATUS_NON_FINITE
+                break
+            h_big = max(h_big, h)
+            if (nbp > 0 and bp[0] <= t + tol_bp) or (nbq > 0 and bq[0] <= t + tol_bp):
+                # a breakpoint reached: the right limit next
+                while nbp > 0 and bp[0] <= t + tol_bp:
+                    nbp = _bp_pop(bp, nbp)
+                while nbq > 0 and bq[0] <= t + tol_bp:
+                    nbq = _bp_pop(bq, nbq)
+                nbp_hit += 1
+                refresh = True
+            if iev >= 0:
+                if not ev_clip:
+                    closed[iev] = not closed[iev]
+                    refresh = True
+                events += 1
+                if adaptive and t - t_ev0 > dt:
+                    n_ev = 0
+                if n_ev == 0:
+                    t_ev0 = t
+                n_ev += 1
+                if n_ev > max_events:
+                    stats[L.EVENT_OVERFLOW] = 1.0
+                    status = L.STATUS_CHATTER
+                    break
+                if adaptive:
+                    break
+        if status != 0:
+            break
+        steps += 1
+        step += 1
+        if (step - 1) % energy_every == 0 or (t >= t_end - tiny if adaptive else step == n_steps):
+            if n_e == e_out.shape[0]:
+                grown = np.zeros((2 * n_e, 6))
+                grown[:n_e] = e_out
+                e_out = grown
+            _energy_state(u, v, ut, nb, n_body_chain, lkind, lk, term, tk, mass, fext,
+                          e_out[n_e])
+            e_out[n_e, 3] += med_work
+            e_out[n_e, 4] = diss_c
+            e_out[n_e, 5] = diss_w
+            n_e += 1
+    for j in range(1, nb):
+        if is_hertz[j]:
+            max_overlap[j] = max(max_overlap[j], u[j - 1] - u[j])
+    stats[L.STEPS] = steps
+    stats[L.EVENTS] = events
+    stats[L.BREAKPOINTS] = nbp_hit
+    stats[L.MAX_OMEGA_H] = theta_max
+    stats[L.MAX_STEP] = h_big
+    stats[L.STATUS] = status
+    stats[L.T_STOP] = t
+    return u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _record(ht, hw, k, tq, right, p, dp, nl, zl, tau, a_st, b_st, fixed_base, ptr, wv, eps):
+    """Write record k of the wave history at tq: the waves leaving the top (given the top force p
+    and its rate dp), every interface and the base, from the waves arriving there (the history at
+    tq - tau_i, its left or right limit; values and rates alike)."""
+    for i in range(nl):
+        q = tq - tau[i]
+        pi = _locate(ht, k, q, right, ptr[i], eps)
+        ptr[i] = pi
+        _arrivals(ht, hw, k, pi, q, i, a_st, b_st, wv)
+    ht[k] = tq
+    _departures(hw, k, p, dp, nl, zl, b_st, fixed_base, wv)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _record_pair(ht, hw, k, tq, p, dp, nl, zl, tau, a_st, b_st, fixed_base, ptr, wv, wv2, eps):
+    """Records k and k + 1 at tq: the left and the right limit (:func:`_record`); a layer whose
+    history has no records at tq - tau_i is looked up once."""
+    for i in range(nl):
+        q = tq - tau[i]
+        pl = _locate(ht, k, q, False, ptr[i], eps)
+        pr = _locate(ht, k, q, True, pl, eps)
+        ptr[i] = pr
+        _arrivals(ht, hw, k, pl, q, i, a_st, b_st, wv)
+        if pr == pl:
+            for c in range(4 * i, 4 * i + 4):
+                wv2[c] = wv[c]
+        else:
+            _arrivals(ht, hw, k, pr, q, i, a_st, b_st, wv2)
+    ht[k] = tq
+    ht[k + 1] = tq
+    _departures(hw, k, p, dp, nl, zl, b_st, fixed_base, wv)
+    _departures(hw, k + 1, p, dp, nl, zl, b_st, fixed_base, wv2)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _arrivals(ht, hw, k, pi, q, i, a_st, b_st, wv):
+    """The waves of layer i at q (interval pi of the first k records) into wv[4 i .. 4 i + 3]."""
+    c4 = 4 * i
+    x, dx = _wave(ht, hw, k, pi, q, c4, a_st[i])
+    wv[c4] = x
+    wv[c4 + 1] = dx
+    x, dx = _wave(ht, hw, k, pi, q, c4 + 2, b_st[i])
+    wv[c4 + 2] = x
+    wv[c4 + 3] = dx
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _departures(hw, k, p, dp, nl, zl, b_st, fixed_base, wv):
+    """Row k of the history from the arriving waves wv: the top (force p, rate dp), the
+    interfaces (transmitted and reflected: velocity and force continuous) and the base."""
+    z1 = zl[0]
+    hw[k, 0] = wv[2] + p / z1
+    hw[k, 1] = wv[3] + dp / z1
+    for i in range(nl - 1):
+        c4 = 4 * i
+        alpha = wv[c4]
+        dalpha = wv[c4 + 1]
+        beta = wv[c4 + 6]
+        dbeta = wv[c4 + 7]
+        zi = zl[i]
+        zj = zl[i + 1]
+        an = (2.0 * zi * alpha + (zj - zi) * beta) / (zi + zj)
+        dan = (2.0 * zi * dalpha + (zj - zi) * dbeta) / (zi + zj)
+        hw[k, c4 + 4] = an
+        hw[k, c4 + 5] = dan
+        hw[k, c4 + 2] = an + beta - alpha
+        hw[k, c4 + 3] = dan + dbeta - dalpha
+    c4 = 4 * (nl - 1)
+    if fixed_base:
+        hw[k, c4 + 2] = -wv[c4]
+        hw[k, c4 + 3] = -wv[c4 + 1]
+    else:
+        hw[k, c4 + 2] = b_st[nl - 1]
+        hw[k, c4 + 3] = 0.0
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _track_jumps(hw, k, t, nl, tau, a_st, b_st, jump_tol, jump_tol_rate, top_tol, top_tol_rate,
+                 t_end, bp, nbp, bq, nbq, stats):
+    """Breakpoints at t + tau_i for every layer i whose waves (or their rates) jump between the
+    right limit at t (record k) and the record before it (the left limit; at t = 0 the static
+    state): into bp above jump_tol (jump_tol_rate), and into bq too for an up-going jump of the
+    first layer above top_tol (top_tol_rate), which reaches the top. Returns the heaps' sizes."""
+    for i in range(nl):
+        if t + tau[i] > t_end:
+            continue
+        c4 = 4 * i
+        if k > 0:
+            ja = abs(hw[k, c4] - hw[k - 1, c4])
+            jb = abs(hw[k, c4 + 2] - hw[k - 1, c4 + 2])
+            ra = abs(hw[k, c4 + 1] - hw[k - 1, c4 + 1])
+            rb = abs(hw[k, c4 + 3] - hw[k - 1, c4 + 3])
+        else:
+            ja = abs(hw[k, c4] - a_st[i])
+            jb = abs(hw[k, c4 + 2] - b_st[i])
+            ra = abs(hw[k, c4 + 1])
+            rb = abs(hw[k, c4 + 3])
+        if max(ja, jb) > jump_tol or max(ra, rb) > jump_tol_rate:
+            if nbp >= bp.shape[0]:
+                stats[L.BREAKPOINTS_DROPPED] = 1.0
+            nbp = _bp_push(bp, nbp, t + tau[i])
+        if i == 0 and (jb > top_tol or rb > top_tol_rate):
+            if nbq >= bq.shape[0]:
+                stats[L.BREAKPOINTS_DROPPED] = 1.0
+            nbq = _bp_push(bq, nbq, t + tau[0])
+    return nbp, nbq
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _make_room(ht, hw, nrec, t_keep, ptr, nl):
+    """Room for one more record of a full history: the records before t_keep (no lookup goes
+    there any more; the last of them is kept as the left end of an interval) are dropped when that
+    frees more than half of it, else it doubles. Returns (ht, hw, nrec, records dropped); the
+    layers' places ptr move with the records (the caller moves its own)."""
+    k0 = _locate(ht, nrec, t_keep, False, nrec - 1, 0.0)
+    if k0 > ht.shape[0] // 2:
+        for k in range(k0, nrec):
+            ht[k - k0] = ht[k]
+            hw[k - k0, :] = hw[k, :]
+        for i in range(nl):
+            ptr[i] -= k0
+        return ht, hw, nrec - k0, k0
+    ht2 = np.zeros(2 * ht.shape[0])
+    hw2 = np.zeros((2 * ht.shape[0], hw.shape[1]))
+    ht2[:nrec] = ht[:nrec]
+    hw2[:nrec, :] = hw[:nrec, :]
+    return ht2, hw2, nrec, 0
+
+
+def wall_kernel(asm) -> bool:
+    """Whether :func:`integrate_rk4` integrates an assembly (Hertz links only, a wall or no
+    medium); every other one goes to :func:`integrate_rk4_media`."""
     # no lumped medium nodes: links 1..N are the chain's Hertz contacts
     return asm.term in (TERM_NONE, TERM_WALL) and asm.n_bodies == asm.n_beads + 1
 
 
+def supports(asm) -> bool:
+    """Whether the fourth-order kernels integrate an assembly: every medium the assembler builds
+    (a wall or none, a rod or layered stack, a lumped stack on a fixed or absorbing base)."""
+    return asm.term in (TERM_NONE, TERM_WALL, TERM_DALEMBERT, TERM_SPRING, TERM_DASHPOT)
+
+
 def kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
                 full_record: bool, energy_every: int = 10, step_control: float = 0.0) -> tuple:
-    """The arguments of :func:`integrate_rk4` for an assembly."""
+    """The arguments of :func:`integrate_rk4` for an assembly of :func:`wall_kernel`."""
     return (asm.mass, asm.fext, asm.u0, asm.v0, asm.lk, asm.lgam, asm.lalp, bool(asm.clip),
             int(asm.term), float(asm.tk), float(asm.tgam), float(asm.talp), float(dt),
             float(t_end), t_out, rec_bodies, rec_links, bool(full_record), int(energy_every),
             float(step_control))
 
 
-__all__ = ["integrate_rk4", "kernel_args", "supports"]
+def media_kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
+                      full_record: bool, energy_every: int = 10, step_control: float = 0.0,
+                      accuracy: float = 1e-4) -> tuple:
+    """The arguments of :func:`integrate_rk4_media` for any assembly (``accuracy``: the run's
+    target, which sets the wave jumps tracked)."""
+    v = max(asm.impact_velocity, 1e-3)
+    # (the tolerances stop growing above accuracy 1e-4: an untracked jump's error in the top's
+    # velocity adds up in its displacement, the contact's overlap; at 1e-3 the medium force was
+    # 2e-2 off)
+    accuracy = min(accuracy, 1e-4)
+    jump_tol = JUMP_TOL * accuracy * v  # [m/s] smaller wave jumps not tracked
+    # [m/s^2] (a rate jump below it moves the interpolant over a step by less than jump_tol)
+    jump_tol_rate = jump_tol / dt
+    top_tol = max(TOP_TOL * accuracy * v, jump_tol)
+    top_tol_rate = top_tol / dt
+    return (asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
+            int(asm.n_chain_links), int(asm.medium_link), bool(asm.clip), int(asm.term),
+            float(asm.tk), float(asm.tgam), float(asm.talp), float(asm.toff), asm.zl, asm.tau,
+            asm.a_st, asm.b_st, float(asm.utop0), bool(asm.fixed_base), float(jump_tol),
+            float(jump_tol_rate), float(top_tol), float(top_tol_rate), float(dt), float(t_end),
+            t_out, rec_bodies, rec_links, int(asm.n_beads + 1), bool(full_record),
+            int(energy_every), float(step_control))
+
+
+__all__ = ["integrate_rk4", "integrate_rk4_media", "kernel_args", "media_kernel_args", "supports",
+           "wall_kernel"]
