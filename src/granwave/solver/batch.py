@@ -426,6 +426,7 @@ def run_batch(
     # (Verlet) are integrated together afterwards
     pipe = _Rk4Pipeline(sensor, histories, n_threads, len(runs))
     preps: list[tuple[int, PreparedRun]] = []
+    media: list[tuple[int, PreparedRun]] = []  # rk4 on a rod, stack or lumped medium
     try:
         for i, run in enumerate(runs):
             if isinstance(run, BaseException):
@@ -439,14 +440,27 @@ def run_batch(
             except Exception as e:  # a bad parameter combination: record it, go on
                 out[i] = PointResult(None, _error_text(e))
                 continue
-            if p.method is RK4_METHOD:
+            if p.method is RK4_METHOD and RK4.wall_kernel(p.asm):
                 pipe.add(i, p)
+            elif p.method is RK4_METHOD:
+                media.append((i, p))
             else:
                 preps.append((i, p))
         for i, r in pipe.results():
             out[i] = r
     finally:
         pipe.close()
+    if media:  # the media kernel of rk4, one run per call on the threads (it releases the GIL)
+        done: list = [None] * len(media)
+
+        def chunk(i0, i1):
+            for k in range(i0, i1):
+                done[k] = media[k][1].method.integrate(media[k][1])
+
+        _on_threads(chunk, len(media), n_threads, 1)
+        for (i, p), r in zip(media, done, strict=True):
+            out[i] = _finish(p, (r.u, r.f, r.top, r.energies_steps, r.stats, r.max_overlap),
+                             histories, sensor)
     if preps:
         args = TypedList()
         outs = TypedList()
@@ -465,7 +479,7 @@ def run_batch(
 
 def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
     u, f, top, e, stats, max_overlap = buf
-    stats = RunStats.from_array(stats)
+    stats = stats if isinstance(stats, RunStats) else RunStats.from_array(stats)
     try:
         check = check_run(p, stats, max_overlap, f, e)
         balance, warn = check.energy_balance_error, list(check.warnings)
@@ -478,7 +492,7 @@ def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
         sf = 0.5 * (f[:, links[s]] + f[:, links[s + 1]])
         beads = p.rec_bodies > 0
         m = metrics(p.t_out, sf, top[:, 1], top[:, 0], u[:, beads], p.asm.static_load,
-                    max_overlap[p.asm.medium_link], balance, p.dt, stats.steps,
+                    max_overlap[p.asm.medium_link], balance, step_taken(p, stats), stats.steps,
                     p.min_dynamic_force(s), p.travel_ratio(s))
     except Exception as e:
         return PointResult(None, _error_text(e))
