@@ -627,8 +627,9 @@ class Explorer:
         limit_kb = max(1, self.max_upload // 1024)
         common = {"multiple": False, "max_file_size": f"{limit_kb}KB", "chunk_size": self.upload_chunk,
                   "max_bytes": self.max_upload, "previews": [], "sizing_mode": "stretch_width"}
-        self.w_traces = LimitedFileDropper(css_classes=["gw-traces"], accepted_filetypes=list(S.TRACE_SUFFIXES),
-                                           **common)
+        # (no accepted_filetypes: FilePond checks MIME types, which browsers do not know for .nc, .npz or
+        # .tdms; the readers tell a file's format from its bytes and refuse what they cannot read)
+        self.w_traces = LimitedFileDropper(css_classes=["gw-traces"], **common)
         self.w_sensitivity = _w(W.TextInput, "sensitivity of a volt record (optional, e.g. 22.5mV/N)", value="")
         self.w_clear_traces = _w(W.Button, "remove the overlay", button_type="light")
         self.traces_status = HtmlBox(f"<span class='gw-status'>CSV/TXT, .npz, netCDF or TDMS, up to "
@@ -636,7 +637,7 @@ class Explorer:
         self.w_traces.param.watch(self._traces_uploaded, "value")
         self.w_traces.param.watch(lambda e: self._refused(e, self.traces_status), "refused")
         self.w_clear_traces.on_click(self._clear_traces)
-        self.w_fit = LimitedFileDropper(css_classes=["gw-fitfile"], accepted_filetypes=[".nc", ".nc4", ".h5"], **common)
+        self.w_fit = LimitedFileDropper(css_classes=["gw-fitfile"], **common)
         self.fit_status = HtmlBox(f"<span class='gw-status'>a fit.nc of granwave fit --out, up to "
                                   f"{S.show_size(self.max_upload)}</span>")
         self.fit_plots = pn.FlexBox(sizing_mode="stretch_width")
