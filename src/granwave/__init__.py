@@ -10,7 +10,7 @@ from importlib import import_module as _import_module
 from typing import TYPE_CHECKING
 
 from granwave._version import __version__
-from granwave.errors import GranwaveError, InputError, SimulationError, UnderResolvedWarning
+from granwave.errors import GranwaveError, InputError, PlasticityWarning, SimulationError, UnderResolvedWarning
 
 if TYPE_CHECKING:  # what the lazy names below resolve to, for type checkers and IDEs
     from granwave import analysis, calibration, theory
@@ -65,7 +65,7 @@ def citation() -> str:
 
 
 __all__ = [
-    "CITATION", "GranwaveError", "InputError", "RK4", "RunOptions", "VERLET",
+    "CITATION", "GranwaveError", "InputError", "PlasticityWarning", "RK4", "RunOptions", "VERLET",
     "PAPER_CHAIN_DAMPING", "STANDARD_GRAVITY", "Chain", "Dissipation", "KuwabaraKono",
     "Layer", "LayeredStack", "LinearDashpot", "LumpedStack", "Material", "Rod", "SimulationError",
     "Striker", "UnderResolvedWarning", "UnknownMaterialError", "Wall", "__version__",
