@@ -112,6 +112,7 @@ def page(browser, server, artifacts):
     p.evaluate(_WATCH_JS)
     p.errors = errors
     yield p
+    time.sleep(1.0)  # (the last plots drawn)
     p.screenshot(path=str(artifacts / "explore.png"), full_page=True)
     context.close()
 

@@ -640,7 +640,7 @@ class Explorer:
         self.w_fit = LimitedFileDropper(css_classes=["gw-fitfile"], **common)
         self.fit_status = HtmlBox(f"<span class='gw-status'>a fit.nc of granwave fit --out, up to "
                                   f"{S.show_size(self.max_upload)}</span>")
-        self.fit_plots = pn.FlexBox(sizing_mode="stretch_width")
+        self.fit_plots = pn.Row(sizing_mode="stretch_width")
         self.w_fit.param.watch(self._fit_uploaded, "value")
         self.w_fit.param.watch(lambda e: self._refused(e, self.fit_status), "refused")
 
@@ -734,7 +734,7 @@ class Explorer:
                                       line_dash=dash))
             if r.get("map") is not None:
                 p.add_layout(Span(location=float(r["map"]) / factor, dimension="height", line_color="#d62728"))
-            figs.append(pn.pane.Bokeh(p))
+            figs.append(pn.pane.Bokeh(p, width=320, height=240))
             if r.get("median") is not None:
                 q = {k: float(r[k]) / factor if r.get(k) is not None else float("nan")
                      for k in ("median", "low", "high", "map")}
