@@ -5,8 +5,9 @@ quicker look; ``--json`` prints one JSON object instead of the table. Every case
 subprocess of this interpreter, timed from the outside (wall clock, start-up and exit included),
 ``--runs`` times after one untimed run that warms the OS file cache (and, for ``simulate``,
 checks that numba's disk cache is compiled: a cold compile is refused, not timed). The table
-gives the fastest and the median run; the cases run round-robin so that a drift of this shared
-machine hits them alike.
+gives the fastest and the median wall time and the median CPU time (user + system of the child:
+steadier than the wall clock when others load the machine); the cases run round-robin so that a
+drift of this shared machine hits them alike.
 
 The heavy modules each case imports come from a second run of the same case inside a Python that
 prints ``sys.modules`` at exit (top-level packages among :data:`HEAVY`; a module the command hid
@@ -25,6 +26,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -89,10 +91,16 @@ def command(what) -> list[str]:
     return [*_entry_point(), *what]
 
 
-def run_once(cmd: list[str]) -> tuple[float, subprocess.CompletedProcess]:
-    t0 = time.perf_counter()
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def run_once(cmd: list[str]) -> tuple[float, float, subprocess.CompletedProcess]:
+    """(wall time, CPU time user + system, the finished process) of one run of ``cmd``."""
+    c0, t0 = _children_cpu(), time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True)
-    return time.perf_counter() - t0, proc
+    return time.perf_counter() - t0, _children_cpu() - c0, proc
 
 
 def heavy_modules(what) -> list[str]:
@@ -109,7 +117,7 @@ def heavy_modules(what) -> list[str]:
 
 def check_warm() -> None:
     """``simulate --json`` once (untimed): it must succeed and load the kernels from the cache."""
-    _, proc = run_once(command(("simulate", "--json")))
+    _, _, proc = run_once(command(("simulate", "--json")))
     if proc.returncode != 0:
         raise SystemExit(f"granwave simulate --json failed: {proc.stderr.strip()}")
     if "compiling kernels" in proc.stderr:
@@ -127,19 +135,22 @@ def load_average() -> list[float] | None:
 
 def measure(cases, runs: int) -> list[dict]:
     for _, what in cases:  # warm the file cache; a failing case stops the benchmark here
-        _, proc = run_once(command(what))
+        _, _, proc = run_once(command(what))
         if proc.returncode != 0:
             raise SystemExit(f"{' '.join(command(what))} failed ({proc.returncode}): "
                              f"{proc.stderr.strip()[-500:]}")
     times: dict[str, list[float]] = {label: [] for label, _ in cases}
+    cpu: dict[str, list[float]] = {label: [] for label, _ in cases}
     for _ in range(runs):  # round-robin
         for label, what in cases:
-            dt, _ = run_once(command(what))
+            dt, dc, _ = run_once(command(what))
             times[label].append(dt)
+            cpu[label].append(dc)
     rows = []
     for label, what in cases:
         t = times[label]
         rows.append({"case": label, "best_s": min(t), "median_s": statistics.median(t),
+                     "cpu_median_s": statistics.median(cpu[label]),
                      "runs": len(t), "target_s": TARGETS.get(label),
                      "heavy_modules": heavy_modules(what)})
     return rows
@@ -165,12 +176,12 @@ def main() -> None:
         return
     print(f"Python {out['python']} on {out['cpus']} CPUs; load average {load_before} before, "
           f"{out['load_average_after']} after; {args.runs} runs per case (wall clock, s)")
-    print(f"{'case':28s} {'best':>7s} {'median':>7s} {'target':>10s}  heavy modules imported")
+    print(f"{'case':28s} {'best':>7s} {'median':>7s} {'cpu':>7s} {'target':>10s}  heavy modules imported")
     for r in rows:
         target = "" if r["target_s"] is None else f"{r['target_s']:.2f}"
         if target and r["median_s"] > r["target_s"]:
             target = "over " + target
-        print(f"{r['case']:28s} {r['best_s']:7.3f} {r['median_s']:7.3f} {target:>10s}  "
+        print(f"{r['case']:28s} {r['best_s']:7.3f} {r['median_s']:7.3f} {r['cpu_median_s']:7.3f} {target:>10s}  "
               f"{', '.join(r['heavy_modules']) or '-'}")
 
 

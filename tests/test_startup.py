@@ -134,3 +134,22 @@ def test_simulate_writes_results_without_dask(tmp_path):
     assert nc.is_file() and json.loads(out.strip().splitlines()[-1])["steps"] > 0
     reread = granwave.open_result(nc)
     assert reread.sizes["time"] > 10 and float(reread.time[-1]) == pytest.approx(0.8e-3, rel=1e-6)
+
+
+def test_simulate_ends_without_teardown_and_its_files_are_whole(tmp_path):
+    """The script's simulate skips the interpreter's teardown (os._exit after the exit handlers):
+    exit status 0, stdout complete through a pipe, the netCDF file and the figure whole; a bad
+    input still exits 2 with its one line."""
+    nc, png = tmp_path / "run.nc", tmp_path / "run.png"
+    proc = subprocess.run([sys.executable, "-m", "granwave", "simulate", "--t-end", "0.8ms",
+                           "--out", str(nc), "--plot", str(png)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    lines = proc.stdout.strip().splitlines()
+    assert lines[0].startswith("sensor") and lines[-1] == f"wrote {png}"
+    assert granwave.open_result(nc).sizes["time"] > 10
+    data = png.read_bytes()
+    assert data.startswith(b"\x89PNG") and data.endswith(b"IEND\xaeB`\x82")
+    bad = subprocess.run([sys.executable, "-m", "granwave", "simulate", "--wall", "ptfee"],
+                         capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "unknown material" in bad.stderr

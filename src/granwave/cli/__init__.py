@@ -55,10 +55,18 @@ _register()
 
 def main() -> None:
     """The ``granwave`` command: this process runs one command and exits."""
+    import atexit
+
     from granwave.cli import _common
 
     _common.STANDALONE = True
-    app()
+    atexit.register(_common.end_process)  # (the first exit handler runs last)
+    try:
+        app()
+    except SystemExit as e:
+        _common.EXIT_STATUS = e.code
+        raise
+    _common.EXIT_STATUS = 0
 
 
 __all__ = ["app", "main"]

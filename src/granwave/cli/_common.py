@@ -57,6 +57,37 @@ def xarray_without_pint() -> None:
             del sys.modules["pint"]
 
 
+#: the exit status of the command (recorded by :func:`granwave.cli.main`)
+EXIT_STATUS: object = None
+#: set by :func:`skip_teardown` once a command has written all it writes
+_SKIP_TEARDOWN = False
+
+
+def skip_teardown() -> None:
+    """End this process without tearing the interpreter down, once it exits with status 0.
+
+    Freeing ~1,300 modules (numba's and LLVM's objects among them) takes ~0.25 s of a ~1.3 s
+    ``granwave simulate``. A command calls this after its last output; :func:`end_process` (the
+    process's first exit handler, so the last to run: every other exit handler has run, every
+    non-daemon thread has been joined) flushes stdout and stderr and calls ``os._exit(0)``. Only
+    in the command line's own process (:data:`STANDALONE`); elsewhere nothing is done.
+    """
+    global _SKIP_TEARDOWN
+    _SKIP_TEARDOWN = STANDALONE
+
+
+def end_process() -> None:
+    """Exit handler of :func:`granwave.cli.main`: see :func:`skip_teardown`."""
+    if not _SKIP_TEARDOWN or EXIT_STATUS not in (None, 0):
+        return
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # (a closed pipe: the ordinary shutdown reports it)
+        return
+    os._exit(0)
+
+
 def fail(message: str, code: int = EXIT_INPUT) -> None:
     """Print ``error: MESSAGE`` (one line) on stderr and exit with ``code``."""
     typer.echo(f"error: {' '.join(str(message).split())}", err=True)
@@ -175,5 +206,6 @@ def echo_mapping(data: dict, as_json: bool) -> None:
         typer.echo(f"{k:28s} {readable(k, v)}")
 
 
-__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_folder", "check_output", "echo_mapping", "fail",
-           "hide_dask", "jsonable", "readable", "run_guarded", "xarray_without_pint"]
+__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_folder", "check_output", "echo_mapping",
+           "end_process", "fail", "hide_dask", "jsonable", "readable", "run_guarded", "skip_teardown",
+           "xarray_without_pint"]

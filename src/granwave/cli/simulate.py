@@ -13,7 +13,15 @@ from typing import Annotated, Any
 
 import typer
 
-from granwave.cli._common import check_output, echo_mapping, fail, hide_dask, run_guarded, xarray_without_pint
+from granwave.cli._common import (
+    check_output,
+    echo_mapping,
+    fail,
+    hide_dask,
+    run_guarded,
+    skip_teardown,
+    xarray_without_pint,
+)
 from granwave.config import MODEL_OPTIONS
 from granwave.options import option_info
 
@@ -187,6 +195,7 @@ def simulate(**kwargs) -> None:
             for path in (out, plot):
                 if path is not None:
                     typer.echo(f"wrote {path}")
+        skip_teardown()  # (everything is written; the command line's own process only: ~0.25 s)
 
     run_guarded(go)
 
