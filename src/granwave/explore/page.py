@@ -509,9 +509,10 @@ class Explorer:
                    x_axis_label="time since impact [ms]", y_axis_label="force [N]", x_range=self.fig_force.x_range)
         w.line("t", "f", source=self.src_wall, color="#8c564b", line_width=1.5)
         self.fig_wall = w
-        self.title = HtmlBox(self._title_html(None))
-        self.readout = HtmlBox("")
-        self.status = HtmlBox("")
+        # (fixed heights: a new text then re-lays out nothing but the box itself)
+        self.title = HtmlBox(self._title_html(None), height=58)
+        self.readout = HtmlBox("", height=112)
+        self.status = HtmlBox("", height=62)
 
     # -------------------------------------------------------------------------------------------
     # vary one parameter
@@ -527,7 +528,7 @@ class Explorer:
         self.w_log = _w(W.Checkbox, "log spacing", value=a.log)
         self.w_follow = _w(W.Checkbox, "re-run when the set-up changes", value=True)
         self.w_run_sweep = _w(W.Button, "run the sweep", button_type="primary")
-        self.sweep_status = HtmlBox("")
+        self.sweep_status = HtmlBox("", height=24)
         self.w_axis.param.watch(self._axis_changed, "value")
         for w in (self.w_low, self.w_high, self.w_points, self.w_log):
             w.param.watch(lambda _e: self._schedule_sweep(), "value")
