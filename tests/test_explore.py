@@ -308,3 +308,22 @@ def test_app_from_a_run_file(tmp_path):
         assert e.current.metrics["psw_tof_s"] == summary(build_run(table, mats).simulate())["psw_tof_s"]
     finally:
         e.scratch.cleanup()
+
+
+def test_port_in_use_is_one_line():
+    import socket
+
+    from typer.testing import CliRunner
+
+    from granwave.cli import app
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        r = CliRunner().invoke(app, ["explore", "--no-browser", "--port", str(port)])
+    assert r.exit_code == 2 and f"cannot listen on 127.0.0.1:{port}" in r.output
+
+
+def test_wildcard_host_accepts_its_printed_url():
+    assert "127.0.0.1:5006" in origins("0.0.0.0", 5006)

@@ -63,6 +63,7 @@ def origins(host: str, port: int) -> list[str]:
         names |= {ai[4][0] for ai in socket.getaddrinfo(socket.gethostname(), None)}
     except OSError:  # pragma: no cover - no resolver
         pass
+    names.add("127.0.0.1")  # (the URL it prints)
     return sorted(f"{url_host(n)}:{port}" for n in names if n)
 
 
