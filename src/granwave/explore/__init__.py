@@ -1,6 +1,7 @@
 """``granwave explore``: an interactive page over a run set-up (Panel; issue 14).
 
-:func:`app` returns the Panel layout: display it in a notebook cell (after ``pn.extension()``) or
+:func:`app` returns the Panel layout: display it in a notebook cell (after
+``import panel as pn; pn.extension("filedropper")`` in an earlier cell) or
 serve it (``granwave explore [RUN.toml]``, :func:`granwave.explore.server.serve`). The set-up's
 inputs (medium, chain, striker, sensor, run options, user materials) drive live views: the sensor
 force with the incident wave, PSW and SSW marked and their times of flight and ratios, the
