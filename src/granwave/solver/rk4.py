@@ -1,10 +1,13 @@
-"""Fourth-order kernel for chains on a wall: classical Runge-Kutta with located contact events.
+"""Fourth-order kernels: classical Runge-Kutta with located contact events, for every medium.
 
-Scope: bodies 0..nb-1 (striker and beads) joined by Hertz links (with any dissipation of
-:mod:`granwave.contact`), the last one touching a semi-infinite wall (terminal Hertz link; the
-kernel also runs a chain on nothing, which :func:`granwave.solver.assembly.assemble` never builds).
-Media with internal degrees of freedom (rods, stacks, lumped media) use the Verlet kernel of
-:mod:`granwave.solver.kernels`.
+Scope: :func:`integrate_rk4`, bodies 0..nb-1 (striker and beads) joined by Hertz links (with any
+dissipation of :mod:`granwave.contact`), the last one touching a semi-infinite wall (terminal
+Hertz link; the kernel also runs a chain on nothing, which :func:`granwave.solver.assembly.assemble`
+never builds). :func:`integrate_rk4_media`, the same scheme for every assembly: lumped media are
+more bodies (their Hertz contact with the last bead located like the chain's, springs to the
+ground or a dashpot for an absorbing base), rods and layered stacks the d'Alembert delay model of
+:mod:`granwave.solver.kernels` (Eqs. 3-5, any number of bonded layers) with a history of matching
+order (below).
 
 Scheme: classical RK4 on (u, v) with the set of closed contacts frozen over a step. After a trial
 step (its end evaluation included), the first instant within it where a contact opens or closes,
@@ -15,7 +18,24 @@ the clip and the onset of delta^(3/2) never sit inside a step. Dissipated energy
 the same RK weights. Outputs at the sample times come from cubic Hermite interpolants over the step
 (positions from positions and velocities, velocities from velocities and accelerations; forces
 from forces and their rates, or from the interpolated overlap where a step changes branch or
-passes near zero overlap): no loss of order between steps.
+passes near zero overlap; the media kernel takes every force from the interpolated state): no loss
+of order between steps.
+
+Delay media. Each layer i carries a down-going wave a_i (at its top) and an up-going one b_i (at
+its bottom), as velocities; the top moves with 2 b1 + P / Z_1 where b1 = b_0(t - tau_0), and
+every interface and the base make their waves from those that arrive after the transit times
+tau_i. The history holds, at every step end, a_i, b_i and their rates (the top's from the top
+force's rate, the others through the interface relations), and the waves between records are
+their cubic Hermite interpolants: fourth order like the steps. A step is at most the shortest
+transit time, so that a stage reads only the known past. The top's displacement is integrated
+with its history part exact (a running integral of b_0 in the records) and RK4 for P / Z_1.
+Breakpoints (discontinuity tracking, as in DDE solvers): a wave that jumps at t (the dashpot at
+the medium contact, or a reflection of an earlier jump; value or rate above a tolerance) reaches
+the far end of its layer at t + tau_i, where the history gets a left and a right record. A jump
+that reaches the top ends the step there when the contact is closed (the chain feels it); with the
+top free, and for every jump that reaches an interface or the base, the step goes on and the two
+records are written inside it (the top force there from the step's interpolant). A lookup at a
+step end snaps to records within 1e-12 t_end (t_j + tau - tau misses t_j by a rounding error).
 
 Step: fixed (dt given), or, with step control (the automatic choice), each step sized so that
 omega * h is constant, omega the angular frequency of the stiffest contact at that moment (or of
@@ -24,7 +44,7 @@ while the wave is strongest, for the same accuracy in about 15 % fewer steps.
 
 Why: the same accuracy as Verlet with about a ninth of the steps (four force evaluations each),
 which is what sweeps need (``benchmarks/bench_sweep.py``; accuracy in ``benchmarks/bench_core.py``,
-order and reference comparisons in ``tests/test_rk4.py``).
+order and reference comparisons in ``tests/test_rk4.py`` and ``tests/test_rk4_media.py``).
 """
 
 from __future__ import annotations
@@ -761,47 +781,26 @@ def _wave(ht, hw, n, p, q, col, static):
     return val, der
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def _wave_integral(ht, hw, n, p, qa, qb, col, static, eps):
-    """The integral from qa to qb >= qa of the wave in column col of hw (its interpolant of
-    :func:`_wave`, piece by piece: exact across the jumps at records); p: a place to start the
-    search from, eps: as :func:`_locate`'s (qa is a right limit)."""
-    total = 0.0
-    q = qa
-    p = _locate(ht, n, qa, True, p, eps)
-    while q < qb:
-        if p < 0:  # the static state, up to the first record
-            q1 = min(qb, ht[0]) if n > 0 else qb
-            total += static * (q1 - q)
-            q = q1
-            p = 0
-        elif p >= n - 1:  # past the last record: its tangent
-            y = hw[p, col]
-            d = hw[p, col + 1]
-            total += y * (qb - q) + 0.5 * d * ((qb - ht[p]) ** 2 - (q - ht[p]) ** 2)
-            q = qb
-        else:
-            t0 = ht[p]
-            hi = ht[p + 1] - t0
-            q1 = min(qb, ht[p + 1])
-            if hi > 0.0:
-                y0 = hw[p, col]
-                d0 = hi * hw[p, col + 1]
-                y1 = hw[p + 1, col]
-                d1 = hi * hw[p + 1, col + 1]
-                acc = 0.0
-                for k in range(2):  # the antiderivative of the cubic at both ends
-                    th = ((q1 if k == 1 else q) - t0) / hi
-                    t2 = th * th
-                    t3 = t2 * th
-                    t4 = t3 * th
-                    a = (y0 * (0.5 * t4 - t3 + th) + d0 * (0.25 * t4 - 2.0 * t3 / 3.0 + 0.5 * t2)
-                         + y1 * (t3 - 0.5 * t4) + d1 * (0.25 * t4 - t3 / 3.0))
-                    acc += a if k == 1 else -a
-                total += hi * acc
-            q = q1
-            p += 1
-    return total
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _b0_integral(ht, hw, n, p, q, static):
+    """The integral from 0 to q of the up-going wave at the bottom of the first layer (column 2,
+    its running integral at the records in the last column; p: q's interval of :func:`_locate`,
+    either limit: the integral is continuous), exact for the interpolant of :func:`_wave`."""
+    ci = hw.shape[1] - 1
+    if p < 0:
+        return static * q
+    x = q - ht[p]
+    if p >= n - 1:
+        return hw[p, ci] + x * (hw[p, 2] + 0.5 * x * hw[p, 3])
+    hi = ht[p + 1] - ht[p]
+    th = x / hi
+    t2 = th * th
+    t3 = t2 * th
+    t4 = t3 * th
+    return hw[p, ci] + hi * (hw[p, 2] * (0.5 * t4 - t3 + th)
+                             + hi * hw[p, 3] * (0.25 * t4 - 2.0 * t3 / 3.0 + 0.5 * t2)
+                             + hw[p + 1, 2] * (t3 - 0.5 * t4)
+                             + hi * hw[p + 1, 3] * (0.25 * t4 - t3 / 3.0))
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -938,6 +937,7 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
     uts = ut
     jh = 0.0  # twice the history's integral of b1 over the step's first half and over all of it
     j1 = 0.0
+    bh = dbh = be = dbe = 0.0  # b1 and its rate at t + h/2 and at t + h
     # per evaluation (0: step start, 1..3: the stages, 4: step end): accelerations, powers
     # (dissipated in the chain, at the medium contact, into the medium), the unclipped force of
     # every Hertz link, and for a d'Alembert medium the top's velocity, the up-going wave there
@@ -958,7 +958,7 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
     # the wave history: at record k, time ht[k] and per layer i (a_i, a_i', b_i, b_i') in columns
     # 4 i .. 4 i + 3 (a_i: the down-going wave at the top of layer i, b_i: the up-going one at its
     # bottom, both as velocities)
-    nw = 4 * max(nl, 1)
+    nw = 4 * max(nl, 1) + 1  # (and the running integral of b_0: the top's drift)
     ht = np.zeros(HIST_START if nl > 0 else 1)
     hw = np.zeros((ht.shape[0], nw))
     nrec = 0
@@ -1081,7 +1081,6 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                         us[i] = u[i]
                         vs[i] = v[i]
                     uts = ut
-                    ts = t
                 elif s == 1:
                     for i in range(nb):
                         us[i] = u[i] + hh * v[i]
@@ -1089,30 +1088,37 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                     if dal:
                         # u_top' = 2 b1 + P / Z: the history's part integrated exactly (across
                         # breakpoints a free top goes past), RK4 for the rest
-                        jh = 2.0 * _wave_integral(ht, hw, nrec, ps, t - tau0, t + hh - tau0, 2,
-                                                  b_st[0], tol_bp)
-                        j1 = 2.0 * _wave_integral(ht, hw, nrec, ps, t - tau0, t + h - tau0, 2,
-                                                  b_st[0], tol_bp)
+                        # b1 at the stage times t + h/2 and t + h (the left limit there: a
+                        # breakpoint at the step's end is ahead of it); the history does not
+                        # depend on the stages' state
+                        qd = t - tau0
+                        pj = _locate(ht, nrec, qd, True, ps, 0.0)
+                        c0 = _b0_integral(ht, hw, nrec, pj, qd, b_st[0])
+                        qd = t + hh - tau0
+                        pj = _locate(ht, nrec, qd, False, pj, 0.0)
+                        bh, dbh = _wave(ht, hw, nrec, pj, qd, 2, b_st[0])
+                        jh = 2.0 * (_b0_integral(ht, hw, nrec, pj, qd, b_st[0]) - c0)
+                        qd = t + h - tau0
+                        pj = _locate(ht, nrec, qd, False, pj, tol_bp)
+                        be, dbe = _wave(ht, hw, nrec, pj, qd, 2, b_st[0])
+                        j1 = 2.0 * (_b0_integral(ht, hw, nrec, pj, qd, b_st[0]) - c0)
+                        ps = pj
                         uts = ut + jh + hh * ptop[0] / z1
-                    ts = t + hh
                 elif s == 2:
                     for i in range(nb):
                         us[i] = u[i] + hh * v[i] + 0.25 * h * h * ak[0, i]
                         vs[i] = v[i] + hh * ak[1, i]
                     uts = ut + jh + hh * ptop[1] / z1
-                    ts = t + hh
                 elif s == 3:
                     for i in range(nb):
                         us[i] = u[i] + h * v[i] + hh * h * ak[1, i]
                         vs[i] = v[i] + h * ak[2, i]
                     uts = ut + j1 + h * ptop[2] / z1
-                    ts = t + h
                 else:
                     for i in range(nb):
                         us[i] = un[i]
                         vs[i] = vn[i]
                     uts = utn
-                    ts = t + h
                 # the chain's Hertz links (branch-free, as integrate_rk4)
                 if lin:
                     for j in range(1, nc + 1):
@@ -1186,9 +1192,16 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                 elif dal:
                     # the up-going wave at the top, from the history (the right limit at a step
                     # start: a breakpoint there is behind the step)
-                    qd = ts - tau0
-                    ps = _locate(ht, nrec, qd, s == 0, ps, tol_bp if s == 0 or s == 4 else 0.0)
-                    b1, db1 = _wave(ht, hw, nrec, ps, qd, 2, b_st[0])
+                    if s == 0:
+                        qd = t - tau0
+                        ps = _locate(ht, nrec, qd, True, ps, tol_bp)
+                        b1, db1 = _wave(ht, hw, nrec, ps, qd, 2, b_st[0])
+                    elif s <= 2:
+                        b1 = bh
+                        db1 = dbh
+                    else:
+                        b1 = be
+                        db1 = dbe
                     b1s[s] = b1
                     db1s[s] = db1
                     vtop = 2.0 * b1
@@ -1365,8 +1378,12 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                         fterm = (max(tk * dp * math.sqrt(dp) + g * (vi[last] - 2.0 * b1), floor)
                                  / (1.0 + g / z1))
                     else:
-                        uti = ut + 2.0 * _wave_integral(ht, hw, nrec, po, t - tau0,
-                                                        t_out[iout] - tau0, 2, b_st[0], tol_bp)
+                        qd = t - tau0
+                        pj = _locate(ht, nrec, qd, True, po, 0.0)
+                        c0 = _b0_integral(ht, hw, nrec, pj, qd, b_st[0])
+                        qd = t_out[iout] - tau0
+                        po = _locate(ht, nrec, qd, True, pj, 0.0)
+                        uti = ut + 2.0 * (_b0_integral(ht, hw, nrec, po, qd, b_st[0]) - c0)
                 elif term == TERM_SPRING:
                     fterm = tk * ui[last] + tgam * vi[last]
                 elif term == TERM_DASHPOT:
@@ -1532,6 +1549,7 @@ def _record(ht, hw, k, tq, right, p, dp, nl, zl, tau, a_st, b_st, fixed_base, pt
         _arrivals(ht, hw, k, pi, q, i, a_st, b_st, wv)
     ht[k] = tq
     _departures(hw, k, p, dp, nl, zl, b_st, fixed_base, wv)
+    _accumulate(ht, hw, k)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -1553,6 +1571,8 @@ def _record_pair(ht, hw, k, tq, p, dp, nl, zl, tau, a_st, b_st, fixed_base, ptr,
     ht[k + 1] = tq
     _departures(hw, k, p, dp, nl, zl, b_st, fixed_base, wv)
     _departures(hw, k + 1, p, dp, nl, zl, b_st, fixed_base, wv2)
+    _accumulate(ht, hw, k)
+    hw[k + 1, hw.shape[1] - 1] = hw[k, hw.shape[1] - 1]  # (no time between the two)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -1565,6 +1585,19 @@ def _arrivals(ht, hw, k, pi, q, i, a_st, b_st, wv):
     x, dx = _wave(ht, hw, k, pi, q, c4 + 2, b_st[i])
     wv[c4 + 2] = x
     wv[c4 + 3] = dx
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _accumulate(ht, hw, k):
+    """The running integral of b_0 (the last column) at record k from record k - 1 (the Hermite
+    cubic's integral over the interval; 0 at the first record, t = 0)."""
+    ci = hw.shape[1] - 1
+    if k == 0:
+        hw[0, ci] = 0.0
+        return
+    h = ht[k] - ht[k - 1]
+    hw[k, ci] = hw[k - 1, ci] + h * (0.5 * (hw[k - 1, 2] + hw[k, 2])
+                                     + h * (hw[k - 1, 3] - hw[k, 3]) / 12.0)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
