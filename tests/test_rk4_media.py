@@ -7,8 +7,8 @@ semi-infinite rod) and conservation (energy, momentum).
 
 Measured (this file's cases): at the default accuracy the paper's rods and composites (Figs. 7-9)
 give every metric within 2.4e-5 of fine Verlet (Verlet at its default accuracy: up to 2.7e-4);
-the energy balance closes to 1.2e-6..1.5e-6 of the impact energy at accuracy 1e-6 (lumped media
-1e-10), and every energy term agrees with fine Verlet to 2.7e-6.
+the energy balance closes to 1.1e-6..1.5e-6 of the impact energy at accuracy 1e-6 (lumped media
+1e-10), and every energy term agrees with fine Verlet to 5e-6.
 
 Order: on a rod and on a stack of thick layers the sensor force converges as dt^4 from dt = 3.2e-6
 to 8e-7 s, as on a wall (tests/test_rk4.py: below that the delta^(3/2) onset at each closing
@@ -137,6 +137,25 @@ def test_whole_record_on_the_thin_layer_stack():
     assert ds.attrs["delay_breakpoints"] < 1000 and ds.attrs["steps"] < 3000
 
 
+def test_thin_layers_keep_the_breakpoints_bounded():
+    """Three 4 mm layers of steel, PTFE and brass reflect every wave jump back and forth: its
+    arrivals multiply. With the jump tolerances of the kernel (not tied to the accuracy: at 1e-6
+    that gave 465,521 breakpoints and 11 s) the whole record takes 2705 steps and 1166
+    breakpoints; over 0.6 ms the sensor force is within 5.4e-6 (accuracy 1e-4) and 1.9e-6 (1e-6)
+    of fine Verlet, the medium force 4.9e-5 and 4.5e-5 (Verlet's own: 1.6e-5 between 2.5e-8
+    and 1e-8 s). (Verlet at its automatic step: 2.2 million breakpoints by 1 ms, 140 s.)"""
+    stack = gw.LayeredStack((L("steel_440c", 4e-3, R), L("ptfe", 4e-3, R), L("brass", 4e-3, R)))
+    for acc in (1e-4, 1e-6):
+        ds = gw.simulate(medium=stack, method="rk4", accuracy=acc, record="sensors")
+        assert ds.attrs["steps"] < 10_000 and ds.attrs["delay_breakpoints"] < 5_000, acc
+    kw = {"medium": stack, "record": "sensors", "t_end": 0.6e-3}
+    ref = gw.simulate(method="verlet", dt=2.5e-8, **kw)
+    for acc, tol in ((1e-4, 2e-5), (1e-6, 1e-5)):
+        ds = gw.simulate(method="rk4", accuracy=acc, **kw)
+        assert _rel(ds.sensor_force.values, ref.sensor_force.values) < tol, acc
+        assert _rel(ds.medium_force.values, ref.medium_force.values) < 1e-4, acc
+
+
 # ---------------------------------------------------------------------------------------------
 # energy and momentum
 
@@ -152,9 +171,9 @@ ENERGY_MEDIA = {
 @pytest.mark.parametrize("name", list(ENERGY_MEDIA))
 def test_energy_balance_closes_and_matches_verlet(name):
     """Kinetic + contact + gravity + medium (the work done on a delay medium, a lumped medium's
-    own energy and what its absorbing base took) + dissipated = the start, to 1.2e-6..1.5e-6 of
+    own energy and what its absorbing base took) + dissipated = the start, to 1.1e-6..1.5e-6 of
     the impact energy at accuracy 1e-6 (2e-5..4e-5 at the default), lumped media to 1e-10; every
-    term agrees with fine Verlet to 2.7e-6 (lumped: 1.4e-9)."""
+    term agrees with fine Verlet to 4.9e-6 (the stack's medium energy; lumped: 1.4e-9)."""
     medium = ENERGY_MEDIA[name]
     kw = dict(medium=medium, t_end=1.5e-3)
     ds = gw.simulate(method="rk4", accuracy=1e-6, **kw)

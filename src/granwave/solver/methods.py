@@ -216,8 +216,7 @@ class RungeKutta4(Method):
             return _rk4.kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
                                     prep.rec_links, full_record, step_control=prep.step_control)
         return _rk4.media_kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
-                                      prep.rec_links, full_record, step_control=prep.step_control,
-                                      accuracy=prep.accuracy)
+                                      prep.rec_links, full_record, step_control=prep.step_control)
 
     def integrate(self, prep) -> KernelResult:
         kernel = _rk4.integrate_rk4 if _rk4.wall_kernel(prep.asm) else _rk4.integrate_rk4_media

@@ -724,11 +724,14 @@ def _energy_row(u, v, nb, lk, term, tk, mass, fext, e):
 HIST_START = 1024
 #: capacity of the breakpoint heap (a full heap drops further breakpoints and flags the run)
 BP_CAP = 65536
-#: wave jumps below JUMP_TOL x accuracy x the impact velocity are not tracked (the history
-#: interpolates across them); calibrated on the paper's steel-on-PTFE stack (tests/test_rk4_media.py)
-JUMP_TOL = 0.1
-#: jumps that reach the top below TOP_TOL x accuracy x the impact velocity do not end a step
-TOP_TOL = 1.0
+#: wave jumps below JUMP_TOL x the impact velocity are not tracked (the history interpolates
+#: across them), and jumps that reach the closed top below TOP_TOL x it do not end a step. On the
+#: paper's steel-on-PTFE stack (tests/test_rk4_media.py) 3x coarser records left the medium force
+#: 1e-4 off, and 10x finer ones changed nothing at any accuracy; tied to the accuracy (1e-6: 100x
+#: finer) the jumps' cascade through three 4 mm layers of steel, PTFE and brass grew to 465,000
+#: breakpoints (11 s; 0.2 s and 4e-8 from that result with these)
+JUMP_TOL = 1e-5
+TOP_TOL = 1e-4
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -1706,19 +1709,14 @@ def kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
 
 
 def media_kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
-                      full_record: bool, energy_every: int = 10, step_control: float = 0.0,
-                      accuracy: float = 1e-4) -> tuple:
-    """The arguments of :func:`integrate_rk4_media` for any assembly (``accuracy``: the run's
-    target, which sets the wave jumps tracked)."""
+                      full_record: bool, energy_every: int = 10,
+                      step_control: float = 0.0) -> tuple:
+    """The arguments of :func:`integrate_rk4_media` for any assembly."""
     v = max(asm.impact_velocity, 1e-3)
-    # (the tolerances stop growing above accuracy 1e-4: an untracked jump's error in the top's
-    # velocity adds up in its displacement, the contact's overlap; at 1e-3 the medium force was
-    # 2e-2 off)
-    accuracy = min(accuracy, 1e-4)
-    jump_tol = JUMP_TOL * accuracy * v  # [m/s] smaller wave jumps not tracked
+    jump_tol = JUMP_TOL * v  # [m/s] smaller wave jumps not tracked
     # [m/s^2] (a rate jump below it moves the interpolant over a step by less than jump_tol)
     jump_tol_rate = jump_tol / dt
-    top_tol = max(TOP_TOL * accuracy * v, jump_tol)
+    top_tol = max(TOP_TOL * v, jump_tol)
     top_tol_rate = top_tol / dt
     return (asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
             int(asm.n_chain_links), int(asm.medium_link), bool(asm.clip), int(asm.term),
