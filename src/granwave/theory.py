@@ -452,7 +452,7 @@ def yield_onset(chain: Chain, medium, striker: Striker | None = None) -> dict:
         ``yield_onset_contact`` ("striker / bead 1" or "bead N / medium"), ``yield_onset_ratio``
         (p0 / 1.6 Y of that contact at the given impact).
     """
-    from granwave.yielding import YIELD_ONSET, drop_height
+    from granwave.yielding import drop_height, yield_limit
 
     striker = _striker(striker)
     v = striker.impact_velocity()
@@ -464,18 +464,18 @@ def yield_onset(chain: Chain, medium, striker: Striker | None = None) -> dict:
         m_s = _striker_mass(chain, striker)
         m_b = chain.masses[0]
         mu = m_s * m_b / (m_s + m_b)
-        ys = [m.yield_strength for m in (s_mat, b_mat) if m.yield_strength is not None]
-        if ys:
+        lim = yield_limit(s_mat, b_mat)
+        if lim is not None:
             p0 = _impact_pressure(hertz_stiffness(s_mat, s_r, b_mat, b_r), s_r * b_r / (s_r + b_r), mu, v)
-            candidates.append(("striker / bead 1", p0 / (YIELD_ONSET * min(ys))))
+            candidates.append(("striker / bead 1", p0 / lim[0]))
         v_last = v * math.sqrt(m_s / m_n)
     else:
         v_last = v
-    ys = [m.yield_strength for m in (mat_n, medium.contact_material) if m.yield_strength is not None]
-    if ys:
+    lim = yield_limit(mat_n, medium.contact_material)
+    if lim is not None:
         p0 = _impact_pressure(wall_stiffness(chain, medium, striker), r_n, m_n, v_last)
         name = f"bead {chain.n_beads} / medium" if chain.n_beads else "striker / medium"
-        candidates.append((name, p0 / (YIELD_ONSET * min(ys))))
+        candidates.append((name, p0 / lim[0]))
     if not candidates:
         return {"yield_onset_drop_height_m": None, "yield_onset_contact": None, "yield_onset_ratio": None}
     name, ratio = max(candidates, key=lambda c: c[1])

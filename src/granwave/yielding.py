@@ -53,7 +53,7 @@ def hertz_peak_pressure(stiffness: float, effective_radius: float, overlap: floa
     return 3.0 * stiffness * math.sqrt(max(overlap, 0.0)) / (2.0 * math.pi * effective_radius)
 
 
-def _limit(a: Material, b: Material | None) -> tuple[float, str] | None:
+def yield_limit(a: Material, b: Material | None) -> tuple[float, str] | None:
     """(1.6 Y, name) of the softer of two materials with a yield strength (None if neither has)."""
     known = [m for m in (a, b) if m is not None and m.yield_strength is not None]
     if not known:
@@ -73,7 +73,7 @@ def contact_yields(prep, max_overlap: np.ndarray) -> list[ContactYield]:
     n = chain.n_beads
     for j in range(1, n + 1):  # the striker on bead 1, bead j-1 on bead j
         ra, rb = asm.radii[j - 1], asm.radii[j]
-        lim = _limit(mats[j - 1], mats[j])
+        lim = yield_limit(mats[j - 1], mats[j])
         if lim is None or not asm.lk[j] > 0:
             continue
         r_eff = ra * rb / (ra + rb)
@@ -81,9 +81,9 @@ def contact_yields(prep, max_overlap: np.ndarray) -> list[ContactYield]:
         out.append(ContactYield(j, name, lim[1], hertz_peak_pressure(asm.lk[j], r_eff, max_overlap[j]), lim[0]))
     link = asm.medium_link
     k = asm.lk[link] if link < asm.n_bodies else asm.tk
-    lim = _limit(mats[n], medium_mat)
+    lim = yield_limit(mats[n], medium_mat)
     if lim is not None and k > 0 and link < len(max_overlap):
-        kind = type(prep.medium).__name__.replace("LayeredStack", "stack").replace("LumpedStack", "stack").lower()
+        kind = {"Wall": "wall", "Rod": "rod"}.get(type(prep.medium).__name__, "stack")
         out.append(ContactYield(link, f"bead {n} / {kind} ({medium_mat.name})", lim[1],
                                 hertz_peak_pressure(k, asm.radii[n], max_overlap[link]), lim[0]))
     return out
@@ -111,4 +111,4 @@ def yield_message(yields: list[ContactYield], impact_velocity: float) -> str | N
 
 
 __all__ = ["ContactYield", "YIELD_ONSET", "contact_yields", "drop_height", "hertz_peak_pressure",
-           "yield_message"]
+           "yield_limit", "yield_message"]
