@@ -162,13 +162,9 @@ class FeatureLikelihood:
         self.client = client
         self.datasets = spec.datasets
         self.base_runs = [spec.dataset_run(i) for i in range(len(self.datasets))]
-        self.base = self.base_runs[0]
         self.sets = [DataSetLikelihood(ds, speed_sensitivity(spec, i, self.threads)
                                        if ds.data.speed_scatter > 0 else None)
                      for i, ds in enumerate(self.datasets)]
-        self.features = spec.data.features
-        self.observed = self.sets[0].observed
-        self.sigma = self.sets[0].sigma
         self.discrepancy = [(j, u) for j, u in enumerate(spec.unknowns) if u.role == "discrepancy"]
         self.evaluations = 0
         self.failures = 0
