@@ -15,7 +15,14 @@ from granwave.errors import GranwaveError, InputError, PlasticityWarning, Simula
 if TYPE_CHECKING:  # what the lazy names below resolve to, for type checkers and IDEs
     from granwave import analysis, calibration, theory
     from granwave.chain import PAPER_CHAIN_DAMPING, STANDARD_GRAVITY, Chain, Striker
-    from granwave.contact import Dissipation, KuwabaraKono, LinearDashpot, hertz_stiffness
+    from granwave.contact import (
+        Dissipation,
+        ElasticPlastic,
+        HuntCrossley,
+        KuwabaraKono,
+        LinearDashpot,
+        hertz_stiffness,
+    )
     from granwave.materials import Material, UnknownMaterialError, builtin_materials, get_material
     from granwave.media import Layer, LayeredStack, LumpedStack, Rod, Wall
     from granwave.options import RunOptions
@@ -28,6 +35,7 @@ _LAZY: dict[str, str] = {
     "PAPER_CHAIN_DAMPING": "granwave.chain", "STANDARD_GRAVITY": "granwave.chain",
     "Chain": "granwave.chain", "Striker": "granwave.chain",
     "Dissipation": "granwave.contact", "KuwabaraKono": "granwave.contact",
+    "HuntCrossley": "granwave.contact", "ElasticPlastic": "granwave.contact",
     "LinearDashpot": "granwave.contact", "hertz_stiffness": "granwave.contact",
     "Material": "granwave.materials", "UnknownMaterialError": "granwave.materials",
     "builtin_materials": "granwave.materials", "get_material": "granwave.materials",
@@ -66,7 +74,7 @@ def citation() -> str:
 
 __all__ = [
     "CITATION", "GranwaveError", "InputError", "PlasticityWarning", "RK4", "RunOptions", "VERLET",
-    "PAPER_CHAIN_DAMPING", "STANDARD_GRAVITY", "Chain", "Dissipation", "KuwabaraKono",
+    "PAPER_CHAIN_DAMPING", "STANDARD_GRAVITY", "Chain", "Dissipation", "ElasticPlastic", "HuntCrossley", "KuwabaraKono",
     "Layer", "LayeredStack", "LinearDashpot", "LumpedStack", "Material", "Rod", "SimulationError",
     "Striker", "UnderResolvedWarning", "UnknownMaterialError", "Wall", "__version__",
     "builtin_materials", "citation", "get_material", "hertz_stiffness", "open_result", "save",

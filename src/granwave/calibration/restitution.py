@@ -68,7 +68,7 @@ def damping_number(
     _, _, _, m, a_w, law = _sphere(material, damping, sphere_material, sphere_radius)
     v = _speed(speed)
     u_m = (1.25 * m * v**2 / a_w) ** 0.4
-    return law.coefficient * u_m**law.exponent * u_m / (m * v)
+    return law.kernel_coefficient(a_w) * u_m**law.exponent * u_m / (m * v)
 
 
 def _restitution_ode(zeta: float, alpha: float, grav: float, clip: bool) -> float:
@@ -117,7 +117,7 @@ def _restitution_sim(wall_mat, s_mat, r, law, v, g, clip) -> float:
     a_w = hertz_stiffness(s_mat, r, wall_mat)
     t_c = contact_time_constant() * m**0.4 * v**-0.2 * a_w**-0.4
     u_m = (1.25 * m * v**2 / a_w) ** 0.4
-    zeta = law.coefficient * u_m**law.exponent * u_m / (m * v)
+    zeta = law.kernel_coefficient(a_w) * u_m**law.exponent * u_m / (m * v)
     t_end = 3.0 * t_c * (1.0 + zeta)
     ds = simulate(single_sphere_chain(), Wall(wall_mat, damping=law), striker=striker,
                   t_end=t_end, output_interval=t_c / 4000.0, sensors=(), gravity=g, clip=clip)
@@ -184,7 +184,7 @@ def restitution_coefficient(
     if method != "ode":
         raise ValueError(f"method must be 'ode' or 'simulate', got {method!r}")
     u_m = (1.25 * m * v**2 / a_w) ** 0.4
-    zeta = law.coefficient * u_m**law.exponent * u_m / (m * v)
+    zeta = law.kernel_coefficient(a_w) * u_m**law.exponent * u_m / (m * v)
     return _restitution_ode(zeta, law.exponent, g * u_m / v**2, clip)
 
 

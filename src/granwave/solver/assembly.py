@@ -132,7 +132,8 @@ def _chain_part(chain: Chain, s_mat, s_rad, s_mass, g, precompression, initial) 
     for j in range(2, n + 1):
         delta[j] = (load[j] / lk[j]) ** (2.0 / 3.0) if load[j] > 0 else 0.0
     part = _ChainPart(mats, radii, tuple(masses), (K.HERTZ,) * (n + 1), tuple(lk),
-                      (0.0,) + (law_c.coefficient,) * n, (0.0,) + (law_c.exponent,) * n,
+                      (0.0,) + tuple(law_c.kernel_coefficient(k) for k in lk[1:]),
+                      (0.0,) + (law_c.exponent,) * n,
                       tuple(fext), tuple(load), tuple(delta))
     if len(_CHAIN_PARTS) > 256:
         _CHAIN_PARTS.clear()
@@ -202,7 +203,7 @@ def assemble(
             _WALL_ARRAYS[key] = (cp, arrays)
         arrays = {k: a.copy() for k, a in arrays.items()}  # (an Assembly's arrays are its own)
         return Assembly(**arrays, n_beads=n, clip=bool(clip), term=K.TERM_WALL, tk=float(k_med),
-                        tgam=float(law_w.coefficient), talp=float(law_w.exponent), toff=0.0,
+                        tgam=float(law_w.kernel_coefficient(k_med)), talp=float(law_w.exponent), toff=0.0,
                         zl=_EMPTY, tau=_EMPTY, a_st=_EMPTY, b_st=_EMPTY, utop0=0.0,
                         fixed_base=True, lumped_dx=_EMPTY, lumped_c=_EMPTY,
                         static_load=float(cp.load[n + 1]) if n >= 1 else 0.0,
@@ -230,7 +231,8 @@ def assemble(
         # static compression of the column (for an absorbing base: of the finite layers above it,
         # the same reference as the lumped twin's)
         utop0 = p0 * sum(1.0 / lay.axial_stiffness for lay in layers)
-        term, tk, tgam, talp = K.TERM_DALEMBERT, k_med, law_w.coefficient, law_w.exponent
+        term, tk, talp = K.TERM_DALEMBERT, k_med, law_w.exponent
+        tgam = law_w.kernel_coefficient(k_med)
     elif isinstance(medium, LumpedStack):
         # nodes at the top of every element; springs between nodes and to the base
         springs: list[float] = []
@@ -264,7 +266,7 @@ def assemble(
         talp = 0.0
         lkind.append(K.HERTZ)
         lk.append(k_med)
-        lgam.append(law_w.coefficient)
+        lgam.append(law_w.kernel_coefficient(k_med))
         lalp.append(law_w.exponent)
         for i in range(1, ne_tot + (0 if fixed_base else 1)):
             lkind.append(K.SPRING)
