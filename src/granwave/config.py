@@ -94,7 +94,7 @@ def option_kind(name: str) -> str:
     if name in _MODEL:
         return _MODEL[name].kind
     return {"sensor": "sensors", "gravity": "gravity", "clip": "bool", "initial": "str",
-            "record": "str", "method": "str"}.get(name, "float")
+            "record": "str", "method": "str", "sensor_kind": "str"}.get(name, "float")
 
 
 @dataclass(frozen=True)

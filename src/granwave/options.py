@@ -18,6 +18,8 @@ from granwave.errors import InputError, show
 
 #: the integrators a run can name; "auto" picks the fastest one that supports the medium
 METHOD_NAMES = ("auto", "verlet", "rk4")
+#: what a sensor measures (:mod:`granwave.sensors`)
+SENSOR_KINDS = ("force", "velocity", "acceleration", "base-force")
 
 
 @dataclass(frozen=True)
@@ -98,6 +100,9 @@ class RunOptions:
     method: str = _opt("auto", "", "integrator: auto (the fastest that supports the medium), "
                                    "verlet (2nd order, every medium) or rk4 (4th order)",
                        METHOD_NAMES)
+    sensor_kind: str = _opt("force", "", "what the sensors measure: the mean contact force on the "
+                                         "bead [N], its velocity [m/s], its mass x acceleration [N] "
+                                         "or the force under the medium [N]", SENSOR_KINDS)
 
     def __post_init__(self) -> None:
         s = object.__setattr__
@@ -116,7 +121,7 @@ class RunOptions:
                                           allow_zero=True))
         if not isinstance(self.clip, bool):
             raise InputError(f"clip must be true or false, got {self.clip!r}")
-        for name in ("initial", "record", "method"):
+        for name in ("initial", "record", "method", "sensor_kind"):
             value = getattr(self, name)
             choices = _FIELDS[name].metadata["choices"]
             if value not in choices:
@@ -195,5 +200,5 @@ def split_overrides(overrides: dict) -> tuple[dict, dict]:
     return mine, {k: v for k, v in overrides.items() if k not in _FIELDS}
 
 
-__all__ = ["METHOD_NAMES", "OptionInfo", "RunOptions", "STANDARD_GRAVITY", "option_info",
+__all__ = ["METHOD_NAMES", "OptionInfo", "SENSOR_KINDS", "RunOptions", "STANDARD_GRAVITY", "option_info",
            "split_overrides"]
