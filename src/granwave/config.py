@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from granwave.chain import PAPER_CHAIN_DAMPING, Chain, Striker
-from granwave.contact import LinearDashpot
+from granwave.contact import LinearDashpot, dissipation_law
 from granwave.errors import InputError, show
 from granwave.materials import Material, UnknownMaterialError, builtin_names, get_material
 from granwave.media import Layer, LayeredStack, LumpedStack, Rod, Wall
@@ -42,6 +42,9 @@ class ModelOption:
     kind: str = "float"  # float | int | str | bool | material
     choices: tuple[str, ...] = ()
 
+
+#: the contact laws a run table can name (granwave.contact.DISSIPATION_LAWS, less "none")
+CONTACT_LAWS = ("linear", "kuwabara_kono", "hunt_crossley", "thornton")
 
 #: the options that build the chain, the striker and the medium (defaults: the paper's set-up)
 MODEL_OPTIONS: tuple[ModelOption, ...] = (
@@ -70,6 +73,14 @@ MODEL_OPTIONS: tuple[ModelOption, ...] = (
     ModelOption("wall_damping", None, "kg/s", "gamma_w at the medium (default: Table 2 value of "
                                               "the touched material; >= 0)", "float"),
     ModelOption("no_damping", False, "", "gamma_c = gamma_w = 0", "bool"),
+    ModelOption("chain_law", "linear", "", "contact law of the chain's contacts; chain_damping "
+                                           "is its coefficient in the law's SI unit (linear kg/s, "
+                                           "kuwabara_kono kg/(s m^0.5), hunt_crossley s/m, "
+                                           "thornton p_y Pa)", "str", CONTACT_LAWS),
+    ModelOption("wall_law", "linear", "", "contact law at the medium; wall_damping is its "
+                                          "coefficient in the law's SI unit (thornton without "
+                                          "one: p_y = 1.6 Y of the softer material)", "str",
+                CONTACT_LAWS),
 )
 _MODEL = {o.name: o for o in MODEL_OPTIONS}
 #: the run options by their file / command-line key (``sensor`` for the field ``sensors``)
@@ -289,8 +300,20 @@ def build_run(options: Mapping[str, Any], materials: Mapping[str, Material] | No
     o = {**DEFAULTS, **given}
     table = MaterialTable(materials)
     q = {k: (_quantity(k, o[k]) if o[k] is not None else None)
-         for k in ("length", "radius", "wall_modulus", "bead_radius", "drop_height", "velocity",
-                   "chain_damping", "wall_damping")}
+         for k in ("length", "radius", "wall_modulus", "bead_radius", "drop_height", "velocity")}
+    laws = {k: _choice(f"{k}_law", o[f"{k}_law"], CONTACT_LAWS) for k in ("chain", "wall")}
+    for k in ("chain", "wall"):
+        name, key = laws[k], f"{k}_damping"
+        unit = dissipation_law(name, None).units
+        if name == "linear":
+            q[key] = None if o[key] is None else parse_quantity(o[key], unit, key)
+        elif key in given:
+            q[key] = parse_quantity(o[key], unit, key)
+        elif name == "thornton":
+            q[key] = None  # p_y = 1.6 Y of the softer material
+        elif not _bool("no_damping", o["no_damping"]):
+            raise InputError(f"{k}_law = {name} needs {key}, its coefficient in {unit} (calibrate "
+                             f"one on a drop test: granwave calibrate damping --law {name} ...)")
     for k in ("length", "radius", "bead_radius", "drop_height", "velocity", "wall_modulus"):
         if q[k] is not None and not q[k] > 0:
             raise InputError(f"{k} must be > 0 {option_unit(k)}, got {q[k]!r}")
@@ -300,17 +323,29 @@ def build_run(options: Mapping[str, Any], materials: Mapping[str, Material] | No
         if both:
             raise InputError(f"no_damping contradicts {' and '.join(both)}: give one or the other")
     for k in ("chain_damping", "wall_damping"):
-        if q[k] is not None and q[k] < 0:
-            raise InputError(f"{k} must be >= 0 kg/s, got {q[k]!r} (the paper prints gamma as a "
-                             "negative number, Eq. 1's sign convention: give its magnitude)")
-    chain_damping = 0.0 if no_damp else q["chain_damping"]
+        law = laws[k.split("_")[0]]
+        if q[k] is not None and (q[k] < 0 or (law == "thornton" and q[k] == 0)):
+            unit = dissipation_law(law, None).units
+            raise InputError(f"{k} must be {'> 0' if law == 'thornton' else '>= 0'} {unit}, got "
+                             f"{q[k]!r} (the paper prints gamma as a negative number, Eq. 1's "
+                             "sign convention: give its magnitude)")
+    if no_damp:
+        plastic = [f"{k}_law" for k in ("chain", "wall") if laws[k] == "thornton"]
+        if plastic:
+            raise InputError(f"no_damping contradicts {' and '.join(plastic)} = thornton (an "
+                             "elastic-plastic contact dissipates): give one or the other")
+        laws = {"chain": "linear", "wall": "linear"}
+    chain_law = dissipation_law(laws["chain"], 0.0 if no_damp else q["chain_damping"])
     wall_damping = 0.0 if no_damp else q["wall_damping"]
     beads = _integer("beads", o["beads"], 0)
     bead_material = table.get(o["bead_material"], "bead_material")
     # (a chain of 0 beads keeps its damping law: a sweep may give it beads again)
-    chain = Chain.uniform(beads, bead_material, q["bead_radius"], LinearDashpot(chain_damping)) \
-        if beads > 0 else Chain((), (), LinearDashpot(chain_damping))
-    damping = None if wall_damping is None else LinearDashpot(wall_damping)
+    chain = Chain.uniform(beads, bead_material, q["bead_radius"], chain_law) \
+        if beads > 0 else Chain((), (), chain_law)
+    if laws["wall"] == "linear":
+        damping = None if wall_damping is None else LinearDashpot(wall_damping)
+    else:
+        damping = dissipation_law(laws["wall"], wall_damping)
     kinds = [k for k in ("wall", "rod", "layers") if k in given]
     if len(kinds) > 1:
         raise InputError(f"give only one medium: wall, rod or layers (got {', '.join(kinds)})")

@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 from granwave.chain import Chain
 from granwave.config import DEFAULTS, MaterialTable, Run, option_kind, option_unit, parse_layers
-from granwave.contact import LinearDashpot
+from granwave.contact import Dissipation, LinearDashpot
 from granwave.errors import InputError
 from granwave.media import Layer, LayeredStack, LumpedStack, Rod, Wall
 from granwave.media.base import resolve_contact_damping
@@ -109,7 +109,10 @@ def _striker(**changes) -> Setter:
 
 
 def _medium_damping(run, v, _):
-    return replace(run, medium=replace(run.medium, damping=LinearDashpot(float(v))))
+    law = run.medium.damping  # an explicit law keeps its kind; a number or None: Eq. 1's dashpot
+    new = replace(law, coefficient=float(v)) if isinstance(law, Dissipation) and \
+        law.law != "none" else LinearDashpot(float(v))
+    return replace(run, medium=replace(run.medium, damping=new))
 
 
 def _modulus(run, v, _):

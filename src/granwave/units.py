@@ -52,6 +52,8 @@ _DIMENSIONS: dict[str, str] = {
     "m/s": "velocity",
     "m/s^2": "acceleration",
     "kg/s": "damping coefficient",
+    "kg/(s m^0.5)": "Kuwabara-Kono damping coefficient",
+    "s/m": "Hunt-Crossley damping coefficient",
     "kg/m^3": "density",
     "N/m": "stiffness",
     "V/N": "sensitivity",
@@ -68,7 +70,7 @@ _PREFIXES: dict[int, str] = {
 #: an example of a number with a unit suffix, per SI unit, for error messages
 _EXAMPLES: dict[str, str] = {
     "m": "6.35mm", "s": "1.5ms", "kg": "45g", "Pa": "200GPa", "N": "1.2kN", "J": "3mJ", "Hz": "20kHz",
-    "m/s": "0.443m/s", "m/s^2": "9.81m/s^2", "kg/s": "4.582kg/s", "kg/m^3": "7.8g/cm^3", "1": "70%",
+    "m/s": "0.443m/s", "m/s^2": "9.81m/s^2", "kg/s": "4.582kg/s", "s/m": "0.3s/m", "kg/m^3": "7.8g/cm^3", "1": "70%",
 }
 
 #: pint base units refused although pint defines them: typo traps for this domain

@@ -17,7 +17,7 @@ from scipy.optimize import brentq
 
 from granwave.calibration._common import _gravity, _speed
 from granwave.chain import Chain, Striker
-from granwave.contact import Dissipation, LinearDashpot, hertz_stiffness
+from granwave.contact import Dissipation, ElasticPlastic, LinearDashpot, hertz_stiffness
 from granwave.materials import Material, get_material
 from granwave.media import Wall
 from granwave.solver.simulate import simulate
@@ -111,6 +111,35 @@ def _restitution_ode(zeta: float, alpha: float, grav: float, clip: bool) -> floa
     return math.sqrt(w2) if w2 > 0.0 and w_d < 0.0 else 0.0
 
 
+def _restitution_plastic(law: ElasticPlastic, wall_mat, s_mat, r, m, a_w, v, g) -> float:
+    """Restitution of Thornton's elastic-plastic impact with gravity, in closed form.
+
+    Loading: (1/2) m v^2 + m g delta* = W_load(delta*) fixes the largest overlap; unloading along
+    F = k_p (delta - delta_p)^1.5 returns (2/5) F* (delta* - delta_p) - m g (delta* - delta_p) as
+    kinetic energy at separation (delta = delta_p, where the rebound speed is taken: the surface
+    keeps its dent).
+    """
+    p_y = law.yield_pressure(s_mat, wall_mat)
+    d_y = ElasticPlastic.yield_overlap(a_w, r, p_y)
+
+    def excess(d):  # work of the contact force minus what the impact brings, at overlap d
+        if d <= d_y:
+            w = 0.4 * a_w * d**2.5
+        else:
+            f_y = a_w * d_y**1.5
+            w = 0.4 * f_y * d_y + f_y * (d - d_y) + 0.5 * math.pi * p_y * r * (d - d_y) ** 2
+        return w - 0.5 * m * v * v - m * g * d
+
+    hi = max(d_y, 1e-12)
+    while excess(hi) < 0.0:
+        hi *= 2.0
+    d_max = brentq(excess, 0.0, hi, xtol=1e-18, rtol=1e-14)
+    k_p, d_p = ElasticPlastic.unloading(d_max, a_w, r, p_y)
+    f_max = k_p * (d_max - d_p) ** 1.5
+    w2 = (0.8 * f_max * (d_max - d_p) - 2.0 * m * g * (d_max - d_p)) / m
+    return math.sqrt(w2) / v if w2 > 0.0 else 0.0
+
+
 def _restitution_sim(wall_mat, s_mat, r, law, v, g, clip) -> float:
     striker = Striker(velocity=v, material=s_mat, radius=r)
     m = 4.0 / 3.0 * math.pi * r**3 * s_mat.density
@@ -154,8 +183,9 @@ def restitution_coefficient(
     material : str or Material
         Wall material (E_w, nu_w enter A_w of Eq. 1).
     damping : float or Dissipation
-        gamma_w [kg/s], positive magnitude (a number is a linear dashpot; a
-        :class:`~granwave.KuwabaraKono` law is accepted too).
+        gamma_w [kg/s], positive magnitude (a number is a linear dashpot), or any law of
+        :mod:`granwave.contact` (Kuwabara-Kono, Hunt-Crossley, Thornton's elastic-plastic
+        contact; for the last the rebound speed is taken at separation, in closed form).
     speed : float
         Impact speed [m/s] (a 1 cm drop: 0.443 m/s). The result depends on it (module docstring).
     sphere_material, sphere_radius
@@ -179,10 +209,12 @@ def restitution_coefficient(
     wall_mat, s_mat, r, m, a_w, law = _sphere(material, damping, sphere_material, sphere_radius)
     v = _speed(speed)
     g = _gravity(gravity)
+    if method not in ("ode", "simulate"):
+        raise ValueError(f"method must be 'ode' or 'simulate', got {method!r}")
     if method == "simulate":
         return _restitution_sim(wall_mat, s_mat, r, law, v, g, clip)
-    if method != "ode":
-        raise ValueError(f"method must be 'ode' or 'simulate', got {method!r}")
+    if isinstance(law, ElasticPlastic):
+        return _restitution_plastic(law, wall_mat, s_mat, r, m, a_w, v, g)
     u_m = (1.25 * m * v**2 / a_w) ** 0.4
     zeta = law.kernel_coefficient(a_w) * u_m**law.exponent * u_m / (m * v)
     return _restitution_ode(zeta, law.exponent, g * u_m / v**2, clip)

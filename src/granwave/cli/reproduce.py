@@ -78,8 +78,12 @@ calibrate_app = typer.Typer(
     help="Dissipation coefficients of the Appendix: restitution <-> wall damping (Eq 16) and "
          "the chain damping fit (Eq 15).")
 
-Speed = Annotated[str | None, typer.Option(
-    help="impact speed [m/s] (unit suffix allowed; default: a 1 cm drop, 0.443 m/s)")]
+Speed = Annotated[list[str] | None, typer.Option(
+    help="impact speed [m/s] (unit suffix allowed; default: a 1 cm drop, 0.443 m/s); repeat it "
+         "for drop tests at several speeds")]
+Law = Annotated[str, typer.Option(
+    help="contact law: linear (Eq. 1's dashpot, kg/s), kuwabara_kono (kg/(s m^0.5)), "
+         "hunt_crossley (alpha, s/m) or thornton (elastic-plastic; limiting pressure p_y, Pa)")]
 Clip = Annotated[bool, typer.Option(
     "--clip/--no-clip", help="dashpot never pulls (granwave's contact) / literal Eq. (16)")]
 Gravity = Annotated[str | None, typer.Option(
@@ -103,38 +107,54 @@ def _value(text: str, unit: str, name: str) -> float:
     return parse_quantity(text, unit, name)
 
 
-def _speed(speed: str | None) -> float:
+def _speeds(speed: list[str] | None) -> list[float]:
     from granwave.chain import Striker
     from granwave.units import parse_quantity
 
-    return Striker().impact_velocity() if speed is None else parse_quantity(speed, "m/s", "--speed")
+    if not speed:
+        return [Striker().impact_velocity()]
+    return [parse_quantity(x, "m/s", "--speed") for x in speed]
+
+
+def _one(values: list):
+    return values[0] if len(values) == 1 else values
 
 
 @calibrate_app.command("restitution")
 def calibrate_restitution(
     material: Annotated[str, typer.Option(help="wall material")],
-    damping: Annotated[str, typer.Option(metavar="QUANTITY",
-                                         help="wall damping gamma_w [kg/s] (magnitude)")],
+    damping: Annotated[str, typer.Option(
+        metavar="QUANTITY", help="the law's coefficient (magnitude): gamma_w [kg/s] for the "
+                                 "linear dashpot, else in the --law's unit")],
+    law: Law = "linear",
     speed: Speed = None,
     clip: Clip = True,
     gravity: Gravity = None,
     no_gravity: NoGravity = False,
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
-    """Restitution of a 440C sphere (R = 4.76 mm) on MATERIAL with dashpot DAMPING (Eq. 16)."""
+    """Restitution of a 440C sphere (R = 4.76 mm) on MATERIAL with the contact law --law and its
+    coefficient DAMPING (Eq. 16 for the linear dashpot)."""
 
     def go():
-        from granwave.calibration import restitution_coefficient
+        from granwave.calibration.laws import _law_name, law_restitution
+        from granwave.contact import dissipation_law
 
-        gamma = _value(damping, "kg/s", "--damping")
-        if not gamma >= 0:
-            raise ValueError(f"--damping must be a magnitude >= 0 kg/s (the paper prints it "
-                             f"negative), got {gamma!r}")
-        v = _speed(speed)
-        e = restitution_coefficient(material, gamma, v, clip=clip,
-                                    gravity=_gravity(gravity, no_gravity))
-        _echo_mapping({"restitution": e, "material": material, "damping_kg_per_s": gamma,
-                       "speed_m_per_s": v, "clip": clip}, as_json)
+        name = _law_name(law)
+        unit = dissipation_law(name, None).units
+        c = _value(damping, unit, "--damping")
+        if not c > 0 if name == "thornton" else not c >= 0:
+            raise ValueError(f"--damping must be a magnitude {'> 0' if name == 'thornton' else '>= 0'}"
+                             f" {unit} (the paper prints gamma negative), got {c!r}")
+        vs = _speeds(speed)
+        model = dissipation_law(name, c)
+        e = law_restitution(model, material, vs, clip=clip, gravity=_gravity(gravity, no_gravity))
+        out = {"restitution": _one([float(x) for x in e]), "material": material,
+               "law": model.law, "coefficient": c, "unit": model.units}
+        if model.law == "linear":
+            out["damping_kg_per_s"] = c
+        out.update({"speed_m_per_s": _one(vs), "clip": clip})
+        _echo_mapping(out, as_json)
 
     _run_guarded(go)
 
@@ -142,25 +162,34 @@ def calibrate_restitution(
 @calibrate_app.command("damping")
 def calibrate_damping(
     material: Annotated[str, typer.Option(help="wall material")],
-    restitution: Annotated[str, typer.Option(metavar="VALUE",
-                                             help="measured restitution coefficient")],
+    restitution: Annotated[list[str], typer.Option(
+        metavar="VALUE", help="measured restitution coefficient (repeat it, one per --speed, for "
+                              "drop tests at several speeds)")],
+    law: Law = "linear",
     speed: Speed = None,
     clip: Clip = True,
     gravity: Gravity = None,
     no_gravity: NoGravity = False,
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
-    """Wall damping gamma_w [kg/s] giving RESTITUTION on MATERIAL (Eq. 16 inverted)."""
+    """The coefficient of --law giving RESTITUTION on MATERIAL (Eq. 16 inverted; several speeds:
+    least squares in the restitution)."""
 
     def go():
-        from granwave.calibration import wall_damping_from_restitution
+        from granwave.calibration.laws import calibrate_law
 
-        v = _speed(speed)
-        e = _value(restitution, "1", "--restitution")
-        g = wall_damping_from_restitution(material, e, v, clip=clip,
-                                          gravity=_gravity(gravity, no_gravity))
-        _echo_mapping({"damping_kg_per_s": g, "material": material, "restitution": e,
-                       "speed_m_per_s": v, "clip": clip}, as_json)
+        vs = _speeds(speed)
+        es = [_value(x, "1", "--restitution") for x in restitution]
+        cal = calibrate_law(law, material, es, vs, clip=clip,
+                            gravity=_gravity(gravity, no_gravity))
+        out = {"law": cal.law.law, "coefficient": cal.coefficient, "unit": cal.unit}
+        if cal.law.law == "linear":
+            out["damping_kg_per_s"] = cal.coefficient
+        out.update({"material": material, "restitution": _one(list(cal.restitution)),
+                    "speed_m_per_s": _one(list(cal.speeds)), "clip": clip})
+        if len(cal.speeds) > 1:
+            out.update({"restitution_fitted": list(cal.fitted), "rms_error": cal.rms_error})
+        _echo_mapping(out, as_json)
 
     _run_guarded(go)
 
