@@ -24,6 +24,7 @@ from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION
 
 __all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD", "Pulse",
            "WaveDetection", "amplitude_ratio", "contact_interval", "detect_waves", "find_pulses",
+           "find_waves",
            "max_bead_displacement", "max_last_bead_displacement", "max_medium_displacement",
            "max_wall_penetration", "restitution", "run_metrics", "summary", "time_of_flight",
            "wall_contact_interval", "wall_contact_time", "wave_metrics"]
@@ -49,8 +50,11 @@ class WaveDetection:
     incident: Pulse
     psw: Pulse | None
     ssw: Pulse | None
-    #: the sensor force at t = 0 (the static preload) [N]
+    #: the signal at t = 0 (for a force: the static preload [N])
     preload: float = 0.0
+    #: the signal's sensor kind (:mod:`granwave.sensors`); for velocity and acceleration the
+    #: reflected peaks are heights of -signal (magnitudes toward the striker)
+    sensor_kind: str = "force"
 
     @property
     def psw_time_of_flight(self) -> float | None:
@@ -113,6 +117,64 @@ def find_pulses(
     return pulse(R.INC_TIME), pulse(R.PSW_TIME), pulse(R.SSW_TIME)  # type: ignore[return-value]
 
 
+def _refined(t: np.ndarray, g: np.ndarray, i: int) -> Pulse:
+    out = np.empty(2)
+    R._refine(t, g, i, out, 0)
+    return Pulse(float(out[0]), float(out[1]))
+
+
+def find_waves(
+    t: np.ndarray,
+    s: np.ndarray,
+    kind: str = "force",
+    *,
+    threshold: float = DEFAULT_THRESHOLD,
+    min_separation: float = DEFAULT_MIN_SEPARATION,
+    min_prominence: float = 0.0,
+    min_dynamic: float = 0.0,
+    travel_ratio: float = 0.0,
+) -> tuple[Pulse, Pulse | None, Pulse | None]:
+    """(incident, PSW, SSW) in the signal ``s(t)`` of a sensor of ``kind`` (:mod:`granwave.sensors`).
+
+    ``force`` and ``base-force``: :func:`find_pulses`. ``velocity`` and ``acceleration``: the
+    incident wave as there (rule 1 on ``s``); the reflected waves, which move the bead toward the
+    striker, are the peaks of ``-s`` (rules 2-3 on ``-s``: prominence, height above ``-s[0]``
+    and earliest time as for a force), reported with their heights in ``-s`` (magnitudes when
+    ``s[0] = 0``). For ``acceleration`` they are searched after the incident wave's own
+    deceleration lobe (from where ``s`` first falls below ``s[0]`` to where it comes back).
+    """
+    from granwave.sensors import SIGNED_KINDS, check_kind
+
+    check_kind(kind)
+    kw = {"min_prominence": min_prominence, "min_dynamic": min_dynamic,
+          "travel_ratio": travel_ratio}
+    if kind not in SIGNED_KINDS:
+        return find_pulses(t, s, threshold=threshold, min_separation=min_separation, **kw)
+    t = np.ascontiguousarray(t, dtype=float)
+    s = np.ascontiguousarray(s, dtype=float)
+    inc, _, _ = find_pulses(t, s, threshold=math.inf, min_separation=min_separation, **kw)
+    t_min = inc.time + max(min_separation, travel_ratio * inc.time)
+    if kind == "acceleration":
+        i = int(np.searchsorted(t, inc.time))
+        below = np.flatnonzero(s[i:] < s[0])
+        if below.size:
+            j = i + int(below[0])
+            back = np.flatnonzero(s[j:] >= s[0])
+            t_min = max(t_min, float(t[j + int(back[0])]) if back.size else math.inf)
+    g = -s
+    p_min = max(threshold * abs(inc.peak - s[0]), min_prominence)
+    found: list[Pulse] = []
+    for p in R.local_maxima(g):
+        if t[p] < t_min or g[p] - g[0] < p_min:
+            continue
+        if R.prominence(g, p) >= p_min:
+            found.append(_refined(t, g, int(p)))
+            if len(found) == 2:
+                break
+    found += [None] * (2 - len(found))  # type: ignore[list-item]
+    return inc, found[0], found[1]
+
+
 def _sensor(result: xr.Dataset, sensor: int | None) -> int:
     recorded = [int(s) for s in result.sensor.values] if "sensor" in result.dims else []
     if not recorded:
@@ -131,8 +193,9 @@ def detect_waves(
     *,
     threshold: float = DEFAULT_THRESHOLD,
     min_separation: float = DEFAULT_MIN_SEPARATION,
+    sensor_kind: str | None = None,
 ) -> WaveDetection:
-    """Find the incident wave, PSW and SSW in the force history of ``sensor``.
+    """Find the incident wave, PSW and SSW in the signal of ``sensor``.
 
     Parameters
     ----------
@@ -144,33 +207,42 @@ def detect_waves(
         Minimum prominence of a reflected wave, as a fraction of the incident peak.
     min_separation : float
         Reflected peaks closer than this to the incident peak are ignored [s].
+    sensor_kind : str, optional
+        The signal to read (:mod:`granwave.sensors`; default the run's ``sensor_kind``, else
+        ``force``); peaks are in its unit and detected as :func:`find_waves` says.
     """
+    from granwave import sensors as S
+
     sensor = _sensor(result, sensor)
-    f = result.sensor_force.sel(sensor=sensor).values
+    kind = S.check_kind(S.run_kind(result) if sensor_kind is None else sensor_kind,
+                        "sensor_kind")
     k = [int(s) for s in result.sensor.values].index(sensor)
-    floors = {}
-    for attr, key in (("sensor_min_dynamic_force_N", "min_dynamic"),
-                      ("sensor_travel_ratio", "travel_ratio")):
-        if attr in result.attrs:  # a granwave simulation: the floors of its own model
-            floors[key] = float(np.atleast_1d(result.attrs[attr])[k])
+    if kind == "force":
+        f = result.sensor_force.sel(sensor=sensor).values
+    else:
+        f = S.signal(result, kind).isel(sensor=k).values
+    floors = S.detection_floors(result, kind, k)
     try:
-        incident, psw, ssw = find_pulses(result.time.values, f, threshold=threshold,
-                                         min_separation=min_separation, **floors)
+        incident, psw, ssw = find_waves(result.time.values, f, kind, threshold=threshold,
+                                        min_separation=min_separation, **floors)
     except NoWaveError as e:
         t_end = float(result.time.values[-1])
-        raise NoWaveError(f"sensor {sensor} (record of {t_end:.4g} s): {e}") from None
-    return WaveDetection(sensor, incident, psw, ssw, float(f[0]))
+        what = "" if kind == "force" else f" ({kind} signal)"
+        raise NoWaveError(f"sensor {sensor}{what} (record of {t_end:.4g} s): {e}") from None
+    return WaveDetection(sensor, incident, psw, ssw, float(f[0]), kind)
 
 
-def time_of_flight(result: xr.Dataset, sensor: int | None = None, wave: str = "psw") -> float | None:
+def time_of_flight(result: xr.Dataset, sensor: int | None = None, wave: str = "psw", *,
+                   sensor_kind: str | None = None) -> float | None:
     """Reflected (``"psw"`` or ``"ssw"``) minus incident peak time at ``sensor`` [s]."""
-    d = detect_waves(result, sensor)
+    d = detect_waves(result, sensor, sensor_kind=sensor_kind)
     return d.psw_time_of_flight if wave == "psw" else d.ssw_time_of_flight
 
 
-def amplitude_ratio(result: xr.Dataset, sensor: int | None = None, wave: str = "psw") -> float | None:
+def amplitude_ratio(result: xr.Dataset, sensor: int | None = None, wave: str = "psw", *,
+                    sensor_kind: str | None = None) -> float | None:
     """Reflected peak / incident peak at ``sensor`` (A_ref / A_in of Fig. 3)."""
-    d = detect_waves(result, sensor)
+    d = detect_waves(result, sensor, sensor_kind=sensor_kind)
     return d.psw_amplitude_ratio if wave == "psw" else d.ssw_amplitude_ratio
 
 
@@ -277,12 +349,15 @@ def _stats(result: xr.Dataset) -> dict:
     }
 
 
-def wave_metrics(result: xr.Dataset, sensor: int | None = None) -> dict:
-    """The wave metrics of one sensor (None where absent)."""
-    return detect_waves(result, sensor).metrics()
+def wave_metrics(result: xr.Dataset, sensor: int | None = None, *,
+                 sensor_kind: str | None = None) -> dict:
+    """The wave metrics of one sensor (None where absent), on the signal of ``sensor_kind``
+    (default the run's; for velocity the ``*_peak_N`` values are in m/s)."""
+    return detect_waves(result, sensor, sensor_kind=sensor_kind).metrics()
 
 
-def summary(result: xr.Dataset, sensor: int | None = None, *, all_sensors: bool = False) -> dict:
+def summary(result: xr.Dataset, sensor: int | None = None, *, all_sensors: bool = False,
+            sensor_kind: str | None = None) -> dict:
     """The standard metrics of a run as plain Python numbers (None where absent).
 
     The wave metrics are those of ``sensor`` (default: the first); with ``all_sensors`` a key
@@ -290,15 +365,18 @@ def summary(result: xr.Dataset, sensor: int | None = None, *, all_sensors: bool 
     bead (the single-ball test) gives the ``restitution`` and the contact metrics instead, a run
     without sensors its contact and displacement metrics.
     ``max_bead_displacement_m`` and ``max_bead_rebound_m`` need every bead recorded (None with
-    ``record="sensors"``).
+    ``record="sensors"``). The wave metrics are those of the signal of ``sensor_kind`` (default
+    the run's, :mod:`granwave.sensors`; the keys keep their names, ``sensor_kind`` and
+    ``sensor_unit`` say what the peaks are).
     """
     if not isinstance(result, xr.Dataset) or "bead" not in result.coords:
         raise InputError("summary needs a granwave result (a Dataset from granwave.simulate or "
                          "granwave.open_result)")
-    return _summary(result, sensor, all_sensors)
+    return _summary(result, sensor, all_sensors, sensor_kind)
 
 
-def _summary(result: xr.Dataset, sensor: int | None, all_sensors: bool) -> dict:
+def _summary(result: xr.Dataset, sensor: int | None, all_sensors: bool,
+             sensor_kind: str | None = None) -> dict:
     recorded = [int(s) for s in result.sensor.values] if "sensor" in result.dims else []
     if not recorded and int(result.bead.values.max()) == 0:
         out = {"restitution": restitution(result), **run_metrics(result), **_stats(result)}
@@ -308,8 +386,14 @@ def _summary(result: xr.Dataset, sensor: int | None, all_sensors: bool) -> dict:
         return out
     if not recorded:  # (sensors=(): the run's own metrics, no wave metrics)
         return {**run_metrics(result), **_stats(result)}
+    from granwave.sensors import SIGNALS, check_kind, run_kind
+
+    kind = check_kind(run_kind(result) if sensor_kind is None else sensor_kind)
     s = _sensor(result, sensor)
-    out = {"sensor": s, **wave_metrics(result, s), **run_metrics(result), **_stats(result)}
+    out = {"sensor": s, **wave_metrics(result, s, sensor_kind=kind), **run_metrics(result),
+           **_stats(result)}
+    if kind != "force":  # (a force's summary keeps its keys of old)
+        out.update(sensor_kind=kind, sensor_unit=SIGNALS[kind][0])
     if all_sensors:
-        out["sensors"] = {str(k): wave_metrics(result, k) for k in recorded}
+        out["sensors"] = {str(k): wave_metrics(result, k, sensor_kind=kind) for k in recorded}
     return out

@@ -344,6 +344,7 @@ def describe_run(prep: PreparedRun) -> dict:
         "record": prep.options.record,
         "method": prep.method.name,
         "method_requested": prep.options.method,
+        "sensor_kind": prep.options.sensor_kind,
     }
 
 
@@ -387,7 +388,9 @@ def simulate(
         (beads, 1-based from the struck end), ``gravity`` [m/s^2] (True: 9.80665, False: 0),
         ``initial`` ("static" | "touching"), ``precompression`` [N], ``clip`` (a dashpot never
         pulls; False: the literal Eq. 1), ``record`` ("all" | "sensors") and ``method``
-        ("auto": rk4 for a chain on a wall or a single sphere, else Verlet; "verlet"; "rk4").
+        ("auto": rk4 for a chain on a wall or a single sphere, else Verlet; "verlet"; "rk4") and
+        ``sensor_kind`` ("force" | "velocity" | "acceleration" | "base-force":
+        :mod:`granwave.sensors`).
         A drop height converts to the impact velocity with standard gravity, whatever
         ``gravity`` (give ``Striker(velocity=...)`` to set it directly).
 
@@ -395,8 +398,10 @@ def simulate(
     -------
     xarray.Dataset
         Variables ``displacement``, ``velocity`` (time, bead), ``contact_force`` (time, contact),
-        ``sensor_force`` (time, sensor), ``medium_displacement``, ``medium_force``, the energies and
-        ``energy_total``; run statistics and the full configuration in the attributes.
+        ``sensor_force`` (time, sensor), ``sensor_signal`` (time, sensor: what a sensor of
+        ``sensor_kind`` measures, :mod:`granwave.sensors`), ``medium_displacement``,
+        ``medium_force``, the energies and ``energy_total``; run statistics and the full
+        configuration in the attributes.
     """
     prep = prepare_run(chain, medium, striker, options, **overrides)
     compile_s = prep.method.warm_up()
@@ -438,11 +443,17 @@ def simulate(
     if prep.sensors:  # the detection floors of each sensor (granwave.metrics.rules)
         run_attrs["sensor_min_dynamic_force_N"] = [prep.min_dynamic_force(k) for k in prep.sensors]
         run_attrs["sensor_travel_ratio"] = [prep.travel_ratio(k) for k in prep.sensors]
-    return build_dataset(
+        # (for the acceleration signal, granwave.sensors: m a = f above - f below + this)
+        run_attrs["sensor_mass_kg"] = [float(asm.mass[k]) for k in prep.sensors]
+        run_attrs["sensor_external_force_N"] = [float(asm.fext[k]) for k in prep.sensors]
+    run_attrs["sensor_kind"] = prep.options.sensor_kind
+    from granwave.sensors import attach
+
+    return attach(build_dataset(
         t=prep.t_out, bodies=prep.rec_bodies, u=res.u, v=res.v, contacts=prep.rec_links, f=res.f,
         sensors=prep.sensors, top=res.top, energies=res.energies, config=config,
         run_attrs=run_attrs,
-    )
+    ))
 
 
 __all__ = ["PreparedRun", "RunCheck", "SimulationError", "UnderResolvedWarning", "check_run",
