@@ -182,7 +182,8 @@ def test_rhs_equals_kernel_forces(name):
         _call_by_name(K._forces, **common, closed=closed, n_chain_links=asm.n_chain_links,
                       lgam=asm.lgam, lalp=asm.lalp, clip=asm.clip, tgam=asm.tgam, talp=asm.talp,
                       toff=asm.toff, b1=0.0, z1=1.0, inv_mass=1.0 / asm.mass, F=F, acc=acc,
-                      pw=pw, mo=np.zeros(nb + 1), max_overlap=np.zeros(nb + 1))
+                      pw=pw, mo=np.zeros(nb + 1), max_overlap=np.zeros(nb + 1),
+                      epj=np.zeros(0, dtype=np.int64), epc=np.zeros((nb + 1, 6)))
         F_ref, pw_ref = link_forces(u, v, asm)
         scale = np.max(np.abs(F))
         np.testing.assert_allclose(F_ref, F, rtol=1e-12, atol=1e-12 * scale)

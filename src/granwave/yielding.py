@@ -36,7 +36,9 @@ class ContactYield:
     name: str  # e.g. "bead 20 / wall (ptfe)"
     softer: str  # the material that yields first
     peak_pressure_pa: float
-    limit_pa: float  # YIELD_ONSET x Y of the softer material
+    limit_pa: float  # YIELD_ONSET x Y of the softer material (an elastic-plastic contact: its p_y)
+    #: the contact follows :class:`granwave.contact.ElasticPlastic`: yield is simulated, no warning
+    plastic: bool = False
 
     @property
     def ratio(self) -> float:
@@ -63,9 +65,19 @@ def yield_limit(a: Material, b: Material | None) -> tuple[float, str] | None:
 
 
 def contact_yields(prep, max_overlap: np.ndarray) -> list[ContactYield]:
-    """Every Hertz contact of the prepared run ``prep`` whose materials have a yield strength,
-    from the largest overlap of each link."""
+    """Every Hertz contact of the prepared run ``prep`` whose materials have a yield strength
+    (or that follows :class:`granwave.contact.ElasticPlastic`, against its p_y), from the largest
+    overlap of each link (the Hertz pressure of that overlap: past yield an elastic-plastic
+    contact's true peak pressure stays near p_y)."""
     asm, chain = prep.asm, prep.chain
+    lep = asm.lep
+
+    def limit(j, a, b):
+        lim = yield_limit(a, b)
+        if lep is not None and j < len(lep) and lep[j, 0] > 0.0:
+            return lep[j, 0], (lim[1] if lim is not None else "the contact"), True
+        return (None, None, False) if lim is None else (*lim, False)
+
     s_mat, _ = prep.striker.resolved(chain) if chain.n_beads else (prep.striker.material, None)
     mats = [s_mat, *chain.materials]
     medium_mat = prep.medium.contact_material
@@ -73,19 +85,20 @@ def contact_yields(prep, max_overlap: np.ndarray) -> list[ContactYield]:
     n = chain.n_beads
     for j in range(1, n + 1):  # the striker on bead 1, bead j-1 on bead j
         ra, rb = asm.radii[j - 1], asm.radii[j]
-        lim = yield_limit(mats[j - 1], mats[j])
-        if lim is None or not asm.lk[j] > 0:
+        lim = limit(j, mats[j - 1], mats[j])
+        if lim[0] is None or not asm.lk[j] > 0:
             continue
         r_eff = ra * rb / (ra + rb)
         name = "striker / bead 1" if j == 1 else f"bead {j - 1} / bead {j}"
-        out.append(ContactYield(j, name, lim[1], hertz_peak_pressure(asm.lk[j], r_eff, max_overlap[j]), lim[0]))
+        out.append(ContactYield(j, name, lim[1], hertz_peak_pressure(asm.lk[j], r_eff, max_overlap[j]), lim[0],
+                                lim[2]))
     link = asm.medium_link
     k = asm.lk[link] if link < asm.n_bodies else asm.tk
-    lim = yield_limit(mats[n], medium_mat)
-    if lim is not None and k > 0 and link < len(max_overlap):
+    lim = limit(link, mats[n], medium_mat)
+    if lim[0] is not None and k > 0 and link < len(max_overlap):
         kind = {"Wall": "wall", "Rod": "rod"}.get(type(prep.medium).__name__, "stack")
         out.append(ContactYield(link, f"bead {n} / {kind} ({medium_mat.name})", lim[1],
-                                hertz_peak_pressure(k, asm.radii[n], max_overlap[link]), lim[0]))
+                                hertz_peak_pressure(k, asm.radii[n], max_overlap[link]), lim[0], lim[2]))
     return out
 
 
@@ -96,8 +109,9 @@ def drop_height(velocity: float) -> float:
 
 
 def yield_message(yields: list[ContactYield], impact_velocity: float) -> str | None:
-    """One warning for the contacts that yield (the worst named), or None."""
-    bad = sorted((y for y in yields if y.ratio > 1.0), key=lambda y: -y.ratio)
+    """One warning for the contacts that yield (the worst named), or None; elastic-plastic contacts
+    (``plastic``) simulate their yield and are left out."""
+    bad = sorted((y for y in yields if y.ratio > 1.0 and not y.plastic), key=lambda y: -y.ratio)
     if not bad:
         return None
     w = bad[0]

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from granwave.chain import STANDARD_GRAVITY, Chain, Striker
-from granwave.contact import Dissipation, hertz_stiffness
+from granwave.contact import Dissipation, ElasticPlastic, effective_radius, hertz_stiffness
 from granwave.media import LayeredStack, LumpedStack, Rod, Wall, resolve_contact_damping
 from granwave.solver import kernels as K
 
@@ -45,6 +45,20 @@ class Assembly:
     lumped_c: np.ndarray  # wave speeds of those elements
     static_load: float  # static force on the medium [N]
     impact_velocity: float
+    #: per link j (0..nb, nb the terminal link): (p_y [Pa], R* [m]) of an elastic-plastic
+    #: (Thornton) contact, p_y = 0 for an elastic one; None: no plastic link
+    lep: np.ndarray | None = None
+
+    @property
+    def plastic(self) -> bool:
+        """Whether any contact follows :class:`granwave.contact.ElasticPlastic`."""
+        return self.lep is not None and bool(np.any(self.lep[:, 0] > 0.0))
+
+    def plastic_table(self) -> np.ndarray:
+        """``lep``, or zeros of shape (nb + 1, 2) for an elastic assembly (the kernels' input)."""
+        if self.lep is not None:
+            return self.lep
+        return np.zeros((self.n_bodies + 1, 2))
 
     @property
     def n_bodies(self) -> int:
@@ -80,6 +94,7 @@ class _ChainPart:
     fext: tuple
     load: tuple  # static load on link j (j = 2..N+1)
     delta: tuple  # static overlap of the bead-bead links j = 2..N (the last one: per medium)
+    ep: tuple = ()  # (p_y, R*) of the links 1..N when the chain's law is ElasticPlastic
 
 
 _CHAIN_PARTS: dict[tuple, tuple[object, _ChainPart]] = {}
@@ -131,10 +146,14 @@ def _chain_part(chain: Chain, s_mat, s_rad, s_mass, g, precompression, initial) 
     delta = [0.0] * (n + 2)
     for j in range(2, n + 1):
         delta[j] = (load[j] / lk[j]) ** (2.0 / 3.0) if load[j] > 0 else 0.0
+    ep: tuple = ()
+    if isinstance(law_c, ElasticPlastic):
+        ep = tuple((law_c.yield_pressure(mats[j - 1], mats[j]),
+                    effective_radius(radii[j - 1], radii[j])) for j in range(1, n + 1))
     part = _ChainPart(mats, radii, tuple(masses), (K.HERTZ,) * (n + 1), tuple(lk),
                       (0.0,) + tuple(law_c.kernel_coefficient(k) for k in lk[1:]),
                       (0.0,) + (law_c.exponent,) * n,
-                      tuple(fext), tuple(load), tuple(delta))
+                      tuple(fext), tuple(load), tuple(delta), ep)
     if len(_CHAIN_PARTS) > 256:
         _CHAIN_PARTS.clear()
     _CHAIN_PARTS[key] = (chain, part)
@@ -202,7 +221,8 @@ def assemble(
                 _WALL_ARRAYS.clear()
             _WALL_ARRAYS[key] = (cp, arrays)
         arrays = {k: a.copy() for k, a in arrays.items()}  # (an Assembly's arrays are its own)
-        return Assembly(**arrays, n_beads=n, clip=bool(clip), term=K.TERM_WALL, tk=float(k_med),
+        lep = _plastic_table(cp, n, n + 1, law_w, medium.contact_material)
+        return Assembly(**arrays, lep=lep, n_beads=n, clip=bool(clip), term=K.TERM_WALL, tk=float(k_med),
                         tgam=float(law_w.kernel_coefficient(k_med)), talp=float(law_w.exponent), toff=0.0,
                         zl=_EMPTY, tau=_EMPTY, a_st=_EMPTY, b_st=_EMPTY, utop0=0.0,
                         fixed_base=True, lumped_dx=_EMPTY, lumped_c=_EMPTY,
@@ -297,7 +317,23 @@ def assemble(
         lumped_c=lumped_c,
         static_load=p0,
         impact_velocity=v_imp,
+        lep=_plastic_table(cp, n, len(arrays["mass"]), law_w, medium.contact_material),
     )
+
+
+def _plastic_table(cp: _ChainPart, n: int, nb: int, law_w: Dissipation, medium_mat):
+    """The (p_y, R*) rows of :attr:`Assembly.lep` (None when every contact is elastic): the
+    chain's law on links 1..N, the medium's on link N + 1 (the last bead on the medium: the terminal
+    link of a wall or delay medium, the Hertz link to a lumped medium's top node)."""
+    plastic_w = isinstance(law_w, ElasticPlastic)
+    if not cp.ep and not plastic_w:
+        return None
+    lep = np.zeros((nb + 1, 2))
+    for j, row in enumerate(cp.ep, start=1):
+        lep[j] = row
+    if plastic_w:
+        lep[n + 1] = (law_w.yield_pressure(cp.mats[-1], medium_mat), cp.radii[-1])
+    return lep
 
 
 def _body_arrays(cp: _ChainPart, n: int, k_med: float, v_imp: float, top: float, node_u: list,

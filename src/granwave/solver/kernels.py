@@ -67,6 +67,122 @@ def _dalembert_top(d, v_last, k, gam, alp, clip, b1, z1):
     return 2.0 * b1 + f / z1, f
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def _ep_table(lep, lk, tk, nb):
+    """The elastic-plastic (Thornton) links of an assembly: their indices, and per link j a row
+    (A, delta_y, F_y, pi p_y R*, E*, 2 pi p_y) (zeros for an elastic link). ``lep[j]`` is
+    (p_y, R*) (:attr:`granwave.solver.assembly.Assembly.lep`), link nb the terminal one."""
+    n = 0
+    for j in range(1, nb + 1):
+        if lep[j, 0] > 0.0:
+            n += 1
+    idx = np.zeros(n, dtype=np.int64)
+    c = np.zeros((nb + 1, 6))
+    m = 0
+    for j in range(1, nb + 1):
+        py = lep[j, 0]
+        if py > 0.0:
+            r = lep[j, 1]
+            k = tk if j == nb else lk[j]
+            es = 0.75 * k / math.sqrt(r)
+            x = math.pi * py / (2.0 * es)
+            dy = r * x * x
+            c[j, 0] = k
+            c[j, 1] = dy
+            c[j, 2] = k * dy * math.sqrt(dy)
+            c[j, 3] = math.pi * py * r
+            c[j, 4] = es
+            c[j, 5] = 2.0 * math.pi * py
+            idx[m] = j
+            m += 1
+    return idx, c
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ep_curve(dm, c, j):
+    """Thornton's unloading curve from the largest overlap dm > delta_y: (k_p, delta_p, F*)."""
+    fy = c[j, 2]
+    es = c[j, 4]
+    fm = fy + c[j, 3] * (dm - c[j, 1])
+    x = (2.0 * fm + fy) / c[j, 5]
+    kp = 4.0 / 3.0 * es * math.sqrt(4.0 * es / (3.0 * fm) * x * math.sqrt(x))
+    return kp, dm - (fm / kp) ** (2.0 / 3.0), fm
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ep_force(d, dm, c, j):
+    """Force of Thornton link j at the overlap d, dm the largest overlap before (loading where
+    d >= dm: Hertz, then linear past delta_y; below it the unloading curve of dm)."""
+    if d <= 0.0:
+        return 0.0
+    dy = c[j, 1]
+    if d >= dm:
+        if d <= dy:
+            return c[j, 0] * d * math.sqrt(d)
+        return c[j, 2] + c[j, 3] * (d - dy)
+    if dm <= dy:
+        return c[j, 0] * d * math.sqrt(d)
+    kp, dp, _fm = _ep_curve(dm, c, j)
+    x = d - dp
+    return kp * x * math.sqrt(x) if x > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ep_energy(d, dm, c, j):
+    """(elastic energy stored, Hertz energy 0.4 A d^2.5 the energy rows hold for it, plastic
+    work dissipated) of Thornton link j at the overlap d, dm the largest overlap before."""
+    dp0 = d if d > 0.0 else 0.0
+    hz = 0.4 * c[j, 0] * dp0 * dp0 * math.sqrt(dp0)
+    if d > dm:
+        dm = d
+    dy = c[j, 1]
+    if dm <= dy:
+        return hz, hz, 0.0
+    kp, dp, fm = _ep_curve(dm, c, j)
+    x = d - dp
+    st = 0.4 * kp * x * x * math.sqrt(x) if x > 0.0 else 0.0
+    fy = c[j, 2]
+    e = dm - dy
+    wl = 0.4 * fy * dy + fy * e + 0.5 * c[j, 3] * e * e
+    return st, hz, wl - 0.4 * fm * (dm - dp)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ep_stiffness(d, dm, rate, c, j):
+    """dF/d(delta) of Thornton link j on the branch it follows at the overlap rate ``rate``."""
+    if d <= 0.0:
+        return 0.0
+    dy = c[j, 1]
+    if d >= dm and rate >= 0.0:
+        return 1.5 * c[j, 0] * math.sqrt(d) if d <= dy else c[j, 3]
+    if d > dm:
+        dm = d
+    if dm <= dy:
+        return 1.5 * c[j, 0] * math.sqrt(d)
+    kp, dp, _fm = _ep_curve(dm, c, j)
+    x = d - dp
+    return 1.5 * kp * math.sqrt(x) if x > 0.0 else 0.0
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _ep_energy_fix(u, utop, nb, nc, term, epj, epc, mo, e):
+    """Energy row e of the state u (top displacement utop): the Thornton links' stored energy in
+    e[1] instead of their Hertz energy, their plastic work added to e[4] (chain) or e[5] (the
+    medium contact)."""
+    for q in range(epj.shape[0]):
+        j = epj[q]
+        if j < nb:
+            d = u[j - 1] - u[j]
+        else:
+            d = u[nb - 1] - (utop if term == TERM_DALEMBERT else 0.0)
+        st, hz, wp = _ep_energy(d, mo[j], epc, j)
+        e[1] += st - hz
+        if j <= nc:
+            e[4] += wp
+        else:
+            e[5] += wp
+
+
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, b_st, A, B):
     """Fill A[i] = a_i(tq - tau_i) and B[i] = bbot_i(tq - tau_i) by linear interpolation."""
@@ -106,7 +222,7 @@ def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, tk, tgam, talp,
-            toff, utop, b1, z1, inv_mass, fext, F, acc, pw, mo):
+            toff, utop, b1, z1, inv_mass, fext, F, acc, pw, mo, epj, epc):
     """Link forces F[1..nb], accelerations, powers and the largest overlaps.
 
     Used for the initial state and after each event. The step loop of :func:`integrate` carries a
@@ -116,8 +232,10 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
     runs).
 
     pw[0]: dashpot power in the chain links, pw[1]: at the medium contact, pw[2]: power into the
-    medium through a d'Alembert top or an absorbing base. mo[j] keeps the largest overlap of link j.
-    Returns the top velocity of a d'Alembert medium (0 otherwise).
+    medium through a d'Alembert top or an absorbing base. mo[j] keeps the largest overlap of link j,
+    which is also the history of the elastic-plastic links epj (coefficients epc: :func:`_ep_table`;
+    no dashpot, so their power terms are 0). Returns the top velocity of a d'Alembert medium (0
+    otherwise).
     """
     p_chain = 0.0
     p_wall = 0.0
@@ -161,6 +279,10 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
                 F[j] = 0.0
         else:
             F[j] = lk[j] * d + lgam[j] * (v[j - 1] - v[j])
+    for q in range(epj.shape[0]):  # elastic-plastic links: the force from the overlap's history
+        j = epj[q]
+        if j < nb and closed[j]:
+            F[j] = _ep_force(u[j - 1] - u[j], mo[j], epc, j)
     last = nb - 1
     vtop = 0.0
     F[nb] = 0.0
@@ -169,7 +291,11 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
         if d > mo[nb]:
             mo[nb] = d
         if closed[nb]:
-            f, fe = _hertz(tk, tgam, talp, clip, d, v[last])
+            if epc[nb, 0] > 0.0:
+                f = _ep_force(d, mo[nb], epc, nb)
+                fe = f
+            else:
+                f, fe = _hertz(tk, tgam, talp, clip, d, v[last])
             p_wall += (f - fe) * v[last]
             F[nb] = f
     elif term == TERM_DALEMBERT:
@@ -177,7 +303,12 @@ def _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, 
         d = u[last] - utop
         if d > mo[nb]:
             mo[nb] = d
-        if closed[nb]:
+        if closed[nb] and epc[nb, 0] > 0.0:  # no dashpot: the top force is the contact's
+            f = _ep_force(d, mo[nb], epc, nb)
+            vtop = 2.0 * b1 + f / z1
+            p_med += f * vtop
+            F[nb] = f
+        elif closed[nb]:
             vtop, f = _dalembert_top(d, v[last], tk, tgam, talp, clip, b1, z1)
             dp = d if d > 0.0 else 0.0
             fe = tk * dp * math.sqrt(dp)
@@ -278,9 +409,14 @@ def integrate(
     mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links, imed, clip,
     term, tk, tgam, talp, toff,
     nl, zl, tau, a_st, b_st, utop0, fixed_base, hist_cap, jump_tol,
-    dt, t_end, t_out, rec_bodies, rec_links, n_body_chain,
+    dt, t_end, t_out, rec_bodies, rec_links, n_body_chain, lep,
 ):
     """Integrate from t = 0 to t_end; sample at the times t_out.
+
+    ``lep`` (nb + 1, 2): (p_y, R*) of the elastic-plastic (Thornton) links, p_y = 0 elsewhere;
+    their history is the largest overlap (max_overlap, updated at the accepted step ends: the
+    peak is then missed by O(dt^2), within the scheme's order), their plastic work is added to
+    the dissipated energies.
 
     Returns (u_out, v_out, f_out, top_out, e_out, stats, max_overlap); stats holds
     [steps, events, breakpoints, breakpoints_dropped, status, t_fail, hist_overflow,
@@ -296,6 +432,9 @@ def integrate(
     stats = np.zeros(L.N_STATS)
     max_overlap = np.zeros(nb + 1)
     inv_mass = 1.0 / mass
+    epj, epc = _ep_table(lep, lk, tk, nb)
+    nep = epj.shape[0]
+    tep = epc[nb, 0] > 0.0  # an elastic-plastic terminal contact
 
     u = u0.copy()
     v = v0.copy()
@@ -349,7 +488,8 @@ def integrate(
                           b_st, A, B)
         b1 = B[0]
     vtop = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, tk,
-                   tgam, talp, toff, utop, b1, z1, inv_mass, fext, F, a, pw, max_overlap)
+                   tgam, talp, toff, utop, b1, z1, inv_mass, fext, F, a, pw, max_overlap, epj,
+                   epc)
     if nl > 0:
         count = _push(hist_t, hist_a, hist_b, cap, count, 0.0, F[nb], b1, z1, A, B, nl, zl,
                       fixed_base, b_st)
@@ -362,6 +502,8 @@ def integrate(
                 u_out, v_out, f_out, top_out)
         _energies(0.0, u, v, utop, u, v, utop, nb, n_body_chain, lkind, lk, term, tk, mass, fext,
                   e_out[iout])
+        if nep > 0:
+            _ep_energy_fix(u, utop, nb, n_chain_links, term, epj, epc, max_overlap, e_out[iout])
         iout += 1
 
     t = 0.0
@@ -530,13 +672,19 @@ def integrate(
                             Fn[j] = 0.0
                     else:
                         Fn[j] = lk[j] * dj + lgam[j] * (vp[j - 1] - vp[j])
+                for q in range(nep):  # elastic-plastic links (no dashpot: no power)
+                    j = epj[q]
+                    if j < nb and closed[j]:
+                        Fn[j] = _ep_force(un[j - 1] - un[j], max_overlap[j], epc, j)
                 vtop_n = 0.0
                 Fn[nb] = 0.0
                 if term == TERM_WALL:
                     dj = un[last]
                     if dj > max_overlap[nb]:
                         max_overlap[nb] = dj
-                    if closed[nb]:
+                    if closed[nb] and tep:
+                        Fn[nb] = _ep_force(dj, max_overlap[nb], epc, nb)
+                    elif closed[nb]:
                         fj, fej = _hertz(tk, tgam, talp, clip, dj, vp[last])
                         p_wall += (fj - fej) * vp[last]
                         Fn[nb] = fj
@@ -545,7 +693,12 @@ def integrate(
                     dj = un[last] - utop_n
                     if dj > max_overlap[nb]:
                         max_overlap[nb] = dj
-                    if closed[nb]:
+                    if closed[nb] and tep:
+                        fj = _ep_force(dj, max_overlap[nb], epc, nb)
+                        vtop_n = 2.0 * b1 + fj / z1
+                        p_med += fj * vtop_n
+                        Fn[nb] = fj
+                    elif closed[nb]:
                         vtop_n, fj = _dalembert_top(dj, vp[last], tk, tgam, talp, clip, b1, z1)
                         dpj = dj if dj > 0.0 else 0.0
                         fej = tk * dpj * math.sqrt(dpj)
@@ -563,7 +716,7 @@ def integrate(
                 pwn[1] = p_wall
                 pwn[2] = p_med
                 vn_last = v[nb - 1] + 0.5 * s * (a[nb - 1] + an[nb - 1])
-                if term == TERM_DALEMBERT and closed[nb]:
+                if term == TERM_DALEMBERT and closed[nb] and not tep:
                     # the medium top's force with the corrected velocity, so that the wave
                     # history is the same whether or not the state is re-evaluated at tn
                     vtop_n, p_top = _dalembert_top(un[nb - 1] - utop_n, vn_last, tk, tgam,
@@ -666,13 +819,30 @@ def integrate(
                                 pot += 0.4 * tk * dj * dj * math.sqrt(dj)
                         elif term == TERM_SPRING:
                             pot_med += 0.5 * tk * ul * ul
+                        wp_c = 0.0
+                        wp_w = 0.0
+                        for q in range(nep):
+                            # elastic-plastic links: stored energy for Hertz's, plastic work (the
+                            # history at the step's end: the balance keeps its O(dt^2))
+                            j = epj[q]
+                            if j < nb:
+                                dj = w0 * (u[j - 1] - u[j]) + w * (un[j - 1] - un[j])
+                            else:
+                                dj = ul - (w0 * utop + w * utop_c if term == TERM_DALEMBERT
+                                           else 0.0)
+                            stj, hzj, wpj = _ep_energy(dj, max_overlap[j], epc, j)
+                            pot += stj - hzj
+                            if j <= nc:
+                                wp_c += wpj
+                            else:
+                                wp_w += wpj
                         e_out[iout, 0] = kin
                         e_out[iout, 1] = pot
                         e_out[iout, 2] = grav
                         e_out[iout, 3] = kin_med + pot_med
                         e_out[iout, 3] += mw_old + w * (med_work - mw_old)
-                        e_out[iout, 4] = dc_old + w * (diss_c - dc_old)
-                        e_out[iout, 5] = dw_old + w * (diss_w - dw_old)
+                        e_out[iout, 4] = dc_old + w * (diss_c - dc_old) + wp_c
+                        e_out[iout, 5] = dw_old + w * (diss_w - dw_old) + wp_w
                         iout += 1
                     for i in range(nb):
                         u[i] = un[i]
@@ -715,7 +885,7 @@ def integrate(
                     b1 = B[0]
                 vtop = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip,
                                term, tk, tgam, talp, toff, utop, b1, z1, inv_mass, fext, F, a, pw,
-                               max_overlap)
+                               max_overlap, epj, epc)
                 if nl > 0:
                     count = _push(hist_t, hist_a, hist_b, cap, count, t, F[nb], b1, z1, A, B, nl,
                                   zl, fixed_base, b_st)

@@ -151,7 +151,7 @@ class Verlet(Method):
             asm.n_chain_links, asm.medium_link, asm.clip, asm.term, asm.tk, asm.tgam, asm.talp,
             asm.toff, asm.n_layers, asm.zl, asm.tau, asm.a_st, asm.b_st, asm.utop0,
             asm.fixed_base, cap, jump_tol, dt, prep.t_end, prep.t_out, prep.rec_bodies,
-            prep.rec_links, asm.n_beads + 1,
+            prep.rec_links, asm.n_beads + 1, asm.plastic_table(),
         )
 
     def integrate(self, prep) -> KernelResult:

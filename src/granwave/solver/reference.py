@@ -20,6 +20,15 @@ never pulls. The right-hand side is therefore discontinuous where a linear-dashp
 (or opens with ``clip=False``); the adaptive step control of ``solve_ivp`` resolves these points to
 its tolerance by itself, so no event handling is needed for a reference solution.
 
+Elastic-plastic contacts (:class:`~granwave.contact.ElasticPlastic`, Thornton 1997): the force
+depends on the largest overlap so far, delta*, which joins the state as one more ODE variable per
+such link (after the others): d(delta*)/dt = max(d(delta)/dt, 0) while delta >= delta*, else 0,
+and the force is that of max(delta*, delta) (computed with the pure-Python laws of
+:mod:`granwave.contact`). Integrated by ``solve_ivp`` to its tolerance, delta* follows the
+running maximum: a lag below delta changes nothing (the force takes the larger), and it stops
+where the overlap peaks. Their stored energy is that of the unloading curve of delta*, their
+plastic work is added to the dissipated energies (chain, or medium contact).
+
 The d'Alembert delay media (:class:`~granwave.media.Rod`, :class:`~granwave.media.LayeredStack`)
 make the model a neutral delay differential equation, which ``solve_ivp`` cannot integrate: use
 their :class:`~granwave.media.LumpedStack` twin here.
@@ -27,6 +36,7 @@ their :class:`~granwave.media.LumpedStack` twin here.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 
@@ -35,6 +45,7 @@ import xarray as xr
 from scipy.integrate import solve_ivp
 
 from granwave.chain import Chain, Striker
+from granwave.contact import ElasticPlastic
 from granwave.results import build_dataset
 from granwave.solver import kernels as K
 from granwave.solver.assembly import Assembly
@@ -71,11 +82,49 @@ def _hertz(k, gam, alp, clip, d, dd):
     return np.where(closed, f, 0.0), np.where(closed, fe, 0.0), closed
 
 
-def link_forces(u: np.ndarray, v: np.ndarray, asm: Assembly) -> tuple[np.ndarray, np.ndarray]:
+def plastic_links(asm: Assembly) -> np.ndarray:
+    """Indices of the elastic-plastic (Thornton) links (link nb: the terminal one)."""
+    if asm.lep is None:
+        return np.zeros(0, dtype=int)
+    return np.flatnonzero(asm.lep[:, 0] > 0.0)
+
+
+def _overlap(j: int, u: np.ndarray, asm: Assembly) -> float:
+    nb = asm.n_bodies
+    return float(u[j - 1] - u[j]) if j < nb else float(u[-1])
+
+
+def _thornton(j: int, d: float, dstar: float, asm: Assembly) -> tuple[float, float, float]:
+    """(force, stored elastic energy, plastic work) of Thornton link j at the overlap d, with
+    the largest overlap max(dstar, d), from :class:`granwave.contact.ElasticPlastic`."""
+    p_y, r = asm.lep[j]
+    k = asm.tk if j == asm.n_bodies else asm.lk[j]
+    dm = max(dstar, d)
+    d_y = ElasticPlastic.yield_overlap(k, r, p_y)
+    k_p, d_p = ElasticPlastic.unloading(dm, k, r, p_y)
+    if d <= 0.0:
+        f = 0.0
+    elif d >= dm:  # loading
+        f = ElasticPlastic.loading_force(d, k, r, p_y)
+    else:
+        f = k_p * max(d - d_p, 0.0) ** 1.5
+    stored = 0.4 * k_p * max(d - d_p, 0.0) ** 2.5
+    if dm <= d_y:
+        return f, stored, 0.0
+    f_y = k * d_y**1.5
+    f_max = ElasticPlastic.loading_force(dm, k, r, p_y)
+    w_load = 0.4 * f_y * d_y + f_y * (dm - d_y) + 0.5 * math.pi * p_y * r * (dm - d_y) ** 2
+    return f, stored, w_load - 0.4 * f_max * (dm - d_p)
+
+
+def link_forces(u: np.ndarray, v: np.ndarray, asm: Assembly,
+                dstar: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Link forces ``F[0..nb]`` (compression > 0; ``F[0] = 0``) and the powers ``pw[0..2]``.
 
     Link j (1 <= j < nb) joins bodies j-1 and j, link nb joins the last body to the ground.
     ``pw``: dashpot power in the chain links, in the link(s) to the medium, and into a dashpot base.
+    ``dstar``: the largest overlaps delta* of the elastic-plastic links (:func:`plastic_links`
+    order; default 0: first loading).
     """
     _check_supported(asm)
     nb = asm.n_bodies
@@ -105,6 +154,12 @@ def link_forces(u: np.ndarray, v: np.ndarray, asm: Assembly) -> tuple[np.ndarray
     elif asm.term == K.TERM_DASHPOT:
         F[nb] = asm.toff + asm.tgam * vl
         pw[2] = F[nb] * vl
+    d_all = np.append(d, ul)
+    dd_all = np.append(dd, vl)
+    for q, j in enumerate(plastic_links(asm)):  # (no dashpot: no power)
+        dj = d_all[j - 1]
+        closed = dj > 0.0 or (dj == 0.0 and dd_all[j - 1] > 0.0)
+        F[j] = _thornton(j, dj, 0.0 if dstar is None else dstar[q], asm)[0] if closed else 0.0
     return F, pw
 
 
@@ -114,23 +169,36 @@ def accelerations(F: np.ndarray, asm: Assembly) -> np.ndarray:
 
 
 def rhs(t: float, y: np.ndarray, asm: Assembly) -> np.ndarray:
-    """dy/dt for ``y = [u, v]`` (length 2 nb) or ``y = [u, v, e_dc, e_dw, w_med]`` (2 nb + 3)."""
+    """dy/dt for ``y = [u, v]`` (length 2 nb) or ``y = [u, v, e_dc, e_dw, w_med]`` (2 nb + 3),
+    each followed by delta* of the elastic-plastic links (:func:`plastic_links`), if any."""
     nb = asm.n_bodies
+    links = plastic_links(asm)
+    nh = links.shape[0]
     u = y[:nb]
     v = y[nb:2 * nb]
-    F, pw = link_forces(u, v, asm)
+    dstar = y[y.shape[0] - nh:] if nh else None
+    F, pw = link_forces(u, v, asm, dstar)
     a = accelerations(F, asm)
-    if y.shape[0] == 2 * nb:
-        return np.concatenate((v, a))
-    if y.shape[0] == 2 * nb + N_EXTRA:
-        return np.concatenate((v, a, pw))
-    raise ValueError(f"state of length {y.shape[0]}; expected {2 * nb} or {2 * nb + N_EXTRA}")
+    hist = []
+    if nh:
+        d_all = np.append(u[:-1] - u[1:], u[-1])
+        r_all = np.append(v[:-1] - v[1:], v[-1])
+        hist = [np.where((d_all[links - 1] >= dstar) & (r_all[links - 1] > 0.0),
+                         r_all[links - 1], 0.0)]
+    if y.shape[0] == 2 * nb + nh:
+        return np.concatenate((v, a, *hist))
+    if y.shape[0] == 2 * nb + N_EXTRA + nh:
+        return np.concatenate((v, a, pw, *hist))
+    raise ValueError(f"state of length {y.shape[0]}; expected {2 * nb + nh} or "
+                     f"{2 * nb + N_EXTRA + nh}")
 
 
-def energies(u: np.ndarray, v: np.ndarray, extra: np.ndarray, asm: Assembly) -> np.ndarray:
+def energies(u: np.ndarray, v: np.ndarray, extra: np.ndarray, asm: Assembly,
+             dstar: np.ndarray | None = None) -> np.ndarray:
     """Energy components (the columns of :data:`granwave.results.ENERGY_NAMES`) per sample.
 
-    ``u``, ``v``: (n_samples, nb); ``extra``: (n_samples, 3), the integrated extra states.
+    ``u``, ``v``: (n_samples, nb); ``extra``: (n_samples, 3), the integrated extra states;
+    ``dstar``: (n_samples, n) delta* of the elastic-plastic links (default 0).
     """
     _check_supported(asm)
     nb = asm.n_bodies
@@ -155,6 +223,13 @@ def energies(u: np.ndarray, v: np.ndarray, extra: np.ndarray, asm: Assembly) -> 
     e[:, 3] = ke[:, n_chain:].sum(axis=1) + pot_spring + extra[:, 2]
     e[:, 4] = extra[:, 0]
     e[:, 5] = extra[:, 1]
+    for q, j in enumerate(plastic_links(asm)):  # stored energy for Hertz's, plastic work
+        for i in range(u.shape[0]):
+            dj = _overlap(j, u[i], asm)
+            _f, stored, work = _thornton(j, dj, 0.0 if dstar is None else dstar[i, q], asm)
+            k = asm.tk if j == nb else asm.lk[j]
+            e[i, 1] += stored - 0.4 * k * max(dj, 0.0) ** 2.5
+            e[i, 4 if j <= asm.n_chain_links else 5] += work
     return e
 
 
@@ -165,7 +240,8 @@ def default_atol(asm: Assembly, rtol: float) -> np.ndarray:
     length = v_scale * time_scales(asm)["contact_time"]  # of the order of the peak overlap
     energy = 0.5 * asm.mass[0] * v_scale**2
     return rtol * np.concatenate(
-        (np.full(nb, length), np.full(nb, v_scale), np.full(N_EXTRA, energy))
+        (np.full(nb, length), np.full(nb, v_scale), np.full(N_EXTRA, energy),
+         np.full(plastic_links(asm).shape[0], length))
     )
 
 
@@ -213,7 +289,9 @@ def simulate_reference(
         n_rhs += 1
         return rhs(t, y, asm)
 
-    y0 = np.concatenate((asm.u0, asm.v0, np.zeros(N_EXTRA)))
+    links = plastic_links(asm)
+    d0 = np.append(asm.u0[:-1] - asm.u0[1:], asm.u0[-1])
+    y0 = np.concatenate((asm.u0, asm.v0, np.zeros(N_EXTRA), np.maximum(d0[links - 1], 0.0)))
     t0 = time.perf_counter()
     sol = solve_ivp(fun, (0.0, max(t_end, float(t_out[-1]))), y0, method=method, t_eval=t_out,
                     rtol=rtol, atol=atol, max_step=max_step)
@@ -221,10 +299,11 @@ def simulate_reference(
     if sol.status != 0:
         raise SimulationError(f"solve_ivp ({method}) failed: {sol.message}")
 
-    Y = sol.y.T  # (n_out, 2 nb + 3)
-    U, V, extra = Y[:, :nb], Y[:, nb:2 * nb], Y[:, 2 * nb:]
-    Fall = np.array([link_forces(U[i], V[i], asm)[0] for i in range(n_out)])
-    e = energies(U, V, extra, asm)
+    Y = sol.y.T  # (n_out, 2 nb + 3 + the elastic-plastic links' delta*)
+    U, V = Y[:, :nb], Y[:, nb:2 * nb]
+    extra, dstar = Y[:, 2 * nb:2 * nb + N_EXTRA], Y[:, 2 * nb + N_EXTRA:]
+    Fall = np.array([link_forces(U[i], V[i], asm, dstar[i])[0] for i in range(n_out)])
+    e = energies(U, V, extra, asm, dstar)
 
     rec_bodies, rec_links = prep.rec_bodies, prep.rec_links
     imed = asm.medium_link
@@ -257,5 +336,5 @@ def simulate_reference(
     )
 
 
-__all__ = ["N_EXTRA", "accelerations", "default_atol", "energies", "link_forces", "rhs",
-           "simulate_reference"]
+__all__ = ["N_EXTRA", "accelerations", "default_atol", "energies", "link_forces", "plastic_links",
+           "rhs", "simulate_reference"]

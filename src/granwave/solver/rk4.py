@@ -131,6 +131,137 @@ def _first_crossing(h, y0, d0, y1, d1, closing):
     return hi
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def _ep_table(lep, lk, tk, nb):
+    """(A copy of :func:`granwave.solver.kernels._ep_table`, as the constants: numba's cache.)
+    The elastic-plastic (Thornton) links of an assembly: their indices, and per link j a row
+    (A, delta_y, F_y, pi p_y R*, E*, 2 pi p_y) (zeros for an elastic link). ``lep[j]`` is
+    (p_y, R*) (:attr:`granwave.solver.assembly.Assembly.lep`), link nb the terminal one."""
+    n = 0
+    for j in range(1, nb + 1):
+        if lep[j, 0] > 0.0:
+            n += 1
+    idx = np.zeros(n, dtype=np.int64)
+    c = np.zeros((nb + 1, 6))
+    m = 0
+    for j in range(1, nb + 1):
+        py = lep[j, 0]
+        if py > 0.0:
+            r = lep[j, 1]
+            k = tk if j == nb else lk[j]
+            es = 0.75 * k / math.sqrt(r)
+            x = math.pi * py / (2.0 * es)
+            dy = r * x * x
+            c[j, 0] = k
+            c[j, 1] = dy
+            c[j, 2] = k * dy * math.sqrt(dy)
+            c[j, 3] = math.pi * py * r
+            c[j, 4] = es
+            c[j, 5] = 2.0 * math.pi * py
+            idx[m] = j
+            m += 1
+    return idx, c
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ep_curve(dm, c, j):
+    """Thornton's unloading curve from the largest overlap dm > delta_y: (k_p, delta_p, F*)."""
+    fy = c[j, 2]
+    es = c[j, 4]
+    fm = fy + c[j, 3] * (dm - c[j, 1])
+    x = (2.0 * fm + fy) / c[j, 5]
+    kp = 4.0 / 3.0 * es * math.sqrt(4.0 * es / (3.0 * fm) * x * math.sqrt(x))
+    return kp, dm - (fm / kp) ** (2.0 / 3.0), fm
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ep_force(d, dm, c, j):
+    """Force of Thornton link j at the overlap d, dm the largest overlap before (loading where
+    d >= dm: Hertz, then linear past delta_y; below it the unloading curve of dm)."""
+    if d <= 0.0:
+        return 0.0
+    dy = c[j, 1]
+    if d >= dm:
+        if d <= dy:
+            return c[j, 0] * d * math.sqrt(d)
+        return c[j, 2] + c[j, 3] * (d - dy)
+    if dm <= dy:
+        return c[j, 0] * d * math.sqrt(d)
+    kp, dp, _fm = _ep_curve(dm, c, j)
+    x = d - dp
+    return kp * x * math.sqrt(x) if x > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ep_energy(d, dm, c, j):
+    """(elastic energy stored, Hertz energy 0.4 A d^2.5 the energy rows hold for it, plastic
+    work dissipated) of Thornton link j at the overlap d, dm the largest overlap before."""
+    dp0 = d if d > 0.0 else 0.0
+    hz = 0.4 * c[j, 0] * dp0 * dp0 * math.sqrt(dp0)
+    if d > dm:
+        dm = d
+    dy = c[j, 1]
+    if dm <= dy:
+        return hz, hz, 0.0
+    kp, dp, fm = _ep_curve(dm, c, j)
+    x = d - dp
+    st = 0.4 * kp * x * x * math.sqrt(x) if x > 0.0 else 0.0
+    fy = c[j, 2]
+    e = dm - dy
+    wl = 0.4 * fy * dy + fy * e + 0.5 * c[j, 3] * e * e
+    return st, hz, wl - 0.4 * fm * (dm - dp)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ep_stiffness(d, dm, rate, c, j):
+    """dF/d(delta) of Thornton link j on the branch it follows at the overlap rate ``rate``."""
+    if d <= 0.0:
+        return 0.0
+    dy = c[j, 1]
+    if d >= dm and rate >= 0.0:
+        return 1.5 * c[j, 0] * math.sqrt(d) if d <= dy else c[j, 3]
+    if d > dm:
+        dm = d
+    if dm <= dy:
+        return 1.5 * c[j, 0] * math.sqrt(d)
+    kp, dp, _fm = _ep_curve(dm, c, j)
+    x = d - dp
+    return 1.5 * kp * math.sqrt(x) if x > 0.0 else 0.0
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def _ep_energy_fix(u, utop, nb, nc, term, epj, epc, mo, e):
+    """Energy row e of the state u (top displacement utop): the Thornton links' stored energy in
+    e[1] instead of their Hertz energy, their plastic work added to e[4] (chain) or e[5] (the
+    medium contact)."""
+    for q in range(epj.shape[0]):
+        j = epj[q]
+        if j < nb:
+            d = u[j - 1] - u[j]
+        else:
+            d = u[nb - 1] - (utop if term == TERM_DALEMBERT else 0.0)
+        st, hz, wp = _ep_energy(d, mo[j], epc, j)
+        e[1] += st - hz
+        if j <= nc:
+            e[4] += wp
+        else:
+            e[5] += wp
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _ep_ends(j, nb, dal, u, v, un, vn, ak, ut, utn, vt, db1s, dptop, z1):
+    """Overlap, its rate and acceleration of link j (nb: the terminal one) at both ends of a
+    step: (d0, r0, q0, d1, r1, q1)."""
+    if j < nb:
+        return (u[j - 1] - u[j], v[j - 1] - v[j], ak[0, j - 1] - ak[0, j], un[j - 1] - un[j],
+                vn[j - 1] - vn[j], ak[4, j - 1] - ak[4, j])
+    last = nb - 1
+    if dal:
+        return (u[last] - ut, v[last] - vt[0], ak[0, last] - 2.0 * db1s[0] - dptop[0] / z1,
+                un[last] - utn, vn[last] - vt[4], ak[4, last] - 2.0 * db1s[4] - dptop[4] / z1)
+    return u[last], v[last], ak[0, last], un[last], vn[last], ak[4, last]
+
+
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
 def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp, dt, t_end,
                   t_out, rec_bodies, rec_links, full_record, energy_every, step_control):
@@ -886,9 +1017,16 @@ def _energy_state(u, v, ut, nb, n_body_chain, lkind, lk, term, tk, mass, fext, e
 def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links, imed, clip,
                         term, tk, tgam, talp, toff, zl, tau, a_st, b_st, utop0, fixed_base,
                         jump_tol, jump_tol_rate, top_tol, top_tol_rate, dt, t_end, t_out, rec_bodies, rec_links,
-                        n_body_chain, full_record, energy_every, step_control):
+                        n_body_chain, full_record, energy_every, step_control, lep):
     """:func:`integrate_rk4` for every medium (arguments of :func:`granwave.solver.kernels.integrate`
     for the medium, of :func:`integrate_rk4` for the run; returns what :func:`integrate_rk4` does).
+
+    Elastic-plastic (Thornton) links (``lep``, as :func:`granwave.solver.kernels.integrate`'s):
+    their history, the largest overlap delta*, is frozen over a step (a stage's force is that of
+    max(delta*, its overlap)) and updated from the accepted step, at its end and at a maximum of
+    the overlap's Hermite interpolant inside it; a step with such a maximum past yield is split
+    there like an event (the force's second time derivative jumps there), so no step straddles
+    the change from loading to unloading.
 
     Bodies 0..nb-1 (striker, beads, lumped medium nodes), interior links Hertz (events located) or
     linear springs, the terminal link a wall, a d'Alembert medium, a spring or a dashpot to the
@@ -926,6 +1064,13 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
         hmask[j] = 1.0 if is_hertz[j] else 0.0
     is_hertz[nb] = wall or dal
     n4 = nc // 4
+    epj, epc = _ep_table(lep, lk, tk, nb)
+    nep = epj.shape[0]
+    tep = epc[nb, 0] > 0.0
+    dst = np.zeros(nb + 1)  # delta* of the elastic-plastic links
+    # their permanent overlap delta_p (0 elsewhere): such a contact opens and closes there, an
+    # event located like an elastic one's at 0
+    dpl = np.zeros(nb + 1)
 
     u = u0.copy()
     v = v0.copy()
@@ -997,11 +1142,14 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
             dd = v[last]
         closed[j] = d > 0.0 or (d == 0.0 and dd > 0.0)
         max_overlap[j] = d
+        dst[j] = max(d, 0.0)
 
     diss_c = 0.0
     diss_w = 0.0
     med_work = 0.0
     _energy_state(u, v, ut, nb, n_body_chain, lkind, lk, term, tk, mass, fext, e_out[0])
+    if nep > 0:
+        _ep_energy_fix(u, ut, nb, nc, term, epj, epc, dst, e_out[0])
     n_e = 1
     iout = 0
     t = 0.0
@@ -1147,6 +1295,14 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                         P[j] = (f - c * fe) * dd
                         F[j] = f
                         G[s, j] = g
+                for qq in range(nep):  # elastic-plastic chain links: no dashpot, no power
+                    j = epj[qq]
+                    if j <= nc:
+                        f = (_ep_force(us[j - 1] - us[j], dst[j], epc, j) if closed[j]
+                             else 0.0)
+                        F[j] = f
+                        G[s, j] = f
+                        P[j] = 0.0
                 p0 = 0.0
                 p1 = 0.0
                 p2 = 0.0
@@ -1170,6 +1326,8 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                         if closed[j]:
                             dp = max(d, 0.0)
                             fe = lk[j] * dp * math.sqrt(dp)
+                            if epc[j, 0] > 0.0:
+                                fe = _ep_force(d, dst[j], epc, j)
                             g = lgam[j] if lalp[j] == 0.0 else lgam[j] * dp ** lalp[j]
                             gg = fe + g * dd
                             G[s, j] = gg
@@ -1186,6 +1344,8 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                         d = us[last]
                         dp = max(d, 0.0)
                         fe = tk * dp * math.sqrt(dp)
+                        if tep:
+                            fe = _ep_force(d, dst[nb], epc, nb)
                         dd = vs[last]
                         g = tgam if talp == 0.0 else tgam * dp**talp
                         G[s, nb] = fe + g * dd
@@ -1212,6 +1372,8 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                         d = us[last] - uts
                         dp = max(d, 0.0)
                         fe = tk * dp * math.sqrt(dp)
+                        if tep:  # (no dashpot: the top force is the contact's)
+                            fe = _ep_force(d, dst[nb], epc, nb)
                         g = tgam if talp == 0.0 else tgam * dp**talp
                         gg = fe + g * (vs[last] - 2.0 * b1)
                         G[s, nb] = gg
@@ -1245,6 +1407,8 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                         dg = 0.0 if talp == 0.0 else tgam * talp * dp ** (talp - 1.0) * rd
                         gr = (1.5 * tk * math.sqrt(dp) * rd + dg * (vs[last] - 2.0 * b1s[s])
                               + g * (ak[s, last] - 2.0 * db1s[s]))
+                        if tep:
+                            gr = _ep_stiffness(d, dst[nb], rd, epc, nb) * rd
                         grt[s] = gr
                         if G[s, nb] > floor:
                             dptop[s] = (gr - ptop[s] * dg / z1) / (1.0 + g / z1)
@@ -1270,13 +1434,13 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                     th_ev = 2.0
                     nchg = 0
                     for j in range(1, nb):
-                        d1 = un[j - 1] - un[j]
+                        d1 = un[j - 1] - un[j] - dpl[j]
                         x = -d1 if closed[j] else d1
                         nchg += 1 if (x > GAP_EPS and is_hertz[j]) else 0
                         if clip_events and closed[j] and lgam[j] > 0.0 and is_hertz[j]:
                             nchg += 1 if (G[0, j] > 0.0) != (G[4, j] > 0.0) else 0
                     if is_hertz[nb]:
-                        d1 = un[last] - (utn if dal else 0.0)
+                        d1 = un[last] - (utn if dal else 0.0) - dpl[nb]
                         x = -d1 if closed[nb] else d1
                         nchg += 1 if x > GAP_EPS else 0
                         if clip_events and closed[nb] and tgam > 0.0:
@@ -1296,8 +1460,9 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                             r0 = v[last] - (vt[0] if dal else 0.0)
                             r1 = vn[last] - (vt[4] if dal else 0.0)
                             gj = tgam
-                        if (d1 < -GAP_EPS) if closed[j] else (d1 > GAP_EPS):
-                            th = _first_crossing(h, d0, r0, d1, r1, not closed[j])
+                        if (d1 - dpl[j] < -GAP_EPS) if closed[j] else (d1 - dpl[j] > GAP_EPS):
+                            th = _first_crossing(h, d0 - dpl[j], r0, d1 - dpl[j], r1,
+                                                 not closed[j])
                             if th < th_ev:
                                 th_ev = th
                                 iev = j
@@ -1315,6 +1480,21 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                                 g1 = grt[4]
                             th = _first_crossing(h, G[0, j], g0, G[4, j], g1, G[0, j] <= 0.0)
                             if CLIP_MIN_THETA < th < th_ev:
+                                th_ev = th
+                                iev = j
+                                ev_clip = True
+                    for qq in range(nep):
+                        # an elastic-plastic link whose overlap peaks past yield within the step:
+                        # the step ends at the peak (no new state: as a clip kink)
+                        j = epj[qq]
+                        if not closed[j]:
+                            continue
+                        d0, r0, q0, d1, r1, q1 = _ep_ends(j, nb, dal, u, v, un, vn, ak, ut, utn,
+                                                          vt, db1s, dptop, z1)
+                        if r0 > 0.0 and r1 < 0.0:
+                            th = _first_crossing(h, r0, q0, r1, q1, False)
+                            dpk = _hermite(th, h, d0, r0, d1, r1)
+                            if dpk > epc[j, 1] and dpk > dst[j] and CLIP_MIN_THETA < th < th_ev:
                                 th_ev = th
                                 iev = j
                                 ev_clip = True
@@ -1368,7 +1548,9 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                     vi[i] = c00 * v[i] + c10 * ak[0, i] + c01 * vn[i] + c11 * ak[4, i]
                 uti = 0.0
                 fterm = 0.0
-                if wall:
+                if wall and tep:
+                    fterm = _ep_force(ui[last], dst[nb], epc, nb) if closed[nb] else 0.0
+                elif wall:
                     fterm = _link_force(closed[nb], tk, tgam, talp, floor, ui[last], vi[last])
                 elif dal:
                     if closed[nb]:
@@ -1380,6 +1562,8 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                         g = tgam if talp == 0.0 else tgam * dp**talp
                         fterm = (max(tk * dp * math.sqrt(dp) + g * (vi[last] - 2.0 * b1), floor)
                                  / (1.0 + g / z1))
+                        if tep:
+                            fterm = _ep_force(ui[last] - uti, dst[nb], epc, nb)
                     else:
                         qd = t - tau0
                         pj = _locate(ht, nrec, qd, True, po, 0.0)
@@ -1400,6 +1584,9 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                     j = rec_links[c]
                     if j == nb:
                         f_out[iout, c] = fterm
+                    elif epc[j, 0] > 0.0:
+                        f_out[iout, c] = (_ep_force(ui[j - 1] - ui[j], dst[j], epc, j)
+                                          if closed[j] else 0.0)
                     elif is_hertz[j]:
                         f_out[iout, c] = _link_force(closed[j], lk[j], lgam[j], lalp[j], floor,
                                                      ui[j - 1] - ui[j], vi[j - 1] - vi[j])
@@ -1413,6 +1600,9 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                     top_out[iout, 0] = 0.0
                 if imed == nb:
                     top_out[iout, 1] = fterm
+                elif epc[imed, 0] > 0.0:
+                    top_out[iout, 1] = (_ep_force(ui[imed - 1] - ui[imed], dst[imed], epc, imed)
+                                        if closed[imed] else 0.0)
                 elif is_hertz[imed]:
                     top_out[iout, 1] = _link_force(closed[imed], lk[imed], lgam[imed],
                                                    lalp[imed], floor, ui[imed - 1] - ui[imed],
@@ -1426,6 +1616,8 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                                        + c11 * pk[4, 2])
                     e_smp[iout, 4] = c00 * diss_c0 + c10 * pk[0, 0] + c01 * diss_c + c11 * pk[4, 0]
                     e_smp[iout, 5] = c00 * diss_w0 + c10 * pk[0, 1] + c01 * diss_w + c11 * pk[4, 1]
+                    if nep > 0:
+                        _ep_energy_fix(ui, uti, nb, nc, term, epj, epc, dst, e_smp[iout])
                 iout += 1
             if nl > 0:
                 # breakpoints the step went past (the chain did not feel them) get their two
@@ -1459,6 +1651,20 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                 _record(ht, hw, nrec, tn, False, ptop[4], dptop[4], nl, zl, tau, a_st, b_st,
                         fixed_base, ptr, wv, tol_bp)
                 nrec += 1
+            for qq in range(nep):
+                # delta* from the accepted step: its end, and a maximum of the overlap's
+                # interpolant inside it (one too close to the step's start to be split off)
+                j = epj[qq]
+                d0, r0, q0, d1, r1, q1 = _ep_ends(j, nb, dal, u, v, un, vn, ak, ut, utn, vt, db1s,
+                                                  dptop, z1)
+                dnew = d1
+                if r0 > 0.0 and r1 < 0.0:
+                    th = _first_crossing(h, r0, q0, r1, q1, False)
+                    dnew = max(dnew, _hermite(th, h, d0, r0, d1, r1))
+                if dnew > dst[j]:
+                    dst[j] = dnew
+                    if dnew > epc[j, 1]:
+                        dpl[j] = _ep_curve(dnew, epc, j)[1]
             for i in range(nb):
                 u[i] = un[i]
                 v[i] = vn[i]
@@ -1526,6 +1732,8 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
             e_out[n_e, 3] += med_work
             e_out[n_e, 4] = diss_c
             e_out[n_e, 5] = diss_w
+            if nep > 0:
+                _ep_energy_fix(u, ut, nb, nc, term, epj, epc, dst, e_out[n_e])
             n_e += 1
     for j in range(1, nb):
         if is_hertz[j]:
@@ -1690,7 +1898,9 @@ def wall_kernel(asm) -> bool:
     """Whether :func:`integrate_rk4` integrates an assembly (Hertz links only, a wall or no
     medium); every other one goes to :func:`integrate_rk4_media`."""
     # no lumped medium nodes: links 1..N are the chain's Hertz contacts
-    return asm.term in (TERM_NONE, TERM_WALL) and asm.n_bodies == asm.n_beads + 1
+    # (elastic-plastic contacts: the media kernel, which integrates walls too)
+    return (asm.term in (TERM_NONE, TERM_WALL) and asm.n_bodies == asm.n_beads + 1
+            and not asm.plastic)
 
 
 def supports(asm) -> bool:
@@ -1724,7 +1934,7 @@ def media_kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links
             asm.a_st, asm.b_st, float(asm.utop0), bool(asm.fixed_base), float(jump_tol),
             float(jump_tol_rate), float(top_tol), float(top_tol_rate), float(dt), float(t_end),
             t_out, rec_bodies, rec_links, int(asm.n_beads + 1), bool(full_record),
-            int(energy_every), float(step_control))
+            int(energy_every), float(step_control), asm.plastic_table())
 
 
 __all__ = ["integrate_rk4", "integrate_rk4_media", "kernel_args", "media_kernel_args", "supports",
