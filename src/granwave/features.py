@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from granwave.analysis import NoWaveError, Pulse, find_pulses
+from granwave.analysis import NoWaveError, Pulse, find_waves
 from granwave.errors import InputError
 from granwave.metrics.rules import DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
 
@@ -134,12 +134,20 @@ class StrikeFeatures:
 
 def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike: int = 0,
                     k_sigma: float = DEFAULT_K_SIGMA, threshold: float = DEFAULT_THRESHOLD,
-                    min_separation: float = DEFAULT_MIN_SEPARATION) -> StrikeFeatures:
+                    min_separation: float = DEFAULT_MIN_SEPARATION,
+                    sensor_kind: str = "force") -> StrikeFeatures:
     """Incident, PSW and SSW of one baseline-corrected strike ``f(t)`` with their uncertainties.
 
+    ``sensor_kind``: what the trace measures (:mod:`granwave.sensors`); for ``velocity`` and
+    ``acceleration`` the reflected waves are the peaks of ``-f`` (:func:`granwave.analysis.find_waves`)
+    and their ratios are magnitudes over the incident's.
     Raises :class:`granwave.analysis.NoWaveError` (a ValueError) with the reason when the incident
     wave or the PSW cannot be found.
     """
+    from granwave.sensors import SIGNED_KINDS, check_kind
+
+    check_kind(sensor_kind)
+    flip = sensor_kind in SIGNED_KINDS
     t = np.asarray(t, dtype=float)
     f = np.asarray(f, dtype=float)
     if t.shape != f.shape or t.ndim != 1 or t.size < 3:
@@ -151,14 +159,17 @@ def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike:
     floor = k_sigma * noise_sigma
     # (baseline-corrected data: the incident must rise k sigma above 0, whatever f[0]'s noise)
     def detect(separation: float):
-        return find_pulses(t, f, threshold=threshold, min_separation=separation,
-                           min_prominence=floor, min_dynamic=floor - float(f[0]))
+        return find_waves(t, f, sensor_kind, threshold=threshold, min_separation=separation,
+                          min_prominence=floor, min_dynamic=floor - float(f[0]))
 
+    # the reflected waves' signal: -f where they are negative pulses
+    g = -f if flip else f
     inc, psw, ssw = detect(min_separation)
     # quantised noise makes equal maxima on one hill, each with the hill's whole prominence: a
     # reflected wave on the hill of the wave before it is searched again beyond that hill
     for _ in range(4):
-        tops = [hill(t, f, p.time, noise_sigma) for p in (inc, psw, ssw) if p is not None]
+        tops = [hill(t, f if k == 0 else g, p.time, noise_sigma)
+                for k, p in enumerate((inc, psw, ssw)) if p is not None]
         dup = next((k for k in range(1, len(tops)) if tops[k][0] <= tops[k - 1][2]), None)
         if dup is None:
             break
@@ -181,7 +192,7 @@ def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike:
             out.values.update({f"{name}_tof_s": None, f"{name}_ratio": None})
             out.errors.update({f"{name}_tof_s": None, f"{name}_ratio": None})
             continue
-        p, tp, hp = refine_peak(t, f, p.time, noise_sigma)
+        p, tp, hp = refine_peak(t, g, p.time, noise_sigma)
         ratio = p.peak / inc.peak
         out.values.update({f"{name}_tof_s": p.time - inc.time, f"{name}_ratio": ratio})
         out.errors.update({f"{name}_tof_s": math.hypot(ti, tp),
@@ -202,13 +213,16 @@ def summarize(features: list[StrikeFeatures]) -> dict[str, dict[str, float | Non
 
 
 def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = DEFAULT_THRESHOLD,
-                   min_separation: float = DEFAULT_MIN_SEPARATION) -> dict:
+                   min_separation: float = DEFAULT_MIN_SEPARATION,
+                   sensor_kind: str = "force") -> dict:
     """The features of every strike of a traces Dataset (:func:`granwave.signals.read_traces`,
     each strike baseline-corrected by :func:`granwave.signals.remove_baseline` here if it was not;
     a strike whose baseline or waves cannot be found is rejected with the reason), their
     mean, standard deviation and standard error, and the strikes rejected with their reasons.
 
-    Returns the structure ``granwave analyze --json`` prints (SI; None for an absent SSW).
+    ``sensor_kind`` says what the traces measure (:mod:`granwave.sensors`: ``force``,
+    ``velocity``, ``acceleration`` or ``base-force``; the same detection as simulations of that
+    kind). Returns the structure ``granwave analyze --json`` prints (SI; None for an absent SSW).
     """
     from granwave.signals import remove_baseline
 
@@ -226,12 +240,14 @@ def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = D
             sigmas.append(sigma)
             found.append(strike_features(t, one[var].values[0], noise_sigma=sigma, strike=k,
                                          k_sigma=k_sigma, threshold=threshold,
-                                         min_separation=min_separation))
+                                         min_separation=min_separation,
+                                         sensor_kind=sensor_kind))
         except (NoWaveError, InputError) as e:
             rejected.append({"strike": k, "reason": str(e)})
     out = {"n_strikes": int(ds.sizes["strike"]), "strikes": [f.as_dict() for f in found],
            **(summarize(found) if found else {"mean": {}, "std": {}, "sem": {}}),
            "rejected": rejected, "k_sigma": k_sigma, "threshold": threshold,
+           "sensor_kind": sensor_kind,
            "units": ds[var].attrs.get("units", ""),
            "noise_sigma": sigmas}
     return out

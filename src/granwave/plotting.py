@@ -264,8 +264,13 @@ def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
     """Measured strikes normalised by their incident peak, against the time from the incident
     peak, with the detected PSW and SSW marked (``result``: :func:`granwave.features.
     analyze_traces`); ``compare``: a granwave result overlaid the same way (its first sensor)."""
+    from granwave.sensors import SIGNED_KINDS
+    from granwave.sensors import signal as sensor_signal
+
     plt = _plt()
     var = "force" if "force" in traces else "signal"
+    kind = result.get("sensor_kind", "force")
+    sign = -1.0 if kind in SIGNED_KINDS else 1.0  # (reflected waves: negative pulses)
     fig, ax = plt.subplots(figsize=(9, 4.8), constrained_layout=True)
     t = traces.time.values
     by_strike = {s["strike"]: s for s in result["strikes"]}
@@ -279,11 +284,12 @@ def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
         line, = ax.plot((t - t0) * 1e3, y / a, lw=0.8, alpha=0.8, label=f"strike {k}")
         for name, marker in (("psw", "o"), ("ssw", "s")):
             if s[f"{name}_tof_s"] is not None:
-                ax.plot(s[f"{name}_tof_s"] * 1e3, s[f"{name}_ratio"], marker, color=line.get_color(),
-                        ms=5)
+                ax.plot(s[f"{name}_tof_s"] * 1e3, sign * s[f"{name}_ratio"], marker,
+                        color=line.get_color(), ms=5)
     if compare is not None:
-        d = detect_waves(compare)  # (drawn as the strikes are: its preload removed, AC-coupled)
-        f = compare.sensor_force.sel(sensor=d.sensor).values - d.preload
+        # (drawn as the strikes are: its preload removed, AC-coupled)
+        d = detect_waves(compare, sensor_kind=kind)
+        f = sensor_signal(compare, kind).sel(sensor=d.sensor).values - d.preload
         ax.plot((compare.time.values - d.incident.time) * 1e3, f / (d.incident.peak - d.preload), "k--",
                 lw=1.2, label=f"granwave (bead {d.sensor})")
     mean = result["mean"]

@@ -336,6 +336,62 @@ def detection_floors(result: xr.Dataset, kind: str, index: int) -> dict:
     return out
 
 
+def run_batch(runs, *, histories=(), threads: int | None = None, sensor: int | None = None) -> list:
+    """:func:`granwave.solver.batch.run_batch` for runs of any sensor kind.
+
+    The compiled batch measures the sensor force only: runs whose ``options.sensor_kind`` is
+    another kind are simulated one by one (``record="sensors"``) and measured by
+    :func:`granwave.analysis.summary` on their own kind, the rest go to the batch; the results
+    come back in the order of ``runs``. The ``sensor_force`` history is the force in either case.
+    """
+    from granwave.solver.batch import run_batch as batch
+
+    runs = list(runs)
+    other = [i for i, r in enumerate(runs)
+             if not isinstance(r, BaseException) and r.options.sensor_kind != "force"]
+    if not other:
+        return batch(runs, histories=histories, threads=threads, sensor=sensor)
+    rest = [i for i in range(len(runs)) if i not in set(other)]
+    out: list = [None] * len(runs)
+    if rest:
+        for i, r in zip(rest, batch([runs[i] for i in rest], histories=histories,
+                                    threads=threads, sensor=sensor), strict=True):
+            out[i] = r
+    for i in other:
+        out[i] = _simulated_point(runs[i], histories, sensor)
+    return out
+
+
+def _simulated_point(run, histories, sensor):
+    """The :class:`~granwave.solver.batch.PointResult` of one run measured on its sensor kind."""
+    import warnings
+
+    from granwave.analysis import summary
+    from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
+    from granwave.solver.batch import PointResult, _error_text
+
+    for h in histories:
+        if h not in HISTORY_OUTPUTS:
+            raise ValueError(f"histories: unknown history {h!r}; known: {', '.join(HISTORY_OUTPUTS)}")
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ds = run.simulate(record="sensors")
+        got = summary(ds, sensor)
+        s = got.get("sensor")
+        hist = {}
+        if "sensor_force" in histories:
+            if s is None:
+                raise ValueError("sensor_force: the run has no sensor")
+            hist["sensor_force"] = ds.sensor_force.sel(sensor=s).values
+        if "medium_force" in histories:
+            hist["medium_force"] = ds.medium_force.values
+    except Exception as e:
+        return PointResult(None, _error_text(e))
+    metrics = {k: got.get(k) for k in SCALAR_METRICS}
+    return PointResult(metrics, None, [str(w.message) for w in caught], hist, ds.time.values)
+
+
 __all__ = ["GRID_PER_TRANSIT", "SENSOR_KINDS", "SIGNALS", "SIGNED_KINDS", "acceleration", "attach",
            "base_force", "check_kind", "dalembert_base_force", "detection_floors",
-           "lumped_base_force", "run_kind", "signal", "velocity"]
+           "lumped_base_force", "run_batch", "run_kind", "signal", "velocity"]

@@ -31,6 +31,10 @@ def analyze(
     hold_off: Annotated[str, typer.Option(help="dead time after a trigger when splitting")] = "5ms",
     k_sigma: Annotated[float, typer.Option(
         help="noise floor: a reflected peak stands this many noise sigmas out")] = 5.0,
+    sensor_kind: Annotated[str, typer.Option(
+        help="what the traces measure: force | velocity | acceleration | base-force (velocity "
+             "and acceleration: reflected waves are negative pulses; see granwave.sensors); "
+             "--compare's simulation is analysed as the same kind", metavar="CHOICE")] = "force",
     as_json: Annotated[bool, typer.Option("--json", help="print the features as JSON (SI)")] = False,
     plot: Annotated[Path | None, typer.Option(help="overlay the strikes with their peaks")] = None,
     compare: Annotated[Path | None, typer.Option(
@@ -48,7 +52,9 @@ def analyze(
     def go():
         from granwave import signals
         from granwave.features import analyze_traces
+        from granwave.sensors import check_kind
 
+        check_kind(sensor_kind, "--sensor-kind")
         if plot is not None:
             check_output(plot, "--plot")
         if split_level is not None:
@@ -61,9 +67,9 @@ def analyze(
         if low_pass is not None:
             ds = signals.low_pass(ds, low_pass)
         sim = None if compare is None else _comparison(compare)
-        result = analyze_traces(ds, k_sigma=k_sigma)
+        result = analyze_traces(ds, k_sigma=k_sigma, sensor_kind=sensor_kind)
         if sim is not None:
-            result["simulation"] = _simulated_features(sim)
+            result["simulation"] = _simulated_features(sim, sensor_kind)
         if plot is not None:
             from granwave.plotting import plot_strikes
 
@@ -106,12 +112,13 @@ def _comparison(path: Path):
     return open_result(path)
 
 
-def _simulated_features(ds) -> dict:
-    """The simulation's features as a baseline-corrected (AC-coupled) sensor measures them."""
+def _simulated_features(ds, sensor_kind: str = "force") -> dict:
+    """The simulation's features as a baseline-corrected (AC-coupled) sensor of ``sensor_kind``
+    measures them."""
     from granwave.analysis import summary
     from granwave.metrics import dynamic_ratio
 
-    m = summary(ds)
+    m = summary(ds, sensor_kind=sensor_kind)
     return {"psw_tof_s": m.get("psw_tof_s"), "psw_ratio": dynamic_ratio(m, "psw"),
             "ssw_tof_s": m.get("ssw_tof_s"), "ssw_ratio": dynamic_ratio(m, "ssw")}
 

@@ -41,7 +41,7 @@ import numpy as np
 from granwave.inverse.spec import FIT_FEATURES, DataSet, FitSpec, ObservedFeatures
 from granwave.metrics import dynamic_ratio
 from granwave.parameters import apply
-from granwave.solver.batch import run_batch
+from granwave.sensors import run_batch  # (the compiled batch; other sensor kinds simulated)
 
 #: the credible level of the reported interval
 LEVEL = 0.95

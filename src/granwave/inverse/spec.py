@@ -17,6 +17,8 @@ A fit file (TOML) holds
   the default: the measured ratios are of dynamic forces, as an AC-coupled piezo and
   baseline-corrected traces give them, and the model's are taken the same way, peaks minus the
   sensor preload; "dc": total forces, the paper's convention for its numerical values);
+  measured traces are detected as the ``sensor_kind`` of ``[base]`` (or of the reference's run)
+  says, and the model's features are of that kind too (:mod:`granwave.sensors`);
   Instead of strikes, published summaries: ``mean = { FEATURE = VALUE }``, ``sem = { FEATURE =
   VALUE }`` (standard errors of the means) and ``strikes_count`` (how many strikes averaged).
   ``speed_scatter`` (0.0045: the paper's 0.45 % standard deviation of the impact velocity, Sec.
@@ -297,7 +299,7 @@ class FitSpec:
         for u in unknowns:
             if u.role != "discrepancy":
                 _check_applies(u, base_run, table, "[base]")
-        data = _data(d.get("data"), Path(root))
+        data = _data(d.get("data"), Path(root), sensor_kind=base_run.options.sensor_kind)
         refs = d.get("reference", [])
         if isinstance(refs, Mapping):
             refs = [refs]
@@ -485,7 +487,10 @@ def is_features_table(path: Path) -> bool:
     return False
 
 
-def _rows_from_traces(path: Path, opts: Mapping[str, Any]) -> tuple[list[dict], list[str]]:
+def _rows_from_traces(path: Path, opts: Mapping[str, Any],
+                      sensor_kind: str = "force") -> tuple[list[dict], list[str]]:
+    """The features of measured traces, detected as for a sensor of ``sensor_kind`` (the run's:
+    the model's features are of the same kind)."""
     from granwave import signals
     from granwave.features import analyze_traces
 
@@ -493,7 +498,7 @@ def _rows_from_traces(path: Path, opts: Mapping[str, Any]) -> tuple[list[dict], 
                              sensitivity=opts.get("sensitivity"))
     if opts.get("low_pass") is not None:
         ds = signals.low_pass(ds, opts["low_pass"])
-    result = analyze_traces(ds, k_sigma=float(opts.get("k_sigma", 5.0)))
+    result = analyze_traces(ds, k_sigma=float(opts.get("k_sigma", 5.0)), sensor_kind=sensor_kind)
     notes = [f"strike {r['strike']} rejected: {r['reason']}" for r in result["rejected"]]
     if not result["strikes"]:
         reasons = "; ".join(notes) or "no strike"
@@ -528,7 +533,7 @@ def _summary_rows(table, where: str) -> tuple[list[dict], dict[str, float], int]
     return [row], err, n
 
 
-def _data(table, root: Path, where: str = "data") -> ObservedFeatures:
+def _data(table, root: Path, where: str = "data", sensor_kind: str = "force") -> ObservedFeatures:
     if not isinstance(table, Mapping) or not table:
         raise InputError(f'{where}: missing; give [data] file = "strikes.csv" (traces or a features table)')
     bad = sorted(set(table) - set(_DATA_KEYS))
@@ -550,7 +555,7 @@ def _data(table, root: Path, where: str = "data") -> ObservedFeatures:
         if is_features_table(path):
             rows = _rows_from_table(path)
         else:
-            rows, notes = _rows_from_traces(path, table)
+            rows, notes = _rows_from_traces(path, table, sensor_kind)
     elif "strikes" in table:
         rows, source = table["strikes"], "inline"
         if not isinstance(rows, list) or not all(isinstance(r, Mapping) for r in rows):
@@ -653,7 +658,7 @@ def _reference(i: int, table: Mapping, base: Mapping, materials, root: Path, unk
     for u in unknowns:
         if u.role == "set-up":
             _check_applies(u, run, table_, where)
-    data = _data(data_part, root, where)
+    data = _data(data_part, root, where, sensor_kind=run.options.sensor_kind)
     name = table.get("name") or Path(str(table.get("file", f"reference {i}"))).stem
     return DataSet(str(name), run_table, data, True)
 

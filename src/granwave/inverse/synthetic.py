@@ -249,7 +249,7 @@ def synthetic_strikes(
     for v in speeds:
         striker = dataclasses.replace(base.striker, velocity=float(v), drop_height=None)
         ds = simulate(base.chain, base.medium, striker, options)
-        f = ds.sensor_force.sel(sensor=sensor).values
+        f = ds.sensor_signal.sel(sensor=sensor).values  # (the run's sensor_kind; force: the same)
         t_sim = ds.time.values
         waves = detect_waves(ds, sensor)
         dynamic.append(f - f[0])  # 2. AC coupling: the preload is not seen

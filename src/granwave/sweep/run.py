@@ -34,7 +34,7 @@ import numpy as np
 
 from granwave import _workers
 from granwave.errors import InputError
-from granwave.solver.batch import run_batch
+from granwave.sensors import run_batch
 from granwave.sweep import store as S
 from granwave.sweep.spec import SweepSpec, load_spec
 
@@ -75,6 +75,7 @@ def compute_points(spec_json: str, points, threads: int = 1) -> dict:
             runs.append(spec.run(int(p)))
         except Exception as e:  # a bad combination of parameters: recorded as failed
             runs.append(e)
+    # (granwave.sensors.run_batch: the compiled batch, or a simulation for another sensor kind)
     res = run_batch(runs, histories=spec.histories, threads=threads, sensor=spec.sensor)
     n = len(points)
     out: dict = {name: np.full(n, np.nan) for name in spec.outputs}
