@@ -261,3 +261,23 @@ def test_signal_dataarray_has_units_and_the_kind(walls):
     da = signal(walls["steel_440c"], "acceleration")
     assert isinstance(da, xr.DataArray) and da.dims == ("time", "sensor")
     assert da.attrs == {"units": "N", "long_name": da.attrs["long_name"], "sensor_kind": "acceleration"}
+
+
+def test_a_fit_compares_features_of_the_runs_sensor_kind(tmp_path):
+    """Velocity traces in a fit of sensor_kind velocity: the data are detected as velocity and
+    the forward model's features are the velocity's (not the force's, whose ratio differs)."""
+    from granwave.inverse.mcmc import batch_metrics, features_of
+    from granwave.inverse.spec import FitSpec
+    from granwave.inverse.synthetic import synthetic_strikes, write_strikes
+
+    base = {"wall": "ptfe", "t_end": "1.2ms", "sensor_kind": "velocity"}
+    write_strikes(synthetic_strikes(base, 4, noise=0.002, seed=4), tmp_path / "v.csv")
+    spec = FitSpec.from_dict({"base": base, "data": {"file": "v.csv"},
+                              "unknowns": {"medium.youngs_modulus": {"range": ["0.5GPa", "5GPa"]}}},
+                             root=tmp_path)
+    data = spec.datasets[0].data
+    model = features_of(batch_metrics([spec.dataset_run(0)])[0], data)
+    force = summary(spec.dataset_run(0).simulate(record="sensors"), sensor_kind="force")
+    assert data.mean["psw_ratio"] == pytest.approx(model["psw_ratio"], rel=0.01)
+    assert abs(force["psw_ratio"] - model["psw_ratio"]) > 0.05
+    assert data.mean["psw_tof_s"] == pytest.approx(model["psw_tof_s"], abs=1e-6)

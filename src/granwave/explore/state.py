@@ -370,7 +370,7 @@ def sweep(table: Mapping[str, Any], materials: Mapping[str, Material] | None, ax
     """Run the set-up at each value of ``axis`` through :func:`granwave.solver.batch.run_batch`."""
     from granwave.config import MaterialTable
     from granwave.parameters import apply
-    from granwave.solver.batch import run_batch
+    from granwave.sensors import run_batch  # (the compiled batch; other sensor kinds simulated)
 
     t0 = time.perf_counter()
     base = build_run(table, materials)
