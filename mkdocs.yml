@@ -85,6 +85,7 @@ nav:
   - User guide:
       - The model and its conventions: model.md
       - Media: media.md
+      - Sensors: sensors.md
       - Numerics and accuracy: numerics.md
       - Sweeps: sweeps.md
       - Measured data and fitting: inverse.md
