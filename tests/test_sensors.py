@@ -170,6 +170,17 @@ def test_velocity_time_of_flight_and_ratio_against_the_force(walls, wall):
     assert a["incident_time_s"] < f["incident_time_s"]
 
 
+@pytest.mark.parametrize("kw", [{"precompression": 10.0}, {"initial": "touching"},
+                                {"gravity": 0.0}], ids=["precompressed", "touching", "no-gravity"])
+def test_velocity_and_acceleration_detection_is_robust(kw):
+    """A precompressed chain's oscillating tail (amplified in m a), a settling chain, no gravity:
+    the reflected wave is still the PSW of the force, a few us off at most."""
+    ds = gw.simulate(medium=gw.Wall("ptfe"), t_end=1.5e-3, record="sensors", **kw)
+    f = summary(ds, sensor_kind="force")["psw_tof_s"]
+    assert abs(summary(ds, sensor_kind="velocity")["psw_tof_s"] - f) < 2.5e-6
+    assert abs(summary(ds, sensor_kind="acceleration")["psw_tof_s"] - f) < 5e-6
+
+
 def test_the_runs_kind_is_the_default_and_a_saved_result_keeps_it(tmp_path):
     ds = gw.simulate(medium=gw.Wall("ptfe"), t_end=1.2e-3, record="sensors", sensor_kind="velocity")
     assert ds.sensor_signal.attrs["sensor_kind"] == "velocity"

@@ -30,6 +30,11 @@ __all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD
            "wall_contact_interval", "wall_contact_time", "wave_metrics"]
 
 
+#: for an acceleration signal a reflected peak must also reach this fraction of the prominence
+#: of the largest reflected candidate (the ripples of a dispersive tail do not)
+ACCELERATION_RELATIVE = 0.25
+
+
 class NoWaveError(InputError):
     """No solitary wave could be detected at a sensor (the reason is the message)."""
 
@@ -141,7 +146,8 @@ def find_waves(
     striker, are the peaks of ``-s`` (rules 2-3 on ``-s``: prominence, height above ``-s[0]``
     and earliest time as for a force), reported with their heights in ``-s`` (magnitudes when
     ``s[0] = 0``). For ``acceleration`` they are searched after the incident wave's own
-    deceleration lobe (from where ``s`` first falls below ``s[0]`` to where it comes back).
+    deceleration lobe (from where ``s`` first falls below ``s[0]`` to where it comes back), and
+    their prominence must also be ``ACCELERATION_RELATIVE`` of the largest such peak's.
     """
     from granwave.sensors import SIGNED_KINDS, check_kind
 
@@ -163,15 +169,15 @@ def find_waves(
             t_min = max(t_min, float(t[j + int(back[0])]) if back.size else math.inf)
     g = -s
     p_min = max(threshold * abs(inc.peak - s[0]), min_prominence)
-    found: list[Pulse] = []
-    for p in R.local_maxima(g):
-        if t[p] < t_min or g[p] - g[0] < p_min:
-            continue
-        if R.prominence(g, p) >= p_min:
-            found.append(_refined(t, g, int(p)))
-            if len(found) == 2:
-                break
-    found += [None] * (2 - len(found))  # type: ignore[list-item]
+    cand = [(int(p), R.prominence(g, p)) for p in R.local_maxima(g)
+            if t[p] >= t_min and g[p] - g[0] >= p_min]
+    cand = [(p, q) for p, q in cand if q >= p_min]
+    if kind == "acceleration" and cand:  # (a derivative: a dispersive tail's ripples are
+        # amplified; the fronts of the reflected waves stand well above them)
+        top = max(q for _, q in cand)
+        cand = [(p, q) for p, q in cand if q >= ACCELERATION_RELATIVE * top]
+    found: list[Pulse | None] = [_refined(t, g, p) for p, _ in cand[:2]]
+    found += [None] * (2 - len(found))
     return inc, found[0], found[1]
 
 

@@ -367,6 +367,7 @@ def _simulated_point(run, histories, sensor):
     import warnings
 
     from granwave.analysis import summary
+    from granwave.errors import UnderResolvedWarning
     from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
     from granwave.solver.batch import PointResult, _error_text
 
@@ -389,7 +390,9 @@ def _simulated_point(run, histories, sensor):
     except Exception as e:
         return PointResult(None, _error_text(e))
     metrics = {k: got.get(k) for k in SCALAR_METRICS}
-    return PointResult(metrics, None, [str(w.message) for w in caught], hist, ds.time.values)
+    # (the warnings of the batch's points: the run checks', not the yield onset's)
+    warned = [str(w.message) for w in caught if issubclass(w.category, UnderResolvedWarning)]
+    return PointResult(metrics, None, warned, hist, ds.time.values)
 
 
 __all__ = ["GRID_PER_TRANSIT", "SENSOR_KINDS", "SIGNALS", "SIGNED_KINDS", "acceleration", "attach",
