@@ -54,7 +54,9 @@ def test_paper_values_are_complete_and_justified():
     for name in STUDIES:
         notes = P.study_notes(name)
         assert notes.get("title") and notes.get("discussion"), name
-        assert P.paper_values(name), f"{name} has no paper values"
+        # (a study beyond the paper, e.g. "laws", compares with the measured numbers itself)
+        assert P.paper_values(name) or not get_study(name).COMPARES_WITH_PAPER, \
+            f"{name} has no paper values"
     kinds = {k for v in values for k in v.kind.split("+")}
     assert kinds == set(P.KINDS)
 
@@ -95,7 +97,8 @@ def test_evaluate_kinds_of_reference():
 # ------------------------------------------------------------------------------------------------
 
 DIMS = {"fig3": "wall", "fig4": "modulus", "fig5": "wall", "fig6": "material", "fig7": "height",
-        "fig8": "upper_height", "fig9": "lower_height", "fig10": "sensor", "table2": "material"}
+        "fig8": "upper_height", "fig9": "lower_height", "fig10": "sensor", "table2": "material",
+        "laws": "variant"}
 
 
 @pytest.mark.parametrize("name", list(STUDIES))

@@ -28,13 +28,13 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from granwave.studies import fig3, fig4, fig5, fig6, fig7, fig8, fig9, fig10, table2
+from granwave.studies import fig3, fig4, fig5, fig6, fig7, fig8, fig9, fig10, laws, table2
 from granwave.studies._common import StudySetup
 
 #: study name -> module, in the order of the paper
 STUDIES: dict[str, ModuleType] = {
     "fig3": fig3, "fig4": fig4, "fig5": fig5, "fig6": fig6, "fig7": fig7, "fig8": fig8,
-    "fig9": fig9, "fig10": fig10, "table2": table2,
+    "fig9": fig9, "fig10": fig10, "table2": table2, "laws": laws,
 }
 
 
@@ -47,4 +47,4 @@ def get_study(name: str) -> ModuleType:
 
 
 __all__ = ["STUDIES", "StudySetup", "fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10",
-           "get_study", "table2"]
+           "get_study", "laws", "table2"]

@@ -364,6 +364,9 @@ def _fmt(x: float, scale: float = 1.0, digits: int = 4) -> str:
 def _extra_tables(o: StudyOutput) -> str:
     """A compact table of the study's own numbers (beyond the paper comparison)."""
     ds = o.dataset
+    own = getattr(get_study(o.name), "extra_table", None)
+    if own is not None:
+        return own(ds)
     if o.name == "table2":
         lines = ["Table 2 both ways (clipped = granwave's contact; literal = the printed Eq. 16):"
                  "\n", "| material | e table | e clipped | e literal | gamma_w table [kg/s] | "
