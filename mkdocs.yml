@@ -86,6 +86,7 @@ nav:
       - The model and its conventions: model.md
       - Media: media.md
       - Sensors: sensors.md
+      - Contact laws: contact-laws.md
       - Numerics and accuracy: numerics.md
       - Sweeps: sweeps.md
       - Measured data and fitting: inverse.md
