@@ -292,3 +292,25 @@ def test_a_fit_compares_features_of_the_runs_sensor_kind(tmp_path):
     assert data.mean["psw_ratio"] == pytest.approx(model["psw_ratio"], rel=0.01)
     assert abs(force["psw_ratio"] - model["psw_ratio"]) > 0.05
     assert data.mean["psw_tof_s"] == pytest.approx(model["psw_tof_s"], abs=1e-6)
+
+
+def test_analyze_refuses_a_result_file_read_as_another_kind(tmp_path, walls):
+    path = gw.save(walls["ptfe"], tmp_path / "r.nc")
+    res = runner.invoke(app, ["analyze", str(path), "--sensor-kind", "velocity", "--json"])
+    assert res.exit_code != 0 and "read as traces of its sensor_force" in res.output
+    res = runner.invoke(app, ["analyze", str(path), "--sensor-kind", "laser"])
+    assert res.exit_code != 0 and "--sensor-kind must be one of force, velocity" in res.output
+
+
+def test_analyze_cli_reads_velocity_traces_and_compares_the_same_kind(tmp_path):
+    from granwave.inverse.synthetic import synthetic_strikes, write_strikes
+
+    run = {"wall": "ptfe", "t_end": "1.2ms", "sensor_kind": "velocity"}
+    write_strikes(synthetic_strikes(run, 3, noise=0.002, speed_scatter=0.0, seed=5),
+                  tmp_path / "v.csv")
+    f = tmp_path / "run.toml"
+    f.write_text('wall = "ptfe"\nt_end = "1.2ms"\n')  # (a force run: compared as velocity)
+    got = _json(["analyze", str(tmp_path / "v.csv"), "--sensor-kind", "velocity", "--compare",
+                 str(f), "--json"])
+    assert got["sensor_kind"] == "velocity" and not got["rejected"]
+    assert got["mean"]["psw_ratio"] == pytest.approx(got["simulation"]["psw_ratio"], rel=0.01)

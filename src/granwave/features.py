@@ -229,6 +229,10 @@ def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = D
     var = "force" if "force" in ds else "signal"
     if var not in ds or "strike" not in ds[var].dims:
         raise InputError("analyze needs a traces Dataset with force or signal over (strike, time)")
+    if sensor_kind != "force" and "granwave result" in str(ds.attrs.get("format", "")):
+        raise InputError(f"sensor_kind {sensor_kind}: a granwave result is read as traces of its "
+                         "sensor_force (a force); analyze it as force, or give the result to "
+                         "--compare (it is analysed as the same kind there)")
     t = ds.time.values
     found, rejected, sigmas = [], [], []
     for k in range(ds.sizes["strike"]):
