@@ -204,3 +204,68 @@ def test_hunt_crossley_wall_in_a_chain_matches_its_kernel_form():
     assert asm.talp == 1.5 and asm.tgam == pytest.approx(2.0 * asm.tk)
     ds = run.simulate()
     assert float(ds.attrs["energy_balance_error"]) < 1e-3
+
+
+# --- Hunt-Crossley in the kernels: every medium, both integrators, order, the NumPy reference ---
+
+HC_CHAIN = gw.Chain.uniform(10, damping=HuntCrossley(0.3))
+
+
+def _hc_media():
+    from granwave.media import Layer
+
+    r = 9.525e-3
+    return {
+        "wall": gw.Wall("ptfe", damping=HuntCrossley(2.0)),
+        "rod": gw.Rod("steel_440c", 50e-3, r, damping=HuntCrossley(0.8)),
+        "stack": gw.LayeredStack((Layer("steel_440c", 6.35e-3, r), Layer("ptfe", 25.4e-3, r)),
+                                 damping=HuntCrossley(0.8)),
+        "lumped": gw.LumpedStack((Layer("steel_440c", 6.35e-3, r), Layer("ptfe", 25.4e-3, r)),
+                                 (4, 16), damping=HuntCrossley(0.8)),
+    }
+
+
+@pytest.mark.parametrize("medium", ["wall", "rod", "stack", "lumped"])
+def test_hunt_crossley_on_every_medium_both_integrators(medium):
+    """Energy balance of both integrators (their own check, and the dissipated terms positive) and
+    Verlet against rk4 on the whole sensor record: each holds its default accuracy 1e-4 of the
+    peak, so they agree to a few 1e-4 (measured: energy 1e-5..6e-5, Verlet-rk4 1.6e-4..1.8e-4 on the
+    wall, rod and stack; the lumped stack's short elements force a small step: 2e-7)."""
+    kw = dict(chain=HC_CHAIN, medium=_hc_media()[medium], sensors=(3,), t_end=8e-4)
+    out = {m: gw.simulate(method=m, **kw) for m in ("verlet", "rk4")}
+    for m, ds in out.items():
+        assert ds.attrs["method"] == m
+        assert float(ds.attrs["energy_balance_error"]) < 2e-4, (m, ds.attrs["energy_balance_error"])
+        assert ds.energy_dissipated_chain.values[-1] > 0
+        assert ds.energy_dissipated_wall.values[-1] > 0
+        # the Hunt-Crossley force starts from zero with the overlap: no jump at the impact
+        assert ds.contact_force.sel(contact=1).values[0] == 0.0
+    a = out["verlet"].sensor_force.values[:, 0]
+    b = out["rk4"].sensor_force.values[:, 0]
+    assert np.max(np.abs(a - b)) / np.max(np.abs(b)) < 5e-4
+
+
+def test_hunt_crossley_against_the_numpy_reference_and_orders():
+    """solve_ivp (DOP853, rtol 1e-10) on the reference right-hand side of the same model: rk4's error
+    falls at order ~4 with its fixed step, Verlet's at order ~2 (the force is smooth at closing,
+    so no event limits the order). Measured: rk4 5.2e-4, 3.8e-5, 3.8e-6 (slope 3.6, the first step
+    still pre-asymptotic); Verlet 9.9e-5, 2.5e-5, 5.9e-6 (slope 2.04)."""
+    from granwave.solver.reference import simulate_reference
+
+    kw = dict(chain=HC_CHAIN, medium=gw.Wall("brass", damping=HuntCrossley(1.0)), sensors=(3,),
+              t_end=6e-4, output_interval=1e-6, record="sensors")
+    ref = simulate_reference(rtol=1e-10, **kw).sensor_force.values[:, 0]
+
+    def err(method, dt):
+        f = gw.simulate(method=method, dt=dt, **kw).sensor_force.values[:, 0]
+        return float(np.max(np.abs(f - ref)) / np.max(np.abs(ref)))
+
+    dts = np.array([3.2e-6, 1.6e-6, 8e-7])
+    e4 = [err("rk4", dt) for dt in dts]
+    slope4 = np.polyfit(np.log(dts), np.log(e4), 1)[0]
+    assert 3.3 < slope4 < 5.0, (slope4, e4)
+    dts2 = np.array([2e-7, 1e-7, 5e-8])
+    e2 = [err("verlet", dt) for dt in dts2]
+    slope2 = np.polyfit(np.log(dts2), np.log(e2), 1)[0]
+    assert 1.7 < slope2 < 2.4, (slope2, e2)
+    assert min(e4[-1], e2[-1]) < 1e-5
