@@ -289,3 +289,17 @@ def test_batch_runs_take_the_law():
         for k in ("incident_peak_N", "psw_peak_N", "psw_ratio"):
             assert r.metrics[k] == pytest.approx(s[k], rel=1e-12)
     assert abs(res[1].metrics["psw_ratio"] - res[2].metrics["psw_ratio"]) > 1e-3
+
+
+@pytest.mark.parametrize("method", ["verlet", "rk4"])
+def test_a_static_preload_past_yield_starts_in_equilibrium(method):
+    """20 N of precompression, far past F_y of p_y = 1 GPa (2.5 N bead on bead, 9.9 N on the
+    wall): the static overlaps are those of the loading curve, so the chain stays at rest (forces
+    within 1e-9 N of the load; with Hertz's overlaps they would start at 13.7 N and ring by as
+    much)."""
+    law = ElasticPlastic(P_Y)
+    chain, wall = Chain.uniform(5, damping=law), Wall(MAT, damping=law)
+    ds = gw.simulate(chain, wall, striker=Striker(velocity=1e-9), precompression=20.0,
+                     method=method, t_end=2e-4, sensors=(3,), gravity=False)
+    f = ds["contact_force"].values[:, 1:]
+    assert np.max(np.abs(f - 20.0)) < 1e-8

@@ -143,13 +143,13 @@ def _chain_part(chain: Chain, s_mat, s_rad, s_mass, g, precompression, initial) 
         load[j] = acc
     if initial == "touching":
         load = [0.0] * (n + 2)
-    delta = [0.0] * (n + 2)
-    for j in range(2, n + 1):
-        delta[j] = (load[j] / lk[j]) ** (2.0 / 3.0) if load[j] > 0 else 0.0
     ep: tuple = ()
     if isinstance(law_c, ElasticPlastic):
         ep = tuple((law_c.yield_pressure(mats[j - 1], mats[j]),
                     effective_radius(radii[j - 1], radii[j])) for j in range(1, n + 1))
+    delta = [0.0] * (n + 2)
+    for j in range(2, n + 1):
+        delta[j] = _static_overlap(load[j], lk[j], ep[j - 1] if ep else None)
     part = _ChainPart(mats, radii, tuple(masses), (K.HERTZ,) * (n + 1), tuple(lk),
                       (0.0,) + tuple(law_c.kernel_coefficient(k) for k in lk[1:]),
                       (0.0,) + (law_c.exponent,) * n,
@@ -207,21 +207,24 @@ def assemble(
     s_mat, s_rad = (striker.material, striker.radius) if n == 0 else striker.resolved(chain)
     cp = _chain_part(chain, s_mat, s_rad, striker.mass_kg, g, precompression, initial)
     law_w: Dissipation = resolve_contact_damping(medium)
+    # (p_y, R*) of an elastic-plastic contact of the last bead with the medium
+    ep_med = ((law_w.yield_pressure(cp.mats[-1], medium.contact_material), cp.radii[-1])
+              if isinstance(law_w, ElasticPlastic) else None)
     k_med = _stiffness(cp.mats[-1], cp.radii[-1], medium.contact_material, math.inf)
     v_imp = striker.impact_velocity()
     if isinstance(medium, Wall):
-        key = (id(cp), k_med, v_imp)
+        key = (id(cp), k_med, v_imp, ep_med)
         hit = _WALL_ARRAYS.get(key)
         if hit is not None and hit[0] is cp:
             arrays = hit[1]
         else:
             arrays = _body_arrays(cp, n, k_med, v_imp, 0.0, [], [], list(cp.lkind), list(cp.lk),
-                                  list(cp.lgam), list(cp.lalp))
+                                  list(cp.lgam), list(cp.lalp), ep_med)
             if len(_WALL_ARRAYS) > 256:
                 _WALL_ARRAYS.clear()
             _WALL_ARRAYS[key] = (cp, arrays)
         arrays = {k: a.copy() for k, a in arrays.items()}  # (an Assembly's arrays are its own)
-        lep = _plastic_table(cp, n, n + 1, law_w, medium.contact_material)
+        lep = _plastic_table(cp, n, n + 1, ep_med)
         return Assembly(**arrays, lep=lep, n_beads=n, clip=bool(clip), term=K.TERM_WALL, tk=float(k_med),
                         tgam=float(law_w.kernel_coefficient(k_med)), talp=float(law_w.exponent), toff=0.0,
                         zl=_EMPTY, tau=_EMPTY, a_st=_EMPTY, b_st=_EMPTY, utop0=0.0,
@@ -297,7 +300,7 @@ def assemble(
         lumped_c = np.array(cs)
 
     top = node_u[0] if node_u else utop0
-    arrays = _body_arrays(cp, n, k_med, v_imp, top, node_u, node_m, lkind, lk, lgam, lalp)
+    arrays = _body_arrays(cp, n, k_med, v_imp, top, node_u, node_m, lkind, lk, lgam, lalp, ep_med)
     return Assembly(
         **arrays,
         n_beads=n,
@@ -317,32 +320,47 @@ def assemble(
         lumped_c=lumped_c,
         static_load=p0,
         impact_velocity=v_imp,
-        lep=_plastic_table(cp, n, len(arrays["mass"]), law_w, medium.contact_material),
+        lep=_plastic_table(cp, n, len(arrays["mass"]), ep_med),
     )
 
 
-def _plastic_table(cp: _ChainPart, n: int, nb: int, law_w: Dissipation, medium_mat):
+def _static_overlap(load: float, k: float, ep: tuple | None = None) -> float:
+    """Static overlap of a contact of Hertz prefactor ``k`` under ``load``; ``ep`` = (p_y, R*) of an
+    elastic-plastic one (past F_y, on its linear loading branch)."""
+    if not load > 0:
+        return 0.0
+    d = (load / k) ** (2.0 / 3.0)
+    if ep is None:
+        return d
+    p_y, r = ep
+    d_y = ElasticPlastic.yield_overlap(k, r, p_y)
+    if d <= d_y:
+        return d
+    return d_y + (load - k * d_y**1.5) / (math.pi * p_y * r)
+
+
+def _plastic_table(cp: _ChainPart, n: int, nb: int, ep_med: tuple | None):
     """The (p_y, R*) rows of :attr:`Assembly.lep` (None when every contact is elastic): the
     chain's law on links 1..N, the medium's on link N + 1 (the last bead on the medium: the terminal
     link of a wall or delay medium, the Hertz link to a lumped medium's top node)."""
-    plastic_w = isinstance(law_w, ElasticPlastic)
-    if not cp.ep and not plastic_w:
+    if not cp.ep and ep_med is None:
         return None
     lep = np.zeros((nb + 1, 2))
     for j, row in enumerate(cp.ep, start=1):
         lep[j] = row
-    if plastic_w:
-        lep[n + 1] = (law_w.yield_pressure(cp.mats[-1], medium_mat), cp.radii[-1])
+    if ep_med is not None:
+        lep[n + 1] = ep_med
     return lep
 
 
 def _body_arrays(cp: _ChainPart, n: int, k_med: float, v_imp: float, top: float, node_u: list,
-                 node_m: list, lkind: list, lk: list, lgam: list, lalp: list) -> dict:
+                 node_m: list, lkind: list, lk: list, lgam: list, lalp: list,
+                 ep_med: tuple | None = None) -> dict:
     """The body and link arrays: the chain's static positions above the medium top ``top``."""
     load = cp.load
     delta = list(cp.delta)
     if n >= 1:
-        delta[n + 1] = (load[n + 1] / k_med) ** (2.0 / 3.0) if load[n + 1] > 0 else 0.0
+        delta[n + 1] = _static_overlap(load[n + 1], k_med, ep_med)
     u = [0.0] * (n + 1)
     if n >= 1:
         u[n] = top + delta[n + 1]

@@ -442,7 +442,7 @@ def run_batch(
                 continue
             if p.method is RK4_METHOD and RK4.wall_kernel(p.asm):
                 pipe.add(i, p)
-            elif p.method is RK4_METHOD:
+            elif p.method is RK4_METHOD:  # (and every run with an elastic-plastic contact)
                 media.append((i, p))
             else:
                 preps.append((i, p))

@@ -11,6 +11,12 @@ of the dashpot and the kink of delta^(3/2) never sit inside a step. In the delay
 of a wave (the dashpot's jump at the medium contact, then its reflections and transmissions) is
 tracked: a wave that jumps at t is read by layer i at t + L_i/c_i, which becomes a breakpoint that
 splits the step as well (discontinuity tracking, as in DDE solvers).
+
+Elastic-plastic contacts (:class:`granwave.contact.ElasticPlastic`, Thornton 1997; the links of
+``lep``): the force follows the loading curve while the overlap is at its running maximum
+(max_overlap, kept at the step ends) and the unloading curve of that maximum below it; their
+stored energy replaces Hertz's in the energy rows and their plastic work joins the dissipated
+energies. The elastic paths are those of before (no plastic link: bit-identical results).
 """
 
 from __future__ import annotations

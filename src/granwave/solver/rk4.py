@@ -1,13 +1,15 @@
 """Fourth-order kernels: classical Runge-Kutta with located contact events, for every medium.
 
 Scope: :func:`integrate_rk4`, bodies 0..nb-1 (striker and beads) joined by Hertz links (with any
-dissipation of :mod:`granwave.contact`), the last one touching a semi-infinite wall (terminal
+dashpot law of :mod:`granwave.contact`), the last one touching a semi-infinite wall (terminal
 Hertz link; the kernel also runs a chain on nothing, which :func:`granwave.solver.assembly.assemble`
 never builds). :func:`integrate_rk4_media`, the same scheme for every assembly: lumped media are
 more bodies (their Hertz contact with the last bead located like the chain's, springs to the
 ground or a dashpot for an absorbing base), rods and layered stacks the d'Alembert delay model of
 :mod:`granwave.solver.kernels` (Eqs. 3-5, any number of bonded layers) with a history of matching
-order (below).
+order (below). Elastic-plastic contacts (:class:`granwave.contact.ElasticPlastic`) run in the
+media kernel, walls included (:func:`wall_kernel` sends them there; :func:`integrate_rk4_media`
+has the history delta* and the located peaks and returns to delta_p).
 
 Scheme: classical RK4 on (u, v) with the set of closed contacts frozen over a step. After a trial
 step (its end evaluation included), the first instant within it where a contact opens or closes,
@@ -1026,7 +1028,8 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
     max(delta*, its overlap)) and updated from the accepted step, at its end and at a maximum of
     the overlap's Hermite interpolant inside it; a step with such a maximum past yield is split
     there like an event (the force's second time derivative jumps there), so no step straddles
-    the change from loading to unloading.
+    the change from loading to unloading. Past yield such a contact opens and closes at its
+    permanent overlap delta_p, located like an elastic contact's opening at 0.
 
     Bodies 0..nb-1 (striker, beads, lumped medium nodes), interior links Hertz (events located) or
     linear springs, the terminal link a wall, a d'Alembert medium, a spring or a dashpot to the
@@ -1143,6 +1146,10 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
         closed[j] = d > 0.0 or (d == 0.0 and dd > 0.0)
         max_overlap[j] = d
         dst[j] = max(d, 0.0)
+    for qq in range(nep):  # (a static preload past yield: delta_p of the static overlap)
+        j = epj[qq]
+        if dst[j] > epc[j, 1]:
+            dpl[j] = _ep_curve(dst[j], epc, j)[1]
 
     diss_c = 0.0
     diss_w = 0.0
