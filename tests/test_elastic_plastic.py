@@ -303,3 +303,21 @@ def test_a_static_preload_past_yield_starts_in_equilibrium(method):
                      method=method, t_end=2e-4, sensors=(3,), gravity=False)
     f = ds["contact_force"].values[:, 1:]
     assert np.max(np.abs(f - 20.0)) < 1e-8
+
+
+@pytest.mark.parametrize("medium", ["rod", "layered"])
+def test_verlet_and_rk4_agree_on_a_plastic_delay_medium(medium):
+    """The d'Alembert media (no NumPy reference): a plastic chain on a plastic rod or layered
+    stack contact, Verlet at accuracy 1e-7 against rk4 at 1e-9: sensor and medium forces within
+    5e-6 of their peaks (measured 7e-8 and 1.2e-7), the plastic work at the medium contact within
+    1e-6 (measured 7e-8)."""
+    chain = Chain.uniform(10, damping=ElasticPlastic(1.5e9))
+    kw = dict(striker=Striker(velocity=1.0), t_end=4e-4, sensors=(5,))
+    a = gw.simulate(chain, _media()[medium], method="verlet", accuracy=1e-7, **kw)
+    b = gw.simulate(chain, _media()[medium], method="rk4", accuracy=1e-9, **kw)
+    for name in ("sensor_force", "medium_force"):
+        fa, fb = a[name].values.ravel(), b[name].values.ravel()
+        assert np.max(np.abs(fa - fb)) < 5e-6 * np.max(np.abs(fb)), name
+    w_a = float(a["energy_dissipated_wall"].values[-1])
+    w_b = float(b["energy_dissipated_wall"].values[-1])
+    assert w_b > 0.0 and abs(w_a - w_b) < 1e-6 * w_b
