@@ -58,6 +58,12 @@ def build_dataset(
             ("time", "sensor"), sensor_force, "N",
             "sensor force: mean of the two contact forces on the bead",
         ),
+        # the force kind's sensor_signal is sensor_force itself (granwave.sensors.attach replaces
+        # it for other kinds); given here, it costs no merge of a Dataset after the fact
+        "sensor_signal": xr.Variable(
+            ("time", "sensor"), sensor_force.copy(),
+            attrs={"units": "N", "long_name": "sensor force: mean of the two contact forces on "
+                                              "the bead", "sensor_kind": "force"}),
         "medium_displacement": _var(("time",), top[:, 0], "m", "displacement of the medium top"),
         "medium_force": _var(("time",), top[:, 1], "N", "force of the last bead on the medium"),
     }

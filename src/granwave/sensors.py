@@ -300,8 +300,11 @@ def signal(result: xr.Dataset, kind: str | None = None) -> xr.DataArray:
 def attach(result: xr.Dataset) -> xr.Dataset:
     """``result`` with ``sensor_signal(time, sensor)``, the signal of its run's sensor kind."""
     if "sensor" not in result.dims:
-        return result
-    result["sensor_signal"] = signal(result).variable
+        return result.drop_vars("sensor_signal", errors="ignore")
+    kind = check_kind(run_kind(result))
+    if "sensor_signal" in result and result.sensor_signal.attrs.get("sensor_kind") == kind:
+        return result  # (build_dataset gives the force kind's)
+    result["sensor_signal"] = signal(result, kind).variable
     return result
 
 
