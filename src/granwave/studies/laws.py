@@ -355,7 +355,7 @@ def extra_table(ds: xr.Dataset) -> str:
         sub = ds.isel(drop_speed=i_s)
         lines += [f"**Drop tests at {v_d:.3f} m/s.** Predictions with no adjustment to the chain "
                   "data; each cell: prediction (error):\n",
-                  "| measured number | paper | " + " | ".join(LABELS.get(n, n) for n in names)
+                  "| measured number | measured | " + " | ".join(LABELS.get(n, n) for n in names)
                   + " |", "|---|---|" + "---|" * len(names)]
         for ic, cid in enumerate(ds.case.values):
             unit = str(ds.case_unit.values[ic])

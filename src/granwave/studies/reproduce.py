@@ -345,12 +345,14 @@ def render(outputs: Sequence[StudyOutput], *, seconds: float, quick: bool, comma
         if doc and notes.get("description"):
             parts.append(notes["description"] + "\n")
         parts.append(f"![{o.name}]({figure_prefix}{o.name}.png)\n")
-        parts.append(comparison_table(o.comparisons))
+        if o.comparisons:  # (a study beyond the paper has its own table: _extra_tables)
+            parts.append(comparison_table(o.comparisons))
         if doc and notes.get("discussion"):
             parts.append("**Discussion.** " + notes["discussion"] + "\n")
-        parts.append(_footnotes(o.comparisons))
-        if doc:
-            parts.append(_quotes(o.comparisons))
+        if o.comparisons:
+            parts.append(_footnotes(o.comparisons))
+            if doc:
+                parts.append(_quotes(o.comparisons))
         extra = _extra_tables(o)
         if extra:
             parts.append(extra)
