@@ -143,7 +143,7 @@ def test_thin_layers_keep_the_breakpoints_bounded():
     that gave 465,521 breakpoints and 11 s) the whole record takes 2705 steps and 1166
     breakpoints; over 0.6 ms the sensor force is within 5.4e-6 (accuracy 1e-4) and 1.9e-6 (1e-6)
     of fine Verlet, the medium force 4.9e-5 and 4.5e-5 (Verlet's own: 1.6e-5 between 2.5e-8
-    and 1e-8 s). (Verlet at its automatic step: 2.2 million breakpoints by 1 ms, 140 s.)"""
+    and 1e-8 s). (Verlet: the test below.)"""
     stack = gw.LayeredStack((L("steel_440c", 4e-3, R), L("ptfe", 4e-3, R), L("brass", 4e-3, R)))
     for acc in (1e-4, 1e-6):
         ds = gw.simulate(medium=stack, method="rk4", accuracy=acc, record="sensors")
@@ -154,6 +154,21 @@ def test_thin_layers_keep_the_breakpoints_bounded():
         ds = gw.simulate(method="rk4", accuracy=acc, **kw)
         assert _rel(ds.sensor_force.values, ref.sensor_force.values) < tol, acc
         assert _rel(ds.medium_force.values, ref.medium_force.values) < 1e-4, acc
+
+
+def test_verlet_on_thin_layers_tracks_the_jumps_in_bounded_time():
+    """Verlet on the same three 4 mm layers: with the wave-jump tolerance 1e-5 x the impact
+    velocity (1e-6 gave 820,855 breakpoints, 55 s by 1 ms on this machine; the session before,
+    before the lookup snap, 2.2 million and 142 s) it tracks 161,520 breakpoints in about 0.7 s,
+    and its sensor force is as close to fine rk4 as with the finer tolerance (9.4e-5 at the
+    default accuracy, both). A lookup at a breakpoint (t_j + tau - tau) now snaps to the jump's
+    record, as rk4's does."""
+    stack = gw.LayeredStack((L("steel_440c", 4e-3, R), L("ptfe", 4e-3, R), L("brass", 4e-3, R)))
+    kw = {"medium": stack, "record": "sensors", "t_end": 1e-3}
+    ref = gw.simulate(method="rk4", accuracy=1e-8, **kw)
+    ds = gw.simulate(method="verlet", **kw)
+    assert ds.attrs["delay_breakpoints"] < 400_000, ds.attrs["delay_breakpoints"]
+    assert _rel(ds.sensor_force.values, ref.sensor_force.values) < 2e-4  # the default 1e-4, x2
 
 
 # ---------------------------------------------------------------------------------------------

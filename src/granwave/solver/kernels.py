@@ -190,8 +190,15 @@ def _ep_energy_fix(u, utop, nb, nc, term, epj, epc, mo, e):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, b_st, A, B):
-    """Fill A[i] = a_i(tq - tau_i) and B[i] = bbot_i(tq - tau_i) by linear interpolation."""
+def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, b_st, A, B,
+             snap):
+    """Fill A[i] = a_i(tq - tau_i) and B[i] = bbot_i(tq - tau_i) by linear interpolation.
+
+    ``right``: the limit from the right (a record at the query time counts), else from the left.
+    A record within ``snap`` of the query time counts as at it: at a breakpoint t_j + tau_i,
+    (t_j + tau_i) - tau_i rounds to either side of t_j, and a lookup that missed the jump's record
+    would take its wave on the wrong side of the jump and break the tracking of its cascade.
+    """
     for i in range(nl):
         q = tq - tau[i]
         if q < 0.0 or count == 0:
@@ -202,10 +209,10 @@ def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, 
         if p < count - cap:
             return False
         if right:
-            while p + 1 < count and hist_t[(p + 1) % cap] <= q:
+            while p + 1 < count and hist_t[(p + 1) % cap] <= q + snap:
                 p += 1
         else:
-            while p + 1 < count and hist_t[(p + 1) % cap] < q:
+            while p + 1 < count and hist_t[(p + 1) % cap] < q - snap:
                 p += 1
         ptr[i] = p
         j0 = p % cap
@@ -473,6 +480,7 @@ def integrate(
     B = np.zeros(max(nl, 1))
     z1 = zl[0] if nl > 0 else 1.0
     bp_t = np.full(65536, np.inf)
+    snap = 1e-12 * t_end  # [s] as _add_bp's: records this close to a query time are at it
 
     def_ok = True
 
@@ -491,7 +499,7 @@ def integrate(
     b1 = 0.0
     if nl > 0:
         def_ok = _delayed(hist_t, hist_a, hist_b, cap, count, ptr, 0.0, False, nl, tau, a_st,
-                          b_st, A, B)
+                          b_st, A, B, snap)
         b1 = B[0]
     vtop = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip, term, tk,
                    tgam, talp, toff, utop, b1, z1, inv_mass, fext, F, a, pw, max_overlap, epj,
@@ -619,7 +627,7 @@ def integrate(
                 b1 = 0.0
                 if nl > 0:
                     if not _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tn, False, nl, tau,
-                                    a_st, b_st, A, B):
+                                    a_st, b_st, A, B, snap):
                         stats[L.HISTORY_OVERFLOW] = 1.0
                     b1 = B[0]
                 # _forces(un, vp, ...) written out: an inlined call with array arguments costs
@@ -887,7 +895,7 @@ def integrate(
                 b1 = 0.0
                 if nl > 0:
                     _delayed(hist_t, hist_a, hist_b, cap, count, ptr, t, True, nl, tau, a_st,
-                             b_st, A, B)
+                             b_st, A, B, snap)
                     b1 = B[0]
                 vtop = _forces(u, v, closed, nb, n_chain_links, lkind, lk, lgam, lalp, clip,
                                term, tk, tgam, talp, toff, utop, b1, z1, inv_mass, fext, F, a, pw,

@@ -145,7 +145,12 @@ class Verlet(Method):
         asm, dt = prep.asm, prep.dt
         tau_max = float(asm.tau.max()) if asm.tau.size else 0.0
         cap = cap_factor * (int(2 * tau_max / dt) + 8192) if asm.n_layers else 1
-        jump_tol = 1e-6 * max(asm.impact_velocity, 1e-3)  # [m/s] smaller wave jumps not tracked
+        # [m/s] smaller wave jumps are not tracked. 1e-5 x the impact velocity, as rk4's records:
+        # at 1e-6 the cascade through three 4 mm layers of steel, PTFE and brass grew to 2.2
+        # million breakpoints by 1 ms (142 s; 126,000 and 0.5 s at 1e-5), and the paper's
+        # composite is as accurate at 1e-5 as at 1e-6 (sensor force 1.3e-4 at the default
+        # accuracy, 5.3e-6 at 1e-6, against rk4 at 1e-8; 7.3e-6 at 1e-4)
+        jump_tol = 1e-5 * max(asm.impact_velocity, 1e-3)
         return (
             asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
             asm.n_chain_links, asm.medium_link, asm.clip, asm.term, asm.tk, asm.tgam, asm.talp,
