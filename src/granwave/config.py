@@ -69,9 +69,13 @@ MODEL_OPTIONS: tuple[ModelOption, ...] = (
     ModelOption("velocity", None, "m/s", "striker impact velocity (instead of --drop-height)",
                 "float"),
     ModelOption("chain_damping", PAPER_CHAIN_DAMPING, "kg/s", "gamma_c of the chain's dashpots "
-                                                              "(Eq. 15; >= 0)", "float"),
+                                                              "(Eq. 15; >= 0); with another "
+                                                              "chain_law its coefficient, in "
+                                                              "that law's unit", "float"),
     ModelOption("wall_damping", None, "kg/s", "gamma_w at the medium (default: Table 2 value of "
-                                              "the touched material; >= 0)", "float"),
+                                              "the touched material; >= 0); with another "
+                                              "wall_law its coefficient, in that law's unit",
+                "float"),
     ModelOption("no_damping", False, "", "gamma_c = gamma_w = 0", "bool"),
     ModelOption("chain_law", "linear", "", "contact law of the chain's contacts; chain_damping "
                                            "is its coefficient in the law's SI unit (linear kg/s, "
