@@ -269,3 +269,21 @@ def test_hunt_crossley_against_the_numpy_reference_and_orders():
     slope2 = np.polyfit(np.log(dts2), np.log(e2), 1)[0]
     assert 1.7 < slope2 < 2.4, (slope2, e2)
     assert min(e4[-1], e2[-1]) < 1e-5
+
+
+def test_the_kernels_copies_of_the_elastic_plastic_helpers_agree():
+    """rk4.py repeats kernels.py's elastic-plastic helpers (numba's disk cache of one module does
+    not see a change in another's); the copies must stay the same code."""
+    import inspect
+    import re
+
+    from granwave.solver import kernels, rk4
+
+    def body(f):
+        src = inspect.getsource(f.py_func)
+        src = re.sub(r'""".*?"""', "", src, flags=re.S)  # (docstrings may differ)
+        return [ln for ln in src.splitlines() if ln.strip()]
+
+    for name in ("_ep_table", "_ep_curve", "_ep_force", "_ep_energy", "_ep_stiffness",
+                 "_ep_energy_fix"):
+        assert body(getattr(kernels, name)) == body(getattr(rk4, name)), name
