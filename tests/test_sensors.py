@@ -314,3 +314,18 @@ def test_analyze_cli_reads_velocity_traces_and_compares_the_same_kind(tmp_path):
                  str(f), "--json"])
     assert got["sensor_kind"] == "velocity" and not got["rejected"]
     assert got["mean"]["psw_ratio"] == pytest.approx(got["simulation"]["psw_ratio"], rel=0.01)
+
+
+def test_text_output_shows_velocity_peaks_in_m_per_s():
+    """The JSON keys keep their _N names; the readable output must not print m/s as newtons."""
+    from typer.testing import CliRunner
+
+    from granwave.cli import app
+
+    res = CliRunner().invoke(app, ["simulate", "--sensor-kind", "velocity", "--wall", "ptfe"])
+    assert res.exit_code == 0, res.output
+    line = next(ln for ln in res.stdout.splitlines() if ln.startswith("incident_peak"))
+    assert line.split()[0] == "incident_peak" and line.endswith("m/s"), line
+    force = CliRunner().invoke(app, ["simulate", "--wall", "ptfe"])
+    line = next(ln for ln in force.stdout.splitlines() if ln.startswith("incident_peak"))
+    assert line.split()[0] == "incident_peak_N" and line.endswith(" N"), line

@@ -188,10 +188,24 @@ def readable(name: str, value) -> str:
 
 
 def echo_mapping(data: dict, as_json: bool) -> None:
-    """Print a mapping as JSON (SI) or as readable ``name value`` lines."""
+    """Print a mapping as JSON (SI) or as readable ``name value`` lines.
+
+    With a ``sensor_unit`` (a sensor kind other than force: :mod:`granwave.sensors`) the wave
+    peaks, whose keys keep their ``_N`` names in JSON, are shown as ``*_peak`` in that unit.
+    """
     if as_json:
         typer.echo(json.dumps(jsonable(data)))
         return
+    peak_unit = data.get("sensor_unit")
+
+    def line(k, v, width):
+        if peak_unit and k.endswith("_peak_N") and isinstance(v, (int, float)) \
+                and not isinstance(v, bool):
+            from granwave.units import format_quantity
+
+            return f"{k[:-2]:{width}s} {format_quantity(float(v), peak_unit)}"
+        return f"{k:{width}s} {readable(k, v)}"
+
     for k, v in data.items():
         if isinstance(v, dict):
             typer.echo(f"{k}:")
@@ -199,11 +213,11 @@ def echo_mapping(data: dict, as_json: bool) -> None:
                 if isinstance(v2, dict):
                     typer.echo(f"  {k2}:")
                     for k3, v3 in v2.items():
-                        typer.echo(f"    {k3:24s} {readable(k3, v3)}")
+                        typer.echo(f"    {line(k3, v3, 24)}")
                 else:
-                    typer.echo(f"  {k2:26s} {readable(k2, v2)}")
+                    typer.echo(f"  {line(k2, v2, 26)}")
             continue
-        typer.echo(f"{k:28s} {readable(k, v)}")
+        typer.echo(line(k, v, 28))
 
 
 __all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_folder", "check_output", "echo_mapping",
