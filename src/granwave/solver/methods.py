@@ -19,6 +19,7 @@ import numpy as np
 from granwave.errors import InputError
 from granwave.solver import _layout as L
 from granwave.solver import kernels as K
+from granwave.solver import longchain as _lc
 from granwave.solver import rk4 as _rk4
 from granwave.solver import timestep as T
 
@@ -118,7 +119,13 @@ _WARM: set[str] = set()
 
 
 class Verlet(Method):
-    """Velocity Verlet (second order) with contact events and delay breakpoints; every medium."""
+    """Velocity Verlet (second order) with contact events and delay breakpoints; every medium.
+
+    A chain where no contact force can jump (no dashpot, or one of exponent > 0; a wall or a
+    free end; no elastic-plastic link) of at least :data:`granwave.solver.longchain.MIN_BODIES`
+    bodies is integrated by the fused single-pass kernel of :mod:`granwave.solver.longchain`
+    (the same scheme, no events needed: 2-4x faster per bead-step).
+    """
 
     name = "verlet"
     order = 2
@@ -159,7 +166,18 @@ class Verlet(Method):
             prep.rec_links, asm.n_beads + 1, asm.plastic_table(),
         )
 
-    def integrate(self, prep) -> KernelResult:
+    def integrate(self, prep, fused: bool | None = None) -> KernelResult:
+        """Run the kernel; ``fused``: None picks it (:func:`granwave.solver.longchain.routed`),
+        False forces the event kernel, True the fused one (for an assembly that qualifies)."""
+        if fused is None:
+            fused = _lc.routed(prep.asm)
+        if fused:
+            if not _lc.qualifies(prep.asm):
+                raise InputError("the fused Verlet kernel needs a chain without force jumps "
+                                 "(granwave.solver.longchain.qualifies)")
+            u, v, f, top, e, stats, max_overlap = _lc.integrate_fused(*_lc.kernel_args(
+                prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies, prep.rec_links))
+            return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap)
         for cap_factor in (1, 8, 64):  # many tracked wave jumps (layered stacks) need more history
             u, v, f, top, e, stats, max_overlap = K.integrate(*self.kernel_args(prep, True,
                                                                                  cap_factor))
@@ -168,11 +186,14 @@ class Verlet(Method):
         return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap)
 
     def _warm(self, chain, striker, assemble) -> None:
-        from granwave.media import Rod
+        from granwave.media import Rod, Wall
 
         asm = assemble(chain, Rod("steel_440c", 0.01, 0.01), striker)
         t_out = np.linspace(0, 1e-6, 3)
         K.integrate(*self.kernel_args(_Probe(asm, 1e-7, 1e-6, t_out)))
+        asm = assemble(chain, Wall("steel_440c"), striker)
+        _lc.integrate_fused(*_lc.kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3),
+                                             np.arange(1, 4)))
 
 
 #: the largest RK4 step over the shortest layer transit time of a delay medium: the stages then
@@ -300,7 +321,8 @@ def kernels_cached() -> bool:
 
     try:
         return all(os.path.exists(f._cache._index_path)
-                   for f in (K.integrate, _rk4.integrate_rk4, _rk4.integrate_rk4_media))
+                   for f in (K.integrate, _rk4.integrate_rk4, _rk4.integrate_rk4_media,
+                             _lc.integrate_fused))
     except AttributeError:  # pragma: no cover - numba internals changed
         return True
 

@@ -1,0 +1,185 @@
+"""The fused long-chain Verlet kernel (granwave.solver.longchain) against the event kernel.
+
+Same scheme, same fixed dt: where no contact opens or closes the two agree to the last bit (the
+same arithmetic per element, the energies summed in the same order); where contacts open and
+close the event kernel splits those steps and the two differ by the truncation error (measured:
+~3e-6 of the largest displacement at the automatic dt of a 2,000-bead chain, falling ~4x when dt
+halves).
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+import pytest
+
+import granwave as gw
+from granwave.errors import SimulationError
+from granwave.solver import _layout as L
+from granwave.solver import longchain as LC
+from granwave.solver.methods import VERLET, resolve_method
+from granwave.solver.simulate import check_run, prepare_run
+
+UNDAMPED = gw.LinearDashpot(0.0)
+STEEL = "steel_440c"
+
+
+def _both(chain, medium, striker=None, **kw):
+    """The event kernel's and the fused kernel's results of one prepared Verlet run."""
+    prep = prepare_run(chain, medium, striker or gw.Striker(), method="verlet", **kw)
+    assert LC.qualifies(prep.asm)
+    return prep, VERLET.integrate(prep, fused=False), VERLET.integrate(prep, fused=True)
+
+
+def _rel(a, b):
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(a)), 1e-300))
+
+
+def _assert_same(r0, r1):
+    for name in ("u", "v", "f", "top", "energies", "max_overlap"):
+        np.testing.assert_array_equal(getattr(r0, name), getattr(r1, name), err_msg=name)
+    assert r0.stats.steps == r1.stats.steps
+    assert r0.stats.events == 0 and r1.stats.status == L.STATUS_OK
+
+
+def test_undamped_wall_chain_agrees_with_the_event_kernel():
+    """(a) 2,000 undamped beads on an undamped wall, touching start: the wave closes the
+    contacts one after another (events in the event kernel, none in the fused one)."""
+    chain = gw.Chain.uniform(2000, damping=UNDAMPED)
+    wall = gw.Wall(STEEL, damping=0.0)
+    kw = dict(gravity=False, initial="touching", t_end=2e-4, record="sensors", sensors=(1, 50))
+    prep, r0, r1 = _both(chain, wall, **kw)
+    assert r0.stats.events > 0 and r1.stats.events == 0
+    assert r0.stats.steps == r1.stats.steps
+    d1 = _rel(r0.u, r1.u)
+    assert d1 < 1e-4 and _rel(r0.f, r1.f) < 1e-4
+    # the difference is the event splits' truncation error: it falls as dt^2
+    _, s0, s1 = _both(chain, wall, dt=prep.dt / 2, **kw)
+    d2 = _rel(s0.u, s1.u)
+    assert 2.5 < d1 / d2 < 6.5, (d1, d2)
+
+
+@pytest.mark.parametrize("n", [1200, LC.CACHE_BODIES + 100])
+def test_static_start_under_gravity_is_bit_identical(n):
+    """(c) gravity, static start, precompression: no contact opens, the same arithmetic (both
+    sample paths: in cache, and streamed above CACHE_BODIES)."""
+    chain = gw.Chain.uniform(n, damping=UNDAMPED)
+    wall = gw.Wall(STEEL, damping=0.0)
+    _, r0, r1 = _both(chain, wall, gw.Striker(velocity=1e-3), gravity=True, initial="static",
+                      precompression=50.0, t_end=6e-5 if n < 5000 else 1e-5,
+                      output_interval=1e-6, record="all")
+    _assert_same(r0, r1)
+    assert r1.energies[:, 2].min() != 0.0  # gravity's energy is in the rows
+
+
+def test_hunt_crossley_and_kuwabara_kono_chain():
+    """(b) Hunt-Crossley chain on a Kuwabara-Kono wall: the predicted velocities in the dashpot
+    forces and the dissipated energies as the event kernel has them (bit-identical without
+    events); with an impact that opens contacts, close to it."""
+    chain = gw.Chain.uniform(1000, damping=gw.HuntCrossley(0.2))
+    wall = gw.Wall(STEEL, damping=gw.KuwabaraKono(50.0))
+    _, r0, r1 = _both(chain, wall, gw.Striker(velocity=2e-3), gravity=True, initial="static",
+                      precompression=50.0, t_end=6e-5, record="all")
+    _assert_same(r0, r1)
+    assert r1.energies[-1, 4] > 0.0  # dissipated in the chain (the wave is not at the wall yet)
+    # an impact that opens and closes contacts (touching start, no gravity)
+    _, r0, r1 = _both(chain, wall, gravity=False, initial="touching", t_end=1e-4,
+                      record="sensors", sensors=(1, 20))
+    assert r0.stats.events > 0
+    assert _rel(r0.f, r1.f) < 1e-3 and _rel(r0.energies, r1.energies) < 1e-3
+
+
+def test_undamped_energy_drift_is_second_order():
+    chain = gw.Chain.uniform(1500, damping=UNDAMPED)
+    wall = gw.Wall(STEEL, damping=0.0)
+    kw = dict(gravity=False, initial="touching", t_end=2e-4, record="sensors", sensors=(1,),
+              method="verlet")
+    dt = prepare_run(chain, wall, **kw).dt
+    errs = []
+    for h in (2 * dt, dt):
+        ds = gw.simulate(chain, wall, dt=h, **kw)
+        assert ds.attrs["contact_events"] == 0  # the fused kernel ran
+        errs.append(ds.attrs["energy_balance_error"])
+    assert 3.0 < errs[0] / errs[1] < 5.5, errs
+
+
+def test_recorded_outputs_equal_through_simulate(monkeypatch):
+    """simulate() builds the same Dataset from either kernel (no events: to the bit)."""
+    chain = gw.Chain.uniform(1000, damping=gw.KuwabaraKono(1.0))
+    wall = gw.Wall(STEEL, damping=0.0)
+    kw = dict(striker=gw.Striker(velocity=1e-3), gravity=True, initial="static",
+              precompression=20.0, t_end=5e-5, sensors=(3, 700), method="verlet")
+    fused = gw.simulate(chain, wall, **kw)
+    monkeypatch.setattr(LC, "MIN_BODIES", 10**9)
+    events = gw.simulate(chain, wall, **kw)
+    assert set(fused.data_vars) == set(events.data_vars)
+    for name in fused.data_vars:
+        np.testing.assert_array_equal(fused[name].values, events[name].values, err_msg=name)
+    for key in ("energy_balance_error", "max_omega_dt", "max_medium_overlap_m", "steps"):
+        assert fused.attrs[key] == events.attrs[key], key
+
+
+def test_routing_rule():
+    wall0 = gw.Wall(STEEL, damping=0.0)
+
+    def asm(chain, medium=wall0):
+        return prepare_run(chain, medium, gw.Striker(), method="verlet", t_end=1e-6).asm
+
+    long_undamped = gw.Chain.uniform(LC.MIN_BODIES - 1, damping=UNDAMPED)  # + the striker
+    assert LC.routed(asm(long_undamped))
+    assert not LC.routed(asm(gw.Chain.uniform(LC.MIN_BODIES - 2, damping=UNDAMPED)))
+    assert LC.routed(asm(gw.Chain.uniform(1500, damping=gw.HuntCrossley(0.1)),
+                         gw.Wall(STEEL, damping=gw.KuwabaraKono(1.0))))
+    # a linear dashpot can jump: not routed, in the chain or at the wall
+    assert not LC.qualifies(asm(gw.Chain.uniform(1500)))
+    assert not LC.qualifies(asm(long_undamped, gw.Wall(STEEL)))
+    # rods (delay media), lumped stacks and elastic-plastic contacts are not routed
+    assert not LC.qualifies(asm(long_undamped, gw.Rod(STEEL, 0.01, 0.01)))
+    assert not LC.qualifies(asm(long_undamped,
+                                gw.LumpedStack.from_medium(gw.Rod(STEEL, 0.01, 0.01), 8)))
+    assert not LC.qualifies(asm(gw.Chain.uniform(1500, damping=gw.ElasticPlastic(1e9))))
+    prep = prepare_run(gw.Chain.uniform(1500), wall0, method="verlet", t_end=1e-6)
+    with pytest.raises(gw.InputError):
+        VERLET.integrate(prep, fused=True)
+    # "auto" keeps rk4 on a wall (see granwave.solver.methods._auto)
+    a = asm(long_undamped)
+    assert resolve_method("auto", a).name == "rk4"
+
+
+def test_non_finite_state_fails_loudly():
+    chain = gw.Chain.uniform(1200, damping=UNDAMPED)
+    prep = prepare_run(chain, gw.Wall(STEEL, damping=0.0), method="verlet", gravity=False,
+                       initial="touching", t_end=5e-5, output_interval=2e-5, sensors=(1,))
+    args = list(LC.kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
+                               prep.rec_links))
+    u0 = args[2].copy()
+    u0[600] = np.nan  # in the middle: the step-end check does not see it, the energies do
+    args[2] = u0
+    *_, e, stats, _mo = LC.integrate_fused(*args)
+    assert stats[L.STATUS] == L.STATUS_NON_FINITE
+    assert np.isnan(e[-1]).all()
+    # through the method and the checks: a SimulationError
+    res = VERLET.integrate(prep, fused=True)
+    assert res.stats.status == L.STATUS_OK
+    bad = res.stats.__class__(**{**res.stats.__dict__, "status": L.STATUS_NON_FINITE})
+    with pytest.raises(SimulationError, match="non-finite"):
+        check_run(prep, bad, res.max_overlap, res.f, res.energies)
+
+
+def test_hundred_thousand_beads():
+    chain = gw.Chain.uniform(100_000, damping=UNDAMPED)
+    wall = gw.Wall(STEEL, damping=0.0)
+    kw = dict(gravity=False, initial="touching", record="sensors", sensors=(1, 99_999),
+              method="verlet")
+    dt = prepare_run(chain, wall, t_end=1e-6, **kw).dt
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        ds = gw.simulate(chain, wall, t_end=200 * dt, **kw)
+    assert time.perf_counter() - t0 < 20.0
+    assert ds.attrs["steps"] == 200 and ds.attrs["contact_events"] == 0
+    assert ds["sensor_force"].sel(sensor=1).max() > 0.0
+    assert np.isfinite(ds["energy_total"].values).all()
+    assert ds.attrs["energy_balance_error"] < 1e-3
