@@ -19,7 +19,7 @@ import granwave as gw
 from granwave.errors import SimulationError
 from granwave.solver import _layout as L
 from granwave.solver import longchain as LC
-from granwave.solver.methods import VERLET, resolve_method
+from granwave.solver.methods import AUTO_FUSED_MIN_ACCURACY, VERLET, resolve_method
 from granwave.solver.simulate import check_run, prepare_run
 
 UNDAMPED = gw.LinearDashpot(0.0)
@@ -143,9 +143,17 @@ def test_routing_rule():
     prep = prepare_run(gw.Chain.uniform(1500), wall0, method="verlet", t_end=1e-6)
     with pytest.raises(gw.InputError):
         VERLET.integrate(prep, fused=True)
-    # "auto" keeps rk4 on a wall (see granwave.solver.methods._auto)
+    # "auto": the fused Verlet for a routed chain down to accuracy 1e-5, else rk4 on a wall
     a = asm(long_undamped)
-    assert resolve_method("auto", a).name == "rk4"
+    assert resolve_method("auto", a, accuracy=1e-4) is VERLET
+    assert resolve_method("auto", a, accuracy=AUTO_FUSED_MIN_ACCURACY / 2).name == "rk4"
+    assert resolve_method("auto", a).name == "rk4"  # accuracy unknown
+    assert resolve_method("auto", asm(gw.Chain.uniform(1500)), accuracy=1e-4).name == "rk4"
+    short = asm(gw.Chain.uniform(20, damping=UNDAMPED))
+    assert resolve_method("auto", short, accuracy=1e-4).name == "rk4"
+    kw = dict(gravity=False, initial="touching", t_end=2e-6, sensors=(1,))
+    assert gw.simulate(long_undamped, wall0, **kw).attrs["method"] == "verlet"
+    assert gw.simulate(long_undamped, wall0, accuracy=1e-6, **kw).attrs["method"] == "rk4"
 
 
 def test_non_finite_state_fails_loudly():

@@ -33,9 +33,11 @@ from granwave.solver import _layout as L
 from granwave.solver import kernels as K
 
 FASTMATH = False
-#: the fused kernel pays from this many bodies on (below it the event kernel's per-step costs
-#: are small and its own results are kept; measured in benchmarks/bench_long_chain.py)
-MIN_BODIES = 1000
+#: the Verlet method takes the fused kernel from this many bodies on: undamped chains on a wall,
+#: kernel time of the event kernel / the fused one (median of 5, interleaved): 0.5 (21 bodies),
+#: 0.8 (101), 1.3 (301), 1.7 (601), 1.9 (1,001), 2.0 (2,001); below it the fused kernel's
+#: per-step costs (its calls, the recorded links' forces) outweigh the event kernel's passes
+MIN_BODIES = 500
 #: up to this many bodies a sample step's loops run on data in cache (L2: 2 MiB here); above it
 #: the sample step is one streamed loop
 CACHE_BODIES = 16384

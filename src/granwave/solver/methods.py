@@ -277,9 +277,21 @@ RK4 = RungeKutta4()
 #: every method by name; "auto" is resolved per run by :func:`resolve_method`
 METHODS: dict[str, Method] = {m.name: m for m in (VERLET, RK4)}
 
-def _auto(asm) -> Method:
+#: "auto" takes the fused Verlet kernel for a long chain without force jumps down to this accuracy
+AUTO_FUSED_MIN_ACCURACY = 1e-5
+
+
+def _auto(asm, accuracy: float | None = None) -> Method:
     """The method "auto" takes for an assembly: rk4 for a chain on a wall or alone, Verlet for
-    rods, stacks and lumped media.
+    rods, stacks and lumped media, and Verlet for a long chain without force jumps
+    (:func:`granwave.solver.longchain.routed`: its fused single-pass kernel) at an ``accuracy``
+    of at least :data:`AUTO_FUSED_MIN_ACCURACY` (None, unknown: rk4).
+
+    Long undamped chains on a wall (2,000 and 20,000 beads, touching start, 1 ms, the sensor
+    force of beads 10 and 30 against rk4 at 1e-8; kernel time, median of 3): rk4's error is
+    1.2x its accuracy target, the fused Verlet's 1.9x; at equal error the fused Verlet is
+    1.9-2.4x faster at 2e-4 (accuracy 1e-4), 1.15-2x at 2e-5, and rk4 1.2-1.8x faster at 2e-6
+    (rk4's step grows as accuracy^(1/4), Verlet's as accuracy^(1/2)).
 
     rk4 integrates those too (``method="rk4"``), ~10x closer to the solution at the default
     accuracy and 1.1-1.8x faster on the paper's rods and composites (CPU time of the kernel,
@@ -289,6 +301,8 @@ def _auto(asm) -> Method:
     Verlet's step growing as accuracy^(1/2), rk4's as accuracy^(1/4)) Verlet is faster, and the
     choice here does not see the accuracy.
     """
+    if accuracy is not None and accuracy >= AUTO_FUSED_MIN_ACCURACY and _lc.routed(asm):
+        return VERLET
     return RK4 if _rk4.wall_kernel(asm) else VERLET
 
 
@@ -302,10 +316,11 @@ def get_method(name: str | Method) -> Method:
         raise InputError(f"method must be one of auto, {', '.join(METHODS)}, got {name!r}") from None
 
 
-def resolve_method(name: str | Method, asm, medium=None) -> Method:
-    """The method a run uses: ``"auto"`` is the fastest for the medium (:func:`_auto`)."""
+def resolve_method(name: str | Method, asm, medium=None, accuracy: float | None = None) -> Method:
+    """The method a run uses: ``"auto"`` is the fastest for the medium and the ``accuracy``
+    target (:func:`_auto`)."""
     if name == "auto":
-        return _auto(asm)
+        return _auto(asm, accuracy)
     method = get_method(name)
     if not method.supports(asm):
         kind = type(medium).__name__ if medium is not None else "this medium"

@@ -165,7 +165,7 @@ def prepare_run(
                 f"sensor {s}: a chain of 0 beads has no sensor (give sensors=())")
     asm = assemble(chain, medium, striker, gravity=opts.gravity, initial=opts.initial,
                    precompression=opts.precompression, clip=opts.clip)
-    method = resolve_method(opts.method, asm, medium)
+    method = resolve_method(opts.method, asm, medium, opts.accuracy)
     ts = time_scales(asm)
     plan = method.step_plan(asm, opts.accuracy, ts, opts.dt)
     dt = plan.dt
@@ -388,7 +388,8 @@ def simulate(
         (beads, 1-based from the struck end), ``gravity`` [m/s^2] (True: 9.80665, False: 0),
         ``initial`` ("static" | "touching"), ``precompression`` [N], ``clip`` (a dashpot never
         pulls; False: the literal Eq. 1), ``record`` ("all" | "sensors") and ``method``
-        ("auto": rk4 for a chain on a wall or a single sphere, else Verlet; "verlet"; "rk4") and
+        ("auto": rk4 for a chain on a wall or a single sphere, else Verlet, and Verlet for a long
+        chain without force jumps at accuracy >= 1e-5; "verlet"; "rk4") and
         ``sensor_kind`` ("force" | "velocity" | "acceleration" | "base-force":
         :mod:`granwave.sensors`).
         A drop height converts to the impact velocity with standard gravity, whatever
