@@ -31,7 +31,8 @@ n, seconds, repeats = int(float(sys.argv[1])), float(sys.argv[2]), int(sys.argv[
 warnings.simplefilter("ignore")
 chain = gw.Chain.uniform(n, damping=gw.LinearDashpot(0.0))
 wall = gw.Wall("steel_440c", damping=0.0)
-kw = dict(gravity=False, initial="touching", record="sensors", sensors=(1,), method="verlet")
+kw = dict(gravity=False, initial="touching", record="sensors", sensors=(1,), method="verlet",
+          output_interval=0.5e-6)  # (the default of a run longer than 0.1 ms)
 VERLET.warm_up()
 dt = prepare_run(chain, wall, t_end=1e-6, **kw).dt
 bodies = n + 1
@@ -42,21 +43,23 @@ def run(steps, fused):
     res = VERLET.integrate(prep, fused=fused)
     return time.perf_counter() - t0, res, prep
 
-steps = {}
-for fused in (True, False):  # calibration: ~seconds of kernel time per run
+def calibrate(fused):  # ~seconds of kernel time per run
     s, _, _ = run(50, fused)
-    steps[fused] = max(100, int(seconds / (s / 50)))
+    return max(100, int(seconds / (s / 50)))
+
+steps = {True: calibrate(True)}
 ns = {True: [], False: []}
-rss = 0.0
+s, res, prep = run(steps[True], True)  # the first fused run: the peak RSS before the event kernel's
+ns[True].append(1e9 * s / (bodies * res.stats.steps))
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+events_fused = res.stats.events
+samples = len(prep.t_out)
+steps[False] = calibrate(False)
 for rep in range(repeats):
-    for fused in (True, False):
+    for fused in (False, True) if rep < repeats - 1 else (False,):
         s, res, prep = run(steps[fused], fused)
         ns[fused].append(1e9 * s / (bodies * res.stats.steps))
-        if fused:
-            rss = max(rss, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
-            events_fused = res.stats.events
-            samples = len(prep.t_out)
-        else:
+        if not fused:
             events_old = res.stats.events
 print(json.dumps({"beads": n, "steps_fused": steps[True], "steps_events": steps[False],
                   "steps_per_sample": steps[True] / max(samples - 1, 1),

@@ -191,3 +191,25 @@ def test_hundred_thousand_beads():
     assert ds["sensor_force"].sel(sensor=1).max() > 0.0
     assert np.isfinite(ds["energy_total"].values).all()
     assert ds.attrs["energy_balance_error"] < 1e-3
+
+
+def test_uniform_pass_is_the_general_pass():
+    """The pass of a uniform chain without external forces (scalar mass and stiffness) takes
+    the general pass's arithmetic: the same state to the bit."""
+    rng = np.random.default_rng(1)
+    nb = 1001
+    u = -np.cumsum(rng.uniform(-1e-7, 1e-7, nb))
+    v = rng.normal(0.0, 0.1, nb)
+    a = rng.normal(0.0, 100.0, nb)
+    inv_mass = np.full(nb, 1 / 3.5e-3)
+    inv_mass[0] = 1 / 5e-3
+    lk = np.full(nb, 1.1e10)
+    lk[1] = 0.9e10
+    fext = np.zeros(nb)
+    st = [(u.copy(), v.copy(), a.copy(), np.zeros(nb + 1)) for _ in range(2)]
+    f0 = LC._pass_elastic(*st[0][:3], inv_mass, fext, lk, st[0][3], nb, 1e-8, 1, 2e10)
+    f1 = LC._pass_uniform(*st[1][:3], inv_mass[0], inv_mass[1], lk[1], lk[2], st[1][3], nb,
+                          1e-8, 1, 2e10)
+    assert f0 == f1
+    for x, y in zip(st[0], st[1], strict=True):
+        np.testing.assert_array_equal(x, y)

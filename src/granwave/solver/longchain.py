@@ -110,6 +110,52 @@ def _pass_elastic(u, v, a, inv_mass, fext, lk, mo, nb, s, term, tk):  # pragma: 
     return fl
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def _pass_uniform(u, v, a, m0, m1, k1, kc, mo, nb, s, term, tk):  # pragma: no cover - numba
+    """:func:`_pass_elastic` (the same arithmetic) for a uniform chain without external forces:
+    1/mass m0 of the striker and m1 of every bead, Hertz prefactor k1 of the striker's contact and
+    kc of every other (fewer arrays to stream: memory bound from ~10^5 beads)."""
+    h = 0.5 * s
+    ui = u[0] + s * (v[0] + h * a[0])
+    u[0] = ui
+    # the striker and its contact
+    uj = u[1] + s * (v[1] + h * a[1])
+    u[1] = uj
+    d = ui - uj
+    mo[1] = max(mo[1], d)
+    dp = max(d, 0.0)
+    f = k1 * dp * math.sqrt(dp)
+    an = (0.0 - f + 0.0) * m0
+    v[0] = v[0] + h * (a[0] + an)
+    a[0] = an
+    fprev = f
+    ui = uj
+    for i in range(1, nb - 1):
+        j = i + 1
+        uj = u[j] + s * (v[j] + h * a[j])
+        u[j] = uj
+        d = ui - uj
+        mo[j] = max(mo[j], d)
+        dp = max(d, 0.0)
+        f = kc * dp * math.sqrt(dp)
+        an = (fprev - f + 0.0) * m1
+        v[i] = v[i] + h * (a[i] + an)
+        a[i] = an
+        fprev = f
+        ui = uj
+    last = nb - 1
+    fl = 0.0
+    if term == K.TERM_WALL:
+        if ui > mo[nb]:
+            mo[nb] = ui
+        dp = max(ui, 0.0)
+        fl = tk * dp * math.sqrt(dp)
+    an = (fprev - fl + 0.0) * m1
+    v[last] = v[last] + h * (a[last] + an)
+    a[last] = an
+    return fl
+
+
 #: bodies per block of the blocked passes (a multiple of 4; the block's scratch stays in L1)
 BLOCK = 256
 
@@ -642,6 +688,13 @@ def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, t
     damped = tgam != 0.0
     for j in range(1, nb):
         damped = damped or lgam[j] != 0.0
+    # a uniform chain (beads and their contacts alike; the striker's own) without external
+    # forces streams fewer arrays
+    uniform = nb >= 3
+    for i in range(nb):
+        uniform = uniform and fext[i] == 0.0 and (i < 2 or inv_mass[i] == inv_mass[1])
+    for j in range(2, nb):
+        uniform = uniform and lk[j] == lk[nb - 1]
     # the initial state as the event kernel makes it (its contact states and _forces)
     closed = np.zeros(nb + 1, dtype=np.bool_)
     for j in range(1, nb):
@@ -725,6 +778,9 @@ def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, t
         elif damped:
             fl = _pass_damped(u, v, a, inv_mass, fext, lk, lgam, lalp, clip, max_overlap, nb, s,
                               term, tk, tgam, talp, pw)
+        elif uniform:
+            fl = _pass_uniform(u, v, a, inv_mass[0], inv_mass[1], lk[1], lk[nb - 1],
+                               max_overlap, nb, s, term, tk)
         else:
             fl = _pass_elastic(u, v, a, inv_mass, fext, lk, max_overlap, nb, s, term, tk)
         if not damped:
