@@ -61,17 +61,22 @@ def test_undamped_wall_chain_agrees_with_the_event_kernel():
     assert 2.5 < d1 / d2 < 6.5, (d1, d2)
 
 
-@pytest.mark.parametrize("n", [1200, LC.CACHE_BODIES + 100])
-def test_static_start_under_gravity_is_bit_identical(n):
-    """(c) gravity, static start, precompression: no contact opens, the same arithmetic (both
-    sample paths: in cache, and streamed above CACHE_BODIES)."""
+@pytest.mark.parametrize("n, gravity, dense", [(1200, True, False),
+                                               (LC.CACHE_BODIES + 100, True, False),
+                                               (1200, True, True), (1200, False, False),
+                                               (LC.CACHE_BODIES + 100, False, True)])
+def test_static_start_is_bit_identical(n, gravity, dense):
+    """(c) gravity (or none), static start, precompression: no contact opens, the same
+    arithmetic; every sample path (energies in the step's loops in cache, after the pass above
+    CACHE_BODIES, several samples in one step: ``dense``)."""
     chain = gw.Chain.uniform(n, damping=UNDAMPED)
     wall = gw.Wall(STEEL, damping=0.0)
-    _, r0, r1 = _both(chain, wall, gw.Striker(velocity=1e-3), gravity=True, initial="static",
-                      precompression=50.0, t_end=6e-5 if n < 5000 else 1e-5,
-                      output_interval=1e-6, record="all")
+    kw = dict(dt=3e-8, output_interval=1e-8, t_end=1e-6) if dense else dict(
+        output_interval=1e-6, t_end=6e-5 if n < 5000 else 1e-5)
+    _, r0, r1 = _both(chain, wall, gw.Striker(velocity=1e-3), gravity=gravity, initial="static",
+                      precompression=50.0, record="all", **kw)
     _assert_same(r0, r1)
-    assert r1.energies[:, 2].min() != 0.0  # gravity's energy is in the rows
+    assert r1.energies[:, 2].min() != 0.0  # the external forces' energy is in the rows
 
 
 def test_hunt_crossley_and_kuwabara_kono_chain():

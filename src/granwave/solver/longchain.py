@@ -38,8 +38,10 @@ FASTMATH = False
 #: 0.8 (101), 1.3 (301), 1.7 (601), 1.9 (1,001), 2.0 (2,001); below it the fused kernel's
 #: per-step costs (its calls, the recorded links' forces) outweigh the event kernel's passes
 MIN_BODIES = 500
-#: up to this many bodies a sample step's loops run on data in cache (L2: 2 MiB here); above it
-#: the sample step is one streamed loop
+#: up to this many bodies a sample step sums the energies in its own loops, on data in cache
+#: (L2: 2 MiB here); above it the state at the step's start is copied, the plain pass runs and
+#: one loop sums the energies (fewer sweeps over memory: 2.5 against 2.7 ns per bead-step at
+#: 10^5 beads, 2.7 against 3.0 at 3 x 10^5; 1.8-2.0 against 1.74 at 10^4)
 CACHE_BODIES = 16384
 
 
@@ -154,118 +156,6 @@ def _pass_uniform(u, v, a, m0, m1, k1, kc, mo, nb, s, term, tk):  # pragma: no c
     v[last] = v[last] + h * (a[last] + an)
     a[last] = an
     return fl
-
-
-#: bodies per block of the blocked passes (a multiple of 4; the block's scratch stays in L1)
-BLOCK = 256
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def _pass_blocked(u, v, a, inv_mass, mass, fext, lk, mo, nb, s, term, tk, w, lanes, fb, eb, uob,
-                  vob, sample):  # pragma: no cover - numba
-    """:func:`_pass_elastic` by blocks of :data:`BLOCK` bodies: per block the predictor, the
-    contact forces and the velocity update as three loops that vectorise, on data in L1 (one
-    pass over memory, the same arithmetic per element: the same results to the bit). With
-    ``sample``, also the energies of the state at weight w between the step ends into
-    lanes[0..2, i % 4] (the event kernel's four partial sums, in its order); returns the
-    terminal force and the wall's contact energy."""
-    h = 0.5 * s
-    w0 = 1.0 - w
-    k0 = k1 = k2 = k3 = 0.0
-    g0 = g1 = g2 = g3 = 0.0
-    q0 = q1 = q2 = q3 = 0.0
-    fprev = 0.0
-    fl = 0.0
-    e_wall = 0.0
-    for b0 in range(0, nb, BLOCK):
-        b1 = min(b0 + BLOCK, nb)
-        m = b1 - b0
-        if sample:
-            for k in range(m):
-                uob[k] = u[b0 + k]
-                vob[k] = v[b0 + k]
-        for i in range(b0, b1):
-            u[i] = u[i] + s * (v[i] + h * a[i])
-        fb[0] = fprev
-        for j in range(b0 + 1, b1):
-            d = u[j - 1] - u[j]
-            mo[j] = max(mo[j], d)
-            dp = max(d, 0.0)
-            fb[j - b0] = lk[j] * dp * math.sqrt(dp)
-        if b1 < nb:  # the link to the next block (whose predictor gives the same u[b1])
-            unext = u[b1] + s * (v[b1] + h * a[b1])
-            d = u[b1 - 1] - unext
-            mo[b1] = max(mo[b1], d)
-            dp = max(d, 0.0)
-            fb[m] = lk[b1] * dp * math.sqrt(dp)
-        else:
-            ul = u[nb - 1]
-            fb[m] = 0.0
-            if term == K.TERM_WALL:
-                if ul > mo[nb]:
-                    mo[nb] = ul
-                dp = max(ul, 0.0)
-                fb[m] = tk * dp * math.sqrt(dp)
-                fl = fb[m]
-                if sample:
-                    dw = w0 * uob[m - 1] + w * ul
-                    if dw > 0.0:
-                        e_wall = 0.4 * tk * dw * dw * math.sqrt(dw)
-        for i in range(b0, b1):
-            an = (fb[i - b0] - fb[i - b0 + 1] + fext[i]) * inv_mass[i]
-            v[i] = v[i] + h * (a[i] + an)
-            a[i] = an
-        fprev = fb[m]
-        if sample:
-            for k in range(m):
-                i = b0 + k
-                vw = w0 * vob[k] + w * v[i]
-                eb[0, k] = 0.5 * mass[i] * vw * vw
-                eb[1, k] = fext[i] * (w0 * uob[k] + w * u[i])
-            # links b0+1..b1 at k = j - b0 (link b0 was the previous block's)
-            eb[2, 0] = 0.0
-            for k in range(1, m):
-                j = b0 + k
-                dw = w0 * (uob[k - 1] - uob[k]) + w * (u[j - 1] - u[j])
-                dpw = max(dw, 0.0)
-                eb[2, k] = 0.4 * lk[j] * dpw * dpw * math.sqrt(dpw)
-            eb[2, m] = 0.0
-            if b1 < nb:
-                dw = w0 * (uob[m - 1] - u[b1]) + w * (u[b1 - 1] - unext)
-                dpw = max(dw, 0.0)
-                eb[2, m] = 0.4 * lk[b1] * dpw * dpw * math.sqrt(dpw)
-            for k in range(m, m + 4):
-                eb[0, k] = 0.0
-                eb[1, k] = 0.0
-            for k in range(m + 1, m + 5):
-                eb[2, k] = 0.0
-            for k in range(0, m, 4):
-                k0 += eb[0, k]
-                k1 += eb[0, k + 1]
-                k2 += eb[0, k + 2]
-                k3 += eb[0, k + 3]
-                g0 += eb[1, k]
-                g1 += eb[1, k + 1]
-                g2 += eb[1, k + 2]
-                g3 += eb[1, k + 3]
-            for k in range(0, m + 1, 4):
-                q0 += eb[2, k]
-                q1 += eb[2, k + 1]
-                q2 += eb[2, k + 2]
-                q3 += eb[2, k + 3]
-    lanes[0, 0] = k0
-    lanes[0, 1] = k1
-    lanes[0, 2] = k2
-    lanes[0, 3] = k3
-    lanes[1, 0] = g0
-    lanes[1, 1] = g1
-    lanes[1, 2] = g2
-    lanes[1, 3] = g3
-    lanes[2, 0] = q0
-    lanes[2, 1] = q1
-    lanes[2, 2] = q2
-    lanes[2, 3] = q3
-    return fl, e_wall
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -445,60 +335,93 @@ def _pass_sample_elastic(u, v, a, inv_mass, mass, fext, lk, mo, nb, s, term, tk,
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _pass_sample_streamed(u, v, a, inv_mass, mass, fext, lk, mo, nb, s, term, tk, w,
-                          esc):  # pragma: no cover - numba
-    """:func:`_pass_sample_elastic` as one loop (the same arithmetic per element): fewer
-    sweeps over memory, for chains that do not fit in cache."""
-    h = 0.5 * s
+def _energies_between(uo, vo, u, v, mass, fext, lk, nb, w, term, tk,
+                      lanes):  # pragma: no cover - numba
+    """The energy terms of the state at weight w between the step ends (uo, vo) and (u, v),
+    summed in the event kernel's four partial sums (element i in lane i % 4, in order) into
+    lanes[0..2] (kinetic, gravity, contact of the links 1..nb-1) in one loop over chunks of
+    four; returns the wall's contact energy."""
     w0 = 1.0 - w
-    uoi = u[0]
-    voi = v[0]
-    ui = uoi + s * (voi + h * a[0])
-    u[0] = ui
-    fprev = 0.0
-    for i in range(nb - 1):
-        j = i + 1
-        uoj = u[j]
-        voj = v[j]
-        uj = uoj + s * (voj + h * a[j])
-        u[j] = uj
-        d = ui - uj
-        mo[j] = max(mo[j], d)
-        dp = max(d, 0.0)
-        f = lk[j] * dp * math.sqrt(dp)
-        an = (fprev - f + fext[i]) * inv_mass[i]
-        vn = voi + h * (a[i] + an)
-        v[i] = vn
-        a[i] = an
-        vw = w0 * voi + w * vn
-        esc[0, i] = 0.5 * mass[i] * vw * vw
-        esc[1, i] = fext[i] * (w0 * uoi + w * ui)
-        dw = w0 * (uoi - uoj) + w * d
-        dpw = max(dw, 0.0)
-        esc[2, j] = 0.4 * lk[j] * dpw * dpw * math.sqrt(dpw)
-        fprev = f
-        ui = uj
-        uoi = uoj
-        voi = voj
-    last = nb - 1
-    fl = 0.0
+    k0 = k1 = k2 = k3 = 0.0
+    g0 = g1 = g2 = g3 = 0.0
+    q0 = q1 = q2 = q3 = 0.0
+    n4 = nb // 4
+    for c in range(n4):
+        i = 4 * c
+        x0 = w0 * vo[i] + w * v[i]
+        x1 = w0 * vo[i + 1] + w * v[i + 1]
+        x2 = w0 * vo[i + 2] + w * v[i + 2]
+        x3 = w0 * vo[i + 3] + w * v[i + 3]
+        k0 += 0.5 * mass[i] * x0 * x0
+        k1 += 0.5 * mass[i + 1] * x1 * x1
+        k2 += 0.5 * mass[i + 2] * x2 * x2
+        k3 += 0.5 * mass[i + 3] * x3 * x3
+        y0 = w0 * uo[i] + w * u[i]
+        y1 = w0 * uo[i + 1] + w * u[i + 1]
+        y2 = w0 * uo[i + 2] + w * u[i + 2]
+        y3 = w0 * uo[i + 3] + w * u[i + 3]
+        g0 += fext[i] * y0
+        g1 += fext[i + 1] * y1
+        g2 += fext[i + 2] * y2
+        g3 += fext[i + 3] * y3
+        if i > 0:
+            d0 = w0 * (uo[i - 1] - uo[i]) + w * (u[i - 1] - u[i])
+            d0 = max(d0, 0.0)
+            q0 += 0.4 * lk[i] * d0 * d0 * math.sqrt(d0)
+        d1 = w0 * (uo[i] - uo[i + 1]) + w * (u[i] - u[i + 1])
+        d2 = w0 * (uo[i + 1] - uo[i + 2]) + w * (u[i + 1] - u[i + 2])
+        d3 = w0 * (uo[i + 2] - uo[i + 3]) + w * (u[i + 2] - u[i + 3])
+        d1 = max(d1, 0.0)
+        d2 = max(d2, 0.0)
+        d3 = max(d3, 0.0)
+        q1 += 0.4 * lk[i + 1] * d1 * d1 * math.sqrt(d1)
+        q2 += 0.4 * lk[i + 2] * d2 * d2 * math.sqrt(d2)
+        q3 += 0.4 * lk[i + 3] * d3 * d3 * math.sqrt(d3)
+    for i in range(4 * n4, nb):  # the last partial chunk (the kernel's zero padding adds 0)
+        x = w0 * vo[i] + w * v[i]
+        y = w0 * uo[i] + w * u[i]
+        ke = 0.5 * mass[i] * x * x
+        ge = fext[i] * y
+        pe = 0.0
+        if i > 0:
+            d = w0 * (uo[i - 1] - uo[i]) + w * (u[i - 1] - u[i])
+            d = max(d, 0.0)
+            pe = 0.4 * lk[i] * d * d * math.sqrt(d)
+        r = i & 3
+        if r == 0:
+            k0 += ke
+            g0 += ge
+            q0 += pe
+        elif r == 1:
+            k1 += ke
+            g1 += ge
+            q1 += pe
+        elif r == 2:
+            k2 += ke
+            g2 += ge
+            q2 += pe
+        else:
+            k3 += ke
+            g3 += ge
+            q3 += pe
+    lanes[0, 0] = k0
+    lanes[0, 1] = k1
+    lanes[0, 2] = k2
+    lanes[0, 3] = k3
+    lanes[1, 0] = g0
+    lanes[1, 1] = g1
+    lanes[1, 2] = g2
+    lanes[1, 3] = g3
+    lanes[2, 0] = q0
+    lanes[2, 1] = q1
+    lanes[2, 2] = q2
+    lanes[2, 3] = q3
     e_wall = 0.0
     if term == K.TERM_WALL:
-        if ui > mo[nb]:
-            mo[nb] = ui
-        dp = max(ui, 0.0)
-        fl = tk * dp * math.sqrt(dp)
-        dw = w0 * uoi + w * ui
-        if dw > 0.0:
-            e_wall = 0.4 * tk * dw * dw * math.sqrt(dw)
-    an = (fprev - fl + fext[last]) * inv_mass[last]
-    vn = voi + h * (a[last] + an)
-    v[last] = vn
-    a[last] = an
-    vw = w0 * voi + w * vn
-    esc[0, last] = 0.5 * mass[last] * vw * vw
-    esc[1, last] = fext[last] * (w0 * uoi + w * ui)
-    return fl, e_wall
+        d = w0 * uo[nb - 1] + w * u[nb - 1]
+        if d > 0.0:
+            e_wall = 0.4 * tk * d * d * math.sqrt(d)
+    return e_wall
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -555,64 +478,6 @@ def _sample_lanes(iout, w, ruo, rvo, u, v, fo, fn, rec_bodies, nrl, lanes, e_wal
     pot = (lanes[2, 0] + lanes[2, 1]) + (lanes[2, 2] + lanes[2, 3])
     if term == K.TERM_WALL and e_wall > 0.0:
         pot += e_wall
-    e_out[iout, 0] = kin
-    e_out[iout, 1] = pot
-    e_out[iout, 2] = grav
-    e_out[iout, 3] = 0.0
-    e_out[iout, 4] = diss_c0 + w * (diss_c - diss_c0) + 0.0
-    e_out[iout, 5] = diss_w0 + w * (diss_w - diss_w0) + 0.0
-    return math.isfinite(kin + pot + grav + e_out[iout, 4] + e_out[iout, 5])
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def _sample(iout, w, uo, vo, u, v, fo, fn, rec_bodies, tlink, nrl, nb, mass, fext, lk, term, tk,
-            esc, diss_c0, diss_c, diss_w0, diss_w, u_out, v_out, f_out, top_out,
-            e_out):  # pragma: no cover - numba
-    """Output sample ``iout`` at weight w between the step ends (uo, vo) and (u, v): the
-    recorded bodies and links (fo, fn: the tracked links' forces at the step ends), the top row
-    and the energies (the event kernel's sums, in the same order). Returns whether finite."""
-    w0 = 1.0 - w
-    for c in range(rec_bodies.shape[0]):
-        i = rec_bodies[c]
-        u_out[iout, c] = w0 * uo[i] + w * u[i]
-        v_out[iout, c] = w0 * vo[i] + w * v[i]
-    for c in range(nrl):
-        f_out[iout, c] = w0 * fo[c] + w * fn[c]
-    cm = tlink.shape[0] - 1  # the terminal link is tracked last
-    top_out[iout, 0] = 0.0
-    top_out[iout, 1] = w0 * fo[cm] + w * fn[cm]
-    nc = nb - 1
-    for i in range(nb):
-        vi = w0 * vo[i] + w * v[i]
-        esc[0, i] = 0.5 * mass[i] * vi * vi
-        esc[1, i] = fext[i] * (w0 * uo[i] + w * u[i])
-    for j in range(1, nc + 1):
-        dj = w0 * (uo[j - 1] - uo[j]) + w * (u[j - 1] - u[j])
-        dpj = max(dj, 0.0)
-        esc[2, j] = 0.4 * lk[j] * dpj * dpj * math.sqrt(dpj)
-    k0 = k1 = k2 = k3 = 0.0
-    g0 = g1 = g2 = g3 = 0.0
-    q0 = q1 = q2 = q3 = 0.0
-    for i in range(0, esc.shape[1], 4):
-        k0 += esc[0, i]
-        k1 += esc[0, i + 1]
-        k2 += esc[0, i + 2]
-        k3 += esc[0, i + 3]
-        g0 += esc[1, i]
-        g1 += esc[1, i + 1]
-        g2 += esc[1, i + 2]
-        g3 += esc[1, i + 3]
-        q0 += esc[2, i]
-        q1 += esc[2, i + 1]
-        q2 += esc[2, i + 2]
-        q3 += esc[2, i + 3]
-    kin = (k0 + k1) + (k2 + k3)
-    grav = -((g0 + g1) + (g2 + g3))
-    pot = (q0 + q1) + (q2 + q3)
-    if term == K.TERM_WALL:
-        dj = w0 * uo[nb - 1] + w * u[nb - 1]
-        if dj > 0.0:
-            pot += 0.4 * tk * dj * dj * math.sqrt(dj)
     e_out[iout, 0] = kin
     e_out[iout, 1] = pot
     e_out[iout, 2] = grav
@@ -750,11 +615,12 @@ def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, t
         else:
             t_next = min((step + 2) * dt, t_end)
         track = iout < nout and t_out[iout] <= t_next
-        if nsamp == 1:  # the energies summed in the step's own pass
+        in_pass = nsamp == 1 and (damped or nb <= CACHE_BODIES)
+        if sample:
             for c in range(nrb):
                 ruo[c] = u[rec_bodies[c]]
                 rvo[c] = v[rec_bodies[c]]
-        elif nsamp > 1:  # several samples in one step: the states at both ends
+        if sample and not in_pass:  # the state at the step's start, for the energies
             for i in range(nb):
                 uo[i] = u[i]
                 vo[i] = v[i]
@@ -762,16 +628,13 @@ def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, t
             _tracked_forces(u, v, a, s, tlink, dd, nb, lk, lgam, lalp, clip, term, tk, tgam,
                             talp, f_new, True)
         e_wall = 0.0
-        if nsamp == 1 and not damped:
+        w1 = 0.0
+        if in_pass and not damped:  # the energies summed in the step's own loops
             w1 = (t_out[iout] - t) / (t_target - t)
-            if nb <= CACHE_BODIES:
-                fl, e_wall = _pass_sample_elastic(u, v, a, inv_mass, mass, fext, lk,
-                                                  max_overlap, nb, s, term, tk, w1, esc, uo, F)
-            else:
-                fl, e_wall = _pass_sample_streamed(u, v, a, inv_mass, mass, fext, lk,
-                                                   max_overlap, nb, s, term, tk, w1, esc)
+            fl, e_wall = _pass_sample_elastic(u, v, a, inv_mass, mass, fext, lk, max_overlap,
+                                              nb, s, term, tk, w1, esc, uo, F)
             _sum_lanes(esc, lanes)
-        elif nsamp == 1:
+        elif in_pass:
             w1 = (t_out[iout] - t) / (t_target - t)
             fl, e_wall = _pass_sample(u, v, a, inv_mass, mass, fext, lk, lgam, lalp, clip,
                                       max_overlap, nb, s, term, tk, tgam, talp, pw, w1, lanes)
@@ -796,17 +659,14 @@ def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, t
         if track or sample:
             _tracked_forces(u, v, a, s, tlink, dd, nb, lk, lgam, lalp, clip, term, tk, tgam,
                             talp, f_new, False)
-        if nsamp == 1:
+        while sample and iout < nout and t_out[iout] <= t_target:
+            if not in_pass:
+                w1 = (t_out[iout] - t) / (t_target - t)
+                e_wall = _energies_between(uo, vo, u, v, mass, fext, lk, nb, w1, term, tk,
+                                           lanes)
             if not _sample_lanes(iout, w1, ruo, rvo, u, v, f_old, f_new, rec_bodies, nrl, lanes,
                                  e_wall, term, dc_old, diss_c, dw_old, diss_w, u_out, v_out,
                                  f_out, top_out, e_out):
-                status = L.STATUS_NON_FINITE
-            iout += 1
-        while nsamp > 1 and iout < nout and t_out[iout] <= t_target:
-            w = (t_out[iout] - t) / (t_target - t)
-            if not _sample(iout, w, uo, vo, u, v, f_old, f_new, rec_bodies, tlink, nrl, nb,
-                           mass, fext, lk, term, tk, esc, dc_old, diss_c, dw_old, diss_w, u_out,
-                           v_out, f_out, top_out, e_out):
                 status = L.STATUS_NON_FINITE
             iout += 1
         if track or sample:
