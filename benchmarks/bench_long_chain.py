@@ -8,7 +8,9 @@ kernel (:func:`granwave.solver.kernels.integrate`, forced with ``VERLET.integrat
 fused=False)``), interleaved, ``--repeats`` times each, each run long enough for about
 ``--seconds`` of kernel time; the figure is the median kernel time / (bodies x steps). The peak
 resident memory is read after the fused runs (before the event kernel's), so it is the fused
-path's: 10^6 beads fit, the record holds what is asked, not every bead at every sample.
+path's: 10^6 beads fit, the record holds what is asked, not every bead at every sample. A last
+column runs the fused kernel with a sample every ~300 steps: the cost of the steps alone (each
+sample sums the energies over the whole chain).
 
 Run: ``python benchmarks/bench_long_chain.py [--seconds 1] [--repeats 3] [--sizes 1e3 1e4 1e5 1e6]
 [--json]``
@@ -37,8 +39,9 @@ VERLET.warm_up()
 dt = prepare_run(chain, wall, t_end=1e-6, **kw).dt
 bodies = n + 1
 
-def run(steps, fused):
-    prep = prepare_run(chain, wall, t_end=steps * dt, **kw)
+def run(steps, fused, sparse=False):
+    extra = {"output_interval": min(5e-5, steps * dt / 3)} if sparse else {}
+    prep = prepare_run(chain, wall, t_end=steps * dt, **{**kw, **extra})
     t0 = time.perf_counter()
     res = VERLET.integrate(prep, fused=fused)
     return time.perf_counter() - t0, res, prep
@@ -61,10 +64,15 @@ for rep in range(repeats):
         ns[fused].append(1e9 * s / (bodies * res.stats.steps))
         if not fused:
             events_old = res.stats.events
+sparse = []  # the steps alone: a sample every ~300 steps
+for rep in range(repeats):
+    s, res, prep = run(steps[True], True, sparse=True)
+    sparse.append(1e9 * s / (bodies * res.stats.steps))
 print(json.dumps({"beads": n, "steps_fused": steps[True], "steps_events": steps[False],
                   "steps_per_sample": steps[True] / max(samples - 1, 1),
                   "ns_fused": statistics.median(ns[True]), "ns_events": statistics.median(ns[False]),
                   "ns_fused_all": ns[True], "ns_events_all": ns[False],
+                  "ns_fused_sparse": statistics.median(sparse),
                   "events_fused": int(events_fused), "events_event_kernel": int(events_old),
                   "peak_rss_mb_fused": rss}))
 """
@@ -91,11 +99,14 @@ def main(argv=None) -> None:
     print(f"long undamped chains, Verlet, 1 thread (load average {load0[0]:.2f} before, "
           f"{load[0]:.2f} after; median of {args.repeats}, interleaved)")
     print(f"  {'beads':>9} {'steps/sample':>12} {'fused ns/bead-step':>19} "
-          f"{'event kernel':>13} {'speed-up':>9} {'peak RSS (fused)':>17}")
+          f"{'event kernel':>13} {'speed-up':>9} {'fused, sparse output':>21} "
+          f"{'peak RSS (fused)':>17}")
     for r in rows:
         print(f"  {r['beads']:>9,} {r['steps_per_sample']:>12.1f} {r['ns_fused']:>19.2f} "
               f"{r['ns_events']:>13.2f} {r['ns_events'] / r['ns_fused']:>8.1f}x "
-              f"{r['peak_rss_mb_fused']:>14.0f} MB")
+              f"{r['ns_fused_sparse']:>21.2f} {r['peak_rss_mb_fused']:>14.0f} MB")
+    print("  (sparse output: a sample every ~300 steps, the steps alone; the others sample every "
+          "0.5 us, ~2.9 steps)")
 
 
 if __name__ == "__main__":
