@@ -2,9 +2,9 @@
 
 Same scheme, same fixed dt: where no contact opens or closes the two agree to the last bit (the
 same arithmetic per element, the energies summed in the same order); where contacts open and
-close the event kernel splits those steps and the two differ by the truncation error (measured:
-~3e-6 of the largest displacement at the automatic dt of a 2,000-bead chain, falling ~4x when dt
-halves).
+close the event kernel splits those steps and the two differ by the truncation error (measured
+on 2,000 beads at the automatic dt: 7.2e-7 of the peak force, 2.8e-6 of the largest
+displacement, 1.3e-5 of the largest energy; 4.2x, 6.4x and 19x less at dt/2).
 """
 
 from __future__ import annotations
@@ -53,11 +53,11 @@ def test_undamped_wall_chain_agrees_with_the_event_kernel():
     prep, r0, r1 = _both(chain, wall, **kw)
     assert r0.stats.events > 0 and r1.stats.events == 0
     assert r0.stats.steps == r1.stats.steps
-    d1 = _rel(r0.u, r1.u)
-    assert d1 < 1e-4 and _rel(r0.f, r1.f) < 1e-4
-    # the difference is the event splits' truncation error: it falls as dt^2
+    d1 = _rel(r0.f, r1.f)  # measured 7.2e-7 of the peak force (displacements: 2.8e-6)
+    assert d1 < 1e-5 and _rel(r0.u, r1.u) < 1e-5
+    # the difference is the event splits' truncation error: it falls as dt^2 (measured 4.2x)
     _, s0, s1 = _both(chain, wall, dt=prep.dt / 2, **kw)
-    d2 = _rel(s0.u, s1.u)
+    d2 = _rel(s0.f, s1.f)
     assert 2.5 < d1 / d2 < 6.5, (d1, d2)
 
 

@@ -17,9 +17,12 @@ contact opens or closes is reproduced to the last bit (``tests/test_long_chain.p
 contacts open and close, the event kernel splits the step at each of them and the two differ by
 the scheme's truncation error (they converge to each other as dt^2).
 
-Measured (``benchmarks/bench_long_chain.py``, 1 thread, undamped chain on a wall, this 2-core
-machine, loaded): ns per bead-step 10^3: 1.2-1.6 (event kernel 6-10), 10^4: 1.3-1.7, 10^5:
-1.9-2.4, 10^6: 2.9-3.6 (memory bound); see ``docs/performance.md``.
+Measured (``benchmarks/bench_long_chain.py``, 1 thread, undamped chain on a wall, touching start,
+this 2-core machine at load 0.2-0.5; median of 3, interleaved), ns per bead-step with a sample
+every 0.5 us (2.9 steps; each sample sums the energies over the chain) / the event kernel / the
+fused kernel with a sample every ~300 steps (the steps alone): 10^3 beads 1.98 / 3.93 / 1.04,
+10^4 1.78 / 3.85 / 0.77, 10^5 2.62 / 10.16 / 1.19, 10^6 4.69 / 23.06 / 1.93 (peak RSS 598 MB);
+see ``docs/performance.md``.
 """
 
 from __future__ import annotations
