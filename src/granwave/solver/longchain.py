@@ -49,8 +49,8 @@ CACHE_BODIES = 16384
 
 
 def qualifies(asm) -> bool:
-    """Whether no contact force of ``asm`` can jump (the fused kernel integrates it exactly as the
-    event kernel would, see the module docstring).
+    """Whether no contact force of ``asm`` can jump, so that the fused kernel integrates it
+    without events (see the module docstring).
 
     Parameters
     ----------
@@ -351,6 +351,7 @@ def _energies_between(uo, vo, u, v, mass, fext, lk, nb, w, term, tk,
     n4 = nb // 4
     for c in range(n4):
         i = 4 * c
+        im = i - 1 if i > 0 else 0  # (link 0 does not exist: its term is 0, as in the kernel)
         x0 = w0 * vo[i] + w * v[i]
         x1 = w0 * vo[i + 1] + w * v[i + 1]
         x2 = w0 * vo[i + 2] + w * v[i + 2]
@@ -367,10 +368,9 @@ def _energies_between(uo, vo, u, v, mass, fext, lk, nb, w, term, tk,
         g1 += fext[i + 1] * y1
         g2 += fext[i + 2] * y2
         g3 += fext[i + 3] * y3
-        if i > 0:
-            d0 = w0 * (uo[i - 1] - uo[i]) + w * (u[i - 1] - u[i])
-            d0 = max(d0, 0.0)
-            q0 += 0.4 * lk[i] * d0 * d0 * math.sqrt(d0)
+        d0 = w0 * (uo[im] - uo[i]) + w * (u[im] - u[i])
+        d0 = max(d0, 0.0)
+        q0 += 0.4 * lk[i] * d0 * d0 * math.sqrt(d0)
         d1 = w0 * (uo[i] - uo[i + 1]) + w * (u[i] - u[i + 1])
         d2 = w0 * (uo[i + 1] - uo[i + 2]) + w * (u[i + 1] - u[i + 2])
         d3 = w0 * (uo[i + 2] - uo[i + 3]) + w * (u[i + 2] - u[i + 3])
