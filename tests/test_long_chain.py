@@ -218,3 +218,22 @@ def test_uniform_pass_is_the_general_pass():
     assert f0 == f1
     for x, y in zip(st[0], st[1], strict=True):
         np.testing.assert_array_equal(x, y)
+
+
+def test_sweeps_take_the_fused_kernel_too():
+    """run_batch sends a routed long chain through the method's integrate (the fused kernel), as
+    simulate() does: the same metrics to round-off."""
+    from granwave.analysis import summary
+    from granwave.config import build_run
+    from granwave.solver import longchain
+    from granwave.solver.batch import prepare, run_batch
+
+    # a touching start: contacts open behind the wave, where the event kernel splits steps and so
+    # differs from the fused one at truncation level (7.6e-4 N of ~50 N): the check can tell
+    run = build_run({"beads": 600, "no_damping": True, "t_end": "0.2ms", "sensor": [5],
+                     "initial": "touching", "gravity": 0})
+    assert longchain.routed(prepare(run).asm)
+    (res,) = run_batch([run])
+    want = summary(run.simulate(record="sensors"))
+    for key in ("incident_peak_N", "incident_time_s"):
+        assert res.metrics[key] == pytest.approx(want[key], rel=1e-12), key

@@ -38,6 +38,7 @@ from granwave.metrics import rules as R
 from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
 from granwave.solver import _layout as L
 from granwave.solver import kernels as K
+from granwave.solver import longchain as LC
 from granwave.solver import measure as M
 from granwave.solver import rk4 as RK4
 from granwave.solver.methods import RK4 as RK4_METHOD
@@ -426,7 +427,7 @@ def run_batch(
     # (Verlet) are integrated together afterwards
     pipe = _Rk4Pipeline(sensor, histories, n_threads, len(runs))
     preps: list[tuple[int, PreparedRun]] = []
-    media: list[tuple[int, PreparedRun]] = []  # rk4 on a rod, stack or lumped medium
+    media: list[tuple[int, PreparedRun]] = []  # rk4 off the wall kernel, fused long chains
     try:
         for i, run in enumerate(runs):
             if isinstance(run, BaseException):
@@ -442,7 +443,9 @@ def run_batch(
                 continue
             if p.method is RK4_METHOD and RK4.wall_kernel(p.asm):
                 pipe.add(i, p)
-            elif p.method is RK4_METHOD:  # (and every run with an elastic-plastic contact)
+            elif p.method is RK4_METHOD or (p.method is VERLET and LC.routed(p.asm)):
+                # rk4's media kernel (and every run with an elastic-plastic contact), and the
+                # fused Verlet of a long chain without force jumps: one run per call
                 media.append((i, p))
             else:
                 preps.append((i, p))
