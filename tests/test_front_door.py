@@ -71,10 +71,20 @@ def test_gravity_is_a_value():
 # methods as objects, "auto" by default
 
 
-def test_auto_is_rk4_on_a_wall_and_verlet_on_delay_media():
+def test_auto_is_rk4_at_the_default_accuracy_and_verlet_on_rods_when_loose():
+    """methods._auto: rk4 on every medium at accuracy <= 1e-4 (measured faster on the paper's
+    rods and composites); at 1e-3 Verlet on a single rod or lumped stack, rk4 on layered stacks."""
+    from granwave.media import Layer
+
     assert prepare_run(t_end=T).method is gw.RK4
     rod = gw.Rod("steel_440c", 0.1, 9.525e-3)
-    assert prepare_run(medium=rod, t_end=T).method is gw.VERLET
+    assert prepare_run(medium=rod, t_end=T).method is gw.RK4
+    assert prepare_run(medium=rod, t_end=T, accuracy=1e-3).method is gw.VERLET
+    stack = gw.LayeredStack((Layer("steel_440c", 6.35e-3, 9.525e-3),
+                             Layer("ptfe", 25.4e-3, 9.525e-3)))
+    assert prepare_run(medium=stack, t_end=T, accuracy=1e-3).method is gw.RK4
+    assert prepare_run(medium=gw.LumpedStack.from_medium(stack, 4), t_end=T,
+                       accuracy=1e-3).method is gw.VERLET
     assert gw.RK4.order == 4 and gw.VERLET.order == 2
     assert gw.simulate(t_end=T).attrs["method"] == "rk4"
     assert json.loads(gw.simulate(t_end=T).attrs["config"])["method_requested"] == "auto"

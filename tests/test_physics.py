@@ -141,11 +141,13 @@ def test_dalembert_media_agree_with_lumped_mass_media_as_elements_are_refined(me
     ids=["rod", "steel-on-ptfe"],
 )
 def test_delay_media_keep_second_order(medium):
-    """Delays that are no whole number of steps (2L/c / dt is irrational here) keep order 2.
+    """Verlet: delays that are no whole number of steps (2L/c / dt is irrational here) keep
+    order 2.
 
     RMS over the record: the max-norm's location jumps between pulses as dt shrinks.
     """
-    kw = {"medium": medium, "output_interval": 1e-6, "record": "sensors", "t_end": 0.9e-3}
+    kw = {"medium": medium, "output_interval": 1e-6, "record": "sensors", "t_end": 0.9e-3,
+          "method": "verlet"}
     ref = gw.simulate(dt=6.25e-9, **kw).sensor_force.values[:, 0]
     dts = np.array([4e-7, 2e-7, 1e-7, 5e-8])
     err = [np.sqrt(np.mean((gw.simulate(dt=dt, **kw).sensor_force.values[:, 0] - ref) ** 2))

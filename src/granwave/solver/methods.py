@@ -281,29 +281,41 @@ METHODS: dict[str, Method] = {m.name: m for m in (VERLET, RK4)}
 AUTO_FUSED_MIN_ACCURACY = 1e-5
 
 
+#: at this accuracy target or finer, "auto" takes rk4 on every medium (see :func:`_auto`)
+AUTO_RK4_MEDIA_MAX_ACCURACY = 1e-4
+
+
 def _auto(asm, accuracy: float | None = None) -> Method:
-    """The method "auto" takes for an assembly: rk4 for a chain on a wall or alone, Verlet for
-    rods, stacks and lumped media, and Verlet for a long chain without force jumps
-    (:func:`granwave.solver.longchain.routed`: its fused single-pass kernel) at an ``accuracy``
-    of at least :data:`AUTO_FUSED_MIN_ACCURACY` (None, unknown: rk4).
+    """The method "auto" takes for an assembly and an ``accuracy`` target (None: the default).
 
-    Long undamped chains on a wall (2,000 and 20,000 beads, touching start, 1 ms, the sensor
-    force of beads 10 and 30 against rk4 at 1e-8; kernel time, median of 3): rk4's error is
-    1.2x its accuracy target, the fused Verlet's 1.9x; at equal error the fused Verlet is
-    1.9-2.4x faster at 2e-4 (accuracy 1e-4), 1.15-2x at 2e-5, and rk4 1.2-1.8x faster at 2e-6
-    (rk4's step grows as accuracy^(1/4), Verlet's as accuracy^(1/2)).
-
-    rk4 integrates those too (``method="rk4"``), ~10x closer to the solution at the default
-    accuracy and 1.1-1.8x faster on the paper's rods and composites (CPU time of the kernel,
-    median of 5: rods 1.5-1.8x, 6.35 mm steel on PTFE 1.24-1.28x, lumped stacks 1.46x), but not
-    everywhere: its step is at most the shortest layer transit time, so on stacks of thin layers
-    (three 2 mm layers: 0.5x) and at a looser accuracy (1e-3: 0.44-0.77x on every rod and stack,
-    Verlet's step growing as accuracy^(1/2), rk4's as accuracy^(1/4)) Verlet is faster, and the
-    choice here does not see the accuracy.
+    * A long chain without force jumps (:func:`granwave.solver.longchain.routed`) at an accuracy
+      of at least :data:`AUTO_FUSED_MIN_ACCURACY`: Verlet, its fused single-pass kernel. Long
+      undamped chains on a wall (2,000 and 20,000 beads, touching start, 1 ms, the sensor force
+      of beads 10 and 30 against rk4 at 1e-8; kernel time, median of 3): rk4's error is 1.2x its
+      accuracy target, the fused Verlet's 1.9x; at equal error the fused Verlet is 1.9-2.4x
+      faster at 2e-4 (accuracy 1e-4), 1.15-2x at 2e-5, and rk4 1.2-1.8x faster at 2e-6.
+    * A chain on a wall or alone: rk4.
+    * Rods, layered and lumped stacks: rk4 at an accuracy of
+      :data:`AUTO_RK4_MEDIA_MAX_ACCURACY` or finer (the default included), else rk4 for layered
+      stacks and Verlet for a single rod or a lumped stack. Kernel time of the paper's chain
+      over 1.5 ms, median of 5, on this project's 2-core machine (2026-12-18, load ~0.5):
+      rk4 over Verlet at 1e-4: rods of 6.35-610 mm 1.30-1.51x, a PTFE rod 1.36x, the paper's
+      composites (6.35 / 101.6 mm steel on 25.4 mm PTFE, 6.35 mm on 152 mm) 1.22-2.61x, 2 mm
+      steel on PTFE 2.63x, three 4 mm layers of steel, PTFE and brass 7.3x (Verlet's wave-jump
+      breakpoints), lumped stacks 1.42-1.72x; the one loss, three 2 mm layers, 0.62x (rk4's step
+      capped by the 2 mm transit). At 1e-5 rk4 is 1.5-3.3x faster everywhere. At 1e-3 Verlet's
+      step grows as accuracy^(1/2), rk4's as accuracy^(1/4): Verlet wins on single rods
+      (rk4 0.63-0.82x) and lumped stacks (0.78-1.07x), rk4 still on stacks whose interfaces
+      cascade wave jumps (2.2-7.5x; three 2 mm layers 0.54x). rk4 is also ~10x closer to the
+      solution at the same accuracy target (tests/test_rk4_media.py).
     """
     if accuracy is not None and accuracy >= AUTO_FUSED_MIN_ACCURACY and _lc.routed(asm):
         return VERLET
-    return RK4 if _rk4.wall_kernel(asm) else VERLET
+    if _rk4.wall_kernel(asm):
+        return RK4
+    if accuracy is None or accuracy <= AUTO_RK4_MEDIA_MAX_ACCURACY or asm.n_layers >= 2:
+        return RK4
+    return VERLET
 
 
 def get_method(name: str | Method) -> Method:

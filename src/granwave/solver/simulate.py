@@ -388,8 +388,9 @@ def simulate(
         (beads, 1-based from the struck end), ``gravity`` [m/s^2] (True: 9.80665, False: 0),
         ``initial`` ("static" | "touching"), ``precompression`` [N], ``clip`` (a dashpot never
         pulls; False: the literal Eq. 1), ``record`` ("all" | "sensors") and ``method``
-        ("auto": rk4 for a chain on a wall or a single sphere, else Verlet, and Verlet for a long
-        chain without force jumps at accuracy >= 1e-5; "verlet"; "rk4") and
+        ("auto": rk4 at accuracy <= 1e-4 on every medium, at a looser one Verlet on a single rod
+        or lumped stack, and Verlet for a long chain without force jumps at accuracy >= 1e-5:
+        :func:`granwave.solver.methods._auto`; "verlet"; "rk4") and
         ``sensor_kind`` ("force" | "velocity" | "acceleration" | "base-force":
         :mod:`granwave.sensors`).
         A drop height converts to the impact velocity with standard gravity, whatever
