@@ -297,17 +297,19 @@ def _auto(asm, accuracy: float | None = None) -> Method:
     * A chain on a wall or alone: rk4.
     * Rods, layered and lumped stacks: rk4 at an accuracy of
       :data:`AUTO_RK4_MEDIA_MAX_ACCURACY` or finer (the default included), else rk4 for layered
-      stacks and Verlet for a single rod or a lumped stack. Kernel time of the paper's chain
-      over 1.5 ms, median of 5, on this project's 2-core machine (2026-12-18, load ~0.5):
-      rk4 over Verlet at 1e-4: rods of 6.35-610 mm 1.30-1.51x, a PTFE rod 1.36x, the paper's
-      composites (6.35 / 101.6 mm steel on 25.4 mm PTFE, 6.35 mm on 152 mm) 1.22-2.61x, 2 mm
-      steel on PTFE 2.63x, three 4 mm layers of steel, PTFE and brass 7.3x (Verlet's wave-jump
-      breakpoints), lumped stacks 1.42-1.72x; the one loss, three 2 mm layers, 0.62x (rk4's step
-      capped by the 2 mm transit). At 1e-5 rk4 is 1.5-3.3x faster everywhere. At 1e-3 Verlet's
-      step grows as accuracy^(1/2), rk4's as accuracy^(1/4): Verlet wins on single rods
-      (rk4 0.63-0.82x) and lumped stacks (0.78-1.07x), rk4 still on stacks whose interfaces
-      cascade wave jumps (2.2-7.5x; three 2 mm layers 0.54x). rk4 is also ~10x closer to the
-      solution at the same accuracy target (tests/test_rk4_media.py).
+      stacks and Verlet for a single rod or a lumped stack. ``benchmarks/bench_media_methods.py``
+      (the paper's chain over 1.5 ms, kernel time, median of 3 interleaved, 2-core machine,
+      2026-12-18, load ~0.4), rk4 over Verlet at 1e-4: rods of 6.35-610 mm 1.46-1.52x, a PTFE
+      rod 1.22x, the paper's composites 1.07-2.60x, 2 mm steel on PTFE 2.08x, three 4 mm layers
+      of steel, PTFE and brass 7.2x (Verlet's wave-jump breakpoints), lumped stacks 1.38x; the
+      one loss, three 2 mm layers, 0.55x (rk4's step capped by the 2 mm transit). At 1e-5 rk4 is
+      1.5-3.3x faster everywhere. At 1e-3 Verlet's step grows as accuracy^(1/2), rk4's as
+      accuracy^(1/4): Verlet wins on single rods (rk4 0.61-0.79x) and lumped stacks (0.77-0.78x);
+      on layered stacks rk4 wins big where the interfaces cascade wave jumps (thin caps: 2.35-
+      2.48x, 20-33 ms against 9-13 ms; three 4 mm layers 7.3x, 1.15 s against 0.16 s) and loses
+      a little on the others (0.52-0.77x, 1.3-2.6 ms against 1.7-5.0 ms), so auto keeps rk4
+      there: the worst case is bounded, Verlet's is not. rk4 is also ~10x closer to the solution
+      at the same accuracy target (tests/test_rk4_media.py).
     """
     if accuracy is not None and accuracy >= AUTO_FUSED_MIN_ACCURACY and _lc.routed(asm):
         return VERLET
