@@ -72,25 +72,6 @@ class Dissipation:
         prefactor ``stiffness`` A [N/m^1.5] (the coefficient itself, except for Hunt-Crossley)."""
         return self.coefficient
 
-    def restitution_curve(self, speeds, *, stiffness: float, mass: float):
-        """Restitution e(v) of a sphere of ``mass`` on a flat (Hertz prefactor ``stiffness``) at
-        the impact ``speeds`` [m/s]: no gravity, the force clipped at zero (granwave's contact).
-
-        Integrates the dimensionless impact (:mod:`granwave.calibration.restitution`); the laws
-        with a closed form check against it in the tests.
-        """
-        import numpy as np
-
-        from granwave.calibration.restitution import _restitution_ode
-
-        v = np.atleast_1d(np.asarray(speeds, dtype=float))
-        out = np.empty_like(v)
-        for i, vi in enumerate(v):
-            u_m = (1.25 * mass * vi**2 / stiffness) ** 0.4
-            zeta = self.kernel_coefficient(stiffness) * u_m**self.exponent * u_m / (mass * vi)
-            out[i] = _restitution_ode(zeta, self.exponent, 0.0, True)
-        return out
-
 
 @dataclass(frozen=True)
 class LinearDashpot(Dissipation):

@@ -143,9 +143,10 @@ def calibrate_restitution(
         name = _law_name(law)
         unit = dissipation_law(name, None).units
         c = _value(damping, unit, "--damping")
-        if not c > 0 if name == "thornton" else not c >= 0:
-            raise ValueError(f"--damping must be a magnitude {'> 0' if name == 'thornton' else '>= 0'}"
-                             f" {unit} (the paper prints gamma negative), got {c!r}")
+        bound = "> 0" if name == "thornton" else ">= 0"  # (a yield pressure cannot be 0)
+        if not (c > 0 if name == "thornton" else c >= 0):
+            raise ValueError(f"--damping must be a magnitude {bound} {unit} (the paper prints "
+                             f"gamma negative), got {c!r}")
         vs = _speeds(speed)
         model = dissipation_law(name, c)
         e = law_restitution(model, material, vs, clip=clip, gravity=_gravity(gravity, no_gravity))

@@ -41,8 +41,15 @@ import xarray as xr
 
 from granwave.calibration.chain_damping import fit_chain_damping
 from granwave.calibration.laws import calibrate_law, law_restitution
+from granwave.calibration.restitution import restitution_coefficient
 from granwave.chain import PAPER_CHAIN_DAMPING, Chain, Striker
-from granwave.contact import Dissipation, ElasticPlastic, LinearDashpot, dissipation_law
+from granwave.contact import (
+    Dissipation,
+    ElasticPlastic,
+    LinearDashpot,
+    dissipation_law,
+    hertz_stiffness,
+)
 from granwave.materials import get_material
 from granwave.media import Layer, LayeredStack, Rod, Wall
 from granwave.solver.simulate import simulate
@@ -122,8 +129,8 @@ CASES: tuple[Case, ...] = (
 
 
 def _media(quick: bool) -> dict[str, list]:
-    """The chain experiments' media (by the cases' ``medium`` key), each a list of (height or
-    None, medium factory taking the wall-contact law)."""
+    """The chain experiments' media (by the cases' ``medium`` key): factories taking the
+    wall-contact law, one per medium of the sweep."""
     r = C.ROD_RADIUS
     rods = fig7.QUICK_HEIGHTS if quick else fig7.HEIGHTS
     fig9_h = fig9.QUICK_HEIGHTS if quick else fig9.HEIGHTS
@@ -133,12 +140,12 @@ def _media(quick: bool) -> dict[str, list]:
                                         law)
 
     return {
-        "steel_wall": [(None, lambda law: Wall("steel_440c", law))],
-        "ptfe_wall": [(None, lambda law: Wall("ptfe", law))],
-        "rods": [(h, lambda law, h=h: Rod("steel_440c", h, r, law)) for h in rods],
-        "fig8_first": [(fig8.HEIGHTS[0], stack(fig8.HEIGHTS[0], fig8.LOWER_HEIGHT))],
-        "fig8_last": [(fig8.HEIGHTS[-1], stack(fig8.HEIGHTS[-1], fig8.LOWER_HEIGHT))],
-        "fig9": [(h, stack(fig9.UPPER_HEIGHT, h)) for h in fig9_h],
+        "steel_wall": [lambda law: Wall("steel_440c", law)],
+        "ptfe_wall": [lambda law: Wall("ptfe", law)],
+        "rods": [lambda law, h=h: Rod("steel_440c", h, r, law) for h in rods],
+        "fig8_first": [stack(fig8.HEIGHTS[0], fig8.LOWER_HEIGHT)],
+        "fig8_last": [stack(fig8.HEIGHTS[-1], fig8.LOWER_HEIGHT)],
+        "fig9": [stack(fig9.UPPER_HEIGHT, h) for h in fig9_h],
     }
 
 
@@ -149,8 +156,6 @@ def _contact_material(medium_key: str) -> str:
 def _wall_law(name: str, material: str, drop_speed: float) -> tuple[Dissipation, float]:
     """The wall-contact law of variant ``name`` calibrated on ``material``'s Table 2 restitution
     at ``drop_speed``: (law, the restitution it gives there)."""
-    from granwave.calibration.restitution import restitution_coefficient
-
     mat = get_material(material)
     if name in ("table2", "thornton_yield"):  # calibrated on nothing here
         law = LinearDashpot(mat.wall_damping) if name == "table2" else ElasticPlastic(None)
@@ -176,8 +181,6 @@ def _chain_law(name: str, proxy, beads, striker: Striker, options: dict) -> Diss
         return LinearDashpot(PAPER_CHAIN_DAMPING)
     # the coefficient of equal damping number at the chain's collisions sets the search scale
     bead = get_material("steel_440c")
-    from granwave.contact import hertz_stiffness
-
     k = hertz_stiffness(bead, 4.76e-3, bead, 4.76e-3)
     m = 4.0 / 3.0 * math.pi * 4.76e-3**3 * bead.density
     v = striker.impact_velocity()
@@ -272,10 +275,10 @@ def run(
         units[f"chain_coefficient_unit_{name}"] = c_law.units
         chain = replace(chain0, damping=c_law)
         values: dict[str, list[dict]] = {}
-        for key, items in media.items():
+        for key, makers in media.items():
             law = walls[_contact_material(key)]
             values[key] = []
-            for _, make in items:
+            for make in makers:
                 ds = simulate(chain, make(law), striker, opts)
                 values[key].append(C.wave_values(ds, sensor))
                 if key in ("steel_wall", "ptfe_wall"):
