@@ -50,7 +50,7 @@ SIMULATE_CASES = {
     "out is a directory": (["--out", "{tmp}"], [r"--out .* is a directory", "file name"]),
     "out under a missing folder": (["--out", "{tmp}/no/such/run.nc"], [r"does not exist"]),
     "plot under a missing folder": (["--plot", "{tmp}/no/f.png"], [r"--plot", "does not exist"]),
-    "beads 200000 (memory)": (["--beads", "200000"], [r"GiB", "output_interval|fewer beads"]),
+    "beads 200000 (memory)": (["--beads", "200000", "--record", "all"], [r"GiB", "output_interval|fewer beads"]),
     "output interval 1e-10 (memory)": (["--output-interval", "1e-10"], [r"GiB", "output_interval"]),
     # units
     "t_end in mm": (["--t-end", "1.5mm"], [r"t_end: '1.5mm' is a length \[m\], expected a time"]),

@@ -232,7 +232,7 @@ def test_hunt_crossley_on_every_medium_both_integrators(medium):
     peak, so they agree to a few 1e-4 (measured: energy 1e-5..6e-5, Verlet-rk4 1.6e-4..1.8e-4 on the
     wall, rod and stack; the lumped stack's short elements force a small step: 2e-7)."""
     kw = dict(chain=HC_CHAIN, medium=_hc_media()[medium], sensors=(3,), t_end=8e-4)
-    out = {m: gw.simulate(method=m, **kw) for m in ("verlet", "rk4")}
+    out = {m: gw.simulate(method=m, **kw, record="all") for m in ("verlet", "rk4")}
     for m, ds in out.items():
         assert ds.attrs["method"] == m
         assert float(ds.attrs["energy_balance_error"]) < 2e-4, (m, ds.attrs["energy_balance_error"])

@@ -162,7 +162,7 @@ def test_energy_balance_with_plastic_chain_and_medium_contacts(method, medium):
     chain = Chain.uniform(20, damping=ElasticPlastic(1.5e9))
     striker = Striker(velocity=1.0)
     ds = gw.simulate(chain, _media()[medium], striker=striker, method=method, t_end=5e-4,
-                     sensors=(10,))
+                     sensors=(10,), record="all")
     e_in = 0.5 * float(assemble(chain, _media()[medium], striker).mass[0]) * 1.0**2
     total = ds["energy_total"].values
     assert np.max(np.abs(total - total[0])) < 1e-4 * e_in
@@ -233,7 +233,7 @@ def test_verlet_rk4_and_the_numpy_reference_agree(medium):
         f_ref = ref["sensor_force"].values.ravel()
         peak = np.max(np.abs(f_ref))
         for method in ("verlet", "rk4"):
-            ds = gw.simulate(chain, med, method=method, accuracy=1e-6, **kw)
+            ds = gw.simulate(chain, med, method=method, accuracy=1e-6, **kw, record="all")
             f = ds["sensor_force"].values.ravel()
             assert np.max(np.abs(f - f_ref)) < 1e-5 * peak, method
             np.testing.assert_allclose(ds["energy_dissipated_chain"].values[-1],
@@ -253,8 +253,8 @@ def test_a_plastic_law_that_never_yields_is_hertz():
     asm = assemble(*plastic, Striker())
     assert asm.plastic and not RK4.wall_kernel(asm)
     for method, tol in (("verlet", 1e-13), ("rk4", 1e-4)):
-        a = gw.simulate(*elastic, method=method, t_end=4e-4)
-        b = gw.simulate(*plastic, method=method, t_end=4e-4)
+        a = gw.simulate(*elastic, method=method, t_end=4e-4, record="all")
+        b = gw.simulate(*plastic, method=method, t_end=4e-4, record="all")
         fa = a["contact_force"].values
         assert np.max(np.abs(b["contact_force"].values - fa)) <= tol * np.max(fa), method
         assert float(b["energy_dissipated_chain"].values[-1]) == 0.0
@@ -313,8 +313,8 @@ def test_verlet_and_rk4_agree_on_a_plastic_delay_medium(medium):
     1e-6 (measured 7e-8)."""
     chain = Chain.uniform(10, damping=ElasticPlastic(1.5e9))
     kw = dict(striker=Striker(velocity=1.0), t_end=4e-4, sensors=(5,))
-    a = gw.simulate(chain, _media()[medium], method="verlet", accuracy=1e-7, **kw)
-    b = gw.simulate(chain, _media()[medium], method="rk4", accuracy=1e-9, **kw)
+    a = gw.simulate(chain, _media()[medium], method="verlet", accuracy=1e-7, **kw, record="all")
+    b = gw.simulate(chain, _media()[medium], method="rk4", accuracy=1e-9, **kw, record="all")
     for name in ("sensor_force", "medium_force"):
         fa, fb = a[name].values.ravel(), b[name].values.ravel()
         assert np.max(np.abs(fa - fb)) < 5e-6 * np.max(np.abs(fb)), name

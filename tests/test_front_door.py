@@ -93,8 +93,8 @@ def test_auto_is_rk4_at_the_default_accuracy_and_verlet_on_rods_when_loose():
 
 
 def test_both_methods_agree_at_the_default_accuracy():
-    a = summary(gw.simulate(method="rk4"))
-    b = summary(gw.simulate(method="verlet"))
+    a = summary(gw.simulate(method="rk4", record="all"))
+    b = summary(gw.simulate(method="verlet", record="all"))
     for key in ("incident_peak_N", "psw_tof_s", "psw_ratio", "wall_contact_time_s",
                 "max_bead_displacement_m", "max_last_bead_displacement_m"):
         assert a[key] == pytest.approx(b[key], rel=2e-4), key
@@ -136,7 +136,7 @@ def test_restitution_on_the_command_line_equals_calibrate():
 def test_bead_displacement_is_toward_the_medium():
     """Figs. 5 and 7 mean the largest displacement toward the medium (8.34 um on the steel wall),
     not bead 1's rebound (28.9 um, now max_bead_rebound_m)."""
-    ds = gw.simulate()
+    ds = gw.simulate(record="all")
     s = summary(ds)
     u = ds.displacement.sel(bead=ds.bead > 0).values
     assert s["max_bead_displacement_m"] == pytest.approx(float((u - u[0]).max()), rel=1e-12)
@@ -297,7 +297,13 @@ def test_text_output_is_readable():
     assert res.exit_code == 0
     lines = dict(line.split(None, 1) for line in res.stdout.strip().splitlines())
     assert lines["psw_tof_s"].endswith(" µs") and lines["incident_peak_N"].endswith(" N")
-    assert lines["max_bead_displacement_m"].endswith(" µm") and lines["ssw_ratio"] == "absent"
+    assert lines["ssw_ratio"] == "absent"
+    # the default record has the sensors and the last bead: a chain-wide extreme says how to get it
+    assert lines["max_bead_displacement_m"] == "not recorded (--record all)"
+    assert lines["max_last_bead_displacement_m"].endswith(" µm")
+    res = runner.invoke(app, ["simulate", "--t-end", "1ms", "--record", "all"])
+    lines = dict(line.split(None, 1) for line in res.stdout.strip().splitlines())
+    assert lines["max_bead_displacement_m"].endswith(" µm")
 
 
 def test_shipped_examples_work_from_any_directory(tmp_path, monkeypatch):

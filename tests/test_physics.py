@@ -40,7 +40,7 @@ def test_single_sphere_contact_time_matches_eq7_and_restitution_is_one():
 def test_undamped_chain_conserves_energy_and_momentum_accounts_for_wall_impulse():
     chain = gw.Chain.uniform(20, damping=gw.LinearDashpot(0.0))
     ds = gw.simulate(chain, gw.Wall("ptfe", damping=0.0), gravity=False, initial="touching",
-                     t_end=1.5e-3, dt=5e-8)
+                     t_end=1.5e-3, dt=5e-8, record="all")
     e = ds.energy_total.values
     e_in = ds.attrs["impact_energy_J"]
     # second-order scheme at dt = 5e-8 s: relative energy error ~1e-6 measured; allow 1e-5
@@ -58,7 +58,7 @@ def test_undamped_chain_conserves_energy_and_momentum_accounts_for_wall_impulse(
 
 
 def test_damped_energy_balance_closes():
-    ds = gw.simulate(medium=gw.Wall("ptfe"), dt=5e-8)
+    ds = gw.simulate(medium=gw.Wall("ptfe"), dt=5e-8, record="all")
     e = ds.energy_total.values
     assert np.max(np.abs(e - e[0])) / ds.attrs["impact_energy_J"] < 1e-5
     assert ds.energy_dissipated_chain.values[-1] > 0
@@ -180,13 +180,13 @@ def test_static_initial_state_is_an_equilibrium(medium):
 def test_kuwabara_kono_damping_dissipates_and_balances():
     chain = gw.Chain.uniform(10, damping=gw.KuwabaraKono(300.0))
     ds = gw.simulate(chain, gw.Wall("ptfe", damping=gw.KuwabaraKono(300.0)), dt=5e-8, sensors=(3,),
-                     t_end=1e-3)
+                     t_end=1e-3, record="all")
     e = ds.energy_total.values
     assert np.max(np.abs(e - e[0])) / ds.attrs["impact_energy_J"] < 1e-5
     assert ds.energy_dissipated_chain.values[-1] > 0 and ds.energy_dissipated_wall.values[-1] > 0
     # at the impact (t = 0, zero overlap, closing at V) the linear dashpot jumps to gamma V at once,
     # the Kuwabara-Kono force starts from zero with the overlap
     assert ds.contact_force.sel(contact=1).values[0] == 0.0
-    lin = gw.simulate(gw.Chain.uniform(10), gw.Wall("ptfe"), sensors=(3,), t_end=1e-5)
+    lin = gw.simulate(gw.Chain.uniform(10), gw.Wall("ptfe"), sensors=(3,), t_end=1e-5, record="all")
     v = gw.Striker().impact_velocity()
     assert lin.contact_force.sel(contact=1).values[0] == pytest.approx(gw.PAPER_CHAIN_DAMPING * v)

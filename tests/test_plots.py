@@ -37,7 +37,7 @@ def _close_figures():
 def wall_run():
     """The paper's chain on a steel wall up to 0.9 ms: the PSW is back at the sensor and the
     striker has rebounded (to about -40 µm)."""
-    return gw.simulate(t_end=0.9e-3)
+    return gw.simulate(t_end=0.9e-3, record="all")
 
 
 def _all_text(fig) -> list[str]:

@@ -35,7 +35,7 @@ def test_random_undamped_chains_conserve_energy_and_account_for_momentum(beads, 
     chain = gw.Chain.from_beads(beads, damping=gw.LinearDashpot(0.0))
     ds = gw.simulate(chain, gw.Wall(wall, damping=0.0), striker=gw.Striker(velocity=v0),
                      gravity=False, initial="touching", t_end=4e-4, accuracy=1e-5,
-                     sensors=(1,), output_interval=2e-7)
+                     sensors=(1,), output_interval=2e-7, record="all")
     e = ds.energy_total.values
     assert np.max(np.abs(e - e[0])) / ds.attrs["impact_energy_J"] < 1e-4
     masses = np.array([ds.attrs["striker_mass_kg"], *chain.masses])

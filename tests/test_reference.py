@@ -71,7 +71,7 @@ def runs():
     for name, kw in CASES.items():
         kw = {"t_end": T_END, **kw}
         ref = simulate_reference(rtol=RTOL, **kw)
-        ker = granwave.simulate(dt=DT, **kw)
+        ker = granwave.simulate(dt=DT, **kw, record="all")
         out[name] = (ref, ker, kw)
     return out
 

@@ -21,7 +21,7 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def steel():
-    return gw.simulate()
+    return gw.simulate(record="all")
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +37,65 @@ def test_dataset_has_units_long_names_and_provenance(steel):
     cfg = json.loads(steel.attrs["config"])
     assert cfg["chain"]["materials"] == ["steel_440c"] * 20 and cfg["sensors"] == [7]
     assert steel.sizes["bead"] == 21 and steel.sizes["contact"] == 21
+
+
+@pytest.mark.parametrize("record", ["sensors", "all"])
+def test_fast_dataset_assembly_is_the_constructors(record, monkeypatch):
+    """results.assemble_dataset hands xarray's internal assembly what its constructor would make:
+    the same Dataset (variables, coordinates, indexes, attributes), both records."""
+    import granwave.results as R
+
+    fast = gw.simulate(t_end=2e-4, record=record)
+    monkeypatch.setattr(R, "FAST_DATASET", False)
+    slow = gw.simulate(t_end=2e-4, record=record)
+    for ds in (fast, slow):
+        ds.attrs.pop("wall_time_s")
+    xr.testing.assert_identical(fast, slow)
+    assert set(fast.xindexes) == set(slow.xindexes) == {"time", "bead", "contact", "sensor"}
+    assert float(fast.sel(time=1e-4, method="nearest").time) == pytest.approx(1e-4)
+    with pytest.raises(ValueError, match="size"):
+        R.assemble_dataset({"x": xr.Variable(("time",), np.zeros(3))},
+                           {"time": xr.Variable(("time",), np.arange(4.0))}, {})
+
+
+def test_default_record_is_the_sensors_the_last_bead_and_the_medium():
+    """record="sensors" (default): striker, sensors and last bead, their contacts and the wall's,
+    velocities; no energy histories (record="all"), the energy balance still checked; the same
+    sensor force as the whole record to rounding."""
+    ds = gw.simulate(sensors=(7, 12))
+    assert list(ds.bead.values) == [0, 7, 12, 20]
+    assert list(ds.contact.values) == [7, 8, 12, 13, 21]
+    assert not any(v.startswith("energy_") for v in ds.data_vars)
+    assert 0 < ds.attrs["energy_balance_error"] < 1e-4
+    full = gw.simulate(sensors=(7, 12), record="all")
+    np.testing.assert_allclose(ds.sensor_force.values, full.sensor_force.values, rtol=0,
+                               atol=1e-12 * float(full.sensor_force.max()))
+    np.testing.assert_allclose(ds.velocity.values, full.velocity.sel(bead=[0, 7, 12, 20]).values,
+                               rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("medium", ["steel_440c", "ptfe"])
+def test_rk4_energies_on_the_grid_match_the_recorded_states(medium):
+    """rk4 samples the energies as Hermite interpolants of their step-end values and rates (m v a,
+    elastic force x overlap rate, -f v); at the samples they must equal the energies of the
+    recorded (interpolated) displacements and velocities, which come from other interpolants:
+    both within the scheme's error. At accuracy 1e-6 measured 5e-8..7e-7 of the impact energy
+    (6e-6..3e-5 at 1e-4); a wrong or missing rate leaves an error of the order of h / (contact
+    time) ~ 1e-2."""
+    from granwave.solver.simulate import prepare_run
+
+    kw = dict(medium=gw.Wall(medium), t_end=6e-4, accuracy=1e-6, method="rk4", record="all")
+    ds = gw.simulate(**kw)
+    asm = prepare_run(**kw).asm
+    u, v = ds.displacement.values, ds.velocity.values
+    kin = 0.5 * (asm.mass * v**2).sum(axis=1)
+    d = np.maximum(u[:, :-1] - u[:, 1:], 0.0)
+    pot = 0.4 * (asm.lk[1:-1] * d**2.5).sum(axis=1) + 0.4 * asm.tk * np.maximum(u[:, -1], 0) ** 2.5
+    grav = -(asm.fext * u).sum(axis=1)
+    scale = ds.attrs["impact_energy_J"]
+    for name, mine in (("energy_kinetic", kin), ("energy_contact", pot), ("energy_gravity", grav)):
+        err = np.max(np.abs(ds[name].values - mine)) / scale
+        assert err < 5e-6, (name, err)
 
 
 def test_netcdf_round_trip(steel, tmp_path):

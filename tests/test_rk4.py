@@ -72,7 +72,7 @@ def refs():
 def test_converges_to_the_reference(refs, name):
     ref = refs[name]
     kw = {"t_end": T_SHORT, **CASES[name]}
-    ds = gw.simulate(method="rk4", accuracy=1e-6, **kw)
+    ds = gw.simulate(method="rk4", accuracy=1e-6, **kw, record="all")
     assert ds.attrs["method"] == "rk4"
     np.testing.assert_allclose(ds.time.values, ref.time.values, rtol=0, atol=1e-15)
     # accuracy 1e-6: measured 1.4e-6 (a) and 6.6e-7 (b); 1e-5 leaves a margin of 7x and is still
@@ -83,7 +83,7 @@ def test_converges_to_the_reference(refs, name):
     assert _rel(ds.medium_force.values, ref.medium_force.values) < 1e-5
     assert _rel(ds.velocity.values, ref.velocity.values) < 1e-5
     # a given step: dt = 1e-7 s gives 5e-8 and 2.2e-8 (the reference's own level): < 2e-7
-    fine = gw.simulate(method="rk4", dt=1e-7, **kw)
+    fine = gw.simulate(method="rk4", dt=1e-7, **kw, record="all")
     assert _rel(fine.sensor_force.values, ref.sensor_force.values) < 2e-7
     # every contact force at dt = 1e-7 s (measured 4.5e-8, 3.6e-7 near openings, see the docstring)
     assert _rel(fine.contact_force.values, ref.contact_force.values) < 2e-6
@@ -161,7 +161,7 @@ def test_undamped_energy_is_conserved_and_converges_at_fourth_order():
               method="rk4")
     errs = []
     for acc in (1e-4, 1e-6):
-        ds = gw.simulate(chain, accuracy=acc, **kw)
+        ds = gw.simulate(chain, accuracy=acc, **kw, record="all")
         e = ds.energy_total.values
         errs.append(np.max(np.abs(e - e[0])) / ds.attrs["impact_energy_J"])
         assert ds.energy_dissipated_chain.values[-1] == 0.0
@@ -182,8 +182,8 @@ def test_undamped_energy_is_conserved_and_converges_at_fourth_order():
 
 def test_damped_energy_balance_closes_and_matches_verlet():
     kw = dict(medium=gw.Wall("ptfe"), t_end=1.5e-3)
-    ds = gw.simulate(method="rk4", accuracy=1e-6, **kw)
-    ver = gw.simulate(dt=2.5e-8, **kw)
+    ds = gw.simulate(method="rk4", accuracy=1e-6, **kw, record="all")
+    ver = gw.simulate(dt=2.5e-8, **kw, record="all")
     e_in = ds.attrs["impact_energy_J"]
     e = ds.energy_total.values
     # measured 1.5e-6 (most of it in the first step, the impact)
@@ -203,10 +203,10 @@ def test_damped_energy_balance_closes_and_matches_verlet():
 def test_energy_balance_error_includes_the_first_step():
     """The energy rows start at t = 0, so the change over the first step (the impact) counts (it once
     did not: PTFE wall, accuracy 1e-6, first step 1.4e-6 E_in, reported 2.3e-7)."""
-    prep = prepare_run(medium=gw.Wall("ptfe"), method="rk4", accuracy=1e-6, t_end=6e-4)
+    prep = prepare_run(medium=gw.Wall("ptfe"), method="rk4", accuracy=1e-6, t_end=6e-4, record="all")
     # samples at every step end: Hermite at theta = 1 is the step's end state
     ds = gw.simulate(medium=gw.Wall("ptfe"), method="rk4", accuracy=1e-6, t_end=6e-4,
-                     output_interval=prep.dt)
+                     output_interval=prep.dt, record="all")
     e = ds.energy_total.values
     scale = max(ds.attrs["impact_energy_J"],
                 float(np.max(ds.energy_kinetic.values + ds.energy_contact.values)))
@@ -219,7 +219,7 @@ def test_kuwabara_kono_dissipation_works_and_balances():
     chain = gw.Chain.uniform(10, damping=gw.KuwabaraKono(300.0))
     kw = dict(chain=chain, medium=gw.Wall("ptfe", damping=gw.KuwabaraKono(300.0)), sensors=(3,),
               t_end=1e-3)
-    ds = gw.simulate(method="rk4", accuracy=1e-6, **kw)
+    ds = gw.simulate(method="rk4", accuracy=1e-6, **kw, record="all")
     e = ds.energy_total.values
     e_in = ds.attrs["impact_energy_J"]
     assert np.max(np.abs(e - e[0])) / e_in < 1e-5  # measured 2.2e-6
@@ -315,8 +315,8 @@ def test_supports_every_medium_and_keeps_the_wall_kernel_for_walls():
 
 
 def test_dataset_has_the_verlet_layout():
-    a = gw.simulate(method="rk4", t_end=2e-4)
-    b = gw.simulate(t_end=2e-4, method="verlet")
+    a = gw.simulate(method="rk4", t_end=2e-4, record="all")
+    b = gw.simulate(t_end=2e-4, method="verlet", record="all")
     assert set(a.data_vars) == set(b.data_vars)
     assert set(a.coords) == set(b.coords)
     assert dict(a.sizes) == dict(b.sizes)
@@ -328,9 +328,13 @@ def test_dataset_has_the_verlet_layout():
     assert a.attrs["method"] == "rk4" and b.attrs["method"] == "verlet"
     assert json.loads(a.attrs["config"])["method"] == "rk4"
     np.testing.assert_array_equal(a.time.values, b.time.values)
-    # record="sensors" keeps the same variables with fewer beads and contacts
-    s = gw.simulate(method="rk4", t_end=2e-4, record="sensors")
-    assert set(s.data_vars) == set(a.data_vars)
+    # record="sensors" (the default) keeps the same variables with fewer beads and contacts, and
+    # no energies (whole-chain quantities: record="all"); the energy balance is still checked
+    s = gw.simulate(method="rk4", t_end=2e-4)
+    energies = {v for v in a.data_vars if v.startswith("energy_")}
+    assert len(energies) == 7
+    assert set(s.data_vars) == set(a.data_vars) - energies
+    assert 0 < s.attrs["energy_balance_error"] < 1e-4
     assert s.sizes["bead"] < a.sizes["bead"]
     np.testing.assert_array_equal(s.sensor_force.values, a.sensor_force.values)
 

@@ -191,7 +191,7 @@ def test_energy_balance_closes_and_matches_verlet(name):
     term agrees with fine Verlet to 4.9e-6 (the stack's medium energy; lumped: 1.4e-9)."""
     medium = ENERGY_MEDIA[name]
     kw = dict(medium=medium, t_end=1.5e-3)
-    ds = gw.simulate(method="rk4", accuracy=1e-6, **kw)
+    ds = gw.simulate(method="rk4", accuracy=1e-6, **kw, record="all")
     e_in = ds.attrs["impact_energy_J"]
     e = ds.energy_total.values
     lumped = isinstance(medium, gw.LumpedStack)
@@ -200,11 +200,11 @@ def test_energy_balance_closes_and_matches_verlet(name):
     assert ds.energy_dissipated_chain.values[-1] > 0.3 * e_in
     assert ds.energy_dissipated_wall.values[-1] > 0.05 * e_in
     assert ds.energy_medium.values[-1] > 0.03 * e_in
-    ver = gw.simulate(method="verlet", accuracy=1e-6, dt=None if lumped else 2.5e-8, **kw)
+    ver = gw.simulate(method="verlet", accuracy=1e-6, dt=None if lumped else 2.5e-8, **kw, record="all")
     for var in ("energy_total", "energy_kinetic", "energy_contact", "energy_medium",
                 "energy_dissipated_chain", "energy_dissipated_wall"):
         assert np.max(np.abs(ds[var].values - ver[var].values)) / e_in < 1e-5, var
-    default = gw.simulate(method="rk4", **kw)
+    default = gw.simulate(method="rk4", **kw, record="all")
     assert default.attrs["energy_balance_error"] < 1e-4  # measured 4.3e-5 at most
 
 
@@ -218,7 +218,7 @@ def test_undamped_rod_conserves_energy_and_momentum():
     kw = dict(gravity=False, initial="touching", t_end=1.5e-3, method="rk4")
     drift, early = [], []
     for acc in (1e-4, 1e-6):
-        ds = gw.simulate(chain, rod, accuracy=acc, **kw)
+        ds = gw.simulate(chain, rod, accuracy=acc, **kw, record="all")
         e = ds.energy_total.values
         d = np.abs(e - e[0]) / ds.attrs["impact_energy_J"]
         drift.append(d.max())
@@ -229,7 +229,7 @@ def test_undamped_rod_conserves_energy_and_momentum():
     assert early[0] / early[1] > 50, early
     # momentum, on 0.1 us samples (the trapezoid impulse of the steel rod's sharp pulses on the
     # default 0.5 us samples is 1e-4 off; on these measured 4e-6)
-    ds = gw.simulate(chain, rod, accuracy=1e-6, output_interval=1e-7, **kw)
+    ds = gw.simulate(chain, rod, accuracy=1e-6, output_interval=1e-7, **kw, record="all")
     m = ds.attrs["bead_mass_kg"]
     p = m * ds.velocity.sum("bead").values
     f = ds.medium_force.values

@@ -150,7 +150,7 @@ def test_solitary_wave_speed_and_bead_velocity_match_simulation():
     # Chatterjee's 0.682 V_s (Nesterenko's continuum speed is ~1 % above the discrete chain's)
     chain = _paper_chain(damping=0.0)
     ds = gw.simulate(chain, gw.Wall("steel_440c", damping=0.0), t_end=0.4e-3, sensors=(6, 14),
-                     gravity=False, output_interval=0.05e-6)
+                     gravity=False, output_interval=0.05e-6, record="all")
     t = ds["time"].values
     f = ds["sensor_force"].values
     dt = t[np.argmax(f[:, 1])] - t[np.argmax(f[:, 0])]

@@ -95,8 +95,9 @@ class RunOptions:
     precompression: float = _opt(0.0, "N", "static force on bead 1")
     clip: bool = _opt(True, "", "a dashpot never pulls (F = max(A d^1.5 + gamma d', 0)); "
                                 "false: the literal Eq. (1)")
-    record: str = _opt("all", "", "record every bead and contact, or only the sensors, the last "
-                                  "bead and their contacts", ("all", "sensors"))
+    record: str = _opt("sensors", "", "record the sensors, the last bead, their contacts and the "
+                                      "medium, or every bead and contact and the energies",
+                       ("sensors", "all"))
     method: str = _opt("auto", "", "integrator: auto (the fastest that supports the medium), "
                                    "verlet (2nd order, every medium) or rk4 (4th order)",
                        METHOD_NAMES)

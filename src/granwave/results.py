@@ -39,11 +39,12 @@ def build_dataset(
     f: np.ndarray,
     sensors: tuple[int, ...],
     top: np.ndarray,
-    energies: np.ndarray,
+    energies: np.ndarray | None,
     config: dict,
     run_attrs: dict,
 ) -> xr.Dataset:
-    """Assemble the Dataset of one run (see :func:`granwave.simulate` for the variables)."""
+    """Assemble the Dataset of one run (see :func:`granwave.simulate` for the variables; no
+    energy variables where ``energies`` is None: a run that records only its sensors)."""
     cidx = {int(c): i for i, c in enumerate(contacts)}
     sensor_force = np.stack(
         [0.5 * (f[:, cidx[k]] + f[:, cidx[k + 1]]) for k in sensors], axis=1
@@ -67,11 +68,12 @@ def build_dataset(
         "medium_displacement": _var(("time",), top[:, 0], "m", "displacement of the medium top"),
         "medium_force": _var(("time",), top[:, 1], "N", "force of the last bead on the medium"),
     }
-    for (name, long_name), col in zip(ENERGY_NAMES, energies.T, strict=True):
-        data[name] = _var(("time",), col, "J", long_name)
-    data["energy_total"] = _var(
-        ("time",), energies.sum(axis=1), "J", "sum of all energies (conserved)"
-    )
+    if energies is not None:
+        for (name, long_name), col in zip(ENERGY_NAMES, energies.T, strict=True):
+            data[name] = _var(("time",), col, "J", long_name)
+        data["energy_total"] = _var(
+            ("time",), energies.sum(axis=1), "J", "sum of all energies (conserved)"
+        )
     coords = {
         "time": _var(("time",), t, "s", "time since the striker impact"),
         "bead": _var(("bead",), bodies, "1", "bead index (0 = striker, 1 = struck end)"),
@@ -86,12 +88,41 @@ def build_dataset(
         "Conventions": "CF-1.8",
     }
     attrs.update(run_attrs)
-    # (the coordinates' indexes built here: xarray's default path infers and aligns them, 2-3x
-    # the cost of the rest of the assembly for a paper-sized run)
+    return assemble_dataset(data, coords, attrs)
+
+
+def assemble_dataset(data: dict[str, xr.Variable], coords: dict[str, xr.Variable],
+                     attrs: dict) -> xr.Dataset:
+    """``xr.Dataset(data, coords, attrs)`` for variables already consistent: every coordinate
+    1-D along the dimension of its name, every variable's dimensions among them, sizes agreeing.
+
+    xarray's constructor infers, checks and aligns what is given (0.5 ms for a paper-sized run,
+    a quarter of a whole :func:`granwave.simulate` call); here the coordinates' indexes and
+    variables are made as that constructor makes them and handed to ``Dataset._construct_direct``,
+    its own internal assembly (60 us). ``tests/test_results_cli.py`` checks that the two agree
+    (``xr.testing.assert_identical``); an xarray without that method gets the constructor.
+    """
     from xarray.indexes import PandasIndex
 
     indexes = {k: PandasIndex(v.values, k) for k, v in coords.items()}
-    return xr.Dataset(data, coords=xr.Coordinates(coords, indexes=indexes), attrs=attrs)
+    construct = getattr(xr.Dataset, "_construct_direct", None)
+    if construct is None or not FAST_DATASET:
+        return xr.Dataset(data, coords=xr.Coordinates(coords, indexes=indexes), attrs=attrs)
+    variables: dict = {}
+    for k, v in coords.items():
+        variables.update(indexes[k].create_variables({k: v}))
+    dims = {k: v.size for k, v in coords.items()}
+    for k, v in data.items():
+        for d, n in zip(v.dims, v.shape, strict=True):
+            if dims.setdefault(d, n) != n:
+                raise ValueError(f"{k}: dimension {d} has size {n}, elsewhere {dims[d]}")
+        variables[k] = v
+    return construct(variables, set(coords), dims=dims, attrs=attrs, indexes=indexes)
+
+
+#: build result datasets through xarray's internal assembly (:func:`assemble_dataset`); False:
+#: through its public constructor (the tests compare the two)
+FAST_DATASET = True
 
 
 def run_config(ds: xr.Dataset) -> dict:

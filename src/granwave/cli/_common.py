@@ -172,11 +172,11 @@ def jsonable(obj):
 
 def readable(name: str, value) -> str:
     """A metric value for people: 4 significant digits with a unit prefix (``--json`` stays SI)."""
-    from granwave.metrics import METRICS
+    from granwave.metrics import ALL_BEAD_METRICS, METRICS
     from granwave.units import format_quantity
 
-    if value is None:
-        return "absent"
+    if value is None:  # (a chain-wide extreme needs every bead: not in the default record)
+        return "not recorded (--record all)" if name in ALL_BEAD_METRICS else "absent"
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return str(value)
     m = METRICS.get(name)

@@ -173,7 +173,7 @@ def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk,
     for i in range(i0, i1):
         u, _v, f, top, _e, e_steps, st, overlap = RK4.integrate_rk4(
             mass[i], fext[i], u0[i], v0[i], lk[i], lgam[i], lalp[i], clip[i], term[i], tk[i],
-            tgam[i], talp[i], dt[i], t_end, t_out, rec_bodies, rec_links, False, 10, control[i])
+            tgam[i], talp[i], dt[i], t_end, t_out, rec_bodies, rec_links, 0, 10, control[i])
         m, sf = M.measure(t_out, f, col_a[i], col_b[i], top, u, first_bead_col, static_load[i],
                           threshold, min_separation, min_dynamic[i], travel_ratio[i], level,
                           mass[i], lk[i], tk[i], term[i] == RK4.TERM_WALL, overlap, radii[i],

@@ -238,11 +238,13 @@ class RungeKutta4(Method):
         return StepPlan(h_max, raw, T.STEP_CONTROL_RK4 * accuracy**0.25)
 
     def kernel_args(self, prep, full_record=True) -> tuple:
+        # (the energies at the samples only where the run records the whole chain)
+        outputs = (2 if prep.options.record == "all" else 1) if full_record else 0
         if _rk4.wall_kernel(prep.asm):
             return _rk4.kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
-                                    prep.rec_links, full_record, step_control=prep.step_control)
+                                    prep.rec_links, outputs, step_control=prep.step_control)
         return _rk4.media_kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
-                                      prep.rec_links, full_record, step_control=prep.step_control)
+                                      prep.rec_links, outputs, step_control=prep.step_control)
 
     def integrate(self, prep) -> KernelResult:
         kernel = _rk4.integrate_rk4 if _rk4.wall_kernel(prep.asm) else _rk4.integrate_rk4_media

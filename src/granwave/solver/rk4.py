@@ -266,7 +266,7 @@ def _ep_ends(j, nb, dal, u, v, un, vn, ak, ut, utn, vt, db1s, dptop, z1):
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
 def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp, dt, t_end,
-                  t_out, rec_bodies, rec_links, full_record, energy_every, step_control):
+                  t_out, rec_bodies, rec_links, outputs, energy_every, step_control):
     """Integrate from 0 to t_end; sample at the times t_out.
 
     Returns (u_out, v_out, f_out, top_out, e_out, e_steps, stats, max_overlap): displacements and
@@ -274,8 +274,9 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     displacement, 0, and the wall force), the energies (kinetic, contact, gravity, 0, dissipated in the chain,
     at the wall) at the samples, and at the step ends every ``energy_every`` steps and at the last
     (e_steps); stats and max_overlap as :func:`granwave.solver.kernels.integrate`, and stats[8]
-    the largest omega * h of the step control, stats[9] the largest step taken. Without
-    ``full_record`` (what sweeps need) v_out and e_out have no rows. ``step_control`` 0: steps of
+    the largest omega * h of the step control, stats[9] the largest step taken. ``outputs``
+    (:data:`OUTPUTS`): 0 (what sweeps need) leaves v_out and e_out without rows, 1 records the
+    velocities, 2 the velocities and the energies at the samples. ``step_control`` 0: steps of
     dt; > 0: steps that follow the contacts (see below), at most dt.
     """
     nb = mass.shape[0]
@@ -283,10 +284,10 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     nrb = rec_bodies.shape[0]
     nrl = rec_links.shape[0]
     u_out = np.full((nout, nrb), np.nan)
-    v_out = np.full((nout if full_record else 0, nrb), np.nan)
+    v_out = np.full((nout if outputs > 0 else 0, nrb), np.nan)
     f_out = np.full((nout, nrl), np.nan)
     top_out = np.full((nout, 2), np.nan)
-    e_smp = np.full((nout if full_record else 0, 6), np.nan)
+    e_smp = np.full((nout if outputs > 1 else 0, 6), np.nan)
     adaptive = step_control > 0.0
     n_steps = int(math.ceil(t_end / dt - 1e-9))
     ne_cap = n_steps // max(energy_every, 1) + 4
@@ -322,8 +323,16 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     frec = np.zeros((4, nrl + 1))
     by_rate = np.zeros(nrl, dtype=np.bool_)
     cubic = np.zeros(nrl + 1, dtype=np.bool_)
-    Yf = np.zeros((nrl + 1, 4))
-    Yu = np.zeros((nrb + 1, 4))
+    # Hermite nodes of the outputs, one row per node (value and rate at both ends), so that the
+    # per-sample loops over the recorded links and bodies run over contiguous columns
+    Yf = np.zeros((4, nrl + 1))
+    Yu = np.zeros((4, nrb + 1))
+    Yv = np.zeros((4, nrb))
+    # the energies (kinetic, contact, gravity) and their rates at the step's two ends: the
+    # samples' energies are their Hermite interpolants (one pass over the chain per step with
+    # samples, not one per sample); e_ok: row 0 holds the current step's start
+    Ye = np.zeros((4, 3))
+    e_ok = False
     c_wall = -1  # the wall's column of f_out (a copy of top_out[:, 1]) and the last bead's of u_out
     c_last = -1
     for c in range(nrl):
@@ -613,6 +622,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             # the force of the interpolated overlap and overlap rate, clipped like the kernel's.
             # The overlap must not pass near zero either: right after a closing (or before an
             # opening) the force goes like (t - t0)^1.5, which a cubic in t does not follow.
+            e_end = False
             if iout < nout and t_out[iout] <= tn:
                 # the Hermite node values (value and rate at both ends) of the outputs: link and
                 # wall forces (rows 0..nrl-1 and nrl) and displacements; an output that is not a
@@ -624,22 +634,34 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                     d1 = un[j - 1] - un[j] if j < nb else un[nb - 1]
                     if j == nb and not (wall and closed[nb]):
                         cubic[c] = True
-                        Yf[c, 0] = Yf[c, 1] = Yf[c, 2] = Yf[c, 3] = 0.0
+                        Yf[0, c] = Yf[1, c] = Yf[2, c] = Yf[3, c] = 0.0
                         continue
                     cubic[c] = ((by_rate[c] if c < nrl else talp == 0.0)
                                 and (G[0, j] > floor) == (G[4, j] > floor)
                                 and 4.0 * min(d0, d1) > max(d0, d1))
                     nonlin = nonlin or not cubic[c]
-                    Yf[c, 0] = frec[0, c]
-                    Yf[c, 1] = frec[2, c]
-                    Yf[c, 2] = frec[1, c]
-                    Yf[c, 3] = frec[3, c]
+                    Yf[0, c] = frec[0, c]
+                    Yf[1, c] = frec[2, c]
+                    Yf[2, c] = frec[1, c]
+                    Yf[3, c] = frec[3, c]
                 for c in range(nrb + 1):
                     i = rec_bodies[c] if c < nrb else nb - 1
-                    Yu[c, 0] = u[i]
-                    Yu[c, 1] = v[i]
-                    Yu[c, 2] = un[i]
-                    Yu[c, 3] = vn[i]
+                    Yu[0, c] = u[i]
+                    Yu[1, c] = v[i]
+                    Yu[2, c] = un[i]
+                    Yu[3, c] = vn[i]
+                if outputs > 0:
+                    for c in range(nrb):
+                        i = rec_bodies[c]
+                        Yv[0, c] = v[i]
+                        Yv[1, c] = ak[0, i]
+                        Yv[2, c] = vn[i]
+                        Yv[3, c] = ak[4, i]
+                if outputs > 1:
+                    if not e_ok:
+                        _energy_rate(u, v, ak[0], nb, lk, term, tk, mass, fext, Ye[0], Ye[1])
+                    _energy_rate(un, vn, ak[4], nb, lk, term, tk, mass, fext, Ye[2], Ye[3])
+                    e_end = True
                 inv_h = 1.0 / h
             while iout < nout and t_out[iout] <= tn:
                 th = (t_out[iout] - t) * inv_h
@@ -649,19 +671,17 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 c10 = (t3 - 2.0 * t2 + th) * h
                 c01 = 3.0 * t2 - 2.0 * t3
                 c11 = (t3 - t2) * h
-                for c in range(nrl):
-                    if c != c_wall:
-                        f_out[iout, c] = (c00 * Yf[c, 0] + c10 * Yf[c, 1] + c01 * Yf[c, 2]
-                                          + c11 * Yf[c, 3])
-                top_out[iout, 1] = (c00 * Yf[nrl, 0] + c10 * Yf[nrl, 1] + c01 * Yf[nrl, 2]
-                                    + c11 * Yf[nrl, 3])
+                for c in range(nrl):  # (the wall's column is overwritten below)
+                    f_out[iout, c] = c00 * Yf[0, c] + c10 * Yf[1, c] + c01 * Yf[2, c] + c11 * Yf[3, c]
+                top_out[iout, 1] = (c00 * Yf[0, nrl] + c10 * Yf[1, nrl] + c01 * Yf[2, nrl]
+                                    + c11 * Yf[3, nrl])
                 for c in range(nrb):
-                    u_out[iout, c] = c00 * Yu[c, 0] + c10 * Yu[c, 1] + c01 * Yu[c, 2] + c11 * Yu[c, 3]
+                    u_out[iout, c] = c00 * Yu[0, c] + c10 * Yu[1, c] + c01 * Yu[2, c] + c11 * Yu[3, c]
                 if c_last >= 0:
                     u_last = u_out[iout, c_last]
                 else:
-                    u_last = (c00 * Yu[nrb, 0] + c10 * Yu[nrb, 1] + c01 * Yu[nrb, 2]
-                              + c11 * Yu[nrb, 3])
+                    u_last = (c00 * Yu[0, nrb] + c10 * Yu[1, nrb] + c01 * Yu[2, nrb]
+                              + c11 * Yu[3, nrb])
                 top_out[iout, 0] = 0.0  # the top of a wall does not move
                 if nonlin:
                     for c in range(nrl + 1):
@@ -684,12 +704,15 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                             top_out[iout, 1] = fl
                 if c_wall >= 0:
                     f_out[iout, c_wall] = top_out[iout, 1]
-                if full_record:
+                if outputs > 0:
                     for c in range(nrb):
-                        i = rec_bodies[c]
-                        v_out[iout, c] = c00 * v[i] + c10 * ak[0, i] + c01 * vn[i] + c11 * ak[4, i]
-                    _sample_energy(th, h, u, v, ak, un, vn, nb, lk, term, tk, mass, fext,
-                                   e_smp[iout])
+                        v_out[iout, c] = (c00 * Yv[0, c] + c10 * Yv[1, c] + c01 * Yv[2, c]
+                                          + c11 * Yv[3, c])
+                if outputs > 1:
+                    for k in range(3):
+                        e_smp[iout, k] = (c00 * Ye[0, k] + c10 * Ye[1, k] + c01 * Ye[2, k]
+                                          + c11 * Ye[3, k])
+                    e_smp[iout, 3] = 0.0
                     e_smp[iout, 4] = c00 * diss_c0 + c10 * pk[0, 0] + c01 * diss_c + c11 * pk[4, 0]
                     e_smp[iout, 5] = c00 * diss_w0 + c10 * pk[0, 1] + c01 * diss_w + c11 * pk[4, 1]
                 iout += 1
@@ -704,6 +727,11 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
             for c in range(nrl + 1):
                 frec[0, c] = frec[1, c]
                 frec[2, c] = frec[3, c]
+            e_ok = e_end  # (an event's refresh below changes the accelerations: not then)
+            if e_end:
+                for k in range(3):
+                    Ye[0, k] = Ye[2, k]
+                    Ye[1, k] = Ye[3, k]
             t = tn
             if not adaptive:  # (the step control's loop does it at the next step's start)
                 for j in range(1, nb):
@@ -720,6 +748,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 if not ev_clip:  # a kink of the clipped force needs no new state
                     closed[iev] = not closed[iev]
                     refresh = True
+                    e_ok = False
                 events += 1
                 if adaptive and t - t_ev0 > dt:  # chatter: many events within one dt, as fixed
                     n_ev = 0
@@ -804,28 +833,37 @@ def _link_force(closed, k, g, alp, floor, d, dd):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def _sample_energy(th, h, u, v, ak, un, vn, nb, lk, term, tk, mass, fext, e):
-    """Kinetic, contact and gravity energy of the Hermite-interpolated state, into e[0..3]."""
+def _energy_rate(u, v, a, nb, lk, term, tk, mass, fext, e, r):
+    """Kinetic, contact and gravity energy of the state (u, v) into e[0..2], their time
+    derivatives (m v a, the elastic force times the overlap rate, -fext v) into r[0..2]."""
     kin = 0.0
     grav = 0.0
-    pot = 0.0
-    ui_prev = 0.0
+    rkin = 0.0
+    rgrav = 0.0
     for i in range(nb):
-        ui = _hermite(th, h, u[i], v[i], un[i], vn[i])
-        vi = _hermite(th, h, v[i], ak[0, i], vn[i], ak[4, i])
-        kin += 0.5 * mass[i] * vi * vi
-        grav -= fext[i] * ui
-        if i > 0:
-            d = ui_prev - ui
-            if d > 0.0:
-                pot += 0.4 * lk[i] * d * d * math.sqrt(d)
-        ui_prev = ui
-    if term == TERM_WALL and ui_prev > 0.0:
-        pot += 0.4 * tk * ui_prev * ui_prev * math.sqrt(ui_prev)
+        kin += 0.5 * mass[i] * v[i] * v[i]
+        grav -= fext[i] * u[i]
+        rkin += mass[i] * v[i] * a[i]
+        rgrav -= fext[i] * v[i]
+    pot = 0.0
+    rpot = 0.0
+    for j in range(1, nb):
+        d = u[j - 1] - u[j]
+        dp = max(d, 0.0)
+        fe = lk[j] * dp * math.sqrt(dp)
+        pot += 0.4 * fe * dp
+        rpot += fe * (v[j - 1] - v[j])
+    if term == TERM_WALL and u[nb - 1] > 0.0:
+        d = u[nb - 1]
+        fe = tk * d * math.sqrt(d)
+        pot += 0.4 * fe * d
+        rpot += fe * v[nb - 1]
     e[0] = kin
     e[1] = pot
     e[2] = grav
-    e[3] = 0.0
+    r[0] = rkin
+    r[1] = rpot
+    r[2] = rgrav
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -1019,7 +1057,7 @@ def _energy_state(u, v, ut, nb, n_body_chain, lkind, lk, term, tk, mass, fext, e
 def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links, imed, clip,
                         term, tk, tgam, talp, toff, zl, tau, a_st, b_st, utop0, fixed_base,
                         jump_tol, jump_tol_rate, top_tol, top_tol_rate, dt, t_end, t_out, rec_bodies, rec_links,
-                        n_body_chain, full_record, energy_every, step_control, lep):
+                        n_body_chain, outputs, energy_every, step_control, lep):
     """:func:`integrate_rk4` for every medium (arguments of :func:`granwave.solver.kernels.integrate`
     for the medium, of :func:`integrate_rk4` for the run; returns what :func:`integrate_rk4` does).
 
@@ -1045,10 +1083,10 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
     nrb = rec_bodies.shape[0]
     nrl = rec_links.shape[0]
     u_out = np.full((nout, nrb), np.nan)
-    v_out = np.full((nout if full_record else 0, nrb), np.nan)
+    v_out = np.full((nout if outputs > 0 else 0, nrb), np.nan)
     f_out = np.full((nout, nrl), np.nan)
     top_out = np.full((nout, 2), np.nan)
-    e_smp = np.full((nout if full_record else 0, 6), np.nan)
+    e_smp = np.full((nout if outputs > 1 else 0, 6), np.nan)
     adaptive = step_control > 0.0
     n_steps = int(math.ceil(t_end / dt - 1e-9))
     ne_cap = n_steps // max(energy_every, 1) + 4
@@ -1585,7 +1623,7 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                 for c in range(nrb):
                     i = rec_bodies[c]
                     u_out[iout, c] = ui[i]
-                    if full_record:
+                    if outputs > 0:
                         v_out[iout, c] = vi[i]
                 for c in range(nrl):
                     j = rec_links[c]
@@ -1616,7 +1654,7 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
                                                    vi[imed - 1] - vi[imed])
                 else:
                     top_out[iout, 1] = lk[imed] * (ui[imed - 1] - ui[imed])
-                if full_record:
+                if outputs > 1:
                     _energy_state(ui, vi, uti, nb, n_body_chain, lkind, lk, term, tk, mass, fext,
                                   e_smp[iout])
                     e_smp[iout, 3] += (c00 * med_work0 + c10 * pk[0, 2] + c01 * med_work
@@ -1916,17 +1954,30 @@ def supports(asm) -> bool:
     return asm.term in (TERM_NONE, TERM_WALL, TERM_DALEMBERT, TERM_SPRING, TERM_DASHPOT)
 
 
+#: what the kernels record beside the displacements and forces (their ``outputs`` argument)
+OUTPUTS = {0: "nothing more (sweeps)", 1: "the velocities", 2: "the velocities and the energies"}
+
+
+def _outputs(outputs: int | bool) -> int:
+    if isinstance(outputs, bool):
+        return 2 if outputs else 0
+    if outputs not in OUTPUTS:
+        raise ValueError(f"outputs must be one of {sorted(OUTPUTS)}, got {outputs!r}")
+    return int(outputs)
+
+
 def kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
-                full_record: bool, energy_every: int = 10, step_control: float = 0.0) -> tuple:
-    """The arguments of :func:`integrate_rk4` for an assembly of :func:`wall_kernel`."""
+                outputs: int | bool, energy_every: int = 10, step_control: float = 0.0) -> tuple:
+    """The arguments of :func:`integrate_rk4` for an assembly of :func:`wall_kernel`
+    (``outputs``: :data:`OUTPUTS`; True is 2, everything, False 0)."""
     return (asm.mass, asm.fext, asm.u0, asm.v0, asm.lk, asm.lgam, asm.lalp, bool(asm.clip),
             int(asm.term), float(asm.tk), float(asm.tgam), float(asm.talp), float(dt),
-            float(t_end), t_out, rec_bodies, rec_links, bool(full_record), int(energy_every),
+            float(t_end), t_out, rec_bodies, rec_links, _outputs(outputs), int(energy_every),
             float(step_control))
 
 
 def media_kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
-                      full_record: bool, energy_every: int = 10,
+                      outputs: int | bool, energy_every: int = 10,
                       step_control: float = 0.0) -> tuple:
     """The arguments of :func:`integrate_rk4_media` for any assembly."""
     v = max(asm.impact_velocity, 1e-3)
@@ -1940,7 +1991,7 @@ def media_kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links
             float(asm.tk), float(asm.tgam), float(asm.talp), float(asm.toff), asm.zl, asm.tau,
             asm.a_st, asm.b_st, float(asm.utop0), bool(asm.fixed_base), float(jump_tol),
             float(jump_tol_rate), float(top_tol), float(top_tol_rate), float(dt), float(t_end),
-            t_out, rec_bodies, rec_links, int(asm.n_beads + 1), bool(full_record),
+            t_out, rec_bodies, rec_links, int(asm.n_beads + 1), _outputs(outputs),
             int(energy_every), float(step_control), asm.plastic_table())
 
 

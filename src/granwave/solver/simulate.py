@@ -387,7 +387,9 @@ def simulate(
         (Verlet) the target, ask for half of it there), ``output_interval`` [s], ``sensors``
         (beads, 1-based from the struck end), ``gravity`` [m/s^2] (True: 9.80665, False: 0),
         ``initial`` ("static" | "touching"), ``precompression`` [N], ``clip`` (a dashpot never
-        pulls; False: the literal Eq. 1), ``record`` ("all" | "sensors") and ``method``
+        pulls; False: the literal Eq. 1), ``record`` ("sensors": the sensors, the last bead,
+        their contacts and the medium; "all": every bead and contact and the energies) and
+        ``method``
         ("auto": rk4 at accuracy <= 1e-4 on every medium, at a looser one Verlet on a single rod
         or lumped stack, and Verlet for a long chain without force jumps at accuracy >= 1e-5:
         :func:`granwave.solver.methods._auto`; "verlet"; "rk4") and
@@ -402,8 +404,9 @@ def simulate(
         Variables ``displacement``, ``velocity`` (time, bead), ``contact_force`` (time, contact),
         ``sensor_force`` (time, sensor), ``sensor_signal`` (time, sensor: what a sensor of
         ``sensor_kind`` measures, :mod:`granwave.sensors`), ``medium_displacement``,
-        ``medium_force``, the energies and ``energy_total``; run statistics and the full
-        configuration in the attributes.
+        ``medium_force``, and with ``record="all"`` the energies and ``energy_total``; run
+        statistics (the energy balance error always) and the full configuration in the
+        attributes.
     """
     prep = prepare_run(chain, medium, striker, options, **overrides)
     compile_s = prep.method.warm_up()
@@ -453,7 +456,8 @@ def simulate(
 
     return attach(build_dataset(
         t=prep.t_out, bodies=prep.rec_bodies, u=res.u, v=res.v, contacts=prep.rec_links, f=res.f,
-        sensors=prep.sensors, top=res.top, energies=res.energies, config=config,
+        sensors=prep.sensors, top=res.top,
+        energies=res.energies if prep.options.record == "all" else None, config=config,
         run_attrs=run_attrs,
     ))
 
