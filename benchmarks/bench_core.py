@@ -18,7 +18,10 @@ as JSON (``-``: to stdout after the text). Everything is measured in this one ru
       (1e-6 rtol m for positions, 0.1 rtol m/s for velocities) and rtol tightened by quarter
       decades (then bisected, without --quick) until the whole-record error is <= 1e-4;
 (iv)  the timings: granwave's ``simulate()`` with its default options (``method="auto"``, which
-      is rk4 with step control here), ``method="rk4"`` at a fixed dt, ``method="verlet"``, and
+      is rk4 with step control here; ``record="sensors"``: the sensor, the last bead, their
+      contacts and the wall), the same with ``record="all"`` (every bead and contact and the
+      energies at every sample, what a peer's call returns), ``method="rk4"`` at a fixed dt,
+      ``method="verlet"``, and
       each tuned peer, interleaved in this process, medians of ``--rounds`` (5) rounds; the
       integration time (granwave: ``ds.attrs["wall_time_s"]``, the kernel and its sampling; a
       peer: the time in solve_ivp / odeint, sampling at the output times included) and the whole
@@ -325,6 +328,7 @@ def _main(argv=None) -> None:
     # (iv) the timings, interleaved: every round runs every contestant once, in a rotated order
     contestants = {
         "granwave simulate() (default)": ("gw", {}),
+        "granwave record='all'": ("gw", {"record": "all"}),
         "granwave rk4": ("gw", {"method": "rk4"}),
         "granwave rk4, fixed dt": ("gw", {"method": "rk4", "dt": dts["rk4"]}),
         "granwave verlet": ("gw", {"method": "verlet"}),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -102,9 +103,7 @@ def assemble_dataset(data: dict[str, xr.Variable], coords: dict[str, xr.Variable
     its own internal assembly (60 us). ``tests/test_results_cli.py`` checks that the two agree
     (``xr.testing.assert_identical``); an xarray without that method gets the constructor.
     """
-    from xarray.indexes import PandasIndex
-
-    indexes = {k: PandasIndex(v.values, k) for k, v in coords.items()}
+    indexes = {k: _index(k, v.values.dtype.str, v.values.tobytes()) for k, v in coords.items()}
     construct = getattr(xr.Dataset, "_construct_direct", None)
     if construct is None or not FAST_DATASET:
         return xr.Dataset(data, coords=xr.Coordinates(coords, indexes=indexes), attrs=attrs)
@@ -118,6 +117,15 @@ def assemble_dataset(data: dict[str, xr.Variable], coords: dict[str, xr.Variable
                 raise ValueError(f"{k}: dimension {d} has size {n}, elsewhere {dims[d]}")
         variables[k] = v
     return construct(variables, set(coords), dims=dims, attrs=attrs, indexes=indexes)
+
+
+@functools.lru_cache(maxsize=256)
+def _index(name: str, dtype: str, data: bytes):
+    """The index of a coordinate (runs of one study share their time and bead axes; a pandas
+    index is immutable, so datasets may share it, as xarray's own copies do)."""
+    from xarray.indexes import PandasIndex
+
+    return PandasIndex(np.frombuffer(data, dtype=dtype), name)
 
 
 #: build result datasets through xarray's internal assembly (:func:`assemble_dataset`); False:

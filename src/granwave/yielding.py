@@ -69,7 +69,36 @@ def contact_yields(prep, max_overlap: np.ndarray) -> list[ContactYield]:
     (or that follows :class:`granwave.contact.ElasticPlastic`, against its p_y), from the largest
     overlap of each link (the Hertz pressure of that overlap: past yield an elastic-plastic
     contact's true peak pressure stays near p_y)."""
-    asm, chain = prep.asm, prep.chain
+    table = _yield_table(prep)
+    if not table:
+        return []
+    links = np.array([row[0] for row in table])
+    p0 = 3.0 * np.array([row[5] for row in table]) * np.sqrt(np.maximum(max_overlap[links], 0.0))
+    return [ContactYield(j, name, softer, float(p), limit, plastic)
+            for (j, name, softer, limit, plastic, _), p in zip(table, p0, strict=True)]
+
+
+#: :func:`_yield_table` by the models (frozen, hashable; the assembly's arrays follow from them)
+_TABLES: dict = {}
+
+
+def _yield_table(prep) -> list[tuple]:
+    key = (prep.chain, prep.medium, prep.striker)
+    try:
+        return _TABLES[key]
+    except TypeError:  # (an unhashable model: no cache)
+        return _build_yield_table(prep.chain, prep.medium, prep.striker, prep.asm)
+    except KeyError:
+        pass
+    if len(_TABLES) > 256:
+        _TABLES.clear()
+    table = _TABLES[key] = _build_yield_table(prep.chain, prep.medium, prep.striker, prep.asm)
+    return table
+
+
+def _build_yield_table(chain, medium, striker, asm) -> list[tuple]:
+    """(link, name, softer material, limit [Pa], plastic, 1 / (2 pi R*) x stiffness) of every
+    contact that can yield: what does not depend on the run's overlaps."""
     lep = asm.lep
 
     def limit(j, a, b):
@@ -78,10 +107,10 @@ def contact_yields(prep, max_overlap: np.ndarray) -> list[ContactYield]:
             return lep[j, 0], (lim[1] if lim is not None else "the contact"), True
         return (None, None, False) if lim is None else (*lim, False)
 
-    s_mat, _ = prep.striker.resolved(chain) if chain.n_beads else (prep.striker.material, None)
+    s_mat, _ = striker.resolved(chain) if chain.n_beads else (striker.material, None)
     mats = [s_mat, *chain.materials]
-    medium_mat = prep.medium.contact_material
-    out: list[ContactYield] = []
+    medium_mat = medium.contact_material
+    out: list[tuple] = []
     n = chain.n_beads
     for j in range(1, n + 1):  # the striker on bead 1, bead j-1 on bead j
         ra, rb = asm.radii[j - 1], asm.radii[j]
@@ -90,15 +119,15 @@ def contact_yields(prep, max_overlap: np.ndarray) -> list[ContactYield]:
             continue
         r_eff = ra * rb / (ra + rb)
         name = "striker / bead 1" if j == 1 else f"bead {j - 1} / bead {j}"
-        out.append(ContactYield(j, name, lim[1], hertz_peak_pressure(asm.lk[j], r_eff, max_overlap[j]), lim[0],
-                                lim[2]))
+        out.append((j, name, lim[1], float(lim[0]), lim[2],
+                    float(asm.lk[j]) / (2.0 * math.pi * r_eff)))
     link = asm.medium_link
     k = asm.lk[link] if link < asm.n_bodies else asm.tk
     lim = limit(link, mats[n], medium_mat)
-    if lim[0] is not None and k > 0 and link < len(max_overlap):
-        kind = {"Wall": "wall", "Rod": "rod"}.get(type(prep.medium).__name__, "stack")
-        out.append(ContactYield(link, f"bead {n} / {kind} ({medium_mat.name})", lim[1],
-                                hertz_peak_pressure(k, asm.radii[n], max_overlap[link]), lim[0], lim[2]))
+    if lim[0] is not None and k > 0 and link < asm.n_bodies + 1:
+        kind = {"Wall": "wall", "Rod": "rod"}.get(type(medium).__name__, "stack")
+        out.append((link, f"bead {n} / {kind} ({medium_mat.name})", lim[1], float(lim[0]), lim[2],
+                    float(k) / (2.0 * math.pi * asm.radii[n])))
     return out
 
 
