@@ -9,8 +9,12 @@ fused=False)``), interleaved, ``--repeats`` times each, each run long enough for
 ``--seconds`` of kernel time; the figure is the median kernel time / (bodies x steps). The peak
 resident memory is read after the fused runs (before the event kernel's), so it is the fused
 path's: 10^6 beads fit, the record holds what is asked, not every bead at every sample. A last
-column runs the fused kernel with a sample every ~300 steps: the cost of the steps alone (each
-sample sums the energies over the whole chain).
+column runs the fused kernel with a sample every ~300 steps: the cost of the steps alone. With the
+default output (a sample every ~2.9 steps) the passes of the steps next to a sample also sum the
+chain's energies at their step end (vectorised, from the force's own sqrt) and a sample
+interpolates them: close to the steps alone, and at or under the target's 2 ns per bead-step at
+10^5 beads. The figures of a run on this 2-core machine are quoted in
+``granwave.solver.longchain``'s docstring.
 
 Run: ``python benchmarks/bench_long_chain.py [--seconds 1] [--repeats 3] [--sizes 1e3 1e4 1e5 1e6]
 [--json]``
@@ -106,7 +110,7 @@ def main(argv=None) -> None:
               f"{r['ns_events']:>13.2f} {r['ns_events'] / r['ns_fused']:>8.1f}x "
               f"{r['ns_fused_sparse']:>21.2f} {r['peak_rss_mb_fused']:>14.0f} MB")
     print("  (sparse output: a sample every ~300 steps, the steps alone; the others sample every "
-          "0.5 us, ~2.9 steps)")
+          "0.5 us, ~2.9 steps, the default output; target: <= 2 ns per bead-step at 10^5 beads)")
 
 
 if __name__ == "__main__":

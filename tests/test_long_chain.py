@@ -1,10 +1,17 @@
 """The fused long-chain Verlet kernel (granwave.solver.longchain) against the event kernel.
 
-Same scheme, same fixed dt: where no contact opens or closes the two agree to the last bit (the
-same arithmetic per element, the energies summed in the same order); where contacts open and
-close the event kernel splits those steps and the two differ by the truncation error (measured
-on 2,000 beads at the automatic dt: 7.2e-7 of the peak force, 2.8e-6 of the largest
-displacement, 1.3e-5 of the largest energy; 4.2x, 6.4x and 19x less at dt/2).
+Same scheme, same fixed dt: where no contact opens or closes the two agree to the last bit in
+the trajectory, the forces, the overlaps and the dissipated energies (the same arithmetic per
+element); where contacts open and close the event kernel splits those steps and the two differ by
+the truncation error (measured on 2,000 beads at the automatic dt: 7.2e-7 of the peak force,
+2.8e-6 of the largest displacement; 4.2x and 6.4x less at dt/2).
+
+The kinetic, contact and gravity energies of a sample differ by design: the fused kernel
+interpolates the step ends' energies linearly (summed in the step's own pass, vectorised), the
+event kernel sums the energies of the linearly interpolated state. Both are the energy at a time
+between the step ends to O(dt^2): they differ by O(dt^2) (measured 1.8e-5 of the largest kinetic
+energy at the automatic dt, 4.0x less at dt/2, within Verlet's own energy error there, 2.9e-5),
+plus the round-off of another summation order.
 """
 
 from __future__ import annotations
@@ -37,9 +44,25 @@ def _rel(a, b):
     return float(np.max(np.abs(a - b)) / max(np.max(np.abs(a)), 1e-300))
 
 
+#: the energies of the two kernels (see the module docstring): O(dt^2) of the kinetic energy's
+#: scale (bound 1e-4 of the largest kinetic energy; measured <= 1.8e-5 at the automatic dt) and
+#: the round-off of another summation order (1e-12 of the column's largest value)
+ENERGY_DT2 = 1e-4
+ENERGY_ROUND = 1e-12
+
+
+def _energy_gap(e0, e1):
+    """The largest difference of the kinetic, contact and gravity energies over the bound."""
+    scale = ENERGY_DT2 * np.max(np.abs(e0[:, 0])) + ENERGY_ROUND * np.max(np.abs(e0[:, :3]), axis=0)
+    return float(np.max(np.abs(e0[:, :3] - e1[:, :3]) / scale))
+
+
 def _assert_same(r0, r1):
-    for name in ("u", "v", "f", "top", "energies", "max_overlap"):
+    for name in ("u", "v", "f", "top", "max_overlap"):
         np.testing.assert_array_equal(getattr(r0, name), getattr(r1, name), err_msg=name)
+    # the medium's and the dissipated energies to the bit, the others to the bound
+    np.testing.assert_array_equal(r0.energies[:, 3:], r1.energies[:, 3:])
+    assert _energy_gap(r0.energies, r1.energies) <= 1.0
     assert r0.stats.steps == r1.stats.steps
     assert r0.stats.events == 0 and r1.stats.status == L.STATUS_OK
 
@@ -61,14 +84,12 @@ def test_undamped_wall_chain_agrees_with_the_event_kernel():
     assert 2.5 < d1 / d2 < 6.5, (d1, d2)
 
 
-@pytest.mark.parametrize("n, gravity, dense", [(1200, True, False),
-                                               (LC.CACHE_BODIES + 100, True, False),
+@pytest.mark.parametrize("n, gravity, dense", [(1200, True, False), (20_000, True, False),
                                                (1200, True, True), (1200, False, False),
-                                               (LC.CACHE_BODIES + 100, False, True)])
+                                               (20_000, False, True)])
 def test_static_start_is_bit_identical(n, gravity, dense):
-    """(c) gravity (or none), static start, precompression: no contact opens, the same
-    arithmetic; every sample path (energies in the step's loops in cache, after the pass above
-    CACHE_BODIES, several samples in one step: ``dense``)."""
+    """(c) gravity (or none: the uniform passes), static start, precompression: no contact
+    opens, the same arithmetic; a sample every few steps or several in one step (``dense``)."""
     chain = gw.Chain.uniform(n, damping=UNDAMPED)
     wall = gw.Wall(STEEL, damping=0.0)
     kw = dict(dt=3e-8, output_interval=1e-8, t_end=1e-6) if dense else dict(
@@ -76,7 +97,71 @@ def test_static_start_is_bit_identical(n, gravity, dense):
     _, r0, r1 = _both(chain, wall, gw.Striker(velocity=1e-3), gravity=gravity, initial="static",
                       precompression=50.0, record="all", **kw)
     _assert_same(r0, r1)
-    assert r1.energies[:, 2].min() != 0.0  # the external forces' energy is in the rows
+    if gravity:
+        assert r1.energies[:, 2].min() != 0.0  # the external forces' energy is in the rows
+
+
+def test_sample_energies_are_second_order():
+    """A wave through a precompressed chain (no contact opens: the same trajectory to the bit):
+    the fused kernel's interpolated step-end energies and the event kernel's energies of the
+    interpolated state differ by O(dt^2) (4x less at dt/2), and the fused kernel's energy
+    balance is no worse (measured 9.6e-6 against 2.9e-5 of the largest kinetic energy: the
+    interpolated energies lie between the step ends' values)."""
+    chain = gw.Chain.uniform(1200, damping=UNDAMPED)
+    wall = gw.Wall(STEEL, damping=0.0)
+    kw = dict(gravity=True, initial="static", precompression=50.0, record="sensors",
+              sensors=(1, 100), t_end=1e-4)
+    prep = prepare_run(chain, wall, gw.Striker(velocity=0.01), method="verlet", **kw)
+    gaps = []
+    for h in (prep.dt, prep.dt / 2):
+        _, r0, r1 = _both(chain, wall, gw.Striker(velocity=0.01), dt=h, **kw)
+        _assert_same(r0, r1)
+        e0, e1 = r0.energies, r1.energies
+        kmax = np.max(e0[:, 0])
+        gap = np.max(np.abs(e0[:, :2] - e1[:, :2])) / kmax  # measured 1.8e-5 at prep.dt
+        assert 1e-7 < gap < 5e-5, gap  # (not round-off: the two are different estimates)
+        gaps.append(gap)
+        t0, t1 = e0[:, :3].sum(axis=1), e1[:, :3].sum(axis=1)
+        assert np.max(np.abs(t1 - t1[0])) <= np.max(np.abs(t0 - t0[0]))
+    assert 3.5 < gaps[0] / gaps[1] < 4.5, gaps
+
+
+@pytest.mark.parametrize("gravity", [True, False])
+def test_energy_pass_is_the_plain_pass(gravity):
+    """The passes that sum the energies (compiled with reassociation) leave the state of the
+    plain passes to the bit, and their sums are the energies of the step's end (to round-off);
+    without gravity the uniform pass."""
+    rng = np.random.default_rng(2)
+    nb = 1003
+    u = -np.cumsum(rng.uniform(-1e-7, 2e-7, nb))
+    v = rng.normal(0.0, 0.1, nb)
+    a = rng.normal(0.0, 100.0, nb)
+    mass = np.full(nb, 3.5e-3)
+    mass[0] = 5e-3
+    inv_mass = 1.0 / mass
+    lk = np.full(nb, 1.1e10)
+    lk[1] = 0.9e10
+    fext = -9.81 * mass if gravity else np.zeros(nb)
+    s, tk = 1e-8, 2e10
+    u[-1] = 3e-7  # into the wall
+    st = [(u.copy(), v.copy(), a.copy(), np.zeros(nb + 1)) for _ in range(2)]
+    e = np.full(3, np.nan)
+    if gravity:
+        f0 = LC._pass_elastic(*st[0][:3], inv_mass, fext, lk, st[0][3], nb, s, 1, tk)
+        f1 = LC._pass_elastic_e(*st[1][:3], inv_mass, mass, fext, lk, st[1][3], nb, s, 1, tk, e)
+    else:
+        f0 = LC._pass_uniform(*st[0][:3], inv_mass[0], inv_mass[1], lk[1], lk[2], st[0][3], nb,
+                              s, 1, tk)
+        f1 = LC._pass_uniform_e(*st[1][:3], inv_mass[0], inv_mass[1], lk[1], lk[2], st[1][3],
+                                nb, s, 1, tk, mass[0], mass[1], e)
+    assert f0 == f1 > 0.0
+    for x, y in zip(st[0], st[1], strict=True):
+        np.testing.assert_array_equal(x, y)
+    un, vn = st[0][0], st[0][1]
+    d = np.maximum(np.append(un[:-1] - un[1:], un[-1]), 0.0)
+    want = (0.5 * np.sum(mass * vn * vn), 0.4 * np.sum(np.append(lk[1:], tk) * d**2.5),
+            -np.sum(fext * un))
+    np.testing.assert_allclose(e, want, rtol=1e-12, atol=0.0)
 
 
 def test_hunt_crossley_and_kuwabara_kono_chain():
@@ -115,15 +200,23 @@ def test_recorded_outputs_equal_through_simulate(monkeypatch):
     chain = gw.Chain.uniform(1000, damping=gw.KuwabaraKono(1.0))
     wall = gw.Wall(STEEL, damping=0.0)
     kw = dict(striker=gw.Striker(velocity=1e-3), gravity=True, initial="static",
-              precompression=20.0, t_end=5e-5, sensors=(3, 700), method="verlet")
+              precompression=20.0, t_end=5e-5, sensors=(3, 700), method="verlet",
+              record="all")  # (the energy variables in the Dataset)
     fused = gw.simulate(chain, wall, **kw)
     monkeypatch.setattr(LC, "MIN_BODIES", 10**9)
     events = gw.simulate(chain, wall, **kw)
     assert set(fused.data_vars) == set(events.data_vars)
+    kmax = float(events["energy_kinetic"].max())
     for name in fused.data_vars:
-        np.testing.assert_array_equal(fused[name].values, events[name].values, err_msg=name)
-    for key in ("energy_balance_error", "max_omega_dt", "max_medium_overlap_m", "steps"):
+        x, y = fused[name].values, events[name].values
+        if name in ("energy_kinetic", "energy_contact", "energy_gravity", "energy_total"):
+            bound = ENERGY_DT2 * kmax + ENERGY_ROUND * np.max(np.abs(y))
+            assert np.max(np.abs(x - y)) <= bound, name  # (see _assert_same)
+        else:
+            np.testing.assert_array_equal(x, y, err_msg=name)
+    for key in ("max_omega_dt", "max_medium_overlap_m", "steps"):
         assert fused.attrs[key] == events.attrs[key], key
+    assert 0.0 < fused.attrs["energy_balance_error"] <= events.attrs["energy_balance_error"]
 
 
 def test_routing_rule():
@@ -194,8 +287,11 @@ def test_hundred_thousand_beads():
     assert time.perf_counter() - t0 < 20.0
     assert ds.attrs["steps"] == 200 and ds.attrs["contact_events"] == 0
     assert ds["sensor_force"].sel(sensor=1).max() > 0.0
-    assert np.isfinite(ds["energy_total"].values).all()
     assert ds.attrs["energy_balance_error"] < 1e-3
+    # the kernel's energies at every sample (what the balance check reads)
+    prep = prepare_run(chain, wall, t_end=200 * dt, **kw)
+    res = VERLET.integrate(prep, fused=True)
+    assert np.isfinite(res.energies).all() and res.energies[-1, 0] > 0.0
 
 
 def test_uniform_pass_is_the_general_pass():
