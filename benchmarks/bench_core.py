@@ -22,7 +22,9 @@ as JSON (``-``: to stdout after the text). Everything is measured in this one ru
       contacts and the wall), the same with ``record="all"`` (every bead and contact and the
       energies at every sample, what a peer's call returns), ``method="rk4"`` at a fixed dt,
       ``method="verlet"``, and
-      each tuned peer, interleaved in this process, medians of ``--rounds`` (5) rounds; the
+      each tuned peer, interleaved in this process, medians of ``--rounds`` (5) rounds, each
+      round a burst of calls in a row per contestant (~20 ms of it, at most 50; the burst's
+      median: the steady state of repeated runs; the burst's first, cold, call reported too); the
       integration time (granwave: ``ds.attrs["wall_time_s"]``, the kernel and its sampling; a
       peer: the time in solve_ivp / odeint, sampling at the output times included) and the whole
       call (granwave: ``simulate()``, with validation, checks, energies and the xarray Dataset; a
@@ -341,18 +343,29 @@ def _main(argv=None) -> None:
             return run_gw(arg)
         return _peers.solve(model, arg["method"], arg["rtol"], arg["jac"])
 
-    for kind, arg in contestants.values():  # warm every path once
+    burst = {}
+    for c, (kind, arg) in contestants.items():  # warm every path; bursts of >= ~20 ms each
+        t0 = time.perf_counter()
         run_one(kind, arg)
-    times: dict[str, dict[str, list]] = {c: {"t_int": [], "t_call": []} for c in contestants}
+        burst[c] = max(1, min(50, round(0.02 / (time.perf_counter() - t0))))
+    times: dict[str, dict[str, list]] = {c: {"t_int": [], "t_call": [], "t_cold": []}
+                                         for c in contestants}
     first: dict[str, dict] = {}
     names = list(contestants)
     for k in range(rounds):
         for c in names[k % len(names):] + names[:k % len(names)]:
             gc.collect()  # (outside the timing: no contestant pays for another's garbage)
-            res = run_one(*contestants[c])
-            times[c]["t_int"].append(res["t_int"])
-            times[c]["t_call"].append(res["t_call"])
-            first.setdefault(c, res)
+            # a burst of calls in a row, its median: the steady state of repeated runs (a study,
+            # a sweep); the burst's first call follows another contestant's (cold caches)
+            ti, tc = [], []
+            for _ in range(burst[c]):
+                res = run_one(*contestants[c])
+                ti.append(res["t_int"])
+                tc.append(res["t_call"])
+                first.setdefault(c, res)
+            times[c]["t_int"].append(median(ti))
+            times[c]["t_call"].append(median(tc))
+            times[c]["t_cold"].append(tc[0])
     rows = []
     for c, (kind, arg) in contestants.items():
         res = first[c]
@@ -377,7 +390,10 @@ def _main(argv=None) -> None:
     best = min(peers, key=lambda r: r["t_int"])
     best_call = min(peers, key=lambda r: r["t_call"])
 
-    print(f"\n(iv) timings: medians of {rounds} interleaved rounds")
+    print(f"\n(iv) timings: medians of {rounds} interleaved rounds, each round a burst of calls "
+          "in a row per contestant (its median; granwave " + ", ".join(
+              f"{burst[c]}" for c in names if not c.startswith("SciPy")) + " calls, the peers "
+          + ", ".join(f"{burst[c]}" for c in names if c.startswith("SciPy")) + ")")
     hdr = (f"  {'':<30} {'setting':<28} {'error':>8} {'integrate':>10} {'call':>9}"
            f" {'vs LSODA int/call':>18} {'vs best int/call':>17}  work")
     print(hdr)
@@ -410,6 +426,13 @@ def _main(argv=None) -> None:
         print(f"    {r['name']:<30} vs LSODA {lo['SciPy LSODA'][0] / mi:.1f}x/"
               f"{lo['SciPy LSODA'][1] / mc:.1f}x, vs best {lo[best_lo][0] / mi:.1f}x/"
               f"{lo[best_lo_call][1] / mc:.1f}x")
+    print("  a burst's first call (after another contestant's, cold caches), median over the "
+          "rounds:")
+    for r in gw_rows:
+        cold_call = median(times[r["name"]]["t_cold"])
+        r["t_call_cold"] = cold_call
+        print(f"    {r['name']:<30} call {cold_call * 1e3:.2f} ms: vs LSODA "
+              f"{median(times['SciPy LSODA']['t_cold']) / cold_call:.1f}x")
     miss = [r["name"] for r in gw_rows if r["err"] > TARGET]
     print("  granwave within the target 1e-4 of the peak: "
           + ("all rows" if not miss else "NOT " + ", ".join(miss)))

@@ -365,7 +365,8 @@ def _bench_core_table(data: dict) -> str:
             f"Paper's case, {data['t_end'] * 1e3:g} ms, sensor {data['sensor']}; error: the largest "
             f"|F - F_ref| over the record relative to the peak, target {data['target']:g}, against "
             f"granwave at dt = {ref['dt']:g} s (itself within {ref['vs_dop853_1e-11']:.1e} of DOP853 at "
-            f"rtol 1e-11); medians of {data['rounds']} interleaved rounds"
+            f"rtol 1e-11); medians of {data['rounds']} interleaved rounds, each the median of a "
+            f"burst of calls in a row"
             + (" (`--quick`)" if data.get("quick") else "") + f"; load average {data['load_before'][0]:.2f}.",
             f"Kernel compile, cold cache: {cold['compile_s']:.1f} s; a later process loads it in "
             f"{hit['compile_s'] * 1e3:.0f} ms.",
