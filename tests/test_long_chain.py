@@ -26,7 +26,12 @@ import granwave as gw
 from granwave.errors import SimulationError
 from granwave.solver import _layout as L
 from granwave.solver import longchain as LC
-from granwave.solver.methods import AUTO_FUSED_MIN_ACCURACY, VERLET, resolve_method
+from granwave.solver.methods import (
+    AUTO_FUSED_MIN_ACCURACY,
+    AUTO_FUSED_MIN_BODIES,
+    VERLET,
+    resolve_method,
+)
 from granwave.solver.simulate import check_run, prepare_run
 
 UNDAMPED = gw.LinearDashpot(0.0)
@@ -241,7 +246,12 @@ def test_routing_rule():
     prep = prepare_run(gw.Chain.uniform(1500), wall0, method="verlet", t_end=1e-6)
     with pytest.raises(gw.InputError):
         VERLET.integrate(prep, fused=True)
-    # "auto": the fused Verlet for a routed chain down to accuracy 1e-5, else rk4 on a wall
+    # "auto": the fused Verlet for a routed chain of AUTO_FUSED_MIN_BODIES or more down to
+    # accuracy 1e-5, else rk4 on a wall
+    assert resolve_method("auto", asm(long_undamped), accuracy=1e-4).name == "rk4"
+    long_undamped = gw.Chain.uniform(AUTO_FUSED_MIN_BODIES - 1, damping=UNDAMPED)
+    assert resolve_method("auto", asm(gw.Chain.uniform(AUTO_FUSED_MIN_BODIES - 2,
+                                                       damping=UNDAMPED)), accuracy=1e-4).name == "rk4"
     a = asm(long_undamped)
     assert resolve_method("auto", a, accuracy=1e-4) is VERLET
     assert resolve_method("auto", a, accuracy=AUTO_FUSED_MIN_ACCURACY / 2).name == "rk4"

@@ -48,10 +48,11 @@ from granwave.solver import kernels as K
 
 FASTMATH = False
 #: the Verlet method takes the fused kernel from this many bodies on: undamped chains on a wall,
-#: kernel time of the event kernel / the fused one (median of 5, interleaved): 0.5 (21 bodies),
-#: 0.8 (101), 1.3 (301), 1.7 (601), 1.9 (1,001), 2.0 (2,001); below it the fused kernel's
-#: per-step costs (its calls, the recorded links' forces) outweigh the event kernel's passes
-MIN_BODIES = 500
+#: touching start, default output, kernel time of the event kernel / the fused one
+#: (``bench_long_chain.py --sizes 50 100 200 300 500 1000 --seconds 0.3``, median of 3,
+#: interleaved, load 0.6): 1.2x (50 beads), 1.5x (100), 2.0x (200), 2.4x (300), 2.9x (500),
+#: 3.5x (1,000). (Before the energies moved into the step's pass: 0.5x at 21 bodies, 0.8x at 101.)
+MIN_BODIES = 100
 #: the passes that also sum the energies of the step's end may reassociate (only that: no
 #: contraction into fma, no finite-math assumptions), so that their sums vectorise (without it
 #: the sums are sequential and the pass takes ~3x as long); the per-element arithmetic is that of

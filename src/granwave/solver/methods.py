@@ -281,6 +281,9 @@ METHODS: dict[str, Method] = {m.name: m for m in (VERLET, RK4)}
 
 #: "auto" takes the fused Verlet kernel for a long chain without force jumps down to this accuracy
 AUTO_FUSED_MIN_ACCURACY = 1e-5
+#: ... of at least this many bodies (its comparison with rk4 was measured from 2,000 beads on;
+#: method="verlet" takes the fused kernel from granwave.solver.longchain.MIN_BODIES on)
+AUTO_FUSED_MIN_BODIES = 500
 
 
 #: at this accuracy target or finer, "auto" takes rk4 on every medium (see :func:`_auto`)
@@ -313,7 +316,8 @@ def _auto(asm, accuracy: float | None = None) -> Method:
       there: the worst case is bounded, Verlet's is not. rk4 is also ~10x closer to the solution
       at the same accuracy target (tests/test_rk4_media.py).
     """
-    if accuracy is not None and accuracy >= AUTO_FUSED_MIN_ACCURACY and _lc.routed(asm):
+    if (accuracy is not None and accuracy >= AUTO_FUSED_MIN_ACCURACY
+            and asm.n_bodies >= AUTO_FUSED_MIN_BODIES and _lc.routed(asm)):
         return VERLET
     if _rk4.wall_kernel(asm):
         return RK4
