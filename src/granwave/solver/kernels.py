@@ -9,8 +9,12 @@ keeps second order for a(x, v). A Hertz contact whose state (open/closed) would 
 is found from the Verlet position predictor, and the step is split exactly there, so the force jump
 of the dashpot and the kink of delta^(3/2) never sit inside a step. In the delay media, every jump
 of a wave (the dashpot's jump at the medium contact, then its reflections and transmissions) is
-tracked: a wave that jumps at t is read by layer i at t + L_i/c_i, which becomes a breakpoint that
-splits the step as well (discontinuity tracking, as in DDE solvers).
+tracked: a wave that jumps at t is read by layer i at t + L_i/c_i, a breakpoint (discontinuity
+tracking, as in DDE solvers) where the history gets a left and a right record. Only a jump that
+reaches the top above TOP_JUMP_FACTOR x the tracking tolerance (1e-4 x the impact velocity, rk4's
+TOP_TOL) ends a step there (the chain feels it); an arrival at an interface or the base, or a
+smaller one at the top, gets its two records inside the step (the top force there from the step's
+linear interpolant), so its cascade stays tracked without shortening the chain's step.
 
 Elastic-plastic contacts (:class:`granwave.contact.ElasticPlastic`, Thornton 1997; the links of
 ``lep``): the force follows the loading curve while the overlap is at its running maximum
@@ -43,6 +47,12 @@ FASTMATH = False
 GAP_EPS = 1e-15  # [m] a sign change smaller than this is not an event
 MAX_EVENTS_PER_STEP = 200
 N_ENERGY = L.N_ENERGY  # kinetic, contact, gravity, medium, dissipated_chain, dissipated_wall
+#: capacity of each breakpoint queue (a full one drops further breakpoints and flags the run)
+BP_CAP = 65536
+#: a wave jump that reaches the top ends a step only above this many times the tracking tolerance
+#: jump_tol (1e-5 x the impact velocity from the caller: 1e-4 x it, rk4's TOP_TOL); the smaller
+#: ones, and every arrival at an interface or the base, are records inside a step
+TOP_JUMP_FACTOR = 10.0
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -209,18 +219,18 @@ def _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tq, right, nl, tau, a_st, 
         if p < count - cap:
             return False
         if right:
-            while p + 1 < count and hist_t[(p + 1) % cap] <= q + snap:
+            while p + 1 < count and hist_t[(p + 1) & (cap - 1)] <= q + snap:
                 p += 1
         else:
-            while p + 1 < count and hist_t[(p + 1) % cap] < q - snap:
+            while p + 1 < count and hist_t[(p + 1) & (cap - 1)] < q - snap:
                 p += 1
         ptr[i] = p
-        j0 = p % cap
+        j0 = p & (cap - 1)
         if p + 1 >= count:
             A[i] = hist_a[j0, i]
             B[i] = hist_b[j0, i]
             continue
-        j1 = (p + 1) % cap
+        j1 = (p + 1) & (cap - 1)
         t0 = hist_t[j0]
         t1 = hist_t[j1]
         w = 0.0 if t1 <= t0 else (q - t0) / (t1 - t0)
@@ -470,7 +480,9 @@ def integrate(
     utop = utop0
     vtop = 0.0
     atop = 0.0
-    cap = hist_cap if nl > 0 else 1
+    cap = 1  # the ring's size: a power of two (indices by a mask, not a division)
+    while nl > 0 and cap < hist_cap:
+        cap *= 2
     hist_t = np.zeros(cap)
     hist_a = np.zeros((cap, max(nl, 1)))
     hist_b = np.zeros((cap, max(nl, 1)))
@@ -479,8 +491,17 @@ def integrate(
     A = np.zeros(max(nl, 1))
     B = np.zeros(max(nl, 1))
     z1 = zl[0] if nl > 0 else 1.0
-    bp_t = np.full(65536, np.inf)
-    snap = 1e-12 * t_end  # [s] as _add_bp's: records this close to a query time are at it
+    # breakpoints: queue i < nl the arrivals t + tau_i of layer i's jumps (records in the
+    # history), queue nl those that reach the top above top_tol (they end a step: the chain feels
+    # them). Jumps are found in time order, so each queue is sorted as it is filled (FIFO rings);
+    # bp_next and bq_next are their earliest entries
+    bpq = np.empty((max(nl, 1) + 1, BP_CAP))
+    qh = np.zeros(max(nl, 1) + 1, dtype=np.int64)  # heads and tails (counts: index % BP_CAP)
+    qt = np.zeros(max(nl, 1) + 1, dtype=np.int64)
+    bp_next = np.inf
+    bq_next = np.inf
+    top_tol = TOP_JUMP_FACTOR * jump_tol
+    snap = 1e-12 * t_end  # [s] records this close to a query time are at it; breakpoints too
 
     def_ok = True
 
@@ -524,7 +545,6 @@ def integrate(
     steps = 0
     events = 0
     nbp_hit = 0
-    nbp_used = 0
     n_steps = int(math.ceil(t_end / dt - 1e-9))
     nc = n_chain_links
     last = nb - 1
@@ -551,19 +571,19 @@ def integrate(
         while t < t_target:
             hs = t_target - t
             at_bp = False
-            ibp = -1
             tb = np.inf
             if nl > 0:
-                for kb in range(nbp_used):
-                    if bp_t[kb] < tb:
-                        tb = bp_t[kb]
-                        ibp = kb
-                if tb <= t + tiny:
+                if bp_next <= t + snap:  # (a record's breakpoint at a step's end)
                     at_bp = True
                     hs = 0.0
-                elif tb < t + hs:
-                    hs = tb - t
-                    at_bp = True
+                elif bq_next < np.inf:
+                    tb = bq_next
+                    if tb <= t + tiny:
+                        at_bp = True
+                        hs = 0.0
+                    elif tb < t + hs:
+                        hs = tb - t
+                        at_bp = True
             # Verlet position predictor; look for contact state changes within hs
             s = hs
             iev = -1
@@ -625,7 +645,23 @@ def integrate(
                         vp[i] = v[i] + s * a[i]
                     utop_n = utop + s * (vtop + 0.5 * s * atop)
                 b1 = 0.0
+                k_in = count  # the records of breakpoints inside the step: count - k_in of them
                 if nl > 0:
+                    while bp_next < tn - snap:
+                        # a jump that does not reach the chain (an interface's or the base's
+                        # arrival, or one at the top below top_tol) does not end the step: its
+                        # left and right records (the top force there: below) are written inside
+                        tbi = bp_next
+                        bp_next, bq_next = _q_pop(bpq, qh, qt, nl, tbi + snap)
+                        for right in (False, True):
+                            if not _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tbi, right,
+                                            nl, tau, a_st, b_st, A, B, snap):
+                                stats[L.HISTORY_OVERFLOW] = 1.0
+                            count = _push(hist_t, hist_a, hist_b, cap, count, tbi, 0.0, B[0], z1,
+                                          A, B, nl, zl, fixed_base, b_st)
+                        bp_next, bq_next = _track(hist_a, hist_b, cap, count, tbi, nl, tau,
+                                                  jump_tol, top_tol, t_end, bpq, qh, qt, bp_next,
+                                                  bq_next, stats)
                     if not _delayed(hist_t, hist_a, hist_b, cap, count, ptr, tn, False, nl, tau,
                                     a_st, b_st, A, B, snap):
                         stats[L.HISTORY_OVERFLOW] = 1.0
@@ -746,6 +782,11 @@ def integrate(
                 diss_c += 0.5 * s * (pw[0] + pwn[0])
                 diss_w += 0.5 * s * (pw[1] + pwn[1])
                 if nl > 0:
+                    for k in range(k_in, count):
+                        # the top force at the inner records: the step's linear interpolant
+                        jk = k & (cap - 1)
+                        w = (hist_t[jk] - t) / (tn - t)
+                        hist_a[jk, 0] += (F[nb] + w * (Fn[nb] - F[nb])) / z1
                     count = _push(hist_t, hist_a, hist_b, cap, count, tn, Fn[nb], b1, z1, A, B,
                                   nl, zl, fixed_base, b_st)
                 if iout < nout and t_out[iout] <= tn:
@@ -888,12 +929,14 @@ def integrate(
                 n_ev += 1
                 refresh = True
             elif at_bp:
-                bp_t[ibp] = np.inf
                 nbp_hit += 1
                 refresh = True
             if refresh:
                 b1 = 0.0
                 if nl > 0:
+                    # the right limit at t is recorded next: every breakpoint at t is met
+                    if min(bp_next, bq_next) <= t + snap:
+                        bp_next, bq_next = _q_pop(bpq, qh, qt, nl, t + snap)
                     _delayed(hist_t, hist_a, hist_b, cap, count, ptr, t, True, nl, tau, a_st,
                              b_st, A, B, snap)
                     b1 = B[0]
@@ -904,14 +947,10 @@ def integrate(
                     count = _push(hist_t, hist_a, hist_b, cap, count, t, F[nb], b1, z1, A, B, nl,
                                   zl, fixed_base, b_st)
                     # discontinuity tracking: a wave that jumped at t is looked up by layer i at
-                    # t + tau_i, where it must split the step again
-                    j1 = (count - 1) % cap
-                    j0 = (count - 2) % cap
-                    for i in range(nl):
-                        jump = max(abs(hist_a[j1, i] - hist_a[j0, i]),
-                                   abs(hist_b[j1, i] - hist_b[j0, i]))
-                        if jump > jump_tol:
-                            nbp_used = _add_bp(bp_t, nbp_used, t + tau[i], t_end, stats)
+                    # t + tau_i, where it gets records again (and splits the step at the top)
+                    bp_next, bq_next = _track(hist_a, hist_b, cap, count, t, nl, tau, jump_tol,
+                                              top_tol, t_end, bpq, qh, qt, bp_next, bq_next,
+                                              stats)
             if n_ev > MAX_EVENTS_PER_STEP:  # a chattering contact: fail rather than skip time
                 stats[L.EVENT_OVERFLOW] = 1.0
                 status = L.STATUS_CHATTER
@@ -941,34 +980,68 @@ def integrate(
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
-def _add_bp(bp_t, n_used, tb, t_end, stats):
-    """Store breakpoint tb unless past t_end or already known; returns the high-water mark.
+def _q_pop(bpq, qh, qt, nl, x):
+    """Drop the breakpoints up to x from every queue; returns the earliest left in the layers'
+    queues and in the top's (inf: none)."""
+    bp_next = np.inf
+    for i in range(nl + 1):
+        h = qh[i]
+        n = qt[i]
+        while h < n and bpq[i, h % BP_CAP] <= x:
+            h += 1
+        qh[i] = h
+        y = bpq[i, h % BP_CAP] if h < n else np.inf
+        if i < nl:
+            bp_next = min(bp_next, y)
+        else:
+            return bp_next, y
+    return bp_next, np.inf
 
-    A full table sets stats[3] (the jump is then not tracked: the run is flagged).
-    """
-    if tb > t_end:
-        return n_used
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _q_add(bpq, qh, qt, i, tb, tol, stats):
+    """Append breakpoint tb (not before the queue's last) to queue i unless it is within tol of
+    the last; a full queue drops it and sets stats' flag (the jump is then not tracked)."""
+    n = qt[i]
+    if n > qh[i] and bpq[i, (n - 1) % BP_CAP] >= tb - tol:
+        return
+    if n - qh[i] >= BP_CAP:
+        stats[L.BREAKPOINTS_DROPPED] = 1.0
+        return
+    bpq[i, n % BP_CAP] = tb
+    qt[i] = n + 1
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def _track(hist_a, hist_b, cap, count, t, nl, tau, jump_tol, top_tol, t_end, bpq, qh, qt,
+           bp_next, bq_next, stats):
+    """Breakpoints t + tau_i for every layer i whose waves jump between the last two records (the
+    right and the left limit at t): into queue i above jump_tol, and into the top's (queue nl)
+    too for an up-going jump of the first layer above top_tol (it reaches the top). t does not
+    decrease from call to call (the records' order), so the queues stay sorted. Returns the
+    updated (bp_next, bq_next)."""
+    j1 = (count - 1) & (cap - 1)
+    j0 = (count - 2) & (cap - 1)
     tol = 1e-12 * t_end
-    free = -1
-    for k in range(n_used):
-        if bp_t[k] == np.inf:
-            if free < 0:
-                free = k
-        elif abs(bp_t[k] - tb) <= tol:
-            return n_used
-    if free < 0:
-        if n_used >= bp_t.shape[0]:
-            stats[L.BREAKPOINTS_DROPPED] = 1.0
-            return n_used
-        free = n_used
-    bp_t[free] = tb
-    return max(n_used, free + 1)
+    for i in range(nl):
+        tb = t + tau[i]
+        if tb > t_end:
+            continue
+        jb = abs(hist_b[j1, i] - hist_b[j0, i])
+        if max(abs(hist_a[j1, i] - hist_a[j0, i]), jb) > jump_tol:
+            _q_add(bpq, qh, qt, i, tb, tol, stats)
+            bp_next = min(bp_next, tb)
+            if i == 0 and jb > top_tol:
+                _q_add(bpq, qh, qt, nl, tb, tol, stats)
+                bq_next = min(bq_next, tb)
+    return bp_next, bq_next
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def _push(hist_t, hist_a, hist_b, cap, count, tq, p, b1, z1, A, B, nl, zl, fixed_base, b_st):
-    """Append the wave state at tq (given the top force p and the delayed values A, B)."""
-    j = count % cap
+    """Append the wave state at tq (given the top force p and the delayed values A, B); cap, the
+    ring's size, is a power of two."""
+    j = count & (cap - 1)
     hist_t[j] = tq
     hist_a[j, 0] = b1 + p / z1
     for i in range(nl - 1):
