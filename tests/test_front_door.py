@@ -73,7 +73,7 @@ def test_gravity_is_a_value():
 
 def test_auto_is_rk4_at_the_default_accuracy_and_verlet_on_rods_when_loose():
     """methods._auto: rk4 on every medium at accuracy <= 1e-4 (measured faster on the paper's
-    rods and composites); at 1e-3 Verlet on a single rod or lumped stack, rk4 on layered stacks."""
+    rods and composites); at 1e-3 Verlet on every medium but a wall."""
     from granwave.media import Layer
 
     assert prepare_run(t_end=T).method is gw.RK4
@@ -82,7 +82,9 @@ def test_auto_is_rk4_at_the_default_accuracy_and_verlet_on_rods_when_loose():
     assert prepare_run(medium=rod, t_end=T, accuracy=1e-3).method is gw.VERLET
     stack = gw.LayeredStack((Layer("steel_440c", 6.35e-3, 9.525e-3),
                              Layer("ptfe", 25.4e-3, 9.525e-3)))
-    assert prepare_run(medium=stack, t_end=T, accuracy=1e-3).method is gw.RK4
+    assert prepare_run(medium=stack, t_end=T).method is gw.RK4
+    assert prepare_run(medium=stack, t_end=T, accuracy=1e-3).method is gw.VERLET
+    assert prepare_run(t_end=T, accuracy=1e-3).method is gw.RK4  # (a wall)
     assert prepare_run(medium=gw.LumpedStack.from_medium(stack, 4), t_end=T,
                        accuracy=1e-3).method is gw.VERLET
     assert gw.RK4.order == 4 and gw.VERLET.order == 2

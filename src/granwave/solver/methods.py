@@ -152,11 +152,11 @@ class Verlet(Method):
         asm, dt = prep.asm, prep.dt
         tau_max = float(asm.tau.max()) if asm.tau.size else 0.0
         cap = cap_factor * (int(2 * tau_max / dt) + 8192) if asm.n_layers else 1
-        # [m/s] smaller wave jumps are not tracked. 1e-5 x the impact velocity, as rk4's records:
-        # at 1e-6 the cascade through three 4 mm layers of steel, PTFE and brass grew to 2.2
-        # million breakpoints by 1 ms (142 s; 126,000 and 0.5 s at 1e-5), and the paper's
-        # composite is as accurate at 1e-5 as at 1e-6 (sensor force 1.3e-4 at the default
-        # accuracy, 5.3e-6 at 1e-6, against rk4 at 1e-8; 7.3e-6 at 1e-4)
+        # [m/s] smaller wave jumps are not tracked. 1e-5 x the impact velocity, as rk4's records
+        # (measured when every tracked jump still ended a step: at 1e-6 the cascade through
+        # three 4 mm layers of steel, PTFE and brass grew to 2.2 million breakpoints by 1 ms,
+        # 126,000 at 1e-5; the paper's composite is as accurate at 1e-5 as at 1e-6). Only jumps
+        # that reach the top above 10x this end a step now (kernels.TOP_JUMP_FACTOR)
         jump_tol = 1e-5 * max(asm.impact_velocity, 1e-3)
         return (
             asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
@@ -301,27 +301,26 @@ def _auto(asm, accuracy: float | None = None) -> Method:
       faster at 2e-4 (accuracy 1e-4), 1.15-2x at 2e-5, and rk4 1.2-1.8x faster at 2e-6.
     * A chain on a wall or alone: rk4.
     * Rods, layered and lumped stacks: rk4 at an accuracy of
-      :data:`AUTO_RK4_MEDIA_MAX_ACCURACY` or finer (the default included), else rk4 for layered
-      stacks and Verlet for a single rod or a lumped stack. ``benchmarks/bench_media_methods.py``
-      (the paper's chain over 1.5 ms, kernel time, median of 3 interleaved, 2-core machine,
-      2026-12-18, load ~0.4), rk4 over Verlet at 1e-4: rods of 6.35-610 mm 1.46-1.52x, a PTFE
-      rod 1.22x, the paper's composites 1.07-2.60x, 2 mm steel on PTFE 2.08x, three 4 mm layers
-      of steel, PTFE and brass 7.2x (Verlet's wave-jump breakpoints), lumped stacks 1.38x; the
-      one loss, three 2 mm layers, 0.55x (rk4's step capped by the 2 mm transit). At 1e-5 rk4 is
-      1.5-3.3x faster everywhere. At 1e-3 Verlet's step grows as accuracy^(1/2), rk4's as
-      accuracy^(1/4): Verlet wins on single rods (rk4 0.61-0.79x) and lumped stacks (0.77-0.78x);
-      on layered stacks rk4 wins big where the interfaces cascade wave jumps (thin caps: 2.35-
-      2.48x, 20-33 ms against 9-13 ms; three 4 mm layers 7.3x, 1.15 s against 0.16 s) and loses
-      a little on the others (0.52-0.77x, 1.3-2.6 ms against 1.7-5.0 ms), so auto keeps rk4
-      there: the worst case is bounded, Verlet's is not. rk4 is also ~10x closer to the solution
-      at the same accuracy target (tests/test_rk4_media.py).
+      :data:`AUTO_RK4_MEDIA_MAX_ACCURACY` or finer (the default included), Verlet at a looser one.
+      ``benchmarks/bench_media_methods.py --repeats 3`` (the paper's chain over 1.5 ms, kernel
+      time, median of 3 interleaved, 2-core machine, 2026-12-18, load ~2.2), rk4 over Verlet at
+      1e-4: rods of 6.35-610 mm 1.69-1.93x, a PTFE rod 1.63x, the paper's composites 1.08-1.90x,
+      lumped stacks 1.38x; Verlet faster on thin layers: 2 mm steel on PTFE 0.90x, three 4 mm
+      layers of steel, PTFE and brass 0.96x, three 2 mm layers 0.60x (rk4's step capped by the
+      2 mm transit). rk4 is also ~10x closer to the solution at the same accuracy target
+      (tests/test_rk4_media.py), so it stays the default there. At 1e-5 rk4 is 1.2-4x faster
+      everywhere but the three 4 mm layers (0.97x). At 1e-3 Verlet's step grows as
+      accuracy^(1/2), rk4's as accuracy^(1/4): rk4 0.55-0.96x on every layered and lumped stack,
+      0.69-1.08x on rods, so auto takes Verlet. (Until Verlet stopped ending steps at the wave
+      jumps that do not reach the chain, its worst case, three 4 mm layers, took 1.2 s against
+      rk4's 0.16 s, and auto kept rk4 on layered stacks; now 146 against 154 ms.)
     """
     if (accuracy is not None and accuracy >= AUTO_FUSED_MIN_ACCURACY
             and asm.n_bodies >= AUTO_FUSED_MIN_BODIES and _lc.routed(asm)):
         return VERLET
     if _rk4.wall_kernel(asm):
         return RK4
-    if accuracy is None or accuracy <= AUTO_RK4_MEDIA_MAX_ACCURACY or asm.n_layers >= 2:
+    if accuracy is None or accuracy <= AUTO_RK4_MEDIA_MAX_ACCURACY:
         return RK4
     return VERLET
 

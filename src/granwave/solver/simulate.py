@@ -390,8 +390,8 @@ def simulate(
         pulls; False: the literal Eq. 1), ``record`` ("sensors": the sensors, the last bead,
         their contacts and the medium; "all": every bead and contact and the energies) and
         ``method``
-        ("auto": rk4 at accuracy <= 1e-4 on every medium, at a looser one Verlet on a single rod
-        or lumped stack, and Verlet for a long chain without force jumps at accuracy >= 1e-5:
+        ("auto": rk4 on a wall and at accuracy <= 1e-4 on every medium, at a looser one Verlet
+        on rods and stacks, and Verlet for a long chain without force jumps at accuracy >= 1e-5:
         :func:`granwave.solver.methods._auto`; "verlet"; "rk4") and
         ``sensor_kind`` ("force" | "velocity" | "acceleration" | "base-force":
         :mod:`granwave.sensors`).
