@@ -53,6 +53,11 @@ def test_fast_dataset_assembly_is_the_constructors(record, monkeypatch):
     xr.testing.assert_identical(fast, slow)
     assert set(fast.xindexes) == set(slow.xindexes) == {"time", "bead", "contact", "sensor"}
     assert float(fast.sel(time=1e-4, method="nearest").time) == pytest.approx(1e-4)
+    # runs share the cached index values, not the index objects: renaming one's leaves the next's
+    fast.get_index("time").name = "renamed"
+    again = gw.simulate(t_end=2e-4, record=record)
+    assert again.get_index("time").name == "time"
+    assert again.sel(time=slice(0, 1e-5)).sizes["time"] == 21
     with pytest.raises(ValueError, match="size"):
         R.assemble_dataset({"x": xr.Variable(("time",), np.zeros(3))},
                            {"time": xr.Variable(("time",), np.arange(4.0))}, {})

@@ -103,7 +103,7 @@ def assemble_dataset(data: dict[str, xr.Variable], coords: dict[str, xr.Variable
     its own internal assembly (60 us). ``tests/test_results_cli.py`` checks that the two agree
     (``xr.testing.assert_identical``); an xarray without that method gets the constructor.
     """
-    indexes = {k: _index(k, v.values.dtype.str, v.values.tobytes()) for k, v in coords.items()}
+    indexes = {k: _own_index(k, v.values) for k, v in coords.items()}
     construct = getattr(xr.Dataset, "_construct_direct", None)
     if construct is None or not FAST_DATASET:
         return xr.Dataset(data, coords=xr.Coordinates(coords, indexes=indexes), attrs=attrs)
@@ -119,10 +119,24 @@ def assemble_dataset(data: dict[str, xr.Variable], coords: dict[str, xr.Variable
     return construct(variables, set(coords), dims=dims, attrs=attrs, indexes=indexes)
 
 
-@functools.lru_cache(maxsize=256)
+#: coordinates up to this many values get their pandas index from :func:`_index`'s cache
+CACHED_INDEX_SIZE = 100_000
+
+
+def _own_index(name: str, values: np.ndarray):
+    """A dataset's own index of a coordinate: a new pandas index object (its own name and
+    attributes) over the cached, read-only values of :func:`_index` (runs of a study share their
+    time and bead axes: making the pandas index is most of its cost), 10 us instead of 25."""
+    from xarray.indexes import PandasIndex
+
+    if values.size > CACHED_INDEX_SIZE:
+        return PandasIndex(values, name)
+    shared = _index(name, values.dtype.str, values.tobytes())
+    return PandasIndex(shared.index.copy(deep=False), name)
+
+
+@functools.lru_cache(maxsize=64)
 def _index(name: str, dtype: str, data: bytes):
-    """The index of a coordinate (runs of one study share their time and bead axes; a pandas
-    index is immutable, so datasets may share it, as xarray's own copies do)."""
     from xarray.indexes import PandasIndex
 
     return PandasIndex(np.frombuffer(data, dtype=dtype), name)

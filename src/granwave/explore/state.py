@@ -104,7 +104,7 @@ class Computed:
 
 
 def compute(table: Mapping[str, Any], materials: Mapping[str, Material] | None = None) -> Computed:
-    """Simulate ``table`` as ``granwave simulate`` does (every bead and contact recorded, for the
+    """Simulate ``table`` as ``granwave simulate --record all`` does (every bead and contact, for the
     space-time map) and detect its waves at its first sensor."""
     from granwave.analysis import detect_waves, summary
 

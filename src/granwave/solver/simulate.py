@@ -427,6 +427,7 @@ def simulate(
               "accuracy": prep.accuracy}
     run_attrs = {
         "method": prep.method.name,
+        "record": prep.options.record,
         "dt_s": step_taken(prep, stats),
         "step_control": prep.step_control,
         "steps": stats.steps,
