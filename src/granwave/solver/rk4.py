@@ -358,8 +358,10 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
 
     diss_c = 0.0
     diss_w = 0.0
-    # energies at t = 0 first: the balance must include the impact's first step
-    _energy_row(u, v, nb, lk, term, tk, mass, fext, e_out[0])
+    # energies at t = 0 first: the balance must include the impact's first step (the rows
+    # leave their rates, here in e_rate, unused)
+    e_rate = np.zeros(3)
+    _energy_rate(u, v, ak[0], nb, lk, term, tk, mass, fext, e_out[0], e_rate)
     n_e = 1
     iout = 0
     t = 0.0
@@ -770,7 +772,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
                 grown = np.zeros((2 * n_e, 6))
                 grown[:n_e] = e_out
                 e_out = grown
-            _energy_row(u, v, nb, lk, term, tk, mass, fext, e_out[n_e])
+            _energy_rate(u, v, ak[0], nb, lk, term, tk, mass, fext, e_out[n_e], e_rate)
             e_out[n_e, 4] = diss_c
             e_out[n_e, 5] = diss_w
             n_e += 1
@@ -864,27 +866,6 @@ def _energy_rate(u, v, a, nb, lk, term, tk, mass, fext, e, r):
     r[0] = rkin
     r[1] = rpot
     r[2] = rgrav
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def _energy_row(u, v, nb, lk, term, tk, mass, fext, e):
-    kin = 0.0
-    grav = 0.0
-    for i in range(nb):
-        kin += 0.5 * mass[i] * v[i] * v[i]
-        grav -= fext[i] * u[i]
-    pot = 0.0
-    for j in range(1, nb):
-        d = u[j - 1] - u[j]
-        if d > 0.0:
-            pot += 0.4 * lk[j] * d * d * math.sqrt(d)
-    if term == TERM_WALL and u[nb - 1] > 0.0:
-        d = u[nb - 1]
-        pot += 0.4 * tk * d * d * math.sqrt(d)
-    e[0] = kin
-    e[1] = pot
-    e[2] = grav
-    e[3] = 0.0
 
 
 # ---------------------------------------------------------------------------------------------
