@@ -50,9 +50,10 @@ class ContactYield:
         return impact_velocity * self.ratio ** -2.5
 
 
-def hertz_peak_pressure(stiffness: float, effective_radius: float, overlap: float) -> float:
-    """p0 = 3 F / (2 pi a^2) of a Hertz contact F = k delta^(3/2) at the overlap ``delta`` [Pa]."""
-    return 3.0 * stiffness * math.sqrt(max(overlap, 0.0)) / (2.0 * math.pi * effective_radius)
+def hertz_peak_pressure(stiffness, effective_radius, overlap):
+    """p0 = 3 F / (2 pi a^2) of a Hertz contact F = k delta^(3/2) at the overlap ``delta`` [Pa]
+    (numbers or arrays)."""
+    return 3.0 * stiffness * np.sqrt(np.maximum(overlap, 0.0)) / (2.0 * math.pi * effective_radius)
 
 
 def yield_limit(a: Material, b: Material | None) -> tuple[float, str] | None:
@@ -72,10 +73,11 @@ def contact_yields(prep, max_overlap: np.ndarray) -> list[ContactYield]:
     table = _yield_table(prep)
     if not table:
         return []
-    links = np.array([row[0] for row in table])
-    p0 = 3.0 * np.array([row[5] for row in table]) * np.sqrt(np.maximum(max_overlap[links], 0.0))
+    links, stiffness, r_eff = (np.array(col) for col in zip(*[(r[0], r[5], r[6]) for r in table],
+                                                            strict=True))
+    p0 = hertz_peak_pressure(stiffness, r_eff, max_overlap[links])
     return [ContactYield(j, name, softer, float(p), limit, plastic)
-            for (j, name, softer, limit, plastic, _), p in zip(table, p0, strict=True)]
+            for (j, name, softer, limit, plastic, _, _), p in zip(table, p0, strict=True)]
 
 
 #: :func:`_yield_table` by the models (frozen, hashable; the assembly's arrays follow from them)
@@ -97,7 +99,7 @@ def _yield_table(prep) -> list[tuple]:
 
 
 def _build_yield_table(chain, medium, striker, asm) -> list[tuple]:
-    """(link, name, softer material, limit [Pa], plastic, 1 / (2 pi R*) x stiffness) of every
+    """(link, name, softer material, limit [Pa], plastic, stiffness, effective radius) of every
     contact that can yield: what does not depend on the run's overlaps."""
     lep = asm.lep
 
@@ -119,15 +121,14 @@ def _build_yield_table(chain, medium, striker, asm) -> list[tuple]:
             continue
         r_eff = ra * rb / (ra + rb)
         name = "striker / bead 1" if j == 1 else f"bead {j - 1} / bead {j}"
-        out.append((j, name, lim[1], float(lim[0]), lim[2],
-                    float(asm.lk[j]) / (2.0 * math.pi * r_eff)))
+        out.append((j, name, lim[1], float(lim[0]), lim[2], float(asm.lk[j]), float(r_eff)))
     link = asm.medium_link
     k = asm.lk[link] if link < asm.n_bodies else asm.tk
     lim = limit(link, mats[n], medium_mat)
     if lim[0] is not None and k > 0 and link < asm.n_bodies + 1:
         kind = {"Wall": "wall", "Rod": "rod"}.get(type(medium).__name__, "stack")
         out.append((link, f"bead {n} / {kind} ({medium_mat.name})", lim[1], float(lim[0]), lim[2],
-                    float(k) / (2.0 * math.pi * asm.radii[n])))
+                    float(k), float(asm.radii[n])))
     return out
 
 
