@@ -62,9 +62,9 @@ import scipy
 
 import granwave
 from granwave.solver.assembly import assemble
+from granwave.solver.methods import choose_time_step
 from granwave.solver.reference import rhs as reference_rhs
 from granwave.solver.simulate import prepare_run
-from granwave.solver.timestep import choose_time_step
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import _peers  # noqa: E402  (the peers' model, next to this file)

@@ -1,6 +1,6 @@
 """Fit speed (issue 11, section 6): ``granwave fit`` on synthetic features, against the sweep throughput.
 
-Run ``python benchmarks/bench_fit.py`` (the fit's default sampler, ``granwave.inverse.spec``'s
+Run ``python benchmarks/bench_fit.py`` (the fit's default sampler, ``granwave.study.inverse.spec``'s
 DEFAULT_WALKERS x DEFAULT_STEPS, on both cases: minutes on two cores), ``--walkers N --steps N``
 for another one (``--steps 300``: the issue's 24 x 300), or ``--quick`` (12 walkers x 40 steps, a
 smoke run); ``--json`` prints one JSON object instead of the table. Everything is measured in this
@@ -17,7 +17,7 @@ measures them, plus a per-strike scatter of 2 µs in the times of flight and 0.0
           3..10 mm; truth 6.35 mm); 1.5 ms. Target: at most 5 minutes.
 
 Columns per case:
-  fit wall       : wall time of ``granwave.inverse.fit`` (the likelihood's set-up, the start
+  fit wall       : wall time of ``granwave.study.inverse.fit`` (the likelihood's set-up, the start
                    scan, the sampler, the summary; the kernels loaded beforehand).
   sampling       : the summary's ``wall_time_s``.
   evaluations    : forward runs of the fit (the summary's ``evaluations``).
@@ -46,10 +46,10 @@ import numpy as np
 
 import granwave
 from granwave.config import build_run
-from granwave.inverse import FitSpec, fit
+from granwave.config.paths import apply
 from granwave.metrics import dynamic_ratio
-from granwave.parameters import apply
 from granwave.solver.batch import run_batch, warm_up
+from granwave.study.inverse import FitSpec, fit
 
 FEATURES = ("psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio")
 #: per-strike scatter of the synthetic strikes (a realistic drop: 0.3 % in the TOF, ~1 % in the ratios)
@@ -144,7 +144,7 @@ def bench_case(name: str, case: dict, sampler: dict, n_strikes: int, batch_point
 
 
 def fmt_value(x: float, unit: str) -> str:
-    from granwave.units import format_quantity
+    from granwave.core.units import format_quantity
 
     return format_quantity(x, unit) if unit not in ("", "1") else f"{x:.4g}"
 
@@ -177,7 +177,7 @@ def main() -> None:
         print(f"granwave {header['granwave']}, numba {header['numba']}, python {header['python']}, "
               f"{header['cpus']} CPUs ({header['numba_threads']} kernel threads), load average "
               f"{' '.join(f'{x:.2f}' for x in header['load_average'])}")
-        from granwave.inverse.spec import DEFAULT_STEPS, DEFAULT_WALKERS
+        from granwave.study.inverse.spec import DEFAULT_STEPS, DEFAULT_WALKERS
 
         print(f"kernel load (numba cache) {header['kernel_load_s']:.2f} s; sampler "
               f"{sampler.get('walkers', DEFAULT_WALKERS)} walkers x {sampler.get('steps', DEFAULT_STEPS)} steps "

@@ -23,7 +23,7 @@ R = 9.525e-3
 
 def media() -> dict:
     import granwave as gw
-    from granwave.media import Layer as L
+    from granwave.model.media import Layer as L
 
     paper = (L("steel_440c", 6.35e-3, R), L("ptfe", 25.4e-3, R))
     return {

@@ -12,7 +12,7 @@ drift of this shared machine hits them alike.
 The heavy modules each case imports come from a second run of the same case inside a Python that
 prints ``sys.modules`` at exit (top-level packages among :data:`HEAVY`; a module the command hid
 from itself, None in ``sys.modules``, is not imported): the contract that keeps
-start-up fast is that ``import granwave``, ``import granwave.cli`` and every ``--help`` import
+start-up fast is that ``import granwave``, ``import granwave.present.cli`` and every ``--help`` import
 none of them (tests/test_startup.py checks it); ``simulate --json`` needs numba (the kernels) and
 xarray (the result is a Dataset), and whatever those pull in.
 
@@ -40,7 +40,7 @@ HEAVY = ("numba", "llvmlite", "xarray", "pandas", "dask", "distributed", "scipy"
 CASES: list[tuple[str, tuple[str, ...] | str]] = [
     ("python -c pass", "pass"),
     ("import granwave", "import granwave"),
-    ("import granwave.cli", "import granwave.cli"),
+    ("import granwave.present.cli", "import granwave.present.cli"),
     ("granwave --help", ("--help",)),
     ("granwave --version", ("--version",)),
     ("granwave simulate --help", ("simulate", "--help")),
@@ -54,7 +54,7 @@ CASES: list[tuple[str, tuple[str, ...] | str]] = [
     ("granwave materials", ("materials",)),
     ("granwave simulate --json", ("simulate", "--json")),
 ]
-QUICK = ("python -c pass", "import granwave", "import granwave.cli", "granwave --help",
+QUICK = ("python -c pass", "import granwave", "import granwave.present.cli", "granwave --help",
          "granwave simulate --help", "granwave simulate --json")
 
 TARGETS = {"granwave --help": 0.5, "granwave simulate --json": 1.5}
@@ -69,7 +69,7 @@ try:
         exec({code!r})
     else:
         sys.argv = ["granwave", *argv]
-        from granwave.cli import main
+        from granwave.present.cli import main
         main()
 except SystemExit:
     pass

@@ -46,9 +46,9 @@ import numba
 import numpy as np
 
 import granwave
-from granwave.analysis import detect_waves, summary, wall_contact_time
+from granwave.metrics.waves import detect_waves, summary, wall_contact_time
 from granwave.solver.batch import warm_up
-from granwave.sweep import SweepSpec, run_sweep
+from granwave.study.sweep import SweepSpec, run_sweep
 
 OUTPUTS = ["psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "wall_contact_time_s"]
 

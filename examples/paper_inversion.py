@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import math
 
-from granwave.examples import example_path
-from granwave.inverse import FitSpec, fit
+from granwave.core.examples import example_path
+from granwave.study.inverse import FitSpec, fit
 
 PAPER = {"steel_440c": (0.483e-3, 0.770, 200e9), "ptfe": (0.616e-3, 0.421, 1.53e9)}
 SCATTER = {"psw_tof_s": 0.01, "psw_ratio": 0.02}  # assumed per strike: relative TOF, absolute ratio

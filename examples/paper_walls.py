@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 
 import granwave as gw
-from granwave.analysis import summary
+from granwave.metrics.waves import summary
 from granwave.plotting import plot_run
 
 # values stated in the paper's text (numerical model, Fig. 5; experiments, Sec. V.A)

@@ -17,7 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 import granwave as gw
-from granwave.cli import app
+from granwave.present.cli import app
 
 runner = CliRunner()
 

@@ -1,4 +1,4 @@
-"""Appendix calibration (granwave.calibration): Eq. (16) restitution and the Eq. (15) fit."""
+"""Appendix calibration (granwave.analysis.calibration): Eq. (16) restitution and the Eq. (15) fit."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import granwave as gw
-from granwave import calibration as cal
+from granwave.analysis import calibration as cal
 
 V_1CM = gw.Striker().impact_velocity()  # 1 cm drop, 0.443 m/s
 BEADS = tuple(range(2, 29, 2))  # the Appendix: sensors at the even beads of a 28-bead chain
@@ -235,7 +235,7 @@ def test_fit_window_without_samples_names_the_time_span():
 def test_cli_chain_damping_bad_files_are_one_line(tmp_path):
     from typer.testing import CliRunner
 
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     blob = tmp_path / "run.bin"
     blob.write_bytes(b"CDF\x01" + bytes(range(256)))  # (a netCDF-3 file, say)

@@ -12,11 +12,11 @@ from scipy.special import beta
 from typer.testing import CliRunner
 
 import granwave as gw
-from granwave.calibration.laws import calibrate_law, law_restitution
-from granwave.calibration.restitution import _sphere, restitution_coefficient
-from granwave.cli import app
+from granwave.analysis.calibration.laws import calibrate_law, law_restitution
+from granwave.analysis.calibration.restitution import _sphere, restitution_coefficient
 from granwave.config import build_run
-from granwave.contact import (
+from granwave.core.errors import InputError
+from granwave.model.contact import (
     ElasticPlastic,
     HuntCrossley,
     KuwabaraKono,
@@ -25,7 +25,7 @@ from granwave.contact import (
     dissipation_law,
     hunt_crossley_restitution,
 )
-from granwave.errors import InputError
+from granwave.present.cli import app
 
 runner = CliRunner()
 _, _, R, M, A_STEEL, _ = _sphere("steel_440c", 0.0, "steel_440c", 4.76e-3)
@@ -212,7 +212,7 @@ HC_CHAIN = gw.Chain.uniform(10, damping=HuntCrossley(0.3))
 
 
 def _hc_media():
-    from granwave.media import Layer
+    from granwave.model.media import Layer
 
     r = 9.525e-3
     return {

@@ -27,7 +27,7 @@ PAGES = ["getting-started.md", "model.md", "media.md", "numerics.md"]
 
 def run_script(path: Path, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess:
     env = dict(os.environ, MPLBACKEND="Agg")
-    res = subprocess.run([sys.executable, "-W", "error::granwave.errors.UnderResolvedWarning", str(path)],
+    res = subprocess.run([sys.executable, "-W", "error::granwave.core.errors.UnderResolvedWarning", str(path)],
                          cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     assert res.returncode == 0, f"{path.name} failed:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}"
     return res
@@ -90,7 +90,7 @@ def hook():
 def test_cli_reference_has_every_command_and_option(hook):
     import typer
 
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     text = hook._cli_markdown()
     root = typer.main.get_command(app)
@@ -124,12 +124,12 @@ def test_api_reference_has_every_public_module(hook):
 
     modules = hook._public_modules()
     for info in pkgutil.iter_modules(granwave.__path__, "granwave."):
-        if not info.name.rsplit(".", 1)[1].startswith("_") and info.name != "granwave.cli":
+        if not info.name.rsplit(".", 1)[1].startswith("_") and info.name != "granwave.present.cli":
             assert info.name in modules, info.name
     pkg = hook._griffe_package()
     page = hook._api_page(pkg, "granwave")
     assert "::: granwave" in page and "granwave.solver.simulate.simulate" in page
-    assert "## `granwave.sweep.run`" in hook._api_page(pkg, "granwave.sweep")
+    assert "## `granwave.study.sweep.run`" in hook._api_page(pkg, "granwave.study.sweep")
 
 
 def test_benchmark_include(hook, tmp_path, monkeypatch):

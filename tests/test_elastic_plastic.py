@@ -1,6 +1,6 @@
-"""Thornton's elastic-plastic contact (granwave.contact.ElasticPlastic) in the kernels.
+"""Thornton's elastic-plastic contact (granwave.model.contact.ElasticPlastic) in the kernels.
 
-The law's math (loading, unloading curve, closed-form restitution) is that of granwave.contact;
+The law's math (loading, unloading curve, closed-form restitution) is that of granwave.model.contact;
 these tests check that Verlet, both rk4 paths (the media kernel takes every plastic assembly) and
 the NumPy reference integrate it, against Thornton's closed form, an independent solve_ivp of the
 single impact, each other and the energy balance.
@@ -16,11 +16,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import granwave as gw
-from granwave.chain import Chain, Striker
-from granwave.contact import Dissipation, ElasticPlastic, hertz_stiffness
-from granwave.errors import PlasticityWarning
-from granwave.materials import get_material
-from granwave.media import Layer, LayeredStack, LumpedStack, Rod, Wall
+from granwave.core.errors import PlasticityWarning
+from granwave.model.chain import Chain, Striker
+from granwave.model.contact import Dissipation, ElasticPlastic, hertz_stiffness
+from granwave.model.materials import get_material
+from granwave.model.media import Layer, LayeredStack, LumpedStack, Rod, Wall
 from granwave.solver import rk4 as RK4
 from granwave.solver.assembly import assemble
 from granwave.solver.reference import simulate_reference
@@ -87,7 +87,7 @@ RATIOS = (0.5, 1.0, 1.5, 3.0, 8.0, 20.0)
 
 def test_independent_impact_ode_matches_thorntons_closed_form():
     """solve_ivp of the two phases gives Thornton's e(v) to 1e-9 (its tolerance 1e-12, the event
-    location): granwave.contact's closed form is that of its own loading and unloading curves."""
+    location): granwave.model.contact's closed form is that of its own loading and unloading curves."""
     for x in RATIOS:
         e_ode = _impact_ode(x * V_Y)[0]
         e_cf = LAW.restitution_curve([x * V_Y], stiffness=A, mass=M, radius=R)[0]
@@ -273,8 +273,8 @@ def test_a_plastic_law_that_never_yields_is_hertz():
 def test_batch_runs_take_the_law():
     """Sweeps (run_batch) integrate plastic runs like simulate, Verlet and rk4 (the metrics equal
     summary(simulate)), and differ from the elastic runs."""
-    from granwave.analysis import summary
     from granwave.config import build_run
+    from granwave.metrics.waves import summary
     from granwave.solver.batch import run_batch
 
     base = {"beads": 10, "t_end": 3e-4, "sensor": [5], "velocity": 1.0}

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from granwave.config import build_run, read_run_file
-from granwave.examples import example_path
-from granwave.explore import state as S
-from granwave.explore.server import is_loopback, origins, url_host
+from granwave.core.examples import example_path
+from granwave.present.explore import state as S
+from granwave.present.explore.server import is_loopback, origins, url_host
 
 
 def test_sizes_and_si_values():
@@ -43,8 +43,8 @@ def test_loopback_rules():
 
 def test_cli_does_not_import_panel():
     """The command module imports Panel inside the command only (granwave --help stays fast)."""
-    code = ("import sys; import granwave.cli; "
-            "print(json.dumps([m for m in ('panel', 'bokeh', 'granwave.explore.page') if m in sys.modules]))")
+    code = ("import sys; import granwave.present.cli; "
+            "print(json.dumps([m for m in ('panel', 'bokeh', 'granwave.present.explore.page') if m in sys.modules]))")
     out = subprocess.run([sys.executable, "-c", "import json; " + code], capture_output=True, text=True, check=True)
     assert json.loads(out.stdout) == []
 
@@ -52,7 +52,7 @@ def test_cli_does_not_import_panel():
 def test_explore_help():
     from typer.testing import CliRunner
 
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     r = CliRunner().invoke(app, ["explore", "--help"])
     assert r.exit_code == 0
@@ -65,7 +65,7 @@ def test_non_loopback_host_is_said(tmp_path):
     not an address of this machine, so binding fails and no server starts)."""
     from typer.testing import CliRunner
 
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     r = CliRunner().invoke(app, ["explore", "--no-browser", "--host", "203.0.113.7"])
     assert r.exit_code == 2
@@ -75,7 +75,7 @@ def test_non_loopback_host_is_said(tmp_path):
 def test_bad_run_file_is_one_line(tmp_path):
     from typer.testing import CliRunner
 
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     bad = tmp_path / "bad.toml"
     bad.write_text('wall = "unobtainium"\n')
@@ -85,7 +85,7 @@ def test_bad_run_file_is_one_line(tmp_path):
 
 @pytest.fixture(scope="module")
 def explorer():
-    from granwave.explore.page import Explorer
+    from granwave.present.explore.page import Explorer
 
     e = Explorer()
     yield e
@@ -95,7 +95,7 @@ def explorer():
 def test_start_is_the_paper_case(explorer):
     """The page starts from build_run({}): its table simulates to the paper's numbers."""
     ref = build_run({}).simulate()
-    from granwave.analysis import summary
+    from granwave.metrics.waves import summary
 
     m = summary(ref)
     assert explorer.current.metrics["psw_tof_s"] == m["psw_tof_s"]
@@ -105,7 +105,7 @@ def test_start_is_the_paper_case(explorer):
 
 
 def test_modulus_change_and_export_round_trip(explorer, tmp_path):
-    from granwave.analysis import summary
+    from granwave.metrics.waves import summary
 
     explorer.w_modulus.value = 20.0
     t = explorer.table()
@@ -121,7 +121,7 @@ def test_modulus_change_and_export_round_trip(explorer, tmp_path):
     assert explorer.table()["wall_modulus"] == 2e10
     explorer._reset_modulus()
     assert "wall_modulus" not in explorer.table()
-    from granwave.materials import get_material
+    from granwave.model.materials import get_material
 
     assert explorer.w_modulus.value == pytest.approx(get_material("ptfe").youngs_modulus / 1e9)
     explorer.w_medium_material.value = "steel_440c"
@@ -185,7 +185,7 @@ def test_sweep_panel(explorer):
     assert np.all(np.diff(tof) < 0)  # a stiffer wall returns the PSW sooner (Fig. 4)
     assert "8 runs through run_batch" in e.sweep_status.object
     # the batch path gives what simulate gives at a point of the sweep
-    from granwave.analysis import summary
+    from granwave.metrics.waves import summary
 
     one = summary(build_run({"wall_modulus": S.si(sw.values[3], 9)}).simulate())
     assert tof[3] == pytest.approx(one["psw_tof_s"], rel=1e-12)
@@ -246,9 +246,9 @@ def test_upload_over_the_limit_is_refused_on_the_server(explorer):
 
 def make_fit(folder: Path) -> Path:
     """A small real fit.nc (8 walkers x 30 steps of the shipped wall example, ~1 s)."""
-    from granwave.examples import copy_examples
-    from granwave.inverse.mcmc import fit
-    from granwave.inverse.spec import FitSpec
+    from granwave.core.examples import copy_examples
+    from granwave.study.inverse.mcmc import fit
+    from granwave.study.inverse.spec import FitSpec
 
     copy_examples(folder)
     path = folder / "fit_wall.toml"
@@ -274,7 +274,7 @@ def test_fit_file_posterior_and_prediction(explorer, tmp_path):
 
 
 def test_downloads_are_built_in_memory(explorer):
-    from granwave.analysis import summary
+    from granwave.metrics.waves import summary
 
     png = explorer._png_bytes().getvalue()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
@@ -288,14 +288,14 @@ def test_downloads_are_built_in_memory(explorer):
 
 
 def test_app_from_a_run_file(tmp_path):
-    from granwave.explore import app
+    from granwave.present.explore import app
 
     f = tmp_path / "run.toml"
     f.write_text('[materials.soft]\ndensity = 1200\nyoungs_modulus = "2GPa"\npoisson_ratio = 0.4\n'
                  'wall_damping = 10\n\n[base]\nwall = "soft"\nvelocity = "0.3m/s"\nt_end = "1.2ms"\n')
     layout = app(f)
     assert layout is not None
-    from granwave.explore.page import Explorer
+    from granwave.present.explore.page import Explorer
 
     e = Explorer(f)
     try:
@@ -303,7 +303,7 @@ def test_app_from_a_run_file(tmp_path):
         assert e.w_velocity.value == 0.3 and e.w_t_end.value == 1.2 and e.w_modulus.value == 2.0
         assert "wall_modulus" not in e.table()  # the material's own E, not an override
         table, mats = read_run_file(f)
-        from granwave.analysis import summary
+        from granwave.metrics.waves import summary
 
         assert e.current.metrics["psw_tof_s"] == summary(build_run(table, mats).simulate())["psw_tof_s"]
     finally:
@@ -315,7 +315,7 @@ def test_port_in_use_is_one_line():
 
     from typer.testing import CliRunner
 
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

@@ -26,11 +26,11 @@ from pathlib import Path
 
 import pytest
 
-from granwave.examples import example_path
+from granwave.core.examples import example_path
 
 CHROMIUM = os.environ.get("GRANWAVE_CHROMIUM", "/usr/bin/chromium")
 REQUIRED = os.environ.get("GRANWAVE_BROWSER_TESTS", "").lower() == "required"
-GRANWAVE = [sys.executable, "-m", "granwave.cli"]
+GRANWAVE = [sys.executable, "-m", "granwave.present.cli"]
 #: the server's upload limit in these tests: the shipped strikes (202 kB) pass, 400 kB does not
 MAX_UPLOAD_KB = 300
 
@@ -255,7 +255,7 @@ def test_export_toml_reruns_to_the_same_numbers(page, tmp_path):
         page.locator("button:has-text('run (netCDF)')").click()
     nc = tmp_path / "run.nc"
     d.value.save_as(nc)
-    from granwave.analysis import summary
+    from granwave.metrics.waves import summary
     from granwave.results import open_result
 
     assert summary(open_result(nc))["psw_tof_s"] == cli["psw_tof_s"]
@@ -284,9 +284,9 @@ def test_upload_over_the_limit_is_refused(page, tmp_path):
 
 def _make_fit(folder: Path) -> Path:
     """A small real fit.nc (8 walkers x 30 steps of the shipped wall example, ~1 s)."""
-    from granwave.examples import copy_examples
-    from granwave.inverse.mcmc import fit
-    from granwave.inverse.spec import FitSpec
+    from granwave.core.examples import copy_examples
+    from granwave.study.inverse.mcmc import fit
+    from granwave.study.inverse.spec import FitSpec
 
     copy_examples(folder)
     path = folder / "fit_wall.toml"

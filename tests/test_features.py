@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import granwave as gw
-from granwave.analysis import NoWaveError, detect_waves, find_pulses
-from granwave.features import strike_features, summarize
+from granwave.analysis.features import strike_features, summarize
+from granwave.metrics.waves import NoWaveError, detect_waves, find_pulses
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_analyze_command_on_a_csv_of_strikes(ptfe, tmp_path):
 
     from typer.testing import CliRunner
 
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     t, f, truth = ptfe
     rng = np.random.default_rng(2011)

@@ -16,10 +16,10 @@ from typer.testing import CliRunner  # noqa: E402
 
 import granwave as gw  # noqa: E402
 from granwave import plotting  # noqa: E402
-from granwave.analysis import summary  # noqa: E402
-from granwave.cli import app  # noqa: E402
-from granwave.inverse import FitSpec, fit  # noqa: E402
 from granwave.metrics import dynamic_ratio  # noqa: E402
+from granwave.metrics.waves import summary  # noqa: E402
+from granwave.present.cli import app  # noqa: E402
+from granwave.study.inverse import FitSpec, fit  # noqa: E402
 
 E_TRUE = 1.5e9  # a PTFE-like polymer wall [Pa]
 FEATURES = ("psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio")
@@ -203,7 +203,7 @@ def test_bad_plot_path_refused_before_the_run(strikes, tmp_path, monkeypatch, na
     def no_run(*args, **kwargs):
         raise AssertionError("the fit ran")
 
-    monkeypatch.setattr("granwave.inverse.fit", no_run)
+    monkeypatch.setattr("granwave.study.inverse.fit", no_run)
     res = runner.invoke(app, ["fit", str(fit_file), "--no-progress", "--plot", str(tmp_path / name)])
     assert res.exit_code == 2 and message in res.output
 

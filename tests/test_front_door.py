@@ -1,7 +1,7 @@
 """One vocabulary from the API to the command line to files: RunOptions, methods, metrics, run files.
 
 Each metric defect the front-door issue lists is checked against an independent computation: the
-restitution against the ODE of the single-ball impact (granwave.calibration, a second method), the
+restitution against the ODE of the single-ball impact (granwave.analysis.calibration, a second method), the
 displacements against NumPy on the dataset, the first wall pulse against the record's own minima.
 """
 
@@ -14,11 +14,10 @@ import pytest
 from typer.testing import CliRunner
 
 import granwave as gw
-from granwave import calibration
-from granwave.analysis import summary
-from granwave.cli import app
+from granwave.analysis import calibration, summary
 from granwave.config import DEFAULTS, build_run, read_run_file
 from granwave.metrics import METRICS, SCALAR_METRICS
+from granwave.present.cli import app
 from granwave.solver.simulate import prepare_run
 
 runner = CliRunner()
@@ -74,7 +73,7 @@ def test_gravity_is_a_value():
 def test_auto_is_rk4_at_the_default_accuracy_and_verlet_on_rods_when_loose():
     """methods._auto: rk4 on every medium at accuracy <= 1e-4 (measured faster on the paper's
     rods and composites); at 1e-3 Verlet on every medium but a wall."""
-    from granwave.media import Layer
+    from granwave.model.media import Layer
 
     assert prepare_run(t_end=T).method is gw.RK4
     rod = gw.Rod("steel_440c", 0.1, 9.525e-3)
@@ -249,7 +248,7 @@ def test_user_materials_in_a_sweep_file(tmp_path):
     out = tmp_path / "s.zarr"
     res = runner.invoke(app, ["sweep", str(f), "--out", str(out), "--no-progress", "--workers", "1"])
     assert res.exit_code == 0, res.stderr
-    from granwave.sweep import open_sweep
+    from granwave.study.sweep import open_sweep
 
     ds = open_sweep(out)
     assert not ds.failed.any()
@@ -264,7 +263,7 @@ def test_user_materials_in_a_sweep_file(tmp_path):
 
 
 def test_sweep_parameters_set_typed_values_on_the_models():
-    from granwave import parameters as P
+    from granwave.config import paths as P
 
     base = build_run({"layers": "steel_440c:6.35mm,ptfe:25.4mm", "t_end": T})
     run = P.apply(base, {"medium.layers[1].length": 0.0127, "medium.youngs_modulus": 5e9,
@@ -313,8 +312,8 @@ def test_shipped_examples_work_from_any_directory(tmp_path, monkeypatch):
     path = runner.invoke(app, ["examples", "--path", "forces.csv"]).stdout.strip()
     got = _json(["calibrate", "chain-damping", path])
     assert got["chain_damping_kg_per_s"] == pytest.approx(gw.PAPER_CHAIN_DAMPING, rel=0.01)
-    from granwave.examples import example_path
-    from granwave.sweep import load_spec
+    from granwave.core.examples import example_path
+    from granwave.study.sweep import load_spec
 
     spec = load_spec(example_path("sweep_modulus.toml"))
     assert spec.n_points == 36 and spec.title
@@ -327,7 +326,7 @@ def test_shipped_examples_work_from_any_directory(tmp_path, monkeypatch):
 
 
 def test_chain_beads_axis_through_zero_keeps_sensors_and_damping(tmp_path):
-    from granwave import parameters as P
+    from granwave.config import paths as P
 
     base = build_run({"beads": 0, "chain_damping": 1.0, "t_end": T})
     grown = P.apply(base, {"chain.beads": 20})
@@ -340,7 +339,7 @@ def test_chain_beads_axis_through_zero_keeps_sensors_and_damping(tmp_path):
     res = runner.invoke(app, ["sweep", str(f), "--out", str(tmp_path / "s.zarr"), "--workers",
                               "1", "--no-progress"])
     assert res.exit_code == 0, res.stderr
-    from granwave.sweep import open_sweep
+    from granwave.study.sweep import open_sweep
 
     ds = open_sweep(tmp_path / "s.zarr")
     assert not ds.failed.any()
@@ -409,7 +408,7 @@ def test_command_line_overrides_a_dumped_file(tmp_path):
 
 
 def test_sweep_refuses_a_base_modulus_with_a_material_axis():
-    from granwave.sweep import SweepSpec
+    from granwave.study.sweep import SweepSpec
 
     with pytest.raises(ValueError, match="base.wall_modulus overrides the modulus"):
         SweepSpec.from_dict({"base": {"wall": "ptfe", "wall_modulus": "2GPa"},
@@ -419,7 +418,7 @@ def test_sweep_refuses_a_base_modulus_with_a_material_axis():
 
 
 def test_layers_axis_on_a_lumped_base():
-    from granwave import parameters as P
+    from granwave.config import paths as P
 
     base = build_run({"layers": "steel_440c:6.35mm,ptfe:25.4mm", "lumped_elements": 10})
     run = P.apply(base, {"layers": "ptfe:5mm"})
@@ -462,7 +461,7 @@ def test_product_sweep_with_axes_out_of_alphabetical_order(tmp_path, workers):
     res = runner.invoke(app, ["sweep", str(f), "--out", str(out), "--no-progress", "--workers",
                               workers])
     assert res.exit_code == 0, res.stderr
-    from granwave.sweep import open_sweep
+    from granwave.study.sweep import open_sweep
 
     ds = open_sweep(out)
     for v in (0.3, 0.443):
@@ -479,7 +478,7 @@ def test_product_sweep_with_axes_out_of_alphabetical_order(tmp_path, workers):
 
 
 def test_integer_linspace_with_repeated_values_is_refused_up_front():
-    from granwave.sweep import SweepSpec
+    from granwave.study.sweep import SweepSpec
 
     with pytest.raises(ValueError, match=r'axes."chain.beads".linspace = \[8, 10, 5\]: repeated'):
         SweepSpec.from_dict({"base": {}, "axes": {"chain.beads": {"linspace": [8, 10, 5]}}})

@@ -11,12 +11,12 @@ import xarray as xr
 from typer.testing import CliRunner
 
 import granwave as gw
-from granwave.analysis import summary
-from granwave.cli import app
-from granwave.errors import InputError
-from granwave.inverse import FeatureLikelihood, FitSpec, fit
+from granwave.core.errors import InputError
 from granwave.metrics import dynamic_ratio
+from granwave.metrics.waves import summary
+from granwave.present.cli import app
 from granwave.solver.batch import run_batch
+from granwave.study.inverse import FeatureLikelihood, FitSpec, fit
 
 E_TRUE = 1.5e9  # a PTFE-like polymer wall [Pa]
 T_END = "1.2ms"

@@ -9,13 +9,13 @@ import pytest
 from scipy import stats
 
 from granwave.config import build_run
-from granwave.errors import InputError
-from granwave.inverse import FeatureLikelihood, FitSpec, fit
-from granwave.inverse.mcmc import DataSetLikelihood, modes
-from granwave.inverse.spec import DataSet
+from granwave.config.paths import apply
+from granwave.core.errors import InputError
 from granwave.metrics import dynamic_ratio
-from granwave.parameters import apply
 from granwave.solver.batch import run_batch
+from granwave.study.inverse import FeatureLikelihood, FitSpec, fit
+from granwave.study.inverse.mcmc import DataSetLikelihood, modes
+from granwave.study.inverse.spec import DataSet
 
 E_TRUE = 1.5e9  # the specimen: a PTFE-like polymer wall [Pa]
 E_BEADS_TRUE = 190e9  # the lab's beads are 5 % softer than the model's 200 GPa
@@ -268,8 +268,8 @@ def test_the_shipped_fit_examples():
     them (a short chain here); fit_paper_ptfe.toml parses with its steel reference."""
     from dataclasses import replace
 
-    from granwave.examples import example_path
-    from granwave.inverse import SamplerSettings
+    from granwave.core.examples import example_path
+    from granwave.study.inverse import SamplerSettings
 
     spec = FitSpec.from_toml(example_path("fit_wall.toml"))
     assert spec.data.n["psw_tof_s"] == 8 and spec.data.covariance is not None

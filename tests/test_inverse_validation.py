@@ -1,11 +1,11 @@
 """Validation of ``granwave fit`` on realistic synthetic measured data (issue 11, section 5).
 
-The data are what a lab records (:func:`granwave.inverse.synthetic.synthetic_strikes`): 8 strikes
+The data are what a lab records (:func:`granwave.study.inverse.synthetic.synthetic_strikes`): 8 strikes
 with the paper's 0.45 % impact-velocity scatter, AC-coupled, 0.4 % white noise, sampled at 2 MHz
 after a pre-trigger, a random trigger delay, a residual offset voltage, a 12-bit ADC, and volts
 converted back with a sensitivity that is not the sensor's. They go through the measured-data path
-(:func:`granwave.features.analyze_traces`, or a CSV file that ``[data] file`` reads) into
-:func:`granwave.inverse.fit`.
+(:func:`granwave.analysis.features.analyze_traces`, or a CSV file that ``[data] file`` reads) into
+:func:`granwave.study.inverse.fit`.
 
 - Recovery: a polymer wall, a metal wall and the thickness of a steel cap on PTFE: the truth lies
   inside the 95 % interval, and the interval is narrow.
@@ -19,12 +19,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from granwave.errors import InputError
-from granwave.features import analyze_traces
-from granwave.inverse import FeatureLikelihood, FitSpec, fit
-from granwave.inverse.synthetic import synthetic_strikes, write_strikes
+from granwave.analysis.features import analyze_traces
+from granwave.core.errors import InputError
 from granwave.signals import read_traces, remove_baseline
 from granwave.solver.batch import run_batch
+from granwave.study.inverse import FeatureLikelihood, FitSpec, fit
+from granwave.study.inverse.synthetic import synthetic_strikes, write_strikes
 
 #: the lab: 0.4 % noise, 12 bits, 2 MHz, 0.45 % speed scatter, up to 20 us of trigger delay, a
 #: 31.7 mV/N sensor read as if it were 22.5 mV/N

@@ -1,4 +1,4 @@
-"""The drop -> chain study (granwave.studies.laws): calibrated only on the drop tests and the
+"""The drop -> chain study (granwave.study.studies.laws): calibrated only on the drop tests and the
 chain attenuation, then predicting the chain; checked against the other studies and the inputs."""
 
 from __future__ import annotations
@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from granwave.calibration.restitution import restitution_coefficient
-from granwave.materials import get_material
-from granwave.studies import fig6, laws
+from granwave.analysis.calibration.restitution import restitution_coefficient
+from granwave.model.materials import get_material
+from granwave.study.studies import fig6, laws
 
 
 @pytest.fixture(scope="module")
@@ -43,10 +43,10 @@ def test_wall_laws_reproduce_the_table2_restitution(quick):
 def test_chain_coefficients_reproduce_the_attenuation(quick):
     """Each law's chain coefficient is its Eq. (15) fit to the linear model's histories: the
     incident peak at the far beads matches that model to a fraction of the attenuation."""
-    from granwave.analysis import detect_waves
-    from granwave.chain import Chain, Striker
-    from granwave.contact import dissipation_law
-    from granwave.media import Wall
+    from granwave.metrics.waves import detect_waves
+    from granwave.model.chain import Chain, Striker
+    from granwave.model.contact import dissipation_law
+    from granwave.model.media import Wall
     from granwave.solver.simulate import simulate
 
     def peak(law, bead=24):

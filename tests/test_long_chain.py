@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 
 import granwave as gw
-from granwave.errors import SimulationError
+from granwave.core.errors import SimulationError
 from granwave.solver import _layout as L
 from granwave.solver import longchain as LC
 from granwave.solver.methods import (
@@ -329,8 +329,8 @@ def test_uniform_pass_is_the_general_pass():
 def test_sweeps_take_the_fused_kernel_too():
     """run_batch sends a routed long chain through the method's integrate (the fused kernel), as
     simulate() does: the same metrics to round-off."""
-    from granwave.analysis import summary
     from granwave.config import build_run
+    from granwave.metrics.waves import summary
     from granwave.solver import longchain
     from granwave.solver.batch import prepare, run_batch
 

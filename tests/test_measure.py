@@ -1,4 +1,4 @@
-"""The compiled detection rules (granwave.metrics.rules) and batch metrics (granwave.solver.measure)
+"""The compiled detection rules (granwave.metrics.rules) and batch metrics (granwave.metrics.measure)
 against independent implementations: SciPy's find_peaks / peak_prominences, a plain NumPy/SciPy
 version of the wave detection and of the wall-contact rule written here, and check_run.
 
@@ -27,7 +27,7 @@ from granwave import analysis as A
 from granwave.config import build_run
 from granwave.metrics import SCALAR_METRICS
 from granwave.metrics import rules as R
-from granwave.solver import measure as M
+from granwave.metrics import measure as M
 from granwave.solver.batch import run_batch
 from granwave.solver.simulate import SimulationError, check_run, prepare_run, simulate
 from granwave.solver.timestep import max_omega_dt

@@ -5,7 +5,7 @@ import math
 import pytest
 
 import granwave as gw
-from granwave.contact import hertz_stiffness
+from granwave.model.contact import hertz_stiffness
 
 
 def test_table1_has_all_eight_materials_with_table2_data():

@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 
 import granwave as gw
-from granwave.contact import hertz_stiffness
+from granwave.model.contact import hertz_stiffness
 
 STEEL = gw.get_material("steel_440c")
 R = 4.76e-3

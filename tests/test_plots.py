@@ -19,10 +19,10 @@ from matplotlib.text import Text  # noqa: E402
 
 import granwave as gw  # noqa: E402
 from granwave import plotting  # noqa: E402
-from granwave.studies import fig6, fig8, fig9  # noqa: E402
-from granwave.sweep import SweepSpec, open_sweep  # noqa: E402
-from granwave.sweep import plot as sweep_plot  # noqa: E402
-from granwave.sweep import store as S  # noqa: E402
+from granwave.study.studies import fig6, fig8, fig9  # noqa: E402
+from granwave.study.sweep import SweepSpec, open_sweep  # noqa: E402
+from granwave.study.sweep import plot as sweep_plot  # noqa: E402
+from granwave.study.sweep import store as S  # noqa: E402
 
 MICRO = "\u00b5"  # the micro sign
 

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import granwave as gw
-from granwave.contact import hertz_stiffness
+from granwave.model.contact import hertz_stiffness
 
 MATERIALS = [m.name for m in gw.builtin_materials()]
 radius = st.floats(2e-3, 6e-3)

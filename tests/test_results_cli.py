@@ -12,8 +12,8 @@ import xarray as xr
 from typer.testing import CliRunner
 
 import granwave as gw
-from granwave.analysis import detect_waves, summary
-from granwave.cli import app
+from granwave.metrics.waves import detect_waves, summary
+from granwave.present.cli import app
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -199,7 +199,7 @@ def test_cli_layers_and_modulus_override():
      (["--bead-radius", "-2mm"], "bead_radius must be > 0 m")],
 )
 def test_cli_errors_are_one_line_without_traceback(args, message):
-    proc = subprocess.run([sys.executable, "-m", "granwave.cli", "simulate", *args],
+    proc = subprocess.run([sys.executable, "-m", "granwave.present.cli", "simulate", *args],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode != 0
     lines = proc.stderr.strip().splitlines()

@@ -29,13 +29,13 @@ from scipy.integrate import quad
 from typer.testing import CliRunner
 
 import granwave as gw
-from granwave.analysis import summary
-from granwave.contact import hertz_stiffness
+from granwave.metrics.waves import summary
+from granwave.model.contact import hertz_stiffness
 from granwave.solver import kernels as K
 from granwave.solver import rk4 as RK4
+from granwave.solver.methods import choose_time_step
 from granwave.solver.reference import simulate_reference
 from granwave.solver.simulate import prepare_run
-from granwave.solver.timestep import choose_time_step
 
 RTOL = 1e-10
 STEEL = gw.get_material("steel_440c")
@@ -447,8 +447,8 @@ def test_controlled_steps_never_exceed_the_largest_step_and_end_at_t_end():
 
 
 def test_config_and_command_line_select_rk4():
-    from granwave.cli import app
     from granwave.config import build_run
+    from granwave.present.cli import app
 
     run = build_run({"method": "rk4", "wall": "ptfe", "t_end": "0.8ms"})
     assert run.options.method == "rk4"

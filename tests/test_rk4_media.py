@@ -26,8 +26,8 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 
 import granwave as gw
-from granwave.analysis import summary
-from granwave.contact import hertz_stiffness
+from granwave.metrics.waves import summary
+from granwave.model.contact import hertz_stiffness
 from granwave.solver import rk4 as RK4
 from granwave.solver.assembly import assemble
 from granwave.solver.simulate import prepare_run

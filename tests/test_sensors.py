@@ -12,11 +12,11 @@ import xarray as xr
 from typer.testing import CliRunner
 
 import granwave as gw
-from granwave.analysis import summary
-from granwave.cli import app
-from granwave.errors import InputError
-from granwave.media import Layer
-from granwave.sensors import base_force, dalembert_base_force, signal
+from granwave.core.errors import InputError
+from granwave.metrics.waves import summary
+from granwave.model.media import Layer
+from granwave.present.cli import app
+from granwave.results.sensors import base_force, dalembert_base_force, signal
 from granwave.solver.simulate import prepare_run
 
 runner = CliRunner()
@@ -52,7 +52,7 @@ def test_acceleration_is_mass_times_the_derivative_of_the_recorded_velocity():
         assert np.abs(fd - ma[:, i]).max() < 2e-3 * peak, k
         # at rest under gravity and the precompression the net force is zero, but for the
         # dashpot of the striker's contact on bead 1, gamma_c v_impact at zero overlap
-        want = gw.chain.PAPER_CHAIN_DAMPING * ds.attrs["impact_velocity_m_per_s"] if k == 1 else 0
+        want = gw.PAPER_CHAIN_DAMPING * ds.attrs["impact_velocity_m_per_s"] if k == 1 else 0
         assert abs(ma[0, i] - want) < 1e-9 * peak, k
 
 
@@ -234,8 +234,8 @@ def test_cli_flag_and_run_file_key(tmp_path):
 
 
 def test_sweep_points_of_another_kind_are_measured_on_it():
-    from granwave.sweep import SweepSpec
-    from granwave.sweep.run import compute_points
+    from granwave.study.sweep import SweepSpec
+    from granwave.study.sweep.run import compute_points
 
     outs = ["psw_tof_s", "psw_ratio", "incident_peak_N"]
     spec = SweepSpec.from_dict({"base": {"t_end": 1.2e-3, "wall": "ptfe", "sensor_kind": "velocity"},
@@ -250,8 +250,8 @@ def test_sweep_points_of_another_kind_are_measured_on_it():
 
 
 def test_measured_velocity_traces_give_the_simulations_features():
-    from granwave.features import analyze_traces
-    from granwave.inverse.synthetic import synthetic_strikes
+    from granwave.analysis.features import analyze_traces
+    from granwave.study.inverse.synthetic import synthetic_strikes
 
     run = {"wall": "ptfe", "t_end": "1.2ms", "sensor_kind": "velocity"}
     traces = synthetic_strikes(run, 4, noise=0.002, speed_scatter=0.0, seed=3)
@@ -277,9 +277,9 @@ def test_signal_dataarray_has_units_and_the_kind(walls):
 def test_a_fit_compares_features_of_the_runs_sensor_kind(tmp_path):
     """Velocity traces in a fit of sensor_kind velocity: the data are detected as velocity and
     the forward model's features are the velocity's (not the force's, whose ratio differs)."""
-    from granwave.inverse.mcmc import batch_metrics, features_of
-    from granwave.inverse.spec import FitSpec
-    from granwave.inverse.synthetic import synthetic_strikes, write_strikes
+    from granwave.study.inverse.mcmc import batch_metrics, features_of
+    from granwave.study.inverse.spec import FitSpec
+    from granwave.study.inverse.synthetic import synthetic_strikes, write_strikes
 
     base = {"wall": "ptfe", "t_end": "1.2ms", "sensor_kind": "velocity"}
     write_strikes(synthetic_strikes(base, 4, noise=0.002, seed=4), tmp_path / "v.csv")
@@ -303,7 +303,7 @@ def test_analyze_refuses_a_result_file_read_as_another_kind(tmp_path, walls):
 
 
 def test_analyze_cli_reads_velocity_traces_and_compares_the_same_kind(tmp_path):
-    from granwave.inverse.synthetic import synthetic_strikes, write_strikes
+    from granwave.study.inverse.synthetic import synthetic_strikes, write_strikes
 
     run = {"wall": "ptfe", "t_end": "1.2ms", "sensor_kind": "velocity"}
     write_strikes(synthetic_strikes(run, 3, noise=0.002, speed_scatter=0.0, seed=5),
@@ -320,7 +320,7 @@ def test_text_output_shows_velocity_peaks_in_m_per_s():
     """The JSON keys keep their _N names; the readable output must not print m/s as newtons."""
     from typer.testing import CliRunner
 
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     res = CliRunner().invoke(app, ["simulate", "--sensor-kind", "velocity", "--wall", "ptfe"])
     assert res.exit_code == 0, res.output

@@ -12,7 +12,7 @@ import pytest
 import xarray as xr
 
 import granwave as gw
-from granwave.errors import InputError
+from granwave.core.errors import InputError
 from granwave.signals import align, low_pass, read_traces, remove_baseline, split_strikes, step_time_unit
 
 SENS = 22.5e-3  # V/N

@@ -1,7 +1,7 @@
 """Start-up: what ``import granwave``, the command line's ``--help`` and ``simulate`` import.
 
 The contract that keeps start-up fast (issue 12; timed by benchmarks/bench_startup.py, not here):
-``import granwave``, ``import granwave.cli`` and every ``--help`` import none of the heavy
+``import granwave``, ``import granwave.present.cli`` and every ``--help`` import none of the heavy
 libraries below; the public API is loaded on first use and stays whole; ``granwave simulate``
 does not import dask (nor Distributed, Zarr, Matplotlib) and prints what it prints in-process.
 Each check runs in a fresh interpreter (this one has imported everything long ago).
@@ -15,7 +15,7 @@ import pytest
 from typer.testing import CliRunner
 
 import granwave
-from granwave.cli import app
+from granwave.present.cli import app
 
 HEAVY = ("numba", "llvmlite", "xarray", "pandas", "dask", "distributed", "scipy", "matplotlib",
          "pint", "zarr", "emcee", "panel", "bokeh", "holoviews")
@@ -30,7 +30,7 @@ try:
         exec({code!r})
     else:
         sys.argv = ["granwave", *argv]
-        from granwave.cli import main
+        from granwave.present.cli import main
         main()
 except SystemExit as e:
     assert e.code in (None, 0), e.code
@@ -59,7 +59,7 @@ def _commands() -> list[list[str]]:
     return out
 
 
-@pytest.mark.parametrize("code", ["import granwave", "import granwave.cli",
+@pytest.mark.parametrize("code", ["import granwave", "import granwave.present.cli",
                                   "import granwave as gw; gw.__version__; gw.InputError; dir(gw)"])
 def test_import_is_light(code):
     mods, _ = imported(code=code)
@@ -94,7 +94,7 @@ import granwave as gw
 names = set(dir(gw))
 assert set(gw.__all__) <= names, set(gw.__all__) - names
 from granwave import Wall, simulate, analysis, RK4
-from granwave.media import Wall as W2
+from granwave.model.media import Wall as W2
 from granwave.solver.simulate import simulate as s2
 assert Wall is W2 and simulate is s2 and gw.Wall is W2 and analysis.summary
 assert RK4 is __import__("granwave.solver.methods", fromlist=["RK4"]).RK4

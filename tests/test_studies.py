@@ -19,11 +19,11 @@ import xarray as xr
 from typer.testing import CliRunner
 
 import granwave as gw
-from granwave import theory
-from granwave.cli import app
-from granwave.studies import STUDIES, StudySetup, fig3, fig4, fig7, get_study
-from granwave.studies import paper as P
-from granwave.studies.reproduce import run_study, write_csv
+from granwave.analysis import theory
+from granwave.present.cli import app
+from granwave.study.studies import STUDIES, StudySetup, fig3, fig4, fig7, get_study
+from granwave.study.studies import paper as P
+from granwave.study.studies.reproduce import run_study, write_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 runner = CliRunner()
@@ -390,7 +390,7 @@ def test_cli_calibrate_chain_damping_recovers_gamma(tmp_path):
      (["calibrate", "chain-damping", "no_such_file.csv"], "no such file")],
 )
 def test_cli_errors_are_one_line(args, message, tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "granwave.cli", *args], capture_output=True,
+    proc = subprocess.run([sys.executable, "-m", "granwave.present.cli", *args], capture_output=True,
                           text=True, timeout=120, cwd=tmp_path)
     assert proc.returncode != 0
     lines = proc.stderr.strip().splitlines()

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from granwave.analysis import summary
+from granwave.metrics.waves import summary
 from granwave.solver.batch import SCALAR_METRICS, run_batch
-from granwave.sweep import SweepSpec, apply_point, open_sweep, run_sweep
+from granwave.study.sweep import SweepSpec, apply_point, open_sweep, run_sweep
 
 T = 0.8e-3  # short records keep the file fast
 OUTS = ["psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "wall_contact_time_s"]
@@ -95,7 +95,7 @@ def test_long_numeric_axes_are_validated_at_their_ends_and_extremes(monkeypatch)
     and largest value only (where range limits bite; a bad extreme names its index), so that
     validating a 1,000-value axis does not prepare 1,000 runs."""
     from granwave.solver import batch
-    from granwave.sweep.spec import VALIDATE_ALL
+    from granwave.study.sweep.spec import VALIDATE_ALL
 
     n = VALIDATE_ALL + 4
     values = list(np.linspace(1e9, 2e9, n))
@@ -119,7 +119,7 @@ def test_long_numeric_axes_are_validated_at_their_ends_and_extremes(monkeypatch)
 def test_bad_sweep_file_on_the_command_line_writes_nothing(tmp_path):
     from typer.testing import CliRunner
 
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     f = tmp_path / "bad.toml"
     f.write_text('[axes]\n"medium.youngs_modulus" = [1e9, -1e9]\n')
@@ -180,9 +180,9 @@ def test_batch_threads_give_identical_results():
 
 
 def test_kernel_threads_keep_the_switch_interval_short_while_they_run(monkeypatch):
-    """The kernel thread pools are kept per size (granwave._workers); the switch interval is
+    """The kernel thread pools are kept per size (granwave.core.workers); the switch interval is
     shortened by the first batch that uses them and restored by the last (nested batches)."""
-    import granwave._workers as W
+    import granwave.core.workers as W
     from granwave.config import build_run
 
     before = sys.getswitchinterval()
@@ -232,8 +232,8 @@ def test_local_sweep_matches_single_runs(tmp_path):
 def test_local_executors_give_identical_stores(tmp_path, monkeypatch):
     """Forked worker processes (the default on Linux), one in-process thread, and the thread
     executor used where processes are not available, write the same store."""
-    from granwave import _workers as W
-    from granwave.sweep import run as R
+    from granwave.core import workers as W
+    from granwave.study.sweep import run as R
 
     assert W.processes_available()
     W.stop_process_pools()
@@ -265,7 +265,7 @@ def test_new_store_has_the_layout_xarray_writes(tmp_path, d):
     import json
 
     from granwave.solver.batch import prepare
-    from granwave.sweep import store as S
+    from granwave.study.sweep import store as S
 
     spec = SweepSpec.from_dict({"base": {"t_end": 2e-4}, **d})
     t = prepare(spec.run(0)).t_out if spec.histories else None
@@ -288,7 +288,7 @@ def test_store_units_and_long_names_are_those_of_granwave_metrics(tmp_path):
     of granwave.metrics.METRICS, the one vocabulary (no second table in the store)."""
     from granwave.metrics import HISTORY_OUTPUTS, METRICS
     from granwave.solver.batch import prepare
-    from granwave.sweep import store as S
+    from granwave.study.sweep import store as S
 
     spec = SweepSpec.from_dict({"base": {"t_end": 2e-4}, "axes": {"striker.velocity": [0.3]},
                                 "outputs": [*SCALAR_METRICS, *HISTORY_OUTPUTS]})
@@ -305,7 +305,7 @@ def _small(n=12):
 
 def _pids():
     """The kept worker processes."""
-    from granwave import _workers as W
+    from granwave.core import workers as W
 
     return {p.pid for pool in W._PROCESS_POOLS.values() for p in pool._processes.values()}
 
@@ -315,7 +315,7 @@ def test_stopped_sweep_cancels_only_its_pieces_and_the_workers_stay(tmp_path, mo
     errors, and leaves the kept workers to a sweep of another thread, which completes."""
     import threading
 
-    from granwave.sweep import run as R
+    from granwave.study.sweep import run as R
 
     monkeypatch.setattr(R, "PIECE_POINTS", 2)
     want = run_sweep(_small(), tmp_path / "want.zarr", progress=False, workers=1).load()
@@ -352,7 +352,7 @@ def test_workers_forked_by_a_thread_outlive_it(tmp_path):
     signal does not fire when the thread that ran the first sweep ends."""
     import threading
 
-    from granwave import _workers as W
+    from granwave.core import workers as W
 
     W.stop_process_pools()
     th = threading.Thread(target=run_sweep, args=(_small(4), tmp_path / "a.zarr"),
@@ -379,7 +379,7 @@ def test_workers_forked_by_a_thread_outlive_it(tmp_path):
                         r"worker, 256\.\.2048 points\), got 0"),
 ])
 def test_run_sweep_refuses_bad_worker_and_batch_counts(tmp_path, kw, match):
-    from granwave.errors import InputError
+    from granwave.core.errors import InputError
 
     with pytest.raises(InputError, match=match):
         run_sweep(_small(4), tmp_path / "s.zarr", progress=False, **kw)
@@ -446,7 +446,7 @@ def test_changed_config_is_refused(tmp_path):
 def test_spec_diff_is_short():
     """The refusal of a changed sweep lists what changed, one short line each: base options,
     axes (count and ends, or the first differing value; never every value), outputs, materials."""
-    from granwave.sweep.store import spec_diff
+    from granwave.study.sweep.store import spec_diff
 
     old = SweepSpec.from_dict({
         "base": {"t_end": 1.5e-3, "wall": "ptfe"}, "outputs": ["psw_tof_s", "ssw_ratio"],
@@ -494,8 +494,8 @@ def test_swapped_axes_are_refused(tmp_path):
 
 
 def test_netcdf_export_and_plots(tmp_path):
-    from granwave.sweep import to_netcdf
-    from granwave.sweep.plot import plot_sweep
+    from granwave.study.sweep import to_netcdf
+    from granwave.study.sweep.plot import plot_sweep
 
     spec, ds = _sweep(tmp_path, batch_size=6)
     nc = to_netcdf(tmp_path / "r.zarr", tmp_path / "r.nc")
@@ -568,7 +568,7 @@ method = "verlet"                # slow points, so that an interrupt arrives mid
 
 def _cli(args, **kw):
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    return subprocess.Popen([sys.executable, "-m", "granwave.cli", *args], env=env,
+    return subprocess.Popen([sys.executable, "-m", "granwave.present.cli", *args], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 

@@ -9,7 +9,7 @@ import sys
 import pytest
 import xarray as xr
 
-from granwave.sweep import open_sweep, run_sweep
+from granwave.study.sweep import open_sweep, run_sweep
 
 SWEEP = """
 outputs = ["psw_tof_s", "ssw_ratio"]
@@ -24,7 +24,7 @@ FAILING = SWEEP + '"dt" = [1e-7, 2e-5]\n'
 
 def _cli(*args, cwd):
     """The command line in a subprocess: (exit code, stdout, stderr)."""
-    p = subprocess.run([sys.executable, "-m", "granwave.cli", *args], cwd=cwd, capture_output=True,
+    p = subprocess.run([sys.executable, "-m", "granwave.present.cli", *args], cwd=cwd, capture_output=True,
                        text=True, timeout=120)
     return p.returncode, p.stdout, p.stderr
 
@@ -47,8 +47,8 @@ def runner():
 
 def _no_work(monkeypatch):
     """Make any computing (or forking of workers) fail the test."""
-    from granwave import _workers
-    from granwave.sweep import run as R
+    from granwave.core import workers as _workers
+    from granwave.study.sweep import run as R
 
     def forbidden(*a, **k):
         raise AssertionError("a finished sweep computed or started workers")
@@ -58,7 +58,7 @@ def _no_work(monkeypatch):
 
 
 def test_finished_sweep_says_it_is_complete_and_computes_nothing(tmp_path, monkeypatch, runner):
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     f = tmp_path / "f.toml"
     f.write_text(FAILING)
@@ -79,7 +79,7 @@ def test_finished_sweep_says_it_is_complete_and_computes_nothing(tmp_path, monke
 
 def test_finished_sweep_without_failures_and_retry(tmp_path, monkeypatch, runner):
     """No failure: no --retry-failed hint; --retry-failed with failures recomputes them."""
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     f = tmp_path / "f.toml"
     f.write_text(SWEEP)

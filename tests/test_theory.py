@@ -1,4 +1,4 @@
-"""Closed forms of Sec. IV (granwave.theory) vs quadrature, the simulator and the paper's text."""
+"""Closed forms of Sec. IV (granwave.analysis.theory) vs quadrature, the simulator and the paper's text."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 from scipy.integrate import quad, solve_ivp
 
 import granwave as gw
-from granwave import theory as th
-from granwave.calibration import single_sphere_chain
-from granwave.contact import hertz_stiffness
+from granwave.analysis import theory as th
+from granwave.analysis.calibration import single_sphere_chain
+from granwave.model.contact import hertz_stiffness
 
 STEEL = gw.get_material("steel_440c")
 R = 4.76e-3

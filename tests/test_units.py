@@ -1,4 +1,4 @@
-"""granwave.units: option text with units -> SI floats (dimension-checked), and SI floats -> text."""
+"""granwave.core.units: option text with units -> SI floats (dimension-checked), and SI floats -> text."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import sys
 import numpy as np
 import pytest
 
-from granwave import units
-from granwave.units import dimension_name, format_quantity, parse_quantity
+from granwave.core import units
+from granwave.core.units import dimension_name, format_quantity, parse_quantity
 
 
 @pytest.mark.parametrize(
@@ -211,7 +211,7 @@ def test_one_registry_per_process() -> None:
 
 
 def test_plain_number_does_not_import_pint() -> None:
-    code = ("import granwave.units as u, sys; u.parse_quantity('1e-3','s','t'); u.parse_quantity(2.0,'m','x'); "
+    code = ("import granwave.core.units as u, sys; u.parse_quantity('1e-3','s','t'); u.parse_quantity(2.0,'m','x'); "
             "u.format_quantity(1e-3, 's'); u.dimension_name('m'); print('pint' in sys.modules); "
             "u.parse_quantity('1 ms','s','t'); print('pint' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)

@@ -12,12 +12,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import granwave as gw
-from granwave import theory
+from granwave.analysis import theory
 from granwave.config import build_run, user_materials
-from granwave.contact import hertz_stiffness
-from granwave.errors import InputError, PlasticityWarning
-from granwave.materials import builtin_materials, get_material
-from granwave.yielding import YIELD_ONSET, hertz_peak_pressure
+from granwave.core.errors import InputError, PlasticityWarning
+from granwave.model.contact import hertz_stiffness
+from granwave.model.materials import builtin_materials, get_material
+from granwave.model.yielding import YIELD_ONSET, hertz_peak_pressure
 
 R = 4.76e-3
 

@@ -3,7 +3,7 @@
 At every build it generates, from the code itself (nothing here is written by hand):
 
 * ``reference/cli.md``: every command, argument and option of the command-line app
-  (``granwave.cli:app``, through ``typer.main.get_command``), as ``granwave CMD --help`` prints them,
+  (``granwave.present.cli:app``, through ``typer.main.get_command``), as ``granwave CMD --help`` prints them,
   with the unit of each quantity in a column of its own;
 * ``reference/api/*.md``: one page per public module or package of granwave (every module whose
   name does not start with ``_``, the command line excepted), each rendered by mkdocstrings from
@@ -31,13 +31,13 @@ CLI_PAGE = "reference/cli.md"
 # The API pages in reading order (models, running, results, analysis, then the rest); modules found
 # by walking the package but not named here follow alphabetically, so a new module gets its page.
 API_ORDER = [
-    "granwave", "granwave.chain", "granwave.materials", "granwave.contact", "granwave.media",
-    "granwave.options", "granwave.solver", "granwave.results", "granwave.analysis", "granwave.metrics",
-    "granwave.theory", "granwave.calibration", "granwave.config", "granwave.parameters", "granwave.sweep",
-    "granwave.signals", "granwave.features", "granwave.inverse", "granwave.plotting", "granwave.studies",
-    "granwave.examples", "granwave.units", "granwave.errors",
+    "granwave", "granwave.model.chain", "granwave.model.materials", "granwave.model.contact", "granwave.model.media",
+    "granwave.model.options", "granwave.solver", "granwave.results", "granwave.analysis", "granwave.metrics",
+    "granwave.analysis.theory", "granwave.analysis.calibration", "granwave.config", "granwave.config.paths", "granwave.study.sweep",
+    "granwave.signals", "granwave.analysis.features", "granwave.study.inverse", "granwave.plotting", "granwave.study.studies",
+    "granwave.core.examples", "granwave.core.units", "granwave.core.errors",
 ]
-SKIP_TOP = {"granwave.cli"}  # the command line has its own, generated, page
+SKIP_TOP = {"granwave.present.cli"}  # the command line has its own, generated, page
 
 
 # ----------------------------------------------------------------------------------------- helpers
@@ -102,16 +102,16 @@ def _cli_markdown() -> str:
     import typer
 
     from granwave._version import __version__
-    from granwave.cli import app
+    from granwave.present.cli import app
 
     root = typer.main.get_command(app)
     lines = [
         "# Command-line reference",
         "",
-        "<!-- GENERATED at build time by docs/_hooks/granwave_docs.py from granwave.cli:app: "
-        "do not edit; change the command's help text in src/granwave/cli/ instead. -->",
+        "<!-- GENERATED at build time by docs/_hooks/granwave_docs.py from granwave.present.cli:app: "
+        "do not edit; change the command's help text in src/granwave/present/cli/ instead. -->",
         "",
-        f"Generated from the command-line app of granwave {__version__} itself (`granwave.cli:app`, "
+        f"Generated from the command-line app of granwave {__version__} itself (`granwave.present.cli:app`, "
         "the typer app behind the `granwave` command) when this site was built: every command, "
         "argument and option, with its help text exactly as `granwave COMMAND --help` prints it. "
         "Quantities are SI; where an option takes one, its unit stands in the *unit* column, and "
@@ -402,8 +402,8 @@ def _bench_include(name: str) -> str:
 # ------------------------------------------------------------------- tables and runs from the code
 
 def _run_options_table() -> str:
-    """The fields of granwave.RunOptions: name, unit, default, help (granwave.options.option_info)."""
-    from granwave.options import option_info
+    """The fields of granwave.RunOptions: name, unit, default, help (granwave.model.options.option_info)."""
+    from granwave.model.options import option_info
 
     rows = ["| option (`RunOptions` field / file key) | unit | default | meaning |", "|---|---|---|---|"]
     for o in option_info():

@@ -4,7 +4,7 @@ import warnings
 import numpy as np
 
 import granwave as gw
-from granwave.errors import PlasticityWarning
+from granwave.core.errors import PlasticityWarning
 
 warnings.simplefilter("ignore", PlasticityWarning)  # the 1 cm drop is past the yield onset
 

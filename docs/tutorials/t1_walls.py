@@ -27,9 +27,9 @@ import warnings
 import matplotlib.pyplot as plt
 
 import granwave as gw
-from granwave import theory
-from granwave.analysis import detect_waves, summary
-from granwave.errors import PlasticityWarning
+from granwave.analysis import theory
+from granwave.metrics.waves import detect_waves, summary
+from granwave.core.errors import PlasticityWarning
 
 chain = gw.Chain.uniform(20, "steel_440c", radius="4.76mm")  # beads 1..20 from the struck end
 striker = gw.Striker(drop_height="1cm")                        # identical to the beads: 0.443 m/s
@@ -41,7 +41,7 @@ runs = {name: gw.simulate(chain, wall, striker, t_end="1.5ms", sensors=(7,))
 # %% [markdown]
 # granwave warns here, and rightly: at the paper's 1 cm drop the peak Hertz pressure of the
 # striker's contact passes the onset of yield of the hardened 440C beads, and on PTFE the last
-# bead's contact passes PTFE's by several times (`granwave.yielding`; each result keeps the figures
+# bead's contact passes PTFE's by several times (`granwave.model.yielding`; each result keeps the figures
 # in its attributes). The elastic Hertz law of Eq. (1), the paper's model, is at the edge of its
 # validity there. We keep the paper's set-up and silence that warning for the rest of the notebook:
 
@@ -80,7 +80,7 @@ fig.tight_layout()
 #
 # The time of flight (TOF) is the reflected peak's time minus the incident peak's; the amplitude
 # ratio is the reflected peak over the incident one. Beside them: the closed form of the paper's
-# Eq. (10) (`granwave.theory`, for the same model objects) and the paper's measured means (Sec. V.A).
+# Eq. (10) (`granwave.analysis.theory`, for the same model objects) and the paper's measured means (Sec. V.A).
 
 # %%
 paper_tof = {"steel_440c": 0.483e-3, "ptfe": 0.616e-3}      # s, the experiments (Sec. V.A, Fig. 6a)

@@ -24,9 +24,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import granwave as gw
-from granwave import theory
-from granwave.analysis import detect_waves
-from granwave.errors import PlasticityWarning
+from granwave.analysis import theory
+from granwave.metrics.waves import detect_waves
+from granwave.core.errors import PlasticityWarning
 
 warnings.simplefilter("ignore", PlasticityWarning)  # the paper's 1 cm drop is past the onset of yield: tutorial 1
 

@@ -31,11 +31,11 @@ import numpy as np
 import xarray as xr
 
 import granwave as gw
-from granwave.analysis import detect_waves
-from granwave.errors import PlasticityWarning
-from granwave.examples import example_path
-from granwave.sweep import SweepSpec, open_sweep, run_sweep
-from granwave.sweep.plot import sweep_figure
+from granwave.metrics.waves import detect_waves
+from granwave.core.errors import PlasticityWarning
+from granwave.core.examples import example_path
+from granwave.study.sweep import SweepSpec, open_sweep, run_sweep
+from granwave.study.sweep.plot import sweep_figure
 
 warnings.simplefilter("ignore", PlasticityWarning)  # the paper's 1 cm drop is past the onset of yield: tutorial 1
 
@@ -106,7 +106,7 @@ xr.testing.assert_identical(again.compute(), ds.compute())
 # %% [markdown]
 # The command line runs sweep files: the shipped example `sweep_modulus.toml` is this sweep on a
 # coarser grid (12 moduli). `--plot` draws the sweep's natural figure, the function
-# `granwave.sweep.plot.sweep_figure` draws the same in Python. Every point is exactly the run
+# `granwave.study.sweep.plot.sweep_figure` draws the same in Python. Every point is exactly the run
 # `gw.simulate` makes for those values:
 
 # %%

@@ -15,7 +15,7 @@
 # infer the specimen. granwave ships a record to practise on, `strikes_ptfe.csv`: eight strikes of the
 # paper's chain on a polymer wall as a 12-bit DAQ at 2 MHz records a piezo's volts, with noise,
 # random trigger delays, a 0.45 % scatter of the impact speed and a sensitivity nobody told us. (They
-# were simulated with `granwave.inverse.synthetic` for E = 1.8 GPa and PTFE's damping, 16.51 kg/s,
+# were simulated with `granwave.study.inverse.synthetic` for E = 1.8 GPa and PTFE's damping, 16.51 kg/s,
 # so we can check the answer.) The whole story, with the validation of the method:
 # [Measured data and fitting](../../inverse/).
 
@@ -27,11 +27,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import granwave as gw
-from granwave.analysis import detect_waves
-from granwave.errors import PlasticityWarning
-from granwave.examples import example_path
-from granwave.features import analyze_traces
-from granwave.inverse import FitSpec, SamplerSettings, fit
+from granwave.metrics.waves import detect_waves
+from granwave.core.errors import PlasticityWarning
+from granwave.core.examples import example_path
+from granwave.analysis.features import analyze_traces
+from granwave.study.inverse import FitSpec, SamplerSettings, fit
 from granwave.plotting import fit_figure
 from granwave.signals import read_traces
 

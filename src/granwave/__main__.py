@@ -1,5 +1,5 @@
 """``python -m granwave``: the command line."""
 
-from granwave.cli import main
+from granwave.present.cli import main
 
 main()

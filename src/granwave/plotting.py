@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from granwave.analysis import detect_waves, wall_contact_interval
+from granwave.metrics.waves import detect_waves, wall_contact_interval
 
 #: the micro sign of "µm", "µs" (U+00B5)
 MICRO = "\u00b5"
@@ -262,10 +262,10 @@ def run_figure(result: xr.Dataset, sensor: int | None = None):
 def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
                  compare: xr.Dataset | None = None) -> Path:
     """Measured strikes normalised by their incident peak, against the time from the incident
-    peak, with the detected PSW and SSW marked (``result``: :func:`granwave.features.
+    peak, with the detected PSW and SSW marked (``result``: :func:`granwave.analysis.features.
     analyze_traces`); ``compare``: a granwave result overlaid the same way (its first sensor)."""
-    from granwave.sensors import SIGNED_KINDS
-    from granwave.sensors import signal as sensor_signal
+    from granwave.results.sensors import SIGNED_KINDS
+    from granwave.results.sensors import signal as sensor_signal
 
     plt = _plt()
     var = "force" if "force" in traces else "signal"
@@ -405,7 +405,7 @@ def fit_columns(result) -> list[FitColumn]:
 def _prefixed(unit: str, typical: float) -> tuple[float, str]:
     """(factor, unit text) for showing values near ``typical`` (SI) with an engineering prefix:
     value / factor in the returned unit ('GPa', 'mm', 'µs'); units without prefixes as they are."""
-    from granwave.units import _PREFIXABLE, _PREFIXES
+    from granwave.core.units import _PREFIXABLE, _PREFIXES
 
     if unit in ("", "1"):
         return 1.0, ""
@@ -487,7 +487,7 @@ def posterior_predictive(result, draws: int = 64, seed: int = 0) -> tuple[list[d
     if flat.shape[1] != len(unknowns):
         return [], "posterior predictive not drawn: the samples have columns the fit's unknowns do not name"
     try:
-        from granwave.inverse.mcmc import FeatureLikelihood
+        from granwave.study.inverse.mcmc import FeatureLikelihood
 
         rng = np.random.default_rng(seed)
         rows = flat[rng.choice(len(flat), size=min(draws, len(flat)), replace=False)]
@@ -522,7 +522,7 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
     panels ``top_in`` inches below the top."""
     import corner
 
-    from granwave.units import format_quantity
+    from granwave.core.units import format_quantity
 
     k = len(cols)
     shown, labels, factors = [], [], []
@@ -615,7 +615,7 @@ def _feature_panel(ax, fs: FeatureSet, f: str, ppc: dict, named: bool) -> None:
 
 
 def fit_figure(result, *, predictive: int = 64, seed: int = 0):
-    """The figure of a fit (:class:`granwave.inverse.FitResult`): the corner plot of the samples
+    """The figure of a fit (:class:`granwave.study.inverse.FitResult`): the corner plot of the samples
     (left subfigure) and the measured vs predicted features (right subfigure).
 
     Corner plot: every column of ``result.samples`` (:func:`fit_columns`), in SI with an
@@ -679,7 +679,7 @@ def fit_figure(result, *, predictive: int = 64, seed: int = 0):
 
 
 def plot_fit(result, path: str | Path, *, predictive: int = 64, dpi: int = 120) -> Path:
-    """Write :func:`fit_figure` of a fit (:class:`granwave.inverse.FitResult`) to ``path`` (the
+    """Write :func:`fit_figure` of a fit (:class:`granwave.study.inverse.FitResult`) to ``path`` (the
     format from its suffix: PNG, PDF, SVG...)."""
     plt = _plt()
     fig = fit_figure(result, predictive=predictive)

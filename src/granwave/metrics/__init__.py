@@ -102,7 +102,7 @@ def metric(name: str) -> Metric:
 
         close = difflib.get_close_matches(name, list(METRICS), n=1)
         hint = f" (did you mean {close[0]}?)" if close else ""
-        from granwave.errors import InputError
+        from granwave.core.errors import InputError
 
         raise InputError(f"unknown metric {name!r}{hint}; known: {', '.join(METRICS)}") from None
 

@@ -12,9 +12,9 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
-from granwave.errors import InputError
+from granwave.core.errors import InputError
+from granwave.core.units import format_quantity, parse_quantity
 from granwave.signals.readers import MIN_SAMPLES, check_time
-from granwave.units import format_quantity, parse_quantity
 
 __all__ = ["align", "low_pass", "pre_trigger_samples", "remove_baseline", "split_strikes"]
 

@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from granwave.errors import InputError
-from granwave.units import format_quantity, parse_quantity
+from granwave.core.errors import InputError
+from granwave.core.units import format_quantity, parse_quantity
 
 __all__ = ["MAX_DT_S", "MIN_SAMPLES", "check_time", "read_traces", "step_time_unit"]
 

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from granwave.chain import STANDARD_GRAVITY, Chain, Striker
-from granwave.contact import Dissipation, ElasticPlastic, effective_radius, hertz_stiffness
-from granwave.media import LayeredStack, LumpedStack, Rod, Wall, resolve_contact_damping
+from granwave.model.chain import STANDARD_GRAVITY, Chain, Striker
+from granwave.model.contact import Dissipation, ElasticPlastic, effective_radius, hertz_stiffness
+from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall, resolve_contact_damping
 from granwave.solver import kernels as K
 
 INITIAL_STATES = ("static", "touching")
@@ -51,7 +51,7 @@ class Assembly:
 
     @property
     def plastic(self) -> bool:
-        """Whether any contact follows :class:`granwave.contact.ElasticPlastic`."""
+        """Whether any contact follows :class:`granwave.model.contact.ElasticPlastic`."""
         return self.lep is not None and bool(np.any(self.lep[:, 0] > 0.0))
 
     def plastic_table(self) -> np.ndarray:

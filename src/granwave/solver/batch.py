@@ -1,11 +1,11 @@
 """Many runs at once: the compiled kernels over a batch of configurations, on GIL-free threads.
 
 :func:`run_batch` takes a list of :class:`granwave.config.Run` and returns, for each, either the
-scalar metrics of :func:`granwave.analysis.summary` (and optionally the sensor force history) or
+scalar metrics of :func:`granwave.metrics.waves.summary` (and optionally the sensor force history) or
 the error that made it fail. Each run is prepared in Python (validation and assembly, ~0.04 ms,
 holding the GIL). Runs of ``method="rk4"`` are then packed, up to ``CHUNK_POINTS`` of one shape at
 a time, into rows of 2-D arrays and handed to the process-wide pool of kernel threads
-(:func:`granwave._workers.kernel_pool`), where :func:`_rk4_rows` integrates them and computes
+(:func:`granwave.core.workers.kernel_pool`), where :func:`_rk4_rows` integrates them and computes
 their metrics without the GIL while the caller prepares the next ones; Verlet runs are integrated
 together afterwards by :func:`_integrate_many`. One process, as many threads as asked, no
 pickling and no recompilation per batch (the kernels are compiled once per machine and then loaded
@@ -31,15 +31,15 @@ import numpy as np
 from numba import njit
 from numba.typed import List as TypedList
 
-from granwave import _workers
-from granwave.analysis import Pulse, contact_interval, find_pulses
+from granwave.core import workers as _workers
 from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
 from granwave.metrics import rules as R
+from granwave.metrics.pulses import Pulse, contact_interval, find_pulses
 from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
 from granwave.solver import _layout as L
 from granwave.solver import kernels as K
 from granwave.solver import longchain as LC
-from granwave.solver import measure as M
+from granwave.metrics import measure as M
 from granwave.solver import rk4 as RK4
 from granwave.solver.methods import RK4 as RK4_METHOD
 from granwave.solver.methods import VERLET, RunStats
@@ -167,7 +167,7 @@ def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk,
     """Kernel and metrics of the packed runs i0..i1-1 (one row each), without the GIL.
 
     Row i of the 2-D inputs is run i's assembly (:mod:`granwave.solver.rk4` arguments); the
-    outputs are rows of ``meas`` (:mod:`granwave.solver.measure` indices), ``stats``, the largest
+    outputs are rows of ``meas`` (:mod:`granwave.metrics.measure` indices), ``stats``, the largest
     medium overlap and, if ``keep_histories``, the sensor and medium force histories.
     """
     for i in range(i0, i1):
@@ -234,7 +234,7 @@ class _Rk4Pipeline:
     caller goes on preparing the next runs (the preparation holds the GIL, the kernel does not).
 
     While a pipeline is open the interpreter's switch interval is short
-    (:func:`granwave._workers.shorten_switch_interval`), so that a kernel thread returning from a
+    (:func:`granwave.core.workers.shorten_switch_interval`), so that a kernel thread returning from a
     chunk is not kept waiting for the GIL for the default 5 ms.
     """
 
@@ -331,7 +331,7 @@ def prepare(run, record: str = "sensors") -> PreparedRun:
 
 def metrics(t, sensor_force, medium_force, medium_disp, u_beads, static_load, max_med_overlap,
             balance, dt, steps, min_dynamic=0.0, travel_ratio=0.0) -> dict:
-    """The scalar metrics of :func:`granwave.analysis.summary` from raw arrays (same rules).
+    """The scalar metrics of :func:`granwave.metrics.waves.summary` from raw arrays (same rules).
 
     ``u_beads``: displacements of the recorded beads, the last bead last; ``min_dynamic`` and
     ``travel_ratio``: the detection floors of the sensor (:mod:`granwave.metrics.rules`).
@@ -397,7 +397,7 @@ def _error_text(e: BaseException) -> str:
     return f"{type(e).__name__}: {msg}"
 
 
-def run_batch(
+def _run_compiled(
     runs: Sequence,
     *,
     histories: Sequence[str] = (),
@@ -509,11 +509,11 @@ def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
 
 def _single_ball(run, histories) -> PointResult:
     """A run of 0 beads (the Appendix's single-ball test): the metrics of
-    :func:`granwave.analysis.summary` (restitution, contact), no wave metrics."""
+    :func:`granwave.metrics.waves.summary` (restitution, contact), no wave metrics."""
     import warnings
 
-    from granwave.analysis import summary
     from granwave.metrics import SCALAR_METRICS
+    from granwave.metrics.waves import summary
 
     try:
         if "sensor_force" in histories:
@@ -527,6 +527,63 @@ def _single_ball(run, histories) -> PointResult:
     metrics = {k: got.get(k) for k in SCALAR_METRICS}
     hist = {"medium_force": ds.medium_force.values} if "medium_force" in histories else {}
     return PointResult(metrics, None, [str(w.message) for w in caught], hist, ds.time.values)
+
+
+def run_batch(runs, *, histories=(), threads: int | None = None, sensor: int | None = None) -> list:
+    """Many runs at once: a :class:`PointResult` (metrics, error, warnings, histories) per run.
+
+    Runs measured on the sensor force go to the compiled batch (:func:`_run_compiled`); runs whose
+    ``options.sensor_kind`` is another kind are simulated one by one (``record="sensors"``) and measured by
+    :func:`granwave.metrics.waves.summary` on their own kind, the rest go to the batch; the results
+    come back in the order of ``runs``. The ``sensor_force`` history is the force in either case.
+    """
+    runs = list(runs)
+    other = [i for i, r in enumerate(runs)
+             if not isinstance(r, BaseException) and r.options.sensor_kind != "force"]
+    if not other:
+        return _run_compiled(runs, histories=histories, threads=threads, sensor=sensor)
+    rest = [i for i in range(len(runs)) if i not in set(other)]
+    out: list = [None] * len(runs)
+    if rest:
+        for i, r in zip(rest, _run_compiled([runs[i] for i in rest], histories=histories,
+                                    threads=threads, sensor=sensor), strict=True):
+            out[i] = r
+    for i in other:
+        out[i] = _simulated_point(runs[i], histories, sensor)
+    return out
+
+
+def _simulated_point(run, histories, sensor):
+    """The :class:`~granwave.solver.batch.PointResult` of one run measured on its sensor kind."""
+    import warnings
+
+    from granwave.core.errors import UnderResolvedWarning
+    from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
+    from granwave.metrics.waves import summary
+
+    for h in histories:
+        if h not in HISTORY_OUTPUTS:
+            raise ValueError(f"histories: unknown history {h!r}; known: {', '.join(HISTORY_OUTPUTS)}")
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            ds = run.simulate(record="sensors")
+        got = summary(ds, sensor)
+        s = got.get("sensor")
+        hist = {}
+        if "sensor_force" in histories:
+            if s is None:
+                raise ValueError("sensor_force: the run has no sensor")
+            hist["sensor_force"] = ds.sensor_force.sel(sensor=s).values
+        if "medium_force" in histories:
+            hist["medium_force"] = ds.medium_force.values
+    except Exception as e:
+        return PointResult(None, _error_text(e))
+    metrics = {k: got.get(k) for k in SCALAR_METRICS}
+    # (the warnings of the batch's points: the run checks', not the yield onset's)
+    warned = [str(w.message) for w in caught if issubclass(w.category, UnderResolvedWarning)]
+    return PointResult(metrics, None, warned, hist, ds.time.values)
+
 
 
 def warm_up() -> None:

@@ -16,7 +16,7 @@ TOP_TOL) ends a step there (the chain feels it); an arrival at an interface or t
 smaller one at the top, gets its two records inside the step (the top force there from the step's
 linear interpolant), so its cascade stays tracked without shortening the chain's step.
 
-Elastic-plastic contacts (:class:`granwave.contact.ElasticPlastic`, Thornton 1997; the links of
+Elastic-plastic contacts (:class:`granwave.model.contact.ElasticPlastic`, Thornton 1997; the links of
 ``lep``): the force follows the loading curve while the overlap is at its running maximum
 (max_overlap, kept at the step ends) and the unloading curve of that maximum below it; their
 stored energy replaces Hertz's in the energy rows and their plastic work joins the dissipated

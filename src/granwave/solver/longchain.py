@@ -8,7 +8,7 @@ or with a dashpot whose force vanishes with the overlap (Kuwabara-Kono, Hunt-Cro
 elastic kink of delta^(3/2) at zero overlap is C1 and needs no event, so one pass over the bodies
 per step does the position update, the contact force, the acceleration and the velocity update
 in place, and keeps the running maxima of the overlaps (``max_overlap``, read by
-:mod:`granwave.yielding`). The forces are computed only of the recorded links, so the results
+:mod:`granwave.model.yielding`). The forces are computed only of the recorded links, so the results
 have the form of :class:`granwave.solver.methods.KernelResult`.
 
 The energies (kinetic, contact, gravity) are summed at the step ends, in the pass itself, for the

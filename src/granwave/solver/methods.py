@@ -16,12 +16,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from granwave.errors import InputError
+from granwave.core.errors import InputError
 from granwave.solver import _layout as L
 from granwave.solver import kernels as K
 from granwave.solver import longchain as _lc
 from granwave.solver import rk4 as _rk4
 from granwave.solver import timestep as T
+from granwave.solver.assembly import Assembly
 
 
 @dataclass(frozen=True)
@@ -100,7 +101,7 @@ class Method:
         """Compile the kernel (or load it from numba's disk cache); seconds it took."""
         if self.name in _WARM:
             return 0.0
-        from granwave.chain import Chain, Striker
+        from granwave.model.chain import Chain, Striker
         from granwave.solver.assembly import assemble
 
         t0 = time.perf_counter()
@@ -186,7 +187,7 @@ class Verlet(Method):
         return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap)
 
     def _warm(self, chain, striker, assemble) -> None:
-        from granwave.media import Rod, Wall
+        from granwave.model.media import Rod, Wall
 
         asm = assemble(chain, Rod("steel_440c", 0.01, 0.01), striker)
         t_out = np.linspace(0, 1e-6, 3)
@@ -252,7 +253,7 @@ class RungeKutta4(Method):
         return KernelResult(u, v, f, top, e, e_steps, RunStats.from_array(stats), max_overlap)
 
     def _warm(self, chain, striker, assemble) -> None:
-        from granwave.media import Rod, Wall
+        from granwave.model.media import Rod, Wall
 
         t_out = np.linspace(0, 1e-6, 3)
         asm = assemble(chain, Wall("steel_440c"), striker)
@@ -367,5 +368,15 @@ def warm_up(method: str = "auto") -> float:
     return math.fsum(m.warm_up() for m in chosen)
 
 
+def choose_time_step(asm: Assembly, accuracy: float = 1e-4, method: str = "verlet",
+                     ts: dict | None = None) -> float:
+    """The automatic fixed dt of ``method`` (by name) for a target relative accuracy.
+
+    The rules live in the method objects (:meth:`Method.step_plan`).
+    """
+    ts = T.time_scales(asm) if ts is None else ts
+    return get_method(method).step_plan(asm, accuracy, ts).dt_auto
+
+
 __all__ = ["METHODS", "RK4", "VERLET", "KernelResult", "Method", "RunStats", "StepPlan",
-           "get_method", "kernels_cached", "resolve_method", "warm_up"]
+           "choose_time_step", "get_method", "kernels_cached", "resolve_method", "warm_up"]

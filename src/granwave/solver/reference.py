@@ -20,18 +20,18 @@ never pulls. The right-hand side is therefore discontinuous where a linear-dashp
 (or opens with ``clip=False``); the adaptive step control of ``solve_ivp`` resolves these points to
 its tolerance by itself, so no event handling is needed for a reference solution.
 
-Elastic-plastic contacts (:class:`~granwave.contact.ElasticPlastic`, Thornton 1997): the force
+Elastic-plastic contacts (:class:`~granwave.model.contact.ElasticPlastic`, Thornton 1997): the force
 depends on the largest overlap so far, delta*, which joins the state as one more ODE variable per
 such link (after the others): d(delta*)/dt = max(d(delta)/dt, 0) while delta >= delta*, else 0,
 and the force is that of max(delta*, delta) (computed with the pure-Python laws of
-:mod:`granwave.contact`). Integrated by ``solve_ivp`` to its tolerance, delta* follows the
+:mod:`granwave.model.contact`). Integrated by ``solve_ivp`` to its tolerance, delta* follows the
 running maximum: a lag below delta changes nothing (the force takes the larger), and it stops
 where the overlap peaks. Their stored energy is that of the unloading curve of delta*, their
 plastic work is added to the dissipated energies (chain, or medium contact).
 
-The d'Alembert delay media (:class:`~granwave.media.Rod`, :class:`~granwave.media.LayeredStack`)
+The d'Alembert delay media (:class:`~granwave.model.media.Rod`, :class:`~granwave.model.media.LayeredStack`)
 make the model a neutral delay differential equation, which ``solve_ivp`` cannot integrate: use
-their :class:`~granwave.media.LumpedStack` twin here.
+their :class:`~granwave.model.media.LumpedStack` twin here.
 """
 
 from __future__ import annotations
@@ -44,8 +44,8 @@ import numpy as np
 import xarray as xr
 from scipy.integrate import solve_ivp
 
-from granwave.chain import Chain, Striker
-from granwave.contact import ElasticPlastic
+from granwave.model.chain import Chain, Striker
+from granwave.model.contact import ElasticPlastic
 from granwave.results import build_dataset
 from granwave.solver import kernels as K
 from granwave.solver.assembly import Assembly
@@ -96,7 +96,7 @@ def _overlap(j: int, u: np.ndarray, asm: Assembly) -> float:
 
 def _thornton(j: int, d: float, dstar: float, asm: Assembly) -> tuple[float, float, float]:
     """(force, stored elastic energy, plastic work) of Thornton link j at the overlap d, with
-    the largest overlap max(dstar, d), from :class:`granwave.contact.ElasticPlastic`."""
+    the largest overlap max(dstar, d), from :class:`granwave.model.contact.ElasticPlastic`."""
     p_y, r = asm.lep[j]
     k = asm.tk if j == asm.n_bodies else asm.lk[j]
     dm = max(dstar, d)

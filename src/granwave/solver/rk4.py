@@ -1,13 +1,13 @@
 """Fourth-order kernels: classical Runge-Kutta with located contact events, for every medium.
 
 Scope: :func:`integrate_rk4`, bodies 0..nb-1 (striker and beads) joined by Hertz links (with any
-dashpot law of :mod:`granwave.contact`), the last one touching a semi-infinite wall (terminal
+dashpot law of :mod:`granwave.model.contact`), the last one touching a semi-infinite wall (terminal
 Hertz link; the kernel also runs a chain on nothing, which :func:`granwave.solver.assembly.assemble`
 never builds). :func:`integrate_rk4_media`, the same scheme for every assembly: lumped media are
 more bodies (their Hertz contact with the last bead located like the chain's, springs to the
 ground or a dashpot for an absorbing base), rods and layered stacks the d'Alembert delay model of
 :mod:`granwave.solver.kernels` (Eqs. 3-5, any number of bonded layers) with a history of matching
-order (below). Elastic-plastic contacts (:class:`granwave.contact.ElasticPlastic`) run in the
+order (below). Elastic-plastic contacts (:class:`granwave.model.contact.ElasticPlastic`) run in the
 media kernel, walls included (:func:`wall_kernel` sends them there; :func:`integrate_rk4_media`
 has the history delta* and the located peaks and returns to delta_p).
 

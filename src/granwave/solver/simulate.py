@@ -11,17 +11,17 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
-from granwave.chain import Chain, Striker
-from granwave.errors import InputError, PlasticityWarning, SimulationError, UnderResolvedWarning
-from granwave.media import Wall
-from granwave.options import RunOptions
+from granwave.core.errors import InputError, PlasticityWarning, SimulationError, UnderResolvedWarning
+from granwave.model.chain import Chain, Striker
+from granwave.model.media import Wall
+from granwave.model.options import RunOptions
+from granwave.model.yielding import contact_yields, drop_height, yield_message
 from granwave.results import build_dataset
 from granwave.solver import _layout as L
 from granwave.solver.assembly import Assembly, assemble
 from granwave.solver.methods import Method, RunStats, resolve_method
 from granwave.solver.methods import warm_up as _warm_up
 from granwave.solver.timestep import OMEGA_DT_FAIL, OMEGA_DT_WARN_SPRINGS, max_omega_dt, time_scales
-from granwave.yielding import contact_yields, drop_height, yield_message
 
 #: overlap / radius above which Hertz theory is out of its range (warning) or the run is garbage
 OVERLAP_WARN = 0.02
@@ -121,7 +121,7 @@ def _model(name: str, value, kind: type, hint: str):
 
 
 def _medium(medium):
-    from granwave.media import LayeredStack, LumpedStack, Rod
+    from granwave.model.media import LayeredStack, LumpedStack, Rod
 
     kinds = (Wall, Rod, LayeredStack, LumpedStack)
     if not isinstance(medium, kinds):
@@ -394,7 +394,7 @@ def simulate(
         on rods and stacks, and Verlet for a long chain without force jumps at accuracy >= 1e-5:
         :func:`granwave.solver.methods._auto`; "verlet"; "rk4") and
         ``sensor_kind`` ("force" | "velocity" | "acceleration" | "base-force":
-        :mod:`granwave.sensors`).
+        :mod:`granwave.results.sensors`).
         A drop height converts to the impact velocity with standard gravity, whatever
         ``gravity`` (give ``Striker(velocity=...)`` to set it directly).
 
@@ -403,7 +403,7 @@ def simulate(
     xarray.Dataset
         Variables ``displacement``, ``velocity`` (time, bead), ``contact_force`` (time, contact),
         ``sensor_force`` (time, sensor), ``sensor_signal`` (time, sensor: what a sensor of
-        ``sensor_kind`` measures, :mod:`granwave.sensors`), ``medium_displacement``,
+        ``sensor_kind`` measures, :mod:`granwave.results.sensors`), ``medium_displacement``,
         ``medium_force``, and with ``record="all"`` the energies and ``energy_total``; run
         statistics (the energy balance error always) and the full configuration in the
         attributes.
@@ -441,7 +441,7 @@ def simulate(
         "max_medium_overlap_m": float(res.max_overlap[asm.medium_link]),
         **describe_assembly(prep),
     }
-    if yields:  # the contact nearest to yield (granwave.yielding)
+    if yields:  # the contact nearest to yield (granwave.model.yielding)
         worst = max(yields, key=lambda y: y.ratio)
         run_attrs.update(max_contact_pressure_pa=worst.peak_pressure_pa, max_contact_pressure_contact=worst.name,
                          yield_onset_ratio=worst.ratio,
@@ -449,11 +449,11 @@ def simulate(
     if prep.sensors:  # the detection floors of each sensor (granwave.metrics.rules)
         run_attrs["sensor_min_dynamic_force_N"] = [prep.min_dynamic_force(k) for k in prep.sensors]
         run_attrs["sensor_travel_ratio"] = [prep.travel_ratio(k) for k in prep.sensors]
-        # (for the acceleration signal, granwave.sensors: m a = f above - f below + this)
+        # (for the acceleration signal, granwave.results.sensors: m a = f above - f below + this)
         run_attrs["sensor_mass_kg"] = [float(asm.mass[k]) for k in prep.sensors]
         run_attrs["sensor_external_force_N"] = [float(asm.fext[k]) for k in prep.sensors]
     run_attrs["sensor_kind"] = prep.options.sensor_kind
-    from granwave.sensors import attach
+    from granwave.results.sensors import attach
 
     return attach(build_dataset(
         t=prep.t_out, bodies=prep.rec_bodies, u=res.u, v=res.v, contacts=prep.rec_links, f=res.f,

@@ -88,18 +88,6 @@ def shortest_scale(ts: dict) -> float:
     return min(ts["contact_time"], ts["linear_contact_period"], ts.get("element_period", math.inf))
 
 
-def choose_time_step(asm: Assembly, accuracy: float = 1e-4, method: str = "verlet",
-                     ts: dict | None = None) -> float:
-    """The automatic fixed dt of ``method`` (by name) for a target relative accuracy.
-
-    The rules live in the method objects (:meth:`granwave.solver.methods.Method.step_plan`).
-    """
-    from granwave.solver.methods import get_method
-
-    ts = time_scales(asm) if ts is None else ts
-    return get_method(method).step_plan(asm, accuracy, ts).dt_auto
-
-
 def max_omega_dt(asm: Assembly, max_overlap: np.ndarray, dt: float) -> tuple[float, float]:
     """Largest omega * dt over a run: (Hertz contacts at their largest overlaps, lumped springs).
 

@@ -1,5 +1,0 @@
-"""``python -m granwave.cli``: the command line."""
-
-from granwave.cli import main
-
-main()

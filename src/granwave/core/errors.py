@@ -1,0 +1,39 @@
+"""granwave's exceptions and warnings: one base class, so that callers can catch them all.
+
+:class:`InputError` is also a ``ValueError`` and :class:`SimulationError` a ``RuntimeError``, so code
+written against the built-in classes keeps working.
+"""
+
+from __future__ import annotations
+
+
+class GranwaveError(Exception):
+    """Base class of every error granwave raises on purpose."""
+
+
+class InputError(GranwaveError, ValueError):
+    """A bad input: the message names the option (or file key) and what is allowed."""
+
+
+class SimulationError(GranwaveError, RuntimeError):
+    """A run that diverged or cannot be trusted."""
+
+
+class UnderResolvedWarning(UserWarning):
+    """A run whose time step or physics is near the limit of validity."""
+
+
+class PlasticityWarning(UserWarning):
+    """A contact whose peak Hertz pressure passes the onset of yield: the elastic model no longer
+    holds there (:mod:`granwave.model.yielding`)."""
+
+
+def show(value) -> str:
+    """``repr`` of a value for a message, NumPy scalars as plain numbers (``7``, not ``np.int64(7)``)."""
+    item = getattr(value, "item", None)
+    if item is not None and getattr(value, "ndim", None) == 0:
+        value = item()
+    return repr(value)
+
+
+__all__ = ["GranwaveError", "InputError", "PlasticityWarning", "SimulationError", "UnderResolvedWarning", "show"]

@@ -1,0 +1,54 @@
+"""Small validation helpers shared by the model dataclasses."""
+
+from __future__ import annotations
+
+import math
+
+from granwave.core.errors import InputError, show
+
+
+def finite(field: str, value: float) -> float:
+    """Return ``value`` as a float, raising if it is not a finite number."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{field} must be a number, got {show(value)}") from None
+    if not math.isfinite(x):
+        raise InputError(f"{field} must be finite, got {show(value)}")
+    return x
+
+
+def _quantity(field: str, value, unit: str):
+    """A string with a unit (``"4.76mm"``) in the SI unit ``unit``; other values unchanged."""
+    if isinstance(value, str) and unit:
+        from granwave.core.units import parse_quantity
+
+        return parse_quantity(value, unit, field)
+    return value
+
+
+def positive(field: str, value: float, unit: str = "") -> float:
+    """Return ``value`` as a float, raising unless it is finite and > 0 (``unit``: a string may
+    carry a unit of that dimension)."""
+    x = finite(field, _quantity(field, value, unit))
+    if x <= 0.0:
+        u = f" {unit}" if unit else ""
+        raise InputError(f"{field} must be > 0{u}, got {show(value)}")
+    return x
+
+
+def non_negative(field: str, value: float, unit: str = "") -> float:
+    """Return ``value`` as a float, raising unless it is finite and >= 0."""
+    x = finite(field, _quantity(field, value, unit))
+    if x < 0.0:
+        u = f" {unit}" if unit else ""
+        raise InputError(f"{field} must be >= 0{u}, got {show(value)}")
+    return x
+
+
+def in_range(field: str, value: float, lo: float, hi: float) -> float:
+    """Return ``value`` as a float, raising unless lo < value < hi (open interval)."""
+    x = finite(field, value)
+    if not lo < x < hi:
+        raise InputError(f"{field} must lie in ({lo}, {hi}), got {show(value)}")
+    return x

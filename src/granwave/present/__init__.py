@@ -1,0 +1,3 @@
+"""The presentation layer: the command line and the explorer page (the plots they draw live in
+:mod:`granwave.plotting`).
+"""

@@ -1,0 +1,212 @@
+"""What every command shares: one-line errors, warnings on stderr, output paths checked first."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import warnings
+from pathlib import Path
+
+import typer
+
+from granwave.core.serialize import jsonable  # noqa: F401  (the CLI's JSON output)
+
+#: exit codes: 2 bad input, 3 a run that failed its checks
+EXIT_INPUT, EXIT_SIMULATION = 2, 3
+
+#: True in the command line's own process (set by :func:`granwave.present.cli.main`, which runs one
+#: command and exits), False where the typer app runs inside another program (a test's CliRunner):
+#: only the former may hide installed modules from itself (:func:`hide_dask`)
+STANDALONE = False
+
+
+def hide_dask() -> None:
+    """Make dask absent for the rest of this command, which works on NumPy arrays only.
+
+    xarray imports every installed duck-array library the first time it builds a variable, to
+    learn that the data are not theirs, and asks again at every operation whether dask is
+    installed (importing ``dask.base``); ``to_netcdf`` imports ``dask.distributed`` and pint
+    imports ``dask.base`` when dask is installed. That is ~0.4-0.5 s (dask.array brings
+    scipy.fft and scipy.sparse) of a ~1.4 s ``granwave simulate``. In the command line's own
+    process (:data:`STANDALONE`), and when dask is not imported yet, ``sys.modules["dask"] =
+    None`` makes it absent (xarray and pint without dask are supported set-ups); elsewhere
+    nothing is done.
+    """
+    if STANDALONE and "dask" not in sys.modules:
+        sys.modules["dask"] = None  # type: ignore[assignment]
+
+
+def xarray_without_pint() -> None:
+    """Let xarray probe its duck-array libraries now, pint absent for that moment (~0.1 s).
+
+    xarray caches the answer (pint arrays cannot occur in a run: the data are NumPy arrays);
+    pint stays importable for granwave's unit strings. Only in the command line's own process
+    and when pint is not imported yet (a unit string parsed before); elsewhere nothing is done.
+    """
+    if not STANDALONE or "pint" in sys.modules:
+        return
+    sys.modules["pint"] = None  # type: ignore[assignment]
+    try:
+        import numpy as np
+        import xarray as xr
+
+        # a variable and an index: xarray probes (and caches) each duck-array library here
+        xr.DataArray(np.zeros(1), dims="x", coords={"x": [0.0]}).to_numpy()
+    finally:
+        if sys.modules.get("pint", 0) is None:
+            del sys.modules["pint"]
+
+
+#: the exit status of the command (recorded by :func:`granwave.present.cli.main`)
+EXIT_STATUS: object = None
+#: set by :func:`skip_teardown` once a command has written all it writes
+_SKIP_TEARDOWN = False
+
+
+def skip_teardown() -> None:
+    """End this process without tearing the interpreter down, once it exits with status 0.
+
+    Freeing ~1,300 modules (numba's and LLVM's objects among them) takes ~0.25 s of a ~1.3 s
+    ``granwave simulate``. A command calls this after its last output; :func:`end_process` (the
+    process's first exit handler, so the last to run: every other exit handler has run, every
+    non-daemon thread has been joined) flushes stdout and stderr and calls ``os._exit(0)``. Only
+    in the command line's own process (:data:`STANDALONE`); elsewhere nothing is done.
+    """
+    global _SKIP_TEARDOWN
+    _SKIP_TEARDOWN = STANDALONE
+
+
+def end_process() -> None:
+    """Exit handler of :func:`granwave.present.cli.main`: see :func:`skip_teardown`."""
+    if not _SKIP_TEARDOWN or EXIT_STATUS not in (None, 0):
+        return
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):  # (a closed pipe: the ordinary shutdown reports it)
+        return
+    os._exit(0)
+
+
+def fail(message: str, code: int = EXIT_INPUT) -> None:
+    """Print ``error: MESSAGE`` (one line) on stderr and exit with ``code``."""
+    typer.echo(f"error: {' '.join(str(message).split())}", err=True)
+    raise typer.Exit(code)
+
+
+def _warn_line(message, category, filename, lineno, file=None, line=None) -> None:
+    print(f"warning: {message}", file=sys.stderr)
+
+
+def run_guarded(fn):
+    """Run ``fn()``; bad inputs and failed simulations become one line on stderr."""
+    from granwave.core.errors import GranwaveError, SimulationError
+
+    warnings.showwarning = _warn_line
+    try:
+        return fn()
+    except SimulationError as e:
+        fail(str(e), EXIT_SIMULATION)
+    except KeyError as e:  # str() of a KeyError quotes its message
+        fail(str(e.args[0]) if e.args else str(e))
+    except (GranwaveError, ValueError, TypeError) as e:
+        fail(str(e))
+    except MemoryError:
+        fail("out of memory: reduce the problem (fewer beads, a longer output interval, a "
+             "shorter t_end or fewer sweep points)")
+    except OSError as e:
+        where = f" {e.filename}" if getattr(e, "filename", None) else ""
+        fail(f"cannot write or read{where}: {e.strerror or e}")
+
+
+def check_output(path: Path, option: str, *, store: bool = False) -> None:
+    """Refuse an output path that cannot be written, before any work is done.
+
+    ``store``: the path is a folder store (Zarr): an existing folder must be one.
+    """
+    path = Path(path)
+    if path.is_dir() and not store:
+        example = {"--plot": "fig.png", "--doc": "validation.md"}.get(option, "run.nc")
+        raise ValueError(f"{option} {path} is a directory; give a file name (e.g. "
+                         f"{path / example})")
+    if store and path.exists() and not path.is_dir():
+        raise ValueError(f"{option} {path} is a file; give a new folder name for the store "
+                         "(e.g. result.zarr)")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.exists():
+        raise ValueError(f"{option} {path}: the folder {parent} does not exist; create it first")
+    if not parent.is_dir():
+        raise ValueError(f"{option} {path}: {parent} is not a folder")
+    target = path if path.exists() else parent
+    if not os.access(target, os.W_OK):
+        raise ValueError(f"{option} {path}: no permission to write in {target}")
+
+
+def check_folder(path: Path, option: str) -> None:
+    """Refuse an output folder (created with its parents) that cannot be made or written."""
+    path = Path(path)
+    probe = path
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if not probe.is_dir():
+        raise ValueError(f"{option} {path}: {probe} is a file, not a folder; give another path")
+    if not os.access(probe, os.W_OK):
+        raise ValueError(f"{option} {path}: no permission to write in {probe}")
+
+
+def readable(name: str, value) -> str:
+    """A metric value for people: 4 significant digits with a unit prefix (``--json`` stays SI)."""
+    from granwave.core.units import format_quantity
+    from granwave.metrics import ALL_BEAD_METRICS, METRICS
+
+    if value is None:  # (a chain-wide extreme needs every bead: not in the default record)
+        return "not recorded (--record all)" if name in ALL_BEAD_METRICS else "absent"
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return str(value)
+    m = METRICS.get(name)
+    if name in ("steps", "sensor") or isinstance(value, int):
+        return f"{value:,}" if isinstance(value, int) else str(value)
+    if m is not None and m.unit not in ("", "1"):
+        return format_quantity(float(value), m.unit)
+    return f"{value:.4g}"
+
+
+def echo_mapping(data: dict, as_json: bool) -> None:
+    """Print a mapping as JSON (SI) or as readable ``name value`` lines.
+
+    With a ``sensor_unit`` (a sensor kind other than force: :mod:`granwave.results.sensors`) the wave
+    peaks, whose keys keep their ``_N`` names in JSON, are shown as ``*_peak`` in that unit.
+    """
+    if as_json:
+        typer.echo(json.dumps(jsonable(data)))
+        return
+    peak_unit = data.get("sensor_unit")
+
+    def line(k, v, width):
+        if peak_unit and k.endswith("_peak_N") and isinstance(v, (int, float)) \
+                and not isinstance(v, bool):
+            from granwave.core.units import format_quantity
+
+            return f"{k[:-2]:{width}s} {format_quantity(float(v), peak_unit)}"
+        return f"{k:{width}s} {readable(k, v)}"
+
+    for k, v in data.items():
+        if isinstance(v, dict):
+            typer.echo(f"{k}:")
+            for k2, v2 in v.items():
+                if isinstance(v2, dict):
+                    typer.echo(f"  {k2}:")
+                    for k3, v3 in v2.items():
+                        typer.echo(f"    {line(k3, v3, 24)}")
+                else:
+                    typer.echo(f"  {line(k2, v2, 26)}")
+            continue
+        typer.echo(line(k, v, 28))
+
+
+__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_folder", "check_output", "echo_mapping",
+           "end_process", "fail", "hide_dask", "jsonable", "readable", "run_guarded", "skip_teardown",
+           "xarray_without_pint"]

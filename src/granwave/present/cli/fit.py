@@ -1,0 +1,108 @@
+"""``granwave fit``: the posterior of a medium's (and the set-up's) unknowns from measured strikes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from granwave.present.cli._common import check_output, echo_mapping, run_guarded
+
+
+def _interval_line(path: str, row: dict, level: float) -> str:
+    from granwave.core.units import format_quantity
+
+    def q(v) -> str:
+        if v is None:
+            return "absent"
+        return format_quantity(float(v), row["unit"]) if row["unit"] not in ("", "1") else f"{v:.4g}"
+
+    return (f"{path:28s} {q(row['median'])}  [{q(row['low'])}, {q(row['high'])}] "
+            f"({100 * level:g} %), best {q(row['map'])}")
+
+
+def _check_image_format(path: Path) -> None:
+    """Refuse an image suffix matplotlib cannot write, before the run."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    formats = FigureCanvasAgg(Figure()).get_supported_filetypes()
+    suffix = path.suffix.lower().lstrip(".")
+    if suffix not in formats:
+        raise ValueError(f"--plot {path}: {'no suffix' if not suffix else f'unknown image format .{suffix}'}; "
+                         f"give one of {', '.join('.' + f for f in sorted(formats))} (e.g. fit.png)")
+
+
+def fit(
+    fit_file: Annotated[Path, typer.Argument(
+        help="fit file (TOML): [base] the known set-up, [unknowns] PATH = { range, prior }, [data] file "
+             "(traces or a features table), optional [materials.NAME] and [sampler]", show_default=False)],
+    as_json: Annotated[bool, typer.Option("--json", help="print the result as JSON (SI)")] = False,
+    out: Annotated[Path | None, typer.Option(
+        help="write the samples, the observed features and the fit file to this netCDF file")] = None,
+    plot: Annotated[Path | None, typer.Option(
+        help="write the corner plot of the posterior and the measured vs predicted features to this image "
+             "(the format from its suffix: .png, .pdf, .svg)")] = None,
+    no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
+) -> None:
+    """Infer the unknowns of a run from measured wave features (emcee's ensemble MCMC).
+
+    The likelihood is in the features (mean over the strikes; their standard error, the detection
+    error and an optional discrepancy as the uncertainty; see granwave.study.inverse.mcmc); each half of
+    a step's walkers (emcee updates the ensemble in halves) runs as one batch of the compiled
+    kernels. Prints the posterior median, the 95 % interval and the best point of every unknown,
+    the observed and predicted features, the autocorrelation time and the warnings (a chain too
+    short, a posterior like its prior, features the model cannot reach).
+    --plot draws the pairwise posterior (corner plot) beside the features of every strike, their
+    mean and the model's.
+    """
+
+    def go():
+        from granwave.study.inverse import FitSpec
+        from granwave.study.inverse import fit as run_fit
+
+        if out is not None:
+            check_output(out, "--out")
+        if plot is not None:
+            check_output(plot, "--plot")
+            _check_image_format(plot)
+        spec = FitSpec.from_toml(fit_file)
+        result = run_fit(spec, progress=not no_progress)
+        summary = result.summary
+        if out is not None:
+            result.to_netcdf(out)
+        if as_json:
+            echo_mapping(summary, True)
+        else:
+            for path, row in summary["unknowns"].items():
+                role = "" if row.get("role", "specimen") == "specimen" else f"  ({row['role']})"
+                typer.echo(_interval_line(path, row, summary["level"]) + role)
+            sets = {"observed": summary["features"]["observed"],
+                    "predicted": summary["features"]["predicted"]}
+            for ref in summary.get("references", []):
+                sets[f"{ref['name']} (reference) observed"] = ref["observed"]
+                sets[f"{ref['name']} (reference) predicted"] = ref["predicted"]
+            echo_mapping({**sets,
+                          "autocorr_time": summary["autocorr_time"],
+                          "effective_samples": summary["effective_samples"],
+                          "evaluations": summary["evaluations"], "wall_time_s": summary["wall_time_s"]}, False)
+            if out is not None:
+                typer.echo(f"wrote {out}")
+        for w in summary["warnings"]:
+            typer.echo(f"warning: {w}", err=True)
+        if plot is not None:  # (last: the result is printed and kept even if the plot failed)
+            from granwave.plotting import plot_fit
+
+            plot_fit(result, plot)
+            if not as_json:
+                typer.echo(f"wrote {plot}")
+
+    run_guarded(go)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("fit")(fit)
+
+
+__all__ = ["register"]
