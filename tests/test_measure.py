@@ -26,8 +26,8 @@ import granwave as gw
 from granwave import analysis as A
 from granwave.config import build_run
 from granwave.metrics import SCALAR_METRICS
-from granwave.metrics import rules as R
 from granwave.metrics import measure as M
+from granwave.metrics import rules as R
 from granwave.solver.batch import run_batch
 from granwave.solver.simulate import SimulationError, check_run, prepare_run, simulate
 from granwave.solver.timestep import max_omega_dt

@@ -31,13 +31,16 @@ CLI_PAGE = "reference/cli.md"
 # The API pages in reading order (models, running, results, analysis, then the rest); modules found
 # by walking the package but not named here follow alphabetically, so a new module gets its page.
 API_ORDER = [
-    "granwave", "granwave.model.chain", "granwave.model.materials", "granwave.model.contact", "granwave.model.media",
-    "granwave.model.options", "granwave.solver", "granwave.results", "granwave.analysis", "granwave.metrics",
-    "granwave.analysis.theory", "granwave.analysis.calibration", "granwave.config", "granwave.config.paths", "granwave.study.sweep",
-    "granwave.signals", "granwave.analysis.features", "granwave.study.inverse", "granwave.plotting", "granwave.study.studies",
+    "granwave", "granwave.model.chain", "granwave.model.materials", "granwave.model.contact",
+    "granwave.model.media", "granwave.model.options", "granwave.solver", "granwave.results",
+    "granwave.analysis", "granwave.metrics", "granwave.analysis.theory", "granwave.analysis.calibration",
+    "granwave.config", "granwave.config.paths", "granwave.study.sweep", "granwave.signals",
+    "granwave.analysis.features", "granwave.study.inverse", "granwave.plotting", "granwave.study.studies",
     "granwave.core.examples", "granwave.core.units", "granwave.core.errors",
 ]
 SKIP_TOP = {"granwave.present.cli"}  # the command line has its own, generated, page
+#: packages that only group a layer's modules: each of their modules gets a page of its own
+LAYERS = {"granwave.core", "granwave.model", "granwave.study", "granwave.present"}
 
 
 # ----------------------------------------------------------------------------------------- helpers
@@ -176,25 +179,34 @@ def _cli_markdown() -> str:
 # ------------------------------------------------------------------------------------ API reference
 
 def _public_modules() -> list[str]:
-    """granwave and its public top-level modules and packages (names without a leading _)."""
+    """granwave and its public modules: the top-level ones, and those of the layer packages
+    (:data:`LAYERS`) and of :data:`API_ORDER` one level down (names without a leading _)."""
+    import importlib
+
     import granwave
 
+    def public(path, prefix):
+        return {i.name for i in pkgutil.iter_modules(path, prefix)
+                if not i.name.rsplit(".", 1)[1].startswith("_") and i.name not in SKIP_TOP}
+
     found = {"granwave"}
-    for info in pkgutil.iter_modules(granwave.__path__, "granwave."):
-        if not info.name.rsplit(".", 1)[1].startswith("_") and info.name not in SKIP_TOP:
-            found.add(info.name)
+    for name in public(granwave.__path__, "granwave."):
+        found |= public(importlib.import_module(name).__path__, name + ".") if name in LAYERS else {name}
+    found |= {m for m in API_ORDER if m.rsplit(".", 1)[0] in found}
     order = [m for m in API_ORDER if m in found]
     return order + sorted(found - set(order))
 
 
 def _submodules(name: str) -> list[str]:
+    """The public modules of package ``name`` shown on its page (not those with pages of their own)."""
     import importlib
 
     mod = importlib.import_module(name)
     if not hasattr(mod, "__path__") or name == "granwave":
         return []
+    own = set(_public_modules())
     return [i.name for i in pkgutil.iter_modules(mod.__path__, name + ".")
-            if not i.name.rsplit(".", 1)[1].startswith("_")]
+            if not i.name.rsplit(".", 1)[1].startswith("_") and i.name not in own]
 
 
 def _griffe_package():

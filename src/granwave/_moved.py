@@ -1,4 +1,4 @@
-"""The module paths before the layered layout (granwave 0.9): they still import, with a warning.
+"""The module paths before the layered layout: they still import, with a warning.
 
 ``import granwave.chain`` gives :mod:`granwave.model.chain` itself (the same module object, so
 ``isinstance`` and monkeypatching agree) and a :class:`DeprecationWarning` naming the new path.
@@ -8,10 +8,9 @@ The table is the whole deprecation path; docs/architecture.md lists it for reade
 from __future__ import annotations
 
 import importlib
-import importlib.abc
-import importlib.util
 import sys
 import warnings
+from importlib.machinery import ModuleSpec
 
 #: old module path -> new module path (a package's submodules follow it)
 MOVED: dict[str, str] = {
@@ -48,10 +47,12 @@ def new_name(name: str) -> str | None:
     return None
 
 
-class _Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+class _Alias:
+    """A meta path finder and loader of the old paths (no importlib.abc: it costs 40 ms at import)."""
+
     def find_spec(self, name, path=None, target=None):
         new = new_name(name) if name.startswith("granwave.") else None
-        return None if new is None else importlib.util.spec_from_loader(name, self, origin=new)
+        return None if new is None else ModuleSpec(name, self, origin=new)
 
     def create_module(self, spec):
         return None

@@ -33,13 +33,13 @@ from numba.typed import List as TypedList
 
 from granwave.core import workers as _workers
 from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
+from granwave.metrics import measure as M
 from granwave.metrics import rules as R
 from granwave.metrics.pulses import Pulse, contact_interval, find_pulses
 from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
 from granwave.solver import _layout as L
 from granwave.solver import kernels as K
 from granwave.solver import longchain as LC
-from granwave.metrics import measure as M
 from granwave.solver import rk4 as RK4
 from granwave.solver.methods import RK4 as RK4_METHOD
 from granwave.solver.methods import VERLET, RunStats
