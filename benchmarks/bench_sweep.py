@@ -165,7 +165,7 @@ def main() -> None:
         t0 = time.perf_counter()
         for i in range(m):
             run = spec.run(i * (n // m))
-            summary(run.simulate(record="sensors"))
+            summary(granwave.simulate(run, record="sensors"))
         wl = (time.perf_counter() - t0) * n / m
         rows.append((f"python loop over simulate() ({m} run, scaled)", wl, wl))
         try:

@@ -202,7 +202,7 @@ def test_hunt_crossley_wall_in_a_chain_matches_its_kernel_form():
     run = build_run({"wall": "ptfe", "wall_law": "hunt_crossley", "wall_damping": 2.0})
     asm = assemble(run.chain, run.medium, run.striker)
     assert asm.talp == 1.5 and asm.tgam == pytest.approx(2.0 * asm.tk)
-    ds = run.simulate()
+    ds = gw.simulate(run)
     assert float(ds.attrs["energy_balance_error"]) < 1e-3
 
 

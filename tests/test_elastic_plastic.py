@@ -285,7 +285,7 @@ def test_batch_runs_take_the_law():
     res = run_batch(runs, threads=1)
     for r, run in zip(res[:2], runs[:2], strict=True):
         assert r.error is None and not r.warnings
-        s = summary(run.simulate(record="sensors"))
+        s = summary(gw.simulate(run, record="sensors"))
         for k in ("incident_peak_N", "psw_peak_N", "psw_ratio"):
             assert r.metrics[k] == pytest.approx(s[k], rel=1e-12)
     assert abs(res[1].metrics["psw_ratio"] - res[2].metrics["psw_ratio"]) > 1e-3

@@ -18,6 +18,7 @@ from granwave.config import build_run, read_run_file
 from granwave.core.examples import example_path
 from granwave.present.explore import state as S
 from granwave.present.explore.server import is_loopback, origins, url_host
+from granwave.solver.simulate import simulate
 
 
 def test_sizes_and_si_values():
@@ -94,7 +95,7 @@ def explorer():
 
 def test_start_is_the_paper_case(explorer):
     """The page starts from build_run({}): its table simulates to the paper's numbers."""
-    ref = build_run({}).simulate()
+    ref = simulate(build_run({}))
     from granwave.metrics.waves import summary
 
     m = summary(ref)
@@ -111,11 +112,11 @@ def test_modulus_change_and_export_round_trip(explorer, tmp_path):
     t = explorer.table()
     assert t["wall_modulus"] == 2e10 and t["wall"] == "steel_440c"
     tof = explorer.current.metrics["psw_tof_s"]
-    assert tof == summary(build_run({"wall_modulus": "20GPa"}).simulate())["psw_tof_s"]
+    assert tof == summary(simulate(build_run({"wall_modulus": "20GPa"})))["psw_tof_s"]
     path = tmp_path / "run.toml"
     path.write_bytes(explorer._toml_bytes().getvalue())
     table, materials = read_run_file(path)
-    assert summary(build_run(table, materials).simulate())["psw_tof_s"] == tof
+    assert summary(simulate(build_run(table, materials)))["psw_tof_s"] == tof
     # a new wall material takes its own E unless the page set one; "material's own E" forgets it
     explorer.w_medium_material.value = "ptfe"
     assert explorer.table()["wall_modulus"] == 2e10
@@ -187,7 +188,7 @@ def test_sweep_panel(explorer):
     # the batch path gives what simulate gives at a point of the sweep
     from granwave.metrics.waves import summary
 
-    one = summary(build_run({"wall_modulus": S.si(sw.values[3], 9)}).simulate())
+    one = summary(simulate(build_run({"wall_modulus": S.si(sw.values[3], 9)})))
     assert tof[3] == pytest.approx(one["psw_tof_s"], rel=1e-12)
     e.w_axis.value = "striker.drop_height"
     assert (e.w_low.value, e.w_high.value) == (1.0, 50.0)
@@ -305,7 +306,7 @@ def test_app_from_a_run_file(tmp_path):
         table, mats = read_run_file(f)
         from granwave.metrics.waves import summary
 
-        assert e.current.metrics["psw_tof_s"] == summary(build_run(table, mats).simulate())["psw_tof_s"]
+        assert e.current.metrics["psw_tof_s"] == summary(simulate(build_run(table, mats)))["psw_tof_s"]
     finally:
         e.scratch.cleanup()
 

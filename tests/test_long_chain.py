@@ -340,6 +340,6 @@ def test_sweeps_take_the_fused_kernel_too():
                      "initial": "touching", "gravity": 0})
     assert longchain.routed(prepare(run).asm)
     (res,) = run_batch([run])
-    want = summary(run.simulate(record="sensors"))
+    want = summary(gw.simulate(run, record="sensors"))
     for key in ("incident_peak_N", "incident_time_s"):
         assert res.metrics[key] == pytest.approx(want[key], rel=1e-12), key

@@ -471,7 +471,7 @@ BATCH_OPTIONS = [
 @pytest.mark.parametrize("options", BATCH_OPTIONS)
 def test_batch_rk4_metrics_equal_summary_of_simulate(options):
     run = build_run({**options, "method": "rk4"})
-    ds = run.simulate(record="sensors")
+    ds = simulate(run, record="sensors")
     assert ds.attrs["method"] == "rk4"
     want = A.summary(ds)
     (got,) = run_batch([run], histories=("sensor_force", "medium_force"))
@@ -490,7 +490,7 @@ def test_batch_rk4_metrics_equal_summary_of_simulate(options):
 
 def test_batch_rk4_other_sensor_and_threads():
     run = build_run({"t_end": T, "method": "rk4", "sensor": [3, 7]})
-    ds = run.simulate(record="sensors")
+    ds = simulate(run, record="sensors")
     (got,) = run_batch([run], sensor=7)
     assert got.metrics["psw_tof_s"] == pytest.approx(A.summary(ds, sensor=7)["psw_tof_s"], rel=1e-12)
     assert got.metrics["psw_tof_s"] != run_batch([run])[0].metrics["psw_tof_s"]  # sensor 3 by default
@@ -535,7 +535,7 @@ def test_batch_rk4_warnings_equal_simulate(options):
     run = build_run({**options, "method": "rk4"})
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", gw.UnderResolvedWarning)
-        ds = run.simulate(record="sensors")
+        ds = simulate(run, record="sensors")
     messages = [str(w.message) for w in caught if issubclass(w.category, gw.UnderResolvedWarning)]
     assert messages
     (got,) = run_batch([run])
@@ -546,7 +546,7 @@ def test_batch_rk4_warnings_equal_simulate(options):
 def test_batch_rk4_failures_carry_the_message_of_simulate():
     run = build_run({"t_end": T, "dt": 2e-5, "method": "rk4"})
     with pytest.raises(SimulationError) as e:
-        run.simulate(record="sensors")
+        simulate(run, record="sensors")
     good = build_run({"t_end": T, "method": "rk4"})
     got = run_batch([run, good, ValueError("bad combination")])
     assert got[0].metrics is None and got[0].error == f"SimulationError: {e.value}"
@@ -556,7 +556,7 @@ def test_batch_rk4_failures_carry_the_message_of_simulate():
     # is exactly 0 before the wave arrives at 1e-4 s, still rising at 2e-4 s)
     for t_end, message in ((1e-4, R.STATUS_TEXT[R.NO_PULSE]), (2e-4, R.STATUS_TEXT[R.NOT_PEAKED])):
         short = build_run({"t_end": t_end, "method": "rk4", "sensor": [16], "gravity": False})
-        ds = short.simulate(record="sensors")
+        ds = simulate(short, record="sensors")
         with pytest.raises(ValueError, match=re.escape(message)):
             A.summary(ds)
         assert run_batch([short])[0].error == f"ValueError: {message}"
@@ -568,7 +568,7 @@ def test_batch_single_ball_gives_its_restitution():
     method, next to chain points (it once raised IndexError for the whole batch, then failed)."""
     for method in ("verlet", "rk4"):
         run = build_run({"t_end": 2e-3, "beads": 0, "method": method})
-        want = A.summary(run.simulate())
+        want = A.summary(simulate(run))
         got = run_batch([run, build_run({"t_end": T, "method": method})])
         assert got[0].error is None and got[1].error is None
         assert got[0].metrics["restitution"] == pytest.approx(want["restitution"], rel=1e-12)

@@ -452,7 +452,7 @@ def test_config_and_command_line_select_rk4():
 
     run = build_run({"method": "rk4", "wall": "ptfe", "t_end": "0.8ms"})
     assert run.options.method == "rk4"
-    want = summary(run.simulate(record="sensors"))
+    want = summary(gw.simulate(run, record="sensors"))
     runner = CliRunner()
     res = runner.invoke(app, ["simulate", "--method", "rk4", "--wall", "ptfe", "--t-end", "0.8ms",
                               "--json"])
@@ -465,7 +465,7 @@ def test_config_and_command_line_select_rk4():
                               "--t-end", "0.8ms", "--json"])
     assert res.exit_code == 0, res.output
     got = json.loads(res.stdout)
-    want = summary(build_run({"method": "rk4", "rod": "steel_440c", "length": 0.1,
-                              "t_end": "0.8ms"}).simulate(record="sensors"))
+    want = summary(gw.simulate(build_run({"method": "rk4", "rod": "steel_440c", "length": 0.1,
+                              "t_end": "0.8ms"}), record="sensors"))
     assert got["steps"] == want["steps"]
     assert got["psw_tof_s"] == pytest.approx(want["psw_tof_s"], rel=1e-12)

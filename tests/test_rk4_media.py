@@ -343,7 +343,7 @@ def test_sweeps_integrate_rk4_on_media_like_simulate():
              {"wall": "ptfe"}]
     runs = [build_run({"method": "rk4", "t_end": 1e-3, **s}) for s in specs]
     wants = [(summary(ds), ds.sensor_force.isel(sensor=0).values)
-             for ds in (run.simulate(record="sensors") for run in runs)]
+             for ds in (gw.simulate(run, record="sensors") for run in runs)]
     for threads in (1, 2):
         results = run_batch(runs, threads=threads, histories=("sensor_force",))
         for res, (want, force) in zip(results, wants, strict=True):

@@ -242,7 +242,7 @@ def test_sweep_points_of_another_kind_are_measured_on_it():
                                 "axes": {"striker.velocity": [0.3, 0.4]}, "outputs": outs})
     got = compute_points(spec.transport_json, [0, 1])
     for k in (0, 1):
-        want = summary(spec.run(k).simulate(record="sensors"))
+        want = summary(gw.simulate(spec.run(k), record="sensors"))
         assert want["sensor_kind"] == "velocity"
         for name in outs:
             assert got[name][k] == pytest.approx(want[name], rel=1e-12), name
@@ -259,7 +259,7 @@ def test_measured_velocity_traces_give_the_simulations_features():
     assert not got["rejected"] and got["sensor_kind"] == "velocity"
     from granwave.config import build_run
 
-    want = summary(build_run(run).simulate(record="sensors"))
+    want = summary(gw.simulate(build_run(run), record="sensors"))
     assert got["mean"]["psw_tof_s"] == pytest.approx(want["psw_tof_s"], abs=0.3e-6)
     assert got["mean"]["psw_ratio"] == pytest.approx(want["psw_ratio"], rel=0.01)
     # read as a force (reflected waves as compressive peaks) the velocity traces give other waves
@@ -288,7 +288,7 @@ def test_a_fit_compares_features_of_the_runs_sensor_kind(tmp_path):
                              root=tmp_path)
     data = spec.datasets[0].data
     model = features_of(batch_metrics([spec.dataset_run(0)])[0], data)
-    force = summary(spec.dataset_run(0).simulate(record="sensors"), sensor_kind="force")
+    force = summary(gw.simulate(spec.dataset_run(0), record="sensors"), sensor_kind="force")
     assert data.mean["psw_ratio"] == pytest.approx(model["psw_ratio"], rel=0.01)
     assert abs(force["psw_ratio"] - model["psw_ratio"]) > 0.05
     assert data.mean["psw_tof_s"] == pytest.approx(model["psw_tof_s"], abs=1e-6)

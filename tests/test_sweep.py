@@ -15,6 +15,7 @@ import xarray as xr
 
 from granwave.metrics.waves import summary
 from granwave.solver.batch import SCALAR_METRICS, run_batch
+from granwave.solver.simulate import simulate
 from granwave.study.sweep import SweepSpec, apply_point, open_sweep, run_sweep
 
 T = 0.8e-3  # short records keep the file fast
@@ -145,7 +146,7 @@ def test_batch_metrics_equal_summary_of_simulate(options):
     from granwave.config import build_run
 
     run = build_run(options)
-    ds = run.simulate(record="sensors")
+    ds = simulate(run, record="sensors")
     want = summary(ds)
     (got,) = run_batch([run], histories=("sensor_force",))
     assert got.error is None and got.warnings == []
@@ -164,7 +165,7 @@ def test_batch_failures_carry_the_message_of_simulate():
 
     run = build_run({"t_end": T, "dt": 2e-5})
     with pytest.raises(SimulationError) as e:
-        run.simulate(record="sensors")
+        simulate(run, record="sensors")
     (got,) = run_batch([run, ValueError("bad combination")])[:1]
     assert got.metrics is None and got.error == f"SimulationError: {e.value}"
     assert run_batch([ValueError("bad combination")])[0].error == "ValueError: bad combination"
@@ -221,7 +222,7 @@ def test_local_sweep_matches_single_runs(tmp_path):
     assert ds.medium_youngs_modulus.attrs["path"] == "medium.youngs_modulus"
     s = SweepSpec.from_dict(spec)
     run = s.run(7)  # (2, 1)
-    want = summary(run.simulate(record="sensors"))
+    want = summary(simulate(run, record="sensors"))
     pt = ds.isel(medium_youngs_modulus=2, striker_velocity=1)
     assert float(pt.psw_tof_s) == pytest.approx(want["psw_tof_s"], rel=1e-12)
     assert np.isnan(pt.ssw_tof_s) == (want["ssw_tof_s"] is None)

@@ -29,6 +29,7 @@ from granwave.model.contact import LinearDashpot, dissipation_law
 from granwave.model.materials import Material, UnknownMaterialError, builtin_names, get_material
 from granwave.model.media import Layer, LayeredStack, LumpedStack, Rod, Wall
 from granwave.model.options import OptionInfo, RunOptions, option_info
+from granwave.model.run import Run
 
 
 @dataclass(frozen=True)
@@ -110,23 +111,6 @@ def option_kind(name: str) -> str:
         return _MODEL[name].kind
     return {"sensor": "sensors", "gravity": "gravity", "clip": "bool", "initial": "str",
             "record": "str", "method": "str", "sensor_kind": "str"}.get(name, "float")
-
-
-@dataclass(frozen=True)
-class Run:
-    """A fully specified run: the models and the run options of :func:`granwave.simulate`."""
-
-    chain: Chain
-    medium: object
-    striker: Striker
-    options: RunOptions = RunOptions()
-    materials: tuple[Material, ...] = ()
-
-    def simulate(self, **overrides):
-        """:func:`granwave.simulate` of this run."""
-        from granwave.solver.simulate import simulate
-
-        return simulate(self.chain, self.medium, self.striker, self.options, **overrides)
 
 
 def _unknown(keys, where: str) -> None:
@@ -238,7 +222,8 @@ def user_materials(table: Mapping[str, Any] | None, where: str = "materials") ->
         except ValueError as e:
             raise InputError(f"{w}: {e}") from None
         if mat.restitution is not None:
-            from granwave.analysis.calibration import wall_damping_from_restitution
+            # (SciPy on first use: reading a run file stays light)
+            from granwave.model.restitution import wall_damping_from_restitution
 
             gamma = wall_damping_from_restitution(mat, restitution=mat.restitution,
                                                   speed=v["restitution_speed"])

@@ -43,7 +43,7 @@ from granwave.solver import longchain as LC
 from granwave.solver import rk4 as RK4
 from granwave.solver.methods import RK4 as RK4_METHOD
 from granwave.solver.methods import VERLET, RunStats
-from granwave.solver.simulate import PreparedRun, check_run, judge_run, prepare_run, step_taken
+from granwave.solver.simulate import PreparedRun, check_run, judge_run, prepare_run, simulate, step_taken
 
 # ----------------------------------------------------------------------------------------------
 # the compiled batch loop
@@ -520,7 +520,7 @@ def _single_ball(run, histories) -> PointResult:
             raise ValueError("sensor_force: a chain of 0 beads has no sensor")
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            ds = run.simulate(record="all")
+            ds = simulate(run, record="all")
         got = summary(ds)
     except Exception as e:
         return PointResult(None, _error_text(e))
@@ -567,7 +567,7 @@ def _simulated_point(run, histories, sensor):
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            ds = run.simulate(record="sensors")
+            ds = simulate(run, record="sensors")
         got = summary(ds, sensor)
         s = got.get("sensor")
         hist = {}

@@ -15,6 +15,7 @@ from granwave.core.errors import InputError, PlasticityWarning, SimulationError,
 from granwave.model.chain import Chain, Striker
 from granwave.model.media import Wall
 from granwave.model.options import RunOptions
+from granwave.model.run import Run
 from granwave.model.yielding import contact_yields, drop_height, yield_message
 from granwave.results import build_dataset
 from granwave.solver import _layout as L
@@ -143,13 +144,18 @@ def run_options(options: RunOptions | None = None, **overrides) -> RunOptions:
 
 
 def prepare_run(
-    chain: Chain | None = None,
+    chain: Chain | Run | None = None,
     medium=None,
     striker: Striker | None = None,
     options: RunOptions | None = None,
     **overrides,
 ) -> PreparedRun:
     """Validate the inputs of :func:`simulate` and assemble the run (no integration)."""
+    if isinstance(chain, Run):  # simulate(run, **overrides): the record's models and options
+        if medium is not None or striker is not None or options is not None:
+            raise InputError("simulate(run, ...): a Run carries its medium, striker and options; "
+                             "give the other changes as keyword overrides")
+        chain, medium, striker, options = chain.chain, chain.medium, chain.striker, chain.options
     chain = Chain.uniform() if chain is None else _model("chain", chain, Chain, "granwave.Chain")
     medium = Wall("steel_440c") if medium is None else _medium(medium)
     striker = Striker() if striker is None else _model(
@@ -362,7 +368,7 @@ def describe_assembly(prep: PreparedRun) -> dict:
 
 
 def simulate(
-    chain: Chain | None = None,
+    chain: Chain | Run | None = None,
     medium=None,
     striker: Striker | None = None,
     options: RunOptions | None = None,
@@ -372,8 +378,11 @@ def simulate(
 
     Parameters
     ----------
-    chain : Chain, optional
-        Default: the paper's 20 beads of 440C steel, R = 4.76 mm, gamma_c = 4.582 kg/s.
+    chain : Chain or Run, optional
+        Default: the paper's 20 beads of 440C steel, R = 4.76 mm, gamma_c = 4.582 kg/s. A
+        :class:`granwave.config.Run` (a run file's models and options, ``build_run``) instead runs
+        that record: ``simulate(run, record="all")`` (``medium``, ``striker`` and ``options`` are
+        then not given; ``overrides`` still apply).
     medium : Wall, Rod, LayeredStack or LumpedStack, optional
         Default: a 440C steel wall with its Table 2 damping.
     striker : Striker, optional

@@ -174,7 +174,9 @@ def simulate(**kwargs) -> None:
             typer.echo(f"warning: {warning}", err=True)
         compiling = _announce_compile(run)
         xarray_without_pint()  # (the command line's own process only: ~0.1 s)
-        ds = run.simulate()
+        from granwave.solver.simulate import simulate as run_simulation
+
+        ds = run_simulation(run)
         if compiling:
             typer.echo(f"kernels compiled in {ds.attrs['compile_time_s']:.0f} s (loaded from the "
                        "disk cache from now on)", err=True)

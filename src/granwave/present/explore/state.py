@@ -107,12 +107,13 @@ def compute(table: Mapping[str, Any], materials: Mapping[str, Material] | None =
     """Simulate ``table`` as ``granwave simulate --record all`` does (every bead and contact, for the
     space-time map) and detect its waves at its first sensor."""
     from granwave.metrics.waves import detect_waves, summary
+    from granwave.solver.simulate import simulate  # (the solver on first use: a light page)
 
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         run = build_run(table, materials)
-        ds = run.simulate(record="all")
+        ds = simulate(run, record="all")
         metrics = summary(ds)
         detection = detect_waves(ds)
     seconds = time.perf_counter() - t0
@@ -293,6 +294,7 @@ def predict_fit(raw: Mapping, rows: Mapping, best: Mapping[str, float]):
     """The specimen's run of a fit file at the best point (its set-up and specimen unknowns)."""
     from granwave.config import MaterialTable
     from granwave.config.paths import apply
+    from granwave.solver.simulate import simulate
 
     materials = user_materials(raw.get("materials"))
     run = build_run(dict(raw.get("base") or {}), materials)
@@ -302,7 +304,7 @@ def predict_fit(raw: Mapping, rows: Mapping, best: Mapping[str, float]):
     run = apply(run, model, MaterialTable(materials))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        return run.simulate(record="sensors")
+        return simulate(run, record="sensors")
 
 
 # ------------------------------------------------------------------------------------------------
