@@ -70,7 +70,7 @@ def test_synthetic_strikes_are_what_read_traces_gives(ptfe_strikes, tmp_path):
     sigma = remove_baseline(ds).noise_sigma.values
     stated = ds.attrs["synthetic_noise_sigma_V"] / 22.5e-3
     assert np.median(sigma) == pytest.approx(stated, rel=0.15)
-    peak = analyze_traces(ds)["mean"]["incident_peak"] * 22.5e-3 / 31.7e-3
+    peak = analyze_traces(ds)["mean"]["incident_peak_N"] * 22.5e-3 / 31.7e-3
     assert peak == pytest.approx(ds.attrs["synthetic_incident_peak_N"], rel=0.01)
     v = np.array(ds.attrs["synthetic_velocity_m_per_s"])
     assert 0.0005 < np.std(v) / np.mean(v) < 0.012  # 0.45 % drawn 8 times
@@ -89,7 +89,7 @@ def test_synthetic_strikes_in_volts_and_their_features():
     for f in ("psw_tof_s", "psw_ratio"):
         err = np.hypot(fa["sem"][f], fb["sem"][f])
         assert abs(fa["mean"][f] - fb["mean"][f]) < 5 * err
-    assert fa["mean"]["incident_peak"] / fb["mean"]["incident_peak"] == pytest.approx(3.17, rel=0.02)
+    assert fa["mean"]["incident_peak_N"] / fb["mean"]["incident_peak_N"] == pytest.approx(3.17, rel=0.02)
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [

@@ -63,7 +63,7 @@ t = traces.time.values
 fig, ax = plt.subplots(figsize=(8, 3.6))
 for s in features["strikes"]:
     y = traces.signal.isel(strike=s["strike"]).values
-    ax.plot((t - s["incident_time_s"]) * 1e3, y / s["incident_peak"], lw=0.7)
+    ax.plot((t - s["incident_time_s"]) * 1e3, y / s["incident_peak_N"], lw=0.7)
     for wave, marker in (("psw", "o"), ("ssw", "s")):
         ax.plot(s[f"{wave}_tof_s"] * 1e3, s[f"{wave}_ratio"], marker, color="k", ms=4)
 ax.set(xlabel="time after the incident peak [ms]", ylabel="signal / incident peak",

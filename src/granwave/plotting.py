@@ -280,7 +280,7 @@ def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
         if s is None:  # rejected: drawn faint, against its own maximum
             ax.plot((t - t[np.argmax(y)]) * 1e3, y / max(np.max(y), 1e-300), color="0.8", lw=0.7)
             continue
-        t0, a = s["incident_time_s"], s["incident_peak"]
+        t0, a = s["incident_time_s"], s["incident_peak_N"]
         line, = ax.plot((t - t0) * 1e3, y / a, lw=0.8, alpha=0.8, label=f"strike {k}")
         for name, marker in (("psw", "o"), ("ssw", "s")):
             if s[f"{name}_tof_s"] is not None:

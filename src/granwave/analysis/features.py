@@ -26,8 +26,9 @@ from granwave.metrics.waves import NoWaveError, Pulse, find_waves
 
 #: the noise floor of a reflected peak's prominence, in noise sigmas
 DEFAULT_K_SIGMA = 5.0
-#: the features of a strike (their standard errors carry the suffix _err)
-FEATURES = ("incident_time_s", "incident_peak", "psw_tof_s", "psw_ratio", "ssw_tof_s",
+#: the features of a strike (their standard errors carry the suffix _err): metric names
+#: (:data:`granwave.metrics.METRICS`); older names read as aliases (:data:`granwave.vocabulary.FEATURE_ALIASES`)
+FEATURES = ("incident_time_s", "incident_peak_N", "psw_tof_s", "psw_ratio", "ssw_tof_s",
             "ssw_ratio")
 
 
@@ -185,8 +186,8 @@ def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike:
                           f"wave at {inc.time:.6g} s")
     out = StrikeFeatures(strike)
     inc, ti, hi = refine_peak(t, f, inc.time, noise_sigma)
-    out.values.update(incident_time_s=inc.time, incident_peak=inc.peak)
-    out.errors.update(incident_time_s=ti, incident_peak=hi)
+    out.values.update(incident_time_s=inc.time, incident_peak_N=inc.peak)
+    out.errors.update(incident_time_s=ti, incident_peak_N=hi)
     for name, p in (("psw", psw), ("ssw", ssw)):
         if p is None:
             out.values.update({f"{name}_tof_s": None, f"{name}_ratio": None})

@@ -24,12 +24,14 @@ from typing import Any
 
 from granwave.core.errors import InputError, show
 from granwave.core.units import parse_quantity
-from granwave.model.chain import PAPER_CHAIN_DAMPING, Chain, Striker
+from granwave.model.chain import Chain, Striker
 from granwave.model.contact import LinearDashpot, dissipation_law
-from granwave.model.materials import Material, UnknownMaterialError, builtin_names, get_material
+from granwave.model.materials import Material, MaterialTable
 from granwave.model.media import Layer, LayeredStack, LumpedStack, Rod, Wall
+from granwave.model.media.layered import parse_layers
 from granwave.model.options import OptionInfo, RunOptions, option_info
 from granwave.model.run import Run
+from granwave.vocabulary import CONTACT_LAWS, by_key, quantities
 
 
 @dataclass(frozen=True)
@@ -44,50 +46,11 @@ class ModelOption:
     choices: tuple[str, ...] = ()
 
 
-#: the contact laws a run table can name (granwave.model.contact.DISSIPATION_LAWS, less "none")
-CONTACT_LAWS = ("linear", "kuwabara_kono", "hunt_crossley", "thornton")
-
-#: the options that build the chain, the striker and the medium (defaults: the paper's set-up)
-MODEL_OPTIONS: tuple[ModelOption, ...] = (
-    ModelOption("wall", None, "", "semi-infinite wall of MATERIAL (default steel_440c when no "
-                                  "rod or layers are given)", "material"),
-    ModelOption("rod", None, "", "finite rod of MATERIAL on a base (needs --length)", "material"),
-    ModelOption("length", None, "m", "rod length", "float"),
-    ModelOption("radius", 9.525e-3, "m", "rod / layer radius", "float"),
-    ModelOption("layers", None, "", 'bonded layers, top first: "steel_440c:6.35mm,ptfe:25.4mm"',
-                "str"),
-    ModelOption("lumped_elements", None, "", "solve the rod / layers as lumped masses with this "
-                                             "many elements per layer", "int"),
-    ModelOption("base", "fixed", "", "base of a rod / stack", "str", ("fixed", "absorbing")),
-    ModelOption("wall_modulus", None, "Pa", "Young's modulus of the material the last bead touches "
-                                            "(wall, rod or top layer), replacing the material's",
-                "float"),
-    ModelOption("beads", 20, "", "number of beads (0: the single-ball test)", "int"),
-    ModelOption("bead_material", "steel_440c", "", "bead (and striker) material", "material"),
-    ModelOption("bead_radius", 4.76e-3, "m", "bead (and striker) radius", "float"),
-    ModelOption("drop_height", None, "m", "striker drop height (default 1 cm; or give --velocity)",
-                "float"),
-    ModelOption("velocity", None, "m/s", "striker impact velocity (instead of --drop-height)",
-                "float"),
-    ModelOption("chain_damping", PAPER_CHAIN_DAMPING, "kg/s", "gamma_c of the chain's dashpots "
-                                                              "(Eq. 15; >= 0); with another "
-                                                              "chain_law its coefficient, in "
-                                                              "that law's unit", "float"),
-    ModelOption("wall_damping", None, "kg/s", "gamma_w at the medium (default: Table 2 value of "
-                                              "the touched material; >= 0); with another "
-                                              "wall_law its coefficient, in that law's unit",
-                "float"),
-    ModelOption("no_damping", False, "", "gamma_c = gamma_w = 0", "bool"),
-    ModelOption("chain_law", "linear", "", "contact law of the chain's contacts; chain_damping "
-                                           "is its coefficient in the law's SI unit (linear kg/s, "
-                                           "kuwabara_kono kg/(s m^0.5), hunt_crossley s/m, "
-                                           "thornton p_y Pa)", "str", CONTACT_LAWS),
-    ModelOption("wall_law", "linear", "", "contact law at the medium; wall_damping is its "
-                                          "coefficient in the law's SI unit (thornton without "
-                                          "one: p_y = 1.6 Y of the softer material)", "str",
-                CONTACT_LAWS),
-)
-_MODEL = {o.name: o for o in MODEL_OPTIONS}
+#: the options that build the chain, the striker and the medium (defaults: the paper's set-up),
+#: generated from the vocabulary (:mod:`granwave.vocabulary`: each quantity once)
+MODEL_OPTIONS: tuple[ModelOption, ...] = tuple(
+    ModelOption(q.key, q.default, q.unit, q.help, q.kind, q.choices)
+    for q in quantities() if q.group == "model")
 #: the run options by their file / command-line key (``sensor`` for the field ``sensors``)
 _RUN: dict[str, OptionInfo] = {o.key: o for o in option_info()}
 #: every option of a run table -> its default
@@ -100,17 +63,14 @@ LARGE_BEAD_RADIUS = 0.1
 
 def option_unit(name: str) -> str:
     """SI unit of the option ``name`` ("" for non-quantities)."""
-    if name in _MODEL:
-        return _MODEL[name].unit
-    return _RUN[name].unit if name in _RUN else ""
+    q = by_key().get(name)
+    return q.unit if q is not None else ""
 
 
 def option_kind(name: str) -> str:
     """float | int | str | bool | material | sensors | gravity of an option."""
-    if name in _MODEL:
-        return _MODEL[name].kind
-    return {"sensor": "sensors", "gravity": "gravity", "clip": "bool", "initial": "str",
-            "record": "str", "method": "str", "sensor_kind": "str"}.get(name, "float")
+    q = by_key().get(name)
+    return q.kind if q is not None else "float"
 
 
 def _unknown(keys, where: str) -> None:
@@ -154,32 +114,6 @@ def _choice(name: str, value, choices) -> str:
     if value not in choices:
         raise InputError(f"{name} must be one of {', '.join(choices)}, got {show(value)}")
     return value
-
-
-class MaterialTable:
-    """Built-in materials plus the user's (by name), for the lookups of :func:`build_run`."""
-
-    def __init__(self, user: Mapping[str, Material] | None = None):
-        self.user = dict(user or {})
-
-    def get(self, name, where: str) -> Material:
-        if isinstance(name, Material):
-            return name
-        if not isinstance(name, str):
-            raise InputError(f"{where}: expected a material name, got {show(name)}")
-        key = name.strip()
-        if key in self.user:
-            return self.user[key]
-        try:
-            return get_material(key)
-        except UnknownMaterialError:
-            known = [*self.user, *builtin_names()]
-            close = difflib.get_close_matches(key.lower(), known, n=2, cutoff=0.5)
-            hint = f" (did you mean {' or '.join(close)}?)" if close else ""
-            raise InputError(f"{where}: unknown material {key!r}{hint}; built-in: "
-                             f"{', '.join(builtin_names())}"
-                             + (f"; yours: {', '.join(self.user)}" if self.user else "")
-                             + " (define one in [materials.NAME])") from None
 
 
 def user_materials(table: Mapping[str, Any] | None, where: str = "materials") -> dict[str, Material]:
@@ -232,23 +166,6 @@ def user_materials(table: Mapping[str, Any] | None, where: str = "materials") ->
                                  f"{v['restitution_speed']:g} m/s (Eq. 16)")
         out[str(name)] = mat
     return out
-
-
-def parse_layers(text: str, radius: float, materials: MaterialTable | None = None) -> tuple[Layer, ...]:
-    """``"steel_440c:6.35e-3,ptfe:25.4mm"`` (top layer first) -> layers of the given radius."""
-    materials = materials or MaterialTable()
-    if not isinstance(text, str):
-        raise InputError(f"layers: expected \"MATERIAL:LENGTH,...\", got {show(text)}")
-    out = []
-    for i, item in enumerate(s for s in text.split(",") if s.strip()):
-        if ":" not in item:
-            raise InputError(f"layers[{i}]: expected MATERIAL:LENGTH, got {item.strip()!r}")
-        name, length = item.split(":", 1)
-        out.append(Layer(materials.get(name, f"layers[{i}].material"),
-                         parse_quantity(length.strip(), "m", f"layers[{i}].length"), radius))
-    if not out:
-        raise InputError("layers: give at least one MATERIAL:LENGTH")
-    return tuple(out)
 
 
 def run_options_from(options: Mapping[str, Any]) -> RunOptions:
@@ -304,8 +221,8 @@ def build_run(options: Mapping[str, Any], materials: Mapping[str, Material] | No
             raise InputError(f"{k}_law = {name} needs {key}, its coefficient in {unit} (calibrate "
                              f"one on a drop test: granwave calibrate damping --law {name} ...)")
     for k in ("length", "radius", "bead_radius", "drop_height", "velocity", "wall_modulus"):
-        if q[k] is not None and not q[k] > 0:
-            raise InputError(f"{k} must be > 0 {option_unit(k)}, got {q[k]!r}")
+        if q[k] is not None:
+            by_key()[k].check(q[k])  # (the vocabulary's range: "> 0 m")
     no_damp = _bool("no_damping", o["no_damping"])
     if no_damp:
         both = [k for k in ("chain_damping", "wall_damping") if k in given]
@@ -459,7 +376,7 @@ def dump_run(options: Mapping[str, Any], materials: Mapping[str, Material] | Non
              "# (their default applies).", ""]
     for name, value in o.items():
         unit = option_unit(name)
-        help_text = (_MODEL[name].help if name in _MODEL else _RUN[name].help)
+        help_text = by_key()[name].help
         note = f"  # [{unit}] {help_text}" if unit not in ("", "1") else f"  # {help_text}"
         if no_damp and name in ("chain_damping", "wall_damping"):
             lines.append(f"# {name} = (no_damping){note}")

@@ -5,11 +5,12 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from functools import cache, lru_cache
 from importlib import resources
 
-from granwave.core.errors import InputError
+from granwave.core.errors import InputError, show
 from granwave.core.validation import finite, in_range, positive
 
 
@@ -157,3 +158,29 @@ def _builtin(key: str) -> Material:
 def builtin_materials() -> list[Material]:
     """Every built-in material, in table order."""
     return [get_material(k) for k in builtin_names()]
+
+
+class MaterialTable:
+    """Built-in materials plus the user's (by name), for the lookups of :func:`build_run`."""
+
+    def __init__(self, user: Mapping[str, Material] | None = None):
+        self.user = dict(user or {})
+
+    def get(self, name, where: str) -> Material:
+        if isinstance(name, Material):
+            return name
+        if not isinstance(name, str):
+            raise InputError(f"{where}: expected a material name, got {show(name)}")
+        key = name.strip()
+        if key in self.user:
+            return self.user[key]
+        try:
+            return get_material(key)
+        except UnknownMaterialError:
+            known = [*self.user, *builtin_names()]
+            close = difflib.get_close_matches(key.lower(), known, n=2, cutoff=0.5)
+            hint = f" (did you mean {' or '.join(close)}?)" if close else ""
+            raise InputError(f"{where}: unknown material {key!r}{hint}; built-in: "
+                             f"{', '.join(builtin_names())}"
+                             + (f"; yours: {', '.join(self.user)}" if self.user else "")
+                             + " (define one in [materials.NAME])") from None

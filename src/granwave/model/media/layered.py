@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from granwave.core.errors import InputError
+from granwave.core.errors import InputError, show
+from granwave.core.units import parse_quantity
 from granwave.core.validation import positive
 from granwave.model.contact import Dissipation
-from granwave.model.materials import Material, get_material
+from granwave.model.materials import Material, MaterialTable, get_material
 from granwave.model.media.base import resolve_contact_damping
 from granwave.model.media.wall import _material_dict
 
@@ -208,3 +209,20 @@ class LumpedStack:
             "base": self.base,
             "damping": resolve_contact_damping(self).to_dict(),
         }
+
+
+def parse_layers(text: str, radius: float, materials: MaterialTable | None = None) -> tuple[Layer, ...]:
+    """``"steel_440c:6.35e-3,ptfe:25.4mm"`` (top layer first) -> layers of the given radius."""
+    materials = materials or MaterialTable()
+    if not isinstance(text, str):
+        raise InputError(f"layers: expected \"MATERIAL:LENGTH,...\", got {show(text)}")
+    out = []
+    for i, item in enumerate(s for s in text.split(",") if s.strip()):
+        if ":" not in item:
+            raise InputError(f"layers[{i}]: expected MATERIAL:LENGTH, got {item.strip()!r}")
+        name, length = item.split(":", 1)
+        out.append(Layer(materials.get(name, f"layers[{i}].material"),
+                         parse_quantity(length.strip(), "m", f"layers[{i}].length"), radius))
+    if not out:
+        raise InputError("layers: give at least one MATERIAL:LENGTH")
+    return tuple(out)

@@ -224,7 +224,7 @@ def align_measured(ds, result: dict, computed: Computed, name: str = "") -> Meas
     times, forces = [], []
     for s in result["strikes"]:
         y = ds[var].isel(strike=int(s["strike"])).values
-        dy = (d.incident.peak - d.preload) / s["incident_peak"] if scaled else 1.0
+        dy = (d.incident.peak - d.preload) / s["incident_peak_N"] if scaled else 1.0
         times.append(t - s["incident_time_s"] + d.incident.time)
         forces.append(d.preload + y * dy)
     notes = [f"{len(result['strikes'])} of {result['n_strikes']} strikes, aligned on the incident peak"]

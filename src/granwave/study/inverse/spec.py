@@ -56,11 +56,12 @@ from pathlib import Path
 from typing import Any
 
 from granwave.config import MaterialTable, Run, build_run, read_toml, user_materials
-from granwave.config.paths import ALIASES, Parameter, apply, current_value, parameter
+from granwave.config.paths import Parameter, apply, current_value, parameter
 from granwave.core.errors import InputError, show
 from granwave.core.units import parse_quantity
 from granwave.metrics import METRICS
 from granwave.model.materials import Material
+from granwave.vocabulary import aliases, canonical_feature
 
 #: the features a fit can use, and their SI units
 FIT_FEATURES: dict[str, str] = {f: METRICS[f].unit for f in ("psw_tof_s", "psw_ratio", "ssw_tof_s",
@@ -369,7 +370,7 @@ def _role(path: str) -> tuple[str, str, str | None, str | None]:
         raise InputError(f"{w}: {e}") from None
     if par.kind != "float":
         raise InputError(f"{w}: not a continuous parameter ({par.kind}); an unknown is a number")
-    canonical = ALIASES.get(path, path)
+    canonical = aliases().get(path, path)
     return ("specimen" if canonical.startswith("medium.") else "set-up"), par.unit or "1", None, None
 
 
@@ -565,6 +566,7 @@ def _data(table, root: Path, where: str = "data", sensor_kind: str = "force") ->
         source = "published means"
     strikes = []
     for i, r in enumerate(rows):
+        r = {canonical_feature(str(k)): v for k, v in r.items()}  # (older feature names)
         strikes.append({k: _number(r.get(k), f"{where} strike {i}.{k}")
                         for k in (*FIT_FEATURES, *(f"{f}_err" for f in FIT_FEATURES)) if k in r})
     if not strikes:

@@ -33,6 +33,7 @@ from granwave.config import paths as P
 from granwave.core.errors import InputError
 from granwave.core.units import parse_quantity
 from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
+from granwave.vocabulary import aliases
 
 COMBINES = ("product", "zip")
 DEFAULT_OUTPUTS = ("psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "wall_contact_time_s")
@@ -244,7 +245,7 @@ class SweepSpec:
         for path, raw in raw_axes.items():
             path = str(path).strip()
             param = _param(path)
-            key = P.ALIASES.get(path, path)
+            key = aliases().get(path, path)  # (t_end and options.t_end: one parameter)
             if key in seen or dim_name(path) in {dim_name(p) for p in seen.values()}:
                 raise ValueError(f"{_q(path)}: the same parameter as {_q(seen.get(key, path))}")
             seen[key] = path
