@@ -34,12 +34,12 @@ class Widget:
     options: dict | None = None  # other keyword arguments of the Panel widget
 
     def to_page(self, si_value: float) -> float:
-        """The value shown for ``si_value`` (4 significant digits, as the page rounds)."""
-        return float(f"{si_value / 10.0 ** self.exponent:.4g}")
+        """The value shown for ``si_value`` (rounded to 12 digits: no binary noise)."""
+        return float(f"{float(si_value) / 10.0 ** self.exponent:.12g}")
 
     def to_si(self, shown: float) -> float:
-        """The SI value of a shown value (exact: a decimal shift)."""
-        return float(f"{shown}e{self.exponent}") if self.exponent else float(shown)
+        """The SI value of a shown value, without binary noise (4.76 mm -> 0.00476)."""
+        return float(f"{float(shown)!r}e{self.exponent}")
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 """``granwave simulate``, ``granwave theory``, ``granwave materials`` and ``granwave warmup``.
 
-The options of ``simulate`` and ``theory`` are generated from the option tables
-(:data:`granwave.config.MODEL_OPTIONS` and :class:`granwave.RunOptions`): a default, unit or help
-text exists in one place only.
+The options of ``simulate`` and ``theory`` are generated from the vocabulary
+(:func:`granwave.vocabulary.quantities`: the model's quantities and the :class:`granwave.RunOptions`
+fields): a flag, default, unit or help text exists in one place only.
 """
 
 from __future__ import annotations
@@ -13,8 +13,6 @@ from typing import Annotated, Any
 
 import typer
 
-from granwave.config import MODEL_OPTIONS
-from granwave.model.options import option_info
 from granwave.present.cli._common import (
     check_output,
     echo_mapping,
@@ -24,6 +22,7 @@ from granwave.present.cli._common import (
     skip_teardown,
     xarray_without_pint,
 )
+from granwave.vocabulary import quantities
 
 _UNITS_NOTE = "; unit suffixes work"
 
@@ -50,8 +49,10 @@ def _metavar(kind: str, unit: str) -> str:
 
 def _model_params() -> list[inspect.Parameter]:
     params = []
-    for o in MODEL_OPTIONS:
-        flag = "--" + o.name.replace("_", "-")
+    for o in quantities():
+        if o.group != "model":
+            continue
+        flag = o.flag
         h = _help(o.help, o.unit, o.default)
         if o.choices:
             h += f" ({' | '.join(o.choices)})"
@@ -62,25 +63,27 @@ def _model_params() -> list[inspect.Parameter]:
             ann = Annotated[str | None, typer.Option(flag, help=h, metavar=_metavar(o.kind,
                                                                                     o.unit))]
             default = None
-        params.append(inspect.Parameter(o.name, inspect.Parameter.KEYWORD_ONLY, default=default,
+        params.append(inspect.Parameter(o.key, inspect.Parameter.KEYWORD_ONLY, default=default,
                                         annotation=ann))
     return params
 
 
 def _run_params() -> list[inspect.Parameter]:
     params = []
-    for o in option_info():
-        flag = "--" + o.key.replace("_", "-")
+    for o in quantities():
+        if o.group != "run":
+            continue
+        flag = o.flag
         h = _help(o.help, o.unit, o.default)
         if o.choices:
             h += f" ({' | '.join(o.choices)})"
-        if o.key == "sensor":
+        if o.kind == "sensors":
             ann = Annotated[list[int] | None, typer.Option(flag, help=h + "; repeatable",
                                                            metavar="BEAD")]
-        elif o.key == "clip":
-            ann = Annotated[bool | None, typer.Option("--clip/--no-clip", help=h + " (default "
-                                                                                  "--clip)")]
-        elif o.key == "gravity":
+        elif o.kind == "bool":
+            ann = Annotated[bool | None, typer.Option(f"{flag}/--no-{flag[2:]}", help=h + " (default "
+                                                                                        f"{flag})")]
+        elif o.kind == "gravity":
             ann = Annotated[str | None, typer.Option(flag, help=h)]
         else:
             ann = Annotated[str | None, typer.Option(
@@ -117,7 +120,7 @@ def _with_signature(fn, extra: list[inspect.Parameter], front: list[inspect.Para
 
 _MEDIUM_KINDS = ("wall", "rod", "layers")
 #: the command-line keys of the RunOptions fields
-_RUN_KEYS = tuple(o.key for o in option_info())
+_RUN_KEYS = tuple(q.key for q in quantities() if q.group == "run")
 
 
 def _load(run_file: Path | None, given: dict) -> tuple[dict, dict]:

@@ -38,6 +38,7 @@ from granwave.config import DEFAULTS, build_run, user_materials
 from granwave.core.errors import GranwaveError
 from granwave.model.materials import builtin_names
 from granwave.present.explore import state as S
+from granwave.vocabulary import Quantity, by_key
 
 #: changes within this many milliseconds of the first one are simulated together
 DEBOUNCE_MS = 0
@@ -179,52 +180,31 @@ class Explorer:
                                          button_type="primary", button_style="outline")
         self.w_medium_material = _w(W.Select, "material (wall / rod)", options=mat_opts,
                                           value=str(table.get("rod") or table.get("wall") or "steel_440c"))
-        self.w_layers = _w(W.TextInput, "layers, top first (MATERIAL:THICKNESS, ...)",
-                                    value=str(table.get("layers") or "steel_440c:6.35mm,ptfe:25.4mm"))
-        self.w_length = _w(W.EditableFloatSlider, "rod length [mm]", start=1.0, end=500.0, step=0.1,
-                                              value=_disp(o.get("length") or 0.1524, -3))
-        self.w_radius = _w(W.EditableFloatSlider, "rod / layer radius [mm]", start=1.0, end=50.0, step=0.005,
-                                              value=_disp(o["radius"], -3))
-        self.w_base = _w(W.Select, "base of the rod / stack", options=["fixed", "absorbing"], value=str(o["base"]))
-        self.w_lumped = _w(W.IntInput, "lumped elements per layer (0: exact waves)", start=0, end=2000,
-                                   value=int(o.get("lumped_elements") or 0))
         e = run.medium.contact_material.youngs_modulus
-        self.w_modulus = _w(W.EditableFloatSlider, "E of the medium [GPa]",
-                                               start=0.1, end=400.0, step=0.1, value=_disp(e, 9),
-                                               format="0[.]000", css_classes=["gw-modulus"], width=330)
+        si = {"layers": str(table.get("layers") or "steel_440c:6.35mm,ptfe:25.4mm"),
+              "length": o.get("length") or 0.1524, "radius": o["radius"], "base": str(o["base"]),
+              "lumped_elements": int(o.get("lumped_elements") or 0), "wall_modulus": e,
+              "wall_damping": _num(table.get("wall_damping")), "beads": max(int(o["beads"]), 1),
+              "bead_material": str(o["bead_material"]), "bead_radius": o["bead_radius"],
+              "chain_damping": float(S.si(_num(o["chain_damping"]) or 0.0, 0)),
+              "no_damping": bool(o["no_damping"]), "drop_height": run.striker.drop_height or 0.01,
+              "velocity": float(f"{run.striker.impact_velocity():.4g}"),
+              "sensor": int((list(run.options.sensors) or [7])[0]), "t_end": run.options.t_end,
+              "method": run.options.method, "gravity": float(run.options.gravity),
+              "clip": bool(run.options.clip), "initial": run.options.initial,
+              "precompression": float(run.options.precompression),
+              "accuracy": float(run.options.accuracy)}
+        choices = {"bead_material": mat_opts}
+        # the inputs of the vocabulary's quantities (granwave.vocabulary: label, range, display unit)
+        for key, value in si.items():
+            q = by_key()[key]
+            setattr(self, f"w_{q.widget.attr or key}", _input(q, value, choices.get(key)))
         self.w_modulus_reset = _w(W.Button, "material's own E", button_type="light", width=140,
                                         description="E of the material the last bead touches (wall, rod or top "
                                                     "layer); the slider replaces it")
-        self.w_wall_damping = _w(W.FloatInput, "gamma_w at the medium [kg/s] (empty: Table 2 value)",
-                                           value=_num(table.get("wall_damping")), start=0.0,
-                                           placeholder="Table 2 value")
-        self.w_beads = _w(W.IntInput, "beads", start=1, end=500, value=max(int(o["beads"]), 1))
-        self.w_bead_material = _w(W.Select, "bead (and striker) material", options=mat_opts,
-                                        value=str(o["bead_material"]))
-        self.w_bead_radius = _w(W.EditableFloatSlider, "bead radius [mm]", start=0.5, end=20.0, step=0.01,
-                                                   value=_disp(o["bead_radius"], -3))
-        self.w_chain_damping = _w(W.FloatInput, "gamma_c of the chain [kg/s]", start=0.0, step=0.1,
-                                            value=float(S.si(_num(o["chain_damping"]) or 0.0, 0)))
-        self.w_no_damping = _w(W.Checkbox, "no damping (gamma_c = gamma_w = 0)", value=bool(o["no_damping"]))
         by = "velocity" if table.get("velocity") is not None else "drop height"
         self.w_strike_by = _w(W.RadioButtonGroup, "striker", options=["drop height", "velocity"], value=by,
                                               button_type="primary", button_style="outline")
-        self.w_drop = _w(W.EditableFloatSlider, "drop height [mm]", start=0.1, end=100.0, step=0.1,
-                                            value=_disp(run.striker.drop_height or 0.01, -3), css_classes=["gw-drop"])
-        self.w_velocity = _w(W.EditableFloatSlider, "impact velocity [m/s]", start=0.01, end=3.0, step=0.001,
-                                                value=float(f"{run.striker.impact_velocity():.4g}"))
-        sensors = list(run.options.sensors) or [7]
-        self.w_sensor = _w(W.IntInput, "sensor bead (1 = struck end)", start=1, end=500, value=int(sensors[0]))
-        self.w_t_end = _w(W.EditableFloatSlider, "t_end [ms]", start=0.1, end=10.0, step=0.05,
-                                             value=_disp(run.options.t_end, -3))
-        self.w_method = _w(W.Select, "integrator", options=["auto", "verlet", "rk4"], value=run.options.method)
-        self.w_gravity = _w(W.FloatInput, "gravity [m/s^2] (0: none)", start=0.0, value=float(run.options.gravity))
-        self.w_clip = _w(W.Checkbox, "clip: a dashpot never pulls", value=bool(run.options.clip))
-        self.w_initial = _w(W.Select, "initial state", options=["static", "touching"], value=run.options.initial)
-        self.w_precompression = _w(W.FloatInput, "precompression on bead 1 [N]", start=0.0,
-                                             value=float(run.options.precompression))
-        self.w_accuracy = _w(W.FloatInput, "accuracy (relative error of the sensor force)", start=1e-8, end=0.1,
-                                       value=float(run.options.accuracy), format="0.[000000]")
         # user materials
         self.w_mat_name = _w(W.TextInput, "name", placeholder="my_polymer")
         self.w_mat_density = _w(W.FloatInput, "density [kg/m^3]", start=1.0, value=1300.0)
@@ -252,22 +232,22 @@ class Explorer:
         else:
             if kind == "rod":
                 t["rod"] = self.w_medium_material.value
-                t["length"] = S.si(self.w_length.value, -3)
+                t["length"] = _si("length", self.w_length.value)
             else:
                 t["layers"] = self.w_layers.value.strip()
-            t["radius"] = S.si(self.w_radius.value, -3)
+            t["radius"] = _si("radius", self.w_radius.value)
             t["base"] = self.w_base.value
             if self.w_lumped.value:
                 t["lumped_elements"] = int(self.w_lumped.value)
         if self._override_modulus:
-            t["wall_modulus"] = S.si(self.w_modulus.value, 9)
+            t["wall_modulus"] = _si("wall_modulus", self.w_modulus.value)
         t["beads"] = int(self.w_beads.value)
         t["bead_material"] = self.w_bead_material.value
-        t["bead_radius"] = S.si(self.w_bead_radius.value, -3)
+        t["bead_radius"] = _si("bead_radius", self.w_bead_radius.value)
         if self.w_strike_by.value == "velocity":
             t["velocity"] = float(self.w_velocity.value)
         else:
-            t["drop_height"] = S.si(self.w_drop.value, -3)
+            t["drop_height"] = _si("drop_height", self.w_drop.value)
         if self.w_no_damping.value:
             t["no_damping"] = True
         else:
@@ -275,7 +255,7 @@ class Explorer:
             if self.w_wall_damping.value is not None:
                 t["wall_damping"] = float(self.w_wall_damping.value)
         t["sensor"] = [int(self.w_sensor.value)]
-        t["t_end"] = S.si(self.w_t_end.value, -3)
+        t["t_end"] = _si("t_end", self.w_t_end.value)
         t["method"] = self.w_method.value
         t["gravity"] = float(self.w_gravity.value if self.w_gravity.value is not None else 0.0)
         t["clip"] = bool(self.w_clip.value)
@@ -837,6 +817,29 @@ def _set_xy(source: ColumnDataSource, t, f) -> None:
         source.data["f"] = f
     else:
         source.data = {"t": t, "f": f}
+
+
+_WIDGETS = {"slider": "EditableFloatSlider", "int": "IntInput", "float": "FloatInput",
+            "select": "Select", "checkbox": "Checkbox", "text": "TextInput"}
+
+
+def _input(q: Quantity, si_value, options: list | None = None):
+    """The page's input of the vocabulary's quantity ``q`` showing ``si_value`` (its
+    :class:`granwave.vocabulary.Widget`: kind, label, range and display unit)."""
+    w = q.widget
+    kw = dict(w.options or {})
+    for name in ("start", "end", "step"):
+        if getattr(w, name) is not None:
+            kw[name] = getattr(w, name)
+    if w.kind == "select":
+        kw["options"] = list(options if options is not None else q.choices)
+    value = _disp(si_value, w.exponent) if w.exponent and si_value is not None else si_value
+    return _w(getattr(pn.widgets, _WIDGETS[w.kind]), w.label, value=value, **kw)
+
+
+def _si(key: str, shown) -> float:
+    """The SI value of the input of ``key`` (its display unit undone)."""
+    return by_key()[key].widget.to_si(shown)
 
 
 def _disp(si_value, exponent: int) -> float:
