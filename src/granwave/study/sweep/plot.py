@@ -17,6 +17,7 @@ import numpy as np
 import xarray as xr
 
 from granwave.plotting import MICRO, _plt, mark_missing, plot_with_gaps
+from granwave.vocabulary import label
 
 #: a second axis with at most this many values is drawn as one line per value, not as a map
 MAX_LINES = 8
@@ -57,8 +58,10 @@ def _var_label(da: xr.DataArray, unit: str, width: int = 72) -> str:
 def _axis_label(ds: xr.Dataset, name: str, unit: str, width: int = 80) -> str:
     """'medium.youngs_modulus [GPa]' with the axis' description below it (wrapped)."""
     c = ds[name]
-    head = f"{c.attrs.get('path', name)}{_unit_suffix(unit)}"
-    desc = c.attrs.get("long_name")
+    path = c.attrs.get("path", name)
+    head = f"{path}{_unit_suffix(unit)}"
+    desc = c.attrs.get("long_name") or label(path)  # (an older store: the vocabulary's label)
+    desc = None if desc == path else desc
     if desc and desc != head:
         head += "\n" + "\n".join(textwrap.wrap(f"({desc})", width))
     return head
