@@ -104,12 +104,15 @@ def test_labels_of_sweep_and_fit_quantities():
 
 @pytest.mark.parametrize("page", ["sweeps.md", "inverse.md", "getting-started.md"])
 def test_docs_tables_are_the_generated_ones(page):
+    """The docs hook fills each block with the vocabulary's table; the pages commit none by hand."""
     text = (DOCS / page).read_text("utf-8")
     found = D.blocks(text)
     assert found, f"{page} has no generated vocabulary table"
-    for name, body in found:
-        assert body == D.table(name), (f"docs/{page}: the {name} table differs from the vocabulary; "
-                                       f"run python -m granwave.vocabulary.docs docs/{page}")
+    assert all(body == "" for _, body in found), f"docs/{page}: a generated table was written by hand"
+    filled = D.blocks(D.update(text))
+    assert [n for n, _ in filled] == [n for n, _ in found]
+    for name, body in filled:
+        assert body == D.table(name) and body.count("\n") > 3
 
 
 def test_sweep_paths_table_lists_every_path():
@@ -162,3 +165,14 @@ def test_reading_a_run_file_runs_no_simulation(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert out.stdout.split() == ["True", "[]"]
+
+
+def test_the_docs_hook_fills_the_tables():
+    import importlib.util
+
+    pytest.importorskip("mkdocs", reason="the docs extra (pip install -e '.[docs]')")
+    spec = importlib.util.spec_from_file_location("granwave_docs_hook", DOCS / "_hooks" / "granwave_docs.py")
+    hook = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hook)
+    out = hook.on_page_markdown((DOCS / "sweeps.md").read_text("utf-8"), None, None, None)
+    assert D.table("paths") in out and D.table("aliases") in out

@@ -9,6 +9,9 @@ At every build it generates, from the code itself (nothing here is written by ha
   name does not start with ``_``, the command line excepted), each rendered by mkdocstrings from
   the docstrings, its re-exported names linked to where they are defined; the pages are added to
   the ``API reference`` section of the navigation;
+* the vocabulary's tables (sweep and fit paths, aliases, run-file keys, feature aliases): a
+  ``<!-- vocabulary:NAME -->`` ... ``<!-- /vocabulary -->`` block is filled with
+  :func:`granwave.vocabulary.docs.table` of NAME;
 * the benchmark includes of ``performance.md``: a ``<!-- granwave-docs:bench NAME -->`` line is
   replaced by the table of ``docs/benchmarks/NAME.json`` (or the text of ``NAME.txt``) when that
   file exists, and by a note saying how to make it when it does not.
@@ -538,5 +541,8 @@ def on_files(files: Files, config, **kwargs) -> Files:
 
 
 def on_page_markdown(markdown: str, page, config, files, **kwargs) -> str:
+    from granwave.vocabulary import docs as vocabulary_docs
+
+    markdown = vocabulary_docs.update(markdown)  # (the vocabulary's tables: paths, aliases, keys)
     markdown = _BENCH_RE.sub(lambda m: _bench_include(m["name"]), markdown)
     return _MARKER_RE.sub(_expand, markdown)

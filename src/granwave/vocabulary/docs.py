@@ -1,10 +1,11 @@
 """The docs' tables of the vocabulary, generated (Markdown).
 
 A page holds a generated table between ``<!-- vocabulary:NAME -->`` and ``<!-- /vocabulary -->``;
-:func:`update` rewrites those blocks (``python -m granwave.vocabulary.docs docs/*.md``) and the
-tests check that every block equals :func:`table` of its name, so the docs cannot drift from the
-code. Names: ``paths`` (the sweep and fit paths), ``aliases`` (the older spellings),
-``run-keys`` (the run-file keys and command-line flags), ``feature-aliases``.
+the docs hook (``docs/_hooks/granwave_docs.py``) fills those blocks at every build with
+:func:`update`, so the docs cannot drift from the code and a new quantity touches no page (the
+committed blocks stay empty, as the command-line reference is not committed either;
+``python -m granwave.vocabulary.docs PAGE.md`` fills them in a copy to read). Names: ``paths``
+(the sweep and fit paths), ``aliases`` (the older spellings), ``run-keys`` (the run-file keys and command-line flags), ``feature-aliases``.
 """
 
 from __future__ import annotations
