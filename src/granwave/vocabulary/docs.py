@@ -4,8 +4,9 @@ A page holds a generated table between ``<!-- vocabulary:NAME -->`` and ``<!-- /
 the docs hook (``docs/_hooks/granwave_docs.py``) fills those blocks at every build with
 :func:`update`, so the docs cannot drift from the code and a new quantity touches no page (the
 committed blocks stay empty, as the command-line reference is not committed either;
-``python -m granwave.vocabulary.docs PAGE.md`` fills them in a copy to read). Names: ``paths``
-(the sweep and fit paths), ``aliases`` (the older spellings), ``run-keys`` (the run-file keys and command-line flags), ``feature-aliases``.
+``python -m granwave.vocabulary.docs PAGE.md`` prints a page filled in). Names: ``paths`` (the
+sweep and fit paths), ``aliases`` (the older spellings), ``run-keys`` (the run-file keys and
+command-line flags), ``feature-aliases``.
 """
 
 from __future__ import annotations
@@ -84,13 +85,9 @@ def update(text: str) -> str:
 
 
 def main(paths: list[str]) -> None:
-    """Rewrite the generated blocks of the given pages."""
+    """Print the given pages with their generated blocks filled in."""
     for p in map(Path, paths):
-        text = p.read_text("utf-8")
-        new = update(text)
-        if new != text:
-            p.write_text(new, "utf-8")
-            print(f"updated {p}")
+        print(update(p.read_text("utf-8")), end="")
 
 
 if __name__ == "__main__":
