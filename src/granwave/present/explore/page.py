@@ -38,7 +38,7 @@ from granwave.config import DEFAULTS, build_run, user_materials
 from granwave.core.errors import GranwaveError
 from granwave.model.materials import builtin_names
 from granwave.present.explore import state as S
-from granwave.vocabulary import Quantity, by_key
+from granwave.vocabulary import Quantity, by_key, quantities
 
 #: changes within this many milliseconds of the first one are simulated together
 DEBOUNCE_MS = 0
@@ -189,11 +189,7 @@ class Explorer:
               "chain_damping": float(S.si(_num(o["chain_damping"]) or 0.0, 0)),
               "no_damping": bool(o["no_damping"]), "drop_height": run.striker.drop_height or 0.01,
               "velocity": float(f"{run.striker.impact_velocity():.4g}"),
-              "sensor": int((list(run.options.sensors) or [7])[0]), "t_end": run.options.t_end,
-              "method": run.options.method, "gravity": float(run.options.gravity),
-              "clip": bool(run.options.clip), "initial": run.options.initial,
-              "precompression": float(run.options.precompression),
-              "accuracy": float(run.options.accuracy)}
+              **{q.key: _option_value(q, run.options) for q in _run_inputs()}}
         choices = {"bead_material": mat_opts}
         # the inputs of the vocabulary's quantities (granwave.vocabulary: label, range, display unit)
         for key, value in si.items():
@@ -217,8 +213,7 @@ class Explorer:
         self.inputs = [self.w_kind, self.w_medium_material, self.w_layers, self.w_length, self.w_radius,
                        self.w_base, self.w_lumped, self.w_modulus, self.w_wall_damping, self.w_beads,
                        self.w_bead_material, self.w_bead_radius, self.w_chain_damping, self.w_no_damping,
-                       self.w_strike_by, self.w_drop, self.w_velocity, self.w_sensor, self.w_t_end, self.w_method,
-                       self.w_gravity, self.w_clip, self.w_initial, self.w_precompression, self.w_accuracy]
+                       self.w_strike_by, self.w_drop, self.w_velocity, *self._run_widgets()]
         for w in self.inputs:
             w.param.watch(self._changed, "value")
         self.w_modulus_reset.on_click(self._reset_modulus)
@@ -254,15 +249,13 @@ class Explorer:
             t["chain_damping"] = float(self.w_chain_damping.value if self.w_chain_damping.value is not None else 0.0)
             if self.w_wall_damping.value is not None:
                 t["wall_damping"] = float(self.w_wall_damping.value)
-        t["sensor"] = [int(self.w_sensor.value)]
-        t["t_end"] = _si("t_end", self.w_t_end.value)
-        t["method"] = self.w_method.value
-        t["gravity"] = float(self.w_gravity.value if self.w_gravity.value is not None else 0.0)
-        t["clip"] = bool(self.w_clip.value)
-        t["initial"] = self.w_initial.value
-        t["precompression"] = float(self.w_precompression.value or 0.0)
-        t["accuracy"] = float(self.w_accuracy.value if self.w_accuracy.value is not None else DEFAULTS["accuracy"])
+        for q in _run_inputs():  # the run options (granwave.RunOptions) the page edits
+            t[q.key] = _option_entry(q, getattr(self, f"w_{q.widget.attr or q.key}").value)
         return t
+
+    def _run_widgets(self) -> list:
+        """The inputs of the run options, in the vocabulary's order."""
+        return [getattr(self, f"w_{q.widget.attr or q.key}") for q in _run_inputs()]
 
     def _sync_visibility(self) -> None:
         kind = self.w_kind.value
@@ -782,8 +775,8 @@ class Explorer:
                         self.w_no_damping, title="Chain", **card)
         striker = pn.Card(self.w_strike_by, self.w_drop, self.w_velocity, self.w_sensor, title="Striker and sensor",
                           **card)
-        run = pn.Card(self.w_t_end, self.w_method, self.w_gravity, self.w_clip, self.w_initial,
-                      self.w_precompression, self.w_accuracy, title="Run and contact", collapsed=True, **card)
+        run = pn.Card(*(w for w in self._run_widgets() if w is not self.w_sensor), title="Run and contact",
+                      collapsed=True, **card)
         mats = pn.Card(self.mat_list.pane, self.w_mat_name, self.w_mat_density, self.w_mat_modulus, self.w_mat_poisson,
                        self.w_mat_damping, self.w_mat_add, title="User materials", collapsed=True, **card)
         sidebar = pn.Column(medium, chain, striker, run, mats, width=370)
@@ -835,6 +828,33 @@ def _input(q: Quantity, si_value, options: list | None = None):
         kw["options"] = list(options if options is not None else q.choices)
     value = _disp(si_value, w.exponent) if w.exponent and si_value is not None else si_value
     return _w(getattr(pn.widgets, _WIDGETS[w.kind]), w.label, value=value, **kw)
+
+
+def _run_inputs() -> tuple[Quantity, ...]:
+    """The run options with an input on the page (those with a widget in the vocabulary)."""
+    return tuple(q for q in quantities() if q.group == "run" and q.widget is not None)
+
+
+def _option_value(q: Quantity, options) -> Any:
+    """What the input of the run option ``q`` starts from (SI): the run's value."""
+    v = getattr(options, q.field)
+    if q.kind == "sensors":  # (the page shows one sensor: the first, or the default's)
+        return int((list(v) or list(q.default))[0])
+    return float(v) if q.kind in ("float", "gravity") else v
+
+
+def _option_entry(q: Quantity, shown) -> Any:
+    """The run-table entry of the input of the run option ``q`` (an empty number: 0 where 0 is
+    allowed, else the default)."""
+    if q.kind == "sensors":
+        return [int(shown)]
+    if q.kind == "bool":
+        return bool(shown)
+    if q.kind not in ("float", "gravity"):
+        return shown
+    if shown is None:
+        shown = 0.0 if q.low == 0.0 and not q.low_open else q.default
+    return _si(q.key, shown) if q.widget.exponent else float(shown)
 
 
 def _si(key: str, shown) -> float:
