@@ -37,7 +37,7 @@ API_ORDER = [
     "granwave", "granwave.model.chain", "granwave.model.materials", "granwave.model.contact",
     "granwave.model.media", "granwave.model.options", "granwave.solver", "granwave.results",
     "granwave.analysis", "granwave.metrics", "granwave.analysis.theory", "granwave.analysis.calibration",
-    "granwave.config", "granwave.config.paths", "granwave.study.sweep", "granwave.signals",
+    "granwave.config", "granwave.config.paths", "granwave.vocabulary", "granwave.study.sweep", "granwave.signals",
     "granwave.analysis.features", "granwave.study.inverse", "granwave.plotting", "granwave.study.studies",
     "granwave.core.examples", "granwave.core.units", "granwave.core.errors",
 ]
