@@ -176,3 +176,17 @@ def test_the_docs_hook_fills_the_tables():
     spec.loader.exec_module(hook)
     out = hook.on_page_markdown((DOCS / "sweeps.md").read_text("utf-8"), None, None, None)
     assert D.table("paths") in out and D.table("aliases") in out
+
+
+def test_the_config_attribute_uses_the_vocabulary_json_keys():
+    """The run options' keys in a result's ``config`` attribute (``t_end_s``, ``gravity_m_per_s2``...)
+    are the vocabulary's ``json_key``: the three spellings of a quantity are one row."""
+    from granwave.solver.simulate import describe_run, prepare_run
+
+    prep = prepare_run(build_run({"beads": 5, "sensor": 3, "t_end": "0.2ms"}))
+    config = {**describe_run(prep), "dt_s": prep.dt, "accuracy": prep.accuracy}
+    for q in quantities():
+        if q.group == "run":
+            assert q.json_key in config, q.json_key
+    assert config[by_key()["t_end"].json_key] == 2e-4
+    assert config[by_key()["precompression"].json_key] == 0.0

@@ -122,10 +122,10 @@ class RunOptions:
                                           allow_zero=True))
         if not isinstance(self.clip, bool):
             raise InputError(f"clip must be true or false, got {self.clip!r}")
-        for name in ("initial", "record", "method", "sensor_kind"):
+        for name, f in _FIELDS.items():  # (every field with choices: initial, record, method, ...)
+            choices = f.metadata["choices"]
             value = getattr(self, name)
-            choices = _FIELDS[name].metadata["choices"]
-            if value not in choices:
+            if choices and value not in choices:
                 raise InputError(f"{name} must be one of {', '.join(choices)}, got {show(value)}")
 
     def replace(self, **changes) -> RunOptions:

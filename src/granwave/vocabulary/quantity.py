@@ -82,6 +82,11 @@ class Quantity:
         return "--" + self.key.replace("_", "-") if self.key else ""
 
     @property
+    def json_key(self) -> str:
+        """The key of this quantity in a result's ``config`` attribute (JSON) and the CLI's JSON."""
+        return self.attr or self.field or self.key or self.path
+
+    @property
     def group(self) -> str:
         """model (what is simulated) | run (a :class:`granwave.RunOptions` field) | path."""
         return "run" if self.field else ("model" if self.key else "path")
