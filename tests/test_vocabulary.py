@@ -190,3 +190,18 @@ def test_the_config_attribute_uses_the_vocabulary_json_keys():
             assert q.json_key in config, q.json_key
     assert config[by_key()["t_end"].json_key] == 2e-4
     assert config[by_key()["precompression"].json_key] == 0.0
+
+
+def test_the_docs_hook_lists_every_metric():
+    import importlib.util
+
+    pytest.importorskip("mkdocs", reason="the docs extra (pip install -e '.[docs]')")
+    from granwave.metrics import METRICS
+
+    spec = importlib.util.spec_from_file_location("granwave_docs_hook", DOCS / "_hooks" / "granwave_docs.py")
+    hook = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(hook)
+    out = hook.on_page_markdown((DOCS / "sweeps.md").read_text("utf-8"), None, None, None)
+    assert "granwave-docs:metrics" not in out
+    for name in METRICS:
+        assert f"| `{name}` |" in out, name

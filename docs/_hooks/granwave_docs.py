@@ -429,6 +429,18 @@ def _run_options_table() -> str:
     return "\n".join(rows) + "\n"
 
 
+def _metrics_table() -> str:
+    """The metrics (granwave.metrics.METRICS): name, unit, meaning, and whether a sweep stores it."""
+    from granwave.metrics import HISTORY_OUTPUTS, METRICS, SCALAR_METRICS
+
+    rows = ["| metric | unit | meaning | sweep output |", "|---|---|---|---|"]
+    for m in METRICS.values():
+        where = "history" if m.name in HISTORY_OUTPUTS else ("yes" if m.name in SCALAR_METRICS else "—")
+        unit = {"1": "1", "": "—"}.get(m.unit, m.unit)
+        rows.append(f"| `{m.name}` | {_md(unit)} | {_md(m.long_name)} | {where} |")
+    return "\n".join(rows) + "\n"
+
+
 def _materials_table() -> str:
     """The built-in materials (granwave.builtin_materials()), SI."""
     import granwave as gw
@@ -485,7 +497,7 @@ def _python(path: str) -> str:
     return text
 
 
-_MARKER_RE = re.compile(r"^<!-- granwave-docs:(?P<kind>run-options|materials|shell|python) ?(?P<arg>.*?) -->$",
+_MARKER_RE = re.compile(r"^<!-- granwave-docs:(?P<kind>run-options|materials|metrics|shell|python) ?(?P<arg>.*?) -->$",
                         re.M)
 
 
@@ -495,6 +507,8 @@ def _expand(m: re.Match) -> str:
         return _run_options_table()
     if kind == "materials":
         return _materials_table()
+    if kind == "metrics":
+        return _metrics_table()
     if kind == "python":
         return _python(arg)
     return _shell(arg)
