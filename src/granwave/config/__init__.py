@@ -7,6 +7,10 @@ run options of :func:`granwave.simulate`. The command line, the run files (``gra
 RUN.toml``) and the sweep files all go through here, so every option means the same thing
 everywhere; errors name the offending option and what is allowed. Quantities are SI floats or
 strings with a unit (``"6.35mm"``), checked for their dimension (:mod:`granwave.core.units`).
+The keys, units, kinds, defaults, help texts and ranges are the vocabulary's
+(:mod:`granwave.vocabulary`). Reading a file never runs a simulation: :class:`Run` is a record
+(:mod:`granwave.model.run`, run by ``granwave.simulate(run)``), and a material given by its
+restitution is calibrated by the model's physics (:mod:`granwave.model.restitution`).
 
 User materials (``[materials.NAME]`` in a file, or a ``materials`` mapping) can be used wherever a
 built-in material name is.
