@@ -179,22 +179,23 @@ def run_options_from(options: Mapping[str, Any]) -> RunOptions:
         if options.get(key) is None:
             continue
         value = options[key]
-        if key == "sensor":
+        kind = by_key()[key].kind  # (the vocabulary's: sensors | gravity | bool | str | float)
+        if kind == "sensors":
             value = [value] if isinstance(value, (int, str)) and not isinstance(value, bool) \
                 else value
             if not isinstance(value, (list, tuple)):
                 raise InputError(f"sensor: expected bead numbers, got {show(value)}")
             value = tuple(_integer("sensor", s, 1) for s in value)
-        elif key == "gravity":
+        elif kind == "gravity":
             if isinstance(value, bool):
                 pass
             elif isinstance(value, str) and value.lower() in ("true", "false"):
                 value = value.lower() == "true"
             else:
                 value = parse_quantity(value, "m/s^2", "gravity")
-        elif key == "clip":
+        elif kind == "bool":
             value = _bool(key, value)
-        elif info.unit not in ("", "1") or key in ("accuracy",):
+        elif kind == "float":  # (a quantity of the option's unit; "1": a plain number)
             value = parse_quantity(value, info.unit or "1", key)
         kw[info.name] = value
     return RunOptions(**kw)

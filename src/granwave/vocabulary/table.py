@@ -102,7 +102,8 @@ _PATHS_ONLY: tuple[Quantity, ...] = (
              setter=S.set_medium_material, order=0),
 )
 
-#: what the table adds to a RunOptions field: kind, range, run-config key, widget
+#: what the table adds to a RunOptions field (all optional: a field without a row here is a
+#: quantity too, its kind taken from its default): kind, range, run-config key, widget
 _RUN_EXTRA: dict[str, dict] = {
     "t_end": dict(low=0.0, attr="t_end_s",
                   widget=Widget("slider", "t_end [ms]", 0.1, 10.0, 0.05, -3)),
@@ -115,21 +116,26 @@ _RUN_EXTRA: dict[str, dict] = {
                     widget=Widget("int", "sensor bead (1 = struck end)", 1, 500)),
     "gravity": dict(kind="gravity", low=0.0, low_open=False, attr="gravity_m_per_s2",
                     widget=Widget("float", "gravity [m/s^2] (0: none)", 0.0)),
-    "initial": dict(kind="str", widget=Widget("select", "initial state")),
+    "initial": dict(widget=Widget("select", "initial state")),
     "precompression": dict(low=0.0, low_open=False, attr="precompression_N",
                            widget=Widget("float", "precompression on bead 1 [N]", 0.0)),
-    "clip": dict(kind="bool", widget=Widget("checkbox", "clip: a dashpot never pulls")),
-    "record": dict(kind="str"),
-    "method": dict(kind="str", widget=Widget("select", "integrator")),
-    "sensor_kind": dict(kind="str"),
+    "clip": dict(widget=Widget("checkbox", "clip: a dashpot never pulls")),
+    "method": dict(widget=Widget("select", "integrator")),
 }
+
+
+def _kind_of(default, choices: tuple) -> str:
+    """The kind of a run option from its default: str | bool | int | float."""
+    if choices or isinstance(default, str):
+        return "str"
+    return "bool" if isinstance(default, bool) else ("int" if isinstance(default, int) else "float")
 
 
 def _run_rows() -> tuple[Quantity, ...]:
     rows = []
     for o in option_info():
         extra = dict(_RUN_EXTRA.get(o.name, {}))
-        kind = extra.pop("kind", "float")
+        kind = extra.pop("kind", None) or _kind_of(o.default, o.choices)
         rows.append(Quantity(f"options.{o.name}", o.key, o.unit, kind, o.help, o.help, o.default,
                              o.choices, setter=S.set_run_option(o.name),
                              getter=S.run_option_getter(o.name), field=o.name, **extra))
