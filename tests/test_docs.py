@@ -122,9 +122,17 @@ def test_api_reference_has_every_public_module(hook):
 
     import granwave
 
+    import importlib
+
     modules = hook._public_modules()
     for info in pkgutil.iter_modules(granwave.__path__, "granwave."):
-        if not info.name.rsplit(".", 1)[1].startswith("_") and info.name != "granwave.present.cli":
+        if info.name.rsplit(".", 1)[1].startswith("_"):
+            continue
+        if info.name in hook.LAYERS:  # a layer package: each of its modules has its page
+            for sub in pkgutil.iter_modules(importlib.import_module(info.name).__path__, info.name + "."):
+                if not sub.name.rsplit(".", 1)[1].startswith("_") and sub.name != "granwave.present.cli":
+                    assert sub.name in modules, sub.name
+        else:
             assert info.name in modules, info.name
     pkg = hook._griffe_package()
     page = hook._api_page(pkg, "granwave")
