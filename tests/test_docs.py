@@ -118,11 +118,10 @@ def test_cli_reference_has_every_command_and_option(hook):
 
 
 def test_api_reference_has_every_public_module(hook):
+    import importlib
     import pkgutil
 
     import granwave
-
-    import importlib
 
     modules = hook._public_modules()
     for info in pkgutil.iter_modules(granwave.__path__, "granwave."):
