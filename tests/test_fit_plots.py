@@ -231,3 +231,42 @@ def test_reference_data_sets_and_nuisances(strikes):
     assert not feature_sub.texts  # (no note: the posterior predictive was drawn, for every panel)
     for ax in feature_sub.axes:
         assert "model, 95 % of posterior draws" in [c.get_label() for c in ax.containers]
+
+
+def test_the_fit_keeps_its_posterior_predictive(two_unknowns, tmp_path):
+    """The fit draws its posterior predictive and writes it to its netCDF file, with units; the
+    draws are samples of the kept chain."""
+    import xarray as xr
+
+    ppc = two_unknowns.predictive
+    assert ppc.sizes["draw"] == 64 and list(ppc["data_set"].values) == ["specimen"]
+    path = two_unknowns.to_netcdf(tmp_path / "fit.nc")
+    with xr.open_dataset(path, engine="h5netcdf") as ds:
+        assert ds["predictive_psw_tof_s"].attrs["units"] == "s"
+        assert ds["predictive_psw_ratio"].attrs["units"] == "1"
+        assert ds["predictive_ssw_tof_s"].dims == ("data_set", "draw")
+        np.testing.assert_array_equal(ds["draw_step"].values, ppc["draw_step"].values)
+    lp = two_unknowns.log_prob[ppc["draw_step"].values, ppc["draw_walker"].values]
+    assert np.all(np.isfinite(lp))
+    tof = ppc["predictive_psw_tof_s"].values[0]
+    assert np.isfinite(tof).all() and np.ptp(tof) > 0
+
+
+def test_the_figure_runs_no_model(two_unknowns, monkeypatch):
+    """The figure reads the fit's predictive; it runs nothing (a forward run would fail here), and
+    a result without it says so."""
+    import granwave.solver.batch as batch
+
+    def no_run(*args, **kwargs):
+        raise AssertionError("the plot ran a model")
+
+    monkeypatch.setattr(batch, "run_batch", no_run)
+    monkeypatch.setattr("granwave.study.inverse.mcmc.run_batch", no_run)
+    fig = plotting.fit_figure(two_unknowns, predictive=16)
+    assert not fig.subfigs[1].texts
+    assert all("model, 95 % of posterior draws" in [c.get_label() for c in ax.containers]
+               for ax in fig.subfigs[1].axes)
+    old = dataclasses.replace(two_unknowns, predictive=None)
+    fig = plotting.fit_figure(old)
+    notes = [t.get_text() for t in fig.subfigs[1].texts]
+    assert any("posterior predictive not drawn" in t and "has none" in t for t in notes)

@@ -475,44 +475,35 @@ def feature_sets(result) -> list[FeatureSet]:
     return sets
 
 
-def posterior_predictive(result, draws: int = 64, seed: int = 0) -> tuple[list[dict], str | None]:
-    """The fitted features of the model at ``draws`` random posterior samples (one batch of
-    forward runs, the discrepancy terms applied where the fit has them): per data set (the
-    specimen first) ``{feature: (2.5 %, 50 %, 97.5 %)}``; and a note when they were not drawn."""
-    spec = result.spec
-    flat = _kept_samples(result)
-    unknowns = list(getattr(spec, "unknowns", ()) or ())
-    if draws <= 0 or not len(flat):
-        return [], None
-    if flat.shape[1] != len(unknowns):
-        return [], "posterior predictive not drawn: the samples have columns the fit's unknowns do not name"
-    try:
-        from granwave.study.inverse.mcmc import FeatureLikelihood
+#: the prefix of a feature's variable in a fit's posterior predictive (granwave.study.inverse.predictive)
+_PREDICTIVE = "predictive_"
 
-        rng = np.random.default_rng(seed)
-        rows = flat[rng.choice(len(flat), size=min(draws, len(flat)), replace=False)]
-        like = FeatureLikelihood(spec)
-        preds = like.predict(rows)
-        per_set = preds if preds and isinstance(preds[0], list) else [preds]  # ([data set][row] or [row])
-        with_disc = getattr(like, "with_discrepancy", None)
-        if with_disc is None and any(u.path.startswith("discrepancy.") for u in unknowns):
-            return [], "posterior predictive not drawn: the forward model cannot take the discrepancy terms"
-        out = []
-        for plist in per_set:
-            qs = {}
-            vals: dict[str, list[float]] = {}
-            for row, p in zip(rows, plist, strict=True):
-                if p is None:
-                    continue
-                p = with_disc(p, row) if with_disc is not None else p
-                for f, v in p.items():
-                    if v is not None and np.isfinite(v):
-                        vals.setdefault(f, []).append(float(v))
-            for f, v in vals.items():
-                qs[f] = tuple(float(x) for x in np.quantile(v, FIT_QUANTILES))
-            out.append(qs)
-    except Exception as e:  # (a plot is not lost to it: the figure says so)
-        return [], f"posterior predictive not drawn: {e}"
+
+def posterior_predictive(result, draws: int = 64) -> tuple[list[dict], str | None]:
+    """The 2.5 / 50 / 97.5 % quantiles of the model's fitted features over the first ``draws``
+    posterior draws the fit kept (``result.predictive``: the fit ran them; nothing is run here):
+    per data set (the specimen first) ``{feature: (2.5 %, 50 %, 97.5 %)}``; and a note when they
+    are not drawn."""
+    if draws <= 0 or not len(_kept_samples(result)):
+        return [], None
+    if np.shape(result.samples)[-1] != len(getattr(result.spec, "unknowns", ()) or ()):
+        return [], "posterior predictive not drawn: the samples have columns the fit's unknowns do not name"
+    ppc = getattr(result, "predictive", None)
+    if ppc is None:
+        return [], ("posterior predictive not drawn: this fit result has none (fit with predictive=0, or "
+                    "made before fits kept it): run the fit again to draw it")
+    if not ppc.sizes.get("draw", 0):
+        return [], "posterior predictive not drawn: the fit kept no draw (no sample of a finite posterior)"
+    shown = ppc.isel(draw=slice(0, draws))
+    out = []
+    for d in range(shown.sizes["data_set"]):
+        qs = {}
+        for name, da in shown.data_vars.items():
+            v = np.asarray(da.isel(data_set=d), dtype=float)
+            v = v[np.isfinite(v)]
+            if str(name).startswith(_PREDICTIVE) and v.size:
+                qs[str(name)[len(_PREDICTIVE):]] = tuple(float(x) for x in np.quantile(v, FIT_QUANTILES))
+        out.append(qs)
     return out, None
 
 
@@ -614,7 +605,7 @@ def _feature_panel(ax, fs: FeatureSet, f: str, ppc: dict, named: bool) -> None:
     ax.set_ylabel(f"{name} [{unit}]" if unit else name, fontsize=9)
 
 
-def fit_figure(result, *, predictive: int = 64, seed: int = 0):
+def fit_figure(result, *, predictive: int = 64):
     """The figure of a fit (:class:`granwave.study.inverse.FitResult`): the corner plot of the samples
     (left subfigure) and the measured vs predicted features (right subfigure).
 
@@ -624,8 +615,8 @@ def fit_figure(result, *, predictive: int = 64, seed: int = 0):
     the best point (MAP) in red; one unknown gives one histogram. Feature panels: per fitted
     feature of each data set (:func:`feature_sets`) the per-strike values (with their detection
     errors when known), the observed mean with the likelihood's sigma, the model at the best point
-    and, with ``predictive`` > 0, the 95 % range of the model at that many posterior draws
-    (:func:`posterior_predictive`, one batch of forward runs).
+    and, with ``predictive`` > 0, the 95 % range of the model over at most that many of the
+    posterior draws the fit kept (:func:`posterior_predictive`; the figure runs no model).
 
     ``fig.subfigs[0]`` holds the corner axes (columns x columns, those above the diagonal
     empty), ``fig.subfigs[1]`` one axes per feature and data set.
@@ -649,7 +640,7 @@ def fit_figure(result, *, predictive: int = 64, seed: int = 0):
     fig = plt.figure(figsize=(w_corner + w_feat, h + head))
     sub_c, sub_f = fig.subfigures(1, 2, width_ratios=[w_corner, w_feat])
     _corner_panels(result, sub_c, cols, flat, (w_corner, h + head), top + head)
-    ppc, note = posterior_predictive(result, predictive, seed) if predictive else ([], None)
+    ppc, note = posterior_predictive(result, predictive) if predictive else ([], None)
     axes = list(sub_f.subplots(nrows, ncols, squeeze=False).flat) if nf else []
     for ax in axes[nf:]:  # (an odd number of panels: the last cells stay empty)
         ax.remove()

@@ -37,10 +37,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import xarray as xr
 
 from granwave.config.paths import apply
+from granwave.core.serialize import jsonable
 from granwave.metrics import dynamic_ratio
 from granwave.solver.batch import run_batch  # (the compiled batch; other sensor kinds simulated)
+from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, draw_predictive
 from granwave.study.inverse.spec import FIT_FEATURES, DataSet, FitSpec, ObservedFeatures
 
 #: the credible level of the reported interval
@@ -272,7 +275,9 @@ class FitResult:
     """The outcome of :func:`fit`: the summary (what ``granwave fit --json`` prints) and the chain.
 
     ``samples``: values (SI) over (step, walker, unknown) after the burn-in; ``log_prob`` the log
-    posterior over (step, walker); ``first_step`` the index of the first kept step.
+    posterior over (step, walker); ``first_step`` the index of the first kept step;
+    ``predictive`` the model's features at posterior draws
+    (:func:`granwave.study.inverse.predictive.draw_predictive`; None: not drawn).
     """
 
     spec: FitSpec
@@ -281,15 +286,13 @@ class FitResult:
     log_prob: np.ndarray
     first_step: int
     acceptance: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    predictive: xr.Dataset | None = None
 
     def to_dataset(self):
         """The samples as an xarray Dataset: one variable per unknown over (step, walker), with its
-        unit; the log posterior; the observed features per strike; the fit file and the summary as
-        JSON in the attributes."""
-        import xarray as xr
-
-        from granwave.core.serialize import jsonable
-
+        unit; the log posterior; the observed features per strike; the posterior predictive
+        (``predictive_<feature>`` over (data_set, draw), with its unit); the fit file and the
+        summary as JSON in the attributes."""
         steps = np.arange(self.first_step, self.first_step + self.samples.shape[0])
         data = self.spec.data
         ds = xr.Dataset(coords={"step": steps, "walker": np.arange(self.samples.shape[1]),
@@ -307,6 +310,8 @@ class FitResult:
                         summary=json.dumps(jsonable(self.summary)),
                         data_source=data.source, burn=int(self.first_step),
                         sampler="emcee EnsembleSampler (stretch move, vectorised)")
+        if self.predictive is not None:
+            ds = ds.merge(self.predictive, combine_attrs="no_conflicts")
         return ds
 
     def to_netcdf(self, path: str | Path) -> Path:
@@ -442,7 +447,8 @@ def modes(z: np.ndarray, grid: int = 256) -> list[float]:
     return [float(x[i]) for i in kept]
 
 
-def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, executor=None) -> FitResult:
+def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, executor=None,
+        predictive: int = PREDICTIVE_DRAWS) -> FitResult:
     """Sample the posterior of ``spec``'s unknowns given its observed features.
 
     Parameters
@@ -459,6 +465,9 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         processes); an address or a client uses a running cluster, each step's runs split over
         its workers. Worth it where one step's runs take longer than shipping them (layered or
         lumped media, long chains, many references), not for a 1 ms wall run.
+    predictive : int
+        Posterior draws of the posterior predictive kept in the result (one more batch of
+        forward runs after the sampler, not counted in ``evaluations``; 0: none).
 
     Returns
     -------
@@ -491,15 +500,17 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
             sampler.random_state = np.random.RandomState(s.seed).get_state()
         with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # (-inf - -inf in a proposal)
             sampler.run_mcmc(z0, s.steps, progress=progress)
+        wall = time.perf_counter() - t0
+        evaluations = int(like.evaluations)
+        chain_z = sampler.get_chain(discard=s.burn)  # (step, walker, dim)
+        logp = sampler.get_log_prob(discard=s.burn)
+        values = np.stack([u.to_value(chain_z[:, :, j]) for j, u in enumerate(spec.unknowns)], axis=-1)
+        ppc = draw_predictive(like, values, logp, predictive, s.seed) if predictive > 0 else None
     finally:
         for obj in owned:
             obj.close()
-    wall = time.perf_counter() - t0
-    chain_z = sampler.get_chain(discard=s.burn)  # (step, walker, dim)
-    logp = sampler.get_log_prob(discard=s.burn)
     flat = chain_z.reshape(-1, ndim)
     finite = np.isfinite(logp.reshape(-1))
-    values = np.stack([u.to_value(chain_z[:, :, j]) for j, u in enumerate(spec.unknowns)], axis=-1)
     tau = _autocorr(sampler, s.burn)
     kept = s.steps - s.burn
     warnings: list[str] = list(spec.data.notes) + [f"{r.name}: {n}" for r in spec.references for n in r.data.notes]
@@ -553,7 +564,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         "level": LEVEL,
         "features": {k: sets[0][k] for k in ("observed", "sigma", "predicted", "likelihood")},
         "references": sets[1:],
-        "evaluations": int(like.evaluations),
+        "evaluations": evaluations,
         "wall_time_s": float(wall),
         "autocorr_time": autocorr,
         "effective_samples": ess,
@@ -564,7 +575,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,
     }
-    return FitResult(spec, summary, values, logp, s.burn, acc)
+    return FitResult(spec, summary, values, logp, s.burn, acc, ppc)
 
 
 __all__ = ["DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL", "MIN_TAU_MULTIPLE",
