@@ -68,3 +68,50 @@ def test_old_module_paths_still_import(old):
         got = importlib.import_module(old)
     assert got is new
     assert any(issubclass(w.category, DeprecationWarning) and new.__name__ in str(w.message) for w in caught)
+
+
+#: where an import inside a function needs no reason: the command line, explore and the plots
+#: import their heavy dependencies when a command or a figure asks for them
+_LAZY_FREE = ("present/", "plotting.py")
+
+
+def function_level_imports(root: Path) -> list[tuple[str, int, str]]:
+    """(file, line, text) of every import inside a function under ``root`` (a package folder),
+    outside :data:`_LAZY_FREE`, whose statement carries no ``#`` comment on any of its lines."""
+    import ast
+    import io
+    import tokenize
+
+    found = []
+    for path in sorted(root.rglob("*.py")):
+        rel = path.relative_to(root).as_posix()
+        if rel.startswith(_LAZY_FREE):
+            continue
+        text = path.read_text()
+        commented = {tok.start[0] for tok in tokenize.generate_tokens(io.StringIO(text).readline)
+                     if tok.type == tokenize.COMMENT}
+        for fn in ast.walk(ast.parse(text)):
+            if not isinstance(fn, ast.FunctionDef | ast.AsyncFunctionDef):
+                continue
+            for node in ast.walk(fn):
+                if isinstance(node, ast.Import | ast.ImportFrom) and \
+                        not commented & set(range(node.lineno, node.end_lineno + 1)):
+                    found.append((rel, node.lineno, text.splitlines()[node.lineno - 1].strip()))
+    return sorted(set(found))
+
+
+def test_function_level_imports_say_why():
+    """An import inside a function (outside present/ and plotting.py) must buy start-up time or
+    break a cycle, and say so in a trailing comment: ``# (lazy: scipy costs 0.2 s at import)``."""
+    bare = function_level_imports(ROOT / "src" / "granwave")
+    assert not bare, "function-level imports without a reason:\n" + "\n".join(
+        f"  src/granwave/{f}:{n}: {t}" for f, n, t in bare)
+
+
+def test_the_import_check_can_fail(tmp_path):
+    pkg = tmp_path / "pkg"
+    (pkg / "present").mkdir(parents=True)
+    (pkg / "a.py").write_text("def f():\n    import json\n    return json\n\n\n"
+                              "def g():\n    import scipy  # (lazy: 0.1 s)\n    return scipy\n")
+    (pkg / "present" / "b.py").write_text("def f():\n    import json\n    return json\n")
+    assert function_level_imports(pkg) == [("a.py", 2, "import json")]

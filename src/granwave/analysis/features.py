@@ -145,7 +145,7 @@ def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike:
     Raises :class:`granwave.analysis.NoWaveError` (a ValueError) with the reason when the incident
     wave or the PSW cannot be found.
     """
-    from granwave.results.sensors import SIGNED_KINDS, check_kind
+    from granwave.results.sensors import SIGNED_KINDS, check_kind  # (buys nothing: to the top, vocab branch)
 
     check_kind(sensor_kind)
     flip = sensor_kind in SIGNED_KINDS
@@ -225,7 +225,7 @@ def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = D
     ``velocity``, ``acceleration`` or ``base-force``; the same detection as simulations of that
     kind). Returns the structure ``granwave analyze --json`` prints (SI; None for an absent SSW).
     """
-    from granwave.signals import remove_baseline
+    from granwave.signals import remove_baseline  # (buys nothing: to the top, vocab branch)
 
     var = "force" if "force" in ds else "signal"
     if var not in ds or "strike" not in ds[var].dims:

@@ -31,6 +31,7 @@ from granwave.model.chain import Chain, Striker
 from granwave.model.contact import hertz_stiffness
 from granwave.model.materials import Material
 from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall
+from granwave.model.yielding import drop_height, hertz_peak_pressure, yield_limit
 
 #: Chatterjee's ratio of the maximum bead velocity in a solitary wave to the striker velocity,
 #: for a striker of the same mass as the beads (Sec. IV, ref. [31]).
@@ -432,8 +433,6 @@ def characteristic_rod_length(chain: Chain, medium, striker: Striker | None = No
 def _impact_pressure(stiffness: float, effective_radius: float, mass: float, velocity: float) -> float:
     """Peak Hertz pressure of a free two-body impact: ``delta_m = (5 m v^2 / (4 A))^(2/5)``
     (Hertz's impact, Johnson 1985, Sec. 11.4), ``p0 = 3 A sqrt(delta_m) / (2 pi R*)`` [Pa]."""
-    from granwave.model.yielding import hertz_peak_pressure
-
     delta = (1.25 * mass * velocity**2 / stiffness) ** 0.4
     return hertz_peak_pressure(stiffness, effective_radius, delta)
 
@@ -452,8 +451,6 @@ def yield_onset(chain: Chain, medium, striker: Striker | None = None) -> dict:
         ``yield_onset_contact`` ("striker / bead 1" or "bead N / medium"), ``yield_onset_ratio``
         (p0 / 1.6 Y of that contact at the given impact).
     """
-    from granwave.model.yielding import drop_height, yield_limit
-
     striker = _striker(striker)
     v = striker.impact_velocity()
     candidates = []

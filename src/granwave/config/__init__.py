@@ -160,8 +160,7 @@ def user_materials(table: Mapping[str, Any] | None, where: str = "materials") ->
         except ValueError as e:
             raise InputError(f"{w}: {e}") from None
         if mat.restitution is not None:
-            # (SciPy on first use: reading a run file stays light)
-            from granwave.model.restitution import wall_damping_from_restitution
+            from granwave.model.restitution import wall_damping_from_restitution  # (lazy: SciPy on first use)
 
             gamma = wall_damping_from_restitution(mat, restitution=mat.restitution,
                                                   speed=v["restitution_speed"])

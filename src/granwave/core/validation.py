@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from granwave.core.errors import InputError, show
+from granwave.core.units import parse_quantity
 
 
 def finite(field: str, value: float) -> float:
@@ -21,8 +22,6 @@ def finite(field: str, value: float) -> float:
 def _quantity(field: str, value, unit: str):
     """A string with a unit (``"4.76mm"``) in the SI unit ``unit``; other values unchanged."""
     if isinstance(value, str) and unit:
-        from granwave.core.units import parse_quantity
-
         return parse_quantity(value, unit, field)
     return value
 

@@ -184,10 +184,10 @@ def dask_client(executor: str, workers: int | None = None):
     """(client, owned) for ``executor``: ``"dask"`` starts an embedded ``LocalCluster`` (one
     single-threaded worker process per core, or ``workers``); ``"tcp://HOST:PORT"`` connects to a
     running scheduler. ``owned``: what the caller must close when done."""
-    from distributed import Client
+    from distributed import Client  # (lazy: distributed costs ~0.3 s at import; only a Dask executor needs it)
 
     if executor == "dask":
-        from distributed import LocalCluster
+        from distributed import LocalCluster  # (lazy: as above)
 
         cluster = LocalCluster(n_workers=workers or default_threads(), threads_per_worker=1, processes=True,
                                dashboard_address=None, silence_logs=40)

@@ -98,11 +98,11 @@ def metric(name: str) -> Metric:
     try:
         return METRICS[name]
     except KeyError:
-        import difflib
+        import difflib  # (only for the message of an unknown name)
 
         close = difflib.get_close_matches(name, list(METRICS), n=1)
         hint = f" (did you mean {close[0]}?)" if close else ""
-        from granwave.core.errors import InputError
+        from granwave.core.errors import InputError  # (buys nothing: to the top, vocab branch)
 
         raise InputError(f"unknown metric {name!r}{hint}; known: {', '.join(METRICS)}") from None
 

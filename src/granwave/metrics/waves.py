@@ -28,6 +28,8 @@ from granwave.metrics.pulses import (
     find_waves,
 )
 from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
+from granwave.results import sensors as S
+from granwave.results.sensors import SIGNALS, check_kind, run_kind
 
 __all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD", "NoWaveError", "Pulse",
            "WaveDetection", "amplitude_ratio", "contact_interval", "detect_waves", "find_pulses",
@@ -73,8 +75,6 @@ def detect_waves(
         The signal to read (:mod:`granwave.results.sensors`; default the run's ``sensor_kind``, else
         ``force``); peaks are in its unit and detected as :func:`find_waves` says.
     """
-    from granwave.results import sensors as S
-
     sensor = _sensor(result, sensor)
     kind = S.check_kind(S.run_kind(result) if sensor_kind is None else sensor_kind,
                         "sensor_kind")
@@ -235,7 +235,6 @@ def _summary(result: xr.Dataset, sensor: int | None, all_sensors: bool,
         return out
     if not recorded:  # (sensors=(): the run's own metrics, no wave metrics)
         return {**run_metrics(result), **_stats(result)}
-    from granwave.results.sensors import SIGNALS, check_kind, run_kind
 
     kind = check_kind(run_kind(result) if sensor_kind is None else sensor_kind)
     s = _sensor(result, sensor)

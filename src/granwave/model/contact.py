@@ -148,7 +148,9 @@ class ElasticPlastic(Dissipation):
         """p_y [Pa]: the coefficient, or 1.6 Y of the softer of ``a`` and ``b``."""
         if self.coefficient is not None:
             return self.coefficient
-        from granwave.model.yielding import yield_limit
+        from granwave.model.yielding import (
+            yield_limit,  # (lazy: yielding imports numpy, which `granwave --help` does not load)
+        )
 
         lim = yield_limit(a, b)
         if lim is None:
@@ -200,7 +202,7 @@ class ElasticPlastic(Dissipation):
                           yield_pressure: float | None = None):
         """Thornton's closed form of e(v) for a free impact (his Eq. 25), with
         V_y from :meth:`yield_velocity`; e = 1 below V_y."""
-        import numpy as np
+        import numpy as np  # (lazy: numpy is not imported by `granwave --help`, which loads this module)
 
         p_y = self.coefficient if yield_pressure is None else yield_pressure
         if p_y is None:
@@ -235,7 +237,7 @@ def dissipation_law(name: str, coefficient: float | None) -> Dissipation:
 def hunt_crossley_restitution(alpha_v: float) -> float:
     """Exact restitution of a free Hunt-Crossley impact at alpha v (no gravity): the root of
     alpha v (1 + e) = ln[(1 + alpha v) / (1 - alpha e v)] in (0, 1]."""
-    from scipy.optimize import brentq
+    from scipy.optimize import brentq  # (lazy: scipy.optimize costs ~0.5 s at import; only this function needs it)
 
     x = float(alpha_v)
     if x <= 0.0:

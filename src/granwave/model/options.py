@@ -53,7 +53,7 @@ def _scalar(value):
 def _number(name: str, value, unit: str, *, allow_zero: bool = False,
             upper: float | None = None) -> float:
     if isinstance(value, str):  # "1.5ms": a unit of the option's dimension
-        from granwave.core.units import parse_quantity
+        from granwave.core.units import parse_quantity  # (buys nothing: to the top, vocab branch)
 
         value = parse_quantity(value, unit or "1", name)
     value = _scalar(value)

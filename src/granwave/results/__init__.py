@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import xarray as xr
+from xarray.indexes import PandasIndex
 
 from granwave._version import __version__
 
@@ -127,8 +128,6 @@ def _own_index(name: str, values: np.ndarray):
     """A dataset's own index of a coordinate: a new pandas index object (its own name and
     attributes) over the cached, read-only values of :func:`_index` (runs of a study share their
     time and bead axes: making the pandas index is most of its cost), 10 us instead of 25."""
-    from xarray.indexes import PandasIndex
-
     if values.size > CACHED_INDEX_SIZE:
         return PandasIndex(values, name)
     shared = _index(name, values.dtype.str, values.tobytes())
@@ -137,8 +136,6 @@ def _own_index(name: str, values: np.ndarray):
 
 @functools.lru_cache(maxsize=64)
 def _index(name: str, dtype: str, data: bytes):
-    from xarray.indexes import PandasIndex
-
     return PandasIndex(np.frombuffer(data, dtype=dtype), name)
 
 

@@ -40,6 +40,7 @@ deceleration lobe of the incident wave itself is skipped before the reflections 
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -88,8 +89,6 @@ def acceleration(result: xr.Dataset) -> np.ndarray:
 
 def base_force(result: xr.Dataset) -> np.ndarray:
     """The force under the medium [N] over time (see the module docstring for each medium)."""
-    import json
-
     medium = json.loads(result.attrs["config"])["medium"]
     t = result.time.values
     p = result.medium_force.values
@@ -204,7 +203,7 @@ def lumped_base_force(t: np.ndarray, p: np.ndarray, p0: float, layers: list[dict
     its ``to_dict``) is linear: its deviation from the static state under the top force
     ``p(t) - p0``, linear between the output times, is integrated exactly (matrix exponential).
     """
-    from scipy.linalg import expm
+    from scipy.linalg import expm  # (lazy: scipy.linalg costs ~0.2 s at import; only this function needs it)
 
     springs, elem_m = [], []
     for d, ne in zip(layers, elements_per_layer, strict=True):
@@ -316,8 +315,6 @@ def detection_floors(result: xr.Dataset, kind: str, index: int) -> dict:
     elif kind == "velocity" and "impact_velocity_m_per_s" in a:
         out["min_dynamic"] = 0.01 * float(a["impact_velocity_m_per_s"])
     elif kind == "base-force" and "static_medium_load_N" in a:
-        import json
-
         touching = json.loads(a["config"]).get("initial") == "touching" if "config" in a else False
         out["min_dynamic"] = float(a["static_medium_load_N"]) * (5.0 if touching else 1.0)
     return out

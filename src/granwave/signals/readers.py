@@ -445,7 +445,7 @@ def _read_netcdf(path: Path, channel: str | int | None) -> _Traces:
 
 
 def _read_tdms(path: Path, channel: str | int | None) -> _Traces:
-    from nptdms import TdmsFile
+    from nptdms import TdmsFile  # (lazy: only a .tdms file needs npTDMS)
 
     try:
         f = TdmsFile.read(path)

@@ -510,10 +510,10 @@ def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
 def _single_ball(run, histories) -> PointResult:
     """A run of 0 beads (the Appendix's single-ball test): the metrics of
     :func:`granwave.metrics.waves.summary` (restitution, contact), no wave metrics."""
-    import warnings
+    import warnings  # (buys nothing: to the top, solver branch)
 
-    from granwave.metrics import SCALAR_METRICS
-    from granwave.metrics.waves import summary
+    from granwave.metrics import SCALAR_METRICS  # (buys nothing: to the top, solver branch)
+    from granwave.metrics.waves import summary  # (buys nothing: to the top, solver branch)
 
     try:
         if "sensor_force" in histories:
@@ -555,11 +555,11 @@ def run_batch(runs, *, histories=(), threads: int | None = None, sensor: int | N
 
 def _simulated_point(run, histories, sensor):
     """The :class:`~granwave.solver.batch.PointResult` of one run measured on its sensor kind."""
-    import warnings
+    import warnings  # (buys nothing: to the top, solver branch)
 
-    from granwave.core.errors import UnderResolvedWarning
-    from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
-    from granwave.metrics.waves import summary
+    from granwave.core.errors import UnderResolvedWarning  # (buys nothing: to the top, solver branch)
+    from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS  # (buys nothing: to the top, solver branch)
+    from granwave.metrics.waves import summary  # (buys nothing: to the top, solver branch)
 
     for h in histories:
         if h not in HISTORY_OUTPUTS:
@@ -588,7 +588,7 @@ def _simulated_point(run, histories, sensor):
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) the batch kernel."""
-    from granwave.config import build_run
+    from granwave.config import build_run  # (buys nothing: to the top, solver branch)
 
     run_batch([build_run({"beads": 2, "t_end": 2e-5, "sensor": [1], "method": m})
                for m in ("verlet", "rk4")], threads=1)

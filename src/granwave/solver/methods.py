@@ -101,8 +101,8 @@ class Method:
         """Compile the kernel (or load it from numba's disk cache); seconds it took."""
         if self.name in _WARM:
             return 0.0
-        from granwave.model.chain import Chain, Striker
-        from granwave.solver.assembly import assemble
+        from granwave.model.chain import Chain, Striker  # (buys nothing: to the top, solver branch)
+        from granwave.solver.assembly import assemble  # (buys nothing: to the top, solver branch)
 
         t0 = time.perf_counter()
         self._warm(Chain.uniform(2), Striker(velocity=0.1), assemble)
@@ -187,7 +187,7 @@ class Verlet(Method):
         return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap)
 
     def _warm(self, chain, striker, assemble) -> None:
-        from granwave.model.media import Rod, Wall
+        from granwave.model.media import Rod, Wall  # (buys nothing: to the top, solver branch)
 
         asm = assemble(chain, Rod("steel_440c", 0.01, 0.01), striker)
         t_out = np.linspace(0, 1e-6, 3)
@@ -253,7 +253,7 @@ class RungeKutta4(Method):
         return KernelResult(u, v, f, top, e, e_steps, RunStats.from_array(stats), max_overlap)
 
     def _warm(self, chain, striker, assemble) -> None:
-        from granwave.model.media import Rod, Wall
+        from granwave.model.media import Rod, Wall  # (buys nothing: to the top, solver branch)
 
         t_out = np.linspace(0, 1e-6, 3)
         asm = assemble(chain, Wall("steel_440c"), striker)
@@ -352,7 +352,7 @@ def resolve_method(name: str | Method, asm, medium=None, accuracy: float | None 
 
 def kernels_cached() -> bool:
     """Whether the kernels are in numba's disk cache (loaded in ~0.01 s, not compiled for ~20 s)."""
-    import os
+    import os  # (buys nothing: to the top, solver branch)
 
     try:
         return all(os.path.exists(f._cache._index_path)

@@ -122,7 +122,7 @@ def _model(name: str, value, kind: type, hint: str):
 
 
 def _medium(medium):
-    from granwave.model.media import LayeredStack, LumpedStack, Rod
+    from granwave.model.media import LayeredStack, LumpedStack, Rod  # (buys nothing: to the top, solver branch)
 
     kinds = (Wall, Rod, LayeredStack, LumpedStack)
     if not isinstance(medium, kinds):
@@ -462,7 +462,7 @@ def simulate(
         run_attrs["sensor_mass_kg"] = [float(asm.mass[k]) for k in prep.sensors]
         run_attrs["sensor_external_force_N"] = [float(asm.fext[k]) for k in prep.sensors]
     run_attrs["sensor_kind"] = prep.options.sensor_kind
-    from granwave.results.sensors import attach
+    from granwave.results.sensors import attach  # (buys nothing: to the top, solver branch)
 
     return attach(build_dataset(
         t=prep.t_out, bodies=prep.rec_bodies, u=res.u, v=res.v, contacts=prep.rec_links, f=res.f,

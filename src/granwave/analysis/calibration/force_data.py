@@ -15,6 +15,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from granwave.results import open_result
+
 _BEAD_COLUMN = re.compile(r"^\s*(?:bead|sensor|particle|b)?[\s_#\-]*(\d+)\b", re.IGNORECASE)
 
 #: what a force file must hold (the error messages say it)
@@ -117,8 +119,6 @@ def read_force_csv(path: str | Path) -> xr.Dataset:
 
 def _read_result(path: Path) -> xr.Dataset:
     """A granwave netCDF result given as force data: its ``sensor_force``."""
-    from granwave.results import open_result
-
     try:
         ds = open_result(path)
     except Exception as e:  # (an HDF5 file that is no netCDF, or a damaged one)

@@ -88,6 +88,16 @@ def _check_layers(layers, base: str, owner: str) -> tuple[Layer, ...]:
     return layers
 
 
+def _column_dict(medium, kind: str) -> dict:
+    """The ``to_dict`` of a layered column (``medium.layers``, ``medium.base``) of ``kind``."""
+    return {
+        "kind": kind,
+        "layers": [lay.to_dict() for lay in medium.layers],
+        "base": medium.base,
+        "damping": resolve_contact_damping(medium).to_dict(),
+    }
+
+
 @dataclass(frozen=True)
 class LayeredStack:
     """Bonded layers, top (touched by the last bead) first, on a base; exact d'Alembert solution.
@@ -118,12 +128,7 @@ class LayeredStack:
         return replace(self, layers=tuple(layers))
 
     def to_dict(self) -> dict:
-        return {
-            "kind": "layered",
-            "layers": [lay.to_dict() for lay in self.layers],
-            "base": self.base,
-            "damping": resolve_contact_damping(self).to_dict(),
-        }
+        return _column_dict(self, "layered")
 
 
 @dataclass(frozen=True)
@@ -155,12 +160,7 @@ class Rod:
         return replace(self, material=self.material.with_modulus(youngs_modulus))
 
     def to_dict(self) -> dict:
-        return {
-            "kind": "rod",
-            "layers": [lay.to_dict() for lay in self.layers],
-            "base": self.base,
-            "damping": resolve_contact_damping(self).to_dict(),
-        }
+        return _column_dict(self, "rod")
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,8 @@ import xarray as xr
 
 from granwave.config.paths import apply
 from granwave.core.serialize import jsonable
+from granwave.core.units import format_quantity
+from granwave.core.workers import dask_client
 from granwave.metrics import dynamic_ratio
 from granwave.solver.batch import run_batch  # (the compiled batch; other sensor kinds simulated)
 from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, draw_predictive
@@ -380,7 +382,7 @@ def _start(like: FeatureLikelihood, rng, walkers: int) -> np.ndarray:
 def _moves(name: str):
     """emcee's moves: "de", differential evolution (80 %) with its snooker update (20 %), or
     "stretch", the affine-invariant stretch move (emcee's default)."""
-    import emcee
+    import emcee  # (lazy: emcee costs ~1 s at import; a fit file is read and checked without it)
 
     if name == "stretch":
         return None
@@ -388,8 +390,6 @@ def _moves(name: str):
 
 
 def _show(x: float, unit: str) -> str:
-    from granwave.core.units import format_quantity
-
     return format_quantity(x, unit) if unit not in ("", "1") else f"{x:.4g}"
 
 
@@ -430,7 +430,7 @@ def modes(z: np.ndarray, grid: int = 256) -> list[float]:
     z = np.asarray(z, dtype=float)
     if z.size < 20 or np.ptp(z) == 0:
         return [float(np.median(z))] if z.size else []
-    from scipy.stats import gaussian_kde
+    from scipy.stats import gaussian_kde  # (lazy: scipy.stats costs ~1 s at import; only this function needs it)
 
     x = np.linspace(z.min(), z.max(), grid)
     d = gaussian_kde(z)(x)
@@ -477,7 +477,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         (at the MAP) features; the number of forward runs; the wall time; the integrated
         autocorrelation time and effective sample size per unknown; and the warnings.
     """
-    import emcee
+    import emcee  # (lazy: emcee costs ~1 s at import; a fit file is read and checked without it)
 
     s = spec.sampler
     ndim = len(spec.unknowns)
@@ -487,8 +487,6 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
     if hasattr(executor, "submit") and hasattr(executor, "scheduler"):  # a distributed.Client
         client = executor
     elif executor not in (None, "local"):
-        from granwave.core.workers import dask_client
-
         client, owned = dask_client(executor, threads or s.threads)
     try:
         like = FeatureLikelihood(spec, threads, client)

@@ -55,10 +55,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from granwave import signals
+from granwave.analysis.features import analyze_traces
 from granwave.config import MaterialTable, Run, build_run, read_toml, user_materials
 from granwave.config.paths import Parameter, apply, current_value, parameter
 from granwave.core.errors import InputError, show
-from granwave.core.units import parse_quantity
+from granwave.core.units import format_quantity, parse_quantity
 from granwave.metrics import METRICS
 from granwave.model.materials import Material
 from granwave.vocabulary import aliases, canonical_feature
@@ -111,8 +115,6 @@ class Unknown:
 
     def to_value(self, z):
         """The value (SI) at the sampling coordinate ``z`` (0 at ``low``, 1 at ``high``)."""
-        import numpy as np
-
         z = np.asarray(z, dtype=float)
         if self.log:
             return np.exp(math.log(self.low) + z * (math.log(self.high) - math.log(self.low)))
@@ -120,8 +122,6 @@ class Unknown:
 
     def to_unit(self, x):
         """The sampling coordinate of the value ``x`` (inverse of :meth:`to_value`)."""
-        import numpy as np
-
         x = np.asarray(x, dtype=float)
         if self.log:
             return (np.log(x) - math.log(self.low)) / (math.log(self.high) - math.log(self.low))
@@ -129,8 +129,6 @@ class Unknown:
 
     def log_prior(self, z):
         """Log prior density in ``z`` (up to a constant; -inf outside [0, 1])."""
-        import numpy as np
-
         z = np.asarray(z, dtype=float)
         inside = (z >= 0.0) & (z <= 1.0)
         if self.prior == "normal":
@@ -144,18 +142,16 @@ class Unknown:
         """Standard deviation of the prior in the sampling coordinate ``z``."""
         if self.prior != "normal":
             return 1.0 / math.sqrt(12.0)
-        from scipy.stats import truncnorm
+        from scipy.stats import truncnorm  # (lazy: scipy.stats costs ~1 s at import; only this function needs it)
 
         a, b = (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
         return float(truncnorm(a, b).std() * self.std / (self.high - self.low))
 
     def sample_prior(self, rng, n: int):
         """``n`` draws of ``z`` from the prior."""
-        import numpy as np
-
         if self.prior != "normal":
             return rng.uniform(0.0, 1.0, n)
-        from scipy.stats import truncnorm
+        from scipy.stats import truncnorm  # (lazy: scipy.stats costs ~1 s at import; only this function needs it)
 
         a, b = (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
         x = truncnorm(a, b, loc=self.mean, scale=self.std).rvs(n, random_state=rng)
@@ -332,8 +328,6 @@ def _check_applies(u: Unknown, run: Run, table: MaterialTable, where: str) -> No
     if u.path in ("striker.velocity", "velocity") and start is None:
         start = run.striker.impact_velocity()
     if start is not None and not u.low <= start <= u.high:
-        from granwave.core.units import format_quantity
-
         def q(x: float) -> str:
             return format_quantity(x, u.unit) if u.unit not in ("", "1") else f"{x:g}"
 
@@ -492,9 +486,6 @@ def _rows_from_traces(path: Path, opts: Mapping[str, Any],
                       sensor_kind: str = "force") -> tuple[list[dict], list[str]]:
     """The features of measured traces, detected as for a sensor of ``sensor_kind`` (the run's:
     the model's features are of the same kind)."""
-    from granwave import signals
-    from granwave.analysis.features import analyze_traces
-
     ds = signals.read_traces(str(path), time_unit=opts.get("time_unit"), channel=opts.get("channel"),
                              sensitivity=opts.get("sensitivity"))
     if opts.get("low_pass") is not None:
@@ -601,7 +592,6 @@ def _data(table, root: Path, where: str = "data", sensor_kind: str = "force") ->
         if k not in features:
             raise InputError(f"{where}.discrepancy.{k}: not a fitted feature ({', '.join(features)})")
     mean, sem, det, disc, sigma, n = {}, {}, {}, {}, {}, {}
-    import numpy as np
 
     for f in features:
         x = np.array([s[f] for s in strikes if s.get(f) is not None])

@@ -45,9 +45,13 @@ import numpy as np
 import xarray as xr
 
 from granwave.config import MaterialTable, Run, build_run, user_materials
+from granwave.config.paths import apply
 from granwave.core.errors import InputError, show
+from granwave.core.serialize import jsonable
 from granwave.core.units import format_quantity, parse_quantity
+from granwave.metrics.waves import detect_waves
 from granwave.signals.readers import MAX_DT_S
+from granwave.solver.simulate import simulate
 
 #: the fewest pre-trigger samples (granwave.signals.remove_baseline needs 10)
 MIN_PRE_SAMPLES = 10
@@ -114,8 +118,6 @@ def _base_run(run, values, materials) -> Run:
         raise InputError(f"run: expected a granwave.config.Run or a run table (dict of simulate "
                          f"options), got {type(run).__name__}")
     if values:
-        from granwave.config.paths import apply
-
         if not isinstance(values, Mapping):
             raise InputError(f"values: expected a table PATH = VALUE, got {show(values)}")
         try:
@@ -212,9 +214,6 @@ def synthetic_strikes(
     InputError
         One line naming the argument and its allowed range.
     """
-    from granwave.metrics.waves import detect_waves
-    from granwave.solver.simulate import simulate
-
     n_strikes = _integer(n_strikes, "n_strikes", 1, 10000)
     noise = _real(noise, "noise", 0.0, 0.5)
     bits = _integer(bits, "bits", 4, 24)
@@ -301,7 +300,6 @@ def synthetic_strikes(
         name, unit, y, long_name = "force", "N", volts / assumed, "sensor force"
         attrs["sensitivity_V_per_N"] = assumed
         notes.append(f"force = volts / {format_quantity(assumed, 'V/N')}")
-    from granwave.core.serialize import jsonable
 
     truth = {
         "synthetic_velocity_m_per_s": speeds.tolist(),

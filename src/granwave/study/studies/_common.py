@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import xarray as xr
+from tqdm.auto import tqdm
 
 from granwave._version import __version__
 from granwave.core.errors import InputError, show
@@ -176,8 +177,6 @@ def progress_iter(items: Iterable, desc: str, enabled: bool, total: int | None =
     if not enabled:
         yield from items
         return
-    from tqdm.auto import tqdm
-
     yield from tqdm(items, desc=desc, total=total, leave=False, unit="run")
 
 
@@ -295,10 +294,10 @@ def base_config(setup: StudySetup, chain: Chain, striker: Striker, run: RunOptio
 
 def plt():
     """matplotlib.pyplot with a non-interactive backend (imported lazily)."""
-    import matplotlib
+    import matplotlib  # (lazy: matplotlib loads when a figure is drawn)
 
     matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as pyplot
+    import matplotlib.pyplot as pyplot  # (lazy: matplotlib loads when a figure is drawn)
 
     return pyplot
 

@@ -8,14 +8,16 @@ grid, the paper's numbers and the text).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import xarray as xr
 
 from granwave.analysis import theory
+from granwave.core.errors import InputError
 from granwave.model.media import Layer, LayeredStack
+from granwave.plotting import plot_with_gaps
 from granwave.solver.simulate import simulate
 from granwave.study.studies import _common as C
 
@@ -27,7 +29,12 @@ SYMBOL = {"upper": "L_u", "lower": "L_d"}
 class StackStudy:
     """One of Figs. 8 and 9: the swept layer (``"upper"`` or ``"lower"``), its default heights [m]
     (the end points with ``quick``), the default height of the other layer [m], the study's name
-    and title and the figure's title."""
+    and title, the figure's title and the paper's points drawn on it (a function giving
+    :func:`plot_stack`'s ``paper``).
+
+    Its :meth:`run`, :meth:`metrics` and :meth:`plot` are the study module's ``run``, ``metrics``
+    and ``plot``.
+    """
 
     name: str
     title: str
@@ -35,6 +42,7 @@ class StackStudy:
     heights: tuple[float, ...]
     fixed_height: float
     figure_title: str
+    paper: Callable[[], dict] | None = None
 
     def __post_init__(self) -> None:
         if self.varied not in SYMBOL:
@@ -76,12 +84,23 @@ class StackStudy:
         quick: bool = False,
         **keywords,
     ) -> xr.Dataset:
-        """Simulate the chain on ``LayeredStack(self.layers(h, ...))`` for each ``h`` of ``heights``.
+        """Simulate the chain on ``LayeredStack(self.layers(h, ...))`` for each ``h`` of ``heights``
+        (default :attr:`heights`, the two end points with ``quick``).
+
+        The held layer's height is ``fixed_height``, or given by its own name: ``lower_height``
+        for Fig. 8 (the upper layer swept), ``upper_height`` for Fig. 9 (default
+        :attr:`fixed_height`). ``radius``, ``upper_material`` and ``lower_material``: the rest of
+        the composite (radius 9.525 mm, 440C on PTFE). ``setup`` and ``**keywords`` as in
+        :func:`granwave.study.studies.fig3.run`.
 
         Returns per height the wave metrics and the analytical ``psw_tof_eq12_s`` (Eq. 12, NaN
         where M_u <= m), ``ssw_tof_eq14_s`` (Eq. 14), ``lower_layer_delay_s`` (T_l),
         ``upper_layer_mass_kg``.
         """
+        named = keywords.pop(f"{self.fixed}_height", None)
+        if named is not None and fixed_height is not None:
+            raise InputError(f"give the {self.fixed} layer's height once: {self.fixed}_height or fixed_height")
+        fixed_height = named if fixed_height is None else fixed_height
         setup = C.study_setup(setup, **keywords)
         chain, striker = setup.models()
         sensor = setup.sensor
@@ -126,7 +145,10 @@ class StackStudy:
         return stack_metrics(ds, self.dim)
 
     def plot(self, ds: xr.Dataset, paper: dict | None = None):
-        """The four panels (:func:`plot_stack`) against the swept height."""
+        """The four panels (:func:`plot_stack`) against the swept height, with ``paper``'s points
+        (default :attr:`paper`'s)."""
+        if paper is None and self.paper is not None:
+            paper = self.paper()
         return plot_stack(ds, self.dim, self.xlabel, self.figure_title, paper)
 
 
@@ -163,8 +185,6 @@ def plot_stack(ds: xr.Dataset, dim: str, xlabel: str, figname: str, paper: dict 
     a wave is absent the value is NaN: a gap in the line, with a cross at the bottom of the panel
     ("no SSW"), never a 0 joined to its neighbours.
     """
-    from granwave.plotting import plot_with_gaps
-
     plt = C.plt()
     paper = paper or {}
     fig, axes = plt.subplots(2, 2, figsize=(9.5, 7), constrained_layout=True, sharex=True)

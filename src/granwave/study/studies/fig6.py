@@ -16,8 +16,10 @@ import xarray as xr
 from granwave.analysis import theory
 from granwave.model.materials import Material, builtin_materials, get_material
 from granwave.model.media import Wall
+from granwave.plotting import label_positions, plot_with_gaps
 from granwave.solver.simulate import simulate
 from granwave.study.studies import _common as C
+from granwave.study.studies.paper import paper_value as pv
 
 NAME = "fig6"
 TITLE = "Fig. 6: reflected waves against the wall modulus, 8 materials of Table 1"
@@ -129,12 +131,8 @@ def plot(ds: xr.Dataset, paper: dict | None = None):
     is absent the value is NaN: a gap in the line, with a cross at the bottom of the panel
     ("no SSW"), never a 0 joined to its neighbours.
     """
-    from granwave.plotting import label_positions, plot_with_gaps
-
     plt = C.plt()
     if paper is None:
-        from granwave.study.studies.paper import paper_value as pv
-
         paper = {m: {"psw_tof_s": pv(f"fig6.{k}_psw_tof").value,
                      "psw_ratio": pv(f"fig6.{k}_psw_ratio").value}
                  for m, k in (("steel_440c", "steel"), ("ptfe", "ptfe"))}

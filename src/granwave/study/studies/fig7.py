@@ -21,6 +21,7 @@ from granwave.metrics import RUN_METRICS, WAVE_METRICS
 from granwave.model.media import Rod
 from granwave.solver.simulate import simulate
 from granwave.study.studies import _common as C
+from granwave.study.studies.paper import paper_value as pv
 
 NAME = "fig7"
 TITLE = "Fig. 7: steel slender rods of 14 heights"
@@ -126,8 +127,6 @@ def plot(ds: xr.Dataset, paper: dict | None = None):
     """
     plt = C.plt()
     if paper is None:
-        from granwave.study.studies.paper import paper_value as pv
-
         paper = {"psw_tof_s": pv("fig7.tof_range").range,
                  "psw_ratio": pv("fig7.ratio_range").range}
     fig, (a, b) = plt.subplots(2, 1, figsize=(7.5, 6.5), sharex=True, constrained_layout=True)

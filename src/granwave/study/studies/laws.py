@@ -39,6 +39,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 import xarray as xr
 
+from granwave.analysis.calibration import consistent_impact_speed
 from granwave.analysis.calibration.chain_damping import fit_chain_damping
 from granwave.analysis.calibration.laws import calibrate_law, law_restitution
 from granwave.analysis.calibration.restitution import restitution_coefficient
@@ -198,8 +199,6 @@ def default_drop_speeds() -> tuple[float, float]:
     """The two drop-test speeds the study assumes [m/s], neither taken from the chain data: a 1 cm
     drop (the paper's release height, 0.443 m/s) and the speed at which Table 2's two columns agree
     with the printed (literal) Eq. (16) to 0.0005 rms in e (about 0.657 m/s, the table2 study)."""
-    from granwave.analysis.calibration import consistent_impact_speed
-
     return (Striker().impact_velocity(), consistent_impact_speed(clip=False).speed)
 
 

@@ -20,10 +20,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import xarray as xr
+from tqdm.auto import tqdm
 
 from granwave._version import __version__
 from granwave.results import CITATION, save
 from granwave.study.studies import STUDIES, get_study
+from granwave.study.studies._common import plt as _plt
 from granwave.study.studies.paper import Comparison, compare, study_notes, tolerance_classes
 
 
@@ -156,8 +158,6 @@ def reproduce(
     command : str, optional
         The command line to quote in the report (default: a reconstruction).
     """
-    from granwave.study.studies._common import plt as _plt
-
     names = resolve_names(names)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -167,8 +167,6 @@ def reproduce(
     outputs = []
     iterator = names
     if progress:
-        from tqdm.auto import tqdm
-
         iterator = tqdm(names, desc="reproduce", unit="study")
     for name in iterator:
         if progress:

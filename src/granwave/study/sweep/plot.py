@@ -153,7 +153,7 @@ def _lines(ax, ds, sub, name, x, line_dim=None, note: str | None = None):
     elif _is_log(ds, x):
         ax.set_xscale("log")
     elif ds[x].dtype.kind in "iu":
-        from matplotlib.ticker import MaxNLocator
+        from matplotlib.ticker import MaxNLocator  # (lazy: matplotlib loads when a figure is drawn)
 
         ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.grid(alpha=0.3)

@@ -20,6 +20,7 @@ is recorded (``failed``, ``error``) and the sweep goes on.
 from __future__ import annotations
 
 import functools
+import json
 import math
 import shutil
 import sys
@@ -31,10 +32,11 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import numpy as np
+from tqdm.auto import tqdm
 
 from granwave.core import workers as _workers
 from granwave.core.errors import InputError
-from granwave.solver.batch import run_batch
+from granwave.solver.batch import prepare, run_batch, warm_up
 from granwave.study.sweep import store as S
 from granwave.study.sweep.spec import SweepSpec, load_spec
 
@@ -54,8 +56,6 @@ def batch_points(n_points: int, workers: int) -> int:
 
 @functools.lru_cache(maxsize=8)
 def _spec_from_json(text: str) -> SweepSpec:
-    import json
-
     d = json.loads(text)
     d["outputs"] = d.get("outputs")
     return SweepSpec.from_dict(d, validate=False)
@@ -106,8 +106,6 @@ def compute_points(spec_json: str, points, threads: int = 1) -> dict:
 
 
 def _time_axis(spec: SweepSpec) -> np.ndarray:
-    from granwave.solver.batch import prepare
-
     return prepare(spec.run(0)).t_out
 
 
@@ -178,8 +176,6 @@ class _LocalPool:
     """
 
     def __init__(self, workers: int):
-        from granwave.solver.batch import warm_up
-
         # (the kernel is loaded before a fork: the workers have it)
         self.pool = _workers.process_pool(workers, before_fork=warm_up)
         self.pieces: list = []
@@ -228,7 +224,9 @@ class _DaskPool:
         return self.client.submit(_dask_task, spec_json, points, key=key, pure=False, retries=2)
 
     def as_completed(self, futures):
-        from distributed import as_completed
+        from distributed import (
+            as_completed,  # (lazy: distributed costs ~0.3 s at import; only a Dask executor needs it)
+        )
 
         yield from as_completed(futures)
 
@@ -331,13 +329,12 @@ def run_sweep(
         target = batch_size or spec.batch_size or batch_points(spec.n_points, pool_size)
         chunks = S.chunk_shape(spec.shape, target)
         first = spec.run(0)
-        from granwave.solver.batch import prepare
 
         t = prepare(first).t_out if spec.histories else None
         sensors = first.options.sensors if first.chain.n_beads else ()
         sensor = spec.sensor or (sensors[0] if sensors else 0)  # 0: no sensor (a single ball)
         S.create(out, spec, chunks, t, sensor)
-        import zarr
+        import zarr  # (lazy: zarr costs ~0.2 s at import; only a store on disk needs it)
 
         group = zarr.open_group(str(out), mode="r+")
     writer = S.Writer(group, spec)
@@ -365,11 +362,7 @@ def _size(region) -> int:
 
 
 def _run_blocks(spec, todo, writer, executor, workers, progress, n_done, total, on_batch):
-    from tqdm.auto import tqdm
-
     if executor in (None, "local"):
-        from granwave.solver.batch import warm_up
-
         warm_up()  # compile / load the kernel once, before the workers start
         n_todo = sum(_size(region) for _, region, _ in todo)
         workers = min(workers or _workers.default_threads(), n_todo)  # (no idle workers forked)

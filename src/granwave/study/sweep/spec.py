@@ -33,6 +33,7 @@ from granwave.config import paths as P
 from granwave.core.errors import InputError
 from granwave.core.units import parse_quantity
 from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
+from granwave.solver import batch as _batch
 from granwave.vocabulary import aliases
 
 COMBINES = ("product", "zip")
@@ -376,11 +377,9 @@ class SweepSpec:
         ValueError naming ``base`` or ``axes."PATH"[k]``. Combinations beyond one varied axis are
         checked when they run.
         """
-        from granwave.solver.batch import prepare
-
         def check(assign: dict) -> str | None:
             try:
-                prepare(P.apply(self.base_run, assign, self.material_table))
+                _batch.prepare(P.apply(self.base_run, assign, self.material_table))
             except (ValueError, KeyError, TypeError) as e:
                 return str(e.args[0]) if isinstance(e, KeyError) and e.args else str(e)
             return None
