@@ -98,6 +98,7 @@ nav:
       - 4. Measured strikes, analysed and fitted: tutorials/t4_measured.py
   - Validation against the paper: validation.md
   - Performance: performance.md
+  - Architecture: architecture.md
   - Reference:
       - Command line: reference/cli.md
       - API reference: reference/api/index.md
