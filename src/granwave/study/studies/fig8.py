@@ -43,7 +43,14 @@ STUDY = StackStudy(NAME, TITLE, "upper", HEIGHTS, LOWER_HEIGHT,
                    "Fig. 8 (granwave): steel on 25.4 mm PTFE, upper height swept", paper_points)
 QUICK_HEIGHTS = STUDY.quick_heights
 DIM = STUDY.dim
-run, metrics, plot = STUDY.run, STUDY.metrics, STUDY.plot
+#: ``run(heights=None, *, lower_height, radius, upper_material, lower_material, setup=None,
+#: quick=False, **keywords)``: the sweep, on dimension ``upper_height``
+#: (:meth:`granwave.study.studies._composite.StackStudy.run`)
+run = STUDY.run
+#: ``metrics(ds)``: the quantities compared with the paper (keys of ``paper_values.toml``)
+metrics = STUDY.metrics
+#: ``plot(ds, paper=None)``: the four panels, with :func:`paper_points` by default
+plot = STUDY.plot
 
 __all__ = ["DIM", "HEIGHTS", "LOWER_HEIGHT", "NAME", "QUICK_HEIGHTS", "STUDY", "TITLE", "metrics",
            "paper_points", "plot", "run"]

@@ -34,7 +34,14 @@ STUDY = StackStudy(NAME, TITLE, "lower", HEIGHTS, UPPER_HEIGHT,
                    "Fig. 9 (granwave): 6.35 mm steel on PTFE, lower height swept", paper_points)
 QUICK_HEIGHTS = STUDY.quick_heights
 DIM = STUDY.dim
-run, metrics, plot = STUDY.run, STUDY.metrics, STUDY.plot
+#: ``run(heights=None, *, upper_height, radius, upper_material, lower_material, setup=None,
+#: quick=False, **keywords)``: the sweep, on dimension ``lower_height``
+#: (:meth:`granwave.study.studies._composite.StackStudy.run`)
+run = STUDY.run
+#: ``metrics(ds)``: the quantities compared with the paper (keys of ``paper_values.toml``)
+metrics = STUDY.metrics
+#: ``plot(ds, paper=None)``: the four panels, with :func:`paper_points` by default
+plot = STUDY.plot
 
 __all__ = ["DIM", "HEIGHTS", "NAME", "QUICK_HEIGHTS", "STUDY", "TITLE", "UPPER_HEIGHT", "metrics",
            "paper_points", "plot", "run"]
