@@ -28,11 +28,7 @@ if TYPE_CHECKING:  # what the lazy names below resolve to, for type checkers and
     from granwave.model.materials import Material, UnknownMaterialError, builtin_materials, get_material
     from granwave.model.media import Layer, LayeredStack, LumpedStack, Rod, Wall
     from granwave.model.options import RunOptions
-    from granwave.results import (  # (lazy: results imports xarray; `import granwave` stays light)
-        CITATION,
-        open_result,
-        save,
-    )
+    from granwave.results import CITATION, open_result, save
     from granwave.solver.methods import RK4, VERLET
     from granwave.solver.simulate import simulate
 

@@ -250,7 +250,7 @@ def _registry() -> Any:
     if _REGISTRY is None:
         with _registry_lock:
             if _REGISTRY is None:
-                import pint  # (lazy: pint costs ~0.2 s at import; the first quantity with a unit loads it)
+                import pint  # (lazy: pint costs ~0.4 s at import; the first quantity with a unit loads it)
 
                 try:
                     reg = pint.UnitRegistry(cache_folder=":auto:")

@@ -184,7 +184,7 @@ def dask_client(executor: str, workers: int | None = None):
     """(client, owned) for ``executor``: ``"dask"`` starts an embedded ``LocalCluster`` (one
     single-threaded worker process per core, or ``workers``); ``"tcp://HOST:PORT"`` connects to a
     running scheduler. ``owned``: what the caller must close when done."""
-    from distributed import Client  # (lazy: distributed costs ~0.3 s at import; only a Dask executor needs it)
+    from distributed import Client  # (lazy: distributed costs ~1 s at import; only a Dask executor needs it)
 
     if executor == "dask":
         from distributed import LocalCluster  # (lazy: as above)

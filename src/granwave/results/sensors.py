@@ -203,7 +203,7 @@ def lumped_base_force(t: np.ndarray, p: np.ndarray, p0: float, layers: list[dict
     its ``to_dict``) is linear: its deviation from the static state under the top force
     ``p(t) - p0``, linear between the output times, is integrated exactly (matrix exponential).
     """
-    from scipy.linalg import expm  # (lazy: scipy.linalg costs ~0.2 s at import; only this function needs it)
+    from scipy.linalg import expm  # (lazy: scipy.linalg costs ~0.4 s at import; only this function needs it)
 
     springs, elem_m = [], []
     for d, ne in zip(layers, elements_per_layer, strict=True):

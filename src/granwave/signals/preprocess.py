@@ -152,7 +152,7 @@ def low_pass(ds: xr.Dataset, cutoff: str | float, *, order: int = 4) -> xr.Datas
         The filtered data; ``attrs["lowpass_cutoff_Hz"]`` and ``attrs["lowpass_order"]``. A
         ``noise_sigma`` of :func:`remove_baseline` is re-estimated on the filtered pre-trigger.
     """
-    from scipy.signal import (  # (lazy: scipy.signal costs ~1 s at import; only this function needs it)
+    from scipy.signal import (  # (lazy: scipy.signal costs ~2 s at import; only this function needs it)
         butter,
         sosfiltfilt,
     )

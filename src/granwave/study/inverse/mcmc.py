@@ -382,7 +382,7 @@ def _start(like: FeatureLikelihood, rng, walkers: int) -> np.ndarray:
 def _moves(name: str):
     """emcee's moves: "de", differential evolution (80 %) with its snooker update (20 %), or
     "stretch", the affine-invariant stretch move (emcee's default)."""
-    import emcee  # (lazy: emcee costs ~1 s at import; a fit file is read and checked without it)
+    import emcee  # (lazy: emcee (with scipy.stats) costs ~2 s at import; a fit file is read and checked without it)
 
     if name == "stretch":
         return None
@@ -430,7 +430,7 @@ def modes(z: np.ndarray, grid: int = 256) -> list[float]:
     z = np.asarray(z, dtype=float)
     if z.size < 20 or np.ptp(z) == 0:
         return [float(np.median(z))] if z.size else []
-    from scipy.stats import gaussian_kde  # (lazy: scipy.stats costs ~1 s at import; only this function needs it)
+    from scipy.stats import gaussian_kde  # (lazy: scipy.stats costs ~2 s at import; only this function needs it)
 
     x = np.linspace(z.min(), z.max(), grid)
     d = gaussian_kde(z)(x)
@@ -477,7 +477,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         (at the MAP) features; the number of forward runs; the wall time; the integrated
         autocorrelation time and effective sample size per unknown; and the warnings.
     """
-    import emcee  # (lazy: emcee costs ~1 s at import; a fit file is read and checked without it)
+    import emcee  # (lazy: emcee (with scipy.stats) costs ~2 s at import; a fit file is read and checked without it)
 
     s = spec.sampler
     ndim = len(spec.unknowns)

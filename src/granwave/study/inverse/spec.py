@@ -142,7 +142,7 @@ class Unknown:
         """Standard deviation of the prior in the sampling coordinate ``z``."""
         if self.prior != "normal":
             return 1.0 / math.sqrt(12.0)
-        from scipy.stats import truncnorm  # (lazy: scipy.stats costs ~1 s at import; only this function needs it)
+        from scipy.stats import truncnorm  # (lazy: scipy.stats costs ~2 s at import; only this function needs it)
 
         a, b = (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
         return float(truncnorm(a, b).std() * self.std / (self.high - self.low))
@@ -151,7 +151,7 @@ class Unknown:
         """``n`` draws of ``z`` from the prior."""
         if self.prior != "normal":
             return rng.uniform(0.0, 1.0, n)
-        from scipy.stats import truncnorm  # (lazy: scipy.stats costs ~1 s at import; only this function needs it)
+        from scipy.stats import truncnorm  # (lazy: scipy.stats costs ~2 s at import; only this function needs it)
 
         a, b = (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
         x = truncnorm(a, b, loc=self.mean, scale=self.std).rvs(n, random_state=rng)

@@ -225,7 +225,7 @@ class _DaskPool:
 
     def as_completed(self, futures):
         from distributed import (
-            as_completed,  # (lazy: distributed costs ~0.3 s at import; only a Dask executor needs it)
+            as_completed,  # (lazy: distributed costs ~1 s at import; only a Dask executor needs it)
         )
 
         yield from as_completed(futures)
@@ -334,7 +334,7 @@ def run_sweep(
         sensors = first.options.sensors if first.chain.n_beads else ()
         sensor = spec.sensor or (sensors[0] if sensors else 0)  # 0: no sensor (a single ball)
         S.create(out, spec, chunks, t, sensor)
-        import zarr  # (lazy: zarr costs ~0.2 s at import; only a store on disk needs it)
+        import zarr  # (lazy: zarr costs ~0.5 s at import; only a store on disk needs it)
 
         group = zarr.open_group(str(out), mode="r+")
     writer = S.Writer(group, spec)

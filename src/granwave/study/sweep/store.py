@@ -90,7 +90,7 @@ def create(path: Path, spec: SweepSpec, chunks: tuple[int, ...], t: np.ndarray |
     Written with Zarr directly, in the layout ``xarray.Dataset.to_zarr`` writes (dimension names,
     ``_FillValue``), which :func:`open_sweep` reads; through xarray and Dask it took ~90 ms.
     """
-    import zarr  # (lazy: zarr costs ~0.2 s at import; opening a sweep's metadata does not need it)
+    import zarr  # (lazy: zarr costs ~0.5 s at import; opening a sweep's metadata does not need it)
 
     dims, shape = spec.dims, spec.shape
     attrs = {
@@ -148,7 +148,7 @@ def consolidate(path: Path) -> None:
     that xarray opens it without listing the arrays (and without its "Failed to open Zarr store
     with consolidated metadata" warning). Done once the metadata is complete: the later writes
     change only data chunks, never metadata, so it stays valid."""
-    import zarr  # (lazy: zarr costs ~0.2 s at import; opening a sweep's metadata does not need it)
+    import zarr  # (lazy: zarr costs ~0.5 s at import; opening a sweep's metadata does not need it)
 
     with warnings.catch_warnings():  # (Zarr: consolidated metadata and fixed-width unicode
         # coordinates are not in the v3 spec yet; xarray writes both the same way)
@@ -251,7 +251,7 @@ def _refuse_other_sweep(path: Path, changes: list[str]) -> None:
 def open_existing(path: Path, spec: SweepSpec):
     """The zarr group of an existing store of the same sweep; ValueError if it is another (the
     message lists what changed, see :func:`spec_diff`)."""
-    import zarr  # (lazy: zarr costs ~0.2 s at import; opening a sweep's metadata does not need it)
+    import zarr  # (lazy: zarr costs ~0.5 s at import; opening a sweep's metadata does not need it)
 
     try:
         group = zarr.open_group(str(path), mode="r+")
