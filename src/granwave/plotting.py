@@ -15,7 +15,11 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from granwave.core.units import _PREFIXABLE, _PREFIXES, format_quantity
+from granwave.metrics import METRICS
 from granwave.metrics.waves import detect_waves, wall_contact_interval
+from granwave.results.sensors import SIGNED_KINDS
+from granwave.results.sensors import signal as sensor_signal
 
 #: the micro sign of "µm", "µs" (U+00B5)
 MICRO = "\u00b5"
@@ -264,9 +268,6 @@ def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
     """Measured strikes normalised by their incident peak, against the time from the incident
     peak, with the detected PSW and SSW marked (``result``: :func:`granwave.analysis.features.
     analyze_traces`); ``compare``: a granwave result overlaid the same way (its first sensor)."""
-    from granwave.results.sensors import SIGNED_KINDS
-    from granwave.results.sensors import signal as sensor_signal
-
     plt = _plt()
     var = "force" if "force" in traces else "signal"
     kind = result.get("sensor_kind", "force")
@@ -405,8 +406,6 @@ def fit_columns(result) -> list[FitColumn]:
 def _prefixed(unit: str, typical: float) -> tuple[float, str]:
     """(factor, unit text) for showing values near ``typical`` (SI) with an engineering prefix:
     value / factor in the returned unit ('GPa', 'mm', 'µs'); units without prefixes as they are."""
-    from granwave.core.units import _PREFIXABLE, _PREFIXES
-
     if unit in ("", "1"):
         return 1.0, ""
     if unit not in _PREFIXABLE or not (np.isfinite(typical) and typical != 0):
@@ -513,8 +512,6 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
     panels ``top_in`` inches below the top."""
     import corner
 
-    from granwave.core.units import format_quantity
-
     k = len(cols)
     shown, labels, factors = [], [], []
     for j, c in enumerate(cols):
@@ -565,8 +562,6 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
 
 def _feature_panel(ax, fs: FeatureSet, f: str, ppc: dict, named: bool) -> None:
     """One fitted feature of one data set: its strikes, their mean with its sigma, the model."""
-    from granwave.metrics import METRICS
-
     obs, sig, pred = fs.observed[f], fs.sigma.get(f), fs.predicted.get(f)
     metric = METRICS.get(f)
     factor, unit = _prefixed(metric.unit if metric else "1", obs)
