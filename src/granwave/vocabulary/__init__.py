@@ -48,7 +48,7 @@ def quantity(name: str) -> Quantity:
         return by_path()[name]
     if name in by_key():
         return by_key()[name]
-    from granwave.vocabulary.table import LAYER_RE
+    from granwave.vocabulary.table import LAYER_RE  # (buys nothing: to the top, vocab branch)
 
     m = LAYER_RE.fullmatch(name)
     if m and m.group(2) in LAYER_FIELDS:
