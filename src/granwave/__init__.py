@@ -72,7 +72,7 @@ def __dir__() -> list[str]:
 
 def citation() -> str:
     """The paper granwave implements; cite it with granwave."""
-    from granwave.results import CITATION
+    from granwave.results import CITATION  # (lazy: results imports xarray; `import granwave` stays light)
 
     return CITATION
 
