@@ -23,6 +23,8 @@ import numpy as np
 from granwave.core.errors import InputError
 from granwave.metrics.rules import DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
 from granwave.metrics.waves import NoWaveError, Pulse, find_waves
+from granwave.model.sensors import SIGNED_KINDS, check_kind
+from granwave.signals import remove_baseline
 
 #: the noise floor of a reflected peak's prominence, in noise sigmas
 DEFAULT_K_SIGMA = 5.0
@@ -145,8 +147,6 @@ def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike:
     Raises :class:`granwave.analysis.NoWaveError` (a ValueError) with the reason when the incident
     wave or the PSW cannot be found.
     """
-    from granwave.results.sensors import SIGNED_KINDS, check_kind  # (buys nothing: to the top, vocab branch)
-
     check_kind(sensor_kind)
     flip = sensor_kind in SIGNED_KINDS
     t = np.asarray(t, dtype=float)
@@ -225,8 +225,6 @@ def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = D
     ``velocity``, ``acceleration`` or ``base-force``; the same detection as simulations of that
     kind). Returns the structure ``granwave analyze --json`` prints (SI; None for an absent SSW).
     """
-    from granwave.signals import remove_baseline  # (buys nothing: to the top, vocab branch)
-
     var = "force" if "force" in ds else "signal"
     if var not in ds or "strike" not in ds[var].dims:
         raise InputError("analyze needs a traces Dataset with force or signal over (strike, time)")

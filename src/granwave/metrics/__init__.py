@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from granwave.core.errors import InputError
+
 
 @dataclass(frozen=True)
 class Metric:
@@ -102,8 +104,6 @@ def metric(name: str) -> Metric:
 
         close = difflib.get_close_matches(name, list(METRICS), n=1)
         hint = f" (did you mean {close[0]}?)" if close else ""
-        from granwave.core.errors import InputError  # (buys nothing: to the top, vocab branch)
-
         raise InputError(f"unknown metric {name!r}{hint}; known: {', '.join(METRICS)}") from None
 
 

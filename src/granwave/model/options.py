@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from granwave.core.errors import InputError, show
-from granwave.core.units import STANDARD_GRAVITY
+from granwave.core.units import STANDARD_GRAVITY, parse_quantity
 
 #: the integrators a run can name; "auto" picks the fastest one that supports the medium
 METHOD_NAMES = ("auto", "verlet", "rk4")
@@ -53,8 +53,6 @@ def _scalar(value):
 def _number(name: str, value, unit: str, *, allow_zero: bool = False,
             upper: float | None = None) -> float:
     if isinstance(value, str):  # "1.5ms": a unit of the option's dimension
-        from granwave.core.units import parse_quantity  # (buys nothing: to the top, vocab branch)
-
         value = parse_quantity(value, unit or "1", name)
     value = _scalar(value)
     if isinstance(value, bool) or not isinstance(value, (int, float)):

@@ -33,6 +33,7 @@ from granwave.vocabulary.table import (
     CONTACT_LAWS,
     FEATURE_ALIASES,
     LAYER_FIELDS,
+    LAYER_RE,
     aliases,
     by_key,
     by_path,
@@ -48,8 +49,6 @@ def quantity(name: str) -> Quantity:
         return by_path()[name]
     if name in by_key():
         return by_key()[name]
-    from granwave.vocabulary.table import LAYER_RE  # (buys nothing: to the top, vocab branch)
-
     m = LAYER_RE.fullmatch(name)
     if m and m.group(2) in LAYER_FIELDS:
         return layer_quantity(int(m.group(1)), m.group(2))
