@@ -27,6 +27,7 @@ from functools import lru_cache
 
 from scipy.special import beta as _beta
 
+from granwave.core.errors import InputError
 from granwave.model.chain import Chain, Striker
 from granwave.model.contact import hertz_stiffness
 from granwave.model.materials import Material
@@ -114,7 +115,7 @@ def _last_bead(chain: Chain, striker: Striker) -> tuple[Material, float, float]:
     """
     if chain.n_beads == 0:
         if striker.material is None or striker.radius is None:
-            raise ValueError("a chain of 0 beads needs a striker with its own material and radius")
+            raise InputError("a chain of 0 beads needs a striker with its own material and radius")
         mat, r = striker.material, striker.radius
     else:
         mat, r = chain.materials[-1], chain.radii[-1]
@@ -132,7 +133,7 @@ def _layers(medium):
         return ()
     if isinstance(medium, (Rod, LayeredStack, LumpedStack)):
         return tuple(medium.layers)
-    raise TypeError(
+    raise InputError(
         f"medium must be a Wall, Rod, LayeredStack or LumpedStack, got {type(medium).__name__}"
     )
 
@@ -151,7 +152,7 @@ def beads_between(chain: Chain, sensor: int = 7) -> int:
     """
     sensor = int(sensor)
     if not 1 <= sensor <= chain.n_beads:
-        raise ValueError(
+        raise InputError(
             f"sensor index {sensor} out of range: sensors are beads 1..{chain.n_beads}"
         )
     return chain.n_beads - sensor
@@ -190,13 +191,13 @@ def chain_stiffness(chain: Chain, contact: int | None = None) -> float:
     """
     n = chain.n_beads
     if n == 0:
-        raise ValueError("a chain of 0 beads has no bead-bead contact")
+        raise InputError("a chain of 0 beads has no bead-bead contact")
     if n == 1:
         mat, r = chain.materials[0], chain.radii[0]
         return hertz_stiffness(mat, r, mat, r)
     j = n - 1 if contact is None else int(contact)
     if not 1 <= j <= n - 1:
-        raise ValueError(f"contact index {j} out of range 1..{n - 1}")
+        raise InputError(f"contact index {j} out of range 1..{n - 1}")
     return chain.contact_stiffness(j)
 
 
@@ -228,7 +229,7 @@ def critical_wall_modulus(chain: Chain, medium) -> float:
         E_w|critical [Pa]; ``inf`` if no finite wall modulus is stiff enough (a very stiff chain).
     """
     if chain.n_beads == 0:
-        raise ValueError("the critical modulus needs a chain of at least one bead")
+        raise InputError("the critical modulus needs a chain of at least one bead")
     mat, r, _ = _last_bead(chain, Striker())
     nu_w = medium.contact_material.poisson_ratio
     rhs = 4.0 / 3.0 * math.sqrt(r) / chain_stiffness(chain) - 1.0 / mat.plane_strain_modulus
@@ -291,7 +292,7 @@ def solitary_wave_speed(
     """
     n = chain.n_beads
     if n == 0:
-        raise ValueError("a chain of 0 beads carries no solitary wave")
+        raise InputError("a chain of 0 beads carries no solitary wave")
     j = (n - 1 if contact is None else int(contact)) if n > 1 else 1
     lo, hi = (j - 1, j) if n > 1 else (0, 0)
     masses = chain.masses
@@ -347,7 +348,7 @@ def upper_layer_mass(medium) -> float:
     """M_u of Eqs. (11)-(14): mass of the top layer of a layered medium [kg]."""
     layers = _layers(medium)
     if not layers:
-        raise ValueError("a wall has no upper layer (M_u is infinite)")
+        raise InputError("a wall has no upper layer (M_u is infinite)")
     return layers[0].mass
 
 
@@ -370,7 +371,7 @@ def composite_psw_time_of_flight(
     _, _, m = _last_bead(chain, striker)
     m_u = upper_layer_mass(medium)
     if m_u <= m:
-        raise ValueError(
+        raise InputError(
             f"upper layer mass {m_u:.4g} kg <= last bead mass {m:.4g} kg: the bead does not "
             "rebound in the elastic collision model of Eq. (11)"
         )
@@ -393,9 +394,9 @@ def lower_layer_stiffness(medium) -> float:
     """
     layers = _layers(medium)
     if len(layers) < 2:
-        raise ValueError("k_d needs a layered medium with at least two layers")
+        raise InputError("k_d needs a layered medium with at least two layers")
     if getattr(medium, "base", "fixed") != "fixed":
-        raise ValueError("k_d is undefined on an absorbing base (semi-infinite lower layer)")
+        raise InputError("k_d is undefined on an absorbing base (semi-infinite lower layer)")
     return 1.0 / sum(1.0 / lay.axial_stiffness for lay in layers[1:])
 
 
@@ -421,7 +422,7 @@ def characteristic_rod_length(chain: Chain, medium, striker: Striker | None = No
     """
     layers = _layers(medium)
     if len(layers) != 1:
-        raise ValueError("the characteristic length is defined for a single uniform rod")
+        raise InputError("the characteristic length is defined for a single uniform rod")
     return 0.5 * layers[0].wave_speed * contact_time(chain, medium, striker)
 
 

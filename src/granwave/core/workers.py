@@ -37,6 +37,8 @@ import warnings
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 
+from granwave.core.errors import InputError
+
 _PR_SET_PDEATHSIG = 1  # <sys/prctl.h>
 
 #: the worker pool kept for the next user of this process (one: a new size replaces it)
@@ -196,6 +198,6 @@ def dask_client(executor: str, workers: int | None = None):
     try:
         client = Client(executor, timeout="20s")
     except OSError as e:
-        raise ValueError(f"scheduler {executor}: cannot connect ({e})") from None
+        raise InputError(f"scheduler {executor}: cannot connect ({e})") from None
     return client, (client,)
 

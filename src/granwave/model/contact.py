@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
+from granwave.core.errors import InputError
 from granwave.core.validation import non_negative, positive
 from granwave.model.materials import Material
 
@@ -57,7 +58,7 @@ class Dissipation:
             non_negative(f"{type(self).__name__}.coefficient", self.coefficient),
         )
         if self.law == "none" and self.coefficient != 0.0:
-            raise ValueError("Dissipation is the no-damping law (coefficient 0); use LinearDashpot "
+            raise InputError("Dissipation is the no-damping law (coefficient 0); use LinearDashpot "
                              "or KuwabaraKono for a dashpot")
 
     @property
@@ -155,7 +156,7 @@ class ElasticPlastic(Dissipation):
         lim = yield_limit(a, b)
         if lim is None:
             names = " and ".join(m.name for m in (a, b) if m is not None)
-            raise ValueError(f"ElasticPlastic: no yield_strength for {names}; give the yield "
+            raise InputError(f"ElasticPlastic: no yield_strength for {names}; give the yield "
                              "pressure p_y (ElasticPlastic(coefficient=...), in Pa)")
         return lim[0]
 
@@ -206,7 +207,7 @@ class ElasticPlastic(Dissipation):
 
         p_y = self.coefficient if yield_pressure is None else yield_pressure
         if p_y is None:
-            raise ValueError("restitution_curve needs the yield pressure")
+            raise InputError("restitution_curve needs the yield pressure")
         v_y = self.yield_velocity(stiffness, radius, p_y, mass)
         x = v_y / np.maximum(np.atleast_1d(np.asarray(speeds, dtype=float)), 1e-300)
         xe = np.minimum(x, 1.0)
@@ -227,7 +228,7 @@ DISSIPATION_LAWS: dict[str, type[Dissipation]] = {
 def dissipation_law(name: str, coefficient: float | None) -> Dissipation:
     """The law ``name`` (a key of :data:`DISSIPATION_LAWS`) with its coefficient in SI."""
     if name not in DISSIPATION_LAWS:
-        raise ValueError(f"unknown contact law {name!r}; known: {', '.join(DISSIPATION_LAWS)}")
+        raise InputError(f"unknown contact law {name!r}; known: {', '.join(DISSIPATION_LAWS)}")
     cls = DISSIPATION_LAWS[name]
     if cls is ElasticPlastic:
         return cls(coefficient)

@@ -68,12 +68,12 @@ class Material:
         if self.restitution is not None:
             e = finite(f"{n}: restitution", self.restitution)
             if not 0.0 < e <= 1.0:
-                raise ValueError(f"{n}: restitution must lie in (0, 1], got {self.restitution!r}")
+                raise InputError(f"{n}: restitution must lie in (0, 1], got {self.restitution!r}")
             object.__setattr__(self, "restitution", e)
         if self.wall_damping is not None:
             g = finite(f"{n}: wall_damping", self.wall_damping)
             if g < 0:
-                raise ValueError(
+                raise InputError(
                     f"{n}: wall_damping must be >= 0 kg/s (granwave takes the magnitude of the "
                     f"paper's negative coefficients), got {self.wall_damping!r}"
                 )

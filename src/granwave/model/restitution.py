@@ -20,6 +20,7 @@ import math
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from granwave.core.errors import InputError
 from granwave.model.chain import STANDARD_GRAVITY, Chain
 from granwave.model.contact import Dissipation, ElasticPlastic, LinearDashpot, hertz_stiffness
 from granwave.model.materials import Material, get_material
@@ -32,14 +33,14 @@ SPHERE_RADIUS = 4.76e-3
 def _gravity(gravity: bool | float) -> float:
     g = STANDARD_GRAVITY if gravity is True else 0.0 if gravity is False else float(gravity)
     if not math.isfinite(g):
-        raise ValueError(f"gravity must be finite, got {gravity!r}")
+        raise InputError(f"gravity must be finite, got {gravity!r}")
     return g
 
 
 def _speed(speed: float) -> float:
     v = float(speed)
     if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"speed must be a finite impact speed > 0 m/s, got {speed!r}")
+        raise InputError(f"speed must be a finite impact speed > 0 m/s, got {speed!r}")
     return v
 
 
@@ -54,7 +55,7 @@ def _sphere(material, damping, sphere_material, sphere_radius):
     s_mat = get_material(sphere_material)
     r = float(sphere_radius)
     if not (math.isfinite(r) and r > 0):
-        raise ValueError(f"sphere_radius must be > 0 m, got {sphere_radius!r}")
+        raise InputError(f"sphere_radius must be > 0 m, got {sphere_radius!r}")
     m = 4.0 / 3.0 * math.pi * r**3 * s_mat.density
     a_w = hertz_stiffness(s_mat, r, wall_mat)
     return wall_mat, s_mat, r, m, a_w, _law(damping)
@@ -232,7 +233,7 @@ def wall_damping_from_restitution(
     """
     e_t = float(restitution)
     if not (math.isfinite(e_t) and 0.0 < e_t < 1.0):
-        raise ValueError(
+        raise InputError(
             f"restitution must lie in (0, 1) for a dissipative wall, got {restitution!r}"
         )
     kw = {"sphere_material": sphere_material, "sphere_radius": sphere_radius, "gravity": gravity,
@@ -250,7 +251,7 @@ def wall_damping_from_restitution(
         lo, hi = hi, 2.0 * hi
         if hi > max_damping:
             e_min = f(max_damping) + e_t
-            raise ValueError(
+            raise InputError(
                 f"restitution {e_t:g} is unreachable on {get_material(material).name} at "
                 f"{v:g} m/s: even gamma_w = {max_damping:g} kg/s gives e = {e_min:.4g}"
             )

@@ -17,6 +17,7 @@ from scipy.optimize import minimize_scalar
 
 from granwave.analysis.calibration.force_data import load_force_data
 from granwave.analysis.theory import contact_time, transit_time
+from granwave.core.errors import InputError
 from granwave.model.chain import PAPER_CHAIN_DAMPING, Chain, Striker
 from granwave.model.media import Wall
 from granwave.solver.simulate import simulate
@@ -70,17 +71,17 @@ def _problem(data, beads, t_final, chain, medium, striker, gamma_ref, simulate_o
     chain, medium, striker = _appendix_setup(chain, medium, striker)
     bad = [b for b in beads if not 1 <= b <= chain.n_beads]
     if bad:
-        raise ValueError(f"beads {bad} are not in the chain of {chain.n_beads} beads")
+        raise InputError(f"beads {bad} are not in the chain of {chain.n_beads} beads")
     options = dict(simulate_options or {})
     for key in ("sensors", "t_end", "striker", "record", "output_interval"):
         if key in options:
-            raise ValueError(f"simulate_options may not set {key!r}")
+            raise InputError(f"simulate_options may not set {key!r}")
     if t_final is None:
         t_final = _estimate_t_final(chain, medium, striker, gamma_ref, options)
     t_final = min(float(t_final), float(t[-1]))
     win = (t >= 0.0) & (t <= t_final)
     if win.sum() < 3:
-        raise ValueError(f"fewer than 3 samples in the window [0, {t_final:.4g}] s: the data hold "
+        raise InputError(f"fewer than 3 samples in the window [0, {t_final:.4g}] s: the data hold "
                          f"{t.size} samples from {t[0]:.4g} to {t[-1]:.4g} s (times must be in "
                          "seconds since the impact)")
     tw, fw = t[win], f_exp[win]
@@ -182,7 +183,7 @@ def fit_chain_damping(
     """
     lo, hi = (float(b) for b in bounds)
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 <= lo < hi):
-        raise ValueError(f"bounds must satisfy 0 <= lo < hi (finite, kg/s), got {bounds!r}")
+        raise InputError(f"bounds must satisfy 0 <= lo < hi (finite, kg/s), got {bounds!r}")
     gamma_ref = min(max(PAPER_CHAIN_DAMPING, lo), hi)
     beads, t_final, tw, n_samples, per_bead = _problem(
         data, beads, t_final, chain, medium, striker, gamma_ref, simulate_options)

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from granwave.core.errors import InputError
 from granwave.results import open_result
 
 _BEAD_COLUMN = re.compile(r"^\s*(?:bead|sensor|particle|b)?[\s_#\-]*(\d+)\b", re.IGNORECASE)
@@ -59,18 +60,18 @@ def read_force_csv(path: str | Path) -> xr.Dataset:
     """
     path = Path(path)
     if _is_hdf5(path):
-        raise ValueError(f"{path}: a netCDF/HDF5 file, not a CSV: expected {_EXPECTED} (a granwave "
+        raise InputError(f"{path}: a netCDF/HDF5 file, not a CSV: expected {_EXPECTED} (a granwave "
                          "result opens with granwave.open_result; fit_chain_damping takes its path)")
     try:
         text = path.read_text("utf-8")
     except UnicodeDecodeError:
         text = "\x00"
     if "\x00" in text:  # (binary data, or text in another encoding)
-        raise ValueError(f"{path}: not a UTF-8 text file: expected {_EXPECTED}")
+        raise InputError(f"{path}: not a UTF-8 text file: expected {_EXPECTED}")
     lines = [ln for ln in text.splitlines()
              if ln.strip() and not ln.lstrip().startswith("#")]
     if len(lines) < 3:
-        raise ValueError(f"{path}: needs a header row and at least two rows of data")
+        raise InputError(f"{path}: needs a header row and at least two rows of data")
     try:
         dialect = csv.Sniffer().sniff(lines[0], delimiters=",;\t ")
         delim = dialect.delimiter
@@ -81,30 +82,30 @@ def read_force_csv(path: str | Path) -> xr.Dataset:
         rows = [[c for c in row if c != ""] for row in rows]
     header, body = rows[0], rows[1:]
     if len(header) < 2:
-        raise ValueError(f"{path}: needs a time column and at least one bead column")
+        raise InputError(f"{path}: needs a time column and at least one bead column")
     beads = []
     for name in header[1:]:
         mt = _BEAD_COLUMN.match(name)
         if not mt:
-            raise ValueError(
+            raise InputError(
                 f"{path}: cannot read a bead index from column header {name!r} "
                 "(use names like 'bead_2' or '2')"
             )
         beads.append(int(mt.group(1)))
     if len(set(beads)) != len(beads):
-        raise ValueError(f"{path}: duplicate bead columns {beads}")
+        raise InputError(f"{path}: duplicate bead columns {beads}")
     try:
         data = np.array([[float(c) if c.strip() else np.nan for c in row] for row in body])
     except ValueError as exc:
-        raise ValueError(f"{path}: non-numeric data ({exc})") from None
+        raise InputError(f"{path}: non-numeric data ({exc})") from None
     if data.ndim != 2 or data.shape[1] != len(header):
-        raise ValueError(f"{path}: every row must have {len(header)} columns")
+        raise InputError(f"{path}: every row must have {len(header)} columns")
     t = data[:, 0]
     if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
-        raise ValueError(f"{path}: the time column must be finite and strictly increasing")
+        raise InputError(f"{path}: the time column must be finite and strictly increasing")
     span, step = float(t[-1] - t[0]), float(np.median(np.diff(t)))
     if span > _MAX_TIME_SPAN or step > _MAX_TIME_STEP:
-        raise ValueError(
+        raise InputError(
             f"{path}: time column {header[0]!r} spans {span:.4g} s, sampled every {step:.3g} s "
             "(an impact record lasts about a millisecond, sampled every few microseconds): "
             "times must be in seconds (SI); convert ms or us to s")
@@ -122,13 +123,13 @@ def _read_result(path: Path) -> xr.Dataset:
     try:
         ds = open_result(path)
     except Exception as e:  # (an HDF5 file that is no netCDF, or a damaged one)
-        raise ValueError(f"{path}: cannot read it as a granwave netCDF result ({e}); expected a "
+        raise InputError(f"{path}: cannot read it as a granwave netCDF result ({e}); expected a "
                          f"result of granwave.save or {_EXPECTED}") from None
     if "sensor_force" not in ds:
-        raise ValueError(f"{path}: a netCDF file without 'sensor_force': expected a result of "
+        raise InputError(f"{path}: a netCDF file without 'sensor_force': expected a result of "
                          f"granwave.save or {_EXPECTED}")
     if ds["sensor_force"].sizes.get("sensor", 0) == 0:
-        raise ValueError(f"{path}: the result records no sensor forces (simulate it with sensors)")
+        raise InputError(f"{path}: the result records no sensor forces (simulate it with sensors)")
     return ds
 
 
@@ -140,22 +141,22 @@ def load_force_data(data, beads) -> tuple[np.ndarray, tuple[int, ...], np.ndarra
         data = _read_result(Path(data)) if _is_hdf5(Path(data)) else read_force_csv(data)
     if isinstance(data, xr.Dataset):
         if "sensor_force" not in data:
-            raise ValueError("data has no 'sensor_force' variable")
+            raise InputError("data has no 'sensor_force' variable")
         da = data["sensor_force"]
     elif isinstance(data, xr.DataArray):
         da = data
     else:
-        raise TypeError("data must be an xarray Dataset/DataArray with sensor_force(time, sensor) "
+        raise InputError("data must be an xarray Dataset/DataArray with sensor_force(time, sensor) "
                         "or the path of a CSV file or granwave netCDF result, got "
                         f"{type(data).__name__}")
     if set(da.dims) != {"time", "sensor"}:
-        raise ValueError(f"sensor_force must have dims (time, sensor), got {da.dims}")
+        raise InputError(f"sensor_force must have dims (time, sensor), got {da.dims}")
     available = [int(s) for s in da["sensor"].values]
     beads = tuple(available) if beads is None else tuple(int(b) for b in beads)
     missing = [b for b in beads if b not in available]
     if missing:
-        raise ValueError(f"beads {missing} are not in the data (it has {available})")
+        raise InputError(f"beads {missing} are not in the data (it has {available})")
     if not beads:
-        raise ValueError("no beads to fit")
+        raise InputError("no beads to fit")
     da = da.sel(sensor=list(beads)).transpose("time", "sensor")
     return np.asarray(da["time"].values, float), beads, np.asarray(da.values, float)

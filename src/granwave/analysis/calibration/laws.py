@@ -23,6 +23,7 @@ from granwave.analysis.calibration.restitution import (
     _sphere,
     restitution_coefficient,
 )
+from granwave.core.errors import InputError
 from granwave.model.contact import Dissipation, dissipation_law
 from granwave.model.materials import Material, get_material
 
@@ -62,7 +63,7 @@ class LawCalibration:
 def _law_name(law: str) -> str:
     name = str(law).strip().lower().replace("-", "_")
     if name not in CALIBRATED_LAWS:
-        raise ValueError(f"law must be one of {', '.join(CALIBRATED_LAWS)}, got {law!r}")
+        raise InputError(f"law must be one of {', '.join(CALIBRATED_LAWS)}, got {law!r}")
     return name
 
 
@@ -72,11 +73,11 @@ def _pairs(restitution, speed) -> tuple[tuple[float, ...], tuple[float, ...]]:
     if len(e) == 1 and len(v) > 1:
         e = e * len(v)
     if len(e) != len(v):
-        raise ValueError(f"restitution: give one value, or one per speed ({len(v)} speeds), "
+        raise InputError(f"restitution: give one value, or one per speed ({len(v)} speeds), "
                          f"got {len(e)}")
     for x in e:
         if not (math.isfinite(x) and 0.0 < x < 1.0):
-            raise ValueError(f"restitution must lie in (0, 1) for a dissipative contact, got {x!r}")
+            raise InputError(f"restitution must lie in (0, 1) for a dissipative contact, got {x!r}")
     return tuple(e), tuple(v)
 
 
@@ -160,7 +161,7 @@ def calibrate_law(
                 break
             hi += 2.0
         if not (f(lo) > 0.0 > f(hi)):
-            raise ValueError(f"restitution {e:g} at {v:g} m/s is unreachable by the {name} law on "
+            raise InputError(f"restitution {e:g} at {v:g} m/s is unreachable by the {name} law on "
                              f"{wall.name} (its e spans {f(hi) + e:.4g}..{f(lo) + e:.4g})")
         x = brentq(f, lo, hi, xtol=1e-12, rtol=1e-12)
     else:

@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from granwave.analysis.theory import contact_time_constant
+from granwave.core.errors import InputError
 from granwave.model import restitution as _model
 from granwave.model.chain import Striker
 from granwave.model.contact import Dissipation, hertz_stiffness
@@ -71,7 +72,7 @@ def restitution_coefficient(
     production kernel).
     """
     if method not in ("ode", "simulate"):
-        raise ValueError(f"method must be 'ode' or 'simulate', got {method!r}")
+        raise InputError(f"method must be 'ode' or 'simulate', got {method!r}")
     if method == "ode":
         return _model.restitution_coefficient(
             material, damping, speed, sphere_material=sphere_material, sphere_radius=sphere_radius,

@@ -22,6 +22,7 @@ from granwave.analysis.calibration.restitution import (
     restitution_coefficient,
     wall_damping_from_restitution,
 )
+from granwave.core.errors import InputError
 from granwave.model.chain import STANDARD_GRAVITY, Striker
 from granwave.model.materials import Material, builtin_materials, get_material
 
@@ -137,7 +138,7 @@ def consistent_impact_speed(
           "clip": clip}
     lo, hi = (float(b) for b in bounds)
     if not 0.0 < lo < hi:
-        raise ValueError(f"bounds must satisfy 0 < lo < hi, got {bounds!r}")
+        raise InputError(f"bounds must satisfy 0 < lo < hi, got {bounds!r}")
 
     def residuals(v: float) -> np.ndarray:
         return np.array([restitution_coefficient(m, m.wall_damping, v, **kw) - m.restitution

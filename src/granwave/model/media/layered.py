@@ -182,7 +182,7 @@ class LumpedStack:
         n = self.elements_per_layer
         n = (n,) * len(layers) if isinstance(n, int) else tuple(n)
         if len(n) != len(layers) or any(int(k) != k or k < 1 for k in n):
-            raise ValueError(
+            raise InputError(
                 f"lumped.elements_per_layer must be an integer >= 1 per layer, got {n!r}"
             )
         object.__setattr__(self, "layers", layers)

@@ -249,7 +249,7 @@ def _executor(executor, workers):
     if executor == "dask" or (isinstance(executor, str) and "://" in executor):
         client, owned = _workers.dask_client(executor, workers)
         return _DaskPool(client, owned=owned)
-    raise ValueError(f"executor must be 'local', 'dask', a scheduler address tcp://HOST:PORT or a "
+    raise InputError(f"executor must be 'local', 'dask', a scheduler address tcp://HOST:PORT or a "
                      f"distributed.Client, got {executor!r}")
 
 
