@@ -105,7 +105,25 @@ def transit_time_constant(velocity_ratio: float = CHATTERJEE_VELOCITY_RATIO) -> 
 
 
 def _striker(striker: Striker | None) -> Striker:
+    if striker is not None and not isinstance(striker, Striker):
+        raise InputError(f"striker must be a granwave.Striker (or None: the paper's 1 cm drop), "
+                         f"got {type(striker).__name__}")
     return Striker() if striker is None else striker
+
+
+def _medium(medium):
+    """``medium`` if it is one of granwave's media, else an InputError naming the argument."""
+    if not isinstance(medium, (Wall, Rod, LayeredStack, LumpedStack)):
+        hint = f" (write granwave.Wall({medium!r}))" if isinstance(medium, str) else ""
+        raise InputError(f"medium must be a Wall, Rod, LayeredStack or LumpedStack, got "
+                         f"{type(medium).__name__}{hint}")
+    return medium
+
+
+def _chain(chain) -> Chain:
+    if not isinstance(chain, Chain):
+        raise InputError(f"chain must be a granwave.Chain, got {type(chain).__name__}")
+    return chain
 
 
 def _last_bead(chain: Chain, striker: Striker) -> tuple[Material, float, float]:
@@ -113,9 +131,10 @@ def _last_bead(chain: Chain, striker: Striker) -> tuple[Material, float, float]:
 
     For a chain of 0 beads that body is the striker itself (single-sphere impact, Eq. 16).
     """
-    if chain.n_beads == 0:
+    if _chain(chain).n_beads == 0:
         if striker.material is None or striker.radius is None:
-            raise InputError("a chain of 0 beads needs a striker with its own material and radius")
+            raise InputError("striker: a chain of 0 beads needs the striker's own material and "
+                             "radius, e.g. Striker(material='steel_440c', radius=4.76e-3)")
         mat, r = striker.material, striker.radius
     else:
         mat, r = chain.materials[-1], chain.radii[-1]
@@ -129,13 +148,9 @@ def _striker_mass(chain: Chain, striker: Striker) -> float:
 
 
 def _layers(medium):
-    if isinstance(medium, Wall):
+    if isinstance(_medium(medium), Wall):
         return ()
-    if isinstance(medium, (Rod, LayeredStack, LumpedStack)):
-        return tuple(medium.layers)
-    raise InputError(
-        f"medium must be a Wall, Rod, LayeredStack or LumpedStack, got {type(medium).__name__}"
-    )
+    return tuple(medium.layers)
 
 
 def beads_between(chain: Chain, sensor: int = 7) -> int:
@@ -150,11 +165,13 @@ def beads_between(chain: Chain, sensor: int = 7) -> int:
     sensor : int
         Instrumented bead, 1-based from the struck end.
     """
+    if isinstance(sensor, bool) or not isinstance(getattr(sensor, "item", lambda: sensor)(), (int, float)) \
+            or int(sensor) != sensor:
+        raise InputError(f"sensor must be a bead number (an integer), got {sensor!r}")
     sensor = int(sensor)
-    if not 1 <= sensor <= chain.n_beads:
-        raise InputError(
-            f"sensor index {sensor} out of range: sensors are beads 1..{chain.n_beads}"
-        )
+    if not 1 <= sensor <= _chain(chain).n_beads:
+        raise InputError(f"sensor {sensor} out of range: the chain's beads are 1..{chain.n_beads}"
+                         if chain.n_beads else "sensor: a chain of 0 beads has no sensor")
     return chain.n_beads - sensor
 
 
@@ -208,7 +225,7 @@ def wall_stiffness(chain: Chain, medium, striker: Striker | None = None) -> floa
     rod or a layered stack the material of the top layer.
     """
     mat, r, _ = _last_bead(chain, _striker(striker))
-    return hertz_stiffness(mat, r, medium.contact_material)
+    return hertz_stiffness(mat, r, _medium(medium).contact_material)
 
 
 def critical_wall_modulus(chain: Chain, medium) -> float:
@@ -231,7 +248,7 @@ def critical_wall_modulus(chain: Chain, medium) -> float:
     if chain.n_beads == 0:
         raise InputError("the critical modulus needs a chain of at least one bead")
     mat, r, _ = _last_bead(chain, Striker())
-    nu_w = medium.contact_material.poisson_ratio
+    nu_w = _medium(medium).contact_material.poisson_ratio
     rhs = 4.0 / 3.0 * math.sqrt(r) / chain_stiffness(chain) - 1.0 / mat.plane_strain_modulus
     if rhs <= 0.0:
         return math.inf
@@ -469,7 +486,7 @@ def yield_onset(chain: Chain, medium, striker: Striker | None = None) -> dict:
         v_last = v * math.sqrt(m_s / m_n)
     else:
         v_last = v
-    lim = yield_limit(mat_n, medium.contact_material)
+    lim = yield_limit(mat_n, _medium(medium).contact_material)
     if lim is not None:
         p0 = _impact_pressure(wall_stiffness(chain, medium, striker), r_n, m_n, v_last)
         name = f"bead {chain.n_beads} / medium" if chain.n_beads else "striker / medium"

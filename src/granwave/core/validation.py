@@ -8,8 +8,12 @@ from granwave.core.errors import InputError, show
 from granwave.core.units import parse_quantity
 
 
-def finite(field: str, value: float) -> float:
-    """Return ``value`` as a float, raising if it is not a finite number."""
+def finite(field: str, value: float, unit: str = "") -> float:
+    """Return ``value`` as a float, raising if it is not a finite number (a bool is not one;
+    ``unit``: a string may carry a unit of that dimension, ``"5 kg/s"``)."""
+    value = _quantity(field, value, unit)
+    if type(value).__name__ in ("bool", "bool_"):  # (True is 1 to float(): 1 m beads)
+        raise InputError(f"{field} must be a number, got {show(value)}")
     try:
         x = float(value)
     except (TypeError, ValueError):
@@ -29,7 +33,7 @@ def _quantity(field: str, value, unit: str):
 def positive(field: str, value: float, unit: str = "") -> float:
     """Return ``value`` as a float, raising unless it is finite and > 0 (``unit``: a string may
     carry a unit of that dimension)."""
-    x = finite(field, _quantity(field, value, unit))
+    x = finite(field, value, unit)
     if x <= 0.0:
         u = f" {unit}" if unit else ""
         raise InputError(f"{field} must be > 0{u}, got {show(value)}")
@@ -38,7 +42,7 @@ def positive(field: str, value: float, unit: str = "") -> float:
 
 def non_negative(field: str, value: float, unit: str = "") -> float:
     """Return ``value`` as a float, raising unless it is finite and >= 0."""
-    x = finite(field, _quantity(field, value, unit))
+    x = finite(field, value, unit)
     if x < 0.0:
         u = f" {unit}" if unit else ""
         raise InputError(f"{field} must be >= 0{u}, got {show(value)}")

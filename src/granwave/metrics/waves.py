@@ -28,6 +28,7 @@ from granwave.metrics.pulses import (
     find_waves,
 )
 from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
+from granwave.results import check_result
 from granwave.results import sensors as S
 from granwave.results.sensors import SIGNALS, check_kind, run_kind
 
@@ -40,6 +41,8 @@ __all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD
 
 
 def _sensor(result: xr.Dataset, sensor: int | None) -> int:
+    if not isinstance(result, xr.Dataset) or "sensor_force" not in result:
+        check_result(result, "the wave analysis")  # (the message: what it needs, what it got)
     recorded = [int(s) for s in result.sensor.values] if "sensor" in result.dims else []
     if not recorded:
         raise InputError("the run has no sensor (sensors=() or a chain of 0 beads): no wave "
@@ -115,6 +118,7 @@ def wall_contact_interval(result: xr.Dataset, level: float = DEFAULT_CONTACT_LEV
     the contact of Fig. 5 is the first dynamic pulse of the medium force above the static load
     (:func:`contact_interval`).
     """
+    check_result(result, "wall_contact_interval")
     f = result.medium_force.values
     f_static = float(result.attrs.get("static_medium_load_N", f[0]))
     return contact_interval(result.time.values, f, f_static, level)
@@ -129,7 +133,7 @@ def wall_contact_time(result: xr.Dataset) -> float:
 
 def max_wall_penetration(result: xr.Dataset) -> float:
     """Largest overlap of the last bead and the medium top [m], static part included."""
-    return float(result.attrs["max_medium_overlap_m"])
+    return float(check_result(result, "max_wall_penetration").attrs["max_medium_overlap_m"])
 
 
 def _every_bead(result: xr.Dataset) -> bool:
@@ -140,7 +144,7 @@ def _every_bead(result: xr.Dataset) -> bool:
 def _bead_extremes(result: xr.Dataset) -> tuple[float | None, float, float | None]:
     """(any bead toward the medium, the last bead, any bead away), None where not every bead was
     recorded (``record="sensors"``: the largest of a few beads is not the chain's)."""
-    u = result.displacement.values
+    u = check_result(result, "the bead displacements").displacement.values
     first = int(np.searchsorted(result.bead.values, 1))
     out = np.zeros(3)
     R.displacement_extremes(np.ascontiguousarray(u), first, u.shape[1] - 1, out)
@@ -162,6 +166,7 @@ def max_last_bead_displacement(result: xr.Dataset) -> float:
 
 def max_medium_displacement(result: xr.Dataset) -> float:
     """Largest displacement of the medium top from its initial (static) position [m]."""
+    check_result(result, "max_medium_displacement")
     return float(R.largest_change(np.ascontiguousarray(result.medium_displacement.values)))
 
 
@@ -170,6 +175,7 @@ def restitution(result: xr.Dataset) -> float | None:
 
     None if the sphere has not left the medium within the record.
     """
+    check_result(result, "restitution")
     return R.restitution(result.time.values, result.displacement.sel(bead=0).values,
                          result.velocity.sel(bead=0).values, result.medium_displacement.values,
                          float(result.attrs["impact_velocity_m_per_s"]))
@@ -177,6 +183,7 @@ def restitution(result: xr.Dataset) -> float | None:
 
 def run_metrics(result: xr.Dataset) -> dict:
     """The metrics of a run that do not depend on a sensor (:data:`granwave.metrics.RUN_METRICS`)."""
+    check_result(result, "run_metrics")
     a, b = wall_contact_interval(result)
     toward, last, rebound = _bead_extremes(result)
     return {
@@ -218,9 +225,7 @@ def summary(result: xr.Dataset, sensor: int | None = None, *, all_sensors: bool 
     the run's, :mod:`granwave.results.sensors`; the keys keep their names, ``sensor_kind`` and
     ``sensor_unit`` say what the peaks are).
     """
-    if not isinstance(result, xr.Dataset) or "bead" not in result.coords:
-        raise InputError("summary needs a granwave result (a Dataset from granwave.simulate or "
-                         "granwave.open_result)")
+    check_result(result, "summary")
     return _summary(result, sensor, all_sensors, sensor_kind)
 
 

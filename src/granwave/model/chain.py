@@ -78,6 +78,14 @@ class Chain:
         damping: Dissipation | float | None = None,
     ) -> Chain:
         """A heterogeneous chain from ``[(material, radius), ...]`` listed from the struck end."""
+        if isinstance(beads, (str, bytes)) or not hasattr(beads, "__iter__"):
+            raise InputError(f"Chain.from_beads: beads must be a sequence of (material, radius) "
+                             f"pairs, got {type(beads).__name__}")
+        beads = list(beads)
+        for i, b in enumerate(beads):
+            if isinstance(b, (str, bytes)) or not hasattr(b, "__len__") or len(b) != 2:
+                raise InputError(f"Chain.from_beads: beads[{i}] must be a (material, radius) pair, "
+                                 f"got {show(b)}")
         return cls(tuple(m for m, _ in beads), tuple(r for _, r in beads), _as_law(damping))
 
     @property
@@ -116,7 +124,9 @@ def _as_law(damping: Dissipation | float | None) -> Dissipation:
         return LinearDashpot(PAPER_CHAIN_DAMPING)
     if isinstance(damping, Dissipation):
         return damping
-    return LinearDashpot(float(damping))
+    from granwave.core.validation import non_negative
+
+    return LinearDashpot(non_negative("chain.damping", damping, "kg/s"))
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,17 @@ class Material:
     yield_strength: float | None = None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise InputError(f"Material.name must be a non-empty string (the first argument), got "
+                             f"{show(self.name)}: Material(name, density, youngs_modulus, "
+                             "poisson_ratio, ...)")
         n = f"material {self.name!r}"
+        if self.restitution is not None and self.wall_damping is not None \
+                and self.source == "user-defined":
+            raise InputError(f"{n}: give wall_damping or restitution, not both (as in a run "
+                             "file); a restitution becomes gamma_w with "
+                             "granwave.calibration.wall_damping_from_restitution(material, "
+                             "restitution, speed)")
         object.__setattr__(self, "density", positive(f"{n}: density", self.density, "kg/m^3"))
         object.__setattr__(
             self, "youngs_modulus", positive(f"{n}: youngs_modulus", self.youngs_modulus, "Pa")
@@ -66,12 +76,12 @@ class Material:
             self, "poisson_ratio", in_range(f"{n}: poisson_ratio", self.poisson_ratio, -1.0, 0.5)
         )
         if self.restitution is not None:
-            e = finite(f"{n}: restitution", self.restitution)
+            e = finite(f"{n}: restitution", self.restitution, "1")
             if not 0.0 < e <= 1.0:
                 raise InputError(f"{n}: restitution must lie in (0, 1], got {self.restitution!r}")
             object.__setattr__(self, "restitution", e)
         if self.wall_damping is not None:
-            g = finite(f"{n}: wall_damping", self.wall_damping)
+            g = finite(f"{n}: wall_damping", self.wall_damping, "kg/s")
             if g < 0:
                 raise InputError(
                     f"{n}: wall_damping must be >= 0 kg/s (granwave takes the magnitude of the "

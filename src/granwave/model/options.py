@@ -128,10 +128,8 @@ class RunOptions:
 
     def replace(self, **changes) -> RunOptions:
         """A copy with some fields changed (unknown names are an error naming them)."""
-        unknown = sorted(set(changes) - set(_FIELDS))
-        if unknown:
-            raise InputError(f"unknown run option(s) {', '.join(unknown)}; known: "
-                             f"{', '.join(_FIELDS)}")
+        if changes.keys() - _FIELDS.keys():
+            raise _unknown_options(changes)
         try:  # (sweeps ask the same change of the same options for every point; the key has
             # the types: True, 1 and 1.0 are equal but mean different things here)
             return _replaced(self, tuple(sorted((k, type(v), v) for k, v in changes.items())))
@@ -164,6 +162,32 @@ def _sensors(value) -> tuple[int, ...]:
 
 
 _FIELDS = {f.name: f for f in dataclasses.fields(RunOptions)}
+
+
+def _unknown_options(names) -> InputError:
+    import difflib
+
+    unknown = sorted(set(names) - set(_FIELDS))
+    close = {u: difflib.get_close_matches(u, list(_FIELDS), n=1, cutoff=0.6) for u in unknown}
+    hint = "".join(f" (did you mean {c[0]}?)" for c in close.values() if c)
+    return InputError(f"unknown run option(s) {', '.join(unknown)}{hint}; known: {', '.join(_FIELDS)}")
+
+
+def _checked_init(init):
+    """The dataclass ``__init__`` of RunOptions, an unknown keyword an InputError naming it."""
+    @functools.wraps(init)
+    def __init__(self, *args, **kwargs):
+        try:
+            init(self, *args, **kwargs)
+        except TypeError as e:  # (only the call itself: __post_init__ raises InputError)
+            if kwargs.keys() - _FIELDS.keys():
+                raise _unknown_options(kwargs) from None
+            raise InputError(f"RunOptions: {e}") from None
+
+    return __init__
+
+
+RunOptions.__init__ = _checked_init(RunOptions.__init__)  # type: ignore[method-assign]
 
 
 def _document(cls) -> None:

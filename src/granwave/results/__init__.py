@@ -149,17 +149,84 @@ def run_config(ds: xr.Dataset) -> dict:
     return json.loads(ds.attrs["config"])
 
 
+#: the extensions of a netCDF file (:func:`save` writes netCDF-4, an HDF5 file)
+NETCDF_SUFFIXES = (".nc", ".nc4", ".netcdf", ".h5", ".hdf5")
+#: the first bytes of an HDF5 file: netCDF-4, as :func:`save` writes results
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def check_result(result, where: str) -> xr.Dataset:
+    """``result`` if it is a granwave result (a Dataset with a ``bead`` coordinate), else an
+    :class:`~granwave.core.errors.InputError` naming ``where`` (the function or argument)."""
+    if not isinstance(result, xr.Dataset) or "bead" not in result.coords:
+        from granwave.core.errors import InputError
+
+        got = (type(result).__name__ if not isinstance(result, xr.Dataset)
+               else "a Dataset without a bead coordinate")
+        raise InputError(f"{where} needs a granwave result (a Dataset from granwave.simulate or "
+                         f"granwave.open_result), got {got}")
+    return result
+
+
 def save(ds: xr.Dataset, path: str | Path) -> Path:
-    """Write a result to netCDF (h5netcdf engine)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    """Write a result to netCDF (h5netcdf engine); ``path`` must end in ``.nc`` (or ``.nc4``,
+    ``.h5``): the file is netCDF whatever its name, so the name must say so."""
+    from granwave.core.errors import InputError
+    from granwave.core.files import output_file
+
+    if not isinstance(ds, xr.Dataset):
+        raise InputError(f"save: ds must be an xarray Dataset (a granwave result), got "
+                         f"{type(ds).__name__}")
+    if isinstance(path, (str, Path)) and not Path(path).parent.exists():
+        try:  # (as before: the folders of a new path are made)
+            Path(path).parent.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise InputError(f"save: cannot create the folder {Path(path).parent} "
+                             f"({e.strerror or e})") from None
+    path = output_file(path, "save: path", suffixes=NETCDF_SUFFIXES)
     clean = ds.copy()
     clean.attrs = {k: (int(v) if isinstance(v, (bool, np.bool_)) else v) for k, v in ds.attrs.items()}
-    clean.to_netcdf(path, engine="h5netcdf")
+    try:
+        clean.to_netcdf(path, engine="h5netcdf")
+    except OSError as e:
+        raise InputError(f"save: cannot write {path} ({e.strerror or e})") from None
     return path
 
 
 def open_result(path: str | Path) -> xr.Dataset:
-    """Read a result written by :func:`save` (loaded into memory, file closed)."""
-    with xr.open_dataset(path, engine="h5netcdf") as ds:
-        return ds.load()
+    """Read a result written by :func:`save` (loaded into memory, file closed).
+
+    A missing file, a directory, a file that is not netCDF (a CSV, garbage) and a netCDF file
+    that granwave did not write are refused with an :class:`~granwave.core.errors.InputError`
+    naming the path and the reason.
+    """
+    from granwave.core.errors import InputError
+    from granwave.core.files import input_file
+
+    path = input_file(path, "open_result")
+    with path.open("rb") as fh:
+        head = fh.read(len(_HDF5_SIGNATURE))
+    if head != _HDF5_SIGNATURE:
+        kind = "a text file" if _is_text(head) else "not a netCDF-4/HDF5 file"
+        raise InputError(f"open_result {path}: {kind}, not a granwave result (written by "
+                         "granwave.save or simulate --out); a measured CSV opens with "
+                         "granwave analyze or calibration.read_force_csv")
+    try:
+        with xr.open_dataset(path, engine="h5netcdf") as ds:
+            ds = ds.load()
+    except (OSError, ValueError) as e:
+        raise InputError(f"open_result {path}: cannot read it as netCDF "
+                         f"({' '.join(str(e).split())})") from None
+    if "granwave_version" not in ds.attrs:
+        raise InputError(f"open_result {path}: a netCDF file that granwave did not write (no "
+                         "granwave_version attribute); expected a result of "
+                         "granwave.save or simulate --out")
+    return ds
+
+
+def _is_text(head: bytes) -> bool:
+    try:
+        head.decode("utf-8")
+    except UnicodeDecodeError:
+        return False
+    return b"\x00" not in head

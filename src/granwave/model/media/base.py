@@ -33,7 +33,14 @@ def resolve_contact_damping(medium: Medium) -> Dissipation:
         return d
     if d is not None:
         return LinearDashpot(float(d))
-    g = medium.contact_material.wall_damping
+    mat = medium.contact_material
+    g = mat.wall_damping
+    if g is None and mat.restitution is not None:  # (a measurement the run cannot use as such)
+        from granwave.core.errors import InputError
+
+        raise InputError(f"material {mat.name!r}: a restitution but no wall_damping; give "
+                         "wall_damping (granwave.calibration.wall_damping_from_restitution("
+                         "material, restitution, speed) computes it) or the medium's damping=")
     return LinearDashpot(0.0 if g is None else g)
 
 

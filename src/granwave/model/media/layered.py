@@ -179,14 +179,9 @@ class LumpedStack:
 
     def __post_init__(self) -> None:
         layers = _check_layers(self.layers, self.base, "LumpedStack")
-        n = self.elements_per_layer
-        n = (n,) * len(layers) if isinstance(n, int) else tuple(n)
-        if len(n) != len(layers) or any(int(k) != k or k < 1 for k in n):
-            raise InputError(
-                f"lumped.elements_per_layer must be an integer >= 1 per layer, got {n!r}"
-            )
+        object.__setattr__(self, "elements_per_layer", _element_counts(self.elements_per_layer,
+                                                                       len(layers)))
         object.__setattr__(self, "layers", layers)
-        object.__setattr__(self, "elements_per_layer", tuple(int(k) for k in n))
 
     @classmethod
     def from_medium(cls, medium, elements_per_layer: int | tuple[int, ...] = 50) -> LumpedStack:
@@ -209,6 +204,23 @@ class LumpedStack:
             "base": self.base,
             "damping": resolve_contact_damping(self).to_dict(),
         }
+
+
+def _element_counts(n, n_layers: int) -> tuple[int, ...]:
+    """``elements_per_layer`` as one integer >= 1 per layer (one integer: the same for all)."""
+    def count(k, where: str) -> int:
+        k = k.item() if hasattr(k, "item") and getattr(k, "ndim", None) == 0 else k
+        if isinstance(k, bool) or not isinstance(k, (int, float)) or k != int(k) or k < 1:
+            raise InputError(f"LumpedStack.{where} must be an integer >= 1, got {show(k)}")
+        return int(k)
+
+    if isinstance(n, (str, bytes)) or not hasattr(n, "__iter__"):
+        return (count(n, "elements_per_layer"),) * n_layers
+    n = tuple(n)
+    if len(n) != n_layers:
+        raise InputError(f"LumpedStack.elements_per_layer: {len(n)} counts for {n_layers} "
+                         f"layer(s); give one integer, or one per layer")
+    return tuple(count(k, f"elements_per_layer[{i}]") for i, k in enumerate(n))
 
 
 def parse_layers(text: str, radius: float, materials: MaterialTable | None = None) -> tuple[Layer, ...]:

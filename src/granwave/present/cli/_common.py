@@ -120,27 +120,30 @@ def run_guarded(fn):
         fail(f"cannot write or read{where}: {e.strerror or e}")
 
 
-def check_output(path: Path, option: str, *, store: bool = False) -> None:
+def check_output(path: Path, option: str, *, store: bool = False, suffixes: tuple[str, ...] = ()) -> None:
     """Refuse an output path that cannot be written, before any work is done.
 
-    ``store``: the path is a folder store (Zarr): an existing folder must be one.
+    ``store``: the path is a folder store (Zarr): an existing folder must be one. ``suffixes``:
+    the extensions allowed (what is written is what the name says).
     """
+    from granwave.core.files import output_file
+
     path = Path(path)
-    if path.is_dir() and not store:
-        example = {"--plot": "fig.png", "--doc": "validation.md"}.get(option, "run.nc")
-        raise ValueError(f"{option} {path} is a directory; give a file name (e.g. "
-                         f"{path / example})")
-    if store and path.exists() and not path.is_dir():
-        raise ValueError(f"{option} {path} is a file; give a new folder name for the store "
-                         "(e.g. result.zarr)")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.exists():
-        raise ValueError(f"{option} {path}: the folder {parent} does not exist; create it first")
-    if not parent.is_dir():
-        raise ValueError(f"{option} {path}: {parent} is not a folder")
-    target = path if path.exists() else parent
-    if not os.access(target, os.W_OK):
-        raise ValueError(f"{option} {path}: no permission to write in {target}")
+    if store:
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"{option} {path} is a file; give a new folder name for the store "
+                             "(e.g. result.zarr)")
+        if path.is_dir():
+            return
+    example = {"--plot": "fig.png", "--doc": "validation.md"}.get(option, "run.nc")
+    output_file(path, option, suffixes=suffixes, example=example)
+
+
+def check_distinct(outputs: dict, inputs: dict) -> None:
+    """Refuse an output path that is an input's (or another output's), before any work is done."""
+    from granwave.core.files import distinct_outputs
+
+    distinct_outputs(outputs, inputs)
 
 
 def check_folder(path: Path, option: str) -> None:
@@ -207,6 +210,6 @@ def echo_mapping(data: dict, as_json: bool) -> None:
         typer.echo(line(k, v, 28))
 
 
-__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_folder", "check_output", "echo_mapping",
+__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_distinct", "check_folder", "check_output", "echo_mapping",
            "end_process", "fail", "hide_dask", "jsonable", "readable", "run_guarded", "skip_teardown",
            "xarray_without_pint"]
