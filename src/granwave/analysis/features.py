@@ -135,6 +135,30 @@ class StrikeFeatures:
         return out
 
 
+def _check_polarity(t: np.ndarray, f: np.ndarray, floor: float, flip: bool, kind: str) -> None:
+    """A force trace whose largest pulse is negative: a sensor of negative polarity (or wired the
+    other way round), said so rather than "no wave"."""
+    low, high = float(f.min()), float(f.max())
+    if not flip and -low > max(2.0 * high, floor):
+        i = int(np.argmin(f))
+        raise NoWaveError(f"the largest pulse is negative ({low:.4g} at t = {t[i]:.6g} s): a "
+                          f"{kind} sensor reads compression as positive; the sensor's polarity is "
+                          "reversed: invert the sign of the record")
+
+
+def _no_incident(t: np.ndarray, f: np.ndarray, floor: float, k_sigma: float) -> str:
+    """Why a measured strike has no incident wave, in terms of the record."""
+    i = int(np.argmax(f))
+    if float(f[i]) < floor:
+        return (f"no incident wave: the strike never rises {k_sigma:g} noise sigmas ({floor:.3g}) "
+                f"above its baseline (its largest value is {float(f[i]):.3g})")
+    if i >= f.size - 3:
+        return (f"the incident wave has not peaked when the record ends (t = {t[-1]:.6g} s): "
+                "record longer after the trigger")
+    return (f"no incident wave: no peak standing {k_sigma:g} noise sigmas ({floor:.3g}) out of "
+            "the baseline and the noise")
+
+
 def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike: int = 0,
                     k_sigma: float = DEFAULT_K_SIGMA, threshold: float = DEFAULT_THRESHOLD,
                     min_separation: float = DEFAULT_MIN_SEPARATION,
@@ -165,7 +189,11 @@ def strike_features(t: np.ndarray, f: np.ndarray, *, noise_sigma: float, strike:
 
     # the reflected waves' signal: -f where they are negative pulses
     g = -f if flip else f
-    inc, psw, ssw = detect(min_separation)
+    _check_polarity(t, f, floor, flip, sensor_kind)
+    try:
+        inc, psw, ssw = detect(min_separation)
+    except NoWaveError:  # (the detector's reason speaks of a simulation: t_end, the impact)
+        raise NoWaveError(_no_incident(t, f, floor, k_sigma)) from None
     # quantised noise makes equal maxima on one hill, each with the hill's whole prominence: a
     # reflected wave on the hill of the wave before it is searched again beyond that hill
     for _ in range(4):

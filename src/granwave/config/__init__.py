@@ -278,7 +278,7 @@ def build_run(options: Mapping[str, Any], materials: Mapping[str, Material] | No
     else:
         layers = None
     if layers is None:
-        medium = Wall(table.get(o["wall"] or "steel_440c", "wall"), damping)
+        medium = Wall(table.get("steel_440c" if o["wall"] is None else o["wall"], "wall"), damping)
     elif "lumped_elements" in given:
         medium = LumpedStack(layers, _integer("lumped_elements", o["lumped_elements"], 1),
                              damping, base)
@@ -295,6 +295,12 @@ def build_run(options: Mapping[str, Any], materials: Mapping[str, Material] | No
         striker = Striker(velocity=q["velocity"], drop_height=q["drop_height"])
     if beads == 0 and "sensor" in given and given["sensor"] not in ([], ()):
         raise InputError("sensor: a chain of 0 beads (the single-ball test) has no sensor")
+    if beads > 0 and given.get("sensor", None) in ([], ()):  # (a run without wave metrics)
+        raise InputError("sensor: an empty list records no sensor (no wave metrics); give bead "
+                         f"numbers 1..{beads}, or leave sensor out (bead 7)")
+    if given.get("dt") is not None and given.get("accuracy") is not None:
+        raise InputError("accuracy has no effect with dt (a fixed time step sets the error): "
+                         "give one of them")
     opts = run_options_from(o)  # (a chain of 0 beads ignores its sensors: simulate drops them)
     used = tuple(m for m in table.user.values())
     return Run(chain, medium, striker, opts, used)

@@ -28,6 +28,29 @@ class PlasticityWarning(UserWarning):
     holds there (:mod:`granwave.model.yielding`)."""
 
 
+class as_flags:  # noqa: N801  (a context manager, used as ``with as_flags(...):``)
+    """Speak in the user's words: an :class:`InputError` raised inside, whose message starts with
+    an argument's name (``"cutoff: ..."``), is raised again naming the flag the user typed
+    (``"--low-pass: ..."``). ``names`` maps the API's argument names to the flags."""
+
+    def __init__(self, names: dict[str, str]):
+        self.names = names
+
+    def __enter__(self) -> as_flags:
+        return self
+
+    def __exit__(self, kind, error, tb) -> bool:
+        if not isinstance(error, InputError) or not error.args:
+            return False
+        text = str(error.args[0])
+        for name, flag in self.names.items():
+            for sep in (": ", " "):
+                if text.startswith(name + sep):
+                    error.args = (flag + sep + text[len(name) + len(sep):], *error.args[1:])
+                    return False
+        return False
+
+
 def show(value) -> str:
     """``repr`` of a value for a message, NumPy scalars as plain numbers (``7``, not ``np.int64(7)``)."""
     item = getattr(value, "item", None)
@@ -36,4 +59,4 @@ def show(value) -> str:
     return repr(value)
 
 
-__all__ = ["GranwaveError", "InputError", "PlasticityWarning", "SimulationError", "UnderResolvedWarning", "show"]
+__all__ = ["GranwaveError", "InputError", "as_flags", "PlasticityWarning", "SimulationError", "UnderResolvedWarning", "show"]

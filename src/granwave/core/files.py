@@ -13,6 +13,12 @@ from pathlib import Path
 
 from granwave.core.errors import InputError
 
+#: the extensions of a netCDF file (:func:`granwave.save` writes netCDF-4, an HDF5 file)
+NETCDF_SUFFIXES = (".nc", ".nc4", ".netcdf", ".h5", ".hdf5")
+#: the extensions of a figure (the formats matplotlib writes; the extension picks the format)
+PLOT_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".eps", ".ps", ".jpg", ".jpeg", ".tif", ".tiff",
+                 ".webp", ".pgf", ".raw", ".rgba")
+
 
 def input_file(path, what: str) -> Path:
     """``path`` as a Path, raising unless it names an existing, readable file.
@@ -61,6 +67,8 @@ def output_file(path, what: str, *, suffixes: Iterable[str] = (), example: str =
 def _kind(suffixes: tuple[str, ...]) -> str:
     if ".nc" in suffixes:
         return "netCDF"
+    if ".png" in suffixes:
+        return "a figure (its format from the extension)"
     return "/".join(s.lstrip(".") for s in suffixes)
 
 
@@ -91,4 +99,4 @@ def _resolved(path) -> Path:
         return Path(os.path.abspath(path))
 
 
-__all__ = ["distinct_outputs", "input_file", "output_file"]
+__all__ = ["NETCDF_SUFFIXES", "PLOT_SUFFIXES", "distinct_outputs", "input_file", "output_file"]

@@ -182,6 +182,9 @@ class MaterialTable:
         if not isinstance(name, str):
             raise InputError(f"{where}: expected a material name, got {show(name)}")
         key = name.strip()
+        if not key:
+            raise InputError(f"{where}: a material name is needed, got {show(name)}; built-in: "
+                             f"{', '.join(builtin_names())}")
         if key in self.user:
             return self.user[key]
         try:

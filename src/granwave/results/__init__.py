@@ -11,6 +11,7 @@ import xarray as xr
 from xarray.indexes import PandasIndex
 
 from granwave._version import __version__
+from granwave.core.files import NETCDF_SUFFIXES
 
 CITATION = (
     "J. Yang, C. Silvestro, D. Khatri, L. De Nardo and C. Daraio, Interaction of highly nonlinear "
@@ -149,8 +150,6 @@ def run_config(ds: xr.Dataset) -> dict:
     return json.loads(ds.attrs["config"])
 
 
-#: the extensions of a netCDF file (:func:`save` writes netCDF-4, an HDF5 file)
-NETCDF_SUFFIXES = (".nc", ".nc4", ".netcdf", ".h5", ".hdf5")
 #: the first bytes of an HDF5 file: netCDF-4, as :func:`save` writes results
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 

@@ -16,7 +16,7 @@ from granwave.core.errors import InputError
 from granwave.core.units import format_quantity, parse_quantity
 from granwave.signals.readers import MIN_SAMPLES, check_time
 
-__all__ = ["align", "low_pass", "pre_trigger_samples", "remove_baseline", "split_strikes"]
+__all__ = ["align", "check_strike", "low_pass", "pre_trigger_samples", "remove_baseline", "split_strikes"]
 
 #: the pre-trigger ends where the signal first departs from the baseline by this fraction of its peak,
 ONSET_LEVEL = 0.1
@@ -49,6 +49,49 @@ def _with(ds: xr.Dataset, name: str, y: np.ndarray, note: str, **attrs) -> xr.Da
 
 
 # -------------------------------------------------------------------------------------------- baseline
+
+#: the largest magnitude a sample may have: its square (a variance, a residual) stays finite
+MAX_MAGNITUDE = 1e150
+#: a strike holds a wave when its range stands this many noise sigmas above the range noise alone
+#: spans (2 sqrt(2 ln n) sigma for n samples; the noise from the sample-to-sample differences: a
+#: wave's rise is slow next to it)
+MIN_WAVE_SIGMAS = 4.0
+
+
+def _strike_name(ds: xr.Dataset, k: int) -> str:
+    """The strike as the file names it (its label), else ``strike k+1`` (counted from 1)."""
+    if "label" in ds.coords and ds["label"].size > k:
+        return str(ds["label"].values[k])
+    return f"strike {k + 1}"
+
+
+def check_strike(t: np.ndarray, y: np.ndarray, name: str = "strike") -> None:
+    """Raise an :class:`~granwave.core.errors.InputError` with the reason true for measured data
+    when the strike ``y(t)`` cannot hold a wave to analyse: non-finite samples, too few samples
+    for a baseline and a wave, values too large to square, or nothing but noise."""
+    y = np.asarray(y, dtype=float)
+    bad = ~np.isfinite(y)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f"{name}: {int(bad.sum())} sample(s) are NaN or infinite, the first at "
+                         f"t = {format_quantity(float(t[i]), 's')}; drop or fill them in the file")
+    if y.size < 2 * MIN_PRE_SAMPLES:
+        raise InputError(f"{name}: {y.size} samples; a strike needs at least "
+                         f"{2 * MIN_PRE_SAMPLES}: {MIN_PRE_SAMPLES} before the wave (the baseline) "
+                         "and the wave itself")
+    big = float(np.max(np.abs(y)))
+    if big > MAX_MAGNITUDE:
+        raise InputError(f"{name}: values up to {big:.3g} are too large to analyse (beyond "
+                         f"{MAX_MAGNITUDE:g}): a wrong unit or scale in the file?")
+    noise = float(np.median(np.abs(np.diff(y)))) / (0.6745 * np.sqrt(2.0))
+    spread = float(y.max() - y.min())
+    need = 2.0 * np.sqrt(2.0 * np.log(y.size)) + MIN_WAVE_SIGMAS
+    if spread == 0.0 or spread < need * noise:
+        raise InputError(f"{name}: no wave, only noise: the signal spans {spread:.3g}, "
+                         f"{spread / noise if noise else 0:.1f} times its noise sigma {noise:.3g} "
+                         f"(noise alone spans about {need - MIN_WAVE_SIGMAS:.1f}); is the sensor "
+                         "connected, the trigger right?")
+
 
 
 def pre_trigger_samples(y: np.ndarray) -> int:
@@ -112,6 +155,8 @@ def remove_baseline(ds: xr.Dataset, pre_trigger: str | float | None = None) -> x
         n_pre = np.full(y.shape[0], min(int(round(duration / dt)), y.shape[1]))
         how = f"the first {format_quantity(duration, 's')} (pre_trigger=)"
     else:
+        for k, row in enumerate(y):  # (the true reason first: not "0 pre-trigger samples")
+            check_strike(t, row, _strike_name(ds, k))
         n_pre = np.array([pre_trigger_samples(row) for row in y])
         how = (f"detected: before the signal first departs from the baseline by {ONSET_LEVEL:.0%} of its peak, "
                f"less {ONSET_MARGIN:g}x its rise to half the peak")

@@ -209,11 +209,19 @@ def _number(cell: str, decimal_comma: bool) -> float:
 
 
 def _split(line: str, delim: str | None) -> list[str]:
-    """The cells of a line; surrounding blanks are left for float() and NumPy, which ignore them."""
-    cells = line.strip().split(delim)
+    """The cells of a line; surrounding blanks are left for float() and NumPy, which ignore them;
+    a cell in quotes (``"1.5e-6"``, as spreadsheets write) is read without them."""
+    cells = [_unquoted(c) for c in line.strip().split(delim)]
     if len(cells) > 1 and cells[-1] == "":  # a trailing separator
         cells.pop()
     return cells
+
+
+def _unquoted(cell: str) -> str:
+    c = cell.strip()
+    if len(c) >= 2 and c[0] == c[-1] and c[0] in "\"'":
+        return c[1:-1]
+    return cell
 
 
 def _numeric(cells: list[str], decimal_comma: bool) -> bool:
@@ -276,6 +284,13 @@ def _read_text(path: Path) -> _Traces:
         bad = next(c for c in r if not _numeric([c], False))
         raise InputError(f"{path}: line {no}: cannot read {bad!r} as a number") from None
     notes.append(f"{delim_name}-separated" + (", decimal comma" if decimal_comma else ""))
+    if header and len(header[-1][1]) > 1 and len(header[-1][1]) != width \
+            and not any(len(r) == width for _, r in header) \
+            and not any(_numeric([c], False) for _, r in header for c in r):
+        # (names only, none per column: not a scope's layout, whose extra cells hold numbers)
+        no, r = header[-1]
+        raise InputError(f"{path}: the header (line {no}) names {len(r)} columns but the data have "
+                         f"{width} (line {body[0][0]}): give one name per column, the time first")
     names = next((r for _, r in reversed(header) if len(r) == width), None)
     notes.append(f"{n_header} header line(s)" + (f", column names {names}" if names else "") if header
                  else "no header: column 1 is the time, the others strikes")

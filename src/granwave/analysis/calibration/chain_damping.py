@@ -66,6 +66,12 @@ def _estimate_t_final(chain, medium, striker, gamma, options) -> float:
     return float(ds["time"].values[int(np.argmax(ds["medium_force"].values))])
 
 
+def _time(name: str, value) -> float:
+    from granwave.core.validation import positive
+
+    return positive(name, value, "s")
+
+
 def _problem(data, beads, t_final, chain, medium, striker, gamma_ref, simulate_options):
     t, beads, f_exp = load_force_data(data, beads)
     chain, medium, striker = _appendix_setup(chain, medium, striker)
@@ -78,13 +84,19 @@ def _problem(data, beads, t_final, chain, medium, striker, gamma_ref, simulate_o
             raise InputError(f"simulate_options may not set {key!r}")
     if t_final is None:
         t_final = _estimate_t_final(chain, medium, striker, gamma_ref, options)
-    t_final = min(float(t_final), float(t[-1]))
+    t_final = min(_time("t_final", t_final), float(t[-1]))
     win = (t >= 0.0) & (t <= t_final)
     if win.sum() < 3:
         raise InputError(f"fewer than 3 samples in the window [0, {t_final:.4g}] s: the data hold "
                          f"{t.size} samples from {t[0]:.4g} to {t[-1]:.4g} s (times must be in "
                          "seconds since the impact)")
     tw, fw = t[win], f_exp[win]
+    holes = ~np.isfinite(fw)
+    if holes.any():  # (a gap would be bridged by the integral: R^2 and gamma_c silently off)
+        i, k = np.argwhere(holes)[0]
+        raise InputError(f"data: bead {beads[k]} has {int(holes[:, k].sum())} missing or "
+                         f"non-finite force value(s) in the fit window [0, {t_final:.4g}] s, the "
+                         f"first at t = {tw[i]:.6g} s; fill them or cut the window (t_final)")
     dts = np.diff(tw)
     uniform = np.allclose(dts, dts[0], rtol=1e-6, atol=0.0)
     aligned = uniform and abs(tw[0] / dts[0] - round(tw[0] / dts[0])) < 1e-6

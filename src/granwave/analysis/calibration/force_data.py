@@ -58,7 +58,9 @@ def read_force_csv(path: str | Path) -> xr.Dataset:
         ``sensor_force(time, sensor)`` [N] with the bead indices as the ``sensor`` coordinate, in
         the layout of :func:`granwave.simulate`.
     """
-    path = Path(path)
+    from granwave.core.files import input_file
+
+    path = input_file(path, "force data")
     if _is_hdf5(path):
         raise InputError(f"{path}: a netCDF/HDF5 file, not a CSV: expected {_EXPECTED} (a granwave "
                          "result opens with granwave.open_result; fit_chain_damping takes its path)")
@@ -138,7 +140,10 @@ def load_force_data(data, beads) -> tuple[np.ndarray, tuple[int, ...], np.ndarra
     (None: all in the data): a Dataset with ``sensor_force(time, sensor)``, that DataArray, the
     path of a CSV (:func:`read_force_csv`), or the path of a granwave netCDF result."""
     if isinstance(data, (str, Path)):
-        data = _read_result(Path(data)) if _is_hdf5(Path(data)) else read_force_csv(data)
+        from granwave.core.files import input_file
+
+        data = input_file(data, "force data")
+        data = _read_result(data) if _is_hdf5(data) else read_force_csv(data)
     if isinstance(data, xr.Dataset):
         if "sensor_force" not in data:
             raise InputError("data has no 'sensor_force' variable")

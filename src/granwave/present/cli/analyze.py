@@ -7,8 +7,9 @@ from typing import Annotated
 
 import typer
 
-from granwave.core.errors import InputError
-from granwave.present.cli._common import check_output, echo_mapping, run_guarded
+from granwave.core.errors import InputError, as_flags
+from granwave.core.files import PLOT_SUFFIXES
+from granwave.present.cli._common import check_distinct, check_output, echo_mapping, run_guarded
 
 
 def analyze(
@@ -28,7 +29,8 @@ def analyze(
     split_level: Annotated[float | None, typer.Option(
         help="cut one long record into strikes where it crosses this level (with --hold-off)")]
     = None,
-    hold_off: Annotated[str, typer.Option(help="dead time after a trigger when splitting")] = "5ms",
+    hold_off: Annotated[str | None, typer.Option(
+        help="dead time after a trigger when splitting (with --split-level; default 5ms)")] = None,
     k_sigma: Annotated[float, typer.Option(
         help="noise floor: a reflected peak stands this many noise sigmas out")] = 5.0,
     sensor_kind: Annotated[str, typer.Option(
@@ -55,17 +57,21 @@ def analyze(
         from granwave.results.sensors import check_kind
 
         check_kind(sensor_kind, "--sensor-kind")
+        if hold_off is not None and split_level is None:
+            raise InputError("--hold-off is used only with --split-level (cutting one long record "
+                             "into strikes): give --split-level, or drop --hold-off")
+        check_distinct({"--plot": plot}, {"--compare": compare, **{f"trace file {p}": p for p in traces}})
         if plot is not None:
-            check_output(plot, "--plot")
-        if split_level is not None:
-            record = signals.read_traces(traces, time_unit=time_unit, channel=channel,
-                                         sensitivity=sensitivity)
-            ds = signals.split_strikes(record, level=split_level, hold_off=hold_off)
-        else:
+            check_output(plot, "--plot", suffixes=PLOT_SUFFIXES)
+        flags = {"cutoff": "--low-pass", "hold_off": "--hold-off", "level": "--split-level",
+                 "time_unit": "--time-unit", "sensitivity": "--sensitivity", "channel": "--channel"}
+        with as_flags(flags):
             ds = signals.read_traces(traces, time_unit=time_unit, channel=channel,
                                      sensitivity=sensitivity)
-        if low_pass is not None:
-            ds = signals.low_pass(ds, low_pass)
+            if split_level is not None:
+                ds = signals.split_strikes(ds, level=split_level, hold_off=hold_off or "5ms")
+            if low_pass is not None:
+                ds = signals.low_pass(ds, low_pass)
         sim = None if compare is None else _comparison(compare)
         result = analyze_traces(ds, k_sigma=k_sigma, sensor_kind=sensor_kind)
         if sim is not None:

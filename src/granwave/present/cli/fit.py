@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from granwave.present.cli._common import check_output, echo_mapping, run_guarded
+from granwave.present.cli._common import check_distinct, check_output, echo_mapping, run_guarded
 
 
 def _interval_line(path: str, row: dict, level: float) -> str:
@@ -20,18 +20,6 @@ def _interval_line(path: str, row: dict, level: float) -> str:
 
     return (f"{path:28s} {q(row['median'])}  [{q(row['low'])}, {q(row['high'])}] "
             f"({100 * level:g} %), best {q(row['map'])}")
-
-
-def _check_image_format(path: Path) -> None:
-    """Refuse an image suffix matplotlib cannot write, before the run."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    formats = FigureCanvasAgg(Figure()).get_supported_filetypes()
-    suffix = path.suffix.lower().lstrip(".")
-    if suffix not in formats:
-        raise ValueError(f"--plot {path}: {'no suffix' if not suffix else f'unknown image format .{suffix}'}; "
-                         f"give one of {', '.join('.' + f for f in sorted(formats))} (e.g. fit.png)")
 
 
 def fit(
@@ -59,14 +47,15 @@ def fit(
     """
 
     def go():
+        from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
         from granwave.study.inverse import FitSpec
         from granwave.study.inverse import fit as run_fit
 
+        check_distinct({"--out": out, "--plot": plot}, {"fit file": fit_file})
         if out is not None:
-            check_output(out, "--out")
+            check_output(out, "--out", suffixes=NETCDF_SUFFIXES)
         if plot is not None:
-            check_output(plot, "--plot")
-            _check_image_format(plot)
+            check_output(plot, "--plot", suffixes=PLOT_SUFFIXES)
         spec = FitSpec.from_toml(fit_file)
         result = run_fit(spec, progress=not no_progress)
         summary = result.summary

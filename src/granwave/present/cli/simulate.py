@@ -13,7 +13,10 @@ from typing import Annotated, Any
 
 import typer
 
+from granwave.core.errors import InputError
+from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
 from granwave.present.cli._common import (
+    check_distinct,
     check_output,
     echo_mapping,
     fail,
@@ -137,7 +140,8 @@ def _load(run_file: Path | None, given: dict) -> tuple[dict, dict]:
             (("velocity", "drop_height"), ("velocity", "drop_height")),
             (("no_damping",), ("chain_damping", "wall_damping")),
             (("chain_damping", "wall_damping"), ("no_damping",)),
-            (("beads",), ("sensor",) if str(given.get("beads")) == "0" else ())):
+            (("beads",), ("sensor",) if str(given.get("beads")) == "0" else ()),
+            (("dt",), ("accuracy",)), (("accuracy",), ("dt",))):
         if any(k in given for k in trigger):
             for k in group:
                 table.pop(k, None)
@@ -164,14 +168,21 @@ def simulate(**kwargs) -> None:
         from granwave.config import build_run, dump_run, large_radius_warning
 
         hide_dask()  # (the command line's own process only: ~0.4 s of imports by xarray, pint)
+        if dump:
+            given = [f for f, p in (("--out", out), ("--plot", plot), ("--json", as_json)) if p]
+            if given:
+                raise InputError(f"{' and '.join(given)} with --dump-config: it prints the run "
+                                 "file and runs nothing; drop one")
+        check_distinct({"--out": out, "--plot": plot}, {"the run file": run_file})
         options, materials = _load(run_file, collect_options(kwargs))
         run = build_run(options, materials)
         if dump:
             typer.echo(dump_run(options, materials), nl=False)
             return
-        for path, name in ((out, "--out"), (plot, "--plot")):
+        for path, name, suffixes in ((out, "--out", NETCDF_SUFFIXES),
+                                     (plot, "--plot", PLOT_SUFFIXES)):
             if path is not None:
-                check_output(path, name)
+                check_output(path, name, suffixes=suffixes)
         warning = large_radius_warning(run)
         if warning:
             typer.echo(f"warning: {warning}", err=True)

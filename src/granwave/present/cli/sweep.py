@@ -32,7 +32,8 @@ def sweep(
     progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
 ) -> None:
     """Run a parameter sweep (resumable: run the same command again to finish it)."""
-    from granwave.present.cli._common import check_output, fail, run_guarded
+    from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
+    from granwave.present.cli._common import check_distinct, check_output, fail, run_guarded
 
     if dask and scheduler:
         fail("give --dask or --scheduler, not both")
@@ -45,10 +46,11 @@ def sweep(
         from granwave.study.sweep import load_spec, open_sweep, to_netcdf
         from granwave.study.sweep.run import sweep_progress
 
+        check_distinct({"--out": out, "--netcdf": netcdf, "--plot": plot}, {"sweep file": spec})
         check_output(out, "--out", store=True)
-        for name, path in (("--netcdf", netcdf), ("--plot", plot)):
+        for name, path, suffixes in (("--netcdf", netcdf, NETCDF_SUFFIXES), ("--plot", plot, PLOT_SUFFIXES)):
             if path is not None:
-                check_output(path, name)
+                check_output(path, name, suffixes=suffixes)
         s = load_spec(spec)
         state = None if overwrite else sweep_progress(s, out)  # (another sweep: refused here)
         if state is not None and state[0] == s.n_points and not (retry_failed and state[1]):
@@ -115,7 +117,8 @@ def sweep_export(
     plot: Annotated[Path | None, typer.Option(help="draw the sweep's figure (PNG/PDF)")] = None,
 ) -> None:
     """Export a sweep store to netCDF and/or draw its figure."""
-    from granwave.present.cli._common import check_output, fail, run_guarded
+    from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
+    from granwave.present.cli._common import check_distinct, check_output, fail, run_guarded
 
     if netcdf is None and plot is None:
         fail("give a netCDF path and/or --plot")
@@ -125,9 +128,10 @@ def sweep_export(
     def go():
         from granwave.study.sweep import open_sweep, to_netcdf
 
-        for name, path in (("NETCDF", netcdf), ("--plot", plot)):
+        check_distinct({"NETCDF": netcdf, "--plot": plot}, {"store": store})
+        for name, path, suffixes in (("NETCDF", netcdf, NETCDF_SUFFIXES), ("--plot", plot, PLOT_SUFFIXES)):
             if path is not None:
-                check_output(path, name)
+                check_output(path, name, suffixes=suffixes)
         if not store.is_dir() or not (store / "zarr.json").exists() and not (
                 store / ".zgroup").exists():
             raise ValueError(f"{store} is not a sweep store (a Zarr folder written by granwave "
