@@ -324,6 +324,14 @@ def read_run_file(path: str | Path) -> tuple[dict, dict[str, Material]]:
     """A run file -> (run table, user materials). The options are top-level keys or a ``[base]``
     table (a sweep file's ``[base]`` is a run file); ``[materials.NAME]`` tables are materials."""
     d = read_toml(path, "run file")
+    for key, value in d.items():  # (a table other than [materials.NAME] and [base]: a typo)
+        if isinstance(value, dict) and key not in ("materials", "base"):
+            close = difflib.get_close_matches(key, ["materials", "base"], n=1, cutoff=0.6)
+            sub = next(iter(value), "NAME")
+            hint = f" (did you mean [{close[0]}{'.' + sub if close[0] == 'materials' else ''}]?)" \
+                if close else ""
+            raise InputError(f"{Path(path).name}: [{key}] is not a table of a run file{hint}; "
+                             "its tables are [materials.NAME] and [base]")
     materials = user_materials(d.pop("materials", None))
     if isinstance(d.get("base"), dict):  # ([base] as in a sweep; base = "fixed" is an option)
         base = d.pop("base")

@@ -59,4 +59,5 @@ def show(value) -> str:
     return repr(value)
 
 
-__all__ = ["GranwaveError", "InputError", "as_flags", "PlasticityWarning", "SimulationError", "UnderResolvedWarning", "show"]
+__all__ = ["GranwaveError", "InputError", "PlasticityWarning", "SimulationError", "UnderResolvedWarning", "as_flags",
+           "show"]

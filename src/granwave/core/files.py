@@ -52,7 +52,7 @@ def output_file(path, what: str, *, suffixes: Iterable[str] = (), example: str =
     if suffixes and p.suffix.lower() not in suffixes:
         got = f"'{p.suffix}'" if p.suffix else "no extension"
         raise InputError(f"{what} {p}: {got}; the file is written as {_kind(suffixes)}: give a "
-                         f"name ending in {' or '.join(suffixes)}")
+                         f"name ending in {_listed(suffixes)}")
     parent = p.parent if str(p.parent) else Path(".")
     if not parent.exists():
         raise InputError(f"{what} {p}: the folder {parent} does not exist; create it first")
@@ -62,6 +62,12 @@ def output_file(path, what: str, *, suffixes: Iterable[str] = (), example: str =
     if not os.access(target, os.W_OK):
         raise InputError(f"{what} {p}: no permission to write in {target}")
     return p
+
+
+def _listed(suffixes: tuple[str, ...]) -> str:
+    if len(suffixes) <= 3:
+        return " or ".join(suffixes)
+    return f"{', '.join(suffixes[:3])} (or {', '.join(suffixes[3:])})"
 
 
 def _kind(suffixes: tuple[str, ...]) -> str:
@@ -87,8 +93,8 @@ def distinct_outputs(outputs: Mapping[str, object], inputs: Mapping[str, object]
             continue
         key = _resolved(path)
         if key in seen:
-            raise InputError(f"{name} {path} is the same file as the {seen[key]} ({key}): it "
-                             "would be overwritten; give another path")
+            raise InputError(f"{name} {path} is the same file as {seen[key]} ({key}): it would be "
+                             "overwritten; give another path")
         seen[key] = name
 
 

@@ -7,6 +7,10 @@ import math
 from granwave.core.errors import InputError, show
 from granwave.core.units import parse_quantity
 
+#: the largest magnitude of an input in SI units: far beyond any physical value here, and small
+#: enough that its cube (a bead's volume) and its square stay finite
+MAX_MAGNITUDE = 1e100
+
 
 def finite(field: str, value: float, unit: str = "") -> float:
     """Return ``value`` as a float, raising if it is not a finite number (a bool is not one;
@@ -20,6 +24,9 @@ def finite(field: str, value: float, unit: str = "") -> float:
         raise InputError(f"{field} must be a number, got {show(value)}") from None
     if not math.isfinite(x):
         raise InputError(f"{field} must be finite, got {show(value)}")
+    if abs(x) > MAX_MAGNITUDE:
+        raise InputError(f"{field} = {x:g} is beyond any physical value (at most {MAX_MAGNITUDE:g} "
+                         "in SI units): a unit or an exponent slipped?")
     return x
 
 

@@ -6,8 +6,8 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from granwave.core.errors import InputError
-from granwave.core.validation import non_negative, positive
+from granwave.core.errors import InputError, show
+from granwave.core.validation import finite, positive
 from granwave.model.materials import Material
 
 
@@ -52,11 +52,13 @@ class Dissipation:
     law: ClassVar[str] = "none"
 
     def __post_init__(self) -> None:
-        object.__setattr__(
-            self,
-            "coefficient",
-            non_negative(f"{type(self).__name__}.coefficient", self.coefficient),
-        )
+        name = f"{type(self).__name__}.coefficient"
+        c = finite(name, self.coefficient, self.units)
+        if c < 0:  # (the paper's sign: said, as the run files say it)
+            raise InputError(f"{name} must be >= 0 {self.units}, got {show(self.coefficient)} (the "
+                             "paper prints gamma as a negative number, Eq. 1's sign convention: "
+                             "give its magnitude)")
+        object.__setattr__(self, "coefficient", c)
         if self.law == "none" and self.coefficient != 0.0:
             raise InputError("Dissipation is the no-damping law (coefficient 0); use LinearDashpot "
                              "or KuwabaraKono for a dashpot")

@@ -111,6 +111,9 @@ class Quantity:
             unit = f" {self.unit}" if self.unit not in ("", "1") else ""
             raise InputError(f"{name or self.key or self.path} must be {self.range_text}{unit}, "
                              f"got {value!r}")
+        from granwave.core.validation import finite
+
+        finite(name or self.key or self.path, x)  # (beyond any physical value: a unit slip)
         return value
 
 

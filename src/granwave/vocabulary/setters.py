@@ -65,7 +65,17 @@ def set_bead_modulus(run, v, _):
     return _chain(run, material=mat.with_modulus(float(v)))
 
 
+def _damping(name: str, v) -> float:
+    """A damping coefficient of an axis or a widget, >= 0 (the paper's sign said)."""
+    x = float(v)
+    if not x >= 0:
+        raise InputError(f"{name} must be >= 0, got {x!r} (the paper prints gamma as a negative "
+                         "number, Eq. 1's sign convention: give its magnitude)")
+    return x
+
+
 def set_chain_damping(run, v, _):
+    v = _damping("chain damping", v)
     law = run.chain.damping
     new = replace(law, coefficient=float(v)) if hasattr(law, "coefficient") else \
         LinearDashpot(float(v))
@@ -80,6 +90,7 @@ def set_striker(**changes) -> Setter:
 
 
 def set_medium_damping(run, v, _):
+    v = _damping("wall damping", v)
     law = run.medium.damping  # an explicit law keeps its kind; a number or None: Eq. 1's dashpot
     new = replace(law, coefficient=float(v)) if isinstance(law, Dissipation) and \
         law.law != "none" else LinearDashpot(float(v))

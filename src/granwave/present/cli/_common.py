@@ -210,6 +210,6 @@ def echo_mapping(data: dict, as_json: bool) -> None:
         typer.echo(line(k, v, 28))
 
 
-__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_distinct", "check_folder", "check_output", "echo_mapping",
-           "end_process", "fail", "hide_dask", "jsonable", "readable", "run_guarded", "skip_teardown",
+__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_distinct", "check_folder", "check_output",
+           "echo_mapping", "end_process", "fail", "hide_dask", "jsonable", "readable", "run_guarded", "skip_teardown",
            "xarray_without_pint"]

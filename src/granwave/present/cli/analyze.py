@@ -60,7 +60,7 @@ def analyze(
         if hold_off is not None and split_level is None:
             raise InputError("--hold-off is used only with --split-level (cutting one long record "
                              "into strikes): give --split-level, or drop --hold-off")
-        check_distinct({"--plot": plot}, {"--compare": compare, **{f"trace file {p}": p for p in traces}})
+        check_distinct({"--plot": plot}, {"--compare": compare, **{f"the trace file {p}": p for p in traces}})
         if plot is not None:
             check_output(plot, "--plot", suffixes=PLOT_SUFFIXES)
         flags = {"cutoff": "--low-pass", "hold_off": "--hold-off", "level": "--split-level",

@@ -51,7 +51,7 @@ def fit(
         from granwave.study.inverse import FitSpec
         from granwave.study.inverse import fit as run_fit
 
-        check_distinct({"--out": out, "--plot": plot}, {"fit file": fit_file})
+        check_distinct({"--out": out, "--plot": plot}, {"the fit file": fit_file})
         if out is not None:
             check_output(out, "--out", suffixes=NETCDF_SUFFIXES)
         if plot is not None:

@@ -46,7 +46,7 @@ def sweep(
         from granwave.study.sweep import load_spec, open_sweep, to_netcdf
         from granwave.study.sweep.run import sweep_progress
 
-        check_distinct({"--out": out, "--netcdf": netcdf, "--plot": plot}, {"sweep file": spec})
+        check_distinct({"--out": out, "--netcdf": netcdf, "--plot": plot}, {"the sweep file": spec})
         check_output(out, "--out", store=True)
         for name, path, suffixes in (("--netcdf", netcdf, NETCDF_SUFFIXES), ("--plot", plot, PLOT_SUFFIXES)):
             if path is not None:
@@ -128,7 +128,7 @@ def sweep_export(
     def go():
         from granwave.study.sweep import open_sweep, to_netcdf
 
-        check_distinct({"NETCDF": netcdf, "--plot": plot}, {"store": store})
+        check_distinct({"NETCDF": netcdf, "--plot": plot}, {"the store": store})
         for name, path, suffixes in (("NETCDF", netcdf, NETCDF_SUFFIXES), ("--plot", plot, PLOT_SUFFIXES)):
             if path is not None:
                 check_output(path, name, suffixes=suffixes)
