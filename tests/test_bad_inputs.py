@@ -17,6 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 import granwave as gw
+from granwave.model.media.base import resolve_contact_damping
 from granwave.present.cli import app
 
 runner = CliRunner()
@@ -230,3 +231,261 @@ def test_api_accepts_unit_strings_as_the_command_line_does():
     assert (rod.length, rod.radius) == pytest.approx((0.1524, 9.525e-3), rel=1e-15)
     assert gw.Striker(velocity="0.443m/s").velocity == 0.443
     assert gw.RunOptions(t_end="1.5ms").t_end == pytest.approx(1.5e-3, rel=1e-15)
+
+
+# ------------------------------------------------------------------------------------------------
+# issue 22, family 1: the API raises granwave's own errors (InputError), naming the argument
+
+
+def _granwave_files(tmp_path):
+    import xarray as xr
+
+    (tmp_path / "a.csv").write_text("t,f\n0,1\n1e-6,2\n")
+    (tmp_path / "garbage.nc").write_bytes(bytes(range(256)) * 2)
+    xr.Dataset({"a": ("x", [1, 2])}).to_netcdf(tmp_path / "other.nc", engine="h5netcdf")
+    (tmp_path / "empty.csv").write_text("")
+    (tmp_path / "words.csv").write_text("hello world\nfoo bar\n")
+    return tmp_path
+
+
+_M = {"name": "m", "density": 1000, "youngs_modulus": 1e9, "poisson_ratio": 0.3}
+_L = (gw.Layer("ptfe", 0.01, 0.01),)
+
+API_ERRORS = {
+    "from_beads with a short tuple": (lambda p: gw.Chain.from_beads([("steel_440c",)]),
+                                      r"beads\[0\] must be a \(material, radius\) pair"),
+    "restitution above 1": (lambda p: gw.Material(**_M, restitution=1.5), r"restitution must lie in \(0, 1\]"),
+    "restitution below 0": (lambda p: gw.Material(**_M, restitution=-0.1), r"restitution must lie in \(0, 1\]"),
+    "negative wall damping": (lambda p: gw.Material(**_M, wall_damping=-3), r"wall_damping must be >= 0"),
+    "wall damping in s/m": (lambda p: gw.Material(**_M, wall_damping="5s/m"), r"wall_damping"),
+    "0 lumped elements": (lambda p: gw.LumpedStack(_L, 0), r"elements_per_layer must be an integer >= 1"),
+    "negative lumped elements": (lambda p: gw.LumpedStack(_L, -1), r"elements_per_layer must be an integer >= 1"),
+    "lumped elements per layer miscounted": (lambda p: gw.LumpedStack(_L, (3, 4)), r"2 counts for 1 layer"),
+    "unknown RunOptions field": (lambda p: gw.RunOptions(t_ned=1), r"unknown run option\(s\) t_ned \(did you mean"),
+    "detect_waves of None": (lambda p: gw.analysis.detect_waves(None), r"needs a granwave result.*got NoneType"),
+    "run_metrics of a string": (lambda p: gw.analysis.run_metrics("x"), r"run_metrics needs a granwave result"),
+    "save of an array": (lambda p: gw.save(np.zeros(3), p / "y.nc"), r"save: ds must be an xarray Dataset"),
+    "save onto a directory": (lambda p: gw.save(_tiny(), p), r"save: path .* is a directory"),
+    "open_result of a missing file": (lambda p: gw.open_result(p / "none.nc"),
+                                      r"open_result .*none.nc: file not found"),
+    "open_result of a CSV": (lambda p: gw.open_result(p / "a.csv"), r"a.csv: a text file, not a granwave result"),
+    "open_result of garbage": (lambda p: gw.open_result(p / "garbage.nc"), r"not a netCDF-4/HDF5 file"),
+    "open_result of a foreign netCDF": (lambda p: gw.open_result(p / "other.nc"), r"granwave did not write"),
+    "theory with a sensor past the chain": (
+        lambda p: gw.theory.predict(gw.Chain.uniform(), gw.Wall("ptfe"), sensor=30),
+        r"sensor 30 out of range: the chain's beads are 1..20"),
+    "theory with a medium as a string": (lambda p: gw.theory.predict(gw.Chain.uniform(), "ptfe"),
+                                         r"medium must be a Wall.*got str \(write granwave.Wall\('ptfe'\)\)"),
+    "theory contact time with a string": (lambda p: gw.theory.contact_time(gw.Chain.uniform(), "ptfe"),
+                                          r"medium must be a Wall"),
+    "calibrate at speed 0": (lambda p: gw.calibration.wall_damping_from_restitution("ptfe", 0.6, 0),
+                             r"speed must be a finite impact speed > 0"),
+    "calibrate at a negative speed": (lambda p: gw.calibration.wall_damping_from_restitution("ptfe", 0.6, -1),
+                                      r"speed must be"),
+    "calibrate e = 0": (lambda p: gw.calibration.wall_damping_from_restitution("ptfe", 0, 0.44), r"restitution"),
+    "calibrate e > 1": (lambda p: gw.calibration.wall_damping_from_restitution("ptfe", 1.2, 0.44), r"restitution"),
+    "calibrate an empty record": (lambda p: gw.calibration.fit_chain_damping(p / "empty.csv"), r"empty.csv"),
+    "calibrate a garbage record": (lambda p: gw.calibration.fit_chain_damping(p / "words.csv"), r"words.csv"),
+    "calibrate a missing record": (lambda p: gw.calibration.read_force_csv(p / "none.csv"),
+                                   r"none.csv: file not found"),
+}
+
+
+def _tiny():
+    import xarray as xr
+
+    return xr.Dataset({"a": ("x", [1.0])}, attrs={"granwave_version": gw.__version__})
+
+
+@pytest.mark.parametrize("case", sorted(API_ERRORS))
+def test_api_raises_granwave_errors_naming_the_argument(case, tmp_path):
+    call, pattern = API_ERRORS[case]
+    with pytest.raises(gw.InputError) as e:
+        call(_granwave_files(tmp_path))
+    msg = str(e.value)
+    assert re.search(pattern, msg), msg
+    assert "\n" not in msg
+
+
+# ------------------------------------------------------------------------------------------------
+# family 2: nothing silently wrong (an output never destroys an input; no option ignored; wrong
+# values refused; what is written is what is said)
+
+SILENT_CASES = {
+    "--out onto the run file": (["simulate", "{tmp}/run.toml", "--out", "{tmp}/run.toml"],
+                                [r"--out .*run.toml is the same file as the run file"]),
+    "--plot onto the run file": (["simulate", "{tmp}/run.toml", "--plot", "{tmp}/run.toml"],
+                                 [r"--plot .*is the same file as the run file"]),
+    "--netcdf onto the sweep file": (["sweep", "{tmp}/spec.toml", "--out", "{tmp}/s.zarr", "--netcdf",
+                                      "{tmp}/spec.toml", "--no-progress"], [r"--netcdf .*the sweep file"]),
+    "fit --out onto the fit file": (["fit", "{tmp}/run.toml", "--out", "{tmp}/run.toml"],
+                                    [r"--out .*the same file as the fit file"]),
+    "--accuracy under --dt": (["simulate", "--dt", "1e-8", "--accuracy", "1e-5"],
+                              [r"accuracy has no effect with dt"]),
+    "--out with --dump-config": (["simulate", "--dump-config", "--out", "{tmp}/x.nc"],
+                                 [r"--out with --dump-config"]),
+    "--hold-off without --split-level": (["analyze", "{tmp}/run.toml", "--hold-off", "2ms"],
+                                         [r"--hold-off is used only with --split-level"]),
+    "an empty wall name": (["simulate", "--wall", ""], [r"wall: a material name is needed"]),
+    "sensor = []": (["simulate", "{tmp}/nosensor.toml"], [r"sensor: an empty list records no sensor"]),
+    "a netCDF named .csv": (["simulate", "--out", "{tmp}/result.csv"], [r"--out .*'.csv'.* netCDF"]),
+    "a figure without an extension": (["simulate", "--plot", "{tmp}/fig"], [r"--plot .*no extension"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SILENT_CASES))
+def test_nothing_silently_wrong_on_the_command_line(case, tmp_path):
+    (tmp_path / "run.toml").write_text('t_end = "2e-4"\n')
+    (tmp_path / "nosensor.toml").write_text('t_end = "2e-4"\nsensor = []\n')
+    (tmp_path / "spec.toml").write_text('[base]\nt_end = 2e-4\n[axes]\n"striker.velocity" = [0.3]\n')
+    args, contains = SILENT_CASES[case]
+    before = (tmp_path / "run.toml").read_text()
+    _one_line_error([a.replace("{tmp}", str(tmp_path)) for a in args], contains=contains)
+    assert (tmp_path / "run.toml").read_text() == before
+    assert not (tmp_path / "result.csv").exists() and not (tmp_path / "fig.png").exists()
+
+
+def _force_record(path, *, nan_at=None):
+    t = np.arange(400) * 1e-6
+    f = np.exp(-((t - 1e-4) / 2e-5) ** 2)
+    if nan_at is not None:
+        f[nan_at] = np.nan
+    np.savetxt(path, np.column_stack([t, f]), delimiter=",", header="time_s,bead_7", comments="")
+    return path
+
+
+SILENT_API = {
+    "radius=True": (lambda p: gw.Chain.uniform(radius=True), r"chain.radius must be a number, got True"),
+    "a number as the material name": (lambda p: gw.Material(5, 1000, 1e9, 0.3), r"Material.name must be"),
+    "restitution and wall_damping": (lambda p: gw.Material(**_M, restitution=0.5, wall_damping=3),
+                                     r"give wall_damping or restitution, not both"),
+    "a restitution the run cannot use": (
+        lambda p: resolve_contact_damping(gw.Wall(gw.Material(**_M, restitution=0.5))),
+        r"a restitution but no wall_damping"),
+    "a header of 9 names for 8 columns": (lambda p: gw_signals().read_traces(_hdr(p)),
+                                          r"header \(line 1\) names 9 columns but the data have 8"),
+    "a NaN in a chain-damping record": (
+        lambda p: gw.calibration.fit_chain_damping(_force_record(p / "f.csv", nan_at=50)),
+        r"bead 7 has 1 missing or non-finite force value.* t = 5e-05 s"),
+    "save as .csv": (lambda p: gw.save(_tiny(), p / "result.csv"), r"'.csv'; the file is written as netCDF"),
+}
+
+
+def gw_signals():
+    from granwave import signals
+
+    return signals
+
+
+def _hdr(p):
+    f = p / "h.csv"
+    rows = "\n".join(",".join(str(i * 1e-6 + k) for k in range(8)) for i in range(50))
+    f.write_text(",".join(["t", *[f"s{k}" for k in range(8)]]) + "\n" + rows + "\n")
+    return f
+
+
+@pytest.mark.parametrize("case", sorted(SILENT_API))
+def test_nothing_silently_wrong_in_the_api(case, tmp_path):
+    call, pattern = SILENT_API[case]
+    with pytest.raises(gw.InputError) as e:
+        call(tmp_path)
+    assert re.search(pattern, str(e.value)), str(e.value)
+    assert not (tmp_path / "result.csv").exists()
+
+
+# ------------------------------------------------------------------------------------------------
+# family 3: errors that say what is wrong, for measured data and in the user's own words
+
+
+def _strikes(path, *, transform=lambda t, f: f, fmt="%.8g", quote=False):
+    rng = np.random.default_rng(1)
+    t = np.arange(2000) * 1e-6
+    cols = []
+    for _ in range(2):
+        f = np.exp(-((t - 4e-4) / 2e-5) ** 2) + 0.5 * np.exp(-((t - 9e-4) / 2e-5) ** 2)
+        cols.append(transform(t, f + 0.005 * rng.standard_normal(t.size)))
+    lines = ["time_s,strike1,strike2"]
+    for i in range(t.size):
+        cells = [fmt % t[i], *(fmt % c[i] for c in cols)]
+        lines.append(",".join(f'"{c}"' if quote else c for c in cells))
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _nan_at_500(t, f):
+    f = f.copy()
+    f[500] = np.nan
+    return f
+
+
+MEASURED_CASES = {
+    "a strike with a NaN": (dict(transform=_nan_at_500), r"strike\d: 1 sample\(s\) are NaN or infinite"),
+    "a record of noise only": (dict(transform=lambda t, f: 0.01 * np.random.default_rng(2).standard_normal(t.size)),
+                               r"no wave, only noise"),
+    "a negative-polarity trace": (dict(transform=lambda t, f: -f), r"the largest pulse is negative.*polarity"),
+    "huge values": (dict(transform=lambda t, f: f * 1e200), r"too large to analyse.*unit or scale"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MEASURED_CASES))
+def test_measured_strikes_rejected_for_the_reason_of_measured_data(case, tmp_path):
+    import json
+
+    kwargs, pattern = MEASURED_CASES[case]
+    path = _strikes(tmp_path / "s.csv", **kwargs)
+    res = runner.invoke(app, ["analyze", str(path), "--json"])
+    assert res.exit_code == 0, res.output
+    reasons = [r["reason"] for r in json.loads(res.stdout)["rejected"]]
+    assert reasons and all("pre-trigger" not in r and "t_end" not in r for r in reasons), reasons
+    assert any(re.search(pattern, r) for r in reasons), reasons
+
+
+def test_a_three_sample_strike_says_it_is_too_short(tmp_path):
+    from granwave.signals import remove_baseline
+
+    f = tmp_path / "three.csv"
+    f.write_text("time_s,f\n0,0\n1e-6,1\n2e-6,0\n")
+    with pytest.raises(gw.InputError, match=r"3 samples; a strike needs at least 20"):
+        remove_baseline(gw_signals().read_traces(f))
+
+
+def test_quoted_numbers_are_read_as_numbers(tmp_path):
+    plain = gw_signals().read_traces(_strikes(tmp_path / "p.csv"))
+    quoted = gw_signals().read_traces(_strikes(tmp_path / "q.csv", quote=True))
+    np.testing.assert_array_equal(quoted["signal"].values, plain["signal"].values)
+
+
+@pytest.mark.parametrize(("value", "contains"), [
+    ("0", r"^error: --low-pass: expected a positive frequency"),
+    ("-1", r"^error: --low-pass: expected a positive frequency"),
+    ("5s", r"^error: --low-pass: '5s' is a time"),
+])
+def test_low_pass_errors_name_the_flag(value, contains, tmp_path):
+    _one_line_error(["analyze", str(_strikes(tmp_path / "s.csv")), f"--low-pass={value}"], contains=[contains])
+
+
+USER_WORDS = {
+    "--plot onto a TOML name": (["simulate", "--plot", "{tmp}/x.toml"], [r"--plot .*'.toml'"]),
+    "[material.x] for [materials.x]": (["simulate", "{tmp}/mt.toml"], [r"\[material\] is not a table",
+                                                                       r"did you mean \[materials.mine\]"]),
+    "a negative chain damping axis": (["sweep", "{tmp}/sd.toml", "--out", "{tmp}/sd.zarr", "--no-progress"],
+                                      [r'axes."chain.damping"\[0\] = -4.582: chain damping must be >= 0',
+                                       "sign convention"]),
+    "a value beyond any physical one": (["simulate", "--bead-radius", "1e200"],
+                                        [r"bead_radius = 1e\+200 is beyond any physical value"]),
+}
+
+
+@pytest.mark.parametrize("case", sorted(USER_WORDS))
+def test_errors_in_the_users_words(case, tmp_path):
+    (tmp_path / "mt.toml").write_text('wall = "mine"\n[material.mine]\ndensity = 1000\n')
+    (tmp_path / "sd.toml").write_text('[base]\nt_end = 2e-4\n[axes]\n"chain.damping" = [-4.582]\n')
+    args, contains = USER_WORDS[case]
+    _one_line_error([a.replace("{tmp}", str(tmp_path)) for a in args], contains=contains)
+
+
+def test_negative_dashpot_says_the_sign_convention():
+    with pytest.raises(gw.InputError, match=r"LinearDashpot.coefficient must be >= 0 kg/s.*sign convention"):
+        gw.LinearDashpot(-4.582)
+    with pytest.raises(gw.InputError, match=r"chain.damping must be >= 0 kg/s"):
+        gw.Chain.uniform(damping=-4.582)
