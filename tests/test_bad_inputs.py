@@ -17,6 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 import granwave as gw
+from granwave.analysis.features import analyze_traces
 from granwave.model.media.base import resolve_contact_damping
 from granwave.present.cli import app
 
@@ -263,6 +264,7 @@ API_ERRORS = {
     "lumped elements per layer miscounted": (lambda p: gw.LumpedStack(_L, (3, 4)), r"2 counts for 1 layer"),
     "unknown RunOptions field": (lambda p: gw.RunOptions(t_ned=1), r"unknown run option\(s\) t_ned \(did you mean"),
     "detect_waves of None": (lambda p: gw.analysis.detect_waves(None), r"needs a granwave result.*got NoneType"),
+    "analyze_traces of None": (lambda p: analyze_traces(None), r"analyze needs a traces Dataset"),
     "run_metrics of a string": (lambda p: gw.analysis.run_metrics("x"), r"run_metrics needs a granwave result"),
     "save of an array": (lambda p: gw.save(np.zeros(3), p / "y.nc"), r"save: ds must be an xarray Dataset"),
     "save onto a directory": (lambda p: gw.save(_tiny(), p), r"save: path .* is a directory"),

@@ -19,6 +19,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import xarray as xr
 
 from granwave.core.errors import InputError
 from granwave.metrics.rules import DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
@@ -253,8 +254,8 @@ def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = D
     ``velocity``, ``acceleration`` or ``base-force``; the same detection as simulations of that
     kind). Returns the structure ``granwave analyze --json`` prints (SI; None for an absent SSW).
     """
-    var = "force" if "force" in ds else "signal"
-    if var not in ds or "strike" not in ds[var].dims:
+    var = "force" if isinstance(ds, xr.Dataset) and "force" in ds else "signal"
+    if not isinstance(ds, xr.Dataset) or var not in ds or "strike" not in ds[var].dims:
         raise InputError("analyze needs a traces Dataset with force or signal over (strike, time)")
     if sensor_kind != "force" and "granwave result" in str(ds.attrs.get("format", "")):
         raise InputError(f"sensor_kind {sensor_kind}: a granwave result is read as traces of its "

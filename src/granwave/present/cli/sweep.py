@@ -46,8 +46,8 @@ def sweep(
         from granwave.study.sweep import load_spec, open_sweep, to_netcdf
         from granwave.study.sweep.run import sweep_progress
 
-        check_distinct({"--out": out, "--netcdf": netcdf, "--plot": plot}, {"the sweep file": spec})
         check_output(out, "--out", store=True)
+        check_distinct({"--out": out, "--netcdf": netcdf, "--plot": plot}, {"the sweep file": spec})
         for name, path, suffixes in (("--netcdf", netcdf, NETCDF_SUFFIXES), ("--plot", plot, PLOT_SUFFIXES)):
             if path is not None:
                 check_output(path, name, suffixes=suffixes)
