@@ -9,7 +9,7 @@ from functools import lru_cache
 
 from granwave.core.errors import InputError, show
 from granwave.core.units import STANDARD_GRAVITY
-from granwave.core.validation import positive
+from granwave.core.validation import non_negative, positive
 from granwave.model.contact import Dissipation, LinearDashpot, hertz_stiffness
 from granwave.model.materials import Material, get_material
 
@@ -124,8 +124,6 @@ def _as_law(damping: Dissipation | float | None) -> Dissipation:
         return LinearDashpot(PAPER_CHAIN_DAMPING)
     if isinstance(damping, Dissipation):
         return damping
-    from granwave.core.validation import non_negative
-
     return LinearDashpot(non_negative("chain.damping", damping, "kg/s"))
 
 

@@ -8,6 +8,7 @@ axes (``"t_end" = [...]``) are derived from these fields, so a default exists in
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import functools
 import math
 from dataclasses import dataclass, field
@@ -165,8 +166,6 @@ _FIELDS = {f.name: f for f in dataclasses.fields(RunOptions)}
 
 
 def _unknown_options(names) -> InputError:
-    import difflib
-
     unknown = sorted(set(names) - set(_FIELDS))
     close = {u: difflib.get_close_matches(u, list(_FIELDS), n=1, cutoff=0.6) for u in unknown}
     hint = "".join(f" (did you mean {c[0]}?)" for c in close.values() if c)

@@ -11,7 +11,8 @@ import xarray as xr
 from xarray.indexes import PandasIndex
 
 from granwave._version import __version__
-from granwave.core.files import NETCDF_SUFFIXES
+from granwave.core.errors import InputError
+from granwave.core.files import NETCDF_SUFFIXES, input_file, output_file
 
 CITATION = (
     "J. Yang, C. Silvestro, D. Khatri, L. De Nardo and C. Daraio, Interaction of highly nonlinear "
@@ -158,8 +159,6 @@ def check_result(result, where: str) -> xr.Dataset:
     """``result`` if it is a granwave result (a Dataset with a ``bead`` coordinate), else an
     :class:`~granwave.core.errors.InputError` naming ``where`` (the function or argument)."""
     if not isinstance(result, xr.Dataset) or "bead" not in result.coords:
-        from granwave.core.errors import InputError
-
         got = (type(result).__name__ if not isinstance(result, xr.Dataset)
                else "a Dataset without a bead coordinate")
         raise InputError(f"{where} needs a granwave result (a Dataset from granwave.simulate or "
@@ -170,9 +169,6 @@ def check_result(result, where: str) -> xr.Dataset:
 def save(ds: xr.Dataset, path: str | Path) -> Path:
     """Write a result to netCDF (h5netcdf engine); ``path`` must end in ``.nc`` (or ``.nc4``,
     ``.h5``): the file is netCDF whatever its name, so the name must say so."""
-    from granwave.core.errors import InputError
-    from granwave.core.files import output_file
-
     if not isinstance(ds, xr.Dataset):
         raise InputError(f"save: ds must be an xarray Dataset (a granwave result), got "
                          f"{type(ds).__name__}")
@@ -199,9 +195,6 @@ def open_result(path: str | Path) -> xr.Dataset:
     that granwave did not write are refused with an :class:`~granwave.core.errors.InputError`
     naming the path and the reason.
     """
-    from granwave.core.errors import InputError
-    from granwave.core.files import input_file
-
     path = input_file(path, "open_result")
     with path.open("rb") as fh:
         head = fh.read(len(_HDF5_SIGNATURE))

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from granwave.core.errors import InputError
+from granwave.core.validation import finite
 
 #: ``setter(run, value, materials) -> run``: a new :class:`granwave.config.Run` with the value set
 Setter = Callable[[Any, object, Any], Any]
@@ -111,8 +112,6 @@ class Quantity:
             unit = f" {self.unit}" if self.unit not in ("", "1") else ""
             raise InputError(f"{name or self.key or self.path} must be {self.range_text}{unit}, "
                              f"got {value!r}")
-        from granwave.core.validation import finite
-
         finite(name or self.key or self.path, x)  # (beyond any physical value: a unit slip)
         return value
 

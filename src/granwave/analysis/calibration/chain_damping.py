@@ -18,6 +18,7 @@ from scipy.optimize import minimize_scalar
 from granwave.analysis.calibration.force_data import load_force_data
 from granwave.analysis.theory import contact_time, transit_time
 from granwave.core.errors import InputError
+from granwave.core.validation import positive
 from granwave.model.chain import PAPER_CHAIN_DAMPING, Chain, Striker
 from granwave.model.media import Wall
 from granwave.solver.simulate import simulate
@@ -67,8 +68,6 @@ def _estimate_t_final(chain, medium, striker, gamma, options) -> float:
 
 
 def _time(name: str, value) -> float:
-    from granwave.core.validation import positive
-
     return positive(name, value, "s")
 
 

@@ -16,6 +16,7 @@ import numpy as np
 import xarray as xr
 
 from granwave.core.errors import InputError
+from granwave.core.files import input_file
 from granwave.results import open_result
 
 _BEAD_COLUMN = re.compile(r"^\s*(?:bead|sensor|particle|b)?[\s_#\-]*(\d+)\b", re.IGNORECASE)
@@ -58,8 +59,6 @@ def read_force_csv(path: str | Path) -> xr.Dataset:
         ``sensor_force(time, sensor)`` [N] with the bead indices as the ``sensor`` coordinate, in
         the layout of :func:`granwave.simulate`.
     """
-    from granwave.core.files import input_file
-
     path = input_file(path, "force data")
     if _is_hdf5(path):
         raise InputError(f"{path}: a netCDF/HDF5 file, not a CSV: expected {_EXPECTED} (a granwave "
@@ -140,8 +139,6 @@ def load_force_data(data, beads) -> tuple[np.ndarray, tuple[int, ...], np.ndarra
     (None: all in the data): a Dataset with ``sensor_force(time, sensor)``, that DataArray, the
     path of a CSV (:func:`read_force_csv`), or the path of a granwave netCDF result."""
     if isinstance(data, (str, Path)):
-        from granwave.core.files import input_file
-
         data = input_file(data, "force data")
         data = _read_result(data) if _is_hdf5(data) else read_force_csv(data)
     if isinstance(data, xr.Dataset):

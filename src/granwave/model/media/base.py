@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Protocol
 
+from granwave.core.errors import InputError
 from granwave.model.contact import Dissipation, LinearDashpot
 from granwave.model.materials import Material
 
@@ -36,8 +37,6 @@ def resolve_contact_damping(medium: Medium) -> Dissipation:
     mat = medium.contact_material
     g = mat.wall_damping
     if g is None and mat.restitution is not None:  # (a measurement the run cannot use as such)
-        from granwave.core.errors import InputError
-
         raise InputError(f"material {mat.name!r}: a restitution but no wall_damping; give "
                          "wall_damping (granwave.calibration.wall_damping_from_restitution("
                          "material, restitution, speed) computes it) or the medium's damping=")

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import typer
 
+from granwave.core.files import distinct_outputs, output_file
 from granwave.core.serialize import jsonable  # noqa: F401  (the CLI's JSON output)
 
 #: exit codes: 2 bad input, 3 a run that failed its checks
@@ -126,8 +127,6 @@ def check_output(path: Path, option: str, *, store: bool = False, suffixes: tupl
     ``store``: the path is a folder store (Zarr): an existing folder must be one. ``suffixes``:
     the extensions allowed (what is written is what the name says).
     """
-    from granwave.core.files import output_file
-
     path = Path(path)
     if store:
         if path.exists() and not path.is_dir():
@@ -141,8 +140,6 @@ def check_output(path: Path, option: str, *, store: bool = False, suffixes: tupl
 
 def check_distinct(outputs: dict, inputs: dict) -> None:
     """Refuse an output path that is an input's (or another output's), before any work is done."""
-    from granwave.core.files import distinct_outputs
-
     distinct_outputs(outputs, inputs)
 
 

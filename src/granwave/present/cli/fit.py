@@ -7,6 +7,7 @@ from typing import Annotated
 
 import typer
 
+from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
 from granwave.present.cli._common import check_distinct, check_output, echo_mapping, run_guarded
 
 
@@ -47,7 +48,6 @@ def fit(
     """
 
     def go():
-        from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
         from granwave.study.inverse import FitSpec
         from granwave.study.inverse import fit as run_fit
 
