@@ -35,9 +35,7 @@ def run(
     wall: str = "steel_440c",
     fit: bool = True,
     noise: float = FIT_NOISE_N,
-    setup: C.StudySetup | None = None,
-    quick: bool = False,
-    **keywords,
+    setup: C.StudySetup | None = None, quick: bool = False, **keywords,  # (every study's: studies/__init__)
 ) -> xr.Dataset:
     """Simulate the Appendix chain and, optionally, refit gamma_c to its noisy profiles.
 

@@ -28,9 +28,7 @@ WALLS = ("steel_440c", "ptfe")
 def run(
     walls: Sequence[str] = WALLS,
     *,
-    setup: C.StudySetup | None = None,
-    quick: bool = False,
-    **keywords,
+    setup: C.StudySetup | None = None, quick: bool = False, **keywords,  # (every study's: studies/__init__)
 ) -> xr.Dataset:
     """Simulate the chain on each wall and detect the incident, PSW and SSW at the sensor.
 

@@ -42,9 +42,7 @@ def run(
     *,
     wall: str = "steel_440c",
     wall_damping: float | None = None,
-    setup: C.StudySetup | None = None,
-    quick: bool = False,
-    **keywords,
+    setup: C.StudySetup | None = None, quick: bool = False, **keywords,  # (every study's: studies/__init__)
 ) -> xr.Dataset:
     """Sweep the wall modulus and record the sensor force and the reflected waves.
 

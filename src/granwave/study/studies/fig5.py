@@ -31,9 +31,7 @@ MAX_COLLISIONS = 6
 def run(
     walls: Sequence[str] = WALLS,
     *,
-    setup: C.StudySetup | None = None,
-    quick: bool = False,
-    **keywords,
+    setup: C.StudySetup | None = None, quick: bool = False, **keywords,  # (every study's: studies/__init__)
 ) -> xr.Dataset:
     """Simulate the chain on each wall and extract penetration, contact time and collisions.
 

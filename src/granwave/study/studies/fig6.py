@@ -38,9 +38,7 @@ def run(
     materials: Sequence[str] | None = None,
     *,
     n_curve: int = 120,
-    setup: C.StudySetup | None = None,
-    quick: bool = False,
-    **keywords,
+    setup: C.StudySetup | None = None, quick: bool = False, **keywords,  # (every study's: studies/__init__)
 ) -> xr.Dataset:
     """Simulate the chain on a wall of each material; Eq. (10) at each and as a curve.
 

@@ -36,9 +36,7 @@ def run(
     *,
     material: str = "steel_440c",
     radius: float = C.ROD_RADIUS,
-    setup: C.StudySetup | None = None,
-    quick: bool = False,
-    **keywords,
+    setup: C.StudySetup | None = None, quick: bool = False, **keywords,  # (every study's: studies/__init__)
 ) -> xr.Dataset:
     """Simulate the chain on rods of each height.
 

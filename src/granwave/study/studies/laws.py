@@ -206,9 +206,7 @@ def run(
     variants: Sequence[str] | None = None,
     *,
     drop_speeds: Sequence[float] | None = None,
-    setup: C.StudySetup | None = None,
-    quick: bool = False,
-    **keywords,
+    setup: C.StudySetup | None = None, quick: bool = False, **keywords,  # (every study's: studies/__init__)
 ) -> xr.Dataset:
     """Calibrate each variant on the drop tests and the chain attenuation, then predict the chain.
 

@@ -32,9 +32,7 @@ def run(
     *,
     speed: float | None = None,
     n_speeds: int = 41,
-    setup: C.StudySetup | None = None,
-    quick: bool = False,
-    **keywords,
+    setup: C.StudySetup | None = None, quick: bool = False, **keywords,  # (every study's: studies/__init__)
 ) -> xr.Dataset:
     """Reproduce Table 2 both ways, for the clipped and the literal dashpot.
 
