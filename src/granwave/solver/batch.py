@@ -2,14 +2,24 @@
 
 :func:`run_batch` takes a list of :class:`granwave.config.Run` and returns, for each, either the
 scalar metrics of :func:`granwave.metrics.waves.summary` (and optionally the sensor force history) or
-the error that made it fail. Each run is prepared in Python (validation and assembly, ~0.04 ms,
-holding the GIL). Runs of ``method="rk4"`` are then packed, up to ``CHUNK_POINTS`` of one shape at
-a time, into rows of 2-D arrays and handed to the process-wide pool of kernel threads
+the error that made it fail. It is the one entrance for many runs (sweeps, explore, the fit).
+
+Each run is prepared in Python by :func:`granwave.solver.simulate.prepare_run`, the preparation
+of :func:`granwave.simulate` (validation, assembly and the method, ~0.04 ms, holding the GIL), and
+routed by its method (:meth:`granwave.solver.methods.Method.kernel`), as :func:`granwave.simulate`
+routes it: only how the runs of one kernel are handed to it differs (:data:`BATCH_PATHS`). Runs of
+rk4's wall kernel are packed, up to ``CHUNK_POINTS`` of one shape at a time, into rows of 2-D
+arrays and handed to the process-wide pool of kernel threads
 (:func:`granwave.core.workers.kernel_pool`), where :func:`_rk4_rows` integrates them and computes
-their metrics without the GIL while the caller prepares the next ones; Verlet runs are integrated
-together afterwards by :func:`_integrate_many`. One process, as many threads as asked, no
-pickling and no recompilation per batch (the kernels are compiled once per machine and then loaded
-from numba's on-disk cache).
+their metrics without the GIL while the caller prepares the next ones; runs of Verlet's event
+kernel are integrated together afterwards by :func:`_integrate_many`, and those that overflowed its
+wave history are retried by their method (:meth:`~granwave.solver.methods.Method.retry`, as in
+:func:`granwave.simulate`); every other kernel (rk4's media kernel, the fused Verlet) runs one run
+per call of :meth:`~granwave.solver.methods.Method.integrate` on the threads. One process, as many
+threads as asked, no pickling and no recompilation per batch (the kernels are compiled once per
+machine and then loaded from numba's on-disk cache). Runs measured on another sensor kind than
+the force, and runs of 0 beads, are simulated (:func:`granwave.simulate`) and measured by
+:func:`granwave.metrics.waves.summary`.
 
 The checks are those of :func:`granwave.solver.simulate.simulate` (same thresholds, same messages):
 a run that :func:`simulate` would reject fails here with the same message; its warnings are kept
@@ -39,10 +49,8 @@ from granwave.metrics.pulses import Pulse, contact_interval, find_pulses
 from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
 from granwave.solver import _layout as L
 from granwave.solver import kernels as K
-from granwave.solver import longchain as LC
 from granwave.solver import rk4 as RK4
-from granwave.solver.methods import RK4 as RK4_METHOD
-from granwave.solver.methods import VERLET, RunStats
+from granwave.solver.methods import RK4_WALL, VERLET, VERLET_EVENTS, KernelResult, RunStats
 from granwave.solver.simulate import PreparedRun, check_run, judge_run, prepare_run, simulate, step_taken
 
 # ----------------------------------------------------------------------------------------------
@@ -142,6 +150,7 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
             raise ValueError(R.STATUS_TEXT[status])
     except Exception as e:
         return PointResult(None, _error_text(e))
+
     def pulse(k):  # a Pulse from its (time, peak) slots, None where absent (NaN)
         return None if math.isnan(x[k]) else Pulse(float(x[k]), float(x[k + 1]))
 
@@ -321,6 +330,26 @@ def _normalise(x):
 
 
 # ----------------------------------------------------------------------------------------------
+# the routing: the method's kernel (as in simulate), and how the batch hands runs to it
+
+PACKED = "packed rows"
+LISTED = "typed list"
+ONE_BY_ONE = "one per call"
+#: how the batch integrates the runs of a kernel (:meth:`granwave.solver.methods.Method.kernel`):
+#: rk4's wall kernel in packed rows with their metrics (:class:`_Rk4Pipeline`), Verlet's event
+#: kernel over a typed list of its arguments (:func:`_integrate_many`, then the method's retry),
+#: any other kernel one run per call of its method's ``integrate`` (retry included)
+BATCH_PATHS = {RK4_WALL: PACKED, VERLET_EVENTS: LISTED}
+
+
+def route(p: PreparedRun) -> tuple[str, str]:
+    """The kernel of a prepared run (its method's routing, the same as :func:`granwave.simulate`'s)
+    and the batch path that feeds it (:data:`BATCH_PATHS`)."""
+    kernel = p.method.kernel(p.asm)
+    return kernel, BATCH_PATHS.get(kernel, ONE_BY_ONE)
+
+
+# ----------------------------------------------------------------------------------------------
 # one configuration: preparation (the checks of simulate) and the post-processing
 
 
@@ -383,13 +412,17 @@ def _metrics_dict(inc: Pulse, psw: Pulse | None, ssw: Pulse | None, contact_time
 
 @dataclass
 class PointResult:
-    """Outcome of one run of a batch: metrics (or None if it failed), error, warnings, histories."""
+    """Outcome of one run of a batch: metrics (or None if it failed), error, warnings, histories,
+    and the method and kernel that integrated it (the ``method`` and ``kernel`` attributes of
+    :func:`granwave.simulate`'s Dataset; None where the run failed before its kernel)."""
 
     metrics: dict | None
     error: str | None = None
     warnings: list[str] = field(default_factory=list)
     histories: dict[str, np.ndarray] = field(default_factory=dict)
     t: np.ndarray | None = None
+    method: str | None = None
+    kernel: str | None = None
 
 
 def _error_text(e: BaseException) -> str:
@@ -423,11 +456,12 @@ def _run_compiled(
             raise ValueError(f"histories: unknown history {h!r}; known: {', '.join(HISTORY_OUTPUTS)}")
     out: list[PointResult | None] = [None] * len(runs)
     n_threads = _workers.default_threads() if threads is None else max(1, int(threads))
-    # rk4 runs go to the kernel threads in chunks as soon as they are prepared; the others
-    # (Verlet) are integrated together afterwards
+    # runs of rk4's wall kernel go to the kernel threads in chunks as soon as they are prepared;
+    # the others are integrated afterwards (BATCH_PATHS)
     pipe = _Rk4Pipeline(sensor, histories, n_threads, len(runs))
-    preps: list[tuple[int, PreparedRun]] = []
-    media: list[tuple[int, PreparedRun]] = []  # rk4 off the wall kernel, fused long chains
+    preps: list[tuple[int, PreparedRun]] = []  # Verlet's event kernel
+    single: list[tuple[int, PreparedRun]] = []  # the other kernels, one run per call
+    kernels: dict[int, tuple[str, str]] = {}  # (method, kernel) of each run prepared
     try:
         for i, run in enumerate(runs):
             if isinstance(run, BaseException):
@@ -441,27 +475,28 @@ def _run_compiled(
             except Exception as e:  # a bad parameter combination: record it, go on
                 out[i] = PointResult(None, _error_text(e))
                 continue
-            if p.method is RK4_METHOD and RK4.wall_kernel(p.asm):
+            kernel, path = route(p)
+            kernels[i] = (p.method.name, kernel)
+            if path == PACKED:
                 pipe.add(i, p)
-            elif p.method is RK4_METHOD or (p.method is VERLET and LC.routed(p.asm)):
-                # rk4's media kernel (and every run with an elastic-plastic contact), and the
-                # fused Verlet of a long chain without force jumps: one run per call
-                media.append((i, p))
-            else:
+            elif path == LISTED:
                 preps.append((i, p))
+            else:
+                single.append((i, p))
         for i, r in pipe.results():
             out[i] = r
     finally:
         pipe.close()
-    if media:  # the media kernel of rk4, one run per call on the threads (it releases the GIL)
-        done: list = [None] * len(media)
+    if single:  # one run per call of its method on the threads (the kernels release the GIL)
+        done: list = [None] * len(single)
 
         def chunk(i0, i1):
             for k in range(i0, i1):
-                done[k] = media[k][1].method.integrate(media[k][1])
+                done[k] = single[k][1].method.integrate(single[k][1])
 
-        _on_threads(chunk, len(media), n_threads, 1)
-        for (i, p), r in zip(media, done, strict=True):
+        _on_threads(chunk, len(single), n_threads, 1)
+        for (i, p), r in zip(single, done, strict=True):
+            kernels[i] = (p.method.name, r.kernel)
             out[i] = _finish(p, (r.u, r.f, r.top, r.energies_steps, r.stats, r.max_overlap),
                              histories, sensor)
     if preps:
@@ -476,8 +511,23 @@ def _run_compiled(
                          np.zeros((nout, K.N_ENERGY)), np.zeros(L.N_STATS), np.zeros(nb + 1)))
         _integrate_many(args, outs, n_threads)
         for (i, p), buf in zip(preps, outs, strict=True):
-            out[i] = _finish(p, buf, histories, sensor)
+            out[i] = _finish(p, _retried(p, buf), histories, sensor)
+    for i, (method, kernel) in kernels.items():
+        out[i].method, out[i].kernel = method, kernel  # type: ignore[union-attr]
     return out  # type: ignore[return-value]
+
+
+def _retried(p: PreparedRun, buf):
+    """The buffers of a run of the typed-list path, after its method's retry where the first
+    attempt overflowed the kernel's wave history (as :meth:`Method.integrate` does for
+    :func:`granwave.simulate`)."""
+    u, f, top, e, stats, max_overlap = buf
+    if not stats[L.HISTORY_OVERFLOW]:
+        return buf
+    first = KernelResult(u, None, f, top, e, e, RunStats.from_array(stats), max_overlap,
+                         VERLET_EVENTS)
+    r = p.method.retry(p, first)
+    return r.u, r.f, r.top, r.energies_steps, r.stats, r.max_overlap
 
 
 def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
@@ -526,7 +576,8 @@ def _single_ball(run, histories) -> PointResult:
         return PointResult(None, _error_text(e))
     metrics = {k: got.get(k) for k in SCALAR_METRICS}
     hist = {"medium_force": ds.medium_force.values} if "medium_force" in histories else {}
-    return PointResult(metrics, None, [str(w.message) for w in caught], hist, ds.time.values)
+    return PointResult(metrics, None, [str(w.message) for w in caught], hist, ds.time.values,
+                       ds.attrs["method"], ds.attrs["kernel"])
 
 
 def run_batch(runs, *, histories=(), threads: int | None = None, sensor: int | None = None) -> list:
@@ -582,7 +633,8 @@ def _simulated_point(run, histories, sensor):
     metrics = {k: got.get(k) for k in SCALAR_METRICS}
     # (the warnings of the batch's points: the run checks', not the yield onset's)
     warned = [str(w.message) for w in caught if issubclass(w.category, UnderResolvedWarning)]
-    return PointResult(metrics, None, warned, hist, ds.time.values)
+    return PointResult(metrics, None, warned, hist, ds.time.values, ds.attrs["method"],
+                       ds.attrs["kernel"])
 
 
 
@@ -594,5 +646,5 @@ def warm_up() -> None:
                for m in ("verlet", "rk4")], threads=1)
 
 
-__all__ = ["HISTORY_OUTPUTS", "SCALAR_METRICS", "PointResult", "metrics", "prepare", "run_batch",
-           "warm_up"]
+__all__ = ["BATCH_PATHS", "HISTORY_OUTPUTS", "SCALAR_METRICS", "PointResult", "metrics", "prepare",
+           "route", "run_batch", "warm_up"]

@@ -1,15 +1,29 @@
-"""The integrators as objects: :data:`VERLET` and :data:`RK4` behind one interface.
+"""The integrators as registered objects: :data:`VERLET`, :data:`FUSED_VERLET`, :data:`RK4` (and the
+SciPy reference, :class:`granwave.solver.reference.Reference`, once its module is imported).
 
-A method knows its name and order, which media it supports, how it chooses its step for an
-accuracy target (:meth:`Method.step_plan`), the stability margins of its checks, the arguments of
-its compiled kernel and how to call it (:meth:`Method.integrate`, returning a :class:`KernelResult`
-whose ``stats`` are read through :class:`RunStats`). Names are looked up only at the edges
-(:func:`get_method`, :func:`resolve_method` for ``"auto"``).
+Every subclass of :class:`Method` that sets a ``name`` registers one instance of itself under that
+name (``__init_subclass__``, as py-pde's solvers do); :func:`get_method` looks it up. A method owns
+
+* its **limits**: which assemblies it integrates (:meth:`Method.supports`) and the stability
+  margins of its checks (``omega_dt_*``);
+* its **step** for an accuracy target (:meth:`Method.step_plan`);
+* its **routing**: the one kernel that integrates an assembly (:meth:`Method.kernel`, a name of
+  :data:`KERNELS`), read by :func:`granwave.simulate` and the batch
+  (:mod:`granwave.solver.batch`) alike, so that a run and the same run in a batch take the
+  same kernel;
+* its **retry**: what it does when a first attempt of the kernel ran out of room
+  (:meth:`Method.retry`; Verlet's event kernel regrows its wave-history buffer), again the same
+  for a single run and a batch.
+
+:meth:`Method.integrate` runs the kernel and returns a :class:`KernelResult` whose ``stats`` are
+read through :class:`RunStats`. Names are looked up only at the edges (:func:`get_method`,
+:func:`resolve_method`; ``"auto"`` is :func:`auto_method`, the one rule with its measured figures).
 """
 
 from __future__ import annotations
 
 import math
+import os
 import time
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -17,12 +31,14 @@ from typing import NamedTuple
 import numpy as np
 
 from granwave.core.errors import InputError
+from granwave.model.chain import Chain, Striker
+from granwave.model.media import Rod, Wall
 from granwave.solver import _layout as L
 from granwave.solver import kernels as K
 from granwave.solver import longchain as _lc
 from granwave.solver import rk4 as _rk4
 from granwave.solver import timestep as T
-from granwave.solver.assembly import Assembly
+from granwave.solver.assembly import Assembly, assemble
 
 
 @dataclass(frozen=True)
@@ -59,6 +75,19 @@ class KernelResult(NamedTuple):
     energies_steps: np.ndarray  # (k, N_ENERGY) at step ends, for the energy balance [J]
     stats: RunStats
     max_overlap: np.ndarray  # (link,) largest overlap of every link [m]
+    kernel: str = ""  # the kernel that computed it (a name of KERNELS)
+
+
+#: the kernels the methods route to (:meth:`Method.kernel`): Verlet's event kernel
+#: (:func:`granwave.solver.kernels.integrate`) and its fused single-pass kernel
+#: (:func:`granwave.solver.longchain.integrate_fused`), rk4's wall and media kernels
+#: (:mod:`granwave.solver.rk4`) and SciPy's ``solve_ivp`` (:mod:`granwave.solver.reference`)
+VERLET_EVENTS = "verlet-events"
+VERLET_FUSED = "verlet-fused"
+RK4_WALL = "rk4-wall"
+RK4_MEDIA = "rk4-media"
+SCIPY = "scipy"
+KERNELS = (VERLET_EVENTS, VERLET_FUSED, RK4_WALL, RK4_MEDIA, SCIPY)
 
 
 @dataclass(frozen=True)
@@ -71,19 +100,48 @@ class StepPlan:
     control: float = 0.0
 
 
+#: every registered method by name (:meth:`Method.__init_subclass__`), those ``RunOptions.method``
+#: names and the others (the fused Verlet, a kernel of "verlet"; the SciPy reference)
+REGISTRY: dict[str, Method] = {}
+
+
 class Method:
-    """An integrator of the chain and its medium (see the module docstring)."""
+    """An integrator of the chain and its medium (see the module docstring).
+
+    A subclass that sets ``name`` is registered (one instance, :data:`REGISTRY`); ``selectable``
+    says whether ``RunOptions.method`` may name it.
+    """
 
     name: str = ""
     order: int = 0
+    #: whether RunOptions.method may name it ("verlet" and "rk4"; not the fused kernel of
+    #: "verlet" nor the reference, reached through simulate_reference)
+    selectable: bool = True
     #: the largest contact omega * dt: warn above, fail above, and the scheme's stability limit
     omega_dt_warn: float = 0.0
     omega_dt_fail: float = 0.0
     omega_dt_stable: float = 0.0
 
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if cls.__dict__.get("name"):
+            if cls.name in REGISTRY:
+                raise TypeError(f"a method called {cls.name!r} is registered already")
+            REGISTRY[cls.name] = cls()
+
     def supports(self, asm) -> bool:
-        """Whether this method can integrate the assembly ``asm``."""
+        """Whether this method can integrate the assembly ``asm`` (its limits)."""
         raise NotImplementedError
+
+    def kernel(self, asm) -> str:
+        """The kernel that integrates ``asm`` (a name of :data:`KERNELS`): the routing of
+        :meth:`integrate`, of :func:`granwave.simulate` and of the batch."""
+        raise NotImplementedError
+
+    def retry(self, prep, result: KernelResult) -> KernelResult:
+        """The result after this method's retries of a first attempt ``result`` of its kernel
+        (by default none: ``result`` itself)."""
+        return result
 
     def step_plan(self, asm, accuracy: float, ts: dict, dt: float | None = None) -> StepPlan:
         """The step for ``accuracy`` (``ts``: :func:`granwave.solver.timestep.time_scales`)."""
@@ -101,9 +159,6 @@ class Method:
         """Compile the kernel (or load it from numba's disk cache); seconds it took."""
         if self.name in _WARM:
             return 0.0
-        from granwave.model.chain import Chain, Striker  # (buys nothing: to the top, solver branch)
-        from granwave.solver.assembly import assemble  # (buys nothing: to the top, solver branch)
-
         t0 = time.perf_counter()
         self._warm(Chain.uniform(2), Striker(velocity=0.1), assemble)
         _WARM.add(self.name)
@@ -119,13 +174,21 @@ class Method:
 _WARM: set[str] = set()
 
 
+#: the wave-history capacities of Verlet's event kernel, tried in turn while it overflows: this
+#: factor x (twice the longest layer delay / dt + 8192) entries (many tracked wave jumps, as in
+#: layered stacks, need more history)
+HISTORY_CAP_FACTORS = (1, 8, 64)
+
+
 class Verlet(Method):
     """Velocity Verlet (second order) with contact events and delay breakpoints; every medium.
 
-    A chain where no contact force can jump (no dashpot, or one of exponent > 0; a wall or a
-    free end; no elastic-plastic link) of at least :data:`granwave.solver.longchain.MIN_BODIES`
-    bodies is integrated by the fused single-pass kernel of :mod:`granwave.solver.longchain`
-    (the same scheme, no events needed: 2-4x faster per bead-step).
+    Routing: a chain where no contact force can jump (no dashpot, or one of exponent > 0; a wall
+    or a free end; no elastic-plastic link) of at least
+    :data:`granwave.solver.longchain.MIN_BODIES` bodies goes to :data:`FUSED_VERLET`, the fused
+    single-pass kernel of :mod:`granwave.solver.longchain` (the same scheme, no events needed:
+    2-4x faster per bead-step); every other one to the event kernel. Retry: the event kernel's
+    wave-history buffer grows by :data:`HISTORY_CAP_FACTORS` while it overflows.
     """
 
     name = "verlet"
@@ -136,6 +199,9 @@ class Verlet(Method):
 
     def supports(self, asm) -> bool:
         return True
+
+    def kernel(self, asm) -> str:
+        return VERLET_FUSED if _lc.routed(asm) else VERLET_EVENTS
 
     def step_plan(self, asm, accuracy, ts, dt=None):
         """dt = STEP_CONSTANT sqrt(accuracy) x the shortest time scale, and below half the layer
@@ -168,33 +234,78 @@ class Verlet(Method):
         )
 
     def integrate(self, prep, fused: bool | None = None) -> KernelResult:
-        """Run the kernel; ``fused``: None picks it (:func:`granwave.solver.longchain.routed`),
-        False forces the event kernel, True the fused one (for an assembly that qualifies)."""
+        """Run the kernel; ``fused``: None routes the run (:meth:`kernel`), False forces the
+        event kernel, True the fused one (for an assembly that qualifies)."""
         if fused is None:
-            fused = _lc.routed(prep.asm)
+            fused = self.kernel(prep.asm) == VERLET_FUSED
         if fused:
-            if not _lc.qualifies(prep.asm):
-                raise InputError("the fused Verlet kernel needs a chain without force jumps "
-                                 "(granwave.solver.longchain.qualifies)")
-            u, v, f, top, e, stats, max_overlap = _lc.integrate_fused(*_lc.kernel_args(
-                prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies, prep.rec_links))
-            return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap)
-        for cap_factor in (1, 8, 64):  # many tracked wave jumps (layered stacks) need more history
-            u, v, f, top, e, stats, max_overlap = K.integrate(*self.kernel_args(prep, True,
-                                                                                 cap_factor))
-            if not stats[L.HISTORY_OVERFLOW]:
+            return FUSED_VERLET.integrate(prep)
+        return self.retry(prep, self.attempt(prep))
+
+    def attempt(self, prep, cap_factor: int = HISTORY_CAP_FACTORS[0]) -> KernelResult:
+        """One call of the event kernel with ``cap_factor`` x the first wave-history capacity."""
+        u, v, f, top, e, stats, max_overlap = K.integrate(*self.kernel_args(prep, True, cap_factor))
+        return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap,
+                            VERLET_EVENTS)
+
+    def retry(self, prep, result: KernelResult) -> KernelResult:
+        """The event kernel again with the next larger wave history while ``result`` overflowed
+        it (:data:`HISTORY_CAP_FACTORS`; ``result`` is the attempt with the first)."""
+        for cap_factor in HISTORY_CAP_FACTORS[1:]:
+            if not result.stats.history_overflow:
                 break
-        return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap)
+            result = self.attempt(prep, cap_factor)
+        return result
+
+    def warm_up(self) -> float:
+        """Compile (or load) the event kernel and the fused one it routes long chains to."""
+        return super().warm_up() + FUSED_VERLET.warm_up()
 
     def _warm(self, chain, striker, assemble) -> None:
-        from granwave.model.media import Rod, Wall  # (buys nothing: to the top, solver branch)
-
         asm = assemble(chain, Rod("steel_440c", 0.01, 0.01), striker)
         t_out = np.linspace(0, 1e-6, 3)
         K.integrate(*self.kernel_args(_Probe(asm, 1e-7, 1e-6, t_out)))
+
+
+class FusedVerlet(Verlet):
+    """Velocity Verlet in one fused pass per step (:mod:`granwave.solver.longchain`): the kernel
+    :data:`VERLET` routes a long chain without force jumps to, and "auto" from
+    :data:`AUTO_FUSED_MIN_BODIES` bodies at an accuracy of :data:`AUTO_FUSED_MIN_ACCURACY` or
+    looser (:func:`auto_method`).
+
+    Limits: a wall or a free end, no contact whose force can jump (a linear dashpot), no
+    elastic-plastic link (:func:`granwave.solver.longchain.qualifies`). No retry: it keeps no
+    wave history. Its runs report the method "verlet" (the scheme is the same).
+    """
+
+    name = VERLET_FUSED
+    selectable = False
+
+    def supports(self, asm) -> bool:
+        return _lc.qualifies(asm)
+
+    def kernel(self, asm) -> str:
+        return VERLET_FUSED
+
+    def integrate(self, prep, fused: bool | None = None) -> KernelResult:
+        if not _lc.qualifies(prep.asm):
+            raise InputError("the fused Verlet kernel needs a chain without force jumps "
+                             "(granwave.solver.longchain.qualifies)")
+        u, v, f, top, e, stats, max_overlap = _lc.integrate_fused(*_lc.kernel_args(
+            prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies, prep.rec_links))
+        return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap,
+                            VERLET_FUSED)
+
+    def retry(self, prep, result: KernelResult) -> KernelResult:
+        return result
+
+    def warm_up(self) -> float:
+        return Method.warm_up(self)
+
+    def _warm(self, chain, striker, assemble) -> None:
         asm = assemble(chain, Wall("steel_440c"), striker)
-        _lc.integrate_fused(*_lc.kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3),
-                                             np.arange(1, 4)))
+        _lc.integrate_fused(*_lc.kernel_args(asm, 1e-7, 1e-6, np.linspace(0, 1e-6, 3),
+                                             np.arange(3), np.arange(1, 4)))
 
 
 #: the largest RK4 step over the shortest layer transit time of a delay medium: the stages then
@@ -215,6 +326,10 @@ class RungeKutta4(Method):
 
     def supports(self, asm) -> bool:
         return _rk4.supports(asm)
+
+    def kernel(self, asm) -> str:
+        """The wall kernel for Hertz links on a wall or none, the media kernel for the rest."""
+        return RK4_WALL if _rk4.wall_kernel(asm) else RK4_MEDIA
 
     def step_plan(self, asm, accuracy, ts, dt=None):
         """Fixed steps: dt = STEP_CONSTANT_RK4 accuracy^(1/4) x the shortest time scale (RK4 is
@@ -241,20 +356,22 @@ class RungeKutta4(Method):
     def kernel_args(self, prep, full_record=True) -> tuple:
         # (the energies at the samples only where the run records the whole chain)
         outputs = (2 if prep.options.record == "all" else 1) if full_record else 0
-        if _rk4.wall_kernel(prep.asm):
+        if self.kernel(prep.asm) == RK4_WALL:
             return _rk4.kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
                                     prep.rec_links, outputs, step_control=prep.step_control)
         return _rk4.media_kernel_args(prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies,
                                       prep.rec_links, outputs, step_control=prep.step_control)
 
     def integrate(self, prep) -> KernelResult:
-        kernel = _rk4.integrate_rk4 if _rk4.wall_kernel(prep.asm) else _rk4.integrate_rk4_media
+        """Run the routed kernel (:meth:`kernel`). No retry: the media kernel's wave history
+        grows as it needs."""
+        name = self.kernel(prep.asm)
+        kernel = _rk4.integrate_rk4 if name == RK4_WALL else _rk4.integrate_rk4_media
         u, v, f, top, e, e_steps, stats, max_overlap = kernel(*self.kernel_args(prep))
-        return KernelResult(u, v, f, top, e, e_steps, RunStats.from_array(stats), max_overlap)
+        return KernelResult(u, v, f, top, e, e_steps, RunStats.from_array(stats), max_overlap,
+                            name)
 
     def _warm(self, chain, striker, assemble) -> None:
-        from granwave.model.media import Rod, Wall  # (buys nothing: to the top, solver branch)
-
         t_out = np.linspace(0, 1e-6, 3)
         asm = assemble(chain, Wall("steel_440c"), striker)
         _rk4.integrate_rk4(*_rk4.kernel_args(asm, 1e-7, 1e-6, t_out, np.arange(3),
@@ -275,9 +392,10 @@ class _Probe(NamedTuple):
     rec_links: np.ndarray = np.arange(1, 4)
 
 
-VERLET = Verlet()
-RK4 = RungeKutta4()
-#: every method by name; "auto" is resolved per run by :func:`resolve_method`
+VERLET: Verlet = REGISTRY["verlet"]  # type: ignore[assignment]
+FUSED_VERLET: FusedVerlet = REGISTRY[VERLET_FUSED]  # type: ignore[assignment]
+RK4: RungeKutta4 = REGISTRY["rk4"]  # type: ignore[assignment]
+#: the methods RunOptions.method names, by name; "auto" is resolved per run by :func:`auto_method`
 METHODS: dict[str, Method] = {m.name: m for m in (VERLET, RK4)}
 
 #: "auto" takes the fused Verlet kernel for a long chain without force jumps down to this accuracy
@@ -287,20 +405,20 @@ AUTO_FUSED_MIN_ACCURACY = 1e-5
 AUTO_FUSED_MIN_BODIES = 500
 
 
-#: at this accuracy target or finer, "auto" takes rk4 on every medium (see :func:`_auto`)
+#: at this accuracy target or finer, "auto" takes rk4 on every medium (see :func:`auto_method`)
 AUTO_RK4_MEDIA_MAX_ACCURACY = 1e-4
 
 
-def _auto(asm, accuracy: float | None = None) -> Method:
+def auto_method(asm, accuracy: float | None = None) -> Method:
     """The method "auto" takes for an assembly and an ``accuracy`` target (None: the default).
 
-    * A long chain without force jumps (:func:`granwave.solver.longchain.routed`) at an accuracy
+    * A long chain without force jumps (routed to :data:`FUSED_VERLET`) at an accuracy
       of at least :data:`AUTO_FUSED_MIN_ACCURACY`: Verlet, its fused single-pass kernel. Long
       undamped chains on a wall (2,000 and 20,000 beads, touching start, 1 ms, the sensor force
       of beads 10 and 30 against rk4 at 1e-8; kernel time, median of 3): rk4's error is 1.2x its
       accuracy target, the fused Verlet's 1.9x; at equal error the fused Verlet is 1.9-2.4x
       faster at 2e-4 (accuracy 1e-4), 1.15-2x at 2e-5, and rk4 1.2-1.8x faster at 2e-6.
-    * A chain on a wall or alone: rk4.
+    * A chain on a wall or alone (rk4's wall kernel): rk4.
     * Rods, layered and lumped stacks: rk4 at an accuracy of
       :data:`AUTO_RK4_MEDIA_MAX_ACCURACY` or finer (the default included), Verlet at a looser one.
       ``benchmarks/bench_media_methods.py --repeats 3`` (the paper's chain over 1.5 ms, kernel
@@ -316,31 +434,38 @@ def _auto(asm, accuracy: float | None = None) -> Method:
       jumps that do not reach the chain, its worst case, three 4 mm layers, took 1.2 s against
       rk4's 0.16 s, and auto kept rk4 on layered stacks; now 146 against 154 ms.)
     """
+    # (the rule is in terms of the methods' own routing, Method.kernel: auto cannot disagree
+    # with the kernel a run then takes)
     if (accuracy is not None and accuracy >= AUTO_FUSED_MIN_ACCURACY
-            and asm.n_bodies >= AUTO_FUSED_MIN_BODIES and _lc.routed(asm)):
+            and asm.n_bodies >= AUTO_FUSED_MIN_BODIES and VERLET.kernel(asm) == VERLET_FUSED):
         return VERLET
-    if _rk4.wall_kernel(asm):
+    if RK4.kernel(asm) == RK4_WALL:
         return RK4
     if accuracy is None or accuracy <= AUTO_RK4_MEDIA_MAX_ACCURACY:
         return RK4
     return VERLET
 
 
+#: the old name of :func:`auto_method` (docs and notes cite it)
+_auto = auto_method
+
+
 def get_method(name: str | Method) -> Method:
-    """The method called ``name`` (an error lists the known ones)."""
+    """The registered method called ``name`` (:data:`REGISTRY`; an error lists those
+    ``RunOptions.method`` names)."""
     if isinstance(name, Method):
         return name
     try:
-        return METHODS[name]
+        return REGISTRY[name]
     except (KeyError, TypeError):
         raise InputError(f"method must be one of auto, {', '.join(METHODS)}, got {name!r}") from None
 
 
 def resolve_method(name: str | Method, asm, medium=None, accuracy: float | None = None) -> Method:
     """The method a run uses: ``"auto"`` is the fastest for the medium and the ``accuracy``
-    target (:func:`_auto`)."""
+    target (:func:`auto_method`)."""
     if name == "auto":
-        return _auto(asm, accuracy)
+        return auto_method(asm, accuracy)
     method = get_method(name)
     if not method.supports(asm):
         kind = type(medium).__name__ if medium is not None else "this medium"
@@ -352,7 +477,6 @@ def resolve_method(name: str | Method, asm, medium=None, accuracy: float | None 
 
 def kernels_cached() -> bool:
     """Whether the kernels are in numba's disk cache (loaded in ~0.01 s, not compiled for ~20 s)."""
-    import os  # (buys nothing: to the top, solver branch)
 
     try:
         return all(os.path.exists(f._cache._index_path)
@@ -378,5 +502,7 @@ def choose_time_step(asm: Assembly, accuracy: float = 1e-4, method: str = "verle
     return get_method(method).step_plan(asm, accuracy, ts).dt_auto
 
 
-__all__ = ["METHODS", "RK4", "VERLET", "KernelResult", "Method", "RunStats", "StepPlan",
-           "choose_time_step", "get_method", "kernels_cached", "resolve_method", "warm_up"]
+__all__ = ["FUSED_VERLET", "HISTORY_CAP_FACTORS", "KERNELS", "METHODS", "REGISTRY", "RK4", "VERLET",
+           "FusedVerlet", "KernelResult", "Method", "RunStats", "RungeKutta4", "StepPlan", "Verlet",
+           "auto_method", "choose_time_step", "get_method", "kernels_cached", "resolve_method",
+           "warm_up"]

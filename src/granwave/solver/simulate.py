@@ -401,7 +401,7 @@ def simulate(
         ``method``
         ("auto": rk4 on a wall and at accuracy <= 1e-4 on every medium, at a looser one Verlet
         on rods and stacks, and Verlet for a long chain without force jumps at accuracy >= 1e-5:
-        :func:`granwave.solver.methods._auto`; "verlet"; "rk4") and
+        :func:`granwave.solver.methods.auto_method`; "verlet"; "rk4") and
         ``sensor_kind`` ("force" | "velocity" | "acceleration" | "base-force":
         :mod:`granwave.results.sensors`).
         A drop height converts to the impact velocity with standard gravity, whatever
@@ -420,6 +420,7 @@ def simulate(
     prep = prepare_run(chain, medium, striker, options, **overrides)
     compile_s = prep.method.warm_up()
     t0 = time.perf_counter()
+    # (the method's routing and retry: the same as a batch's, granwave.solver.batch.run_batch)
     res = prep.method.integrate(prep)
     wall_s = time.perf_counter() - t0
     stats = res.stats
@@ -436,6 +437,7 @@ def simulate(
               "accuracy": prep.accuracy}
     run_attrs = {
         "method": prep.method.name,
+        "kernel": res.kernel,
         "record": prep.options.record,
         "dt_s": step_taken(prep, stats),
         "step_control": prep.step_control,
