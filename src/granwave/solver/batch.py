@@ -565,6 +565,7 @@ def _single_ball(run, histories) -> PointResult:
     from granwave.metrics import SCALAR_METRICS  # (buys nothing: to the top, solver branch)
     from granwave.metrics.waves import summary  # (buys nothing: to the top, solver branch)
 
+    ds = None
     try:
         if "sensor_force" in histories:
             raise ValueError("sensor_force: a chain of 0 beads has no sensor")
@@ -573,11 +574,16 @@ def _single_ball(run, histories) -> PointResult:
             ds = simulate(run, record="all")
         got = summary(ds)
     except Exception as e:
-        return PointResult(None, _error_text(e))
+        return PointResult(None, _error_text(e), **_method_of(ds))
     metrics = {k: got.get(k) for k in SCALAR_METRICS}
     hist = {"medium_force": ds.medium_force.values} if "medium_force" in histories else {}
     return PointResult(metrics, None, [str(w.message) for w in caught], hist, ds.time.values,
-                       ds.attrs["method"], ds.attrs["kernel"])
+                       **_method_of(ds))
+
+
+def _method_of(ds) -> dict:
+    """The method and kernel of a simulated run (none if it did not run)."""
+    return {} if ds is None else {"method": ds.attrs["method"], "kernel": ds.attrs["kernel"]}
 
 
 def run_batch(runs, *, histories=(), threads: int | None = None, sensor: int | None = None) -> list:
@@ -615,6 +621,7 @@ def _simulated_point(run, histories, sensor):
     for h in histories:
         if h not in HISTORY_OUTPUTS:
             raise ValueError(f"histories: unknown history {h!r}; known: {', '.join(HISTORY_OUTPUTS)}")
+    ds = None
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
@@ -629,13 +636,11 @@ def _simulated_point(run, histories, sensor):
         if "medium_force" in histories:
             hist["medium_force"] = ds.medium_force.values
     except Exception as e:
-        return PointResult(None, _error_text(e))
+        return PointResult(None, _error_text(e), **_method_of(ds))
     metrics = {k: got.get(k) for k in SCALAR_METRICS}
     # (the warnings of the batch's points: the run checks', not the yield onset's)
     warned = [str(w.message) for w in caught if issubclass(w.category, UnderResolvedWarning)]
-    return PointResult(metrics, None, warned, hist, ds.time.values, ds.attrs["method"],
-                       ds.attrs["kernel"])
-
+    return PointResult(metrics, None, warned, hist, ds.time.values, **_method_of(ds))
 
 
 def warm_up() -> None:

@@ -32,6 +32,11 @@ plastic work is added to the dissipated energies (chain, or medium contact).
 The d'Alembert delay media (:class:`~granwave.model.media.Rod`, :class:`~granwave.model.media.LayeredStack`)
 make the model a neutral delay differential equation, which ``solve_ivp`` cannot integrate: use
 their :class:`~granwave.model.media.LumpedStack` twin here.
+
+:class:`Reference` is this solver as a method among the others (registered as ``"scipy"`` in
+:data:`granwave.solver.methods.REGISTRY` when this module is imported; its limits are those
+above). It is not a ``RunOptions.method``: its tolerances replace the accuracy target and the
+step, so :func:`simulate_reference` is its front door.
 """
 
 from __future__ import annotations
@@ -39,6 +44,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 import xarray as xr
@@ -47,13 +53,21 @@ from scipy.integrate import solve_ivp
 from granwave.model.chain import Chain, Striker
 from granwave.model.contact import ElasticPlastic
 from granwave.results import build_dataset
+from granwave.solver import _layout as L
 from granwave.solver import kernels as K
 from granwave.solver.assembly import Assembly
+from granwave.solver.methods import SCIPY, KernelResult, Method, RunStats
 from granwave.solver.simulate import SimulationError, describe_assembly, describe_run, prepare_run
 from granwave.solver.timestep import time_scales
 
 #: extra ODE states after [u, v]: dissipated in the chain, dissipated at the medium, work on medium
 N_EXTRA = 3
+
+
+def _supported(asm: Assembly) -> bool:
+    """Whether ``solve_ivp`` can integrate the assembly (no d'Alembert delay medium)."""
+    return asm.term in (K.TERM_NONE, K.TERM_WALL, K.TERM_SPRING, K.TERM_DASHPOT) \
+        and not asm.n_layers
 
 
 def _check_supported(asm: Assembly) -> None:
@@ -275,6 +289,31 @@ def simulate_reference(
     prep = prepare_run(chain, medium, striker=striker, t_end=t_end, output_interval=output_interval,
                        sensors=sensors, gravity=gravity, initial=initial,
                        precompression=precompression, clip=clip, record=record)
+    run = _solve(prep, method, rtol, atol, max_step)
+    return _dataset(prep, run)
+
+
+class _Solved(NamedTuple):
+    """A reference solution at the sample times: all bodies, all links, and the solver's figures."""
+
+    U: np.ndarray
+    V: np.ndarray
+    F: np.ndarray  # (time, link 0..nb)
+    e: np.ndarray
+    top: np.ndarray
+    balance: float
+    method: str
+    rtol: float
+    atol: np.ndarray | float
+    n_rhs: int
+    njev: int
+    nlu: int
+    wall_s: float
+
+
+def _solve(prep, method: str = "DOP853", rtol: float = 1e-10,
+           atol: float | np.ndarray | None = None, max_step: float = np.inf) -> _Solved:
+    """Integrate a prepared run with ``solve_ivp`` (see :func:`simulate_reference`)."""
     asm, t_out, t_end = prep.asm, prep.t_out, prep.t_end
     _check_supported(asm)
     n_out = t_out.shape[0]
@@ -305,7 +344,6 @@ def simulate_reference(
     Fall = np.array([link_forces(U[i], V[i], asm, dstar[i])[0] for i in range(n_out)])
     e = energies(U, V, extra, asm, dstar)
 
-    rec_bodies, rec_links = prep.rec_bodies, prep.rec_links
     imed = asm.medium_link
     top = np.zeros((n_out, 2))
     if imed < nb:  # lumped medium: its first node is the top
@@ -315,26 +353,81 @@ def simulate_reference(
     e_in = 0.5 * asm.mass[0] * asm.impact_velocity**2
     etot = e.sum(axis=1)
     balance = float(np.max(np.abs(etot - etot[0])) / e_in) if e_in > 0 else 0.0
-    config = {**describe_run(prep), "solver": "scipy.integrate.solve_ivp", "method": method,
-              "rtol": rtol}
+    return _Solved(U, V, Fall, e, top, balance, method, rtol, atol, int(n_rhs), int(sol.njev),
+                   int(sol.nlu), wall_s)
+
+
+def _dataset(prep, run: _Solved) -> xr.Dataset:
+    """The Dataset of :func:`simulate_reference` from a solution."""
+    rec_bodies, rec_links = prep.rec_bodies, prep.rec_links
+    config = {**describe_run(prep), "solver": "scipy.integrate.solve_ivp", "method": run.method,
+              "rtol": run.rtol}
     run_attrs = {
         "solver": "reference (scipy.integrate.solve_ivp)",
-        "method": method,
-        "rtol": rtol,
-        "atol_max": float(np.max(atol)),
-        "rhs_evaluations": int(n_rhs),
-        "jacobian_evaluations": int(sol.njev),
-        "lu_decompositions": int(sol.nlu),
-        "wall_time_s": wall_s,
-        "energy_balance_error": balance,
+        "method": run.method,
+        "rtol": run.rtol,
+        "atol_max": float(np.max(run.atol)),
+        "rhs_evaluations": run.n_rhs,
+        "jacobian_evaluations": run.njev,
+        "lu_decompositions": run.nlu,
+        "wall_time_s": run.wall_s,
+        "energy_balance_error": run.balance,
         **describe_assembly(prep),
     }
     return build_dataset(
-        t=t_out, bodies=rec_bodies, u=U[:, rec_bodies], v=V[:, rec_bodies], contacts=rec_links,
-        f=Fall[:, rec_links], sensors=prep.sensors, top=top, energies=e, config=config,
-        run_attrs=run_attrs,
+        t=prep.t_out, bodies=rec_bodies, u=run.U[:, rec_bodies], v=run.V[:, rec_bodies],
+        contacts=rec_links, f=run.F[:, rec_links], sensors=prep.sensors, top=run.top,
+        energies=run.e, config=config, run_attrs=run_attrs,
     )
 
 
-__all__ = ["N_EXTRA", "accelerations", "default_atol", "energies", "link_forces", "plastic_links",
+class Reference(Method):
+    """SciPy's ``solve_ivp`` on the NumPy right-hand side (:func:`rhs`): the independent
+    integrator the kernels are checked against, as a method (registered as ``"scipy"``).
+
+    Limits: a wall, no medium or a lumped stack (no d'Alembert delay medium: a neutral delay
+    equation); no fixed-step stability limit (the step adapts to ``rtol``). Routing: its one
+    kernel, ``solve_ivp``. No retry: a failed ``solve_ivp`` raises
+    :class:`~granwave.core.errors.SimulationError`. Not a ``RunOptions.method``: its tolerances
+    replace the accuracy target, so it has no step plan; :func:`simulate_reference` is its
+    front door.
+    """
+
+    name = SCIPY
+    order = 8  # (DOP853, the default)
+    selectable = False
+    omega_dt_warn = omega_dt_fail = omega_dt_stable = math.inf
+
+    def supports(self, asm) -> bool:
+        return _supported(asm)
+
+    def kernel(self, asm) -> str:
+        return SCIPY
+
+    def step_plan(self, asm, accuracy, ts, dt=None):
+        raise NotImplementedError("the reference's step follows its tolerances (rtol, atol): "
+                                  "use granwave.solver.reference.simulate_reference")
+
+    def integrate(self, prep, *, method: str = "DOP853", rtol: float = 1e-10,
+                  atol: float | np.ndarray | None = None,
+                  max_step: float = np.inf) -> KernelResult:
+        """Solve a prepared run (arguments of :func:`simulate_reference`); the largest overlaps
+        and the energies are those at the sample times; ``stats.steps`` counts the evaluations
+        of the right-hand side."""
+        run = _solve(prep, method, rtol, atol, max_step)
+        U, rec_bodies, rec_links = run.U, prep.rec_bodies, prep.rec_links
+        d = np.column_stack((U[:, :-1] - U[:, 1:], U[:, -1]))  # links 1..nb (as _overlap)
+        max_overlap = np.concatenate(([0.0], np.maximum(d, 0.0).max(axis=0)))
+        stats = np.zeros(L.N_STATS)
+        stats[L.STEPS] = run.n_rhs
+        stats[L.T_STOP] = prep.t_end
+        stats[L.STATUS] = L.STATUS_OK
+        return KernelResult(U[:, rec_bodies], run.V[:, rec_bodies], run.F[:, rec_links], run.top,
+                            run.e, run.e, RunStats.from_array(stats), max_overlap, SCIPY)
+
+    def warm_up(self) -> float:
+        return 0.0  # (nothing to compile)
+
+
+__all__ = ["N_EXTRA", "Reference", "accelerations", "default_atol", "energies", "link_forces", "plastic_links",
            "rhs", "simulate_reference"]
