@@ -25,11 +25,11 @@ import numpy as np
 import pytest
 
 import granwave as gw
-from granwave.config import Run
 from granwave.core.errors import UnderResolvedWarning
 from granwave.metrics import SCALAR_METRICS
 from granwave.metrics.waves import summary
 from granwave.model.media.layered import Layer
+from granwave.model.run import Run
 from granwave.solver import methods as MT
 from granwave.solver.batch import BATCH_PATHS, route, run_batch
 from granwave.solver.simulate import prepare_run
