@@ -32,7 +32,7 @@ from granwave.model.media.layered import Layer
 from granwave.model.run import Run
 from granwave.solver import methods as MT
 from granwave.solver.batch import BATCH_PATHS, route, run_batch
-from granwave.solver.simulate import prepare_run
+from granwave.solver.simulate import prepare_run, simulate
 
 R = 9.525e-3  # the paper's rods and layers [m]
 MATERIALS = ("steel_440c", "brass", "ptfe")
@@ -122,7 +122,7 @@ def _alone(run: Run) -> tuple[dict | None, str | None, list[str], str | None, st
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            ds = run.simulate(record=record)
+            ds = simulate(run, record=record)
     except Exception as e:
         return None, f"{type(e).__name__}: {e}", [], None, None
     warned = [str(w.message) for w in caught if issubclass(w.category, UnderResolvedWarning)]
@@ -189,7 +189,7 @@ def test_a_layered_run_that_overflows_its_history_is_retried_in_both_paths():
                                                         BATCH_PATHS[MT.VERLET_EVENTS])
     assert MT.VERLET.attempt(prep).stats.history_overflow  # the first try overflows
     assert not MT.VERLET.integrate(prep).stats.history_overflow  # the retry fits
-    ds = run.simulate()
+    ds = simulate(run)
     (point,) = run_batch([run])
     assert point.error is None, point.error
     assert point.metrics["incident_peak_N"] == summary(ds)["incident_peak_N"]
