@@ -33,6 +33,7 @@ import hashlib
 import itertools
 import math
 import threading
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,12 +42,15 @@ import numpy as np
 from numba import njit
 from numba.typed import List as TypedList
 
+from granwave.config import build_run
 from granwave.core import workers as _workers
+from granwave.core.errors import UnderResolvedWarning
 from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
 from granwave.metrics import measure as M
 from granwave.metrics import rules as R
 from granwave.metrics.pulses import Pulse, contact_interval, find_pulses
 from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
+from granwave.metrics.waves import summary
 from granwave.solver import _layout as L
 from granwave.solver import kernels as K
 from granwave.solver import rk4 as RK4
@@ -560,11 +564,6 @@ def _finish(p: PreparedRun, buf, histories, sensor) -> PointResult:
 def _single_ball(run, histories) -> PointResult:
     """A run of 0 beads (the Appendix's single-ball test): the metrics of
     :func:`granwave.metrics.waves.summary` (restitution, contact), no wave metrics."""
-    import warnings  # (buys nothing: to the top, solver branch)
-
-    from granwave.metrics import SCALAR_METRICS  # (buys nothing: to the top, solver branch)
-    from granwave.metrics.waves import summary  # (buys nothing: to the top, solver branch)
-
     ds = None
     try:
         if "sensor_force" in histories:
@@ -612,12 +611,6 @@ def run_batch(runs, *, histories=(), threads: int | None = None, sensor: int | N
 
 def _simulated_point(run, histories, sensor):
     """The :class:`~granwave.solver.batch.PointResult` of one run measured on its sensor kind."""
-    import warnings  # (buys nothing: to the top, solver branch)
-
-    from granwave.core.errors import UnderResolvedWarning  # (buys nothing: to the top, solver branch)
-    from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS  # (buys nothing: to the top, solver branch)
-    from granwave.metrics.waves import summary  # (buys nothing: to the top, solver branch)
-
     for h in histories:
         if h not in HISTORY_OUTPUTS:
             raise ValueError(f"histories: unknown history {h!r}; known: {', '.join(HISTORY_OUTPUTS)}")
@@ -645,7 +638,6 @@ def _simulated_point(run, histories, sensor):
 
 def warm_up() -> None:
     """Compile (or load from numba's cache) the batch kernel."""
-    from granwave.config import build_run  # (buys nothing: to the top, solver branch)
 
     run_batch([build_run({"beads": 2, "t_end": 2e-5, "sensor": [1], "method": m})
                for m in ("verlet", "rk4")], threads=1)

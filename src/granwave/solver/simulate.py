@@ -13,11 +13,12 @@ import xarray as xr
 
 from granwave.core.errors import InputError, PlasticityWarning, SimulationError, UnderResolvedWarning
 from granwave.model.chain import Chain, Striker
-from granwave.model.media import Wall
+from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall
 from granwave.model.options import RunOptions
 from granwave.model.run import Run
 from granwave.model.yielding import contact_yields, drop_height, yield_message
 from granwave.results import build_dataset
+from granwave.results.sensors import attach
 from granwave.solver import _layout as L
 from granwave.solver.assembly import Assembly, assemble
 from granwave.solver.methods import Method, RunStats, resolve_method
@@ -122,8 +123,6 @@ def _model(name: str, value, kind: type, hint: str):
 
 
 def _medium(medium):
-    from granwave.model.media import LayeredStack, LumpedStack, Rod  # (buys nothing: to the top, solver branch)
-
     kinds = (Wall, Rod, LayeredStack, LumpedStack)
     if not isinstance(medium, kinds):
         hint = " (a material name? use granwave.Wall(name))" if isinstance(medium, str) else ""
@@ -464,7 +463,6 @@ def simulate(
         run_attrs["sensor_mass_kg"] = [float(asm.mass[k]) for k in prep.sensors]
         run_attrs["sensor_external_force_N"] = [float(asm.fext[k]) for k in prep.sensors]
     run_attrs["sensor_kind"] = prep.options.sensor_kind
-    from granwave.results.sensors import attach  # (buys nothing: to the top, solver branch)
 
     return attach(build_dataset(
         t=prep.t_out, bodies=prep.rec_bodies, u=res.u, v=res.v, contacts=prep.rec_links, f=res.f,
