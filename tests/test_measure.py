@@ -395,13 +395,15 @@ def _measure_run(prep, f=None):
     cols = list(prep.rec_links)
     asm = prep.asm
     x, sf = _call_by_name(
-        M.measure, t=prep.t_out, f=f, col_a=cols.index(s), col_b=cols.index(s + 1), top=top, u=u,
-        first_bead_col=int(np.searchsorted(prep.rec_bodies, 1)), static_load=asm.static_load,
-        threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_MIN_SEPARATION,
-        min_dynamic=prep.min_dynamic_force(s), travel_ratio=prep.travel_ratio(s),
-        level=A.DEFAULT_CONTACT_LEVEL, mass=asm.mass, lk=asm.lk, tk=asm.tk, has_wall=True,
-        max_overlap=overlap, radii=asm.radii, e_steps=e_steps,
-        impact_energy=0.5 * asm.mass[0] * asm.impact_velocity**2, dt=prep.dt)
+        M.measure, t=prep.t_out, f=f, top=top, u=u, e_steps=e_steps, max_overlap=overlap,
+        detection=M.Detection(
+            col_a=cols.index(s), col_b=cols.index(s + 1),
+            first_bead_col=int(np.searchsorted(prep.rec_bodies, 1)), static_load=asm.static_load,
+            threshold=A.DEFAULT_THRESHOLD, min_separation=A.DEFAULT_MIN_SEPARATION,
+            min_dynamic=prep.min_dynamic_force(s), travel_ratio=prep.travel_ratio(s),
+            level=A.DEFAULT_CONTACT_LEVEL),
+        checks=M.Checks(mass=asm.mass, lk=asm.lk, tk=asm.tk, has_wall=True, radii=asm.radii,
+                        impact_energy=0.5 * asm.mass[0] * asm.impact_velocity**2, dt=prep.dt))
     return x, sf, (f_k, top, e_steps, stats, overlap)
 
 

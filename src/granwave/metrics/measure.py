@@ -10,35 +10,85 @@ GIL released. ``tests/test_measure.py`` checks them against :mod:`granwave.analy
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
+from granwave.core import layout as L
+from granwave.core.jit import tie_caches
+from granwave.core.layout import (  # noqa: F401 - the slots of measure's result, by name here too
+    CONTACT_END,
+    CONTACT_START,
+    ENERGY_BALANCE,
+    FINITE,
+    INC_PEAK,
+    INC_TIME,
+    MAX_BEAD_DISP,
+    MAX_BEAD_REBOUND,
+    MAX_LAST_BEAD_DISP,
+    MAX_MEDIUM_DISP,
+    N_MEASURES,
+    OMEGA_DT,
+    OVERLAP_RATIO,
+    PSW_PEAK,
+    PSW_TIME,
+    SENSOR_PRELOAD,
+    SSW_PEAK,
+    SSW_TIME,
+)
+from granwave.core.layout import MEASURE_STATUS as STATUS
 from granwave.metrics import rules as R
 
-#: indices into the array returned by :func:`measure`
-INC_TIME, INC_PEAK, PSW_TIME, PSW_PEAK, SSW_TIME, SSW_PEAK = range(6)
-CONTACT_START, CONTACT_END, MAX_BEAD_DISP, MAX_MEDIUM_DISP = range(6, 10)
-ENERGY_BALANCE, OMEGA_DT, OVERLAP_RATIO, STATUS, FINITE = range(10, 15)
-MAX_LAST_BEAD_DISP, MAX_BEAD_REBOUND, SENSOR_PRELOAD = range(15, 18)
-N_MEASURES = 18
 #: STATUS codes: those of granwave.metrics.rules.find_pulses
 OK = R.OK
 
 
-@njit(cache=True, nogil=True)
-def measure(t, f, col_a, col_b, top, u, first_bead_col, static_load, threshold, min_separation,
-            min_dynamic, travel_ratio, level, mass, lk, tk, has_wall, max_overlap, radii, e_steps,
-            impact_energy, dt):
-    """All the scalars of one run of a chain on a wall (see the index constants).
+class Detection(NamedTuple):
+    """The sensor of a run and the rules that find its pulses (:mod:`granwave.metrics.rules`)."""
 
-    The sensor force is the mean of the link forces f[:, col_a] and f[:, col_b]; top holds the
-    medium displacement and force, u the recorded bodies (beads from column first_bead_col on).
-    ``e_steps`` rows (kinetic, contact, gravity, medium, dissipated chain, dissipated wall) give
-    the energy balance as :func:`granwave.solver.simulate.check_run` does; omega*dt and the
-    overlap ratio are those of its stability and Hertz-range checks. Returns (the scalars, the
-    sensor force).
+    col_a: int  # the sensor force is the mean of the recorded links col_a and col_b
+    col_b: int
+    first_bead_col: int  # recorded bodies from this column on are beads
+    static_load: float  # the static force on the medium [N]
+    threshold: float
+    min_separation: float
+    min_dynamic: float  # granwave.solver.simulate.PreparedRun.min_dynamic_force
+    travel_ratio: float  # granwave.solver.simulate.PreparedRun.travel_ratio
+    level: float  # the contact level of the medium force
+
+
+class Checks(NamedTuple):
+    """What the numeric checks of a run read (:func:`granwave.solver.simulate.check_run`)."""
+
+    mass: np.ndarray  # (nb,) body masses [kg]
+    lk: np.ndarray  # (nb + 1,) Hertz constants of the links
+    tk: float  # the terminal contact's
+    has_wall: bool  # the terminal link is a Hertz contact with a wall
+    radii: np.ndarray  # (nb,) body radii [m]
+    impact_energy: float  # [J]
+    dt: float  # the (largest) step [s]
+
+
+@njit(cache=True, nogil=True)
+def measure(t, f, top, u, e_steps, max_overlap, detection, checks):
+    """All the scalars of one run of a chain on a wall (the :mod:`granwave.core.layout` slots).
+
+    The sensor force is the mean of the link forces f[:, col_a] and f[:, col_b] (``detection``:
+    :class:`Detection`); top holds the medium displacement and force, u the recorded bodies
+    (beads from column first_bead_col on). ``e_steps`` rows (kinetic, contact, gravity, medium,
+    dissipated chain, dissipated wall) give the energy balance as
+    :func:`granwave.solver.simulate.check_run` does; omega*dt and the overlap ratio (``checks``:
+    :class:`Checks`, ``max_overlap`` of the kernel) are those of its stability and Hertz-range
+    checks. Returns (the scalars, the sensor force).
     """
+    col_a, col_b, first_bead_col, static_load = (detection.col_a, detection.col_b,
+                                                 detection.first_bead_col, detection.static_load)
+    threshold, min_separation, min_dynamic = (detection.threshold, detection.min_separation,
+                                              detection.min_dynamic)
+    travel_ratio, level = detection.travel_ratio, detection.level
+    mass, lk, tk, has_wall, radii = checks.mass, checks.lk, checks.tk, checks.has_wall, checks.radii
+    impact_energy, dt = checks.impact_energy, checks.dt
     out = np.full(N_MEASURES, np.nan)
     nt = t.shape[0]
     sensor_force = np.empty(nt)
@@ -93,3 +143,7 @@ def measure(t, f, col_a, col_b, top, u, first_bead_col, static_load, threshold, 
     out[OMEGA_DT] = math.sqrt(w2) * dt
     out[OVERLAP_RATIO] = ratio
     return out, sensor_force
+
+
+# the slots of granwave.core.layout and the rules are compiled in: a change there recompiles
+tie_caches(globals(), L, R)

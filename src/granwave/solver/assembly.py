@@ -7,10 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from granwave.core import layout as L
 from granwave.model.chain import STANDARD_GRAVITY, Chain, Striker
 from granwave.model.contact import Dissipation, ElasticPlastic, effective_radius, hertz_stiffness
 from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall, resolve_contact_damping
-from granwave.solver import kernels as K
 
 INITIAL_STATES = ("static", "touching")
 
@@ -150,7 +150,7 @@ def _chain_part(chain: Chain, s_mat, s_rad, s_mass, g, precompression, initial) 
     delta = [0.0] * (n + 2)
     for j in range(2, n + 1):
         delta[j] = _static_overlap(load[j], lk[j], ep[j - 1] if ep else None)
-    part = _ChainPart(mats, radii, tuple(masses), (K.HERTZ,) * (n + 1), tuple(lk),
+    part = _ChainPart(mats, radii, tuple(masses), (L.HERTZ,) * (n + 1), tuple(lk),
                       (0.0,) + tuple(law_c.kernel_coefficient(k) for k in lk[1:]),
                       (0.0,) + (law_c.exponent,) * n,
                       tuple(fext), tuple(load), tuple(delta), ep)
@@ -225,7 +225,7 @@ def assemble(
             _WALL_ARRAYS[key] = (cp, arrays)
         arrays = {k: a.copy() for k, a in arrays.items()}  # (an Assembly's arrays are its own)
         lep = _plastic_table(cp, n, n + 1, ep_med)
-        return Assembly(**arrays, lep=lep, n_beads=n, clip=bool(clip), term=K.TERM_WALL, tk=float(k_med),
+        return Assembly(**arrays, lep=lep, n_beads=n, clip=bool(clip), term=L.TERM_WALL, tk=float(k_med),
                         tgam=float(law_w.kernel_coefficient(k_med)), talp=float(law_w.exponent), toff=0.0,
                         zl=_EMPTY, tau=_EMPTY, a_st=_EMPTY, b_st=_EMPTY, utop0=0.0,
                         fixed_base=True, lumped_dx=_EMPTY, lumped_c=_EMPTY,
@@ -254,7 +254,7 @@ def assemble(
         # static compression of the column (for an absorbing base: of the finite layers above it,
         # the same reference as the lumped twin's)
         utop0 = p0 * sum(1.0 / lay.axial_stiffness for lay in layers)
-        term, tk, talp = K.TERM_DALEMBERT, k_med, law_w.exponent
+        term, tk, talp = L.TERM_DALEMBERT, k_med, law_w.exponent
         tgam = law_w.kernel_coefficient(k_med)
     elif isinstance(medium, LumpedStack):
         # nodes at the top of every element; springs between nodes and to the base
@@ -276,7 +276,7 @@ def assemble(
             # node i sits above springs i..ne-1
             comp = np.cumsum([p0 / k for k in springs[::-1]])[::-1]
             node_u = list(comp)
-            term, tk, tgam = K.TERM_SPRING, springs[-1], 0.0
+            term, tk, tgam = L.TERM_SPRING, springs[-1], 0.0
         else:
             # the last spring ends on a bottom node (half of the last element's mass) that a
             # dashpot of the bottom layer's impedance rho c S ties to the ground: a non-reflecting
@@ -284,15 +284,15 @@ def assemble(
             comp = np.cumsum([p0 / k for k in springs[::-1]])[::-1]
             node_u = [*comp, 0.0]
             node_m.append(0.5 * elem_m[-1])
-            term, tk, tgam = K.TERM_DASHPOT, 0.0, medium.layers[-1].impedance
+            term, tk, tgam = L.TERM_DASHPOT, 0.0, medium.layers[-1].impedance
             toff = p0
         talp = 0.0
-        lkind.append(K.HERTZ)
+        lkind.append(L.HERTZ)
         lk.append(k_med)
         lgam.append(law_w.kernel_coefficient(k_med))
         lalp.append(law_w.exponent)
         for i in range(1, ne_tot + (0 if fixed_base else 1)):
-            lkind.append(K.SPRING)
+            lkind.append(L.SPRING)
             lk.append(springs[i - 1])
             lgam.append(0.0)
             lalp.append(0.0)

@@ -29,32 +29,34 @@ as text. The metrics are computed on the raw arrays (no Dataset) by the same rul
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import math
 import threading
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 from numba.typed import List as TypedList
 
 from granwave.config import build_run
+from granwave.core import layout as L
 from granwave.core import workers as _workers
 from granwave.core.errors import UnderResolvedWarning
+from granwave.core.jit import tie_cache_to
 from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
 from granwave.metrics import measure as M
 from granwave.metrics import rules as R
 from granwave.metrics.pulses import Pulse, contact_interval, find_pulses
 from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
 from granwave.metrics.waves import summary
-from granwave.solver import _layout as L
 from granwave.solver import kernels as K
+from granwave.solver import records
 from granwave.solver import rk4 as RK4
 from granwave.solver.methods import RK4_WALL, VERLET, VERLET_EVENTS, KernelResult, RunStats
+from granwave.solver.records import Controls, Ground, Model
 from granwave.solver.simulate import PreparedRun, check_run, judge_run, prepare_run, simulate, step_taken
 
 # ----------------------------------------------------------------------------------------------
@@ -64,14 +66,14 @@ from granwave.solver.simulate import PreparedRun, check_run, judge_run, prepare_
 @njit(nogil=True, cache=True)
 def _integrate_one(args, outs, i):  # pragma: no cover - compiled
     """Integrate configuration ``args[i]`` into the buffers ``outs[i]`` (releases the GIL)."""
-    u, v, f, top, e, stats, max_overlap = K.integrate(*args[i])
+    out = K.integrate(*args[i])
     ou, of, otop, oe, ostats, oovl = outs[i]
-    ou[:, :] = u
-    of[:, :] = f
-    otop[:, :] = top
-    oe[:, :] = e
-    ostats[:] = stats
-    oovl[:] = max_overlap
+    ou[:, :] = out.u
+    of[:, :] = out.f
+    otop[:, :] = out.top
+    oe[:, :] = out.e
+    ostats[:] = out.stats
+    oovl[:] = out.max_overlap
     return 0
 
 
@@ -141,15 +143,15 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
     """A :class:`PointResult` from a row of :func:`_rk4_rows` (the rules and messages of _finish)."""
     stats = RunStats.from_array(stats)
     try:  # in the order of _finish: the run's checks, then the sensor, then the pulses
-        omega_dt = stats.max_omega_h if p.step_control else float(x[M.OMEGA_DT])
-        check = judge_run(p, stats, omega_dt, 0.0, bool(x[M.FINITE]),
-                          float(x[M.OVERLAP_RATIO]), float(x[M.ENERGY_BALANCE]))
+        omega_dt = stats.max_omega_h if p.step_control else float(x[L.OMEGA_DT])
+        check = judge_run(p, stats, omega_dt, 0.0, bool(x[L.FINITE]),
+                          float(x[L.OVERLAP_RATIO]), float(x[L.ENERGY_BALANCE]))
         if not p.sensors:
             raise ValueError("the run has no sensor (a chain of 0 beads): no wave metrics")
         if missing_sensor is not None:
             raise ValueError(f"sensor {missing_sensor} was not recorded; recorded sensors: "
                              f"{list(p.sensors)}")
-        status = int(x[M.STATUS])
+        status = int(x[L.MEASURE_STATUS])
         if status != R.OK:
             raise ValueError(R.STATUS_TEXT[status])
     except Exception as e:
@@ -158,11 +160,11 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
     def pulse(k):  # a Pulse from its (time, peak) slots, None where absent (NaN)
         return None if math.isnan(x[k]) else Pulse(float(x[k]), float(x[k + 1]))
 
-    metrics = _metrics_dict(pulse(M.INC_TIME), pulse(M.PSW_TIME), pulse(M.SSW_TIME),
-                            x[M.CONTACT_END] - x[M.CONTACT_START], medium_overlap,
-                            x[M.MAX_LAST_BEAD_DISP],
-                            x[M.MAX_MEDIUM_DISP], check.energy_balance_error,
-                            step_taken(p, stats), stats.steps, x[M.SENSOR_PRELOAD])
+    metrics = _metrics_dict(pulse(L.INC_TIME), pulse(L.PSW_TIME), pulse(L.SSW_TIME),
+                            x[L.CONTACT_END] - x[L.CONTACT_START], medium_overlap,
+                            x[L.MAX_LAST_BEAD_DISP],
+                            x[L.MAX_MEDIUM_DISP], check.energy_balance_error,
+                            step_taken(p, stats), stats.steps, x[L.SENSOR_PRELOAD])
     hist = {}
     if "sensor_force" in histories:
         hist["sensor_force"] = hist_rows[0]
@@ -171,42 +173,104 @@ def _finish_rk4(p: PreparedRun, stats, x, medium_overlap, hist_rows, histories,
     return PointResult(metrics, None, list(check.warnings), hist, p.t_out)
 
 
+class _Rows(NamedTuple):
+    """What differs between the packed runs of :func:`_rk4_rows`: row i is run i's."""
+
+    mass: np.ndarray
+    fext: np.ndarray
+    u0: np.ndarray
+    v0: np.ndarray
+    lk: np.ndarray
+    lgam: np.ndarray
+    lalp: np.ndarray
+    radii: np.ndarray
+    clip: np.ndarray
+    term: np.ndarray
+    tk: np.ndarray
+    tgam: np.ndarray
+    talp: np.ndarray
+    dt: np.ndarray
+    control: np.ndarray  # the step control's omega * h (0: fixed steps)
+    col_a: np.ndarray  # the sensor's two recorded links
+    col_b: np.ndarray
+    static_load: np.ndarray
+    impact_energy: np.ndarray
+    min_dynamic: np.ndarray
+    travel_ratio: np.ndarray
+
+
+class _Shared(NamedTuple):
+    """What the packed runs of :func:`_rk4_rows` share (one shape, one output grid)."""
+
+    lkind: np.ndarray  # every interior link a Hertz contact (the wall kernel's assemblies)
+    lep: np.ndarray  # no elastic-plastic link (the wall kernel's assemblies)
+    empty: np.ndarray  # no d'Alembert medium
+    n_chain_links: int
+    medium_link: int
+    t_end: float
+    t_out: np.ndarray
+    rec_bodies: np.ndarray
+    rec_links: np.ndarray
+    first_bead_col: int
+    threshold: float
+    min_separation: float
+    level: float
+    keep_histories: bool
+
+
+class _RowOutputs(NamedTuple):
+    """The buffers :func:`_rk4_rows` fills, one row per run."""
+
+    meas: np.ndarray  # (run, N_MEASURES) granwave.core.layout measure slots
+    stats: np.ndarray  # (run, N_STATS)
+    medium_overlap: np.ndarray  # (run,)
+    sensor_hist: np.ndarray  # (run or 0, time)
+    medium_hist: np.ndarray  # (run or 0, time)
+
+
 @njit(nogil=True, cache=True)
-def _rk4_rows(i0, i1, mass, fext, u0, v0, lk, lgam, lalp, radii, clip, term, tk, tgam, talp, dt,
-              control, t_end, t_out, rec_bodies, rec_links, col_a, col_b, first_bead_col, static_load,
-              impact_energy, medium_link, threshold, min_separation, min_dynamic, travel_ratio,
-              level, keep_histories, meas, stats, medium_overlap, sensor_hist,
-              medium_hist):  # pragma: no cover
+def _rk4_rows(i0, i1, rows, shared, outs):  # pragma: no cover
     """Kernel and metrics of the packed runs i0..i1-1 (one row each), without the GIL.
 
-    Row i of the 2-D inputs is run i's assembly (:mod:`granwave.solver.rk4` arguments); the
-    outputs are rows of ``meas`` (:mod:`granwave.metrics.measure` indices), ``stats``, the largest
-    medium overlap and, if ``keep_histories``, the sensor and medium force histories.
+    ``rows`` (:class:`_Rows`) and ``shared`` (:class:`_Shared`) are the runs' assemblies and
+    controls; the outputs (:class:`_RowOutputs`) are rows of ``meas``
+    (:mod:`granwave.core.layout` measure slots), ``stats``, the largest medium overlap and, if
+    ``keep_histories``, the sensor and medium force histories.
     """
+    r = rows
+    s = shared
     for i in range(i0, i1):
-        u, _v, f, top, _e, e_steps, st, overlap = RK4.integrate_rk4(
-            mass[i], fext[i], u0[i], v0[i], lk[i], lgam[i], lalp[i], clip[i], term[i], tk[i],
-            tgam[i], talp[i], dt[i], t_end, t_out, rec_bodies, rec_links, 0, 10, control[i])
-        m, sf = M.measure(t_out, f, col_a[i], col_b[i], top, u, first_bead_col, static_load[i],
-                          threshold, min_separation, min_dynamic[i], travel_ratio[i], level,
-                          mass[i], lk[i], tk[i], term[i] == RK4.TERM_WALL, overlap, radii[i],
-                          e_steps, impact_energy[i], dt[i])
-        meas[i, :] = m
-        stats[i, :] = st
-        medium_overlap[i] = overlap[medium_link]
-        if keep_histories:
-            sensor_hist[i, :] = sf
-            medium_hist[i, :] = top[:, 1]
+        model = Model(r.mass[i], r.fext[i], s.lkind, r.lk[i], r.lgam[i], r.lalp[i], s.lep,
+                      s.n_chain_links, s.n_chain_links + 1, r.clip[i])
+        ground = Ground(r.term[i], r.tk[i], r.tgam[i], r.talp[i], 0.0, s.medium_link, s.empty,
+                        s.empty, s.empty, s.empty, 0.0, False)
+        controls = Controls(r.dt[i], s.t_end, s.t_out, s.rec_bodies, s.rec_links, 0, 10,
+                            r.control[i], 1, 0.0, 0.0, 0.0, 0.0)
+        out = RK4.integrate_rk4(model, ground, r.u0[i], r.v0[i], controls)
+        detection = M.Detection(r.col_a[i], r.col_b[i], s.first_bead_col, r.static_load[i],
+                                s.threshold, s.min_separation, r.min_dynamic[i],
+                                r.travel_ratio[i], s.level)
+        checks = M.Checks(r.mass[i], r.lk[i], r.tk[i], r.term[i] == L.TERM_WALL, r.radii[i],
+                          r.impact_energy[i], r.dt[i])
+        m, sf = M.measure(s.t_out, out.f, out.top, out.u, out.e_steps, out.max_overlap,
+                          detection, checks)
+        outs.meas[i, :] = m
+        outs.stats[i, :] = out.stats
+        outs.medium_overlap[i] = out.max_overlap[s.medium_link]
+        if s.keep_histories:
+            outs.sensor_hist[i, :] = sf
+            outs.medium_hist[i, :] = out.top[:, L.TOP_FORCE]
     return 0
 
 
 def _pack_rk4(preps: list[PreparedRun], sensor, histories):
-    """The packed inputs and output buffers of :func:`_rk4_rows` for runs of one shape."""
+    """The packed inputs and output buffers of :func:`_rk4_rows` for runs of one shape:
+    (rows, shared, outputs, the sensors not recorded)."""
     p0 = preps[0]
     n = len(preps)
     nout = p0.t_out.shape[0]
 
-    def rows(name):
+    def stack(name):
         return np.stack([getattr(p.asm, name) for p in preps])
 
     def col(name, dtype=float):
@@ -216,26 +280,30 @@ def _pack_rk4(preps: list[PreparedRun], sensor, histories):
     sens = [(p.sensors[0] if p.sensors else -1) if sensor is None else int(sensor)
             for p in preps]
     ok = [bool(p.sensors) and s in p.sensors for p, s in zip(preps, sens, strict=True)]
-    col_a = np.array([cols.index(s) if o else 0 for s, o in zip(sens, ok, strict=True)])
-    col_b = np.array([cols.index(s + 1) if o else 0 for s, o in zip(sens, ok, strict=True)])
-    mass = rows("mass")
-    args = (mass, rows("fext"), rows("u0"), rows("v0"), rows("lk"), rows("lgam"), rows("lalp"),
-            rows("radii"), col("clip", bool), col("term", np.int64), col("tk"), col("tgam"),
-            col("talp"), np.array([p.dt for p in preps]),
-            np.array([p.step_control for p in preps]), float(p0.t_end), p0.t_out,
-            p0.rec_bodies, p0.rec_links, col_a, col_b, int(np.searchsorted(p0.rec_bodies, 1)),
-            col("static_load"), 0.5 * mass[:, 0] * col("impact_velocity") ** 2,
-            int(p0.asm.medium_link), DEFAULT_THRESHOLD, DEFAULT_MIN_SEPARATION,
-            np.array([p.min_dynamic_force(s) if o else 0.0 for p, s, o in zip(preps, sens, ok,
-                                                                               strict=True)]),
-            np.array([p.travel_ratio(s) if o else 0.0 for p, s, o in zip(preps, sens, ok,
-                                                                          strict=True)]),
-            DEFAULT_CONTACT_LEVEL, bool(histories))
+    mass = stack("mass")
+    rows = _Rows(
+        mass, stack("fext"), stack("u0"), stack("v0"), stack("lk"), stack("lgam"),
+        stack("lalp"), stack("radii"), col("clip", bool), col("term", np.int64), col("tk"),
+        col("tgam"), col("talp"), np.array([p.dt for p in preps]),
+        np.array([p.step_control for p in preps]),
+        np.array([cols.index(s) if o else 0 for s, o in zip(sens, ok, strict=True)]),
+        np.array([cols.index(s + 1) if o else 0 for s, o in zip(sens, ok, strict=True)]),
+        col("static_load"), 0.5 * mass[:, 0] * col("impact_velocity") ** 2,
+        np.array([p.min_dynamic_force(s) if o else 0.0
+                  for p, s, o in zip(preps, sens, ok, strict=True)]),
+        np.array([p.travel_ratio(s) if o else 0.0
+                  for p, s, o in zip(preps, sens, ok, strict=True)]))
+    nb = p0.asm.n_bodies
+    shared = _Shared(
+        np.full(nb + 1, L.HERTZ, dtype=np.int64), np.zeros((nb + 1, 2)), np.zeros(0),
+        int(p0.asm.n_chain_links), int(p0.asm.medium_link), float(p0.t_end), p0.t_out,
+        p0.rec_bodies, p0.rec_links, int(np.searchsorted(p0.rec_bodies, 1)), DEFAULT_THRESHOLD,
+        DEFAULT_MIN_SEPARATION, DEFAULT_CONTACT_LEVEL, bool(histories))
     nh = n if histories else 0
-    outs = (np.zeros((n, M.N_MEASURES)), np.zeros((n, L.N_STATS)), np.zeros(n), np.zeros((nh, nout)),
-            np.zeros((nh, nout)))
+    outs = _RowOutputs(np.zeros((n, L.N_MEASURES)), np.zeros((n, L.N_STATS)), np.zeros(n),
+                       np.zeros((nh, nout)), np.zeros((nh, nout)))
     missing = [None if o else s for s, o in zip(sens, ok, strict=True)]
-    return args, outs, missing
+    return rows, shared, outs, missing
 
 
 #: points per compiled call of the pipeline (fewer for small batches, so that every thread works)
@@ -271,13 +339,14 @@ class _Rk4Pipeline:
             self._submit(self.pending.pop(key))
 
     def _submit(self, members) -> None:
-        args, outs, missing = _pack_rk4([p for _, p in members], self.sensor, self.histories)
+        rows, shared, outs, missing = _pack_rk4([p for _, p in members], self.sensor,
+                                                self.histories)
         n = len(members)
         if self.pool is None:
-            _rk4_rows(0, n, *args, *outs)
+            _rk4_rows(0, n, rows, shared, outs)
             fut = None
         else:
-            fut = self.pool.submit(_rk4_rows, 0, n, *args, *outs)
+            fut = self.pool.submit(_rk4_rows, 0, n, rows, shared, outs)
         self.jobs.append((members, outs, missing, fut))
 
     def results(self):
@@ -303,24 +372,9 @@ class _Rk4Pipeline:
             _workers.restore_switch_interval()
 
 
-def _tie_cache_to(func, *modules) -> None:
-    """Make numba's on-disk cache of ``func`` depend on the source of ``modules`` too.
-
-    Numba checks only the source file of the cached function itself, so an edit of a kernel
-    module alone would otherwise leave a stale copy of the old kernel inlined here. We add a digest
-    of those files to the cache's source stamp (internal numba API; if it moves, the cache simply
-    keeps numba's default behaviour).
-    """
-    try:
-        digest = hashlib.sha1(b"".join(Path(m.__file__).read_bytes() for m in modules)).hexdigest()
-        cache_file = func._cache._cache_file
-        cache_file._source_stamp = (cache_file._source_stamp, digest)
-    except Exception:  # pragma: no cover - numba internals changed
-        pass
-
-
-_tie_cache_to(_integrate_one, K)
-_tie_cache_to(_rk4_rows, RK4, M, R)
+# the compiled batch functions inline the kernels and the metrics: their edits recompile them
+tie_cache_to(_integrate_one, K, L, records)
+tie_cache_to(_rk4_rows, RK4, K, M, R, L, records)
 
 
 def _normalise(x):
@@ -509,7 +563,10 @@ def _run_compiled(
         for _, p in preps:
             nout = p.t_out.shape[0]
             nb = p.asm.n_bodies
-            args.append(tuple(_normalise(x) for x in p.kernel_args()))
+            model, ground, u0, v0, controls = p.kernel_args()
+            args.append((Model(*(_normalise(x) for x in model)),
+                         Ground(*(_normalise(x) for x in ground)), _normalise(u0),
+                         _normalise(v0), Controls(*(_normalise(x) for x in controls))))
             outs.append((np.zeros((nout, p.rec_bodies.shape[0])),
                          np.zeros((nout, p.rec_links.shape[0])), np.zeros((nout, 2)),
                          np.zeros((nout, K.N_ENERGY)), np.zeros(L.N_STATS), np.zeros(nb + 1)))

@@ -30,23 +30,25 @@ import math
 import numpy as np
 from numba import njit
 
-from granwave.solver import _layout as L
-
-# interior link kinds
-HERTZ = 0
-SPRING = 1
-# terminal link kinds
-TERM_NONE = 0
-TERM_WALL = 1
-TERM_DALEMBERT = 2
-TERM_SPRING = 3
-TERM_DASHPOT = 4
+from granwave.core import layout as L
+from granwave.core.jit import tie_caches
+from granwave.core.layout import (  # noqa: F401 - SPRING, TERM_NONE: kernels' vocabulary too
+    GAP_EPS,
+    HERTZ,
+    MAX_EVENTS_PER_STEP,
+    N_ENERGY,
+    SPRING,
+    TERM_DALEMBERT,
+    TERM_DASHPOT,
+    TERM_NONE,
+    TERM_SPRING,
+    TERM_WALL,
+)
+from granwave.solver import records
+from granwave.solver.records import Outputs
 
 #: no fast-math: results are bit-identical whichever compiled copy of a helper runs them
 FASTMATH = False
-GAP_EPS = 1e-15  # [m] a sign change smaller than this is not an event
-MAX_EVENTS_PER_STEP = 200
-N_ENERGY = L.N_ENERGY  # kinetic, contact, gravity, medium, dissipated_chain, dissipated_wall
 #: capacity of each breakpoint queue (a full one drops further breakpoints and flags the run)
 BP_CAP = 65536
 #: a wave jump that reaches the top ends a step only above this many times the tracking tolerance
@@ -428,23 +430,30 @@ def _first_root(c0, c1, c2, h):
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def integrate(
-    mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links, imed, clip,
-    term, tk, tgam, talp, toff,
-    nl, zl, tau, a_st, b_st, utop0, fixed_base, hist_cap, jump_tol,
-    dt, t_end, t_out, rec_bodies, rec_links, n_body_chain, lep,
-):
+def integrate(model, ground, u0, v0, controls):
     """Integrate from t = 0 to t_end; sample at the times t_out.
 
-    ``lep`` (nb + 1, 2): (p_y, R*) of the elastic-plastic (Thornton) links, p_y = 0 elsewhere;
-    their history is the largest overlap (max_overlap, updated at the accepted step ends: the
-    peak is then missed by O(dt^2), within the scheme's order), their plastic work is added to
-    the dissipated energies.
+    The records are those of :mod:`granwave.solver.records` (``controls``: dt, t_end, t_out,
+    rec_bodies, rec_links, hist_cap, jump_tol). ``model.lep`` (nb + 1, 2): (p_y, R*) of the
+    elastic-plastic (Thornton) links, p_y = 0 elsewhere; their history is the largest overlap
+    (max_overlap, updated at the accepted step ends: the peak is then missed by O(dt^2), within
+    the scheme's order), their plastic work is added to the dissipated energies.
 
-    Returns (u_out, v_out, f_out, top_out, e_out, stats, max_overlap); stats holds
-    [steps, events, breakpoints, breakpoints_dropped, status, t_fail, hist_overflow,
-    event_overflow]. status 0 ok, 1 non-finite state, 2 chattering contact.
+    Returns :class:`granwave.solver.records.Outputs` (e_steps is e_out); its stats are the
+    :mod:`granwave.core.layout` slots (status STATUS_OK, STATUS_NON_FINITE, STATUS_CHATTER).
     """
+    mass, fext, lkind, lk, lgam, lalp = (model.mass, model.fext, model.lkind, model.lk,
+                                         model.lgam, model.lalp)
+    lep, n_chain_links, n_body_chain, clip = (model.lep, model.n_chain_links, model.n_body_chain,
+                                              model.clip)
+    term, tk, tgam, talp, toff, imed = (ground.term, ground.tk, ground.tgam, ground.talp,
+                                        ground.toff, ground.imed)
+    zl, tau, a_st, b_st, utop0, fixed_base = (ground.zl, ground.tau, ground.a_st, ground.b_st,
+                                              ground.utop0, ground.fixed_base)
+    nl = zl.shape[0]
+    dt, t_end, t_out, rec_bodies, rec_links = (controls.dt, controls.t_end, controls.t_out,
+                                               controls.rec_bodies, controls.rec_links)
+    hist_cap, jump_tol = controls.hist_cap, controls.jump_tol
     nb = mass.shape[0]
     nout = t_out.shape[0]
     u_out = np.zeros((nout, rec_bodies.shape[0]))
@@ -976,7 +985,7 @@ def integrate(
     stats[L.T_STOP] = t
     if not def_ok:
         stats[L.HISTORY_OVERFLOW] = 1.0
-    return u_out, v_out, f_out, top_out, e_out, stats, max_overlap
+    return Outputs(u_out, v_out, f_out, top_out, e_out, e_out, stats, max_overlap)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -1075,3 +1084,7 @@ def _record(k, w, u0, v0, f0, top0, u1, v1, f1, top1, rec_bodies, rec_links, ime
     elif imed < nb:
         top_out[k, 0] = w0 * u0[imed] + w * u1[imed]
     top_out[k, 1] = w0 * f0[imed] + w * f1[imed]
+
+
+# the constants of granwave.core.layout and the records are compiled in: a change there recompiles
+tie_caches(globals(), L, records)

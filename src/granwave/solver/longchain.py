@@ -43,8 +43,11 @@ import math
 import numpy as np
 from numba import njit
 
-from granwave.solver import _layout as L
+from granwave.core import layout as L
+from granwave.core.jit import tie_caches
 from granwave.solver import kernels as K
+from granwave.solver import records
+from granwave.solver.records import Outputs
 
 FASTMATH = False
 #: the Verlet method takes the fused kernel from this many bodies on: undamped chains on a wall,
@@ -75,15 +78,15 @@ def qualifies(asm) -> bool:
         True for a chain of Hertz contacts on a wall or with a free end, every link without a
         dashpot or with one of exponent > 0, no elastic-plastic link.
     """
-    if asm.term not in (K.TERM_WALL, K.TERM_NONE) or asm.n_layers or asm.plastic:
+    if asm.term not in (L.TERM_WALL, L.TERM_NONE) or asm.n_layers or asm.plastic:
         return False
     nb = asm.n_bodies
     if nb != asm.n_beads + 1 or nb < 2:
         return False
     lkind, lgam, lalp = asm.lkind[1:nb], asm.lgam[1:nb], asm.lalp[1:nb]
-    if np.any(lkind != K.HERTZ) or np.any((lgam != 0.0) & ~(lalp > 0.0)):
+    if np.any(lkind != L.HERTZ) or np.any((lgam != 0.0) & ~(lalp > 0.0)):
         return False
-    if asm.term == K.TERM_WALL and asm.tgam != 0.0 and not asm.talp > 0.0:
+    if asm.term == L.TERM_WALL and asm.tgam != 0.0 and not asm.talp > 0.0:
         return False
     return True
 
@@ -116,7 +119,7 @@ def _pass_elastic(u, v, a, inv_mass, fext, lk, mo, nb, s, term, tk):  # pragma: 
         ui = uj
     last = nb - 1
     fl = 0.0
-    if term == K.TERM_WALL:
+    if term == L.TERM_WALL:
         if ui > mo[nb]:
             mo[nb] = ui
         dp = max(ui, 0.0)
@@ -162,7 +165,7 @@ def _pass_uniform(u, v, a, m0, m1, k1, kc, mo, nb, s, term, tk):  # pragma: no c
         ui = uj
     last = nb - 1
     fl = 0.0
-    if term == K.TERM_WALL:
+    if term == L.TERM_WALL:
         if ui > mo[nb]:
             mo[nb] = ui
         dp = max(ui, 0.0)
@@ -206,7 +209,7 @@ def _pass_elastic_e(u, v, a, inv_mass, mass, fext, lk, mo, nb, s, term, tk,
         ui = uj
     last = nb - 1
     fl = 0.0
-    if term == K.TERM_WALL:
+    if term == L.TERM_WALL:
         if ui > mo[nb]:
             mo[nb] = ui
         dp = max(ui, 0.0)
@@ -267,7 +270,7 @@ def _pass_uniform_e(u, v, a, m0, m1, k1, kc, mo, nb, s, term, tk, mass0, mass1,
         ui = uj
     last = nb - 1
     fl = 0.0
-    if term == K.TERM_WALL:
+    if term == L.TERM_WALL:
         if ui > mo[nb]:
             mo[nb] = ui
         dp = max(ui, 0.0)
@@ -325,7 +328,7 @@ def _pass_damped(u, v, a, inv_mass, mass, fext, lk, lgam, lalp, clip, mo, nb, s,
     last = nb - 1
     fl = 0.0
     p_wall = 0.0
-    if term == K.TERM_WALL:
+    if term == L.TERM_WALL:
         if ui > mo[nb]:
             mo[nb] = ui
         fl, fe = K._hertz(tk, tgam, talp, clip, ui, vpi)
@@ -385,23 +388,27 @@ def _tracked_forces(u, v, a, s, tlink, dd, nb, lk, lgam, lalp, clip, term, tk, t
                 dd[c] = v[nb - 1] + s * a[nb - 1]
         elif j < nb:
             out[c] = K._hertz(lk[j], lgam[j], lalp[j], clip, u[j - 1] - u[j], dd[c])[0]
-        elif term == K.TERM_WALL:
+        elif term == L.TERM_WALL:
             out[c] = K._hertz(tk, tgam, talp, clip, u[nb - 1], dd[c])[0]
         else:
             out[c] = 0.0
 
 
 @njit(cache=True, fastmath=FASTMATH)
-def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, tgam, talp, dt,
-                    t_end, t_out, rec_bodies, rec_links):  # pragma: no cover - numba
+def integrate_fused(model, ground, u0, v0, controls):  # pragma: no cover - numba
     """Integrate from t = 0 to t_end with one fused pass per step; sample at the times t_out.
 
-    The arguments are those of :func:`granwave.solver.kernels.integrate` of the same name (see
-    :func:`qualifies` for the assemblies it takes). Returns (u_out, v_out, f_out, top_out, e_out,
-    stats, max_overlap) as that kernel does (no events: stats' event count is 0). A non-finite
-    state stops the run with status :data:`granwave.solver._layout.STATUS_NON_FINITE` (checked at
-    every step end and in the energies of every sample); samples not reached stay NaN.
+    The records are those of :func:`granwave.solver.kernels.integrate` (see :func:`qualifies`
+    for the assemblies it takes). Returns :class:`granwave.solver.records.Outputs` as that kernel
+    does (no events: stats' event count is 0). A non-finite state stops the run with status
+    :data:`granwave.core.layout.STATUS_NON_FINITE` (checked at every step end and in the energies
+    of every sample); samples not reached stay NaN.
     """
+    mass, fext, lkind, lk, lgam, lalp, clip = (model.mass, model.fext, model.lkind, model.lk,
+                                               model.lgam, model.lalp, model.clip)
+    term, tk, tgam, talp = ground.term, ground.tk, ground.tgam, ground.talp
+    dt, t_end, t_out, rec_bodies, rec_links = (controls.dt, controls.t_end, controls.t_out,
+                                               controls.rec_bodies, controls.rec_links)
     nb = mass.shape[0]
     nout = t_out.shape[0]
     nrb = rec_bodies.shape[0]
@@ -410,7 +417,7 @@ def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, t
     v_out = np.zeros((nout, nrb))
     f_out = np.zeros((nout, nrl))
     top_out = np.zeros((nout, 2))
-    e_out = np.zeros((nout, K.N_ENERGY))
+    e_out = np.zeros((nout, L.N_ENERGY))
     stats = np.zeros(L.N_STATS)
     max_overlap = np.zeros(nb + 1)
     inv_mass = 1.0 / mass
@@ -447,7 +454,7 @@ def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, t
         d = u[j - 1] - u[j]
         dd0 = v[j - 1] - v[j]
         closed[j] = d > 0.0 or (d == 0.0 and dd0 > 0.0)
-    if term == K.TERM_WALL:
+    if term == L.TERM_WALL:
         closed[nb] = u[nb - 1] > 0.0 or (u[nb - 1] == 0.0 and v[nb - 1] > 0.0)
     epj = np.zeros(0, dtype=np.int64)
     epc = np.zeros((nb + 1, 6))
@@ -460,8 +467,8 @@ def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, t
     pw_old1 = pw[1]
     # the energies (kinetic, contact, gravity) at the step's start (e_old: valid while e_ok) and
     # its end (e_new, summed by the pass when a sample falls in this step or the next)
-    e_old = np.zeros(K.N_ENERGY)
-    e_new = np.zeros(K.N_ENERGY)
+    e_old = np.zeros(L.N_ENERGY)
+    e_new = np.zeros(L.N_ENERGY)
     K._energies(0.0, u, v, 0.0, u, v, 0.0, nb, nb, lkind, lk, term, tk, mass, fext, e_old)
     e_ok = True
     diss_c = 0.0
@@ -561,20 +568,22 @@ def integrate_fused(mass, fext, u0, v0, lkind, lk, lgam, lalp, clip, term, tk, t
             f_out[k, c] = np.nan
         top_out[k, 0] = np.nan
         top_out[k, 1] = np.nan
-        for c in range(K.N_ENERGY):
+        for c in range(L.N_ENERGY):
             e_out[k, c] = np.nan
     stats[L.STEPS] = steps
     stats[L.STATUS] = status
     stats[L.T_STOP] = t
-    return u_out, v_out, f_out, top_out, e_out, stats, max_overlap
+    return Outputs(u_out, v_out, f_out, top_out, e_out, e_out, stats, max_overlap)
 
 
 def kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links) -> tuple:
-    """The positional arguments of :func:`integrate_fused` for an assembly that
-    :func:`qualifies`."""
-    return (asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
-            bool(asm.clip), int(asm.term), float(asm.tk), float(asm.tgam), float(asm.talp),
-            float(dt), float(t_end), t_out, rec_bodies, rec_links)
+    """The arguments of :func:`integrate_fused` for an assembly that :func:`qualifies`
+    (:func:`granwave.solver.records.kernel_inputs`)."""
+    return records.kernel_inputs(asm, dt, t_end, t_out, rec_bodies, rec_links)
 
 
 __all__ = ["MIN_BODIES", "integrate_fused", "kernel_args", "qualifies", "routed"]
+
+
+# the constants of granwave.core.layout, the records and the helpers of kernels are compiled in
+tie_caches(globals(), L, records, K)

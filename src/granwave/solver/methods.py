@@ -30,12 +30,13 @@ from typing import NamedTuple
 
 import numpy as np
 
+from granwave.core import layout as L
 from granwave.core.errors import InputError
 from granwave.model.chain import Chain, Striker
 from granwave.model.media import Rod, Wall
-from granwave.solver import _layout as L
 from granwave.solver import kernels as K
 from granwave.solver import longchain as _lc
+from granwave.solver import records as _records
 from granwave.solver import rk4 as _rk4
 from granwave.solver import timestep as T
 from granwave.solver.assembly import Assembly, assemble
@@ -43,7 +44,7 @@ from granwave.solver.assembly import Assembly, assemble
 
 @dataclass(frozen=True)
 class RunStats:
-    """The kernel's run statistics by name (:mod:`granwave.solver._layout` slots)."""
+    """The kernel's run statistics by name (:mod:`granwave.core.layout` slots)."""
 
     steps: int
     events: int
@@ -76,6 +77,13 @@ class KernelResult(NamedTuple):
     stats: RunStats
     max_overlap: np.ndarray  # (link,) largest overlap of every link [m]
     kernel: str = ""  # the kernel that computed it (a name of KERNELS)
+
+    @classmethod
+    def of(cls, out: _records.Outputs, kernel: str = "") -> KernelResult:
+        """The result of a kernel's :class:`granwave.solver.records.Outputs` (``kernel``: its
+        name, one of :data:`KERNELS`)."""
+        return cls(out.u, out.v, out.f, out.top, out.e, out.e_steps, RunStats.from_array(out.stats),
+                   out.max_overlap, kernel)
 
 
 #: the kernels the methods route to (:meth:`Method.kernel`): Verlet's event kernel
@@ -148,7 +156,8 @@ class Method:
         raise NotImplementedError
 
     def kernel_args(self, prep, full_record: bool = True) -> tuple:
-        """The positional arguments of the compiled kernel for a prepared run."""
+        """The arguments of the compiled kernel for a prepared run
+        (:func:`granwave.solver.records.kernel_inputs`)."""
         raise NotImplementedError
 
     def integrate(self, prep) -> KernelResult:
@@ -219,19 +228,9 @@ class Verlet(Method):
         asm, dt = prep.asm, prep.dt
         tau_max = float(asm.tau.max()) if asm.tau.size else 0.0
         cap = cap_factor * (int(2 * tau_max / dt) + 8192) if asm.n_layers else 1
-        # [m/s] smaller wave jumps are not tracked. 1e-5 x the impact velocity, as rk4's records
-        # (measured when every tracked jump still ended a step: at 1e-6 the cascade through
-        # three 4 mm layers of steel, PTFE and brass grew to 2.2 million breakpoints by 1 ms,
-        # 126,000 at 1e-5; the paper's composite is as accurate at 1e-5 as at 1e-6). Only jumps
-        # that reach the top above 10x this end a step now (kernels.TOP_JUMP_FACTOR)
-        jump_tol = 1e-5 * max(asm.impact_velocity, 1e-3)
-        return (
-            asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
-            asm.n_chain_links, asm.medium_link, asm.clip, asm.term, asm.tk, asm.tgam, asm.talp,
-            asm.toff, asm.n_layers, asm.zl, asm.tau, asm.a_st, asm.b_st, asm.utop0,
-            asm.fixed_base, cap, jump_tol, dt, prep.t_end, prep.t_out, prep.rec_bodies,
-            prep.rec_links, asm.n_beads + 1, asm.plastic_table(),
-        )
+        # (the jump tolerance, as rk4's: granwave.solver.records.JUMP_TOL)
+        return _records.kernel_inputs(asm, dt, prep.t_end, prep.t_out, prep.rec_bodies,
+                                      prep.rec_links, hist_cap=cap)
 
     def integrate(self, prep, fused: bool | None = None) -> KernelResult:
         """Run the kernel; ``fused``: None routes the run (:meth:`kernel`), False forces the
@@ -244,9 +243,8 @@ class Verlet(Method):
 
     def attempt(self, prep, cap_factor: int = HISTORY_CAP_FACTORS[0]) -> KernelResult:
         """One call of the event kernel with ``cap_factor`` x the first wave-history capacity."""
-        u, v, f, top, e, stats, max_overlap = K.integrate(*self.kernel_args(prep, True, cap_factor))
-        return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap,
-                            VERLET_EVENTS)
+        return KernelResult.of(K.integrate(*self.kernel_args(prep, True, cap_factor)),
+                               VERLET_EVENTS)
 
     def retry(self, prep, result: KernelResult) -> KernelResult:
         """The event kernel again with the next larger wave history while ``result`` overflowed
@@ -291,10 +289,8 @@ class FusedVerlet(Verlet):
         if not _lc.qualifies(prep.asm):
             raise InputError("the fused Verlet kernel needs a chain without force jumps "
                              "(granwave.solver.longchain.qualifies)")
-        u, v, f, top, e, stats, max_overlap = _lc.integrate_fused(*_lc.kernel_args(
-            prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies, prep.rec_links))
-        return KernelResult(u, v, f, top, e, e, RunStats.from_array(stats), max_overlap,
-                            VERLET_FUSED)
+        return KernelResult.of(_lc.integrate_fused(*_lc.kernel_args(
+            prep.asm, prep.dt, prep.t_end, prep.t_out, prep.rec_bodies, prep.rec_links)), VERLET_FUSED)
 
     def retry(self, prep, result: KernelResult) -> KernelResult:
         return result
@@ -367,9 +363,7 @@ class RungeKutta4(Method):
         grows as it needs."""
         name = self.kernel(prep.asm)
         kernel = _rk4.integrate_rk4 if name == RK4_WALL else _rk4.integrate_rk4_media
-        u, v, f, top, e, e_steps, stats, max_overlap = kernel(*self.kernel_args(prep))
-        return KernelResult(u, v, f, top, e, e_steps, RunStats.from_array(stats), max_overlap,
-                            name)
+        return KernelResult.of(kernel(*self.kernel_args(prep)), name)
 
     def _warm(self, chain, striker, assemble) -> None:
         t_out = np.linspace(0, 1e-6, 3)

@@ -50,11 +50,10 @@ import numpy as np
 import xarray as xr
 from scipy.integrate import solve_ivp
 
+from granwave.core import layout as L
 from granwave.model.chain import Chain, Striker
 from granwave.model.contact import ElasticPlastic
 from granwave.results import build_dataset
-from granwave.solver import _layout as L
-from granwave.solver import kernels as K
 from granwave.solver.assembly import Assembly
 from granwave.solver.methods import SCIPY, KernelResult, Method, RunStats
 from granwave.solver.simulate import SimulationError, describe_assembly, describe_run, prepare_run
@@ -66,18 +65,18 @@ N_EXTRA = 3
 
 def _supported(asm: Assembly) -> bool:
     """Whether ``solve_ivp`` can integrate the assembly (no d'Alembert delay medium)."""
-    return asm.term in (K.TERM_NONE, K.TERM_WALL, K.TERM_SPRING, K.TERM_DASHPOT) \
+    return asm.term in (L.TERM_NONE, L.TERM_WALL, L.TERM_SPRING, L.TERM_DASHPOT) \
         and not asm.n_layers
 
 
 def _check_supported(asm: Assembly) -> None:
-    if asm.term == K.TERM_DALEMBERT or asm.n_layers:
+    if asm.term == L.TERM_DALEMBERT or asm.n_layers:
         raise NotImplementedError(
             "the d'Alembert media (Rod, LayeredStack) turn Eq. (1) into a delay differential "
             "equation that scipy.integrate.solve_ivp cannot solve; the reference supports Wall and "
             "LumpedStack media (use LumpedStack.from_medium(medium) for the same column)"
         )
-    if asm.term not in (K.TERM_NONE, K.TERM_WALL, K.TERM_SPRING, K.TERM_DASHPOT):
+    if asm.term not in (L.TERM_NONE, L.TERM_WALL, L.TERM_SPRING, L.TERM_DASHPOT):
         raise ValueError(f"unknown terminal link kind {asm.term!r}")
 
 
@@ -149,7 +148,7 @@ def link_forces(u: np.ndarray, v: np.ndarray, asm: Assembly,
     d = u[:-1] - u[1:]
     dd = v[:-1] - v[1:]
     k, gam, alp = asm.lk[1:nb], asm.lgam[1:nb], asm.lalp[1:nb]
-    hertz = asm.lkind[1:nb] == K.HERTZ
+    hertz = asm.lkind[1:nb] == L.HERTZ
     fh, feh, _ = _hertz(k, gam, alp, asm.clip, d, dd)
     F[1:nb] = np.where(hertz, fh, k * d + gam * dd)
     p_dash = np.where(hertz, (fh - feh) * dd, 0.0)
@@ -159,13 +158,13 @@ def link_forces(u: np.ndarray, v: np.ndarray, asm: Assembly,
 
     # terminal link nb: last body against the ground
     ul, vl = u[-1], v[-1]
-    if asm.term == K.TERM_WALL:
+    if asm.term == L.TERM_WALL:
         f, fe, _ = _hertz(asm.tk, asm.tgam, asm.talp, asm.clip, np.array(ul), np.array(vl))
         F[nb] = f
         pw[1] += (f - fe) * vl
-    elif asm.term == K.TERM_SPRING:
+    elif asm.term == L.TERM_SPRING:
         F[nb] = asm.tk * ul + asm.tgam * vl
-    elif asm.term == K.TERM_DASHPOT:
+    elif asm.term == L.TERM_DASHPOT:
         F[nb] = asm.toff + asm.tgam * vl
         pw[2] = F[nb] * vl
     d_all = np.append(d, ul)
@@ -219,18 +218,18 @@ def energies(u: np.ndarray, v: np.ndarray, extra: np.ndarray, asm: Assembly,
     n_chain = asm.n_beads + 1  # striker and beads; the rest are medium nodes
     ke = 0.5 * asm.mass * v**2
     d = u[:, :-1] - u[:, 1:]
-    hertz = asm.lkind[1:nb] == K.HERTZ
+    hertz = asm.lkind[1:nb] == L.HERTZ
     k = asm.lk[1:nb]
     dp = np.maximum(d, 0.0)
     pot_hertz = np.where(hertz, 0.4 * k * dp**2 * np.sqrt(dp), 0.0).sum(axis=1)
     pot_spring = np.where(hertz, 0.0, 0.5 * k * d**2).sum(axis=1)
     ul = u[:, -1]
-    if asm.term == K.TERM_WALL:
+    if asm.term == L.TERM_WALL:
         dl = np.maximum(ul, 0.0)
         pot_hertz = pot_hertz + 0.4 * asm.tk * dl**2 * np.sqrt(dl)
-    elif asm.term == K.TERM_SPRING:
+    elif asm.term == L.TERM_SPRING:
         pot_spring = pot_spring + 0.5 * asm.tk * ul**2
-    e = np.empty((u.shape[0], K.N_ENERGY))
+    e = np.empty((u.shape[0], L.N_ENERGY))
     e[:, 0] = ke[:, :n_chain].sum(axis=1)
     e[:, 1] = pot_hertz
     e[:, 2] = -(u @ asm.fext)

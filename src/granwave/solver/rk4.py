@@ -56,24 +56,35 @@ import math
 import numpy as np
 from numba import njit
 
-from granwave.solver import _layout as L
+from granwave.core import layout as L
+from granwave.core.jit import tie_caches
+from granwave.core.layout import (
+    GAP_EPS,
+    HERTZ,
+    MAX_EVENTS_PER_STEP,
+    TERM_DALEMBERT,
+    TERM_DASHPOT,
+    TERM_NONE,
+    TERM_SPRING,
+    TERM_WALL,
+)
+from granwave.solver import kernels as _kernels
+from granwave.solver import records
+from granwave.solver.kernels import (  # the elastic-plastic (Thornton) links, as Verlet's
+    FASTMATH,
+    _ep_curve,
+    _ep_energy_fix,
+    _ep_force,
+    _ep_stiffness,
+    _ep_table,
+)
+from granwave.solver.records import Outputs
 
-# Constants are repeated here, not imported: numba's on-disk cache of this module would not notice
-# a change in kernels.py (tests/test_rk4.py checks that they agree).
-FASTMATH = False
-GAP_EPS = 1e-15  # [m]
-MAX_EVENTS_PER_STEP = 200
 #: A clip kink within this fraction of a step from its start is left inside the step: the split
 #: before it, aimed on the interpolant of A d^1.5 + g d', lands 1e-4..5e-3 of a step short, and
 #: a second split would cost a whole step for an error ~1e-4 of an unlocated kink's. It is also
 #: what stops splits from cascading at a kink (with 0 a run was seen to end in NaN).
 CLIP_MIN_THETA = 1e-2
-TERM_NONE = 0
-TERM_WALL = 1
-TERM_DALEMBERT = 2
-TERM_SPRING = 3
-TERM_DASHPOT = 4
-HERTZ = 0
 
 
 
@@ -133,123 +144,6 @@ def _first_crossing(h, y0, d0, y1, d1, closing):
     return hi
 
 
-@njit(cache=True, fastmath=FASTMATH)
-def _ep_table(lep, lk, tk, nb):
-    """(A copy of :func:`granwave.solver.kernels._ep_table`, as the constants: numba's cache.)
-    The elastic-plastic (Thornton) links of an assembly: their indices, and per link j a row
-    (A, delta_y, F_y, pi p_y R*, E*, 2 pi p_y) (zeros for an elastic link). ``lep[j]`` is
-    (p_y, R*) (:attr:`granwave.solver.assembly.Assembly.lep`), link nb the terminal one."""
-    n = 0
-    for j in range(1, nb + 1):
-        if lep[j, 0] > 0.0:
-            n += 1
-    idx = np.zeros(n, dtype=np.int64)
-    c = np.zeros((nb + 1, 6))
-    m = 0
-    for j in range(1, nb + 1):
-        py = lep[j, 0]
-        if py > 0.0:
-            r = lep[j, 1]
-            k = tk if j == nb else lk[j]
-            es = 0.75 * k / math.sqrt(r)
-            x = math.pi * py / (2.0 * es)
-            dy = r * x * x
-            c[j, 0] = k
-            c[j, 1] = dy
-            c[j, 2] = k * dy * math.sqrt(dy)
-            c[j, 3] = math.pi * py * r
-            c[j, 4] = es
-            c[j, 5] = 2.0 * math.pi * py
-            idx[m] = j
-            m += 1
-    return idx, c
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def _ep_curve(dm, c, j):
-    """Thornton's unloading curve from the largest overlap dm > delta_y: (k_p, delta_p, F*)."""
-    fy = c[j, 2]
-    es = c[j, 4]
-    fm = fy + c[j, 3] * (dm - c[j, 1])
-    x = (2.0 * fm + fy) / c[j, 5]
-    kp = 4.0 / 3.0 * es * math.sqrt(4.0 * es / (3.0 * fm) * x * math.sqrt(x))
-    return kp, dm - (fm / kp) ** (2.0 / 3.0), fm
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def _ep_force(d, dm, c, j):
-    """Force of Thornton link j at the overlap d, dm the largest overlap before (loading where
-    d >= dm: Hertz, then linear past delta_y; below it the unloading curve of dm)."""
-    if d <= 0.0:
-        return 0.0
-    dy = c[j, 1]
-    if d >= dm:
-        if d <= dy:
-            return c[j, 0] * d * math.sqrt(d)
-        return c[j, 2] + c[j, 3] * (d - dy)
-    if dm <= dy:
-        return c[j, 0] * d * math.sqrt(d)
-    kp, dp, _fm = _ep_curve(dm, c, j)
-    x = d - dp
-    return kp * x * math.sqrt(x) if x > 0.0 else 0.0
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def _ep_energy(d, dm, c, j):
-    """(elastic energy stored, Hertz energy 0.4 A d^2.5 the energy rows hold for it, plastic
-    work dissipated) of Thornton link j at the overlap d, dm the largest overlap before."""
-    dp0 = d if d > 0.0 else 0.0
-    hz = 0.4 * c[j, 0] * dp0 * dp0 * math.sqrt(dp0)
-    if d > dm:
-        dm = d
-    dy = c[j, 1]
-    if dm <= dy:
-        return hz, hz, 0.0
-    kp, dp, fm = _ep_curve(dm, c, j)
-    x = d - dp
-    st = 0.4 * kp * x * x * math.sqrt(x) if x > 0.0 else 0.0
-    fy = c[j, 2]
-    e = dm - dy
-    wl = 0.4 * fy * dy + fy * e + 0.5 * c[j, 3] * e * e
-    return st, hz, wl - 0.4 * fm * (dm - dp)
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def _ep_stiffness(d, dm, rate, c, j):
-    """dF/d(delta) of Thornton link j on the branch it follows at the overlap rate ``rate``."""
-    if d <= 0.0:
-        return 0.0
-    dy = c[j, 1]
-    if d >= dm and rate >= 0.0:
-        return 1.5 * c[j, 0] * math.sqrt(d) if d <= dy else c[j, 3]
-    if d > dm:
-        dm = d
-    if dm <= dy:
-        return 1.5 * c[j, 0] * math.sqrt(d)
-    kp, dp, _fm = _ep_curve(dm, c, j)
-    x = d - dp
-    return 1.5 * kp * math.sqrt(x) if x > 0.0 else 0.0
-
-
-@njit(cache=True, fastmath=FASTMATH)
-def _ep_energy_fix(u, utop, nb, nc, term, epj, epc, mo, e):
-    """Energy row e of the state u (top displacement utop): the Thornton links' stored energy in
-    e[1] instead of their Hertz energy, their plastic work added to e[4] (chain) or e[5] (the
-    medium contact)."""
-    for q in range(epj.shape[0]):
-        j = epj[q]
-        if j < nb:
-            d = u[j - 1] - u[j]
-        else:
-            d = u[nb - 1] - (utop if term == TERM_DALEMBERT else 0.0)
-        st, hz, wp = _ep_energy(d, mo[j], epc, j)
-        e[1] += st - hz
-        if j <= nc:
-            e[4] += wp
-        else:
-            e[5] += wp
-
-
 @njit(cache=True, inline="always", fastmath=FASTMATH)
 def _ep_ends(j, nb, dal, u, v, un, vn, ak, ut, utn, vt, db1s, dptop, z1):
     """Overlap, its rate and acceleration of link j (nb: the terminal one) at both ends of a
@@ -265,11 +159,14 @@ def _ep_ends(j, nb, dal, u, v, un, vn, ak, ut, utn, vt, db1s, dptop, z1):
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
-def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp, dt, t_end,
-                  t_out, rec_bodies, rec_links, outputs, energy_every, step_control):
+def integrate_rk4(model, ground, u0, v0, controls):
     """Integrate from 0 to t_end; sample at the times t_out.
 
-    Returns (u_out, v_out, f_out, top_out, e_out, e_steps, stats, max_overlap): displacements and
+    The records are those of :mod:`granwave.solver.records` (of ``model`` the arrays mass, fext,
+    lk, lgam, lalp and clip; of ``ground`` the terminal contact term, tk, tgam, talp; of
+    ``controls`` dt, t_end, t_out, rec_bodies, rec_links, outputs, energy_every, step_control).
+    Returns :class:`granwave.solver.records.Outputs` (u, v, f, top, e, e_steps, stats,
+    max_overlap): displacements and
     velocities of the bodies rec_bodies, forces of the links rec_links, top_out[k] = (the wall's
     displacement, 0, and the wall force), the energies (kinetic, contact, gravity, 0, dissipated in the chain,
     at the wall) at the samples, and at the step ends every ``energy_every`` steps and at the last
@@ -279,6 +176,13 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     velocities, 2 the velocities and the energies at the samples. ``step_control`` 0: steps of
     dt; > 0: steps that follow the contacts (see below), at most dt.
     """
+    mass, fext, lk, lgam, lalp, clip = (model.mass, model.fext, model.lk, model.lgam,
+                                         model.lalp, model.clip)
+    term, tk, tgam, talp = ground.term, ground.tk, ground.tgam, ground.talp
+    dt, t_end, t_out, rec_bodies, rec_links = (controls.dt, controls.t_end, controls.t_out,
+                                               controls.rec_bodies, controls.rec_links)
+    outputs, energy_every, step_control = (controls.outputs, controls.energy_every,
+                                           controls.step_control)
     nb = mass.shape[0]
     nout = t_out.shape[0]
     nrb = rec_bodies.shape[0]
@@ -784,7 +688,7 @@ def integrate_rk4(mass, fext, u0, v0, lk, lgam, lalp, clip, term, tk, tgam, talp
     stats[L.MAX_STEP] = h_big
     stats[L.STATUS] = status
     stats[L.T_STOP] = t
-    return u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap
+    return Outputs(u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap)
 
 
 @njit(cache=True, fastmath=FASTMATH)
@@ -876,14 +780,7 @@ def _energy_rate(u, v, a, nb, lk, term, tk, mass, fext, e, r):
 HIST_START = 1024
 #: capacity of the breakpoint heap (a full heap drops further breakpoints and flags the run)
 BP_CAP = 65536
-#: wave jumps below JUMP_TOL x the impact velocity are not tracked (the history interpolates
-#: across them), and jumps that reach the closed top below TOP_TOL x it do not end a step. On the
-#: paper's steel-on-PTFE stack (tests/test_rk4_media.py) 3x coarser records left the medium force
-#: 1e-4 off, and 10x finer ones changed nothing at any accuracy; tied to the accuracy (1e-6: 100x
-#: finer) the jumps' cascade through three 4 mm layers of steel, PTFE and brass grew to 465,000
-#: breakpoints (11 s; 0.2 s and 4e-8 from that result with these)
-JUMP_TOL = 1e-5
-TOP_TOL = 1e-4
+# (the tracking tolerances JUMP_TOL and TOP_TOL: granwave.solver.records)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -1035,12 +932,9 @@ def _energy_state(u, v, ut, nb, n_body_chain, lkind, lk, term, tk, mass, fext, e
 
 
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
-def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links, imed, clip,
-                        term, tk, tgam, talp, toff, zl, tau, a_st, b_st, utop0, fixed_base,
-                        jump_tol, jump_tol_rate, top_tol, top_tol_rate, dt, t_end, t_out, rec_bodies, rec_links,
-                        n_body_chain, outputs, energy_every, step_control, lep):
-    """:func:`integrate_rk4` for every medium (arguments of :func:`granwave.solver.kernels.integrate`
-    for the medium, of :func:`integrate_rk4` for the run; returns what :func:`integrate_rk4` does).
+def integrate_rk4_media(model, ground, u0, v0, controls):
+    """:func:`integrate_rk4` for every medium (the records of :mod:`granwave.solver.records`, all
+    their fields; returns what :func:`integrate_rk4` does).
 
     Elastic-plastic (Thornton) links (``lep``, as :func:`granwave.solver.kernels.integrate`'s):
     their history, the largest overlap delta*, is frozen over a step (a stage's force is that of
@@ -1054,6 +948,20 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
     linear springs, the terminal link a wall, a d'Alembert medium, a spring or a dashpot to the
     ground (see the module docstring for the delay medium's history and breakpoints).
     """
+    mass, fext, lkind, lk, lgam, lalp = (model.mass, model.fext, model.lkind, model.lk,
+                                         model.lgam, model.lalp)
+    lep, n_chain_links, n_body_chain, clip = (model.lep, model.n_chain_links, model.n_body_chain,
+                                              model.clip)
+    term, tk, tgam, talp, toff, imed = (ground.term, ground.tk, ground.tgam, ground.talp,
+                                        ground.toff, ground.imed)
+    zl, tau, a_st, b_st, utop0, fixed_base = (ground.zl, ground.tau, ground.a_st, ground.b_st,
+                                              ground.utop0, ground.fixed_base)
+    dt, t_end, t_out, rec_bodies, rec_links = (controls.dt, controls.t_end, controls.t_out,
+                                               controls.rec_bodies, controls.rec_links)
+    outputs, energy_every, step_control = (controls.outputs, controls.energy_every,
+                                           controls.step_control)
+    jump_tol, jump_tol_rate, top_tol, top_tol_rate = (controls.jump_tol, controls.jump_tol_rate,
+                                                      controls.top_tol, controls.top_tol_rate)
     nb = mass.shape[0]
     nc = n_chain_links
     last = nb - 1
@@ -1771,7 +1679,7 @@ def integrate_rk4_media(mass, fext, u0, v0, lkind, lk, lgam, lalp, n_chain_links
     stats[L.MAX_STEP] = h_big
     stats[L.STATUS] = status
     stats[L.T_STOP] = t
-    return u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap
+    return Outputs(u_out, v_out, f_out, top_out, e_smp, e_out[:n_e], stats, max_overlap)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -1949,32 +1857,21 @@ def _outputs(outputs: int | bool) -> int:
 
 def kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
                 outputs: int | bool, energy_every: int = 10, step_control: float = 0.0) -> tuple:
-    """The arguments of :func:`integrate_rk4` for an assembly of :func:`wall_kernel`
-    (``outputs``: :data:`OUTPUTS`; True is 2, everything, False 0)."""
-    return (asm.mass, asm.fext, asm.u0, asm.v0, asm.lk, asm.lgam, asm.lalp, bool(asm.clip),
-            int(asm.term), float(asm.tk), float(asm.tgam), float(asm.talp), float(dt),
-            float(t_end), t_out, rec_bodies, rec_links, _outputs(outputs), int(energy_every),
-            float(step_control))
+    """The arguments of :func:`integrate_rk4` (and :func:`integrate_rk4_media`) for an assembly
+    (``outputs``: :data:`OUTPUTS`; True is 2, everything, False 0):
+    :func:`granwave.solver.records.kernel_inputs`."""
+    return records.kernel_inputs(asm, dt, t_end, t_out, rec_bodies, rec_links,
+                                 outputs=_outputs(outputs), energy_every=energy_every,
+                                 step_control=step_control)
 
 
-def media_kernel_args(asm, dt: float, t_end: float, t_out, rec_bodies, rec_links,
-                      outputs: int | bool, energy_every: int = 10,
-                      step_control: float = 0.0) -> tuple:
-    """The arguments of :func:`integrate_rk4_media` for any assembly."""
-    v = max(asm.impact_velocity, 1e-3)
-    jump_tol = JUMP_TOL * v  # [m/s] smaller wave jumps not tracked
-    # [m/s^2] (a rate jump below it moves the interpolant over a step by less than jump_tol)
-    jump_tol_rate = jump_tol / dt
-    top_tol = max(TOP_TOL * v, jump_tol)
-    top_tol_rate = top_tol / dt
-    return (asm.mass, asm.fext, asm.u0, asm.v0, asm.lkind, asm.lk, asm.lgam, asm.lalp,
-            int(asm.n_chain_links), int(asm.medium_link), bool(asm.clip), int(asm.term),
-            float(asm.tk), float(asm.tgam), float(asm.talp), float(asm.toff), asm.zl, asm.tau,
-            asm.a_st, asm.b_st, float(asm.utop0), bool(asm.fixed_base), float(jump_tol),
-            float(jump_tol_rate), float(top_tol), float(top_tol_rate), float(dt), float(t_end),
-            t_out, rec_bodies, rec_links, int(asm.n_beads + 1), _outputs(outputs),
-            int(energy_every), float(step_control), asm.plastic_table())
+#: the arguments of :func:`integrate_rk4_media` are those of :func:`integrate_rk4`
+media_kernel_args = kernel_args
 
 
 __all__ = ["integrate_rk4", "integrate_rk4_media", "kernel_args", "media_kernel_args", "supports",
            "wall_kernel"]
+
+
+# the constants of granwave.core.layout, the records and the helpers of kernels are compiled in
+tie_caches(globals(), L, records, _kernels)

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import xarray as xr
 
+from granwave.core import layout as L
 from granwave.core.errors import InputError, PlasticityWarning, SimulationError, UnderResolvedWarning
 from granwave.model.chain import Chain, Striker
 from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall
@@ -19,7 +20,6 @@ from granwave.model.run import Run
 from granwave.model.yielding import contact_yields, drop_height, yield_message
 from granwave.results import build_dataset
 from granwave.results.sensors import attach
-from granwave.solver import _layout as L
 from granwave.solver.assembly import Assembly, assemble
 from granwave.solver.methods import Method, RunStats, resolve_method
 from granwave.solver.methods import warm_up as _warm_up
