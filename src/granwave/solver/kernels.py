@@ -397,6 +397,27 @@ def _energies(w, u0, v0, top0, u1, v1, top1, nb, n_body_chain, lkind, lk, term, 
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
+def _sum_links(x, n):
+    """x[1] + ... + x[n] in four partial sums, ((p0 + p1) + (p2 + p3)): one sum is a chain of
+    dependent additions, and it keeps the force loop before it from vectorising (rk4's kernels
+    sum their dashpot powers with it too)."""
+    n4 = n // 4
+    p0 = 0.0
+    p1 = 0.0
+    p2 = 0.0
+    p3 = 0.0
+    for q in range(n4):
+        j = 4 * q + 1
+        p0 += x[j]
+        p1 += x[j + 1]
+        p2 += x[j + 2]
+        p3 += x[j + 3]
+    for j in range(4 * n4 + 1, n + 1):
+        p0 += x[j]
+    return (p0 + p1) + (p2 + p3)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _first_root(c0, c1, c2, h):
     """Smallest s in [0, h] with c0 + c1 s + c2 s^2 = 0, given a sign change over [0, h]."""
     best = h
@@ -559,7 +580,6 @@ def integrate(model, ground, u0, v0, controls):
     last = nb - 1
     floor = 0.0 if clip else -np.inf
     lin_chain = lalp[1 if nc >= 1 else 0] == 0.0
-    nc4 = nc // 4
     plk = np.zeros(nb + 4)  # scratch: dashpot power of each chain link
     nbc = min(n_body_chain, nb)
     # record="all": bodies 0, 1, ... and links 1, 2, ... (plain copies, no gathers)
@@ -692,21 +712,7 @@ def integrate(model, ground, u0, v0, controls):
                         fj = cj * max(fej + lgam[j] * ddj, floor)
                         plk[j] = (fj - cj * fej) * ddj
                         Fn[j] = fj
-                    # four partial sums: one sum is a chain of dependent additions, and it
-                    # keeps the force loop from vectorising
-                    p0 = 0.0
-                    p1 = 0.0
-                    p2 = 0.0
-                    p3 = 0.0
-                    for q in range(nc4):
-                        j = 4 * q + 1
-                        p0 += plk[j]
-                        p1 += plk[j + 1]
-                        p2 += plk[j + 2]
-                        p3 += plk[j + 3]
-                    for j in range(4 * nc4 + 1, nc + 1):
-                        p0 += plk[j]
-                    p_chain = (p0 + p1) + (p2 + p3)
+                    p_chain = _sum_links(plk, nc)
                 else:
                     for j in range(1, nc + 1):
                         dj = un[j - 1] - un[j]

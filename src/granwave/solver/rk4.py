@@ -62,6 +62,7 @@ from granwave.core.layout import (
     GAP_EPS,
     HERTZ,
     MAX_EVENTS_PER_STEP,
+    N_ENERGY,
     TERM_DALEMBERT,
     TERM_DASHPOT,
     TERM_NONE,
@@ -77,6 +78,7 @@ from granwave.solver.kernels import (  # the elastic-plastic (Thornton) links, a
     _ep_force,
     _ep_stiffness,
     _ep_table,
+    _sum_links,
 )
 from granwave.solver.records import Outputs
 
@@ -145,6 +147,22 @@ def _first_crossing(h, y0, d0, y1, d1, closing):
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
+def _buffers(nb, nout, nrb, nrl, outputs, n_steps, energy_every):
+    """The outputs of both kernels (:class:`granwave.solver.records.Outputs`' fields, the samples
+    NaN until reached): u, v (no rows for outputs 0), f, top, the energies at the samples (rows
+    for outputs 2), the step-end energy rows (room for one every energy_every steps), stats and
+    max_overlap."""
+    u_out = np.full((nout, nrb), np.nan)
+    v_out = np.full((nout if outputs > 0 else 0, nrb), np.nan)
+    f_out = np.full((nout, nrl), np.nan)
+    top_out = np.full((nout, 2), np.nan)
+    e_smp = np.full((nout if outputs > 1 else 0, N_ENERGY), np.nan)
+    ne_cap = n_steps // max(energy_every, 1) + 4
+    e_out = np.zeros((ne_cap, N_ENERGY))
+    return u_out, v_out, f_out, top_out, e_smp, e_out, np.zeros(L.N_STATS), np.zeros(nb + 1)
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def _ep_ends(j, nb, dal, u, v, un, vn, ak, ut, utn, vt, db1s, dptop, z1):
     """Overlap, its rate and acceleration of link j (nb: the terminal one) at both ends of a
     step: (d0, r0, q0, d1, r1, q1)."""
@@ -187,17 +205,10 @@ def integrate_rk4(model, ground, u0, v0, controls):
     nout = t_out.shape[0]
     nrb = rec_bodies.shape[0]
     nrl = rec_links.shape[0]
-    u_out = np.full((nout, nrb), np.nan)
-    v_out = np.full((nout if outputs > 0 else 0, nrb), np.nan)
-    f_out = np.full((nout, nrl), np.nan)
-    top_out = np.full((nout, 2), np.nan)
-    e_smp = np.full((nout if outputs > 1 else 0, 6), np.nan)
     adaptive = step_control > 0.0
     n_steps = int(math.ceil(t_end / dt - 1e-9))
-    ne_cap = n_steps // max(energy_every, 1) + 4
-    e_out = np.zeros((ne_cap, 6))
-    stats = np.zeros(L.N_STATS)
-    max_overlap = np.zeros(nb + 1)
+    u_out, v_out, f_out, top_out, e_smp, e_out, stats, max_overlap = _buffers(
+        nb, nout, nrb, nrl, outputs, n_steps, energy_every)
     inv_mass = 1.0 / mass
     floor = 0.0 if clip else -np.inf
     lin = True
@@ -273,7 +284,6 @@ def integrate_rk4(model, ground, u0, v0, controls):
     status = L.STATUS_OK
     steps = 0
     refresh = True  # the accelerations at the current state are not known yet
-    n4 = (nb - 1) // 4
     tiny = 1e-12 * dt
     # step control (step_control > 0): each step h = min(dt, step_control / omega), omega the
     # largest angular frequency (3/2 A sqrt(delta) / mu)^(1/2) over the contacts, at the larger of
@@ -389,19 +399,7 @@ def integrate_rk4(model, ground, u0, v0, controls):
                         P[j] = (f - c * fe) * dd
                         F[j] = f
                         G[s, j] = g
-                p0 = 0.0
-                p1 = 0.0
-                p2 = 0.0
-                p3 = 0.0
-                for q in range(n4):
-                    j = 4 * q + 1
-                    p0 += P[j]
-                    p1 += P[j + 1]
-                    p2 += P[j + 2]
-                    p3 += P[j + 3]
-                for j in range(4 * n4 + 1, nb):
-                    p0 += P[j]
-                pk[s, 0] = (p0 + p1) + (p2 + p3)
+                pk[s, 0] = _sum_links(P, nb - 1)
                 F[nb] = 0.0
                 pk[s, 1] = 0.0
                 if wall and closed[nb]:
@@ -971,17 +969,10 @@ def integrate_rk4_media(model, ground, u0, v0, controls):
     nout = t_out.shape[0]
     nrb = rec_bodies.shape[0]
     nrl = rec_links.shape[0]
-    u_out = np.full((nout, nrb), np.nan)
-    v_out = np.full((nout if outputs > 0 else 0, nrb), np.nan)
-    f_out = np.full((nout, nrl), np.nan)
-    top_out = np.full((nout, 2), np.nan)
-    e_smp = np.full((nout if outputs > 1 else 0, 6), np.nan)
     adaptive = step_control > 0.0
     n_steps = int(math.ceil(t_end / dt - 1e-9))
-    ne_cap = n_steps // max(energy_every, 1) + 4
-    e_out = np.zeros((ne_cap, 6))
-    stats = np.zeros(L.N_STATS)
-    max_overlap = np.zeros(nb + 1)
+    u_out, v_out, f_out, top_out, e_smp, e_out, stats, max_overlap = _buffers(
+        nb, nout, nrb, nrl, outputs, n_steps, energy_every)
     inv_mass = 1.0 / mass
     floor = 0.0 if clip else -np.inf
     lin = True
@@ -993,7 +984,6 @@ def integrate_rk4_media(model, ground, u0, v0, controls):
         is_hertz[j] = lkind[j] == HERTZ
         hmask[j] = 1.0 if is_hertz[j] else 0.0
     is_hertz[nb] = wall or dal
-    n4 = nc // 4
     epj, epc = _ep_table(lep, lk, tk, nb)
     nep = epj.shape[0]
     tep = epc[nb, 0] > 0.0
@@ -1237,19 +1227,7 @@ def integrate_rk4_media(model, ground, u0, v0, controls):
                         F[j] = f
                         G[s, j] = f
                         P[j] = 0.0
-                p0 = 0.0
-                p1 = 0.0
-                p2 = 0.0
-                p3 = 0.0
-                for qq in range(n4):
-                    j = 4 * qq + 1
-                    p0 += P[j]
-                    p1 += P[j + 1]
-                    p2 += P[j + 2]
-                    p3 += P[j + 3]
-                for j in range(4 * n4 + 1, nc + 1):
-                    p0 += P[j]
-                pc = (p0 + p1) + (p2 + p3)
+                pc = _sum_links(P, nc)
                 pw_ = 0.0
                 pm = 0.0
                 # a lumped medium: its Hertz contact with the last bead, then springs
