@@ -696,7 +696,8 @@ def integrate(model, ground, u0, v0, controls):
                         stats[L.HISTORY_OVERFLOW] = 1.0
                     b1 = B[0]
                 # _forces(un, vp, ...) written out: an inlined call with array arguments costs
-                # an atomic incref and decref per array and call
+                # an atomic incref and decref per array and call (measured with its 15 arrays:
+                # a third of the step; see _forces). Kept as the one justified copy in solver/
                 p_chain = 0.0
                 p_wall = 0.0
                 p_med = 0.0
