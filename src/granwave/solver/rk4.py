@@ -74,6 +74,7 @@ from granwave.solver import records
 from granwave.solver.kernels import (  # the elastic-plastic (Thornton) links, as Verlet's
     FASTMATH,
     _ep_curve,
+    _ep_energy,  # noqa: F401 - (tests/test_contact_laws.py reads it here too)
     _ep_energy_fix,
     _ep_force,
     _ep_stiffness,
@@ -929,6 +930,14 @@ def _energy_state(u, v, ut, nb, n_body_chain, lkind, lk, term, tk, mass, fext, e
     e[3] = kin_med + pot_med
 
 
+# Two kernels, not one source: on a wall they are not the same numerics (the wall kernel's
+# outputs come from forces and their rates, the media kernel's from the interpolated state: forces
+# 7e-7..1.1e-6 of the peak apart, tests/test_rk4_media.py), and the media kernel run on the
+# paper's wall takes 1.10-1.15x the wall kernel's time with the default record (1.01x with
+# record="all"; median of 7, 2026-12-25, 2-core machine, load ~3.5), the case sweeps run most.
+# Their common pieces are shared helpers (_buffers, kernels._sum_links, the kernels._ep_*
+# helpers, _hermite, _first_crossing, _link_force, _largest); what they still share as text is in
+# runs of at most 12 lines (``duplicates``).
 @njit(cache=True, nogil=True, fastmath=FASTMATH)
 def integrate_rk4_media(model, ground, u0, v0, controls):
     """:func:`integrate_rk4` for every medium (the records of :mod:`granwave.solver.records`, all
