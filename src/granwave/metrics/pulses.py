@@ -87,11 +87,8 @@ def find_pulses(
     t: np.ndarray,
     f: np.ndarray,
     *,
-    threshold: float = DEFAULT_THRESHOLD,
-    min_separation: float = DEFAULT_MIN_SEPARATION,
-    min_prominence: float = 0.0,
-    min_dynamic: float = 0.0,
-    travel_ratio: float = 0.0,
+    threshold: float = DEFAULT_THRESHOLD, min_separation: float = DEFAULT_MIN_SEPARATION,
+    min_prominence: float = 0.0, min_dynamic: float = 0.0, travel_ratio: float = 0.0,
 ) -> tuple[Pulse, Pulse | None, Pulse | None]:
     """(incident, PSW, SSW) in a force history ``f(t)`` (rules 1-3 of :mod:`granwave.metrics.rules`).
 
@@ -124,11 +121,8 @@ def find_waves(
     s: np.ndarray,
     kind: str = "force",
     *,
-    threshold: float = DEFAULT_THRESHOLD,
-    min_separation: float = DEFAULT_MIN_SEPARATION,
-    min_prominence: float = 0.0,
-    min_dynamic: float = 0.0,
-    travel_ratio: float = 0.0,
+    threshold: float = DEFAULT_THRESHOLD, min_separation: float = DEFAULT_MIN_SEPARATION,
+    min_prominence: float = 0.0, min_dynamic: float = 0.0, travel_ratio: float = 0.0,
 ) -> tuple[Pulse, Pulse | None, Pulse | None]:
     """(incident, PSW, SSW) in the signal ``s(t)`` of a sensor of ``kind`` (:mod:`granwave.results.sensors`).
 

@@ -68,12 +68,9 @@ def single_sphere_chain() -> Chain:
 
 
 def damping_number(
-    material: str | Material,
-    damping: Dissipation | float,
-    speed: float,
+    material: str | Material, damping: Dissipation | float, speed: float,
     *,
-    sphere_material: str | Material = SPHERE_MATERIAL,
-    sphere_radius: float = SPHERE_RADIUS,
+    sphere_material: str | Material = SPHERE_MATERIAL, sphere_radius: float = SPHERE_RADIUS,
 ) -> float:
     """Dimensionless damping of Eq. (16), ``zeta = gamma u_m^alpha u_m / (m V)`` (alpha: the law's
     exponent, 0 for the linear dashpot, giving ``(5/4)^(2/5) gamma m^(-3/5) A_w^(-2/5) V^(-1/5)``).
@@ -157,14 +154,10 @@ def _restitution_plastic(law: ElasticPlastic, wall_mat, s_mat, r, m, a_w, v, g) 
 
 
 def restitution_coefficient(
-    material: str | Material,
-    damping: Dissipation | float,
-    speed: float,
+    material: str | Material, damping: Dissipation | float, speed: float,
     *,
-    sphere_material: str | Material = SPHERE_MATERIAL,
-    sphere_radius: float = SPHERE_RADIUS,
-    gravity: bool | float = True,
-    clip: bool = True,
+    sphere_material: str | Material = SPHERE_MATERIAL, sphere_radius: float = SPHERE_RADIUS,
+    gravity: bool | float = True, clip: bool = True,
 ) -> float:
     """Restitution coefficient of a sphere dropped on a wall with dashpot ``damping`` (Eq. 16).
 
@@ -212,10 +205,8 @@ def wall_damping_from_restitution(
     restitution: float,
     speed: float,
     *,
-    sphere_material: str | Material = SPHERE_MATERIAL,
-    sphere_radius: float = SPHERE_RADIUS,
-    gravity: bool | float = True,
-    clip: bool = True,
+    sphere_material: str | Material = SPHERE_MATERIAL, sphere_radius: float = SPHERE_RADIUS,
+    gravity: bool | float = True, clip: bool = True,
     max_damping: float = 1e6,
 ) -> float:
     """Inverse of :func:`restitution_coefficient`: the linear gamma_w [kg/s] giving ``restitution``.

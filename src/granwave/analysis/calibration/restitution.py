@@ -54,14 +54,10 @@ def _restitution_sim(wall_mat, s_mat, r, law, v, g, clip) -> float:
 
 
 def restitution_coefficient(
-    material: str | Material,
-    damping: Dissipation | float,
-    speed: float,
+    material: str | Material, damping: Dissipation | float, speed: float,
     *,
-    sphere_material: str | Material = SPHERE_MATERIAL,
-    sphere_radius: float = SPHERE_RADIUS,
-    gravity: bool | float = True,
-    clip: bool = True,
+    sphere_material: str | Material = SPHERE_MATERIAL, sphere_radius: float = SPHERE_RADIUS,
+    gravity: bool | float = True, clip: bool = True,
     method: str = "ode",
 ) -> float:
     """Restitution coefficient of a sphere dropped on a wall with dashpot ``damping`` (Eq. 16).

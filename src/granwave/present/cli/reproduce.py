@@ -126,11 +126,8 @@ def calibrate_restitution(
     damping: Annotated[str, typer.Option(
         metavar="QUANTITY", help="the law's coefficient (magnitude): gamma_w [kg/s] for the "
                                  "linear dashpot, else in the --law's unit")],
-    law: Law = "linear",
-    speed: Speed = None,
-    clip: Clip = True,
-    gravity: Gravity = None,
-    no_gravity: NoGravity = False,
+    law: Law = "linear", speed: Speed = None, clip: Clip = True,
+    gravity: Gravity = None, no_gravity: NoGravity = False,
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Restitution of a 440C sphere (R = 4.76 mm) on MATERIAL with the contact law --law and its
@@ -166,11 +163,8 @@ def calibrate_damping(
     restitution: Annotated[list[str], typer.Option(
         metavar="VALUE", help="measured restitution coefficient (repeat it, one per --speed, for "
                               "drop tests at several speeds)")],
-    law: Law = "linear",
-    speed: Speed = None,
-    clip: Clip = True,
-    gravity: Gravity = None,
-    no_gravity: NoGravity = False,
+    law: Law = "linear", speed: Speed = None, clip: Clip = True,
+    gravity: Gravity = None, no_gravity: NoGravity = False,
     as_json: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """The coefficient of --law giving RESTITUTION on MATERIAL (Eq. 16 inverted; several speeds:

@@ -50,15 +50,16 @@ def _metavar(kind: str, unit: str) -> str:
     return "VALUE" if unit in ("", "1") else "QUANTITY"
 
 
+def _option_help(o) -> str:
+    """The --help text of a quantity's option: its help, unit, default and choices."""
+    h = _help(o.help, o.unit, o.default)
+    return h + f" ({' | '.join(o.choices)})" if o.choices else h
+
+
 def _model_params() -> list[inspect.Parameter]:
     params = []
-    for o in quantities():
-        if o.group != "model":
-            continue
-        flag = o.flag
-        h = _help(o.help, o.unit, o.default)
-        if o.choices:
-            h += f" ({' | '.join(o.choices)})"
+    for o in (q for q in quantities() if q.group == "model"):
+        flag, h = o.flag, _option_help(o)
         if o.kind == "bool":
             ann = Annotated[bool, typer.Option(flag, help=h)]
             default = False
@@ -73,13 +74,8 @@ def _model_params() -> list[inspect.Parameter]:
 
 def _run_params() -> list[inspect.Parameter]:
     params = []
-    for o in quantities():
-        if o.group != "run":
-            continue
-        flag = o.flag
-        h = _help(o.help, o.unit, o.default)
-        if o.choices:
-            h += f" ({' | '.join(o.choices)})"
+    for o in (q for q in quantities() if q.group == "run"):
+        flag, h = o.flag, _option_help(o)
         if o.kind == "sensors":
             ann = Annotated[list[int] | None, typer.Option(flag, help=h + "; repeatable",
                                                            metavar="BEAD")]
