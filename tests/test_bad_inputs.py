@@ -253,6 +253,8 @@ _M = {"name": "m", "density": 1000, "youngs_modulus": 1e9, "poisson_ratio": 0.3}
 _L = (gw.Layer("ptfe", 0.01, 0.01),)
 
 API_ERRORS = {
+    "0 beads without a striker material": (lambda p: gw.simulate(gw.Chain.uniform(0)),
+                                            r"a chain of 0 beads needs a striker with its own material"),
     "from_beads with a short tuple": (lambda p: gw.Chain.from_beads([("steel_440c",)]),
                                       r"beads\[0\] must be a \(material, radius\) pair"),
     "restitution above 1": (lambda p: gw.Material(**_M, restitution=1.5), r"restitution must lie in \(0, 1\]"),

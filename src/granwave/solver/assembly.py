@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from granwave.core import layout as L
+from granwave.core.errors import InputError
 from granwave.model.chain import STANDARD_GRAVITY, Chain, Striker
 from granwave.model.contact import Dissipation, ElasticPlastic, effective_radius, hertz_stiffness
 from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall, resolve_contact_damping
@@ -177,30 +178,31 @@ def assemble(
     striker touches bead 1 with its impact velocity.
     """
     if initial not in INITIAL_STATES:
-        raise ValueError(f"initial must be one of {INITIAL_STATES}, got {initial!r}")
+        raise InputError(f"initial must be one of {INITIAL_STATES}, got {initial!r}")
     try:
         precompression = float(precompression)
     except (TypeError, ValueError):
-        raise ValueError(f"precompression must be a force in N, got {precompression!r}") from None
+        raise InputError(f"precompression must be a force in N, got {precompression!r}") from None
     if not math.isfinite(precompression) or precompression < 0:
-        raise ValueError(f"precompression must be a finite force >= 0 N, got {precompression!r}")
+        raise InputError(f"precompression must be a finite force >= 0 N, got {precompression!r}")
     if isinstance(gravity, (bool, np.bool_)):
         g = STANDARD_GRAVITY if gravity else 0.0
     else:
         try:
             g = float(gravity)
         except (TypeError, ValueError):
-            raise ValueError(f"gravity must be True, False or g in m/s^2, got {gravity!r}") from None
+            raise InputError(f"gravity must be True, False or g in m/s^2, got {gravity!r}") from None
     if not math.isfinite(g) or g < 0:
-        raise ValueError(f"gravity must be a finite g >= 0 m/s^2 (along the chain, towards the "
+        raise InputError(f"gravity must be a finite g >= 0 m/s^2 (along the chain, towards the "
                          f"medium), got {gravity!r}")
     if chain.n_beads == 0 and precompression > 0:
-        raise ValueError("precompression needs at least one bead (it acts on bead 1)")
+        raise InputError("precompression needs at least one bead (it acts on bead 1)")
     if chain.n_beads == 0 and (striker.material is None or striker.radius is None):
-        raise ValueError("a chain of 0 beads needs a striker with its own material and radius")
+        raise InputError("a chain of 0 beads needs a striker with its own material and radius "
+                         "(striker=Striker(material=..., radius=...))")
 
     if not isinstance(medium, (Wall, Rod, LayeredStack, LumpedStack)):
-        raise TypeError(
+        raise InputError(
             f"medium must be a Wall, Rod, LayeredStack or LumpedStack, got {type(medium).__name__}"
         )
     n = chain.n_beads
