@@ -195,7 +195,7 @@ def test_more_sample_columns_than_unknowns(two_unknowns):
     assert any("posterior predictive not drawn" in t for t in notes)
 
 
-@pytest.mark.parametrize(("name", "message"), [("folder", "is a directory"), ("fit.xyz", "unknown image format")])
+@pytest.mark.parametrize(("name", "message"), [("folder", "is a directory"), ("fit.xyz", "give a name ending in .png")])
 def test_bad_plot_path_refused_before_the_run(strikes, tmp_path, monkeypatch, name, message):
     fit_file = write_fit_file(tmp_path, strikes, '"medium.youngs_modulus" = { range = ["0.5GPa", "20GPa"] }')
     (tmp_path / "folder").mkdir()
