@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 
 import granwave as gw
+from granwave.core import layout as L
 from granwave.core.errors import SimulationError
-from granwave.solver import _layout as L
 from granwave.solver import longchain as LC
 from granwave.solver.methods import (
     AUTO_FUSED_MIN_ACCURACY,

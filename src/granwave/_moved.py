@@ -28,6 +28,7 @@ MOVED: dict[str, str] = {
     "granwave.sensors": "granwave.results.sensors",
     "granwave.parameters": "granwave.config.paths",
     "granwave.solver.measure": "granwave.metrics.measure",
+    "granwave.solver._layout": "granwave.core.layout",
     "granwave.features": "granwave.analysis.features",
     "granwave.theory": "granwave.analysis.theory",
     "granwave.calibration": "granwave.analysis.calibration",
