@@ -21,7 +21,8 @@ Columns per case:
                    scan, the sampler, the summary; the kernels loaded beforehand).
   sampling       : the summary's ``wall_time_s``.
   evaluations    : forward runs of the fit (the summary's ``evaluations``).
-  fit evals/s    : evaluations / fit wall: the forward model's throughput inside the fit.
+  fit evals/s    : forward runs / fit wall: the forward model's throughput inside the fit (the
+                   runs of the posterior predictive, drawn after the sampler, counted too).
   batch pts/s    : ``run_batch`` on runs at parameter values drawn from the fit's own chain,
                    all in one batch (a sweep's throughput), and in batches of half the walkers
                    (what emcee's stretch and DE moves hand the kernels per call: they update the
@@ -115,6 +116,9 @@ def bench_case(name: str, case: dict, sampler: dict, n_strikes: int, batch_point
     result = fit(spec)
     wall = time.perf_counter() - t0
     s = result.summary
+    # (the posterior predictive's runs: one batch after the sampler, not in the summary's evaluations)
+    ppc = getattr(result, "predictive", None)
+    predictive_runs = int(ppc.attrs.get("predictive_draws", 0)) * len(spec.datasets) if ppc is not None else 0
     flat = result.samples.reshape(-1, result.samples.shape[-1])
     rng = np.random.default_rng(seed)
     values = flat[rng.choice(len(flat), size=min(batch_points, len(flat)), replace=False)]
@@ -134,7 +138,7 @@ def bench_case(name: str, case: dict, sampler: dict, n_strikes: int, batch_point
         "walkers": spec.sampler.walkers, "steps": spec.sampler.steps, "burn": spec.sampler.burn,
         "moves": s.get("sampler", {}).get("moves", "stretch"),
         "strikes": n_strikes, "fit_wall_s": wall, "sampling_wall_s": s["wall_time_s"],
-        "evaluations": s["evaluations"], "fit_evals_per_s": s["evaluations"] / wall,
+        "evaluations": s["evaluations"], "fit_evals_per_s": (s["evaluations"] + predictive_runs) / wall,
         "batch_points": len(values), "batch_pts_per_s": one, "batch_size_per_step": half,
         "batch_pts_per_s_step_chunks": chunked, "build_ms_per_point": build,
         "acceptance_fraction": s["acceptance_fraction"],
