@@ -34,7 +34,7 @@ def _one_line_error(args, *, contains, code=2, cwd=None, warnings=0):
         os.chdir(old)
     assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     # (the onset-of-plasticity warning of a run is physics, not about the input: not counted)
-    lines = [ln for ln in res.stderr.strip().splitlines() if "onset of yield" not in ln]
+    lines = [ln for ln in res.stderr.strip().splitlines() if "the yield onset" not in ln]
     assert res.exit_code == code, (res.exit_code, res.stderr, res.stdout)
     assert len(lines) == 1 + warnings, res.stderr
     assert all(w.startswith("warning: ") for w in lines[:warnings])
@@ -493,3 +493,219 @@ def test_negative_dashpot_says_the_sign_convention():
         gw.LinearDashpot(-4.582)
     with pytest.raises(gw.InputError, match=r"chain.damping must be >= 0 kg/s"):
         gw.Chain.uniform(damping=-4.582)
+
+
+# ------------------------------------------------------------------------------------------------
+# family 5: a quiet, honest default (the plasticity warning: one line once per command, its figures
+# in the result and the JSON, --quiet; units in every text output; the small gaps)
+
+
+def _stderr_lines(res) -> list[str]:
+    return [ln for ln in res.stderr.strip().splitlines() if ln.strip()]
+
+
+def test_a_default_simulate_prints_one_short_stderr_line():
+    import json
+
+    gw.simulate(t_end="0.3ms")  # (the kernels compiled in this process: no compile note below)
+    res = runner.invoke(app, ["simulate", "--json"])
+    assert res.exit_code == 0, res.output
+    (line,) = _stderr_lines(res)
+    assert line.startswith("warning: peak contact pressure ") and len(line) <= 200, line
+    report = json.loads(res.stdout)["yield"]
+    # the line's number is the JSON's worst ratio; every contact is in the JSON (20 + the wall)
+    assert f"{report['ratio']:.2f} x the yield onset (1.6 Y) of steel_440c at striker / bead 1" in line
+    assert len(report["contacts"]) == 21 and report["yields"] is True
+    worst = max(report["contacts"], key=lambda c: c["ratio"])
+    assert worst["contact"] == report["contact"] == "striker / bead 1"
+    assert worst["onset_drop_height_m"] == pytest.approx(report["onset_drop_height_m"], rel=1e-12)
+    assert "docs/model.md" in line
+    quiet = runner.invoke(app, ["simulate", "--quiet"])
+    assert quiet.exit_code == 0 and quiet.stderr == "" and "psw_tof_s" in quiet.stdout
+
+
+def test_a_command_of_many_runs_warns_once_with_the_worst(capsys):
+    from granwave.present.cli._common import run_guarded
+
+    def three_runs():
+        return [gw.simulate(medium=gw.Wall(w), t_end="0.8ms") for w in ("steel_440c", "ptfe", "aluminum_6061")]
+
+    runs = run_guarded(three_runs)
+    (line,) = capsys.readouterr().err.strip().splitlines()
+    worst = max(runs, key=lambda ds: ds.attrs["yield_onset_ratio"])
+    assert f"{worst.attrs['yield_onset_ratio']:.2f} x" in line and "ptfe" in line
+    assert "(the worst of 3 runs)" in line and len(line) <= 200
+    run_guarded(three_runs, quiet=True)
+    assert capsys.readouterr().err == ""
+
+
+def test_reproduce_fig4_warns_at_most_once(tmp_path):
+    res = runner.invoke(app, ["reproduce", "fig4", "--quick", "--out", str(tmp_path), "--no-progress"])
+    assert res.exit_code == 0, res.output
+    assert sum("yield onset" in ln for ln in _stderr_lines(res)) == 1, res.stderr  # (its runs yield: once)
+
+
+def test_the_api_warning_is_a_granwave_warning_the_user_can_filter(tmp_path):
+    import warnings
+
+    from granwave.model.yielding import yield_report
+
+    assert issubclass(gw.PlasticityWarning, gw.GranwaveWarning)
+    assert issubclass(gw.UnderResolvedWarning, gw.GranwaveWarning)
+    with pytest.warns(gw.PlasticityWarning) as caught:
+        ds = gw.simulate(medium=gw.Wall("ptfe"), t_end="0.8ms")
+    (w,) = [c.message for c in caught if isinstance(c.message, gw.PlasticityWarning)]
+    assert len(str(w)) <= 200 and "\n" not in str(w)
+    assert w.summary["ratio"] == pytest.approx(ds.attrs["yield_onset_ratio"], rel=1e-12)
+    # every contact's figures in the attributes (the kernels keep each one's largest overlap), and
+    # after a netCDF round trip
+    assert len(ds.attrs["yield_contacts"]) == len(ds.attrs["yield_ratios"]) == 21
+    back = gw.open_result(gw.save(ds, tmp_path / "r.nc"))
+    assert yield_report(back.attrs) == yield_report(ds.attrs)
+    assert yield_report(back.attrs)["contacts"][-1]["contact"] == "bead 20 / wall (ptfe)"
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        warnings.simplefilter("ignore", gw.GranwaveWarning)
+        gw.simulate(medium=gw.Wall("ptfe"), t_end="0.8ms")
+    assert not [c for c in seen if issubclass(c.category, gw.GranwaveWarning)]
+
+
+def _ptfe_static_ratio(n_beads: int = 20) -> float:
+    """p0 of the chain's weight on a PTFE wall over 1.6 Y, from Hertz's contact radius
+    a = (3 F R / (4 E*))^(1/3) (Johnson, Eq. 4.22), not from the code's stiffness."""
+    s, p = gw.get_material("steel_440c"), gw.get_material("ptfe")
+    r = 4.76e-3
+    force = n_beads * 4 / 3 * np.pi * r**3 * s.density * 9.80665
+    e_star = 1 / ((1 - s.poisson_ratio**2) / s.youngs_modulus + (1 - p.poisson_ratio**2) / p.youngs_modulus)
+    a = (3 * force * r / (4 * e_star)) ** (1 / 3)
+    return 3 * force / (2 * np.pi * a * a) / (1.6 * p.yield_strength)
+
+
+def test_one_onset_computation_for_the_warning_and_theory():
+    """On PTFE the chain's weight alone passes 1.6 Y (1.75 x): yield at any drop height, in the
+    simulation and in the closed form alike (before: 2.7 um and 1.2 um, both from a v^(2/5) scaling
+    that dropped the static load)."""
+    import warnings
+
+    from granwave.analysis import theory
+
+    chain, wall = gw.Chain.uniform(20), gw.Wall("ptfe")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", gw.PlasticityWarning)
+        ds = gw.simulate(chain, wall, t_end="0.8ms")
+    est = theory.yield_onset(chain, wall)
+    static = _ptfe_static_ratio()
+    assert static == pytest.approx(1.75, abs=0.01)
+    assert ds.attrs["yield_onset_static_ratio"] == pytest.approx(static, rel=1e-9)
+    assert est["yield_onset_static_ratio"] == pytest.approx(static, rel=1e-9)
+    assert ds.attrs["yield_onset_drop_height_m"] == est["yield_onset_drop_height_m"] == 0.0
+    free = theory.yield_onset(chain, wall, gravity=0.0)  # (no static load: a finite height)
+    assert free["yield_onset_static_ratio"] == 0.0 and 0 < free["yield_onset_drop_height_m"] < 1e-5
+
+
+def test_the_onset_speed_is_where_the_simulated_pressure_reaches_the_limit():
+    """Run again at the onset speed that a first run predicts: the peak pressure is then the limit.
+    Undamped and gravity-free the chain is scale-invariant (exact); under gravity the static load
+    stays and the impact's part scales as v^(6/5) (an estimate, within 2 %)."""
+    import warnings
+
+    undamped = dict(chain=gw.Chain.uniform(20, damping=gw.LinearDashpot(0.0)), t_end="1.5ms")
+    for medium, kw, tol in ((gw.Wall("ptfe", damping=0.0), dict(gravity=False, initial="touching"), 2e-3),
+                            (gw.Wall("nylon"), {}, 0.02)):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", gw.PlasticityWarning)
+            first = gw.simulate(medium=medium, **undamped, **kw)
+            v_y = first.attrs["yield_onset_velocity_m_s"]
+            again = gw.simulate(medium=medium, striker=gw.Striker(velocity=v_y), **undamped, **kw)
+        assert again.attrs["yield_onset_ratio"] == pytest.approx(1.0, abs=tol), (medium, v_y)
+
+
+def test_theory_prints_every_number_with_its_unit():
+    res = runner.invoke(app, ["theory", "--wall", "ptfe"])
+    assert res.exit_code == 0, res.output
+    rows = dict(ln.split(None, 1) for ln in res.stdout.strip().splitlines())
+    # a prefixed SI unit where the key names one, the key's own unit for the stiffnesses
+    want = {"contact_time_s": r" [µm]?s$", "critical_modulus_pa": r" [kMG]?Pa$", "psw_tof_s": r" [µm]?s$",
+            "impact_velocity_m_s": r" m/s$", "sensor_wall_distance_m": r" [µm]?m$",
+            "last_bead_mass_kg": r" kg$", "chain_stiffness": r" N/m\^1\.5$", "wall_stiffness": r" N/m\^1\.5$",
+            "yield_onset_drop_height_m": r"^0 m$"}
+    for key, pattern in want.items():
+        assert re.search(pattern, rows[key]), (key, rows[key])
+    assert re.fullmatch(r"\d+", rows["beads_between"]) and re.fullmatch(r"\d+\.\d+", rows["yield_onset_ratio"])
+
+
+def _units_strikes(path, header="time_s,a,b", units_line=None, scale=1.0):
+    t = np.arange(1500) * 1e-6
+    f = scale * (np.exp(-((t - 4e-4) / 2e-5) ** 2) + 0.4 * np.exp(-((t - 9e-4) / 2e-5) ** 2))
+    noise = 0.002 * scale * np.random.default_rng(3).standard_normal((2, t.size))
+    lines = ([units_line] if units_line else []) + [header]
+    lines += [f"{t[i]:.8g},{f[i] + noise[0, i]:.8g},{f[i] + noise[1, i]:.8g}" for i in range(t.size)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_analyze_says_how_it_read_the_file_and_prints_units(tmp_path):
+    res = runner.invoke(app, ["analyze", str(_units_strikes(tmp_path / "s.csv"))])
+    assert res.exit_code == 0, res.output
+    out = res.stdout
+    assert re.search(r"^read s\.csv \(csv, 2 strike\(s\), sampled every 1\.000 µs, values in V\):", out, re.M)
+    for note in ("comma-separated", "1 header line(s)", "time unit s: from the time column header",
+                 "values in V: not stated in the file"):
+        assert f"  {note}" in out, (note, out)
+    assert re.search(r"^mean psw_tof_s\s+500\.\d µs$", out, re.M), out
+    assert re.search(r"^mean incident_peak_N\s+\d\.\d+ V$", out, re.M), out  # (the record is in volts)
+    assert re.search(r"^mean psw_ratio\s+0\.\d+$", out, re.M), out
+
+
+@pytest.mark.parametrize(("units_line", "args", "want"), [
+    ("# units: N", [], "N"), ("% Units = mV", [], "V"), ("# units: us, N", [], "N"),
+    (None, ["--units", "N"], "N"), ("# units: V", ["--units", "N"], "N"), (None, [], "V"),
+])
+def test_analyze_honours_a_units_line_and_the_units_flag(units_line, args, want, tmp_path):
+    import json
+
+    header = "t,a,b" if units_line == "# units: us, N" else "time_s,a,b"
+    path = _units_strikes(tmp_path / "s.csv", header=header, units_line=units_line)
+    if units_line == "# units: us, N":  # (the time column in microseconds, as the line says)
+        text = path.read_text().splitlines()
+        path.write_text("\n".join(text[:2] + [f"{i}," + ln.split(",", 1)[1] for i, ln in enumerate(text[2:])]) + "\n")
+    res = runner.invoke(app, ["analyze", str(path), "--json", *args])
+    assert res.exit_code == 0, res.output
+    read = json.loads(res.stdout)["read"]
+    assert read["units"] == want and read["dt_s"] == pytest.approx(1e-6, rel=1e-9)
+    if units_line and not args:
+        assert any(f"line 1 {units_line!r}" in n for n in read["notes"]), read["notes"]
+    if units_line == "% Units = mV":  # (millivolts, converted to volts)
+        assert json.loads(res.stdout)["mean"]["incident_peak_N"] == pytest.approx(1e-3, rel=0.02)
+
+
+def test_a_units_line_without_a_unit_is_one_line_naming_it(tmp_path):
+    path = _units_strikes(tmp_path / "s.csv", units_line="# units: furlongs")
+    _one_line_error(["analyze", str(path)], contains=[r"line 1 '# units: furlongs'", "force or voltage unit"])
+    _one_line_error(["analyze", str(_units_strikes(tmp_path / "t.csv")), "--units", "Pa"],
+                    contains=[r"^error: --units: expected a force or voltage unit"])
+
+
+def test_the_small_gaps(tmp_path):
+    from granwave.model.materials import get_material
+    from granwave.present.cli.reproduce import STUDY_NAMES
+    from granwave.study.studies import STUDIES
+
+    for args in (["--version"], ["simulate", "--version"]):
+        res = runner.invoke(app, args)
+        assert res.exit_code == 0 and res.stdout.strip() == f"granwave {gw.__version__}", (args, res.output)
+    assert STUDY_NAMES == tuple(STUDIES)
+    help_text = " ".join(runner.invoke(app, ["reproduce", "--help"]).stdout.split())
+    assert all(re.search(rf"\b{name}\b", help_text) for name in STUDIES), help_text
+    listed = runner.invoke(app, ["materials"]).stdout
+    for alias, key, y_mpa in (("teflon", "ptfe", 10), ("brass", "brass_360", 310), ("aluminium", "aluminum_6061", 276),
+                              ("steel", "steel_440c", 1900)):
+        row = next(ln for ln in listed.splitlines() if ln.startswith(key + " "))
+        assert re.search(rf"\b{alias}\b", row) and re.search(rf"\s{y_mpa}\s", row), row
+        assert get_material(alias).name == key
+        assert get_material(key).yield_strength == pytest.approx(y_mpa * 1e6)
+    import json
+
+    rows = {r["name"]: r for r in json.loads(runner.invoke(app, ["materials", "--json"]).stdout)}
+    for key, row in rows.items():  # every alias listed works, and names its material
+        assert row["yield_strength_pa"] > 0 and all(get_material(a).name == key for a in row["aliases"])

@@ -498,9 +498,14 @@ def test_review_two_findings(tmp_path):
     # sweep-export: one-line errors
     res = runner.invoke(app, ["sweep-export", str(tmp_path), str(tmp_path / "x.nc")])
     assert res.exit_code == 2 and "not a sweep store" in res.stderr
-    # theory says what it ignores
-    res = runner.invoke(app, ["theory", "--precompression", "5N", "--json"])
-    assert res.exit_code == 0 and "ignored" in res.stderr
+    # theory says what it ignores (gravity and the precompression load the contacts: the onset of
+    # plasticity uses them, issue 22)
+    res = runner.invoke(app, ["theory", "--t-end", "2ms", "--json"])
+    assert res.exit_code == 0 and "t_end (ignored)" in res.stderr
+    loaded = runner.invoke(app, ["theory", "--wall", "ptfe", "--precompression", "5N", "--json"])
+    assert loaded.exit_code == 0 and loaded.stderr == ""
+    plain = _json(["theory", "--wall", "ptfe"])
+    assert json.loads(loaded.stdout)["yield_onset_static_ratio"] > plain["yield_onset_static_ratio"] > 1
     # calibrate takes units like simulate
     a = _json(["calibrate", "restitution", "--material", "ptfe", "--damping", "16.51kg/s"])
     b = _json(["calibrate", "restitution", "--material", "ptfe", "--damping", "16.51"])

@@ -137,6 +137,8 @@ seed = 1
     assert ds["medium.youngs_modulus"].dims == ("step", "walker")
     assert ds["medium.youngs_modulus"].attrs["units"] == "Pa"
     assert json.loads(ds.attrs["fit_file"])["data"]["file"] == "strikes.csv"
+    # the moves that ran (the default, "de"), not emcee's default stretch move (issue 22)
+    assert "differential evolution" in ds.attrs["sampler"] and "stretch" not in ds.attrs["sampler"]
     ds.close()
     text = runner.invoke(app, ["fit", str(fit_file), "--no-progress"])
     assert text.exit_code == 0 and "medium.youngs_modulus" in text.stdout and "GPa" in text.stdout

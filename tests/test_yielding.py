@@ -64,14 +64,15 @@ def test_pressure_scales_as_the_two_fifths_power_of_the_speed():
 
 def test_a_warning_names_the_contact_and_the_drop_height():
     ds, msgs = _runs(medium=gw.Wall("ptfe"))
-    (msg,) = msgs
-    assert "bead 20 / wall (ptfe)" in msg and "1.6 Y = 16 MPa" in msg and "drop height" in msg
+    (msg,) = msgs  # (one line: the worst contact, its ratio; on PTFE the chain's weight alone yields it)
+    assert "\n" not in msg and len(msg) <= 200
+    assert "ptfe at bead 20 / wall (ptfe)" in msg and "1.6 Y" in msg and "(yield at any drop height)" in msg
     h_y = ds.attrs["yield_onset_drop_height_m"]
-    assert ds.attrs["yield_onset_ratio"] > 1 and h_y < 0.01
+    assert ds.attrs["yield_onset_ratio"] > 1 and h_y == 0.0 and ds.attrs["yield_onset_static_ratio"] > 1
     below, msgs = _runs(medium=gw.Wall("steel_440c"), striker=gw.Striker(drop_height=0.004))
     assert not msgs and below.attrs["yield_onset_ratio"] < 1  # hardened 440C beads: elastic at 4 mm
     at, msgs = _runs(medium=gw.Wall("steel_440c"), striker=gw.Striker(drop_height=0.02))
-    assert msgs and "striker / bead 1" in msgs[0]
+    assert msgs and "steel_440c at striker / bead 1" in msgs[0] and "yield starts near a" in msgs[0]
     # the estimated onset height brackets the actual onset: half of it elastic, twice yields
     h = at.attrs["yield_onset_drop_height_m"]
     assert not _runs(medium=gw.Wall("steel_440c"), striker=gw.Striker(drop_height=0.5 * h))[1]

@@ -11,7 +11,14 @@ from typing import TYPE_CHECKING
 
 from granwave import _moved  # (the old module paths still import)
 from granwave._version import __version__
-from granwave.core.errors import GranwaveError, InputError, PlasticityWarning, SimulationError, UnderResolvedWarning
+from granwave.core.errors import (
+    GranwaveError,
+    GranwaveWarning,
+    InputError,
+    PlasticityWarning,
+    SimulationError,
+    UnderResolvedWarning,
+)
 
 if TYPE_CHECKING:  # what the lazy names below resolve to, for type checkers and IDEs
     from granwave import analysis
@@ -78,7 +85,7 @@ def citation() -> str:
 
 
 __all__ = [
-    "CITATION", "GranwaveError", "InputError", "PlasticityWarning", "RK4", "RunOptions", "VERLET",
+    "CITATION", "GranwaveError", "GranwaveWarning", "InputError", "PlasticityWarning", "RK4", "RunOptions", "VERLET",
     "PAPER_CHAIN_DAMPING", "STANDARD_GRAVITY", "Chain", "Dissipation", "ElasticPlastic", "HuntCrossley", "KuwabaraKono",
     "Layer", "LayeredStack", "LinearDashpot", "LumpedStack", "Material", "Rod", "SimulationError",
     "Striker", "UnderResolvedWarning", "UnknownMaterialError", "Wall", "__version__",

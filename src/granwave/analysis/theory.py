@@ -28,11 +28,12 @@ from functools import lru_cache
 from scipy.special import beta as _beta
 
 from granwave.core.errors import InputError
+from granwave.core.units import STANDARD_GRAVITY
 from granwave.model.chain import Chain, Striker
 from granwave.model.contact import hertz_stiffness
 from granwave.model.materials import Material
 from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall
-from granwave.model.yielding import drop_height, hertz_peak_pressure, yield_limit
+from granwave.model.yielding import drop_height, hertz_load_pressure, hertz_peak_pressure, onset_speed, yield_limit
 
 #: Chatterjee's ratio of the maximum bead velocity in a solitary wave to the striker velocity,
 #: for a striker of the same mass as the beads (Sec. IV, ref. [31]).
@@ -455,19 +456,26 @@ def _impact_pressure(stiffness: float, effective_radius: float, mass: float, vel
     return hertz_peak_pressure(stiffness, effective_radius, delta)
 
 
-def yield_onset(chain: Chain, medium, striker: Striker | None = None) -> dict:
+def yield_onset(chain: Chain, medium, striker: Striker | None = None, *,
+                gravity: float = STANDARD_GRAVITY, precompression: float = 0.0) -> dict:
     """The drop height at which the first contact starts to yield (p0 = 1.6 Y of the softer
-    material, :mod:`granwave.model.yielding`), from two free Hertz impacts: the striker on bead 1 (its
-    impact speed, the reduced mass) and the last bead on the medium (the speed and mass of
-    :func:`contact_time`). Pressures scale as ``v^(2/5)``, so the onset speed is ``v (limit /
-    p0)^(5/2)``. An estimate: the chain shares the load, gravity and damping are left out.
+    material, :mod:`granwave.model.yielding`), from two free Hertz impacts: the striker on bead 1
+    (its impact speed, the reduced mass) and the last bead on the medium (the speed and mass of
+    :func:`contact_time`), each on top of the contact's static load (the last contact carries the
+    weight of the chain, ``gravity`` [m/s^2], and the ``precompression`` [N]; forces add, ``p0^3 =
+    p_static^3 + p_impact^3``). The onset speed is :func:`granwave.model.yielding.onset_speed`, the
+    computation ``simulate`` uses on its simulated pressures: 0 where the static load alone
+    reaches the onset. An estimate: a free impact gives the wall more than a solitary wave does
+    (the chain shares the load; on the paper's chain 1.1-1.2 x the simulated pressure), damping is
+    left out.
 
     Returns
     -------
     dict
         ``yield_onset_drop_height_m`` (None when no material of a contact has a yield strength),
-        ``yield_onset_contact`` ("striker / bead 1" or "bead N / medium"), ``yield_onset_ratio``
-        (p0 / 1.6 Y of that contact at the given impact).
+        ``yield_onset_contact`` ("striker / bead 1" or "bead N / medium": the one that yields
+        first), ``yield_onset_ratio`` (p0 / 1.6 Y of that contact at the given impact),
+        ``yield_onset_static_ratio`` (that of its static load alone), ``yield_onset_velocity_m_s``.
     """
     striker = _striker(striker)
     v = striker.impact_velocity()
@@ -480,26 +488,34 @@ def yield_onset(chain: Chain, medium, striker: Striker | None = None) -> dict:
         m_b = chain.masses[0]
         mu = m_s * m_b / (m_s + m_b)
         lim = yield_limit(s_mat, b_mat)
-        if lim is not None:
+        if lim is not None:  # (the striker's contact carries no static load)
             p0 = _impact_pressure(hertz_stiffness(s_mat, s_r, b_mat, b_r), s_r * b_r / (s_r + b_r), mu, v)
-            candidates.append(("striker / bead 1", p0 / lim[0]))
+            candidates.append(("striker / bead 1", p0 / lim[0], 0.0))
         v_last = v * math.sqrt(m_s / m_n)
+        load = precompression + gravity * float(sum(chain.masses))
     else:
         v_last = v
+        load = gravity * m_n
     lim = yield_limit(mat_n, _medium(medium).contact_material)
     if lim is not None:
-        p0 = _impact_pressure(wall_stiffness(chain, medium, striker), r_n, m_n, v_last)
+        k = wall_stiffness(chain, medium, striker)
+        p0 = _impact_pressure(k, r_n, m_n, v_last)
+        s_ratio = float(hertz_load_pressure(k, r_n, load)) / lim[0]
         name = f"bead {chain.n_beads} / medium" if chain.n_beads else "striker / medium"
-        candidates.append((name, p0 / lim[0]))
+        candidates.append((name, ((p0 / lim[0]) ** 3 + s_ratio**3) ** (1.0 / 3.0), s_ratio))
     if not candidates:
-        return {"yield_onset_drop_height_m": None, "yield_onset_contact": None, "yield_onset_ratio": None}
-    name, ratio = max(candidates, key=lambda c: c[1])
-    return {"yield_onset_drop_height_m": drop_height(v * ratio**-2.5), "yield_onset_contact": name,
-            "yield_onset_ratio": ratio}
+        return {"yield_onset_drop_height_m": None, "yield_onset_contact": None, "yield_onset_ratio": None,
+                "yield_onset_static_ratio": None, "yield_onset_velocity_m_s": None}
+    # (the contact that yields first: the lowest onset speed, the larger ratio among equals)
+    v_y, _, name, ratio, s_ratio = min((onset_speed(v, r, s), -r, n, r, s) for n, r, s in candidates)
+    return {"yield_onset_drop_height_m": drop_height(v_y), "yield_onset_contact": name,
+            "yield_onset_ratio": ratio, "yield_onset_static_ratio": s_ratio, "yield_onset_velocity_m_s": v_y}
 
 
-def predict(chain: Chain, medium, striker: Striker | None = None, sensor: int = 7) -> dict:
-    """All Sec. IV estimates for one configuration.
+def predict(chain: Chain, medium, striker: Striker | None = None, sensor: int = 7, *,
+            gravity: float = STANDARD_GRAVITY, precompression: float = 0.0) -> dict:
+    """All Sec. IV estimates for one configuration (``gravity`` [m/s^2] and ``precompression``
+    [N] enter the onset of plasticity only: the static load of the last contact).
 
     Returns
     -------
@@ -514,7 +530,7 @@ def predict(chain: Chain, medium, striker: Striker | None = None, sensor: int = 
         ``sensor_wall_distance_m``, ``impact_velocity_m_s``, ``bead_velocity_m_s``,
         ``last_bead_mass_kg``, ``upper_layer_mass_kg``; the onset of plasticity
         (:func:`yield_onset`): ``yield_onset_drop_height_m``, ``yield_onset_contact``,
-        ``yield_onset_ratio``.
+        ``yield_onset_ratio``, ``yield_onset_static_ratio``, ``yield_onset_velocity_m_s``.
     """
     striker = _striker(striker)
     layers = _layers(medium)
@@ -535,7 +551,7 @@ def predict(chain: Chain, medium, striker: Striker | None = None, sensor: int = 
         "lower_layer_delay_s": None,
         "ssw_tof_s": None,
         "characteristic_length_m": None,
-        **yield_onset(chain, medium, striker),
+        **yield_onset(chain, medium, striker, gravity=gravity, precompression=precompression),
     }
     if len(layers) > 1:
         out["psw_equation"] = "12"

@@ -19,13 +19,23 @@ class SimulationError(GranwaveError, RuntimeError):
     """A run that diverged or cannot be trusted."""
 
 
-class UnderResolvedWarning(UserWarning):
+class GranwaveWarning(UserWarning):
+    """Base class of granwave's warnings: ``warnings.simplefilter("ignore", gw.GranwaveWarning)``
+    silences them all, a subclass one kind."""
+
+
+class UnderResolvedWarning(GranwaveWarning):
     """A run whose time step or physics is near the limit of validity."""
 
 
-class PlasticityWarning(UserWarning):
+class PlasticityWarning(GranwaveWarning):
     """A contact whose peak Hertz pressure passes the onset of yield: the elastic model no longer
-    holds there (:mod:`granwave.model.yielding`)."""
+    holds there (:mod:`granwave.model.yielding`). ``summary``: the worst contact's figures
+    (:func:`granwave.model.yielding.yield_summary`; all contacts are in the result's attributes)."""
+
+    def __init__(self, message: str = "", summary: dict | None = None):
+        super().__init__(message)
+        self.summary = dict(summary or {})
 
 
 class as_flags:  # noqa: N801  (a context manager, used as ``with as_flags(...):``)
@@ -59,5 +69,5 @@ def show(value) -> str:
     return repr(value)
 
 
-__all__ = ["GranwaveError", "InputError", "PlasticityWarning", "SimulationError", "UnderResolvedWarning", "as_flags",
-           "show"]
+__all__ = ["GranwaveError", "GranwaveWarning", "InputError", "PlasticityWarning", "SimulationError",
+           "UnderResolvedWarning", "as_flags", "show"]

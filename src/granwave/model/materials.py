@@ -124,6 +124,13 @@ def _aliases() -> dict[str, str]:
     return out
 
 
+def builtin_aliases(name: str) -> list[str]:
+    """The other names that :func:`get_material` takes for the built-in material ``name`` (its
+    key or an alias; ``[]`` for another name), as the materials data lists them."""
+    key = _aliases().get(str(name).strip().lower().replace("-", "_").replace(" ", "_"))
+    return [] if key is None else list(_table()[key].get("aliases", []))
+
+
 def builtin_names() -> list[str]:
     """The keys of the built-in materials, in table order."""
     return list(_table())

@@ -7,9 +7,10 @@ value unit, which array or channel) is written to ``attrs["notes"]``.
 
 Time unit rule (when ``time_unit`` is not given), first that applies:
 
-1. the file says it: a time-column header with a unit (``time_ms``, ``t [us]``, ``Time (s)``, a
-   units row under the header as scopes write, ``X`` over ``ms``), the ``units`` attribute of a
-   netCDF time coordinate, or a TDMS channel's ``wf_xunit_string`` (NI's default: seconds);
+1. the file says it: a comment line ``# units: us, N`` of a text file, a time-column header with a
+   unit (``time_ms``, ``t [us]``, ``Time (s)``, a units row under the header as scopes write,
+   ``X`` over ``ms``), the ``units`` attribute of a netCDF time coordinate, or a TDMS channel's
+   ``wf_xunit_string`` (NI's default: seconds);
 2. otherwise the sampling interval: an HNSW record lasts 0.1-10 ms, sampled every 0.1-10 us, so
    the unit is the one that puts the median step nearest 1 us (the geometric centre of that
    range): a step below 10^-4.5 is in s, below 10^-1.5 in ms, below 10^1.5 in us, else in ns.
@@ -126,8 +127,9 @@ def read_traces(
         (times of flight, amplitude ratios) are relative and need no calibration.
     units
         The unit of the recorded values (``"N"``, ``"kN"``, ``"mN"``, ``"V"``, ``"mV"``,
-        ``"uV"``); None: from the file (a header like ``force [N]``, a netCDF ``units``
-        attribute, a TDMS ``unit_string``, the ``.npz`` array name), else volts.
+        ``"uV"``); None: from the file (a text file's comment line ``# units: N``, which may
+        name the time unit too, ``# units: us, N``; a header like ``force [N]``, a netCDF
+        ``units`` attribute, a TDMS ``unit_string``, the ``.npz`` array name), else volts.
 
     Returns
     -------
@@ -258,8 +260,9 @@ def _read_text(path: Path) -> _Traces:
     except UnicodeDecodeError:
         text = raw.decode("latin-1")
         notes.append("text decoded as Latin-1 (not UTF-8)")
-    lines = [(no, ln) for no, ln in enumerate(text.splitlines(), 1)
-             if ln.strip() and not ln.lstrip().startswith(("#", "%", "//"))]
+    all_lines = list(enumerate(text.splitlines(), 1))
+    lines = [(no, ln) for no, ln in all_lines if ln.strip() and not ln.lstrip().startswith(_COMMENTS)]
+    stated = _units_line(path, all_lines)
     if not lines:
         raise InputError(f"{path}: no numeric data (the file is empty or all comments)")
     delim, delim_name, decimal_comma = _delimiter([ln for _, ln in lines[-20:]])
@@ -304,7 +307,38 @@ def _read_text(path: Path) -> _Traces:
     if len(found) == 1:
         tr.value_unit = found.pop()
         tr.value_unit_from = "the column headers"
+    if stated is not None:  # (a '# units:' line says it in so many words: it wins)
+        no, line, time_u, value_u = stated
+        if time_u is not None:
+            tr.time_unit, tr.time_unit_from = time_u, f"line {no} {line!r}"
+        if value_u is not None:
+            tr.value_unit, tr.value_unit_from = value_u, f"line {no} {line!r}"
     return tr
+
+
+#: how a comment line of a text trace starts
+_COMMENTS = ("#", "%", "//")
+_UNITS_LINE = re.compile(r"^\s*(?:#|%|//)\s*units?\s*[:=]\s*(.*?)\s*$", re.IGNORECASE)
+
+
+def _units_line(path: Path, lines: list[tuple[int, str]]) -> tuple[int, str, str | None, str | None] | None:
+    """(line number, line, time unit, value unit) of the first comment ``# units: N`` (or ``V``,
+    ``mV``, ...; a time unit may come with it: ``# units: us, N``), or None without one."""
+    for no, ln in lines:
+        m = _UNITS_LINE.match(ln)
+        if m is None:
+            continue
+        time_u = value_u = None
+        for word in (w for w in re.split(r"[\s,;/]+", m.group(1)) if w):
+            if word.lower() in _TIME_WORDS:
+                time_u = _TIME_WORDS[word.lower()]
+            else:
+                value_u = _value_unit(word, f"{path}: line {no} {ln.strip()!r}")
+        if time_u is None and value_u is None:
+            raise InputError(f"{path}: line {no} {ln.strip()!r} names no unit: write e.g. '# units: N' "
+                             f"or '# units: V' (value units: {', '.join(_VALUE_UNITS)})")
+        return no, ln.strip(), time_u, value_u
+    return None
 
 
 def _time_unit_in(text: str) -> str | None:

@@ -17,7 +17,7 @@ from granwave.model.chain import Chain, Striker
 from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall
 from granwave.model.options import RunOptions
 from granwave.model.run import Run
-from granwave.model.yielding import contact_yields, drop_height, yield_message
+from granwave.model.yielding import contact_yields, yield_attributes, yield_message, yield_summary
 from granwave.results import build_dataset
 from granwave.results.sensors import attach
 from granwave.solver.assembly import Assembly, assemble
@@ -428,8 +428,9 @@ def simulate(
         warnings.warn(message, UnderResolvedWarning, stacklevel=2)
     yields = contact_yields(prep, res.max_overlap)
     message = yield_message(yields, prep.asm.impact_velocity)
-    if message is not None:
-        warnings.warn(message, PlasticityWarning, stacklevel=2)
+    if message is not None:  # (one line; every contact's figures in the attributes)
+        summary = yield_summary(yields, prep.asm.impact_velocity, elastic=True)
+        warnings.warn(PlasticityWarning(message, summary), stacklevel=2)
 
     asm = prep.asm
     config = {**describe_run(prep), "dt_s": prep.dt, "step_control": prep.step_control,
@@ -451,11 +452,8 @@ def simulate(
         "max_medium_overlap_m": float(res.max_overlap[asm.medium_link]),
         **describe_assembly(prep),
     }
-    if yields:  # the contact nearest to yield (granwave.model.yielding)
-        worst = max(yields, key=lambda y: y.ratio)
-        run_attrs.update(max_contact_pressure_pa=worst.peak_pressure_pa, max_contact_pressure_contact=worst.name,
-                         yield_onset_ratio=worst.ratio,
-                         yield_onset_drop_height_m=drop_height(worst.onset_velocity(asm.impact_velocity)))
+    # the contact nearest to yield and every contact's figures (granwave.model.yielding)
+    run_attrs.update(yield_attributes(yields, asm.impact_velocity))
     if prep.sensors:  # the detection floors of each sensor (granwave.metrics.rules)
         run_attrs["sensor_min_dynamic_force_N"] = [prep.min_dynamic_force(k) for k in prep.sensors]
         run_attrs["sensor_travel_ratio"] = [prep.travel_ratio(k) for k in prep.sensors]

@@ -12,6 +12,8 @@ from typing import Annotated
 
 import typer
 
+from granwave.present.cli._common import print_version
+
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
@@ -23,18 +25,10 @@ app = typer.Typer(
 )
 
 
-def _version(value: bool) -> None:
-    if value:
-        from granwave._version import __version__
-
-        typer.echo(f"granwave {__version__}")
-        raise typer.Exit()
-
-
 @app.callback()
 def _main(
     version: Annotated[bool, typer.Option(
-        "--version", callback=_version, is_eager=True, help="print the version and exit")] = False,
+        "--version", callback=print_version, is_eager=True, help="print the version and exit")] = False,
 ) -> None:
     """granwave: solitary waves in granular chains meeting linear elastic media."""
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import sys
@@ -96,29 +97,87 @@ def fail(message: str, code: int = EXIT_INPUT) -> None:
     raise typer.Exit(code)
 
 
-def _warn_line(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"warning: {message}", file=sys.stderr)
+def print_version(value: bool) -> None:
+    """The callback of ``--version`` (of ``granwave`` and of ``granwave simulate``)."""
+    if value:
+        from granwave._version import __version__
+
+        typer.echo(f"granwave {__version__}")
+        raise typer.Exit()
 
 
-def run_guarded(fn):
-    """Run ``fn()``; bad inputs and failed simulations become one line on stderr."""
-    from granwave.core.errors import GranwaveError, SimulationError
+#: ``--quiet`` of the running command: no warnings on stderr (results and JSON keep their figures)
+QUIET = False
 
-    warnings.showwarning = _warn_line
-    try:
-        return fn()
-    except SimulationError as e:
-        fail(str(e), EXIT_SIMULATION)
-    except KeyError as e:  # str() of a KeyError quotes its message
-        fail(str(e.args[0]) if e.args else str(e))
-    except (GranwaveError, ValueError, TypeError) as e:
-        fail(str(e))
-    except MemoryError:
-        fail("out of memory: reduce the problem (fewer beads, a longer output interval, a "
-             "shorter t_end or fewer sweep points)")
-    except OSError as e:
-        where = f" {e.filename}" if getattr(e, "filename", None) else ""
-        fail(f"cannot write or read{where}: {e.strerror or e}")
+
+def warn(text: str) -> None:
+    """Print ``warning: TEXT`` (one line) on stderr, unless the command runs ``--quiet``."""
+    if not QUIET:
+        typer.echo(f"warning: {' '.join(str(text).split())}", err=True)
+
+
+def _show_warning(plasticity: list, message, category, filename, lineno, file=None, line=None) -> None:
+    """``warnings.showwarning`` of a command: one line each; the plasticity warnings of its runs
+    are kept for one line at the end (:func:`_say_plasticity`)."""
+    from granwave.core.errors import PlasticityWarning
+
+    if issubclass(category, PlasticityWarning):
+        plasticity.append(message)
+    else:
+        warn(str(message))
+
+
+def _say_plasticity(plasticity: list) -> None:
+    """One line for every plasticity warning of the command: the worst run's, with their count."""
+    if not plasticity or QUIET:
+        return
+    from granwave.model.yielding import LINE_LIMIT, yield_line
+
+    with_summary = [w for w in plasticity if getattr(w, "summary", None)]
+    if not with_summary:
+        warn(str(plasticity[0]))
+        return
+    worst = max(with_summary, key=lambda w: w.summary["ratio"])
+    warn(yield_line(worst.summary, runs=len(plasticity), limit=LINE_LIMIT - len("warning: ")))
+
+
+def run_guarded(fn, *, quiet: bool = False):
+    """Run ``fn()``; bad inputs and failed simulations become one line on stderr.
+
+    Warnings are one line each on stderr (none with ``quiet``, the command's ``--quiet``); the
+    plasticity warnings of all the command's runs are one line at its end, the worst run's
+    (:func:`granwave.model.yielding.yield_line`).
+    """
+    from granwave.core.errors import GranwaveError, PlasticityWarning, SimulationError
+
+    global QUIET
+    QUIET = bool(quiet)
+    plasticity: list = []
+    with warnings.catch_warnings():
+        warnings.showwarning = functools.partial(_show_warning, plasticity)
+        warnings.simplefilter("always", PlasticityWarning)  # (every run counts; one line says it)
+        try:
+            try:
+                return fn()
+            finally:
+                _say_plasticity(plasticity)
+        except SimulationError as e:
+            fail(str(e), EXIT_SIMULATION)
+        except KeyError as e:  # str() of a KeyError quotes its message
+            fail(str(e.args[0]) if e.args else str(e))
+        except (GranwaveError, ValueError, TypeError) as e:
+            fail(str(e))
+        except MemoryError:
+            fail("out of memory: reduce the problem (fewer beads, a longer output interval, a "
+                 "shorter t_end or fewer sweep points)")
+        except OSError as e:
+            where = f" {e.filename}" if getattr(e, "filename", None) else ""
+            fail(f"cannot write or read{where}: {e.strerror or e}")
+
+
+#: the --quiet option of every command that can warn
+QUIET_HELP = ("no warnings on stderr (the result's attributes and --json keep the figures, e.g. the "
+              "yield check's)")
 
 
 def check_output(path: Path, option: str, *, store: bool = False, suffixes: tuple[str, ...] = ()) -> None:
@@ -166,12 +225,29 @@ def readable(name: str, value) -> str:
         return "not recorded (--record all)" if name in ALL_BEAD_METRICS else "absent"
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return str(value)
-    m = METRICS.get(name)
-    if name in ("steps", "sensor") or isinstance(value, int):
+    base = name.split()[-1] if name.split() else name  # ("mean psw_tof_s": psw_tof_s's unit)
+    m = METRICS.get(base)
+    if base in ("steps", "sensor") or isinstance(value, int):
         return f"{value:,}" if isinstance(value, int) else str(value)
-    if m is not None and m.unit not in ("", "1"):
-        return format_quantity(float(value), m.unit)
+    unit = m.unit if m is not None else unit_of(base)
+    if unit not in ("", "1"):
+        return format_quantity(float(value), unit)
     return f"{value:.4g}"
+
+
+#: the units of keys that do not end in theirs
+_KEY_UNITS = {"chain_stiffness": "N/m^1.5", "wall_stiffness": "N/m^1.5"}
+#: a key's unit from its suffix (granwave's keys end in their SI unit), the longer suffixes first
+_SUFFIX_UNITS = (("_kg_per_m3", "kg/m^3"), ("_kg_per_s", "kg/s"), ("_m_per_s", "m/s"), ("_m_s", "m/s"),
+                 ("_N2_s", "N^2 s"), ("_pa", "Pa"), ("_Pa", "Pa"), ("_kg", "kg"), ("_N", "N"), ("_V", "V"),
+                 ("_J", "J"), ("_Hz", "Hz"), ("_hz", "Hz"), ("_s", "s"), ("_m", "m"))
+
+
+def unit_of(name: str) -> str:
+    """The SI unit a key names (``psw_tof_s``: s, ``critical_modulus_pa``: Pa; ``"1"``: none)."""
+    if name in _KEY_UNITS:
+        return _KEY_UNITS[name]
+    return next((unit for suffix, unit in _SUFFIX_UNITS if name.endswith(suffix)), "1")
 
 
 def echo_mapping(data: dict, as_json: bool) -> None:
@@ -207,6 +283,6 @@ def echo_mapping(data: dict, as_json: bool) -> None:
         typer.echo(line(k, v, 28))
 
 
-__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "STANDALONE", "check_distinct", "check_folder", "check_output",
-           "echo_mapping", "end_process", "fail", "hide_dask", "jsonable", "readable", "run_guarded", "skip_teardown",
-           "xarray_without_pint"]
+__all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "QUIET", "QUIET_HELP", "STANDALONE", "check_distinct", "check_folder",
+           "check_output", "echo_mapping", "end_process", "fail", "hide_dask", "jsonable", "print_version", "readable",
+           "run_guarded", "skip_teardown", "unit_of", "warn", "xarray_without_pint"]

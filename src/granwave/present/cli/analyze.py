@@ -9,7 +9,14 @@ import typer
 
 from granwave.core.errors import InputError, as_flags
 from granwave.core.files import PLOT_SUFFIXES
-from granwave.present.cli._common import check_distinct, check_output, echo_mapping, run_guarded
+from granwave.present.cli._common import (
+    QUIET_HELP,
+    check_distinct,
+    check_output,
+    echo_mapping,
+    run_guarded,
+    unit_of,
+)
 
 
 def analyze(
@@ -21,6 +28,9 @@ def analyze(
     = None,
     channel: Annotated[str | None, typer.Option(help="TDMS Group/Channel, npz array or netCDF "
                                                       "variable to read")] = None,
+    units: Annotated[str | None, typer.Option(
+        help="unit of the recorded values: N (kN, mN) or V (mV, uV) (default: a '# units: N' line of "
+             "the file, its column headers or metadata, else volts)", metavar="UNIT")] = None,
     sensitivity: Annotated[str | None, typer.Option(
         help="sensor sensitivity for volt records, e.g. 22.5mV/N (default: stay in volts; the "
              "features are relative)")] = None,
@@ -38,6 +48,7 @@ def analyze(
              "and acceleration: reflected waves are negative pulses; see granwave.results.sensors); "
              "--compare's simulation is analysed as the same kind", metavar="CHOICE")] = "force",
     as_json: Annotated[bool, typer.Option("--json", help="print the features as JSON (SI)")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
     plot: Annotated[Path | None, typer.Option(help="overlay the strikes with their peaks")] = None,
     compare: Annotated[Path | None, typer.Option(
         help="a granwave result (netCDF) or a run file (TOML, the simulate options: it is run) to "
@@ -54,6 +65,7 @@ def analyze(
     def go():
         from granwave import signals
         from granwave.analysis.features import analyze_traces
+        from granwave.core.units import format_quantity
         from granwave.results.sensors import check_kind
 
         check_kind(sensor_kind, "--sensor-kind")
@@ -64,10 +76,12 @@ def analyze(
         if plot is not None:
             check_output(plot, "--plot", suffixes=PLOT_SUFFIXES)
         flags = {"cutoff": "--low-pass", "hold_off": "--hold-off", "level": "--split-level",
-                 "time_unit": "--time-unit", "sensitivity": "--sensitivity", "channel": "--channel"}
+                 "time_unit": "--time-unit", "sensitivity": "--sensitivity", "channel": "--channel",
+                 "units": "--units"}
         with as_flags(flags):
             ds = signals.read_traces(traces, time_unit=time_unit, channel=channel,
-                                     sensitivity=sensitivity)
+                                     sensitivity=sensitivity, units=units)
+            reading = _reading(ds)
             if split_level is not None:
                 ds = signals.split_strikes(ds, level=split_level, hold_off=hold_off or "5ms")
             if low_pass is not None:
@@ -85,18 +99,41 @@ def analyze(
                 shown = ds - ds.isel(time=slice(0, max(ds.sizes["time"] // 20, 1))).median("time")
             plot_strikes(shown, result, plot, compare=sim)
         if as_json:
-            echo_mapping(result, True)
+            echo_mapping({**result, "read": reading}, True)
         else:
+            typer.echo(f"read {reading['source']} ({reading['format']}, {ds.sizes['strike']} strike(s), "
+                       f"sampled every {format_quantity(reading['dt_s'], 's')}, values in {reading['units']}):")
+            for note in reading["notes"]:
+                typer.echo(f"  {note}")
+            value_unit = ds.attrs.get("units", "N")
+
+            def shown(k, v):  # (a value with its unit; a peak in the unit of the record)
+                if v is None or isinstance(v, bool) or not isinstance(v, (int, float)):
+                    return v
+                unit = value_unit if unit_of(k) == "N" else unit_of(k)
+                return format_quantity(float(v), unit) if unit != "1" else f"{v:.4g}"
+
             echo_mapping({"n_strikes": result["n_strikes"], "rejected": len(result["rejected"]),
-                          **{f"mean {k}": v for k, v in result["mean"].items()},
-                          **{f"sem {k}": v for k, v in result["sem"].items()},
-                          **{f"simulated {k}": v for k, v in result.get("simulation", {}).items()}}, False)
+                          **{f"mean {k}": shown(k, v) for k, v in result["mean"].items()},
+                          **{f"sem {k}": shown(k, v) for k, v in result["sem"].items()},
+                          **{f"simulated {k}": shown(k, v) for k, v in result.get("simulation", {}).items()}},
+                         False)
             for r in result["rejected"]:
                 typer.echo(f"rejected strike {r['strike']}: {r['reason']}", err=True)
             if plot is not None:
                 typer.echo(f"wrote {plot}")
 
-    run_guarded(go)
+    run_guarded(go, quiet=quiet)
+
+
+def _reading(ds) -> dict:
+    """How the traces were read: the reader's attributes and ``notes`` (delimiter, header, time and
+    value units, which array or channel)."""
+    a = ds.attrs
+    notes = a.get("notes", [])
+    return {"source": a.get("source", ""), "format": a.get("format", ""), "dt_s": float(a["dt_s"]),
+            "units": a.get("units", ""), "time_unit": a.get("time_unit", ""),
+            "notes": [notes] if isinstance(notes, str) else list(notes)}
 
 
 def _comparison(path: Path):

@@ -8,7 +8,7 @@ from typing import Annotated
 import typer
 
 from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
-from granwave.present.cli._common import check_distinct, check_output, echo_mapping, run_guarded
+from granwave.present.cli._common import QUIET_HELP, check_distinct, check_output, echo_mapping, run_guarded, warn
 
 
 def _interval_line(path: str, row: dict, level: float) -> str:
@@ -34,6 +34,7 @@ def fit(
         help="write the corner plot of the posterior and the measured vs predicted features to this image "
              "(the format from its suffix: .png, .pdf, .svg)")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=QUIET_HELP)] = False,
 ) -> None:
     """Infer the unknowns of a run from measured wave features (emcee's ensemble MCMC).
 
@@ -78,8 +79,8 @@ def fit(
                           "evaluations": summary["evaluations"], "wall_time_s": summary["wall_time_s"]}, False)
             if out is not None:
                 typer.echo(f"wrote {out}")
-        for w in summary["warnings"]:
-            typer.echo(f"warning: {w}", err=True)
+        for w in summary["warnings"]:  # (kept in the summary, --json and --out)
+            warn(w)
         if plot is not None:  # (last: the result is printed and kept even if the plot failed)
             from granwave.plotting import plot_fit
 
@@ -87,7 +88,7 @@ def fit(
             if not as_json:
                 typer.echo(f"wrote {plot}")
 
-    run_guarded(go)
+    run_guarded(go, quiet=quiet)
 
 
 def register(app: typer.Typer) -> None:

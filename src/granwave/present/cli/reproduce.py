@@ -14,8 +14,14 @@ from typing import Annotated
 
 import typer
 
+from granwave.present.cli._common import QUIET_HELP as _QUIET_HELP
 from granwave.present.cli._common import echo_mapping as _echo_mapping
 from granwave.present.cli._common import run_guarded as _run_guarded
+from granwave.present.cli._common import warn as _warn
+
+#: the studies of ``granwave.study.studies.STUDIES``, named here so that ``--help`` imports none of
+#: them (tests/test_bad_inputs.py checks that the two agree)
+STUDY_NAMES = ("fig3", "fig4", "fig5", "fig6", "fig7", "fig8", "fig9", "fig10", "table2", "laws")
 
 # ------------------------------------------------------------------------------------------------
 # granwave reproduce
@@ -24,7 +30,8 @@ from granwave.present.cli._common import run_guarded as _run_guarded
 
 def reproduce(
     studies: Annotated[list[str] | None, typer.Argument(
-        help="fig3 fig4 fig5 fig6 fig7 fig8 fig9 fig10 table2, or all (default)")] = None,
+        help=f"{' '.join(STUDY_NAMES)} (laws: every contact law, calibrated on the drop test, "
+             "predicting the chain), or all (default)")] = None,
     out: Annotated[Path, typer.Option(help="output folder")] = Path("out/reproduce"),
     doc: Annotated[Path | None, typer.Option(
         help="also write the validation document here (figures in the folder of its stem), "
@@ -33,6 +40,7 @@ def reproduce(
     dpi: Annotated[int, typer.Option(help="PNG resolution in OUT")] = 150,
     doc_dpi: Annotated[int, typer.Option(help="PNG resolution of the document's figures")] = 80,
     progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help=_QUIET_HELP)] = False,
 ) -> None:
     """Regenerate the paper's studies: figures (PNG, PDF), data (netCDF, CSV) and report.md."""
 
@@ -63,9 +71,9 @@ def reproduce(
             typer.echo(f"wrote {res.doc}")
         if res.unexpected and not quick:
             ids = ", ".join(c.ref.id for c in res.unexpected)
-            typer.echo(f"warning: outcome differs from paper_values.toml for {ids}", err=True)
+            _warn(f"outcome differs from paper_values.toml for {ids}")
 
-    _run_guarded(go)
+    _run_guarded(go, quiet=quiet)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -16,13 +16,16 @@ import typer
 from granwave.core.errors import InputError
 from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
 from granwave.present.cli._common import (
+    QUIET_HELP,
     check_distinct,
     check_output,
     echo_mapping,
     fail,
     hide_dask,
+    print_version,
     run_guarded,
     skip_teardown,
+    warn,
     xarray_without_pint,
 )
 from granwave.vocabulary import quantities
@@ -158,7 +161,9 @@ def simulate(**kwargs) -> None:
     --dump-config). Numbers are SI; a unit suffix is accepted (6.35mm, 1.5ms, 200GPa, 0.44m/s).
     """
     run_file = kwargs.pop("run_file")
-    out, plot, as_json, dump = (kwargs.pop(k) for k in ("out", "plot", "as_json", "dump_config"))
+    out, plot, as_json, dump, quiet = (kwargs.pop(k) for k in ("out", "plot", "as_json", "dump_config",
+                                                                "quiet"))
+    kwargs.pop("version")
 
     def go():
         from granwave.config import build_run, dump_run, large_radius_warning
@@ -181,8 +186,8 @@ def simulate(**kwargs) -> None:
                 check_output(path, name, suffixes=suffixes)
         warning = large_radius_warning(run)
         if warning:
-            typer.echo(f"warning: {warning}", err=True)
-        compiling = _announce_compile(run)
+            warn(warning)
+        compiling = not quiet and _announce_compile(run)
         xarray_without_pint()  # (the command line's own process only: ~0.1 s)
         from granwave.solver.simulate import simulate as run_simulation
 
@@ -202,6 +207,12 @@ def simulate(**kwargs) -> None:
             from granwave.plotting import plot_run
 
             plot_run(ds, plot)
+        if as_json:  # (every contact's yield check: granwave.model.yielding)
+            from granwave.model.yielding import yield_report
+
+            report = yield_report(ds.attrs)
+            if report is not None:
+                metrics["yield"] = report
         echo_mapping(metrics, as_json)
         if not as_json:
             for path in (out, plot):
@@ -209,7 +220,7 @@ def simulate(**kwargs) -> None:
                     typer.echo(f"wrote {path}")
         skip_teardown()  # (everything is written; the command line's own process only: ~0.25 s)
 
-    run_guarded(go)
+    run_guarded(go, quiet=quiet)
 
 
 def _announce_compile(run) -> bool:
@@ -235,6 +246,13 @@ _with_signature(simulate, [
                       annotation=Annotated[bool, typer.Option(
                           "--dump-config", help="print the complete run file (TOML) of this run "
                                                 "and exit; feed it back as RUN_FILE")]),
+    inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, default=False,
+                      annotation=Annotated[bool, typer.Option(
+                          "--quiet", "-q", help=QUIET_HELP + "; no note that the kernels compile")]),
+    inspect.Parameter("version", inspect.Parameter.KEYWORD_ONLY, default=False,
+                      annotation=Annotated[bool, typer.Option(
+                          "--version", callback=print_version, is_eager=True, expose_value=True,
+                          help="print granwave's version and exit")]),
 ], [inspect.Parameter("run_file", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None,
                       annotation=Annotated[Path | None, typer.Argument(
                           help="run file (TOML): options at the top level or in [base], "
@@ -248,7 +266,7 @@ def theory(**kwargs) -> None:
     contact and transit times, the PSW (Eq. 10 or 12) and SSW (Eq. 14) times of flight and the
     characteristic rod length.
     """
-    as_json = kwargs.pop("as_json")
+    as_json, quiet = kwargs.pop("as_json"), kwargs.pop("quiet")
     run_file = kwargs.pop("run_file")
 
     def go():
@@ -265,22 +283,25 @@ def theory(**kwargs) -> None:
         if sensors[0] > run.chain.n_beads:
             raise ValueError(f"--sensor {sensors[0]} out of range: the chain has beads "
                              f"1..{run.chain.n_beads}")
-        ignored = [k for k in given if k in _RUN_KEYS and k != "sensor"]
+        # (gravity and the precompression load the contacts: the onset of plasticity uses them)
+        ignored = [k for k in given if k in _RUN_KEYS and k not in ("sensor", "gravity", "precompression")]
         if ignored:
-            typer.echo(f"warning: theory's closed forms do not depend on {', '.join(ignored)} "
-                       "(ignored)", err=True)
+            warn(f"theory's closed forms do not depend on {', '.join(ignored)} (ignored)")
         if len(sensors) > 1:
-            typer.echo(f"warning: theory uses the first sensor, bead {sensors[0]}", err=True)
-        pred = predict(run.chain, run.medium, run.striker, sensor=sensors[0])
+            warn(f"theory uses the first sensor, bead {sensors[0]}")
+        pred = predict(run.chain, run.medium, run.striker, sensor=sensors[0], gravity=run.options.gravity,
+                       precompression=run.options.precompression)
         echo_mapping(dict(pred), as_json)
 
-    run_guarded(go)
+    run_guarded(go, quiet=quiet)
 
 
 _with_signature(theory, [
     inspect.Parameter("as_json", inspect.Parameter.KEYWORD_ONLY, default=False,
                       annotation=Annotated[bool, typer.Option(
-                          "--json", help="print the predictions as JSON")]),
+                          "--json", help="print the predictions as JSON (SI)")]),
+    inspect.Parameter("quiet", inspect.Parameter.KEYWORD_ONLY, default=False,
+                      annotation=Annotated[bool, typer.Option("--quiet", "-q", help="no warnings on stderr")]),
 ], [inspect.Parameter("run_file", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None,
                       annotation=Annotated[Path | None, typer.Argument(
                           help="run file (TOML), as for simulate", show_default=False)])])
@@ -296,27 +317,34 @@ def materials(
 
     def go():
         from granwave.config import read_toml, user_materials
-        from granwave.model.materials import builtin_materials
+        from granwave.model.materials import builtin_aliases, builtin_materials
 
         rows = builtin_materials()
+        builtin = {id(m) for m in rows}
         if file is not None:
             rows = rows + list(user_materials(read_toml(file, "file").get("materials")).values())
         if as_json:
             typer.echo(json.dumps([{
-                "name": m.name, "density_kg_per_m3": m.density,
+                "name": m.name, "aliases": builtin_aliases(m.name) if id(m) in builtin else [],
+                "density_kg_per_m3": m.density,
                 "youngs_modulus_pa": m.youngs_modulus, "poisson_ratio": m.poisson_ratio,
                 "restitution": m.restitution, "wall_damping_kg_per_s": m.wall_damping,
-                "source": m.source} for m in rows]))
+                "yield_strength_pa": m.yield_strength, "source": m.source} for m in rows]))
             return
         head = (f"{'name':15s} {'rho [kg/m3]':>11s} {'E [GPa]':>8s} {'nu':>5s} {'e':>6s} "
-                f"{'gamma_w [kg/s]':>14s}  description")
+                f"{'gamma_w [kg/s]':>14s} {'Y [MPa]':>8s}  description (other names)")
         typer.echo(head)
         typer.echo("-" * len(head))
         for m in rows:
             e = "" if m.restitution is None else f"{m.restitution:.3f}"
             g = "" if m.wall_damping is None else f"{m.wall_damping:.3f}"
+            y = "" if m.yield_strength is None else f"{m.yield_strength / 1e6:.0f}"
+            aliases = builtin_aliases(m.name) if id(m) in builtin else []
+            also = f" (also: {', '.join(aliases)})" if aliases else ""
             typer.echo(f"{m.name:15s} {m.density:11.0f} {m.youngs_modulus / 1e9:8.2f} "
-                       f"{m.poisson_ratio:5.2f} {e:>6s} {g:>14s}  {m.long_name or m.source}")
+                       f"{m.poisson_ratio:5.2f} {e:>6s} {g:>14s} {y:>8s}  {m.long_name or m.source}{also}")
+        typer.echo("names are case-insensitive; Y: the yield strength of the plasticity check "
+                   "(p0 = 1.6 Y; sources: --json)")
 
     run_guarded(go)
 

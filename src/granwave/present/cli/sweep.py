@@ -30,6 +30,8 @@ def sweep(
     retry_failed: Annotated[bool, typer.Option(
         "--retry-failed", help="recompute the points recorded as failed")] = False,
     progress: Annotated[bool, typer.Option("--progress/--no-progress")] = True,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="no warnings on stderr (the store keeps each "
+                                                              "point's warnings)")] = False,
 ) -> None:
     """Run a parameter sweep (resumable: run the same command again to finish it)."""
     from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
@@ -75,7 +77,7 @@ def sweep(
             plot_sweep(ds, plot)
             typer.echo(f"wrote {plot}")
 
-    run_guarded(go)
+    run_guarded(go, quiet=quiet)
 
 
 def _say_complete(out: Path, n_points: int, n_failed: int) -> None:

@@ -311,7 +311,7 @@ class FitResult:
         ds.attrs.update(fit_file=json.dumps(jsonable(self.spec.raw)),
                         summary=json.dumps(jsonable(self.summary)),
                         data_source=data.source, burn=int(self.first_step),
-                        sampler="emcee EnsembleSampler (stretch move, vectorised)")
+                        sampler=f"emcee EnsembleSampler ({MOVES[self.spec.sampler.moves]}, vectorised)")
         if self.predictive is not None:
             ds = ds.merge(self.predictive, combine_attrs="no_conflicts")
         return ds
@@ -379,9 +379,14 @@ def _start(like: FeatureLikelihood, rng, walkers: int) -> np.ndarray:
     return z0
 
 
+#: the moves of each ``sampler.moves`` as the fit's netCDF names them (``sampler`` attribute)
+MOVES = {"de": "differential evolution: DEMove 80 %, DESnookerMove 20 %",
+         "stretch": "affine-invariant stretch move"}
+
+
 def _moves(name: str):
-    """emcee's moves: "de", differential evolution (80 %) with its snooker update (20 %), or
-    "stretch", the affine-invariant stretch move (emcee's default)."""
+    """emcee's moves (:data:`MOVES`): "de", differential evolution (80 %) with its snooker update
+    (20 %), or "stretch", the affine-invariant stretch move (emcee's default)."""
     import emcee  # (lazy: emcee (with scipy.stats) costs ~2 s at import; a fit file is read and checked without it)
 
     if name == "stretch":
