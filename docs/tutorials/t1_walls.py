@@ -41,14 +41,17 @@ runs = {name: gw.simulate(chain, wall, striker, t_end="1.5ms", sensors=(7,))
 # %% [markdown]
 # granwave warns here, and rightly: at the paper's 1 cm drop the peak Hertz pressure of the
 # striker's contact passes the onset of yield of the hardened 440C beads, and on PTFE the last
-# bead's contact passes PTFE's by several times (`granwave.model.yielding`; each result keeps the figures
-# in its attributes). The elastic Hertz law of Eq. (1), the paper's model, is at the edge of its
-# validity there. We keep the paper's set-up and silence that warning for the rest of the notebook:
+# bead's contact passes PTFE's by several times: the chain's weight alone is 1.75 x it
+# (`granwave.model.yielding` and the model page's "onset of plasticity"; each result keeps every
+# contact's figures in its attributes). The elastic Hertz law of Eq. (1), the paper's model, is at
+# the edge of its validity there. We keep the paper's set-up and silence that warning (a
+# `GranwaveWarning`) for the rest of the notebook:
 
 # %%
 for name, ds in runs.items():
     print(f"{name:>11}: peak contact pressure {ds.attrs['max_contact_pressure_pa'] / 1e6:7.1f} MPa, "
-          f"{ds.attrs['yield_onset_ratio']:.2f} x the onset of yield ({ds.attrs['max_contact_pressure_contact']})")
+          f"{ds.attrs['yield_onset_ratio']:.2f} x the onset of yield ({ds.attrs['max_contact_pressure_contact']}; "
+          f"static load alone {ds.attrs['yield_onset_static_ratio']:.2f} x)")
 warnings.simplefilter("ignore", PlasticityWarning)
 
 print(runs["ptfe"].sensor_force)

@@ -465,9 +465,9 @@ def yield_onset(chain: Chain, medium, striker: Striker | None = None, *,
     weight of the chain, ``gravity`` [m/s^2], and the ``precompression`` [N]; forces add, ``p0^3 =
     p_static^3 + p_impact^3``). The onset speed is :func:`granwave.model.yielding.onset_speed`, the
     computation ``simulate`` uses on its simulated pressures: 0 where the static load alone
-    reaches the onset. An estimate: a free impact gives the wall more than a solitary wave does
-    (the chain shares the load; on the paper's chain 1.1-1.2 x the simulated pressure), damping is
-    left out.
+    reaches the onset. An estimate: damping is left out (undamped and gravity-free, the free impacts
+    give the simulated pressures of the paper's chain to 0.6 %; with Table 2's dashpots the
+    simulated wall pressures are 10-20 % lower: docs/model.md).
 
     Returns
     -------

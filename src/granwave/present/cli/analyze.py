@@ -104,7 +104,7 @@ def analyze(
             typer.echo(f"read {reading['source']} ({reading['format']}, {ds.sizes['strike']} strike(s), "
                        f"sampled every {format_quantity(reading['dt_s'], 's')}, values in {reading['units']}):")
             for note in reading["notes"]:
-                typer.echo(f"  {note}")
+                typer.echo(f"  {_in_flags(note)}")
             value_unit = ds.attrs.get("units", "N")
 
             def shown(k, v):  # (a value with its unit; a peak in the unit of the record)
@@ -124,6 +124,18 @@ def analyze(
                 typer.echo(f"wrote {plot}")
 
     run_guarded(go, quiet=quiet)
+
+
+#: the reader's words for its arguments -> this command's flags
+_FLAG_WORDS = (("(units=)", "(--units)"), ("units='N'", "--units N"), ("(time_unit=)", "(--time-unit)"),
+               ("time_unit=", "--time-unit"), ("sensitivity=", "--sensitivity"), ("channel=", "--channel"))
+
+
+def _in_flags(note: str) -> str:
+    """A note of the reader in the command line's words (``--units N``, not ``units='N'``)."""
+    for api, flag in _FLAG_WORDS:
+        note = note.replace(api, flag)
+    return note
 
 
 def _reading(ds) -> dict:
