@@ -20,8 +20,8 @@ impact speed at which the contact reaches the limit is (:func:`onset_speed`)
 and ``v_y = 0`` where ``s >= 1``: the static load alone yields the contact, whatever the drop
 height. The drop height is ``v_y^2 / (2 g)``. The same function serves the simulation (``r`` from
 the largest overlap of the run) and the closed form of :func:`granwave.analysis.theory.yield_onset`
-(``r`` from two free Hertz impacts); damping breaks the scaling slightly: the height is an
-estimate, stated as such.
+(``r`` from two free Hertz impacts). The dashpots break the scaling (they lower the peak the
+more the slower the impact): the height is an estimate, stated as such (docs/model.md).
 """
 
 from __future__ import annotations
