@@ -230,4 +230,5 @@ def test_reference_method_equals_simulate_reference():
     ds = simulate_reference(t_end=1e-4, rtol=1e-8)
     assert res.kernel == MT.SCIPY
     np.testing.assert_array_equal(res.f, ds.contact_force.values)
-    np.testing.assert_array_equal(res.u, ds.displacement.values)
+    # (the Dataset's displacements are from rest, the kernels' from the touching state)
+    np.testing.assert_array_equal(res.u - prep.asm.u0[prep.rec_bodies], ds.displacement.values)

@@ -98,7 +98,7 @@ def test_displacement_panel_labels_the_beads_that_matter_and_no_wall_line(wall_r
     assert not any("medium top" in (line.get_label() or "") for line in ax.get_lines())
     assert not any("medium top" in lab for lab in labels)
     ylabel = ax.get_ylabel()
-    assert f"[{MICRO}m]" in ylabel and "toward the medium" in ylabel and "touching" in ylabel
+    assert f"[{MICRO}m]" in ylabel and "toward the medium" in ylabel and "from rest" in ylabel
     assert any(f"{MICRO}s" in lab for lab in labels)  # the contact duration
     texts = _all_text(fig)
     assert not _ascii_micro(texts), _ascii_micro(texts)

@@ -92,7 +92,7 @@ def test_rk4_energies_on_the_grid_match_the_recorded_states(medium):
     kw = dict(medium=gw.Wall(medium), t_end=6e-4, accuracy=1e-6, method="rk4", record="all")
     ds = gw.simulate(**kw)
     asm = prepare_run(**kw).asm
-    u, v = ds.displacement.values, ds.velocity.values
+    u, v = ds.displacement.values + asm.u0, ds.velocity.values  # (u from the touching state)
     kin = 0.5 * (asm.mass * v**2).sum(axis=1)
     d = np.maximum(u[:, :-1] - u[:, 1:], 0.0)
     pot = 0.4 * (asm.lk[1:-1] * d**2.5).sum(axis=1) + 0.4 * asm.tk * np.maximum(u[:, -1], 0) ** 2.5

@@ -24,7 +24,7 @@ from granwave.results.sensors import signal as sensor_signal
 #: the micro sign of "µm", "µs" (U+00B5)
 MICRO = "\u00b5"
 #: the sign convention of ``displacement`` and ``medium_displacement`` (see results.build_dataset)
-DISPLACEMENT_CONVENTION = "from the touching state, + toward the medium"
+DISPLACEMENT_CONVENTION = "from rest, + toward the medium"
 
 
 def _plt():
@@ -86,7 +86,7 @@ def plot_displacements(result: xr.Dataset, ax, n_last: int = 3) -> None:
 
     The y range is that of the labelled beads (and the medium top): the striker's and the first
     beads' rebound may run off the panel. The medium top is drawn only when it moves (not for a
-    wall). Displacements are measured from the touching state, positive toward the medium.
+    wall). Displacements are measured from rest (t = 0), positive toward the medium.
     """
     t_ms = result.time.values * 1e3
     beads = [int(b) for b in result.bead.values]

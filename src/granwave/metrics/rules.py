@@ -248,20 +248,49 @@ def largest_change(x):
 
 
 def restitution(t: np.ndarray, u: np.ndarray, v: np.ndarray, u_top: np.ndarray,
-                impact_velocity: float) -> float | None:
-    """Separation over impact velocity of a sphere on a medium (the single-ball test, Eq. 16).
+                impact_velocity: float, force: np.ndarray | None = None,
+                initial_overlap: float = 0.0) -> float | None:
+    """Rebound over impact velocity of a sphere on a medium (the single-ball test, Eq. 16).
 
-    The sphere separates where its overlap ``u - u_top`` first falls below zero after its largest
-    value; its velocity is interpolated there. None if it has not separated within the record.
+    The rebound velocity is the sphere's velocity where its contact ends, the instant the contact
+    force returns to zero for good (what a drop test measures, and the definition of
+    :func:`granwave.model.restitution.restitution_coefficient`): the first sample after the largest
+    overlap ``u - u_top + initial_overlap`` where either the overlap is no longer positive (an
+    elastic contact, or the literal Eq. 16 whose dashpot pulls until then: the end is the overlap's
+    zero crossing, interpolated) or the contact carries no ``force`` while still overlapping (a
+    clipped dashpot whose force reached zero, Thornton's contact back at its dent delta_p: the end
+    is where the force's last two samples extrapolate to zero). Past the end the sphere flies
+    freely, so its velocity there is the first free sample's brought back along the free flight's
+    own slope (that of the next sample): exact but for the end's time, off by at most a sample
+    interval times gravity (1e-5 of 0.44 m/s at 0.5 us). An interpolation across the end would be
+    off by the force's jump (the literal Eq. 16) or curvature over a sample (1e-4 on a 440C wall at
+    0.5 us). None if the sphere has not separated within the record. Without ``force`` the contact
+    ends at the undeformed surface.
     """
-    d = u - u_top
+    d = u - u_top + initial_overlap
     k0 = int(np.argmax(d))
-    out = np.flatnonzero(d[k0:] < 0.0)
-    if out.size == 0 or impact_velocity <= 0:
+    if impact_velocity <= 0:
+        return None
+    over = d[k0:] <= 0.0
+    if force is not None:
+        over |= force[k0:] == 0.0
+    out = np.flatnonzero(over)
+    if out.size == 0 or k0 + int(out[0]) == 0:
         return None
     k = k0 + int(out[0])
-    lam = d[k - 1] / (d[k - 1] - d[k])
-    return float(-(v[k - 1] + lam * (v[k] - v[k - 1])) / impact_velocity)
+    if d[k] <= 0.0:  # the overlap crosses zero between the samples k - 1 and k
+        lam = d[k - 1] / (d[k - 1] - d[k])
+    else:  # the force reaches zero: where its last two samples extrapolate to it
+        f1 = force[k - 1]
+        f2 = force[k - 2] if k - 2 >= k0 else f1
+        lam = min(1.0, f1 / (f2 - f1) * (t[k - 1] - t[k - 2]) / (t[k] - t[k - 1])) \
+            if f2 > f1 > 0.0 else 1.0
+    t_sep = t[k - 1] + lam * (t[k] - t[k - 1])
+    if k + 1 < t.size:  # the free flight's slope (gravity), from the samples past the end
+        slope = (v[k + 1] - v[k]) / (t[k + 1] - t[k])
+    else:
+        slope = (v[k] - v[k - 1]) / (t[k] - t[k - 1])
+    return float(-(v[k] - slope * (t[k] - t_sep)) / impact_velocity)
 
 
 __all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD",

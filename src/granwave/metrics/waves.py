@@ -171,14 +171,18 @@ def max_medium_displacement(result: xr.Dataset) -> float:
 
 
 def restitution(result: xr.Dataset) -> float | None:
-    """Separation over impact velocity of the striker (the single-ball test, 0 beads).
+    """Rebound over impact velocity of the striker (the single-ball test, 0 beads): its velocity
+    where the contact force returns to zero for good (:func:`granwave.metrics.rules.restitution`).
 
     None if the sphere has not left the medium within the record.
     """
     check_result(result, "restitution")
+    d0 = result.get("initial_overlap")  # (absent from older files: 0, a 0-bead run starts touching)
     return R.restitution(result.time.values, result.displacement.sel(bead=0).values,
                          result.velocity.sel(bead=0).values, result.medium_displacement.values,
-                         float(result.attrs["impact_velocity_m_per_s"]))
+                         float(result.attrs["impact_velocity_m_per_s"]),
+                         result.medium_force.values,
+                         0.0 if d0 is None else float(d0.values[-1]))
 
 
 def run_metrics(result: xr.Dataset) -> dict:

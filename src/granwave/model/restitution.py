@@ -119,9 +119,8 @@ def _restitution_ode(zeta: float, alpha: float, grav: float, clip: bool) -> floa
         return 0.0
     if sol.t_events[0].size:  # left through x = 0
         return float(-sol.y_events[0][0][1])
-    x_d, w_d = sol.y_events[1][0]
-    w2 = w_d * w_d - 2.0 * grav * max(x_d, 0.0)  # free flight back to x = 0 under gravity
-    return math.sqrt(w2) if w2 > 0.0 and w_d < 0.0 else 0.0
+    w_d = sol.y_events[1][0][1]  # the clipped force is back at zero: the contact ends there
+    return float(-w_d) if w_d < 0.0 else 0.0
 
 
 def _restitution_plastic(law: ElasticPlastic, wall_mat, s_mat, r, m, a_w, v, g) -> float:
@@ -129,8 +128,8 @@ def _restitution_plastic(law: ElasticPlastic, wall_mat, s_mat, r, m, a_w, v, g) 
 
     Loading: (1/2) m v^2 + m g delta* = W_load(delta*) fixes the largest overlap; unloading along
     F = k_p (delta - delta_p)^1.5 returns (2/5) F* (delta* - delta_p) - m g (delta* - delta_p) as
-    kinetic energy at separation (delta = delta_p, where the rebound speed is taken: the surface
-    keeps its dent).
+    kinetic energy at separation (delta = delta_p, where the contact force is back at zero: the
+    rebound speed of :func:`restitution_coefficient`; the surface keeps its dent).
     """
     p_y = law.yield_pressure(s_mat, wall_mat)
     d_y = ElasticPlastic.yield_overlap(a_w, r, p_y)
@@ -143,6 +142,10 @@ def _restitution_plastic(law: ElasticPlastic, wall_mat, s_mat, r, m, a_w, v, g) 
             w = 0.4 * f_y * d_y + f_y * (d - d_y) + 0.5 * math.pi * p_y * r * (d - d_y) ** 2
         return w - 0.5 * m * v * v - m * g * d
 
+    # an impact that stays elastic gives e = 1 with or without gravity (and a bracket of up to
+    # d_y, ~1e11 m at a huge p_y, on which the root finding below fails to converge)
+    if excess(d_y) >= 0.0:
+        return 1.0
     hi = max(d_y, 1e-12)
     while excess(hi) < 0.0:
         hi *= 2.0
@@ -162,8 +165,13 @@ def restitution_coefficient(
     """Restitution coefficient of a sphere dropped on a wall with dashpot ``damping`` (Eq. 16).
 
     Integrates ``m u'' = -A_w u^(3/2) - gamma_w u' + m g`` from first touch (``u = 0``,
-    ``u' = speed``) and returns the speed with which the sphere is back at the undeformed surface
-    divided by ``speed``. The dashpot acts only during contact.
+    ``u' = speed``) and returns the sphere's speed where the contact ends, the instant its contact
+    force returns to zero for good (what a drop test measures), divided by ``speed``: with
+    ``clip`` where the force ``A u^1.5 + gamma u'`` reaches zero while unloading; for Thornton's
+    contact where the overlap is back at its dent delta_p; for the literal Eq. (16) at ``u = 0``,
+    its dashpot pulling until then. The flight back to the undeformed surface is not counted
+    (``simulate`` on a 0-bead chain measures the same: :func:`granwave.metrics.waves.restitution`).
+    The dashpot acts only during contact.
 
     Parameters
     ----------
@@ -172,7 +180,7 @@ def restitution_coefficient(
     damping : float or Dissipation
         gamma_w [kg/s], positive magnitude (a number is a linear dashpot), or any law of
         :mod:`granwave.model.contact` (Kuwabara-Kono, Hunt-Crossley, Thornton's elastic-plastic
-        contact; for the last the rebound speed is taken at separation, in closed form).
+        contact, in closed form).
     speed : float
         Impact speed [m/s] (a 1 cm drop: 0.443 m/s). The result depends on it (module docstring).
     sphere_material, sphere_radius
@@ -181,8 +189,8 @@ def restitution_coefficient(
         Gravity during the contact (True: 9.80665 m/s^2). It is a small effect (~1e-3).
     clip : bool
         True (default, as :func:`granwave.simulate`): the contact force never pulls, so the sphere
-        separates when ``A u^1.5 + gamma u'`` reaches zero and flies freely back to ``u = 0``.
-        False: the literal Eq. (16), whose dashpot pulls until ``u = 0``.
+        separates when ``A u^1.5 + gamma u'`` reaches zero. False: the literal Eq. (16), whose
+        dashpot pulls until ``u = 0``.
 
     Returns
     -------

@@ -46,15 +46,34 @@ def build_dataset(
     energies: np.ndarray | None,
     config: dict,
     run_attrs: dict,
+    u_rest: np.ndarray | None = None,
+    top_rest: float = 0.0,
+    initial_overlap: np.ndarray | None = None,
 ) -> xr.Dataset:
     """Assemble the Dataset of one run (see :func:`granwave.simulate` for the variables; no
-    energy variables where ``energies`` is None: a run that records only its sensors)."""
+    energy variables where ``energies`` is None: a run that records only its sensors).
+
+    ``u`` and ``top`` are the kernels' coordinates (from the touching state: every contact at
+    zero overlap, the medium unloaded); ``u_rest`` (per recorded body) and ``top_rest`` are their
+    values at t = 0, which the Dataset's displacements are measured from (the rest position of
+    Eq. 1, what the paper's Fig. 5 plots), and ``initial_overlap`` (per recorded contact) the
+    overlaps at t = 0 that make the overlap ``u_(k-1) - u_k + initial_overlap`` again.
+    """
+    if u_rest is not None:
+        u = u - np.asarray(u_rest, dtype=float)[None, :]
+    if top_rest:
+        top = top.copy()
+        top[:, 0] -= top_rest
+    d0 = np.zeros(len(contacts)) if initial_overlap is None else np.asarray(initial_overlap,
+                                                                            dtype=float)
     cidx = {int(c): i for i, c in enumerate(contacts)}
     sensor_force = np.stack(
         [0.5 * (f[:, cidx[k]] + f[:, cidx[k + 1]]) for k in sensors], axis=1
     ) if sensors else np.zeros((t.size, 0))
     data = {
-        "displacement": _var(("time", "bead"), u, "m", "bead displacement from the touching state"),
+        "displacement": _var(("time", "bead"), u, "m",
+                             "bead displacement from rest (its position at t = 0), + toward the "
+                             "medium (down)"),
         "velocity": _var(("time", "bead"), v, "m/s", "bead velocity"),
         "contact_force": _var(
             ("time", "contact"), f, "N", "contact force (compression > 0); contact k is above bead k"
@@ -69,8 +88,13 @@ def build_dataset(
             ("time", "sensor"), sensor_force.copy(),
             attrs={"units": "N", "long_name": "sensor force: mean of the two contact forces on "
                                               "the bead", "sensor_kind": "force"}),
-        "medium_displacement": _var(("time",), top[:, 0], "m", "displacement of the medium top"),
+        "medium_displacement": _var(("time",), top[:, 0], "m",
+                                    "displacement of the medium top from rest (t = 0), + down "
+                                    "as the beads'"),
         "medium_force": _var(("time",), top[:, 1], "N", "force of the last bead on the medium"),
+        "initial_overlap": _var(("contact",), d0, "m",
+                                "overlap of the contact at t = 0 (the static overlap of a settled "
+                                "chain; 0 from a touching start): overlap = u_(k-1) - u_k + this"),
     }
     if energies is not None:
         for (name, long_name), col in zip(ENERGY_NAMES, energies.T, strict=True):

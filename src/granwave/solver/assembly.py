@@ -79,6 +79,25 @@ class Assembly:
         """Links 1..N are chain contacts (striker-bead 1, bead-bead)."""
         return self.n_beads
 
+    @property
+    def top_rest(self) -> float:
+        """The medium top's displacement at t = 0 from the unloaded medium [m] (the static
+        compression of a rod or stack; 0 for a wall)."""
+        if self.term == L.TERM_DALEMBERT:
+            return self.utop0
+        if self.term in (L.TERM_SPRING, L.TERM_DASHPOT):  # a lumped stack: its top node
+            return float(self.u0[self.n_beads + 1])
+        return 0.0
+
+    def initial_overlaps(self) -> np.ndarray:
+        """Overlap of every link j = 1..nb at t = 0 [m] (index 0 unused): the static overlaps of a
+        settled chain, zeros from a touching start."""
+        d0 = np.zeros(self.n_bodies + 1)
+        d0[1:-1] = self.u0[:-1] - self.u0[1:]
+        if self.term in (L.TERM_WALL, L.TERM_DALEMBERT):
+            d0[-1] = self.u0[-1] - self.top_rest
+        return d0
+
 
 @dataclass(frozen=True)
 class _ChainPart:

@@ -376,7 +376,8 @@ def _dataset(prep, run: _Solved) -> xr.Dataset:
     return build_dataset(
         t=prep.t_out, bodies=rec_bodies, u=run.U[:, rec_bodies], v=run.V[:, rec_bodies],
         contacts=rec_links, f=run.F[:, rec_links], sensors=prep.sensors, top=run.top,
-        energies=run.e, config=config, run_attrs=run_attrs,
+        energies=run.e, config=config, run_attrs=run_attrs, u_rest=prep.asm.u0[rec_bodies],
+        top_rest=prep.asm.top_rest, initial_overlap=prep.asm.initial_overlaps()[rec_links],
     )
 
 

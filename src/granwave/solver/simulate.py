@@ -468,7 +468,8 @@ def simulate(
         t=prep.t_out, bodies=prep.rec_bodies, u=res.u, v=res.v, contacts=prep.rec_links, f=res.f,
         sensors=prep.sensors, top=res.top,
         energies=res.energies if prep.options.record == "all" else None, config=config,
-        run_attrs=run_attrs,
+        run_attrs=run_attrs, u_rest=asm.u0[prep.rec_bodies], top_rest=asm.top_rest,
+        initial_overlap=asm.initial_overlaps()[prep.rec_links],
     ))
 
 

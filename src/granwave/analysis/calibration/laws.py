@@ -90,9 +90,28 @@ def _scale(name: str, wall: Material, s_mat, r, m, a_w, v: float) -> float:
         return 0.25 * m * v / u_m**1.5
     if name == "hunt_crossley":
         return 0.2 / v
-    # thornton: the pressure at which yield starts at v (e = 1 above it)
+    return _elastic_pressure(r, m, a_w, v)  # thornton: yield starts at v
+
+
+def _elastic_pressure(r: float, m: float, a_w: float, v: float) -> float:
+    """Peak Hertz pressure of an elastic impact at ``v`` [Pa]: Thornton's limiting pressure p_y at
+    which yield starts at ``v`` (a larger p_y leaves the impact elastic, e = 1)."""
+    u_m = (1.25 * m * v**2 / a_w) ** 0.4
     e_star = 0.75 * a_w / math.sqrt(r)
     return 2.0 * e_star / math.pi * math.sqrt(u_m / r)
+
+
+#: Thornton's p_y is sought between this fraction of the elastic pressure at the slowest speed
+#: (e ~ 0.004 there: (V_y / v)^(1/4) with V_y / v = 1e-10) and, above the elastic pressure at the
+#: fastest speed, a margin for gravity's extra overlap (~1e-3): every impact elastic beyond it
+THORNTON_LOW, THORNTON_HIGH = 1e-4, 1.01
+#: points of the grid in ln p_y over those bounds that the least squares over several speeds
+#: starts from (~0.2 apart in ln p_y)
+THORNTON_GRID = 48
+
+
+def _listed(xs) -> str:
+    return ", ".join(f"{x:g}" for x in xs)
 
 
 def law_restitution(law: Dissipation, material: str | Material, speed: float | Sequence[float],
@@ -141,6 +160,12 @@ def calibrate_law(
     # x = ln(coefficient), with x -> -x for Thornton so that e falls with x for every law
     sign = -1.0 if name == "thornton" else 1.0
     x0 = sign * math.log(_scale(name, wall, s_mat, r, m, a_w, float(np.median(v_t))))
+    # Thornton's e is 1 (flat: no root, no minimum) for p_y above the elastic pressure of the
+    # fastest impact: the search stays between physical bounds
+    bounds = None
+    if name == "thornton":
+        bounds = (-math.log(THORNTON_HIGH * _elastic_pressure(r, m, a_w, max(v_t))),
+                  -math.log(THORNTON_LOW * _elastic_pressure(r, m, a_w, min(v_t))))
 
     def coef(x: float) -> float:
         return math.exp(sign * x)
@@ -151,15 +176,18 @@ def calibrate_law(
         def f(x):
             return e_of(coef(x), v) - e
 
-        lo, hi = x0 - 1.0, x0 + 1.0
-        for _ in range(60):
-            if f(lo) > 0.0:
-                break
-            lo -= 2.0
-        for _ in range(60):
-            if f(hi) < 0.0:
-                break
-            hi += 2.0
+        if bounds is not None:
+            lo, hi = bounds
+        else:
+            lo, hi = x0 - 1.0, x0 + 1.0
+            for _ in range(60):
+                if f(lo) > 0.0:
+                    break
+                lo -= 2.0
+            for _ in range(60):
+                if f(hi) < 0.0:
+                    break
+                hi += 2.0
         if not (f(lo) > 0.0 > f(hi)):
             raise InputError(f"restitution {e:g} at {v:g} m/s is unreachable by the {name} law on "
                              f"{wall.name} (its e spans {f(hi) + e:.4g}..{f(lo) + e:.4g})")
@@ -168,7 +196,14 @@ def calibrate_law(
         def cost(x):
             return sum((e_of(coef(x), v) - e) ** 2 for v, e in zip(v_t, e_t, strict=True))
 
-        res = minimize_scalar(cost, bracket=(x0 - 2.0, x0 + 2.0), tol=1e-10)
+        if bounds is None:
+            res = minimize_scalar(cost, bracket=(x0 - 2.0, x0 + 2.0), tol=1e-10)
+        else:  # Thornton: a kink at each speed's elastic edge, so possibly several minima: the
+            # best of a grid over the bounds, then Brent between its neighbours
+            grid = np.linspace(bounds[0], bounds[1], THORNTON_GRID)
+            k = int(np.argmin([cost(xg) for xg in grid]))
+            res = minimize_scalar(cost, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]),
+                                  method="bounded", options={"xatol": 1e-10})
         x = float(res.x)
     fitted_law = dissipation_law(name, coef(x))
     fitted = tuple(e_of(fitted_law.coefficient, v) for v in v_t)

@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from granwave.analysis.theory import contact_time_constant
 from granwave.core.errors import InputError
+from granwave.metrics.waves import restitution as _rebound
 from granwave.model import restitution as _model
 from granwave.model.chain import Striker
 from granwave.model.contact import Dissipation, hertz_stiffness
@@ -42,15 +41,8 @@ def _restitution_sim(wall_mat, s_mat, r, law, v, g, clip) -> float:
     t_end = 3.0 * t_c * (1.0 + zeta)
     ds = simulate(single_sphere_chain(), Wall(wall_mat, damping=law), striker=striker,
                   t_end=t_end, output_interval=t_c / 4000.0, sensors=(), gravity=g, clip=clip)
-    u = ds["displacement"].values[:, 0] - ds["medium_displacement"].values
-    w = ds["velocity"].values[:, 0]
-    k0 = int(np.argmax(u))
-    out = np.nonzero(u[k0:] < 0.0)[0]
-    if out.size == 0:
-        return 0.0
-    k = k0 + int(out[0])
-    lam = u[k - 1] / (u[k - 1] - u[k])  # linear interpolation to the crossing u = 0
-    return float(-(w[k - 1] + lam * (w[k] - w[k - 1])) / v)
+    e = _rebound(ds)  # (the velocity where the contact force returns to zero, as the "ode")
+    return 0.0 if e is None else e
 
 
 def restitution_coefficient(

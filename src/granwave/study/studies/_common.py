@@ -210,15 +210,16 @@ def metric_vars(dims, rows: Sequence[Mapping[str, float]],
 def last_contact_overlap(ds: xr.Dataset) -> np.ndarray:
     """Overlap of the last bead-bead contact N (beads N-1 and N) [m] over time.
 
-    Displacements are measured from the touching state, so the overlap is ``u_{N-1} - u_N`` (> 0:
-    compressed, < 0: a gap).
+    Displacements are measured from rest, so the overlap is ``u_{N-1} - u_N`` plus the contact's
+    overlap at t = 0 (> 0: compressed, < 0: a gap).
     """
     beads = ds.bead.values
     n = int(beads.max())
     if n < 2 or (n - 1) not in beads:
         raise ValueError("the last contact needs beads N-1 and N recorded (record='all')")
     u = ds.displacement
-    return (u.sel(bead=n - 1) - u.sel(bead=n)).values
+    d0 = float(ds.initial_overlap.sel(contact=n)) if "initial_overlap" in ds else 0.0
+    return (u.sel(bead=n - 1) - u.sel(bead=n)).values + d0
 
 
 def crossings(t: np.ndarray, y: np.ndarray, *, rising: bool, after: float = -math.inf,

@@ -91,7 +91,7 @@ def run(
     }
     data = {
         "displacement": C.var(("wall", "time", "bead"), np.array(disp), "m",
-                              "bead displacement from the touching state (bead 0: striker)"),
+                              "bead displacement from rest (bead 0: striker)"),
         "medium_displacement": C.var(("wall", "time"), np.array(top), "m",
                                      "displacement of the wall surface (0: immovable)"),
         "last_contact_overlap": C.var(("wall", "time"), np.array(overlap), "m",
