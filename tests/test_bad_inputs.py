@@ -493,3 +493,81 @@ def test_negative_dashpot_says_the_sign_convention():
         gw.LinearDashpot(-4.582)
     with pytest.raises(gw.InputError, match=r"chain.damping must be >= 0 kg/s"):
         gw.Chain.uniform(damping=-4.582)
+
+
+# ------------------------------------------------------------------------------------------------
+# family 6: the physics audit
+# ------------------------------------------------------------------------------------------------
+
+
+def _cli_json(args):
+    import json
+
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout)
+
+
+def test_thornton_over_several_speeds_is_the_least_squares_minimum():
+    """Thornton's p_y fitted to drop tests at two speeds on 440C is the least-squares minimum over
+    every p_y (before, the search ran into the p_y where every impact stays elastic and e is flat:
+    p_y = 6.2e10 Pa, e = 1 fitted at both speeds, or a RuntimeError)."""
+    from granwave.analysis.calibration.laws import calibrate_law, law_restitution
+
+    e, v = np.array([0.95, 0.8]), (0.443, 0.657)
+    cal = calibrate_law("thornton", "steel_440c", e, v)
+    assert max(cal.fitted) < 0.99
+    scan = [np.sum((law_restitution(gw.ElasticPlastic(p), "steel_440c", v) - e) ** 2)
+            for p in np.geomspace(1e6, 1e17, 300)]
+    assert np.sum((np.array(cal.fitted) - e) ** 2) <= min(scan) + 1e-12
+    out = _cli_json(["calibrate", "damping", "--law", "thornton", "--material", "steel_440c",
+                     "--restitution", "0.95", "--restitution", "0.8", "--speed", "0.443",
+                     "--speed", "0.657", "--json"])
+    assert out["coefficient"] == pytest.approx(cal.coefficient, rel=1e-9)
+    # a restitution no p_y reaches: one line, naming it
+    _one_line_error(["calibrate", "damping", "--law", "thornton", "--material", "steel_440c",
+                     "--restitution", "0.001", "--speed", "0.443"],
+                    contains=[r"restitution 0.001 at 0.443 m/s is unreachable by the thornton law"])
+
+
+@pytest.mark.parametrize(("law", "unit"), [("linear", "kg/s"), ("hunt_crossley", "s/m"),
+                                           ("thornton", "Pa")])
+@pytest.mark.parametrize(("material", "e"), [("ptfe", 0.602), ("steel_440c", 0.817)])
+def test_calibrated_coefficient_gives_its_restitution_back_in_simulate(law, unit, material, e):
+    """calibrate damping -> simulate --beads 0 gives the restitution back (before: 0.6002 for
+    Thornton's 0.602 on PTFE, the closed form's e at the dent against simulate's at the undeformed
+    surface; now both at the end of contact, docs/contact-laws.md#restitution). Within 1e-4: the
+    run's own error at the default accuracy (~1e-5 in a velocity) and the end of contact placed
+    within a 0.5 us sample (gravity x 0.5 us / 0.443 m/s = 1.1e-5); measured <= 1.6e-5.
+    (Kuwabara-Kono is left out: rk4 integrates its sqrt(delta) onset to only ~6e-4 of e at the
+    default accuracy, an integration error, not the definition.)"""
+    cal = _cli_json(["calibrate", "damping", "--law", law, "--material", material,
+                     "--restitution", str(e), "--speed", "0.443", "--json"])
+    run = _cli_json(["simulate", "--beads", "0", "--wall", material, "--wall-law", law,
+                     "--wall-damping", f"{cal['coefficient']!r}{unit}", "--velocity", "0.443",
+                     "--json"])
+    assert run["restitution"] == pytest.approx(e, rel=1e-4)
+
+
+def test_displacements_are_from_rest_as_the_paper_plots():
+    """ds.displacement is from rest (the paper's u_n of Eq. 1, what Fig. 5 plots): every bead at 0
+    at t = 0 (before: from the touching state, PTFE's last bead at 2.48 um), and initial_overlap
+    gives the overlaps back: the undamped wall force is A_w (u_N + delta0)^1.5 over the record, and
+    the static load at t = 0."""
+    from granwave.analysis import theory
+
+    chain, wall = gw.Chain.uniform(20, damping=0.0), gw.Wall("ptfe", damping=0.0)
+    ds = gw.simulate(chain, wall, record="all", t_end=4e-4)
+    assert np.all(ds.displacement.isel(time=0).values == 0.0)
+    assert "from rest" in ds.displacement.attrs["long_name"]
+    d0 = float(ds.initial_overlap.sel(contact=21))
+    assert d0 == pytest.approx(2.48e-6, rel=0.01)
+    a_w = theory.wall_stiffness(chain, wall)
+    f = ds.medium_force.values
+    assert f[0] == pytest.approx(a_w * d0**1.5, rel=1e-9)
+    assert f[0] == pytest.approx(ds.attrs["static_medium_load_N"], rel=1e-9)
+    overlap = ds.displacement.sel(bead=20).values - ds.medium_displacement.values + d0
+    np.testing.assert_allclose(f, a_w * np.maximum(overlap, 0.0) ** 1.5, atol=1e-5 * f.max())
+    touching = gw.simulate(chain, wall, t_end=1e-4, initial="touching")
+    assert np.all(touching.initial_overlap.values == 0.0)
+    assert np.all(touching.displacement.isel(time=0).values == 0.0)

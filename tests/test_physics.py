@@ -190,3 +190,75 @@ def test_kuwabara_kono_damping_dissipates_and_balances():
     lin = gw.simulate(gw.Chain.uniform(10), gw.Wall("ptfe"), sensors=(3,), t_end=1e-5, record="all")
     v = gw.Striker().impact_velocity()
     assert lin.contact_force.sel(contact=1).values[0] == pytest.approx(gw.PAPER_CHAIN_DAMPING * v)
+
+
+# ------------------------------------------------------------------------------------------------
+# issue 22, family 6 (the physics audit): contacts that close late in the record
+# ------------------------------------------------------------------------------------------------
+
+def _switches(ds, contact):
+    """Times [s] where a contact's force switches between zero and nonzero (closing, opening)."""
+    f = ds.contact_force.sel(contact=contact).values
+    on = f != 0.0
+    return ds.time.values[np.flatnonzero(on[1:] != on[:-1]) + 1]
+
+
+def test_a_late_closing_is_where_the_run_s_own_gap_closes():
+    """The paper's chain on steel from a touching start, literal Eq. 1: bead 7's lower contact
+    (contact 8) re-closes at 1,145.12 us (rk4 at accuracy 1e-7, Verlet at dt = 0.5 ns and
+    solve_ivp at rtol 1e-11 agree within 1 ns); the default rk4 run closes it 90 ns later, Verlet
+    at its default step 322 ns earlier. Each closes where its own gap crosses zero (the first
+    sample of the 2 ns grid with a force is the first with a positive gap), and its time error is
+    its gap's error before the closing over the closing rate (5 mm/s): the trajectory's error at
+    the accuracy target (5e-10 m of gap), not the event's location, which no location within a
+    step can improve (docs/numerics.md, "Force jumps")."""
+    kw = {"initial": "touching", "clip": False, "t_end": 1.15e-3, "output_interval": 2e-9,
+          "sensors": (7, 8)}
+
+    def gap(ds):
+        return (ds.displacement.sel(bead=7).values - ds.displacement.sel(bead=8).values
+                + float(ds.initial_overlap.sel(contact=8)))
+
+    ref = gw.simulate(accuracy=1e-7, **kw)
+    t = ref.time.values
+    late = t > 1.1e-3
+    f_ref = ref.contact_force.sel(contact=8).values
+    k_ref = int(np.flatnonzero(late & (f_ref != 0.0))[0])
+    assert t[k_ref] == pytest.approx(1145.12e-6, abs=5e-9)
+    i = int(np.searchsorted(t, 1.14e-3))
+    rate = (gap(ref)[i + 1] - gap(ref)[i - 1]) / (t[i + 1] - t[i - 1])
+    for method in ("rk4", "verlet"):
+        ds = gw.simulate(method=method, **kw)
+        f = ds.contact_force.sel(contact=8).values
+        k = int(np.flatnonzero(late & (f != 0.0))[0])
+        k_gap = int(np.flatnonzero(late & (gap(ds) > 0.0))[0])
+        assert abs(k - k_gap) <= 1, (method, t[k], t[k_gap])
+        predicted = -(gap(ds)[i] - gap(ref)[i]) / rate
+        assert t[k] - t[k_ref] == pytest.approx(predicted, abs=4e-9), method
+
+
+@pytest.mark.parametrize("setup", [{}, {"initial": "touching", "clip": False}],
+                         ids=["default", "touching-literal"])
+def test_accuracy_contract_on_a_fine_grid_away_from_the_force_jumps(setup):
+    """The sensor force of the default run against accuracy 1e-7 on a 5 ns grid: within the 1e-4
+    contract (measured 5.9e-5, 4.9e-5) at every sample but those between a closing or opening of
+    the sensor's contacts (7, 8) in the run and in the reference, where it differs by the dashpot's
+    jump there (up to 3.3e-4 of the peak from a touching start)."""
+    a = gw.simulate(output_interval=5e-9, **setup)
+    b = gw.simulate(accuracy=1e-7, output_interval=5e-9, **setup)
+    t = a.time.values
+    fa, fb = a.sensor_force.values[:, 0], b.sensor_force.values[:, 0]
+    err = np.abs(fa - fb) / fb.max()
+    window = np.zeros(t.size, dtype=bool)
+    jump = 0.0
+    for c in (7, 8):
+        ta, tb = _switches(a, c), _switches(b, c)
+        assert ta.size == tb.size, (c, ta, tb)
+        fc = b.contact_force.sel(contact=c).values
+        for x, y in zip(ta, tb, strict=True):
+            window |= (t >= min(x, y) - 5e-9) & (t <= max(x, y) + 5e-9)
+            k = int(np.searchsorted(t, y))
+            jump = max(jump, 0.5 * abs(fc[k] - fc[k - 1]) / fb.max())
+    assert window.sum() < 500  # (a few us of 1.5 ms)
+    assert err[~window].max() < 1e-4
+    assert err[window].max() < jump + 1e-4
