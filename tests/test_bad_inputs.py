@@ -528,6 +528,11 @@ def test_thornton_over_several_speeds_is_the_least_squares_minimum():
     _one_line_error(["calibrate", "damping", "--law", "thornton", "--material", "steel_440c",
                      "--restitution", "0.001", "--speed", "0.443"],
                     contains=[r"restitution 0.001 at 0.443 m/s is unreachable by the thornton law"])
+    _one_line_error(["calibrate", "damping", "--law", "thornton", "--material", "steel_440c",
+                     "--restitution", "0.001", "--restitution", "0.001", "--speed", "0.443",
+                     "--speed", "0.657"],
+                    contains=[r"restitutions 0.001, 0.001 at 0.443, 0.657 m/s are unreachable",
+                              r"even p_y = .* Pa gives"])
 
 
 @pytest.mark.parametrize(("law", "unit"), [("linear", "kg/s"), ("hunt_crossley", "s/m"),

@@ -205,6 +205,11 @@ def calibrate_law(
             res = minimize_scalar(cost, bounds=(grid[max(k - 1, 0)], grid[min(k + 1, grid.size - 1)]),
                                   method="bounded", options={"xatol": 1e-10})
         x = float(res.x)
+        if bounds is not None and bounds[1] - x < 1e-6:
+            raise InputError(
+                f"restitutions {_listed(e_t)} at {_listed(v_t)} m/s are unreachable by the "
+                f"thornton law on {wall.name}: even p_y = {coef(x):.4g} Pa gives "
+                f"{_listed(round(e_of(coef(x), v), 4) for v in v_t)}")
     fitted_law = dissipation_law(name, coef(x))
     fitted = tuple(e_of(fitted_law.coefficient, v) for v in v_t)
     return LawCalibration(fitted_law, v_t, e_t, fitted)
