@@ -209,7 +209,7 @@ API_CASES = {
                                   r"^sensor 99 out of range"),
     "unknown option": (lambda: gw.simulate(t_ned=1e-3), r"unknown run option\(s\) t_ned"),
     "detect waves without sensors": (
-        lambda: gw.analysis.detect_waves(gw.simulate(t_end=1e-4, sensors=())), r"has no sensor"),
+        lambda: gw.analysis.detect_waves(gw.simulate(t_end=1e-4, sensors=(), record="all")), r"has no sensor"),
     "unknown material": (lambda: gw.get_material("unobtainium"), r"unknown material 'unobtainium'"),
     "bad gravity": (lambda: gw.RunOptions(gravity=-1), r"gravity must be >= 0"),
 }
@@ -493,3 +493,118 @@ def test_negative_dashpot_says_the_sign_convention():
         gw.LinearDashpot(-4.582)
     with pytest.raises(gw.InputError, match=r"chain.damping must be >= 0 kg/s"):
         gw.Chain.uniform(damping=-4.582)
+
+
+# ------------------------------------------------------------------------------------------------
+# family 4: big runs (estimated first, then refused or shown with their estimate)
+
+
+def _memory(monkeypatch, gib):
+    from granwave.core import budget
+
+    monkeypatch.setattr(budget, "available_memory", lambda: int(gib * 1024**3))
+
+
+def test_beads_3e8_is_refused_within_seconds(monkeypatch):
+    import time
+
+    _memory(monkeypatch, 64)
+    t0 = time.perf_counter()
+    line = _one_line_error(["simulate", "--beads", "3e8"], contains=[r"300,000,000 beads", r"GiB of memory",
+                                                                   r"64.0 GiB", r"fewer beads"])
+    assert time.perf_counter() - t0 < 5, line
+    t0 = time.perf_counter()
+    with pytest.raises(gw.InputError, match=r"more than the 64.0 GiB .* fewer beads \(chain.beads\)"):
+        gw.Chain.uniform(3 * 10**8)
+    assert time.perf_counter() - t0 < 1
+
+
+def test_a_record_that_cannot_fit_names_what_to_change(monkeypatch):
+    """The state fits, the record (every bead and contact of 20,000 beads) does not: one estimate,
+    one line naming the record and the arguments that shrink it."""
+    _memory(monkeypatch, 0.5)
+    with pytest.raises(gw.InputError) as e:
+        gw.simulate(gw.Chain.uniform(20_000), record="all")
+    msg = str(e.value)
+    for part in (r"20,001 bodies", r"record of 3,002 samples x 60,0\d\d columns", r"more than the 512 MiB",
+                 r"raise output_interval \(now 5e-07 s\)", r"record='sensors'"):
+        assert re.search(part, msg), (part, msg)
+    # the same outputs over the fixed limit on any machine: the limit's message
+    _memory(monkeypatch, 1024)
+    with pytest.raises(gw.InputError, match=r"outputs would take .* GiB .*limit 2 GiB"):
+        gw.simulate(gw.Chain.uniform(100_000), record="all")
+
+
+def test_the_estimate_is_conservative_in_steps_and_memory():
+    """The estimate's steps bound the kernel's from above, within 3x (rk4's step follows the
+    contacts: RK4_CONTROL_STEPS x t_end / dt), and its record is the kernel's outputs."""
+    from granwave.solver.simulate import prepare_run
+
+    for chain, kw in ((gw.Chain.uniform(), {}), (gw.Chain.uniform(600, damping=0.0),
+                                                 dict(initial="touching", gravity=0.0, t_end=2e-4)),
+                      (gw.Chain.uniform(50), dict(method="verlet", t_end=3e-4))):
+        prep = prepare_run(chain, **kw)
+        ds = gw.simulate(chain, **kw)
+        est = prep.estimate
+        assert est.kernel == ds.attrs["kernel"] and est.n_bodies == chain.n_beads + 1
+        assert ds.attrs["steps"] <= est.steps <= 3 * ds.attrs["steps"], (est, ds.attrs["steps"])
+        recorded = sum(ds[v].size for v in ("displacement", "velocity", "contact_force"))
+        assert recorded < est.record_bytes / 8 < 2 * recorded + 50 * ds.time.size
+
+
+def test_a_long_run_shows_its_estimate_and_elapsed_time(monkeypatch, capsys):
+    from granwave.solver import estimate
+
+    monkeypatch.setattr(estimate, "PROGRESS_MIN_SECONDS", 0.0)
+    res = runner.invoke(app, ["simulate", "--t-end", "2e-4", "--json"])
+    assert res.exit_code == 0, res.stderr
+    assert re.search(r"simulating: .*elapsed.*done in \d+ s; estimated ~\d+ s, ~0 MiB for 21 bodies x ~\d+ "
+                     r"steps of rk4-wall", res.stderr), res.stderr
+    assert res.stdout.startswith("{")  # (the JSON alone on stdout)
+    res = runner.invoke(app, ["simulate", "--t-end", "2e-4", "--json", "--no-progress"])
+    assert res.exit_code == 0 and "simulating" not in res.stderr, res.stderr
+    gw.simulate(t_end=2e-4, progress=True)
+    assert "estimated" in capsys.readouterr().err
+    gw.simulate(t_end=2e-4)  # (the API is quiet unless asked)
+    assert "estimated" not in capsys.readouterr().err
+    with pytest.raises(gw.InputError, match=r"progress must be True or False"):
+        gw.simulate(t_end=2e-4, progress="yes")
+
+
+def test_a_short_run_shows_nothing(capsys):
+    gw.simulate(t_end=2e-4, progress=True)
+    assert capsys.readouterr().err == ""
+
+
+# ------------------------------------------------------------------------------------------------
+# leftovers of families 1-3: sensors=() in the API as sensor = [] in a run file; fit outputs
+# onto its data files
+
+
+def test_an_empty_sensor_list_is_refused_in_the_api_as_in_a_run_file():
+    for call in (lambda: gw.simulate(t_end=1e-4, sensors=()),
+                 lambda: gw.simulate(gw.Chain.uniform(5), options=gw.RunOptions(t_end=1e-4, sensors=[]))):
+        with pytest.raises(gw.InputError, match=r"^sensors: an empty list records no sensor \(no wave metrics\); "
+                                                r"give bead numbers 1\.\.(20|5), leave sensors out"):
+            call()
+    # recording every bead, no sensor is a choice (the paper's Fig. 5 study), and 0 beads have none
+    assert gw.simulate(t_end=1e-4, sensors=(), record="all").sizes["sensor"] == 0
+    steel = gw.get_material("steel_440c")
+    gw.simulate(gw.Chain((), ()), striker=gw.Striker(material=steel, radius=4.76e-3), t_end=1e-4, sensors=())
+
+
+@pytest.mark.parametrize("flag", ["--out", "--plot"])
+def test_fit_outputs_onto_its_data_files_are_refused_before_any_work(flag, tmp_path):
+    strikes = _strikes(tmp_path / "strikes.csv")
+    before = strikes.read_text()
+    (tmp_path / "ref.nc").write_text("not read")
+    (tmp_path / "fit.toml").write_text('[base]\nwall = "ptfe"\n[unknowns]\n"medium.modulus" = { range = '
+                                       '["0.5GPa", "3GPa"] }\n[data]\nfile = "strikes.csv"\n'
+                                       '[[reference]]\nwall = "steel_440c"\nfile = "ref.nc"\n')
+    line = _one_line_error(["fit", str(tmp_path / "fit.toml"), flag, str(strikes)],
+                           contains=[rf"{flag} .*strikes.csv is the same file as the fit's data file \(data.file\)",
+                                     r"overwritten"])
+    assert str(strikes.resolve()) in line
+    assert strikes.read_text() == before
+    _one_line_error(["fit", str(tmp_path / "fit.toml"), flag, str(tmp_path / "ref.nc")],
+                    contains=[r"the fit's data file \(reference\[0\].file\)"])

@@ -201,7 +201,7 @@ def test_fit_takes_a_granwave_netcdf_result(tmp_path):
     got = cal.chain_damping_residual(nc, [3.0, 6.0], beads=(2, 4), t_final=0.25e-3)
     np.testing.assert_array_equal(got, want)
     none = gw.save(gw.simulate(gw.Chain.uniform(4), gw.Wall("steel_440c"), t_end=0.02e-3,
-                               sensors=()), tmp_path / "none.nc")
+                               sensors=(), record="all"), tmp_path / "none.nc")
     with pytest.raises(ValueError, match=r"none\.nc: the result records no sensor forces"):
         cal.fit_chain_damping(none)
 

@@ -492,8 +492,8 @@ def test_review_two_findings(tmp_path):
         o.replace(clip=True), o.replace(clip=1)
     # a record that ends inside the wall pulse has no contact time
     assert summary(gw.simulate(t_end=0.32e-3))["wall_contact_time_s"] is None
-    # a run without sensors: its own metrics
-    s = summary(gw.simulate(medium=gw.Rod("steel_440c", 0.1, 9.525e-3), sensors=()))
+    # a run without sensors (recording every bead: sensors=() alone is refused): its own metrics
+    s = summary(gw.simulate(medium=gw.Rod("steel_440c", 0.1, 9.525e-3), sensors=(), record="all"))
     assert s["wall_contact_time_s"] > 0 and "psw_tof_s" not in s
     # sweep-export: one-line errors
     res = runner.invoke(app, ["sweep-export", str(tmp_path), str(tmp_path / "x.nc")])

@@ -33,7 +33,7 @@ from granwave.model.contact import LinearDashpot, dissipation_law
 from granwave.model.materials import Material, MaterialTable
 from granwave.model.media import Layer, LayeredStack, LumpedStack, Rod, Wall
 from granwave.model.media.layered import parse_layers
-from granwave.model.options import OptionInfo, RunOptions, option_info
+from granwave.model.options import OptionInfo, RunOptions, check_sensor_list, option_info
 from granwave.model.run import Run
 from granwave.vocabulary import CONTACT_LAWS, by_key, quantities
 
@@ -295,13 +295,11 @@ def build_run(options: Mapping[str, Any], materials: Mapping[str, Material] | No
         striker = Striker(velocity=q["velocity"], drop_height=q["drop_height"])
     if beads == 0 and "sensor" in given and given["sensor"] not in ([], ()):
         raise InputError("sensor: a chain of 0 beads (the single-ball test) has no sensor")
-    if beads > 0 and given.get("sensor", None) in ([], ()):  # (a run without wave metrics)
-        raise InputError("sensor: an empty list records no sensor (no wave metrics); give bead "
-                         f"numbers 1..{beads}, or leave sensor out (bead 7)")
     if given.get("dt") is not None and given.get("accuracy") is not None:
         raise InputError("accuracy has no effect with dt (a fixed time step sets the error): "
                          "give one of them")
     opts = run_options_from(o)  # (a chain of 0 beads ignores its sensors: simulate drops them)
+    check_sensor_list(opts.sensors, beads, opts.record, key="sensor")  # (simulate's own check)
     used = tuple(m for m in table.user.values())
     return Run(chain, medium, striker, opts, used)
 

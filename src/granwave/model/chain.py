@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 
+from granwave.core.budget import check_memory, state_bytes
 from granwave.core.errors import InputError, show
 from granwave.core.units import STANDARD_GRAVITY
 from granwave.core.validation import non_negative, positive
@@ -67,6 +68,10 @@ class Chain:
             raise InputError(f"chain.beads must be an integer >= 0, got {show(n_beads)}")
         mat = get_material(material)
         radius = positive("chain.radius", radius, "m")
+        # (before the chain is built: 3e8 beads would take minutes, then fail; the run's own
+        # estimate, granwave.solver.estimate, adds its record and its time)
+        check_memory(state_bytes(int(n_beads) + 1), f"a run of {int(n_beads):,} beads",
+                     "use fewer beads (chain.beads)")
         if cls is Chain:  # immutable: sweeps build the same chain for every point
             return _uniform_chain(int(n_beads), mat, radius, _as_law(damping))
         return cls((mat,) * int(n_beads), (radius,) * int(n_beads), _as_law(damping))
@@ -116,7 +121,12 @@ class Chain:
 
 @lru_cache(maxsize=256)
 def _uniform_chain(n: int, material: Material, radius: float, damping: Dissipation) -> Chain:
-    return Chain((material,) * n, (radius,) * n, damping)
+    # (material, radius and damping are validated: the per-bead checks of __post_init__ would
+    # take ~1.4 s a million beads before a long run could say what it will take)
+    chain = object.__new__(Chain)
+    for name, value in (("materials", (material,) * n), ("radii", (radius,) * n), ("damping", damping)):
+        object.__setattr__(chain, name, value)
+    return chain
 
 
 def _as_law(damping: Dissipation | float | None) -> Dissipation:

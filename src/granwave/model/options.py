@@ -165,6 +165,21 @@ def _sensors(value) -> tuple[int, ...]:
 _FIELDS = {f.name: f for f in dataclasses.fields(RunOptions)}
 
 
+def check_sensor_list(sensors: tuple[int, ...], n_beads: int, record: str = "sensors", *,
+                      key: str = "sensors") -> None:
+    """Refuse an empty sensor list on a chain of beads, where the run would record no sensor and
+    give no wave metric (a run file's ``sensor = []``, the API's ``sensors=()``: one check).
+
+    With ``record="all"`` every bead and contact is recorded and no sensor is a choice (the
+    paper's Fig. 5 study takes it); a chain of 0 beads has no sensor. ``key``: the name as the user
+    typed it (``sensor`` in a run file, ``sensors`` in the API).
+    """
+    if n_beads > 0 and not sensors and record != "all":
+        raise InputError(f"{key}: an empty list records no sensor (no wave metrics); give bead "
+                         f"numbers 1..{n_beads}, leave {key} out (bead 7), or record='all' to "
+                         "record every bead and contact without sensors")
+
+
 def _unknown_options(names) -> InputError:
     unknown = sorted(set(names) - set(_FIELDS))
     close = {u: difflib.get_close_matches(u, list(_FIELDS), n=1, cutoff=0.6) for u in unknown}
@@ -222,5 +237,5 @@ def split_overrides(overrides: dict) -> tuple[dict, dict]:
     return mine, {k: v for k, v in overrides.items() if k not in _FIELDS}
 
 
-__all__ = ["METHOD_NAMES", "OptionInfo", "SENSOR_KINDS", "RunOptions", "STANDARD_GRAVITY", "option_info",
-           "split_overrides"]
+__all__ = ["METHOD_NAMES", "OptionInfo", "SENSOR_KINDS", "RunOptions", "STANDARD_GRAVITY", "check_sensor_list",
+           "option_info", "split_overrides"]

@@ -450,7 +450,7 @@ def _first_root(c0, c1, c2, h):
     return best
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, nogil=True, fastmath=FASTMATH)  # (nogil: a long run's progress display redraws meanwhile)
 def integrate(model, ground, u0, v0, controls):
     """Integrate from t = 0 to t_end; sample at the times t_out.
 

@@ -394,7 +394,7 @@ def _tracked_forces(u, v, a, s, tlink, dd, nb, lk, lgam, lalp, clip, term, tk, t
             out[c] = 0.0
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, nogil=True, fastmath=FASTMATH)  # (nogil: a long run's progress display redraws meanwhile)
 def integrate_fused(model, ground, u0, v0, controls):  # pragma: no cover - numba
     """Integrate from t = 0 to t_end with one fused pass per step; sample at the times t_out.
 

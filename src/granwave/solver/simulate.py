@@ -12,15 +12,17 @@ import numpy as np
 import xarray as xr
 
 from granwave.core import layout as L
+from granwave.core.budget import MAX_RECORD_BYTES, check_memory, state_bytes
 from granwave.core.errors import InputError, PlasticityWarning, SimulationError, UnderResolvedWarning
 from granwave.model.chain import Chain, Striker
 from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall
-from granwave.model.options import RunOptions
+from granwave.model.options import RunOptions, check_sensor_list
 from granwave.model.run import Run
 from granwave.model.yielding import contact_yields, drop_height, yield_message
 from granwave.results import build_dataset
 from granwave.results.sensors import attach
 from granwave.solver.assembly import Assembly, assemble
+from granwave.solver.estimate import RunEstimate, RunProgress, check_fits, estimate_run
 from granwave.solver.methods import Method, RunStats, resolve_method
 from granwave.solver.methods import warm_up as _warm_up
 from granwave.solver.timestep import OMEGA_DT_FAIL, OMEGA_DT_WARN_SPRINGS, max_omega_dt, time_scales
@@ -33,7 +35,8 @@ ENERGY_FAIL = 0.1
 #: a run needing more steps than this is refused before it starts (it would look like a hang)
 MAX_STEPS = 2e8
 #: a run whose outputs would take more memory than this is refused before it starts [bytes]
-MAX_OUTPUT_BYTES = 2 * 1024**3
+#: (and one that this machine cannot hold: :mod:`granwave.solver.estimate`)
+MAX_OUTPUT_BYTES = MAX_RECORD_BYTES
 
 
 def warm_up(method: str = "auto") -> float:
@@ -59,6 +62,8 @@ class PreparedRun:
     rec_links: np.ndarray
     #: omega * h of the RK4 step control (0: fixed steps of dt; else dt is the largest step)
     step_control: float = 0.0
+    #: its memory and wall time, estimated before it runs (:mod:`granwave.solver.estimate`)
+    estimate: RunEstimate | None = None
 
     @property
     def t_end(self) -> float:
@@ -142,6 +147,26 @@ def run_options(options: RunOptions | None = None, **overrides) -> RunOptions:
     return options.replace(**overrides) if overrides else options
 
 
+def _refuse_crushed(asm: Assembly) -> None:
+    """Refuse a static start whose own weight and precompression already press a contact past
+    :data:`OVERLAP_FAIL` of a bead radius: the run would be refused after it (a long chain under
+    gravity: 10^7 steel beads of 4.76 mm, 28 % at the lowest contact)."""
+    n = asm.n_beads
+    if n < 1:
+        return
+    u0, r = asm.u0, asm.radii
+    top = u0[n + 1] if asm.n_bodies > n + 1 else asm.utop0  # (a lumped medium's top node)
+    overlap = np.append(u0[1:n] - u0[2:n + 1], u0[n] - top)  # (contacts 2..N, the medium's)
+    ratio = overlap / np.append(np.minimum(r[1:n], r[2:n + 1]), r[n])
+    k = int(np.argmax(ratio))
+    if ratio[k] > OVERLAP_FAIL:
+        where = "the medium" if k == n - 1 else f"contact {k + 2}"
+        raise InputError(
+            f"at rest, the chain's weight and precompression press {where} to {ratio[k]:.0%} of a bead "
+            f"radius, far outside Hertz contact (at most {OVERLAP_FAIL:.0%}): use fewer beads "
+            "(chain.beads), less gravity or precompression")
+
+
 def prepare_run(
     chain: Chain | Run | None = None,
     medium=None,
@@ -162,6 +187,10 @@ def prepare_run(
     opts = run_options(options, **overrides)
     if chain.n_beads == 0 and opts.sensors:  # the single-ball test has no sensor
         opts = opts.replace(sensors=())
+    check_sensor_list(opts.sensors, chain.n_beads, opts.record)  # (a run file's own check)
+    # (a chain not made by Chain.uniform: its state alone, before it is assembled)
+    check_memory(state_bytes(chain.n_beads + 1), f"a run of {chain.n_beads:,} beads",
+                 "use fewer beads")
     for s in opts.sensors:
         if not 1 <= s <= chain.n_beads:
             raise InputError(
@@ -170,6 +199,7 @@ def prepare_run(
                 f"sensor {s}: a chain of 0 beads has no sensor (give sensors=())")
     asm = assemble(chain, medium, striker, gravity=opts.gravity, initial=opts.initial,
                    precompression=opts.precompression, clip=opts.clip)
+    _refuse_crushed(asm)
     method = resolve_method(opts.method, asm, medium, opts.accuracy)
     ts = time_scales(asm)
     plan = method.step_plan(asm, opts.accuracy, ts, opts.dt)
@@ -216,15 +246,13 @@ def prepare_run(
                              dtype=np.int64)
     n_samples = math.floor(t_end / output_interval + 1e-9) + 2
     columns = 2 * rec_bodies.size + rec_links.size + len(opts.sensors) + 2 + 2 * L.N_ENERGY
-    need = 8.0 * n_samples * columns
-    if need > MAX_OUTPUT_BYTES:
-        raise InputError(
-            f"the outputs would take {need / 1024**3:.1f} GiB ({n_samples:,} samples x {columns} "
-            f"columns; limit {MAX_OUTPUT_BYTES / 1024**3:.0f} GiB): raise output_interval (now "
-            f"{output_interval:.3g} s), shorten t_end, record='sensors' or use fewer beads")
+    # (the one estimate of a run's memory and time: refused here, shown by simulate(progress=True))
+    est = estimate_run(asm.n_bodies, method.kernel(asm), t_end, dt, plan.dt_auto, plan.control, n_samples,
+                       columns)
+    check_fits(est, output_interval=output_interval, record=opts.record)
     t_out = _sample_times(t_end, output_interval).copy()
     return PreparedRun(chain, medium, striker, asm, opts, method, dt, plan.dt_auto,
-                       output_interval, t_out, rec_bodies, rec_links, plan.control)
+                       output_interval, t_out, rec_bodies, rec_links, plan.control, est)
 
 
 def check_run(prep: PreparedRun, stats: RunStats, max_overlap, f, e) -> RunCheck:
@@ -371,6 +399,8 @@ def simulate(
     medium=None,
     striker: Striker | None = None,
     options: RunOptions | None = None,
+    *,
+    progress: bool = False,
     **overrides,
 ) -> xr.Dataset:
     """Simulate a striker impact on a granular chain resting on a linear elastic medium (Eq. 1).
@@ -405,6 +435,11 @@ def simulate(
         :mod:`granwave.results.sensors`).
         A drop height converts to the impact velocity with standard gravity, whatever
         ``gravity`` (give ``Striker(velocity=...)`` to set it directly).
+    progress : bool, optional
+        Show on stderr, for a run estimated longer than a few seconds, its estimated wall time
+        and memory and the elapsed time while it runs (:mod:`granwave.solver.estimate`; the
+        command line does by default). Whatever this, a run that cannot fit in memory is refused
+        before it starts, naming what to change.
 
     Returns
     -------
@@ -416,17 +451,23 @@ def simulate(
         statistics (the energy balance error always) and the full configuration in the
         attributes.
     """
-    prep = prepare_run(chain, medium, striker, options, **overrides)
-    compile_s = prep.method.warm_up()
-    t0 = time.perf_counter()
-    # (the method's routing and retry: the same as a batch's, granwave.solver.batch.run_batch)
-    res = prep.method.integrate(prep)
-    wall_s = time.perf_counter() - t0
-    stats = res.stats
-    check = check_run(prep, stats, res.max_overlap, res.f, res.energies_steps)
+    if not isinstance(progress, bool):
+        raise InputError(f"progress must be True or False, got {type(progress).__name__}")
+    with RunProgress(progress) as shown:
+        given = chain.chain if isinstance(chain, Run) else chain
+        shown.preparing((given.n_beads if isinstance(given, Chain) else 20) + 1)
+        prep = prepare_run(chain, medium, striker, options, **overrides)
+        shown.estimated(prep.estimate)
+        compile_s = prep.method.warm_up()
+        t0 = time.perf_counter()
+        # (the method's routing and retry: the same as a batch's, granwave.solver.batch.run_batch)
+        res = prep.method.integrate(prep)
+        wall_s = time.perf_counter() - t0
+        stats = res.stats
+        check = check_run(prep, stats, res.max_overlap, res.f, res.energies_steps)
+        yields = contact_yields(prep, res.max_overlap)
     for message in check.warnings:
         warnings.warn(message, UnderResolvedWarning, stacklevel=2)
-    yields = contact_yields(prep, res.max_overlap)
     message = yield_message(yields, prep.asm.impact_velocity)
     if message is not None:
         warnings.warn(message, PlasticityWarning, stacklevel=2)

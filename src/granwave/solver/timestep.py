@@ -95,23 +95,21 @@ def max_omega_dt(asm: Assembly, max_overlap: np.ndarray, dt: float) -> tuple[flo
     maximum follows from the largest overlap. For the springs of a lumped medium the Gershgorin
     bound omega^2 <= max_i 2 (k_above + k_below) / m_i is used (exact for a uniform spring chain).
     """
+    # (over the links at once: a long chain's Python loop took ~5 us a link, the same arithmetic)
     m = asm.mass
     nb = asm.n_bodies
-    w2 = 0.0
+    d = np.maximum(max_overlap[1:nb + 1], 0.0)
+    hertz = asm.lkind[1:nb] == 0
     k_link = np.zeros(nb + 1)  # linearised stiffness of every link
-    for j in range(1, nb + 1):
-        d = max(float(max_overlap[j]), 0.0)
-        if j < nb and asm.lkind[j] == 0:
-            k_link[j] = 1.5 * asm.lk[j] * math.sqrt(d)
-            w2 = max(w2, k_link[j] * (1 / m[j - 1] + 1 / m[j]))
-        elif j < nb:
-            k_link[j] = asm.lk[j]
-        elif asm.term in (1, 2):
-            k_link[j] = 1.5 * asm.tk * math.sqrt(d)
-            w2 = max(w2, k_link[j] / m[nb - 1])
-        elif asm.term == 3:
-            k_link[j] = asm.tk
-    w2s = 0.0
-    for i in range(asm.n_beads + 1, nb):  # lumped medium nodes
-        w2s = max(w2s, 2.0 * (k_link[i] + k_link[i + 1]) / m[i])
+    k_link[1:nb] = np.where(hertz, 1.5 * asm.lk[1:nb] * np.sqrt(d[:nb - 1]), asm.lk[1:nb])
+    w2_links = (k_link[1:nb] * (1 / m[:nb - 1] + 1 / m[1:nb]))[hertz]
+    if asm.term in (1, 2):
+        k_link[nb] = 1.5 * asm.tk * math.sqrt(d[nb - 1])
+        w2_links = np.append(w2_links, k_link[nb] / m[nb - 1])
+    elif asm.term == 3:
+        k_link[nb] = asm.tk
+    # (fmax: a NaN is passed over, as the loop's max(w2, x) did)
+    w2 = float(np.fmax.reduce(w2_links, initial=0.0))
+    i = np.arange(asm.n_beads + 1, nb)  # lumped medium nodes
+    w2s = float(np.fmax.reduce(2.0 * (k_link[i] + k_link[i + 1]) / m[i], initial=0.0))
     return math.sqrt(w2) * dt, math.sqrt(w2s) * dt

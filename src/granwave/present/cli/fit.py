@@ -52,6 +52,9 @@ def fit(
         from granwave.study.inverse import fit as run_fit
 
         check_distinct({"--out": out, "--plot": plot}, {"the fit file": fit_file})
+        if out is not None or plot is not None:  # (nor onto the traces it reads: before any is)
+            check_distinct({"--out": out, "--plot": plot}, {
+                f"the fit's data file ({key})": p for key, p in FitSpec.data_files(fit_file).items()})
         if out is not None:
             check_output(out, "--out", suffixes=NETCDF_SUFFIXES)
         if plot is not None:

@@ -158,7 +158,8 @@ def simulate(**kwargs) -> None:
     --dump-config). Numbers are SI; a unit suffix is accepted (6.35mm, 1.5ms, 200GPa, 0.44m/s).
     """
     run_file = kwargs.pop("run_file")
-    out, plot, as_json, dump = (kwargs.pop(k) for k in ("out", "plot", "as_json", "dump_config"))
+    out, plot, as_json, dump, progress = (kwargs.pop(k) for k in ("out", "plot", "as_json", "dump_config",
+                                                                  "progress"))
 
     def go():
         from granwave.config import build_run, dump_run, large_radius_warning
@@ -186,7 +187,7 @@ def simulate(**kwargs) -> None:
         xarray_without_pint()  # (the command line's own process only: ~0.1 s)
         from granwave.solver.simulate import simulate as run_simulation
 
-        ds = run_simulation(run)
+        ds = run_simulation(run, progress=progress)  # (a long run shows its estimate and elapsed time)
         if compiling:
             typer.echo(f"kernels compiled in {ds.attrs['compile_time_s']:.0f} s (loaded from the "
                        "disk cache from now on)", err=True)
@@ -235,6 +236,10 @@ _with_signature(simulate, [
                       annotation=Annotated[bool, typer.Option(
                           "--dump-config", help="print the complete run file (TOML) of this run "
                                                 "and exit; feed it back as RUN_FILE")]),
+    inspect.Parameter("progress", inspect.Parameter.KEYWORD_ONLY, default=True,
+                      annotation=Annotated[bool, typer.Option(
+                          "--progress/--no-progress", help="for a run estimated longer than a few "
+                          "seconds, show the estimate (time, memory) and the elapsed time on stderr")]),
 ], [inspect.Parameter("run_file", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None,
                       annotation=Annotated[Path | None, typer.Argument(
                           help="run file (TOML): options at the top level or in [base], "

@@ -273,6 +273,25 @@ class FitSpec:
         path = Path(path)
         return cls.from_dict(read_toml(path, "fit file"), root=path.parent)
 
+    @staticmethod
+    def data_files(path: str | Path) -> dict[str, Path]:
+        """The data files a fit file reads, by the key that names them (``data.file``,
+        ``reference[0].file``, ...), resolved as :meth:`from_toml` resolves them (relative to the
+        fit file's folder); read from the file's tables alone, before any trace is. Inline data
+        and tables of the wrong form are left out (:meth:`from_toml` reports them)."""
+        path = Path(path)
+        d = read_toml(path, "fit file")
+        tables = [("data.file", d.get("data"))]
+        refs = d.get("reference")
+        if isinstance(refs, list):
+            tables += [(f"reference[{i}].file", r) for i, r in enumerate(refs)]
+        out: dict[str, Path] = {}
+        for key, table in tables:
+            if isinstance(table, Mapping) and isinstance(table.get("file"), str):
+                p = Path(table["file"])
+                out[key] = p if p.is_absolute() else path.parent / p
+        return out
+
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], root: str | Path = ".") -> FitSpec:
         """Parse a fit file's tables (see the module docstring); ``root``: the folder that a
