@@ -571,6 +571,15 @@ def test_a_long_run_shows_its_estimate_and_elapsed_time(monkeypatch, capsys):
         gw.simulate(t_end=2e-4, progress="yes")
 
 
+def test_a_chain_crushed_by_its_own_load_is_refused_before_the_run():
+    """A static start already past the overlap a run is refused for after it (10^7 steel beads
+    under gravity: 28 %; here 1 MN of precompression on the paper's chain), refused at once."""
+    with pytest.raises(gw.InputError, match=r"at rest, .* presses (contact [\d,]+|its contact with the medium) to "
+                                            r"\d+% of a bead radius.*fewer beads \(chain.beads\), less gravity or "
+                                            r"precompression"):
+        gw.simulate(precompression=1e6)
+
+
 def test_a_short_run_shows_nothing(capsys):
     gw.simulate(t_end=2e-4, progress=True)
     assert capsys.readouterr().err == ""

@@ -62,19 +62,31 @@ def state_bytes(n_bodies: int) -> float:
     return float(BYTES_PER_BODY) * n_bodies
 
 
+def memory_short(need: float) -> int | None:
+    """The memory this machine has available [bytes] when ``need`` bytes exceed it; None when they
+    fit, are below :data:`CHECK_ABOVE_BYTES` or the machine's memory is unknown."""
+    if need < CHECK_ABOVE_BYTES:
+        return None
+    free = available_memory()
+    return free if free is not None and need > free else None
+
+
 def check_memory(need: float, what: str, change: str) -> None:
     """Raise :class:`InputError` when ``need`` bytes exceed the memory this machine has available.
 
     ``what``: the run or part of it that needs them (``"a run of 300,000,000 beads"``); ``change``:
     what to change, naming the arguments (``"use fewer beads (chain.beads)"``).
     """
-    if need < CHECK_ABOVE_BYTES:
-        return
-    free = available_memory()
-    if free is not None and need > free:
-        raise InputError(f"{what} would take about {size(need)} of memory, more than the {size(free)} "
-                         f"this machine has available: {change}")
+    free = memory_short(need)
+    if free is not None:
+        raise InputError(memory_message(need, free, what, change))
+
+
+def memory_message(need: float, free: float, what: str, change: str) -> str:
+    """The one-line reason of :func:`check_memory`."""
+    return (f"{what} would take about {size(need)} of memory, more than the {size(free)} this "
+            f"machine has available: {change}")
 
 
 __all__ = ["BYTES_PER_BODY", "CHECK_ABOVE_BYTES", "MAX_RECORD_BYTES", "RECORD_COPIES", "available_memory",
-           "check_memory", "size", "state_bytes"]
+           "check_memory", "memory_message", "memory_short", "size", "state_bytes"]

@@ -31,7 +31,7 @@ import math
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from granwave.core import budget
 from granwave.core.errors import InputError
@@ -73,8 +73,7 @@ RUN_S = 0.002
 PROGRESS_MIN_SECONDS = 3.0
 
 
-@dataclass(frozen=True)
-class RunEstimate:
+class RunEstimate(NamedTuple):
     """What a run will take (see the module docstring): memory [bytes] and wall time [s]."""
 
     n_bodies: int
@@ -98,9 +97,11 @@ class RunEstimate:
 
 
 def duration(seconds: float) -> str:
-    """``seconds`` for people: ``40 s``, ``3 min``, ``2.5 h``."""
+    """``seconds`` for people: ``40 s``, ``2.5 min``, ``25 min``, ``2.5 h``."""
     if seconds < 90:
         return f"{max(seconds, 1):.0f} s"
+    if seconds < 10 * 60:
+        return f"{seconds / 60:.1f} min"
     if seconds < 90 * 60:
         return f"{seconds / 60:.0f} min"
     return f"{seconds / 3600:.1f} h"
@@ -146,20 +147,21 @@ def estimate_run(n_bodies: int, kernel: str, t_end: float, dt: float, dt_auto: f
 def check_fits(est: RunEstimate, *, output_interval: float, record: str) -> None:
     """Refuse a run whose record is over :data:`granwave.core.budget.MAX_RECORD_BYTES` or which
     this machine cannot hold, naming the arguments to change."""
-    fewer = ("record='sensors' or use fewer beads" if record == "all" else
-             "or use fewer beads")
     if est.record_bytes > budget.MAX_RECORD_BYTES:
+        fewer = "record='sensors' or use fewer beads" if record == "all" else "or use fewer beads"
         raise InputError(
             f"the outputs would take {budget.size(est.record_bytes)} ({est.n_samples:,} samples x "
             f"{est.columns:,} columns; limit {budget.MAX_RECORD_BYTES / 1024**3:.0f} GiB): raise "
             f"output_interval (now {output_interval:.3g} s), shorten t_end, {fewer}")
-    budget.check_memory(
-        est.peak_bytes,
-        f"the run ({est.n_bodies:,} bodies: {budget.size(est.state_bytes)} of state, "
-        f"{budget.size(budget.RECORD_COPIES * est.record_bytes)} for a record of {est.n_samples:,} "
-        f"samples x {est.columns:,} columns)",
-        f"use fewer beads, raise output_interval (now {output_interval:.3g} s), shorten t_end"
-        + (" or record='sensors'" if record == "all" else ""))
+    free = budget.memory_short(est.peak_bytes)
+    if free is not None:
+        raise InputError(budget.memory_message(
+            est.peak_bytes, free,
+            f"the run ({est.n_bodies:,} bodies: {budget.size(est.state_bytes)} of state, "
+            f"{budget.size(budget.RECORD_COPIES * est.record_bytes)} for a record of {est.n_samples:,} "
+            f"samples x {est.columns:,} columns)",
+            f"use fewer beads, raise output_interval (now {output_interval:.3g} s), shorten t_end"
+            + (" or record='sensors'" if record == "all" else "")))
 
 
 class RunProgress:

@@ -155,16 +155,21 @@ def _refuse_crushed(asm: Assembly) -> None:
     if n < 1:
         return
     u0, r = asm.u0, asm.radii
-    top = u0[n + 1] if asm.n_bodies > n + 1 else asm.utop0  # (a lumped medium's top node)
-    overlap = np.append(u0[1:n] - u0[2:n + 1], u0[n] - top)  # (contacts 2..N, the medium's)
-    ratio = overlap / np.append(np.minimum(r[1:n], r[2:n + 1]), r[n])
-    k = int(np.argmax(ratio))
-    if ratio[k] > OVERLAP_FAIL:
-        where = "the medium" if k == n - 1 else f"contact {k + 2}"
+    # contacts 2..N and the medium's (the top of a lumped medium is its first node)
+    overlap = u0[1:n + 1].copy()
+    overlap[:-1] -= u0[2:n + 1]
+    overlap[-1] -= u0[n + 1] if asm.n_bodies > n + 1 else asm.utop0
+    radius = r[1:n + 1].copy()
+    np.minimum(radius[:-1], r[2:n + 1], out=radius[:-1])
+    ratio = np.divide(overlap, radius, out=overlap)
+    if ratio.max() > OVERLAP_FAIL:
+        k = int(np.argmax(ratio))
+        where = "its contact with the medium" if k == n - 1 else f"contact {k + 2:,}"
         raise InputError(
-            f"at rest, the chain's weight and precompression press {where} to {ratio[k]:.0%} of a bead "
-            f"radius, far outside Hertz contact (at most {OVERLAP_FAIL:.0%}): use fewer beads "
-            "(chain.beads), less gravity or precompression")
+            f"at rest, the chain's own weight (and any precompression) presses {where} to "
+            f"{ratio[k]:.0%} of a bead radius, far outside Hertz contact (at most {OVERLAP_FAIL:.0%}: "
+            "the run would be refused after it): use fewer beads (chain.beads), less gravity or "
+            "precompression")
 
 
 def prepare_run(
