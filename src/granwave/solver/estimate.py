@@ -22,7 +22,9 @@ nothing while they run: the display is therefore a spinner with the estimate and
 
 The figures are measured on the 2-core development machine (``benchmarks/bench_big_runs.py``,
 one fresh process per run) and rounded up: an estimate is meant to be conservative and within
-~3x of the run.
+~3x of the run (10^6 beads: 23 s estimated, 22 s taken; 10^7: ~3 min, 2.5 min). Below ~10^5
+bodies a process's first run also pays ~0.5 s of first calls (10^4 beads: 0.5 s estimated, 0.7-0.9
+s taken), under the display's threshold all the same.
 """
 
 from __future__ import annotations
@@ -51,7 +53,8 @@ NS_PER_BODY_STEP = {
     RK4_MEDIA: (35.0, 60.0),
     SCIPY: (2000.0, 2000.0),
 }
-#: from this many bodies on a run's state is out of the cache (~150 bytes a body in the kernel)
+#: from this many bodies on a run's state no longer fits in the cache (docs/performance.md, long
+#: chains: memory bound from ~10^5 beads)
 MEMORY_BOUND_BODIES = 100_000
 #: the kernel time per step whatever the bodies (its events, samples and step logic) [ns]
 STEP_NS = 100.0
@@ -148,11 +151,12 @@ def check_fits(est: RunEstimate, *, output_interval: float, record: str) -> None
     """Refuse a run whose record is over :data:`granwave.core.budget.MAX_RECORD_BYTES` or which
     this machine cannot hold, naming the arguments to change."""
     if est.record_bytes > budget.MAX_RECORD_BYTES:
-        fewer = "record='sensors' or use fewer beads" if record == "all" else "or use fewer beads"
+        # (the sensors' record does not grow with the beads)
+        shrink = ", shorten t_end, record='sensors' or use fewer beads" if record == "all" else " or shorten t_end"
         raise InputError(
             f"the outputs would take {budget.size(est.record_bytes)} ({est.n_samples:,} samples x "
             f"{est.columns:,} columns; limit {budget.MAX_RECORD_BYTES / 1024**3:.0f} GiB): raise "
-            f"output_interval (now {output_interval:.3g} s), shorten t_end, {fewer}")
+            f"output_interval (now {output_interval:.3g} s){shrink}")
     free = budget.memory_short(est.peak_bytes)
     if free is not None:
         raise InputError(budget.memory_message(
@@ -169,8 +173,9 @@ class RunProgress:
 
     ``enabled`` False shows nothing. :meth:`preparing` starts it before a chain so long that its
     preparation alone is estimated longer than :data:`PROGRESS_MIN_SECONDS`; :meth:`estimated`
-    starts it (or adds the estimate) once the run is estimated longer than that. The line ends
-    with the time the block took, or where it stopped on an error.
+    starts it (or adds the estimate) once the run is estimated longer than that. The line is
+    redrawn twice a second on a terminal, every 30 s into a file, and ends with the time the block
+    took (or where it stopped, on an error).
     """
 
     def __init__(self, enabled: bool = True, file=None) -> None:
@@ -208,7 +213,9 @@ class RunProgress:
 
     def _redraw(self) -> None:  # (the kernels release the GIL: this thread runs meanwhile)
         k = 0
-        while not self._stop.wait(0.5):
+        file = sys.stderr if self.file is None else self.file
+        tty = getattr(file, "isatty", lambda: False)()
+        while not self._stop.wait(0.5 if tty else 30.0):  # (a log file: a line every 30 s)
             k += 1
             self._bar.set_postfix_str(f"{_SPIN[k % len(_SPIN)]} {self.text}", refresh=True)
 
