@@ -161,8 +161,8 @@ def simulate(**kwargs) -> None:
     --dump-config). Numbers are SI; a unit suffix is accepted (6.35mm, 1.5ms, 200GPa, 0.44m/s).
     """
     run_file = kwargs.pop("run_file")
-    out, plot, as_json, dump, quiet = (kwargs.pop(k) for k in ("out", "plot", "as_json", "dump_config",
-                                                                "quiet"))
+    out, plot, as_json, dump, quiet, progress = (kwargs.pop(k) for k in (
+        "out", "plot", "as_json", "dump_config", "quiet", "progress"))
     kwargs.pop("version")
 
     def go():
@@ -191,7 +191,7 @@ def simulate(**kwargs) -> None:
         xarray_without_pint()  # (the command line's own process only: ~0.1 s)
         from granwave.solver.simulate import simulate as run_simulation
 
-        ds = run_simulation(run)
+        ds = run_simulation(run, progress=progress)  # (a long run shows its estimate and elapsed time)
         if compiling:
             typer.echo(f"kernels compiled in {ds.attrs['compile_time_s']:.0f} s (loaded from the "
                        "disk cache from now on)", err=True)
@@ -253,6 +253,10 @@ _with_signature(simulate, [
                       annotation=Annotated[bool, typer.Option(
                           "--version", callback=print_version, is_eager=True, expose_value=True,
                           help="print granwave's version and exit")]),
+    inspect.Parameter("progress", inspect.Parameter.KEYWORD_ONLY, default=True,
+                      annotation=Annotated[bool, typer.Option(
+                          "--progress/--no-progress", help="for a run estimated longer than a few "
+                          "seconds, show the estimate (time, memory) and the elapsed time on stderr")]),
 ], [inspect.Parameter("run_file", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None,
                       annotation=Annotated[Path | None, typer.Argument(
                           help="run file (TOML): options at the top level or in [base], "
