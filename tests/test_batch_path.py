@@ -26,7 +26,7 @@ import pytest
 
 import granwave as gw
 from granwave.core.errors import UnderResolvedWarning
-from granwave.metrics import SCALAR_METRICS
+from granwave.metrics import scalar_metrics
 from granwave.metrics.waves import summary
 from granwave.model.media.layered import Layer
 from granwave.model.run import Run
@@ -131,7 +131,7 @@ def _alone(run: Run) -> tuple[dict | None, str | None, list[str], str | None, st
         got = summary(ds)
     except Exception as e:
         return None, f"{type(e).__name__}: {e}", warned, method, kernel
-    return {k: got.get(k) for k in SCALAR_METRICS}, None, warned, method, kernel
+    return {k: got.get(k) for k in scalar_metrics(run.options.sensor_kind)}, None, warned, method, kernel
 
 
 def _assert_same(run: Run, alone, point) -> None:
@@ -147,8 +147,9 @@ def _assert_same(run: Run, alone, point) -> None:
         return
     if run.chain.n_beads:  # (the single ball's batch point keeps every warning)
         assert point.warnings == warned, label
-    assert set(point.metrics) == set(SCALAR_METRICS)
-    for k in SCALAR_METRICS:
+    names = scalar_metrics(run.options.sensor_kind)  # (the peaks in the unit of the run's sensor kind)
+    assert set(point.metrics) == set(names)
+    for k in names:
         if want[k] is None:
             assert point.metrics[k] is None, (k, label)
         else:

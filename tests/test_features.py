@@ -87,7 +87,7 @@ def test_analyze_command_on_a_csv_of_strikes(ptfe, tmp_path):
                                    str(tmp_path / "s.png")])
     assert res.exit_code == 0, res.stderr
     out = json.loads(res.stdout)
-    assert out["n_strikes"] == 5 and [r["strike"] for r in out["rejected"]] == [4]
+    assert out["n_strikes"] == 5 and [r["strike"] for r in out["rejected"]] == [5]  # (numbered from 1)
     assert (tmp_path / "s.png").is_file()
     for s in out["strikes"]:
         assert abs(s["psw_tof_s"] - truth.psw_time_of_flight) < 5 * s["psw_tof_s_err"] + 0.5e-6

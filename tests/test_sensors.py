@@ -38,22 +38,25 @@ def rod():
 # ------------------------------------------------------------------------------------- signals
 
 
-def test_acceleration_is_mass_times_the_derivative_of_the_recorded_velocity():
+def test_acceleration_is_the_derivative_of_the_recorded_velocity():
     ds = gw.simulate(t_end=0.4e-3, output_interval=0.1e-6, sensors=(1, 7), precompression=2.0,
                      sensor_kind="acceleration")
-    ma = ds.sensor_signal.values
-    assert ds.sensor_signal.attrs["units"] == "N" and ds.attrs["sensor_kind"] == "acceleration"
+    a = ds.sensor_signal.values
+    assert ds.sensor_signal.attrs["units"] == "m/s^2" and ds.attrs["sensor_kind"] == "acceleration"
     t = ds.time.values
     for i, k in enumerate((1, 7)):
         m = 4.0 / 3.0 * np.pi * 4.76e-3**3 * gw.get_material("steel_440c").density
         assert ds.attrs["sensor_mass_kg"][i] == pytest.approx(m, rel=1e-12)
-        fd = m * np.gradient(ds.velocity.sel(bead=k).values, t)
-        peak = np.abs(ma[:, i]).max()
-        assert np.abs(fd - ma[:, i]).max() < 2e-3 * peak, k
-        # at rest under gravity and the precompression the net force is zero, but for the
-        # dashpot of the striker's contact on bead 1, gamma_c v_impact at zero overlap
-        want = gw.PAPER_CHAIN_DAMPING * ds.attrs["impact_velocity_m_per_s"] if k == 1 else 0
-        assert abs(ma[0, i] - want) < 1e-9 * peak, k
+        fd = np.gradient(ds.velocity.sel(bead=k).values, t)
+        peak = np.abs(a[:, i]).max()
+        assert np.abs(fd - a[:, i]).max() < 2e-3 * peak, k
+        # at rest under gravity and the precompression the net force is zero (exactly: its
+        # round-off is dropped), but for the dashpot of the striker's contact on bead 1,
+        # gamma_c v_impact at zero overlap
+        want = gw.PAPER_CHAIN_DAMPING * ds.attrs["impact_velocity_m_per_s"] / m if k == 1 else 0.0
+        assert abs(a[0, i] - want) < 1e-9 * peak, k
+        if k == 7:
+            assert a[0, i] == 0.0
 
 
 def test_velocity_signal_is_the_recorded_bead_velocity(walls):
@@ -159,9 +162,9 @@ def test_velocity_time_of_flight_and_ratio_against_the_force(walls, wall):
     assert v["sensor_kind"] == "velocity" and v["sensor_unit"] == "m/s"
     assert abs(v["psw_tof_s"] - f["psw_tof_s"]) < 1e-6
     assert v["psw_ratio"] == pytest.approx(f["psw_ratio"] ** (5 / 6), rel=0.03)
-    assert v["psw_peak_N"] > 0  # (the reflected wave's speed toward the striker)
+    assert v["psw_peak_m_per_s"] > 0 and "psw_peak_N" not in v  # (the speed toward the striker)
     vel = ds.velocity.sel(bead=7).values
-    assert -vel.min() == pytest.approx(v["psw_peak_N"], rel=1e-3)
+    assert -vel.min() == pytest.approx(v["psw_peak_m_per_s"], rel=1e-3)
     if wall == "ptfe":  # the SSW too
         assert abs(v["ssw_tof_s"] - f["ssw_tof_s"]) < 1.5e-6
         assert v["ssw_ratio"] == pytest.approx(f["ssw_ratio"] ** (5 / 6), rel=0.05)
@@ -237,7 +240,7 @@ def test_sweep_points_of_another_kind_are_measured_on_it():
     from granwave.study.sweep import SweepSpec
     from granwave.study.sweep.run import compute_points
 
-    outs = ["psw_tof_s", "psw_ratio", "incident_peak_N"]
+    outs = ["psw_tof_s", "psw_ratio", "incident_peak_m_per_s"]
     spec = SweepSpec.from_dict({"base": {"t_end": 1.2e-3, "wall": "ptfe", "sensor_kind": "velocity"},
                                 "axes": {"striker.velocity": [0.3, 0.4]}, "outputs": outs})
     got = compute_points(spec.transport_json, [0, 1])
@@ -246,7 +249,7 @@ def test_sweep_points_of_another_kind_are_measured_on_it():
         assert want["sensor_kind"] == "velocity"
         for name in outs:
             assert got[name][k] == pytest.approx(want[name], rel=1e-12), name
-    assert got["incident_peak_N"][1] < 1.0  # a velocity [m/s], not a force
+    assert got["incident_peak_m_per_s"][1] < 1.0  # a velocity [m/s], not a force
 
 
 def test_measured_velocity_traces_give_the_simulations_features():
@@ -271,7 +274,7 @@ def test_measured_velocity_traces_give_the_simulations_features():
 def test_signal_dataarray_has_units_and_the_kind(walls):
     da = signal(walls["steel_440c"], "acceleration")
     assert isinstance(da, xr.DataArray) and da.dims == ("time", "sensor")
-    assert da.attrs == {"units": "N", "long_name": da.attrs["long_name"], "sensor_kind": "acceleration"}
+    assert da.attrs == {"units": "m/s^2", "long_name": da.attrs["long_name"], "sensor_kind": "acceleration"}
 
 
 def test_a_fit_compares_features_of_the_runs_sensor_kind(tmp_path):
@@ -317,7 +320,7 @@ def test_analyze_cli_reads_velocity_traces_and_compares_the_same_kind(tmp_path):
 
 
 def test_text_output_shows_velocity_peaks_in_m_per_s():
-    """The JSON keys keep their _N names; the readable output must not print m/s as newtons."""
+    """The keys carry the kind's unit (JSON and text alike); a force's keep their _N names."""
     from typer.testing import CliRunner
 
     from granwave.present.cli import app
@@ -325,7 +328,7 @@ def test_text_output_shows_velocity_peaks_in_m_per_s():
     res = CliRunner().invoke(app, ["simulate", "--sensor-kind", "velocity", "--wall", "ptfe"])
     assert res.exit_code == 0, res.output
     line = next(ln for ln in res.stdout.splitlines() if ln.startswith("incident_peak"))
-    assert line.split()[0] == "incident_peak" and line.endswith("m/s"), line
+    assert line.split()[0] == "incident_peak_m_per_s" and line.endswith("m/s"), line
     force = CliRunner().invoke(app, ["simulate", "--wall", "ptfe"])
     line = next(ln for ln in force.stdout.splitlines() if ln.startswith("incident_peak"))
     assert line.split()[0] == "incident_peak_N" and line.endswith(" N"), line

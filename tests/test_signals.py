@@ -441,11 +441,11 @@ def test_preprocess_errors(tmp_path):
         low_pass(ds, "1.2MHz")
     with pytest.raises(InputError, match="cutoff: expected a positive frequency"):
         low_pass(ds, 0)
-    with pytest.raises(InputError, match="strike 0 has 0 pre-trigger sample"):
+    with pytest.raises(InputError, match=r"f\[0\] has 0 pre-trigger sample"):
         remove_baseline(ds)  # a sine has no quiet start
     with pytest.raises(InputError, match="the record never crosses 5"):
         split_strikes((ds.time.values, ds.force.values[0]), level=5.0, hold_off="1ms")
-    with pytest.raises(InputError, match="strike 0's trigger at 1.000 s is outside its record"):
+    with pytest.raises(InputError, match=r"f\[0\]'s trigger at 1.000 s is outside its record"):
         align(ds, trigger=1.0)
     with pytest.raises(InputError, match="expected one long record, got 2 strikes"):
         split_strikes(xr.concat([ds, ds], "strike"), level=0.5, hold_off="1ms")

@@ -431,11 +431,15 @@ def _run_options_table() -> str:
 
 def _metrics_table() -> str:
     """The metrics (granwave.metrics.METRICS): name, unit, meaning, and whether a sweep stores it."""
-    from granwave.metrics import HISTORY_OUTPUTS, METRICS, SCALAR_METRICS
+    from granwave.metrics import HISTORY_OUTPUTS, METRICS, SCALAR_METRICS, metric_kinds, scalar_metrics
+    from granwave.model.sensors import SENSOR_KINDS
 
     rows = ["| metric | unit | meaning | sweep output |", "|---|---|---|---|"]
     for m in METRICS.values():
-        where = "history" if m.name in HISTORY_OUTPUTS else ("yes" if m.name in SCALAR_METRICS else "—")
+        kinds = [k for k in metric_kinds(m.name) if m.name in scalar_metrics(k)]
+        where = "history" if m.name in HISTORY_OUTPUTS else (
+            "yes" if m.name in SCALAR_METRICS and len(kinds) == len(SENSOR_KINDS) else
+            f"yes (sensor_kind {' / '.join(kinds)})" if kinds else "—")
         unit = {"1": "1", "": "—"}.get(m.unit, m.unit)
         rows.append(f"| `{m.name}` | {_md(unit)} | {_md(m.long_name)} | {where} |")
     return "\n".join(rows) + "\n"

@@ -17,8 +17,9 @@ import xarray as xr
 
 from granwave.core.units import _PREFIXABLE, _PREFIXES, format_quantity
 from granwave.metrics import METRICS
-from granwave.metrics.waves import detect_waves, wall_contact_interval
-from granwave.results.sensors import SIGNED_KINDS
+from granwave.metrics.waves import NoWaveError, detect_waves, wall_contact_interval
+from granwave.model.sensors import QUANTITIES, SIGNALS
+from granwave.results.sensors import SIGNED_KINDS, run_kind
 from granwave.results.sensors import signal as sensor_signal
 
 #: the micro sign of "µm", "µs" (U+00B5)
@@ -42,34 +43,76 @@ def _us(seconds: float) -> str:
     return f"{v:.1f} {MICRO}s" if abs(v) < 100 else f"{v:.0f} {MICRO}s"
 
 
-def plot_sensor_force(result: xr.Dataset, ax, sensor: int | None = None) -> None:
-    """Sensor force history with incident / PSW / SSW marked, TOF and ratios annotated (Fig. 3).
+#: the colours of the incident wave, the PSW and the SSW; the marker of each sensor in turn
+_WAVE_COLOURS = {"incident": "tab:blue", "PSW": "tab:red", "SSW": "tab:green"}
+_SENSOR_MARKERS = ("o", "s", "D", "^", "v", "P")
+_SENSOR_LINES = ("k", "0.45", "tab:brown", "tab:purple", "tab:olive", "tab:cyan")
 
-    The time axis is in ms, the times of flight in µs.
+
+def signal_label(kind: str, where: str = "") -> str:
+    """The axis label of a sensor signal: ``"force at bead 7 [N]"``, ``"velocity [m/s]"``."""
+    unit = SIGNALS[kind][0]
+    return f"{QUANTITIES[kind]}{' ' + where if where else ''} [{unit}]"
+
+
+def plot_sensor_signal(result: xr.Dataset, ax, sensor: int | None = None) -> None:
+    """The signal of the run's sensor kind at every sensor (or at ``sensor``), its incident wave,
+    PSW and SSW marked on the curve, TOF and ratios annotated (Fig. 3).
+
+    The y axis is in the kind's quantity and unit (force [N], velocity [m/s], acceleration
+    [m/s^2]); the reflected waves of a velocity or an acceleration are negative pulses, marked
+    there (their heights are magnitudes). The time axis is in ms, the times of flight in µs.
     """
-    d = detect_waves(result, sensor)
+    kind = run_kind(result)
+    unit = SIGNALS[kind][0]
+    recorded = [int(s) for s in result.sensor.values]
+    if sensor is not None and int(sensor) not in recorded:
+        detect_waves(result, sensor)  # (its error: the sensors that were recorded)
+    shown = recorded if sensor is None else [int(sensor)]
+    sig = sensor_signal(result, kind)
     t_ms = result.time.values * 1e3
-    ax.plot(t_ms, result.sensor_force.sel(sensor=d.sensor).values, color="k", lw=1.0)
-    marks = [("incident", d.incident, "tab:blue"), ("PSW", d.psw, "tab:red"),
-             ("SSW", d.ssw, "tab:green")]
-    for label, p, color in marks:
-        if p is None:
+    several = len(shown) > 1
+    text, arrows = [], []
+    for n, s in enumerate(shown):
+        who = f"bead {s}: " if several else ""
+        line = _SENSOR_LINES[n % len(_SENSOR_LINES)]
+        ax.plot(t_ms, sig.sel(sensor=s).values, color=line, lw=1.0,
+                label=f"bead {s}" if several else None)
+        try:
+            d = detect_waves(result, s)
+        except NoWaveError as e:
+            text.append(f"{who}no wave detected ({e})"[:90])
             continue
-        ax.plot(p.time * 1e3, p.peak, "o", color=color, label=f"{label}: {p.peak:.1f} N")
-    text = []
-    if d.psw is not None:
-        text.append(f"PSW: TOF = {_us(d.psw_time_of_flight)}, "
-                    f"ratio = {d.psw_amplitude_ratio:.3f}")
-        ax.annotate("", xy=(d.psw.time * 1e3, d.psw.peak * 1.08),
-                    xytext=(d.incident.time * 1e3, d.psw.peak * 1.08),
-                    arrowprops={"arrowstyle": "<->", "color": "tab:red"})
-    text.append("SSW: " + ("absent" if d.ssw is None else
-                           f"TOF = {_us(d.ssw_time_of_flight)}, "
-                           f"ratio = {d.ssw_amplitude_ratio:.3f}"))
+        reflected = -1.0 if kind in SIGNED_KINDS else 1.0  # (where the reflected pulses lie)
+        marker = _SENSOR_MARKERS[n % len(_SENSOR_MARKERS)]
+        for label, p, sign in (("incident", d.incident, 1.0), ("PSW", d.psw, reflected),
+                               ("SSW", d.ssw, reflected)):
+            if p is not None:
+                ax.plot(p.time * 1e3, sign * p.peak, marker, color=_WAVE_COLOURS[label], ms=6,
+                        zorder=4, label=f"{who}{label}: {format_quantity(sign * p.peak, unit)}")
+        if d.psw is not None:
+            text.append(f"{who}PSW: TOF = {_us(d.psw_time_of_flight)}, "
+                        f"ratio = {d.psw_amplitude_ratio:.3f}")
+            y = reflected * d.psw.peak * (1.08 + 0.08 * n)
+            arrows.append(y)
+            ax.annotate("", xy=(d.psw.time * 1e3, y), xytext=(d.incident.time * 1e3, y),
+                        arrowprops={"arrowstyle": "<->", "color": line})
+        text.append(f"{who}SSW: " + ("absent" if d.ssw is None else
+                                     f"TOF = {_us(d.ssw_time_of_flight)}, "
+                                     f"ratio = {d.ssw_amplitude_ratio:.3f}"))
+    if arrows:  # (the TOF arrows inside the panel)
+        lo, hi = ax.get_ylim()
+        pad = 0.04 * (hi - lo)
+        ax.set_ylim(min(lo, min(arrows) - pad), max(hi, max(arrows) + pad))
     ax.text(0.98, 0.95, "\n".join(text), transform=ax.transAxes, ha="right", va="top", fontsize=8)
     ax.set_xlabel("time since impact [ms]")
-    ax.set_ylabel(f"force at bead {d.sensor} [N]")
-    ax.legend(loc="center right", fontsize=8)
+    ax.set_ylabel(signal_label(kind, "" if several else f"at bead {shown[0]}"))
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0)
+
+
+def plot_sensor_force(result: xr.Dataset, ax, sensor: int | None = None) -> None:
+    """:func:`plot_sensor_signal` (the name of old: the signal is the run's sensor kind's)."""
+    plot_sensor_signal(result, ax, sensor)
 
 
 def _moving_medium(result: xr.Dataset) -> bool:
@@ -245,7 +288,8 @@ def plot_run(result: xr.Dataset, path: str | Path, sensor: int | None = None) ->
 
 
 def run_figure(result: xr.Dataset, sensor: int | None = None):
-    """The standard two-panel figure of one run: sensor force and displacements near the medium."""
+    """The standard two-panel figure of one run: the sensors' signal (every sensor, or
+    ``sensor``; :func:`plot_sensor_signal`) and the displacements near the medium."""
     plt = _plt()
     if "sensor" not in result.dims or not result.sizes["sensor"]:  # no sensor: displacements
         fig, ax = plt.subplots(1, 1, figsize=(9.5, 4), constrained_layout=True)
@@ -255,7 +299,7 @@ def run_figure(result: xr.Dataset, sensor: int | None = None):
         fig.suptitle(f"granwave: {what} on {_describe_medium(result)}")
         return fig
     fig, axes = plt.subplots(2, 1, figsize=(9.5, 7), constrained_layout=True, sharex=True)
-    plot_sensor_force(result, axes[0], sensor)
+    plot_sensor_signal(result, axes[0], sensor)
     plot_displacements(result, axes[1])
     axes[0].set_xlabel("")
     n_beads = int(result.bead.values.max())  # (bead 0 is the striker; "sensors" records a few)
@@ -274,15 +318,17 @@ def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
     sign = -1.0 if kind in SIGNED_KINDS else 1.0  # (reflected waves: negative pulses)
     fig, ax = plt.subplots(figsize=(9, 4.8), constrained_layout=True)
     t = traces.time.values
-    by_strike = {s["strike"]: s for s in result["strikes"]}
+    by_strike = {s["strike"]: s for s in result["strikes"]}  # (numbered from 1, as in the file)
+    labels = traces["label"].values if "label" in traces.coords else None
     for k in range(traces.sizes["strike"]):
         y = traces[var].isel(strike=k).values
-        s = by_strike.get(k)
+        s = by_strike.get(k + 1)
         if s is None:  # rejected: drawn faint, against its own maximum
             ax.plot((t - t[np.argmax(y)]) * 1e3, y / max(np.max(y), 1e-300), color="0.8", lw=0.7)
             continue
         t0, a = s["incident_time_s"], s["incident_peak_N"]
-        line, = ax.plot((t - t0) * 1e3, y / a, lw=0.8, alpha=0.8, label=f"strike {k}")
+        called = str(labels[k]) if labels is not None else f"strike {k + 1}"
+        line, = ax.plot((t - t0) * 1e3, y / a, lw=0.8, alpha=0.8, label=called)
         for name, marker in (("psw", "o"), ("ssw", "s")):
             if s[f"{name}_tof_s"] is not None:
                 ax.plot(s[f"{name}_tof_s"] * 1e3, sign * s[f"{name}_ratio"], marker,
@@ -414,6 +460,41 @@ def _prefixed(unit: str, typical: float) -> tuple[float, str]:
     return 10.0 ** eng, f"{_PREFIXES[eng]}{unit}"
 
 
+def _display_unit(path: str, unit: str, typical: float) -> tuple[float, str]:
+    """(factor, unit text) in which the column ``path`` is shown: the vocabulary's display unit of
+    the quantity (its widget's: GPa for a modulus, mm for a length), else an engineering prefix
+    for values near ``typical`` (:func:`_prefixed`)."""
+    from granwave.vocabulary import quantity
+
+    try:
+        widget = quantity(path).widget
+    except KeyError:
+        widget = None
+    if widget is not None and widget.exponent in _PREFIXES and unit in _PREFIXABLE:
+        return 10.0 ** widget.exponent, f"{_PREFIXES[widget.exponent]}{unit}"
+    return _prefixed(unit, typical)
+
+
+def _log_ticks(lo: float, hi: float) -> list[float]:
+    """Round values (1, 2, 5 x 10^k) between ``lo`` and ``hi`` (> 0) for a log10 axis: at least two
+    and at most five of them."""
+    ticks: list[float] = []
+    for steps in ((1.0,), (1.0, 3.0), (1.0, 2.0, 5.0), (1.0, 1.5, 2.0, 3.0, 5.0, 7.0),
+                  tuple(np.arange(1.0, 10.0))):
+        k0, k1 = int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi)))
+        got = [m * 10.0 ** k for k in range(k0, k1 + 1) for m in steps if lo <= m * 10.0 ** k <= hi]
+        if len(got) >= 2:
+            ticks = got
+            break
+    if len(ticks) > 5:
+        ticks = ticks[:: -(-len(ticks) // 5)]
+    return ticks or [lo, hi]
+
+
+def _tick_text(v: float) -> str:
+    return f"{v:.3g}"
+
+
 def _best_row(result, cols: list[FitColumn]) -> np.ndarray:
     """The best point (the summary's MAP per column; else the sample of the highest log
     posterior), SI, NaN where unknown."""
@@ -513,18 +594,15 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
     import corner
 
     k = len(cols)
-    shown, labels, factors = [], [], []
+    shown, labels, factors, logs = [], [], [], []
     for j, c in enumerate(cols):
         x = flat[:, j]
-        if c.log and np.all(x > 0):
-            shown.append(np.log10(x))
-            labels.append(f"log10({c.name} / {c.unit})" if c.unit not in ("", "1") else f"log10({c.name})")
-            factors.append(None)
-        else:
-            factor, unit = _prefixed(c.unit, float(np.max(np.abs(np.quantile(x, [0.025, 0.975])))))
-            shown.append(x / factor)
-            labels.append(f"{c.name} [{unit}]" if unit else c.name)
-            factors.append(factor)
+        log = c.log and bool(np.all(x > 0))
+        factor, unit = _display_unit(c.path, c.unit, float(np.max(np.abs(np.quantile(x, [0.025, 0.975])))))
+        shown.append(np.log10(x / factor) if log else x / factor)
+        labels.append((f"{c.name} [{unit}]" if unit else c.name) + (" (log scale)" if log else ""))
+        factors.append(factor)
+        logs.append(log)
     ranges = []
     for y in shown:
         lo, hi = float(np.min(y)), float(np.max(y))
@@ -536,13 +614,14 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
                   quantiles=list(FIT_QUANTILES), show_titles=False, max_n_ticks=4,
                   label_kwargs={"fontsize": 9}, plot_datapoints=True, data_kwargs={"alpha": 0.15, "ms": 1.5},
                   hist_kwargs={"color": "k"})
+    axes = np.array(sub.axes).reshape(k, k)
+    _corner_ticks(axes, ranges, logs)
     w, h = size
     panel = 2.0 * k + 0.1 * (k - 1)
     sub.subplots_adjust(left=1.15 / w, right=1.0 - 0.25 / w, top=1.0 - top_in / h,
                         bottom=1.0 - (top_in + panel) / h, wspace=0.05, hspace=0.05)
-    axes = np.array(sub.axes).reshape(k, k)
     best = _best_row(result, cols)
-    best_shown = [np.log10(b) if f is None else b / f for b, f in zip(best, factors, strict=True)]
+    best_shown = [np.log10(b / f) if lg else b / f for b, f, lg in zip(best, factors, logs, strict=True)]
     q = np.quantile(flat, FIT_QUANTILES, axis=0)
     for i, c in enumerate(cols):
         ax = axes[i, i]
@@ -558,6 +637,36 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
         ax.tick_params(labelsize=8)
     sub.text(0.5, 1.0 - (top_in + panel + 1.0) / h, "dashed: the 2.5, 50 and 97.5 % quantiles;\nred: the best "
              "point (MAP)", ha="center", va="top", fontsize=8, color="0.25")
+
+
+def _corner_ticks(axes: np.ndarray, ranges: list[tuple[float, float]], logs: list[bool]) -> None:
+    """The corner plot's ticks: a log column's at round values of its unit (its axis holds log10 of
+    them), a linear column's as matplotlib places them; tick labels upright, at most four, the
+    last of the x axis dropped where it would touch the next panel's first."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator
+
+    k = len(logs)
+    for j in range(k):
+        if logs[j]:
+            lo, hi = ranges[j]
+            pos = [float(np.log10(v)) for v in _log_ticks(10.0 ** lo, 10.0 ** hi)]
+            locator, formatter = FixedLocator(pos), FuncFormatter(lambda p, _: _tick_text(10.0 ** p))
+        else:
+            locator, formatter = MaxNLocator(3, prune="both"), None
+        for i in range(j, k):  # (column j: its x axis in rows j..k-1, its y axis in row j's panels)
+            axes[i, j].xaxis.set_major_locator(locator)
+            if formatter is not None:
+                axes[i, j].xaxis.set_major_formatter(formatter)
+        for i in range(j):
+            axes[j, i].yaxis.set_major_locator(locator)
+            if formatter is not None:
+                axes[j, i].yaxis.set_major_formatter(formatter)
+    for ax in axes.flat:
+        for tick in (*ax.get_xticklabels(), *ax.get_yticklabels()):
+            tick.set_rotation(0)
+    for ax in axes[-1, :]:
+        for t in ax.get_xticklabels():
+            t.set_horizontalalignment("center")
 
 
 def _feature_panel(ax, fs: FeatureSet, f: str, ppc: dict, named: bool) -> None:
@@ -679,4 +788,5 @@ def plot_fit(result, path: str | Path, *, predictive: int = 64, dpi: int = 120) 
 
 __all__ = ["FIT_NAMES", "FIT_QUANTILES", "MICRO", "FeatureSet", "FitColumn", "feature_sets", "fit_columns",
            "fit_figure", "label_positions", "mark_missing", "plot_displacements", "plot_fit", "plot_run",
-           "plot_sensor_force", "plot_strikes", "plot_with_gaps", "posterior_predictive", "run_figure"]
+           "plot_sensor_force", "plot_sensor_signal", "plot_strikes", "plot_with_gaps", "posterior_predictive",
+           "run_figure", "signal_label"]

@@ -122,7 +122,8 @@ def refine_peak(t: np.ndarray, f: np.ndarray, time: float, sigma: float) -> tupl
 
 @dataclass
 class StrikeFeatures:
-    """The features of one strike (None where absent) and their standard errors."""
+    """The features of one strike (None where absent) and their standard errors; ``strike``: its
+    number in the file, counted from 1."""
 
     strike: int
     values: dict[str, float | None] = field(default_factory=dict)
@@ -252,7 +253,8 @@ def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = D
 
     ``sensor_kind`` says what the traces measure (:mod:`granwave.results.sensors`: ``force``,
     ``velocity``, ``acceleration`` or ``base-force``; the same detection as simulations of that
-    kind). Returns the structure ``granwave analyze --json`` prints (SI; None for an absent SSW).
+    kind). Returns the structure ``granwave analyze --json`` prints (SI; None for an absent SSW;
+    strikes, kept and rejected, numbered from 1 as in the file).
     """
     var = "force" if isinstance(ds, xr.Dataset) and "force" in ds else "signal"
     if not isinstance(ds, xr.Dataset) or var not in ds or "strike" not in ds[var].dims:
@@ -262,6 +264,8 @@ def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = D
                          "sensor_force (a force); analyze it as force, or give the result to "
                          "--compare (it is analysed as the same kind there)")
     t = ds.time.values
+    if "label" not in ds.coords:  # (each strike's messages name it as the file numbers it: from 1)
+        ds = ds.assign_coords(label=("strike", [f"strike {k + 1}" for k in range(ds.sizes["strike"])]))
     found, rejected, sigmas = [], [], []
     for k in range(ds.sizes["strike"]):
         one = ds.isel(strike=[k])
@@ -270,12 +274,12 @@ def analyze_traces(ds, *, k_sigma: float = DEFAULT_K_SIGMA, threshold: float = D
                 one = remove_baseline(one)
             sigma = float(one.noise_sigma.values[0])
             sigmas.append(sigma)
-            found.append(strike_features(t, one[var].values[0], noise_sigma=sigma, strike=k,
+            found.append(strike_features(t, one[var].values[0], noise_sigma=sigma, strike=k + 1,
                                          k_sigma=k_sigma, threshold=threshold,
                                          min_separation=min_separation,
                                          sensor_kind=sensor_kind))
         except (NoWaveError, InputError) as e:
-            rejected.append({"strike": k, "reason": str(e)})
+            rejected.append({"strike": k + 1, "reason": str(e)})
     out = {"n_strikes": int(ds.sizes["strike"]), "strikes": [f.as_dict() for f in found],
            **(summarize(found) if found else {"mean": {}, "std": {}, "sem": {}}),
            "rejected": rejected, "k_sigma": k_sigma, "threshold": threshold,

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from granwave.core.errors import InputError
+from granwave.metrics import kind_metric
 from granwave.metrics import rules as R
 from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
 from granwave.model.sensors import SIGNED_KINDS, check_kind
@@ -32,7 +33,7 @@ class NoWaveError(InputError):
 
 @dataclass(frozen=True)
 class Pulse:
-    """A force pulse at a sensor: peak time [s] and peak force [N]."""
+    """A pulse at a sensor: peak time [s] and peak height (in the unit of the sensor's signal)."""
 
     time: float
     peak: float
@@ -69,17 +70,19 @@ class WaveDetection:
         return None if self.ssw is None else self.ssw.peak / self.incident.peak
 
     def metrics(self) -> dict[str, float | None]:
-        """The wave metrics (:data:`granwave.metrics.WAVE_METRICS`), None where absent."""
+        """The wave metrics (:data:`granwave.metrics.WAVE_METRICS`, the peaks and the preload named
+        in the unit of the sensor's kind: :func:`granwave.metrics.kind_metric`), None where absent."""
         def get(p: Pulse | None, attr: str):
             return None if p is None else getattr(p, attr)
 
+        k = self.sensor_kind
         return {
-            "incident_peak_N": self.incident.peak, "incident_time_s": self.incident.time,
-            "psw_peak_N": get(self.psw, "peak"), "psw_time_s": get(self.psw, "time"),
+            kind_metric("incident_peak_N", k): self.incident.peak, "incident_time_s": self.incident.time,
+            kind_metric("psw_peak_N", k): get(self.psw, "peak"), "psw_time_s": get(self.psw, "time"),
             "psw_tof_s": self.psw_time_of_flight, "psw_ratio": self.psw_amplitude_ratio,
-            "ssw_peak_N": get(self.ssw, "peak"), "ssw_time_s": get(self.ssw, "time"),
+            kind_metric("ssw_peak_N", k): get(self.ssw, "peak"), "ssw_time_s": get(self.ssw, "time"),
             "ssw_tof_s": self.ssw_time_of_flight, "ssw_ratio": self.ssw_amplitude_ratio,
-            "sensor_preload_N": self.preload,
+            kind_metric("sensor_preload_N", k): self.preload,
         }
 
 

@@ -208,7 +208,8 @@ def _stats(result: xr.Dataset) -> dict:
 def wave_metrics(result: xr.Dataset, sensor: int | None = None, *,
                  sensor_kind: str | None = None) -> dict:
     """The wave metrics of one sensor (None where absent), on the signal of ``sensor_kind``
-    (default the run's; for velocity the ``*_peak_N`` values are in m/s)."""
+    (default the run's; its peaks and preload named in its unit: ``psw_peak_m_per_s`` for
+    velocity, :func:`granwave.metrics.kind_metric`)."""
     return detect_waves(result, sensor, sensor_kind=sensor_kind).metrics()
 
 
@@ -222,8 +223,10 @@ def summary(result: xr.Dataset, sensor: int | None = None, *, all_sensors: bool 
     without sensors its contact and displacement metrics.
     ``max_bead_displacement_m`` and ``max_bead_rebound_m`` need every bead recorded (None with
     ``record="sensors"``). The wave metrics are those of the signal of ``sensor_kind`` (default
-    the run's, :mod:`granwave.results.sensors`; the keys keep their names, ``sensor_kind`` and
-    ``sensor_unit`` say what the peaks are).
+    the run's, :mod:`granwave.results.sensors`): the peaks and the preload are named in the
+    kind's unit (``incident_peak_N`` for a force, ``incident_peak_m_per_s`` for velocity,
+    ``incident_peak_m_per_s2`` for acceleration), and ``sensor_kind`` and ``sensor_unit`` say
+    which for any kind but force.
     """
     check_result(result, "summary")
     return _summary(result, sensor, all_sensors, sensor_kind)

@@ -101,7 +101,7 @@ class RunOptions:
                                    "verlet (2nd order, every medium) or rk4 (4th order)",
                        METHOD_NAMES)
     sensor_kind: str = _opt("force", "", "what the sensors measure: the mean contact force on the "
-                                         "bead [N], its velocity [m/s], its mass x acceleration [N] "
+                                         "bead [N], its velocity [m/s], its acceleration [m/s^2] "
                                          "or the force under the medium [N]", SENSOR_KINDS)
 
     def __post_init__(self) -> None:

@@ -9,15 +9,19 @@ from __future__ import annotations
 from granwave.core.errors import InputError
 from granwave.model.options import SENSOR_KINDS
 
-__all__ = ["SENSOR_KINDS", "SIGNALS", "SIGNED_KINDS", "check_kind"]
+__all__ = ["QUANTITIES", "SENSOR_KINDS", "SIGNALS", "SIGNED_KINDS", "check_kind"]
 
 #: unit and long name of each kind's signal
 SIGNALS = {
     "force": ("N", "sensor force: mean of the two contact forces on the bead"),
     "velocity": ("m/s", "velocity of the sensor bead (toward the medium > 0)"),
-    "acceleration": ("N", "mass x acceleration of the sensor bead: the net force on it"),
+    "acceleration": ("m/s^2", "acceleration of the sensor bead (toward the medium > 0): the net "
+                              "force on it over its mass"),
     "base-force": ("N", "force under the medium (a load cell under the wall or base)"),
 }
+#: the quantity each kind's signal is, in words (axis labels, metric long names)
+QUANTITIES = {"force": "force", "velocity": "velocity", "acceleration": "acceleration",
+              "base-force": "base force"}
 #: the kinds whose reflected waves are negative pulses (detected on -signal)
 SIGNED_KINDS = ("velocity", "acceleration")
 

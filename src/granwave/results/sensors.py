@@ -9,9 +9,10 @@
     The sensor bead's velocity [m/s], positive toward the medium (a laser Doppler vibrometer; a
     coil around the bead measures a voltage proportional to it).
 ``acceleration``
-    The sensor bead's mass times acceleration [N]: the net force on it, the contact force above
-    minus the one below plus its weight (and the precompression on bead 1); an accelerometer in
-    the bead measures it over the mass.
+    The sensor bead's acceleration [m/s^2], positive toward the medium (an accelerometer in the
+    bead): the net force on it over its mass, the contact force above minus the one below plus
+    its weight (and the precompression on bead 1). At rest the forces cancel: what is left of the
+    difference below the round-off of its terms is 0.
 ``base-force``
     The force under the medium [N] (a load cell under the wall or under the rod's base); the
     same for every sensor, whose index plays no role. A :class:`~granwave.Wall` is rigid and
@@ -71,20 +72,31 @@ def velocity(result: xr.Dataset) -> np.ndarray:
         if sensors else np.zeros((result.sizes["time"], 0))
 
 
+#: a net force below this many round-offs of its terms (|above| + |below| + |external|) is 0
+ROUNDOFF_TERMS = 64.0
+
+
 def acceleration(result: xr.Dataset) -> np.ndarray:
-    """Mass x acceleration of each sensor bead [N], (time, sensor): the contact force above it
-    minus the one below plus its external force (weight; precompression on bead 1)."""
+    """Acceleration of each sensor bead [m/s^2], (time, sensor): the contact force above it minus
+    the one below plus its external force (weight; precompression on bead 1), over its mass; 0
+    where that difference is within the round-off of its terms (a bead at rest)."""
     sensors = _sensors(result)
     if not sensors:
         return np.zeros((result.sizes["time"], 0))
-    ext = result.attrs.get("sensor_external_force_N")
-    if ext is None:
-        raise InputError("the result lacks sensor_external_force_N (made by an older granwave): "
-                         "simulate it again for the acceleration signal")
+    ext, mass = result.attrs.get("sensor_external_force_N"), result.attrs.get("sensor_mass_kg")
+    if ext is None or mass is None:
+        raise InputError("the result lacks sensor_external_force_N or sensor_mass_kg (made by an "
+                         "older granwave): simulate it again for the acceleration signal")
     ext = np.atleast_1d(np.asarray(ext, dtype=float))
+    mass = np.atleast_1d(np.asarray(mass, dtype=float))
     f = result.contact_force
-    return np.stack([f.sel(contact=k).values - f.sel(contact=k + 1).values + ext[i]
-                     for i, k in enumerate(sensors)], axis=1)
+    out = []
+    for i, k in enumerate(sensors):
+        above, below = f.sel(contact=k).values, f.sel(contact=k + 1).values
+        net = above - below + ext[i]
+        noise = ROUNDOFF_TERMS * np.finfo(float).eps * (np.abs(above) + np.abs(below) + abs(ext[i]))
+        out.append(np.where(np.abs(net) <= noise, 0.0, net) / mass[i])
+    return np.stack(out, axis=1)
 
 
 def base_force(result: xr.Dataset) -> np.ndarray:
@@ -296,7 +308,8 @@ def detection_floors(result: xr.Dataset, kind: str, index: int) -> dict:
     position in the result) for a signal of ``kind`` (:mod:`granwave.metrics.rules`).
 
     ``force``: what gravity alone makes at the sensor, and the earliest reflection's time ratio;
-    ``acceleration``: the same force floor; ``velocity``: 1 % of the impact velocity;
+    ``acceleration``: the same force floor over the bead's mass; ``velocity``: 1 % of the impact
+    velocity;
     ``base-force``: the static load (five times it for a chain starting touching), no travel
     ratio (the pulses at the base are transmitted, not reflected).
     """
@@ -310,8 +323,10 @@ def detection_floors(result: xr.Dataset, kind: str, index: int) -> dict:
     force_floor = per_sensor("sensor_min_dynamic_force_N")
     if kind in ("force", "acceleration", "velocity") and travel is not None:
         out["travel_ratio"] = travel
-    if kind in ("force", "acceleration") and force_floor is not None:
+    if kind == "force" and force_floor is not None:
         out["min_dynamic"] = force_floor
+    elif kind == "acceleration" and force_floor is not None and per_sensor("sensor_mass_kg"):
+        out["min_dynamic"] = force_floor / per_sensor("sensor_mass_kg")
     elif kind == "velocity" and "impact_velocity_m_per_s" in a:
         out["min_dynamic"] = 0.01 * float(a["impact_velocity_m_per_s"])
     elif kind == "base-force" and "static_medium_load_N" in a:
@@ -320,6 +335,6 @@ def detection_floors(result: xr.Dataset, kind: str, index: int) -> dict:
     return out
 
 
-__all__ = ["GRID_PER_TRANSIT", "SENSOR_KINDS", "SIGNALS", "SIGNED_KINDS", "acceleration", "attach",
+__all__ = ["GRID_PER_TRANSIT", "ROUNDOFF_TERMS", "SENSOR_KINDS", "SIGNALS", "SIGNED_KINDS", "acceleration", "attach",
            "base_force", "check_kind", "dalembert_base_force", "detection_floors",
            "lumped_base_force", "run_kind", "signal", "velocity"]

@@ -162,8 +162,9 @@ def remove_baseline(ds: xr.Dataset, pre_trigger: str | float | None = None) -> x
                f"less {ONSET_MARGIN:g}x its rise to half the peak")
     for k, m in enumerate(n_pre):
         if m < MIN_PRE_SAMPLES:
-            raise InputError(f"pre_trigger: strike {k} has {m} pre-trigger sample(s) (at least {MIN_PRE_SAMPLES}: "
-                             "the record starts with the wave); give pre_trigger= or record a longer pre-trigger")
+            raise InputError(f"pre_trigger: {_strike_name(ds, k)} has {m} pre-trigger sample(s) (at least "
+                             f"{MIN_PRE_SAMPLES}: the record starts with the wave); give pre_trigger= or record a "
+                             "longer pre-trigger")
     base = np.array([row[:m].mean() for row, m in zip(y, n_pre, strict=True)])
     sigma = np.array([row[:m].std(ddof=1) for row, m in zip(y, n_pre, strict=True)])
     out = _with(ds, name, y - base[:, None], f"baseline: mean of the pre-trigger, {how}")
@@ -399,7 +400,7 @@ def align(ds: xr.Dataset, trigger=None, *, level: float | None = None) -> xr.Dat
             above = row >= level if level > 0 else row <= level
             idx = np.flatnonzero(above[1:] & ~above[:-1]) + 1
             if idx.size == 0:
-                raise InputError(f"level: strike {k} never crosses {level:g}")
+                raise InputError(f"level: {_strike_name(ds, k)} never crosses {level:g}")
             i = int(idx[0])
             a, b = row[i - 1], row[i]
             trig.append(t[i - 1] + dt * (level - a) / (b - a))
@@ -416,8 +417,8 @@ def align(ds: xr.Dataset, trigger=None, *, level: float | None = None) -> xr.Dat
     k = np.rint(trig / dt).astype(int)
     if np.any(k < 0) or np.any(k >= y.shape[1]):
         bad = int(np.flatnonzero((k < 0) | (k >= y.shape[1]))[0])
-        raise InputError(f"align: strike {bad}'s trigger at {format_quantity(trig[bad], 's')} is outside its "
-                         f"record (0 to {format_quantity(t[-1], 's')})")
+        raise InputError(f"align: {_strike_name(ds, bad)}'s trigger at {format_quantity(trig[bad], 's')} is "
+                         f"outside its record (0 to {format_quantity(t[-1], 's')})")
     before, after = int(k.min()), int((y.shape[1] - k).min())
     if before + after < MIN_SAMPLES:
         raise InputError(f"align: the strikes share only {before + after} sample(s) around their triggers")

@@ -436,7 +436,8 @@ def _read_netcdf(path: Path, channel: str | int | None) -> _Traces:
         if da.ndim == 2:
             other = next(d for d in da.dims if d != t_dim)
             da = da.transpose(other, t_dim)
-            labels = [str(v) for v in da[other].values] if other in da.coords else list(map(str, range(da.shape[0])))
+            labels = ([str(v) for v in da[other].values] if other in da.coords
+                      else [f"{other} {k + 1}" for k in range(da.shape[0])])  # (counted from 1)
             tr.labels = labels
         else:
             tr.labels = [name]

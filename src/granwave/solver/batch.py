@@ -46,7 +46,7 @@ from granwave.core import layout as L
 from granwave.core import workers as _workers
 from granwave.core.errors import UnderResolvedWarning
 from granwave.core.jit import tie_cache_to
-from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
+from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS, scalar_metrics
 from granwave.metrics import measure as M
 from granwave.metrics import rules as R
 from granwave.metrics.pulses import Pulse, contact_interval, find_pulses
@@ -631,7 +631,7 @@ def _single_ball(run, histories) -> PointResult:
         got = summary(ds)
     except Exception as e:
         return PointResult(None, _error_text(e), **_method_of(ds))
-    metrics = {k: got.get(k) for k in SCALAR_METRICS}
+    metrics = {k: got.get(k) for k in scalar_metrics(run.options.sensor_kind)}
     hist = {"medium_force": ds.medium_force.values} if "medium_force" in histories else {}
     return PointResult(metrics, None, [str(w.message) for w in caught], hist, ds.time.values,
                        **_method_of(ds))
@@ -647,8 +647,9 @@ def run_batch(runs, *, histories=(), threads: int | None = None, sensor: int | N
 
     Runs measured on the sensor force go to the compiled batch (:func:`_run_compiled`); runs whose
     ``options.sensor_kind`` is another kind are simulated one by one (``record="sensors"``) and measured by
-    :func:`granwave.metrics.waves.summary` on their own kind, the rest go to the batch; the results
-    come back in the order of ``runs``. The ``sensor_force`` history is the force in either case.
+    :func:`granwave.metrics.waves.summary` on their own kind (the peaks named in its unit:
+    :func:`granwave.metrics.scalar_metrics`), the rest go to the batch; the results come back in the
+    order of ``runs``. The ``sensor_force`` history is the force in either case.
     """
     runs = list(runs)
     other = [i for i, r in enumerate(runs)
@@ -687,7 +688,7 @@ def _simulated_point(run, histories, sensor):
             hist["medium_force"] = ds.medium_force.values
     except Exception as e:
         return PointResult(None, _error_text(e), **_method_of(ds))
-    metrics = {k: got.get(k) for k in SCALAR_METRICS}
+    metrics = {k: got.get(k) for k in scalar_metrics(run.options.sensor_kind)}
     # (the warnings of the batch's points: the run checks', not the yield onset's)
     warned = [str(w.message) for w in caught if issubclass(w.category, UnderResolvedWarning)]
     return PointResult(metrics, None, warned, hist, ds.time.values, **_method_of(ds))

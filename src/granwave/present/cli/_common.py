@@ -175,22 +175,13 @@ def readable(name: str, value) -> str:
 
 
 def echo_mapping(data: dict, as_json: bool) -> None:
-    """Print a mapping as JSON (SI) or as readable ``name value`` lines.
-
-    With a ``sensor_unit`` (a sensor kind other than force: :mod:`granwave.results.sensors`) the wave
-    peaks, whose keys keep their ``_N`` names in JSON, are shown as ``*_peak`` in that unit.
-    """
+    """Print a mapping as JSON (SI) or as readable ``name value`` lines (each metric in its unit,
+    :data:`granwave.metrics.METRICS`: a velocity sensor's ``psw_peak_m_per_s`` in m/s)."""
     if as_json:
         typer.echo(json.dumps(jsonable(data)))
         return
-    peak_unit = data.get("sensor_unit")
 
     def line(k, v, width):
-        if peak_unit and k.endswith("_peak_N") and isinstance(v, (int, float)) \
-                and not isinstance(v, bool):
-            from granwave.core.units import format_quantity
-
-            return f"{k[:-2]:{width}s} {format_quantity(float(v), peak_unit)}"
         return f"{k:{width}s} {readable(k, v)}"
 
     for k, v in data.items():

@@ -223,7 +223,7 @@ def align_measured(ds, result: dict, computed: Computed, name: str = "") -> Meas
     t = ds.time.values
     times, forces = [], []
     for s in result["strikes"]:
-        y = ds[var].isel(strike=int(s["strike"])).values
+        y = ds[var].isel(strike=int(s["strike"]) - 1).values  # (strikes are numbered from 1)
         dy = (d.incident.peak - d.preload) / s["incident_peak_N"] if scaled else 1.0
         times.append(t - s["incident_time_s"] + d.incident.time)
         forces.append(d.preload + y * dy)

@@ -32,7 +32,8 @@ from granwave.config import DEFAULTS, MaterialTable, Run, build_run, read_toml, 
 from granwave.config import paths as P
 from granwave.core.errors import InputError
 from granwave.core.units import parse_quantity
-from granwave.metrics import HISTORY_OUTPUTS, SCALAR_METRICS
+from granwave.metrics import HISTORY_OUTPUTS, check_kind_metric, scalar_metrics
+from granwave.model.sensors import SENSOR_KINDS
 from granwave.solver import batch as _batch
 from granwave.vocabulary import aliases
 
@@ -92,6 +93,15 @@ def _param(path: str) -> P.Parameter:
         return P.parameter(path)
     except InputError as e:
         raise InputError(f"axes.{e}") from None
+
+
+def _sensor_kinds(base: dict, axes) -> tuple[str, ...]:
+    """The sensor kinds the points of a sweep measure: the base's and those of a sensor_kind axis."""
+    kinds = [str(base.get("sensor_kind", "force"))]
+    for a in axes:
+        if aliases().get(a.path, a.path) == "options.sensor_kind":
+            kinds = [str(v) for v in a.values]
+    return tuple(k for k in dict.fromkeys(kinds) if k in SENSOR_KINDS)
 
 
 def _expand(path: str, raw, kind: str, unit: str = "") -> tuple[tuple, str]:
@@ -269,14 +279,17 @@ class SweepSpec:
         if not outs:
             raise ValueError("outputs: give at least one output")
         scalars, hists = [], []
+        kinds = _sensor_kinds(base, axes)
+        known = tuple(dict.fromkeys(n for kind in kinds for n in scalar_metrics(kind)))
+        every = {n for kind in SENSOR_KINDS for n in scalar_metrics(kind)}
         for k, o in enumerate(outs):
-            if o in SCALAR_METRICS:
-                scalars.append(o)
+            if o in every:  # (a peak in another kind's unit: said so, with the name to give)
+                scalars.append(check_kind_metric(o, kinds, f"outputs[{k}]"))
             elif o in HISTORY_OUTPUTS:
                 hists.append(o)
             else:
                 raise ValueError(f"outputs[{k}]: unknown output {o!r}; known: "
-                                 f"{', '.join(SCALAR_METRICS + HISTORY_OUTPUTS)}")
+                                 f"{', '.join(known + HISTORY_OUTPUTS)}")
         if len(set(outs)) != len(outs):
             raise ValueError("outputs: repeated names")
         if hists:
