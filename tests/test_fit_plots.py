@@ -124,7 +124,7 @@ def test_cli_plot_one_unknown(strikes, tmp_path, spy):
     (fig,) = spy
     corner_sub, feature_sub = fig.subfigs
     (hist,) = drawn(corner_sub)
-    assert "log10" in hist.get_xlabel() and "Pa" in hist.get_xlabel()
+    assert "[GPa]" in hist.get_xlabel() and "log scale" in hist.get_xlabel()  # (the unknown's unit)
     assert "GPa" in hist.get_title()  # the median and interval written readably
     e = FitSpec.from_toml(fit_file)  # (the same data: the features the fit used)
     assert len(drawn(feature_sub)) == len(e.data.features) == 4
@@ -147,22 +147,26 @@ def test_cli_plot_two_unknowns(strikes, tmp_path, spy):
 
 
 def test_figure_marks_the_summary(two_unknowns):
-    """The quantiles on the histograms are the summary's 2.5/50/97.5 %, in log10 for the log-uniform
-    modulus and in kg/s for the damping; the best point and the feature values are those of the
-    summary."""
+    """The quantiles on the histograms are the summary's 2.5/50/97.5 %, in log10 of GPa for the
+    log-uniform modulus (its ticks labelled in GPa) and in kg/s for the damping; the best point and
+    the feature values are those of the summary."""
     s = two_unknowns.summary
     fig = plotting.fit_figure(two_unknowns, predictive=16)
     corner_sub, feature_sub = fig.subfigs
     axes = np.array(corner_sub.axes).reshape(2, 2)
     e, g = s["unknowns"]["medium.youngs_modulus"], s["unknowns"]["medium.damping"]
-    np.testing.assert_allclose(dashed_x(axes[0, 0]), np.log10([e["low"], e["median"], e["high"]]), rtol=1e-9)
+    np.testing.assert_allclose(dashed_x(axes[0, 0]), np.log10(np.array([e["low"], e["median"], e["high"]]) / 1e9),
+                               rtol=0, atol=1e-8)  # (log10 of the summary's quantiles, as before)
     np.testing.assert_allclose(dashed_x(axes[1, 1]), [g["low"], g["median"], g["high"]], rtol=1e-9)
-    assert axes[1, 0].get_xlabel().startswith("log10(") and "/ Pa)" in axes[1, 0].get_xlabel()
+    assert "[GPa]" in axes[1, 0].get_xlabel() and "log scale" in axes[1, 0].get_xlabel()
+    fig.canvas.draw()
+    ticks = [(t.get_position()[0], t.get_text()) for t in axes[1, 0].get_xticklabels() if t.get_text()]
+    assert len(ticks) >= 2 and all(float(text) == pytest.approx(10 ** x, rel=1e-2) for x, text in ticks)
     assert "[kg/s]" in axes[1, 0].get_ylabel() and "[kg/s]" in axes[1, 1].get_xlabel()
     assert axes[0, 0].get_xscale() == "linear"  # (log10 of the value, not a log scale of it)
     marks = [ln for ln in axes[1, 0].get_lines() if ln.get_marker() == "x"]
     assert len(marks) == 1
-    np.testing.assert_allclose(marks[0].get_xydata()[0], [np.log10(e["map"]), g["map"]], rtol=1e-9)
+    np.testing.assert_allclose(marks[0].get_xydata()[0], [np.log10(e["map"] / 1e9), g["map"]], rtol=1e-9)
     for ax, f in zip(feature_sub.axes, s["features"]["observed"], strict=True):
         pred = [ln for ln in ax.get_lines() if ln.get_marker() == "D"]
         scale = 1e6 if f.endswith("_s") else 1.0  # (times of flight in µs)

@@ -385,7 +385,7 @@ _FEATURE_NAMES = {"psw_tof_s": "PSW time of flight", "psw_ratio": "PSW amplitude
 @dataclass(frozen=True)
 class FitColumn:
     """One column of a fit's samples as the corner plot shows it: its path, SI unit, and whether
-    it is drawn as log10 of the value (a log-uniform prior)."""
+    it is drawn on a log scale (a log-uniform prior)."""
 
     path: str
     unit: str
@@ -476,19 +476,26 @@ def _display_unit(path: str, unit: str, typical: float) -> tuple[float, str]:
 
 
 def _log_ticks(lo: float, hi: float) -> list[float]:
-    """Round values (1, 2, 5 x 10^k) between ``lo`` and ``hi`` (> 0) for a log10 axis: at least two
-    and at most five of them."""
+    """Round values between ``lo`` and ``hi`` (> 0; the ends kept clear by 4 % of the range in
+    log10) for an axis in log10 of the value: 1, 2, 5 x 10^k over a decade or more, else the
+    round values a linear axis would take; two to four of them."""
+    from matplotlib.ticker import MaxNLocator
+
+    span = np.log10(hi) - np.log10(lo)
+    a, b = 10.0 ** (np.log10(lo) + 0.04 * span), 10.0 ** (np.log10(hi) - 0.04 * span)
     ticks: list[float] = []
-    for steps in ((1.0,), (1.0, 3.0), (1.0, 2.0, 5.0), (1.0, 1.5, 2.0, 3.0, 5.0, 7.0),
-                  tuple(np.arange(1.0, 10.0))):
-        k0, k1 = int(np.floor(np.log10(lo))), int(np.ceil(np.log10(hi)))
-        got = [m * 10.0 ** k for k in range(k0, k1 + 1) for m in steps if lo <= m * 10.0 ** k <= hi]
-        if len(got) >= 2:
-            ticks = got
-            break
-    if len(ticks) > 5:
-        ticks = ticks[:: -(-len(ticks) // 5)]
-    return ticks or [lo, hi]
+    if b / a >= 10.0:
+        for steps in ((1.0,), (1.0, 3.0), (1.0, 2.0, 5.0)):
+            got = [m * 10.0 ** k for k in range(int(np.floor(np.log10(a))), int(np.ceil(np.log10(b))) + 1)
+                   for m in steps if a <= m * 10.0 ** k <= b]
+            if len(got) >= 2:
+                ticks = got
+                break
+    if not ticks:
+        ticks = [float(v) for v in MaxNLocator(3, steps=[1, 2, 2.5, 5, 10]).tick_values(a, b) if a <= v <= b]
+    if len(ticks) > 4:
+        ticks = ticks[:: -(-len(ticks) // 4)]
+    return ticks
 
 
 def _tick_text(v: float) -> str:
@@ -625,7 +632,7 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
     q = np.quantile(flat, FIT_QUANTILES, axis=0)
     for i, c in enumerate(cols):
         ax = axes[i, i]
-        ax.set_title(f"{c.name}\n{format_quantity(q[1, i], c.unit)}  [{format_quantity(q[0, i], c.unit)}, "
+        ax.set_title(f"{c.name}\n{format_quantity(q[1, i], c.unit)}\n[{format_quantity(q[0, i], c.unit)}, "
                      f"{format_quantity(q[2, i], c.unit)}]", fontsize=8)
         if np.isfinite(best_shown[i]):
             ax.plot([best_shown[i]], [0.0], "^", color="tab:red", ms=7, clip_on=False, zorder=6,
@@ -635,38 +642,58 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
                 axes[i, j].plot([best_shown[j]], [best_shown[i]], "x", color="tab:red", ms=8, mew=2, zorder=6)
     for ax in axes.flat:
         ax.tick_params(labelsize=8)
+    _fit_labels(sub, axes)
     sub.text(0.5, 1.0 - (top_in + panel + 1.0) / h, "dashed: the 2.5, 50 and 97.5 % quantiles;\nred: the best "
              "point (MAP)", ha="center", va="top", fontsize=8, color="0.25")
 
 
 def _corner_ticks(axes: np.ndarray, ranges: list[tuple[float, float]], logs: list[bool]) -> None:
     """The corner plot's ticks: a log column's at round values of its unit (its axis holds log10 of
-    them), a linear column's as matplotlib places them; tick labels upright, at most four, the
-    last of the x axis dropped where it would touch the next panel's first."""
-    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator
+    them), a linear column's at most three inside its range; labelled upright on the bottom row and
+    the left column only (as corner does)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullFormatter, ScalarFormatter
 
     k = len(logs)
     for j in range(k):
+        lo, hi = ranges[j]
         if logs[j]:
-            lo, hi = ranges[j]
-            pos = [float(np.log10(v)) for v in _log_ticks(10.0 ** lo, 10.0 ** hi)]
-            locator, formatter = FixedLocator(pos), FuncFormatter(lambda p, _: _tick_text(10.0 ** p))
+            def locator():
+                return FixedLocator([float(np.log10(v)) for v in _log_ticks(10.0 ** lo, 10.0 ** hi)])
+
+            def formatter():
+                return FuncFormatter(lambda p, _: _tick_text(10.0 ** p))
         else:
-            locator, formatter = MaxNLocator(3, prune="both"), None
-        for i in range(j, k):  # (column j: its x axis in rows j..k-1, its y axis in row j's panels)
-            axes[i, j].xaxis.set_major_locator(locator)
-            if formatter is not None:
-                axes[i, j].xaxis.set_major_formatter(formatter)
+            def locator():
+                return MaxNLocator(3, prune="both")
+
+            def formatter():
+                return ScalarFormatter(useOffset=False)
+        for i in range(j, k):  # (column j: the x axes of rows j..k-1, the y axes of row j)
+            axes[i, j].xaxis.set_major_locator(locator())
+            axes[i, j].xaxis.set_major_formatter(formatter() if i == k - 1 else NullFormatter())
         for i in range(j):
-            axes[j, i].yaxis.set_major_locator(locator)
-            if formatter is not None:
-                axes[j, i].yaxis.set_major_formatter(formatter)
+            axes[j, i].yaxis.set_major_locator(locator())
+            axes[j, i].yaxis.set_major_formatter(formatter() if i == 0 else NullFormatter())
     for ax in axes.flat:
-        for tick in (*ax.get_xticklabels(), *ax.get_yticklabels()):
-            tick.set_rotation(0)
-    for ax in axes[-1, :]:
-        for t in ax.get_xticklabels():
-            t.set_horizontalalignment("center")
+        ax.tick_params(axis="x", labelrotation=0)
+        ax.tick_params(axis="y", labelrotation=0)
+
+
+def _fit_labels(sub, axes: np.ndarray) -> None:
+    """Axis labels that would run into their neighbours' put their unit on a second line."""
+    k = axes.shape[0]
+    sub.figure.canvas.draw()
+    renderer = sub.figure.canvas.get_renderer()
+    for j in range(k):
+        for ax, which in ((axes[k - 1, j], "x"), (axes[j, 0], "y") if j else (None, "y")):
+            if ax is None:
+                continue
+            label = ax.xaxis.label if which == "x" else ax.yaxis.label
+            size = ax.get_window_extent(renderer)
+            box = label.get_window_extent(renderer)
+            room = size.width if which == "x" else size.height
+            if (box.width if which == "x" else box.height) > 0.95 * room and " [" in label.get_text():
+                label.set_text(label.get_text().replace(" [", "\n[", 1))
 
 
 def _feature_panel(ax, fs: FeatureSet, f: str, ppc: dict, named: bool) -> None:
@@ -713,10 +740,12 @@ def fit_figure(result, *, predictive: int = 64):
     """The figure of a fit (:class:`granwave.study.inverse.FitResult`): the corner plot of the samples
     (left subfigure) and the measured vs predicted features (right subfigure).
 
-    Corner plot: every column of ``result.samples`` (:func:`fit_columns`), in SI with an
-    engineering prefix ('GPa', 'mm'), a log-uniform unknown as log10 of its value in SI (the label
-    says so); the 2.5, 50 and 97.5 % quantiles dashed on each histogram (and written above it),
-    the best point (MAP) in red; one unknown gives one histogram. Feature panels: per fitted
+    Corner plot: every column of ``result.samples`` (:func:`fit_columns`) in the unknown's unit,
+    the vocabulary's display unit where it has one ('GPa' for a modulus, 'mm' for a length), else
+    SI with an engineering prefix; a log-uniform unknown on a log scale (its axis holds log10 of
+    the value in that unit, its ticks labelled in the unit); the 2.5, 50 and 97.5 % quantiles
+    dashed on each histogram (and written above it), the best point (MAP) in red; one unknown
+    gives one histogram. An axis label wider than its panel puts its unit on a second line. Feature panels: per fitted
     feature of each data set (:func:`feature_sets`) the per-strike values (with their detection
     errors when known), the observed mean with the likelihood's sigma, the model at the best point
     and, with ``predictive`` > 0, the 95 % range of the model over at most that many of the
