@@ -493,3 +493,227 @@ def test_negative_dashpot_says_the_sign_convention():
         gw.LinearDashpot(-4.582)
     with pytest.raises(gw.InputError, match=r"chain.damping must be >= 0 kg/s"):
         gw.Chain.uniform(damping=-4.582)
+
+
+# ------------------------------------------------------------------------------------------------
+# family 5: sensor kinds and plots (keys and axes in the kind's quantity and unit, the markers on
+# the drawn curve, every sensor drawn; the fit figure in the unknowns' units without overlapping
+# labels; the explorer's cards titled; strikes numbered from 1, as in the file)
+
+
+def _cli_json(args):
+    import json
+
+    res = runner.invoke(app, [*args, "--json"])
+    assert res.exit_code == 0, res.output
+    return json.loads(res.stdout)
+
+
+@pytest.fixture(scope="module")
+def two_velocity_sensors():
+    return gw.simulate(medium=gw.Wall("ptfe"), t_end=1.2e-3, sensors=(7, 14), sensor_kind="velocity")
+
+
+def test_velocity_keys_are_named_in_m_per_s_and_hold_the_beads_velocity(two_velocity_sensors):
+    got = _cli_json(["simulate", "--wall", "ptfe", "--t-end", "1.2ms", "--sensor-kind", "velocity"])
+    assert not [k for k in got if k.endswith("_N")], got  # (no velocity under a force's name)
+    v = two_velocity_sensors.velocity.sel(bead=7).values  # (the recorded bead velocity: independent of detection)
+    assert got["incident_peak_m_per_s"] == pytest.approx(v.max(), rel=2e-3)
+    assert got["psw_peak_m_per_s"] == pytest.approx(-v.min(), rel=2e-3)
+    assert got["sensor_preload_m_per_s"] == 0.0 and got["sensor_unit"] == "m/s"
+    force = _cli_json(["simulate", "--wall", "ptfe", "--t-end", "1.2ms"])  # (a force's names as they were)
+    assert {"incident_peak_N", "psw_peak_N", "ssw_peak_N", "sensor_preload_N"} <= set(force)
+
+
+def test_acceleration_is_in_m_per_s2_and_at_rest_is_zero():
+    res = runner.invoke(app, ["simulate", "--wall", "ptfe", "--t-end", "1.2ms", "--sensor-kind", "acceleration"])
+    assert res.exit_code == 0, res.output
+    lines = dict(ln.split(None, 1) for ln in res.stdout.splitlines() if ln and not ln.startswith(" ") and " " in ln)
+    assert lines["sensor_preload_m_per_s2"].strip() == "0 m/s^2", lines  # (not 2.914e-16 N)
+    assert lines["incident_peak_m_per_s2"].strip().endswith("m/s^2")
+    ds = gw.simulate(medium=gw.Wall("ptfe"), t_end=1.2e-3, sensor_kind="acceleration")
+    a = np.gradient(ds.velocity.sel(bead=7).values, ds.time.values)  # (the derivative of the recorded velocity)
+    peak = float(lines["incident_peak_m_per_s2"].split()[0])
+    assert peak == pytest.approx(a.max(), rel=5e-3)
+
+
+SWEEP_KIND_CASES = {
+    "a force's peak of a velocity sensor": ('sensor_kind = "velocity"', '"striker.velocity" = [0.3, 0.4]',
+                                           '["psw_tof_s", "psw_peak_N"]',
+                                           r"outputs\[1\]: psw_peak_N is in N, but sensor_kind 'velocity' "
+                                           r"measures velocity \[m/s\]: give psw_peak_m_per_s"),
+    "a velocity's peak of a force sensor": ("", '"striker.velocity" = [0.3, 0.4]', '["psw_peak_m_per_s"]',
+                                            r"outputs\[0\]: psw_peak_m_per_s is in m/s, but sensor_kind "
+                                            r"'force' measures force \[N\]: give psw_peak_N"),
+    "a peak over a sensor_kind axis": ("", 'sensor_kind = ["force", "acceleration"]', '["sensor_preload_N"]',
+                                       r"sensor_kind 'acceleration' measures acceleration \[m/s\^2\]: give "
+                                       r"sensor_preload_m_per_s2"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SWEEP_KIND_CASES))
+def test_a_sweep_asking_another_kinds_metric_is_refused(case, tmp_path):
+    base, axis, outputs, message = SWEEP_KIND_CASES[case]
+    spec = tmp_path / "s.toml"
+    spec.write_text(f'outputs = {outputs}\n[base]\nt_end = "1.2ms"\n{base}\n[axes]\n{axis}\n')
+    _one_line_error(["sweep", str(spec), "--out", str(tmp_path / "s.zarr"), "--no-progress"], contains=[message])
+    assert not (tmp_path / "s.zarr").exists()
+
+
+def test_a_fit_of_a_peak_is_refused_naming_the_features():
+    from granwave.study.inverse.spec import FitSpec
+
+    strikes = [{"psw_tof_s": 6.4e-4, "psw_ratio": 0.43}] * 3
+    with pytest.raises(gw.InputError, match=r"data.features: unknown feature 'psw_peak_m_per_s'; known: psw_tof_s"):
+        FitSpec.from_dict({"base": {"wall": "ptfe", "sensor_kind": "velocity"},
+                           "data": {"strikes": strikes, "features": ["psw_peak_m_per_s"]},
+                           "unknowns": {"medium.youngs_modulus": {"range": ["0.5GPa", "5GPa"]}}})
+
+
+def _plotted(ax):
+    """(the curves, the markers) of a sensor panel: lines of many points, and single points."""
+    lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+    marks = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == 1]
+    return lines, marks
+
+
+def test_the_sensor_panel_draws_every_sensor_with_markers_on_its_curve(two_velocity_sensors):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from granwave import plotting
+
+    ds = two_velocity_sensors
+    fig = plotting.run_figure(ds)
+    ax = fig.axes[0]
+    assert ax.get_ylabel() == "velocity [m/s]"
+    lines, marks = _plotted(ax)
+    assert len(lines) == 2  # beads 7 and 14
+    for line, bead in zip(lines, (7, 14), strict=True):
+        np.testing.assert_array_equal(line.get_ydata(), ds.velocity.sel(bead=bead).values)
+    assert len(marks) == 6  # incident, PSW and SSW of each
+    peak = float(np.max(np.abs(ds.velocity.sel(bead=[7, 14]).values)))
+    for m in marks:  # each marker sits on one of the drawn curves (at the refined peak time)
+        x, y = float(m.get_xdata()[0]), float(m.get_ydata()[0])
+        assert min(abs(np.interp(x, ln.get_xdata(), ln.get_ydata()) - y) for ln in lines) < 0.01 * peak, (x, y)
+    reflected = [m for m in marks if "PSW" in m.get_label() or "SSW" in m.get_label()]
+    assert len(reflected) == 4 and all(m.get_ydata()[0] < 0 for m in reflected)  # (negative pulses)
+    assert not any(t.get_text().endswith(" N") for t in ax.get_legend().get_texts())
+    plt.close(fig)
+    one = plotting.run_figure(gw.simulate(medium=gw.Wall("ptfe"), t_end=1.2e-3, sensor_kind="acceleration"))
+    assert one.axes[0].get_ylabel() == "acceleration at bead 7 [m/s^2]"
+    plt.close(one)
+
+
+def _fake_fit(paths_units_logs, rng):
+    """A fit result of the shape the figure reads (samples, summary, spec), drawn here: no model run."""
+    from types import SimpleNamespace
+
+    from granwave.study.inverse.spec import Unknown
+
+    centres = {"Pa": 1.5e9, "kg/s": 17.0, "m": 2.5e-2}
+    cols, unknowns = [], []
+    for path, unit, log in paths_units_logs:
+        c = centres[unit]
+        x = np.exp(rng.normal(np.log(c), 0.06, (40, 12))) if log else rng.normal(c, 0.05 * c, (40, 12))
+        cols.append(x)
+        unknowns.append(Unknown(path, unit, c / 3, c * 3, "log-uniform" if log else "uniform"))
+    samples = np.stack(cols, axis=-1)
+    summary = {"unknowns": {u.path: {"map": float(np.median(samples[..., j]))} for j, u in enumerate(unknowns)},
+               "features": {"observed": {"psw_tof_s": 6.4e-4}, "sigma": {"psw_tof_s": 1e-6},
+                            "predicted": {"psw_tof_s": 6.41e-4}},
+               "sampler": {"walkers": 12, "steps": 40}, "n_strikes": 0, "evaluations": 480}
+    return SimpleNamespace(samples=samples, log_prob=np.zeros((40, 12)), summary=summary, predictive=None,
+                           spec=SimpleNamespace(unknowns=unknowns, data=None, references=()))
+
+
+def test_the_fit_figure_is_in_the_unknowns_units_with_no_label_over_another():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from granwave import plotting
+
+    result = _fake_fit([("medium.youngs_modulus", "Pa", True), ("chain.youngs_modulus", "Pa", True),
+                        ("chain.damping", "kg/s", False), ("medium.layers[1].length", "m", True)],
+                       np.random.default_rng(3))
+    fig = plotting.fit_figure(result, predictive=0)
+    sub = fig.subfigs[0]
+    axes = np.array(sub.axes).reshape(4, 4)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    e_label = axes[3, 0].get_xlabel()
+    assert "[GPa]" in e_label and "log scale" in e_label and "log10" not in e_label
+    ticks = [(t.get_position()[0], t.get_text()) for t in axes[3, 0].get_xticklabels() if t.get_text()]
+    assert len(ticks) >= 2  # labelled in GPa at their place on the log10 axis
+    assert all(float(text) == pytest.approx(10 ** x, rel=1e-2) for x, text in ticks), ticks
+    assert "[mm]" in axes[3, 3].get_xlabel()  # (the vocabulary's display unit of a length)
+    texts = [t for ax in sub.axes for t in (ax.title, ax.xaxis.label, ax.yaxis.label,
+                                            *ax.get_xticklabels(), *ax.get_yticklabels())
+             if t.get_visible() and t.get_text().strip()] + [t for t in sub.texts if t.get_text().strip()]
+    boxes = [t.get_window_extent(renderer) for t in texts]
+    for i in range(len(boxes)):
+        for j in range(i):
+            assert not boxes[i].overlaps(boxes[j]), (texts[i].get_text(), texts[j].get_text())
+    frames = [ax.get_window_extent(renderer) for ax in sub.axes if ax.get_frame_on()]
+    for t, box in zip(texts, boxes, strict=True):  # no label over another panel's data (its own frame aside)
+        own = t.axes.get_window_extent(renderer) if t.axes is not None else None
+        hits = [f for f in frames if box.overlaps(f) and (own is None or f.bounds != own.bounds)]
+        assert not hits, t.get_text()
+    plt.close(fig)
+
+
+def test_the_explorers_cards_are_titled():
+    """Each collapsible card of the left column has its title, in the header the page sends (the
+    HTML of its header pane, a plain check without a browser)."""
+    pn = pytest.importorskip("panel")
+    from granwave.present.explore.page import CARD_TITLES, Explorer
+
+    e = Explorer()
+    try:
+        cards = [c for c in e.layout[0] if isinstance(c, pn.Card)]
+        assert [c.title for c in cards] == list(CARD_TITLES)
+        for card in cards:
+            (header,) = card._header_layout.objects
+            assert header.object == f"<h3>{card.title}</h3>"
+        model = e.layout.get_root()
+        sent = [m.text for m in model.select({"type": pn.models.markup.HTML})]
+        assert all(any(f"&lt;h3&gt;{t}&lt;/h3&gt;" in s for s in sent) for t in CARD_TITLES)
+    finally:
+        e.scratch.cleanup()
+
+
+def test_strikes_are_numbered_from_1_as_in_the_file(tmp_path, monkeypatch):
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from granwave.plotting import plot_strikes
+    from granwave.signals import read_traces, remove_baseline
+
+    path = _strikes(tmp_path / "s.csv")
+    text = path.read_text().splitlines()
+    rows = [text[0]] + [",".join(r.split(",")[:2] + ["nan" if i == 500 else r.split(",")[2]])
+                        for i, r in enumerate(text[1:])]
+    path.write_text("\n".join(rows) + "\n")  # (the second strike, column "strike2", has a NaN)
+    res = runner.invoke(app, ["analyze", str(path), "--json"])
+    assert res.exit_code == 0, res.output
+    got = json.loads(res.stdout)
+    assert [s["strike"] for s in got["strikes"]] == [1]
+    assert [r["strike"] for r in got["rejected"]] == [2] and got["rejected"][0]["reason"].startswith("strike2:")
+    ds = read_traces(path).drop_vars("label")  # (no names in the file: the strikes' numbers, from 1)
+    out = analyze_traces(ds)
+    assert out["rejected"][0]["reason"].startswith("strike 2:"), out["rejected"]
+    good = read_traces(_strikes(tmp_path / "good.csv")).drop_vars("label")
+    monkeypatch.setattr(plt, "close", lambda *a: None)  # (keep the figure to read its legend)
+    plot_strikes(remove_baseline(good), analyze_traces(good), tmp_path / "s.png")
+    legend = [t.get_text() for t in plt.gcf().axes[0].get_legend().get_texts()]
+    assert legend == ["strike 1", "strike 2"], legend
+    monkeypatch.undo()
+    plt.close("all")

@@ -234,6 +234,26 @@ def test_modulus_and_drop_height_readout_equals_simulate_json(page, artifacts):
     assert not page.errors
 
 
+#: the text of each card header of the page, read through the shadow roots it is drawn in
+_CARD_HEADERS_JS = """() => { const out = [];
+  const text = (root) => { let t = ''; for (const el of root.querySelectorAll('*')) {
+      if (el.tagName === 'H3') t += el.textContent; if (el.shadowRoot) t += text(el.shadowRoot); } return t; };
+  const walk = (root) => { for (const el of root.querySelectorAll('*')) {
+      if (el.classList && el.classList.contains('card-header')) out.push(text(el));
+      if (el.shadowRoot) walk(el.shadowRoot); } };
+  walk(document); return out; }"""
+
+
+def test_every_card_header_shows_its_title(page):
+    """The collapsible cards of the left column: each header drawn with its title, and the collapse
+    button named by it (issue 22)."""
+    from granwave.present.explore.page import CARD_TITLES
+
+    assert page.evaluate(_CARD_HEADERS_JS) == list(CARD_TITLES)
+    for title in CARD_TITLES:
+        assert page.get_by_role("button", name=title, exact=True).count() == 1, title
+
+
 def test_export_toml_reruns_to_the_same_numbers(page, tmp_path):
     shown = _readout(page)
     with page.expect_download(timeout=30_000) as d:

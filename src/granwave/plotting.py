@@ -393,7 +393,8 @@ class FitColumn:
 
     @property
     def name(self) -> str:
-        """A readable name: 'E of the medium', 'layer 0 thickness', the path otherwise."""
+        """A readable name: 'E of the medium', 'layer 0 thickness', the vocabulary's label of the
+        path, the path itself otherwise."""
         if self.path in FIT_NAMES:
             return FIT_NAMES[self.path]
         m = _LAYER_PATH.fullmatch(self.path)
@@ -403,7 +404,12 @@ class FitColumn:
         m = _DISCREPANCY_PATH.fullmatch(self.path)
         if m:
             return f"{m.group(1)} {m.group(2)}"
-        return self.path
+        from granwave.vocabulary import quantity
+
+        try:  # (the vocabulary's label of any other quantity: "E of the beads (striker too)")
+            return quantity(self.path).label or self.path
+        except KeyError:
+            return self.path
 
 
 def _summary_rows(summary: Mapping) -> dict[str, dict]:

@@ -767,18 +767,14 @@ class Explorer:
     # -------------------------------------------------------------------------------------------
 
     def _assemble(self):
-        card = dict(sizing_mode="stretch_width", margin=(4, 4))
-        medium = pn.Card(self.w_kind, self.w_medium_material, self.w_layers, self.w_length, self.w_radius,
-                         self.w_base, self.w_lumped, self.w_modulus, self.w_modulus_reset, self.w_wall_damping,
-                         title="Medium", **card)
-        chain = pn.Card(self.w_beads, self.w_bead_material, self.w_bead_radius, self.w_chain_damping,
-                        self.w_no_damping, title="Chain", **card)
-        striker = pn.Card(self.w_strike_by, self.w_drop, self.w_velocity, self.w_sensor, title="Striker and sensor",
-                          **card)
-        run = pn.Card(*(w for w in self._run_widgets() if w is not self.w_sensor), title="Run and contact",
-                      collapsed=True, **card)
-        mats = pn.Card(self.mat_list.pane, self.w_mat_name, self.w_mat_density, self.w_mat_modulus, self.w_mat_poisson,
-                       self.w_mat_damping, self.w_mat_add, title="User materials", collapsed=True, **card)
+        medium = _card("Medium", self.w_kind, self.w_medium_material, self.w_layers, self.w_length, self.w_radius,
+                       self.w_base, self.w_lumped, self.w_modulus, self.w_modulus_reset, self.w_wall_damping)
+        chain = _card("Chain", self.w_beads, self.w_bead_material, self.w_bead_radius, self.w_chain_damping,
+                      self.w_no_damping)
+        striker = _card("Striker and sensor", self.w_strike_by, self.w_drop, self.w_velocity, self.w_sensor)
+        run = _card("Run and contact", *(w for w in self._run_widgets() if w is not self.w_sensor), collapsed=True)
+        mats = _card("User materials", self.mat_list.pane, self.w_mat_name, self.w_mat_density, self.w_mat_modulus,
+                     self.w_mat_poisson, self.w_mat_damping, self.w_mat_add, collapsed=True)
         sidebar = pn.Column(medium, chain, striker, run, mats, width=370)
         exports = pn.Row(pn.pane.HTML("<b>download:</b>", margin=(12, 4)), self.dl_toml, self.dl_png, self.dl_nc)
         sweep = pn.Column(pn.Row(self.w_axis, self.w_low, self.w_high, self.w_points),
@@ -799,6 +795,18 @@ class Explorer:
                                 sizing_mode="stretch_width"),
                          tabs, sizing_mode="stretch_width")
         return pn.Row(sidebar, main, sizing_mode="stretch_width")
+
+
+#: the titles of the collapsible cards of the page's left column, top to bottom
+CARD_TITLES = ("Medium", "Chain", "Striker and sensor", "Run and contact", "User materials")
+
+
+def _card(title: str, *objects, collapsed: bool = False):
+    """A collapsible card of the left column headed by ``title`` (its header's text, which a
+    collapsed card shows alone; the collapse button is named by it)."""
+    if title not in CARD_TITLES:
+        raise ValueError(f"card title {title!r}: not one of {CARD_TITLES}")
+    return pn.Card(*objects, title=title, collapsed=collapsed, sizing_mode="stretch_width", margin=(4, 4))
 
 
 def _set_xy(source: ColumnDataSource, t, f) -> None:
@@ -881,4 +889,4 @@ def _feature(key: str, v) -> str:
     return S.fmt_tof(v) if key.endswith("_tof_s") else S.fmt_ratio(v)
 
 
-__all__ = ["DEBOUNCE_MS", "Explorer", "LimitedFileDropper"]
+__all__ = ["CARD_TITLES", "DEBOUNCE_MS", "Explorer", "LimitedFileDropper"]
