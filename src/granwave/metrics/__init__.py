@@ -64,15 +64,16 @@ _HISTORIES = (
 )
 
 #: the wave metrics in the unit of the sensor's signal: (the force name, the long name of another
-#: kind's, "{q}" its quantity, "{m}" the note of a kind whose reflected waves are negative pulses)
+#: kind's, "{q}" its quantity, "{m}" / "{s}" the note of a kind whose reflected waves are negative
+#: pulses)
 _SIGNAL_TABLE = (
     ("incident_peak_N", "incident wave peak {q} at the sensor"),
     ("psw_peak_N", "primary reflected solitary wave (PSW) peak {q}{m}"),
-    ("ssw_peak_N", "secondary reflected solitary wave (SSW) peak {q}{m} (absent: no SSW)"),
+    ("ssw_peak_N", "secondary reflected solitary wave (SSW) peak {q} ({s}absent: no SSW)"),
     ("sensor_preload_N", "sensor {q} at t = 0 (0 from rest; peaks minus it are the dynamic "
                          "amplitudes)"),
 )
-_SIGNED_NOTE = " (its magnitude: the reflected waves move the bead toward the striker)"
+_SIGNED_NOTE = "its magnitude: the reflected waves move the bead toward the striker"
 
 
 def unit_suffix(unit: str) -> str:
@@ -87,7 +88,8 @@ def _kind_name(force_name: str, kind: str) -> str:
 #: the metrics of each sensor kind whose signal is not in N, derived from the force's rows
 _KIND_ROWS = {(force, kind): Metric(_kind_name(force, kind), SIGNALS[kind][0],
                                     text.format(q=QUANTITIES[kind],
-                                                m=_SIGNED_NOTE if kind in SIGNED_KINDS else ""))
+                                                m=f" ({_SIGNED_NOTE})" if kind in SIGNED_KINDS else "",
+                                                s=f"{_SIGNED_NOTE}; " if kind in SIGNED_KINDS else ""))
               for kind in SENSOR_KINDS if SIGNALS[kind][0] != "N" for force, text in _SIGNAL_TABLE}
 
 #: every metric by name
