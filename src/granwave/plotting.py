@@ -663,8 +663,10 @@ def _corner_ticks(axes: np.ndarray, ranges: list[tuple[float, float]], logs: lis
     for j in range(k):
         lo, hi = ranges[j]
         if logs[j]:
-            def locator():
-                return FixedLocator([float(np.log10(v)) for v in _log_ticks(10.0 ** lo, 10.0 ** hi)])
+            ticks = [float(np.log10(v)) for v in _log_ticks(10.0 ** lo, 10.0 ** hi)]
+
+            def locator(ticks=ticks):
+                return FixedLocator(ticks)
 
             def formatter():
                 return FuncFormatter(lambda p, _: _tick_text(10.0 ** p))
