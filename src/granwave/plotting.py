@@ -17,8 +17,9 @@ import xarray as xr
 
 from granwave.core.units import _PREFIXABLE, _PREFIXES, format_quantity
 from granwave.metrics import METRICS
-from granwave.metrics.waves import detect_waves, wall_contact_interval
-from granwave.results.sensors import SIGNED_KINDS
+from granwave.metrics.waves import NoWaveError, detect_waves, wall_contact_interval
+from granwave.model.sensors import QUANTITIES, SIGNALS
+from granwave.results.sensors import SIGNED_KINDS, run_kind
 from granwave.results.sensors import signal as sensor_signal
 
 #: the micro sign of "µm", "µs" (U+00B5)
@@ -42,34 +43,76 @@ def _us(seconds: float) -> str:
     return f"{v:.1f} {MICRO}s" if abs(v) < 100 else f"{v:.0f} {MICRO}s"
 
 
-def plot_sensor_force(result: xr.Dataset, ax, sensor: int | None = None) -> None:
-    """Sensor force history with incident / PSW / SSW marked, TOF and ratios annotated (Fig. 3).
+#: the colours of the incident wave, the PSW and the SSW; the marker of each sensor in turn
+_WAVE_COLOURS = {"incident": "tab:blue", "PSW": "tab:red", "SSW": "tab:green"}
+_SENSOR_MARKERS = ("o", "s", "D", "^", "v", "P")
+_SENSOR_LINES = ("k", "0.45", "tab:brown", "tab:purple", "tab:olive", "tab:cyan")
 
-    The time axis is in ms, the times of flight in µs.
+
+def signal_label(kind: str, where: str = "") -> str:
+    """The axis label of a sensor signal: ``"force at bead 7 [N]"``, ``"velocity [m/s]"``."""
+    unit = SIGNALS[kind][0]
+    return f"{QUANTITIES[kind]}{' ' + where if where else ''} [{unit}]"
+
+
+def plot_sensor_signal(result: xr.Dataset, ax, sensor: int | None = None) -> None:
+    """The signal of the run's sensor kind at every sensor (or at ``sensor``), its incident wave,
+    PSW and SSW marked on the curve, TOF and ratios annotated (Fig. 3).
+
+    The y axis is in the kind's quantity and unit (force [N], velocity [m/s], acceleration
+    [m/s^2]); the reflected waves of a velocity or an acceleration are negative pulses, marked
+    there (their heights are magnitudes). The time axis is in ms, the times of flight in µs.
     """
-    d = detect_waves(result, sensor)
+    kind = run_kind(result)
+    unit = SIGNALS[kind][0]
+    recorded = [int(s) for s in result.sensor.values]
+    if sensor is not None and int(sensor) not in recorded:
+        detect_waves(result, sensor)  # (its error: the sensors that were recorded)
+    shown = recorded if sensor is None else [int(sensor)]
+    sig = sensor_signal(result, kind)
     t_ms = result.time.values * 1e3
-    ax.plot(t_ms, result.sensor_force.sel(sensor=d.sensor).values, color="k", lw=1.0)
-    marks = [("incident", d.incident, "tab:blue"), ("PSW", d.psw, "tab:red"),
-             ("SSW", d.ssw, "tab:green")]
-    for label, p, color in marks:
-        if p is None:
+    several = len(shown) > 1
+    text, arrows = [], []
+    for n, s in enumerate(shown):
+        who = f"bead {s}: " if several else ""
+        line = _SENSOR_LINES[n % len(_SENSOR_LINES)]
+        ax.plot(t_ms, sig.sel(sensor=s).values, color=line, lw=1.0,
+                label=f"bead {s}" if several else None)
+        try:
+            d = detect_waves(result, s)
+        except NoWaveError as e:
+            text.append(f"{who}no wave detected ({e})"[:90])
             continue
-        ax.plot(p.time * 1e3, p.peak, "o", color=color, label=f"{label}: {p.peak:.1f} N")
-    text = []
-    if d.psw is not None:
-        text.append(f"PSW: TOF = {_us(d.psw_time_of_flight)}, "
-                    f"ratio = {d.psw_amplitude_ratio:.3f}")
-        ax.annotate("", xy=(d.psw.time * 1e3, d.psw.peak * 1.08),
-                    xytext=(d.incident.time * 1e3, d.psw.peak * 1.08),
-                    arrowprops={"arrowstyle": "<->", "color": "tab:red"})
-    text.append("SSW: " + ("absent" if d.ssw is None else
-                           f"TOF = {_us(d.ssw_time_of_flight)}, "
-                           f"ratio = {d.ssw_amplitude_ratio:.3f}"))
+        reflected = -1.0 if kind in SIGNED_KINDS else 1.0  # (where the reflected pulses lie)
+        marker = _SENSOR_MARKERS[n % len(_SENSOR_MARKERS)]
+        for label, p, sign in (("incident", d.incident, 1.0), ("PSW", d.psw, reflected),
+                               ("SSW", d.ssw, reflected)):
+            if p is not None:
+                ax.plot(p.time * 1e3, sign * p.peak, marker, color=_WAVE_COLOURS[label], ms=6,
+                        zorder=4, label=f"{who}{label}: {format_quantity(sign * p.peak, unit)}")
+        if d.psw is not None:
+            text.append(f"{who}PSW: TOF = {_us(d.psw_time_of_flight)}, "
+                        f"ratio = {d.psw_amplitude_ratio:.3f}")
+            y = reflected * d.psw.peak * (1.08 + 0.08 * n)
+            arrows.append(y)
+            ax.annotate("", xy=(d.psw.time * 1e3, y), xytext=(d.incident.time * 1e3, y),
+                        arrowprops={"arrowstyle": "<->", "color": line})
+        text.append(f"{who}SSW: " + ("absent" if d.ssw is None else
+                                     f"TOF = {_us(d.ssw_time_of_flight)}, "
+                                     f"ratio = {d.ssw_amplitude_ratio:.3f}"))
+    if arrows:  # (the TOF arrows inside the panel)
+        lo, hi = ax.get_ylim()
+        pad = 0.04 * (hi - lo)
+        ax.set_ylim(min(lo, min(arrows) - pad), max(hi, max(arrows) + pad))
     ax.text(0.98, 0.95, "\n".join(text), transform=ax.transAxes, ha="right", va="top", fontsize=8)
     ax.set_xlabel("time since impact [ms]")
-    ax.set_ylabel(f"force at bead {d.sensor} [N]")
-    ax.legend(loc="center right", fontsize=8)
+    ax.set_ylabel(signal_label(kind, "" if several else f"at bead {shown[0]}"))
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, borderaxespad=0.0)
+
+
+def plot_sensor_force(result: xr.Dataset, ax, sensor: int | None = None) -> None:
+    """:func:`plot_sensor_signal` (the name of old: the signal is the run's sensor kind's)."""
+    plot_sensor_signal(result, ax, sensor)
 
 
 def _moving_medium(result: xr.Dataset) -> bool:
@@ -245,7 +288,8 @@ def plot_run(result: xr.Dataset, path: str | Path, sensor: int | None = None) ->
 
 
 def run_figure(result: xr.Dataset, sensor: int | None = None):
-    """The standard two-panel figure of one run: sensor force and displacements near the medium."""
+    """The standard two-panel figure of one run: the sensors' signal (every sensor, or
+    ``sensor``; :func:`plot_sensor_signal`) and the displacements near the medium."""
     plt = _plt()
     if "sensor" not in result.dims or not result.sizes["sensor"]:  # no sensor: displacements
         fig, ax = plt.subplots(1, 1, figsize=(9.5, 4), constrained_layout=True)
@@ -255,7 +299,7 @@ def run_figure(result: xr.Dataset, sensor: int | None = None):
         fig.suptitle(f"granwave: {what} on {_describe_medium(result)}")
         return fig
     fig, axes = plt.subplots(2, 1, figsize=(9.5, 7), constrained_layout=True, sharex=True)
-    plot_sensor_force(result, axes[0], sensor)
+    plot_sensor_signal(result, axes[0], sensor)
     plot_displacements(result, axes[1])
     axes[0].set_xlabel("")
     n_beads = int(result.bead.values.max())  # (bead 0 is the striker; "sensors" records a few)
@@ -274,15 +318,17 @@ def plot_strikes(traces: xr.Dataset, result: dict, path: str | Path,
     sign = -1.0 if kind in SIGNED_KINDS else 1.0  # (reflected waves: negative pulses)
     fig, ax = plt.subplots(figsize=(9, 4.8), constrained_layout=True)
     t = traces.time.values
-    by_strike = {s["strike"]: s for s in result["strikes"]}
+    by_strike = {s["strike"]: s for s in result["strikes"]}  # (numbered from 1, as in the file)
+    labels = traces["label"].values if "label" in traces.coords else None
     for k in range(traces.sizes["strike"]):
         y = traces[var].isel(strike=k).values
-        s = by_strike.get(k)
+        s = by_strike.get(k + 1)
         if s is None:  # rejected: drawn faint, against its own maximum
             ax.plot((t - t[np.argmax(y)]) * 1e3, y / max(np.max(y), 1e-300), color="0.8", lw=0.7)
             continue
         t0, a = s["incident_time_s"], s["incident_peak_N"]
-        line, = ax.plot((t - t0) * 1e3, y / a, lw=0.8, alpha=0.8, label=f"strike {k}")
+        called = str(labels[k]) if labels is not None else f"strike {k + 1}"
+        line, = ax.plot((t - t0) * 1e3, y / a, lw=0.8, alpha=0.8, label=called)
         for name, marker in (("psw", "o"), ("ssw", "s")):
             if s[f"{name}_tof_s"] is not None:
                 ax.plot(s[f"{name}_tof_s"] * 1e3, sign * s[f"{name}_ratio"], marker,
@@ -339,7 +385,7 @@ _FEATURE_NAMES = {"psw_tof_s": "PSW time of flight", "psw_ratio": "PSW amplitude
 @dataclass(frozen=True)
 class FitColumn:
     """One column of a fit's samples as the corner plot shows it: its path, SI unit, and whether
-    it is drawn as log10 of the value (a log-uniform prior)."""
+    it is drawn on a log scale (a log-uniform prior)."""
 
     path: str
     unit: str
@@ -347,7 +393,8 @@ class FitColumn:
 
     @property
     def name(self) -> str:
-        """A readable name: 'E of the medium', 'layer 0 thickness', the path otherwise."""
+        """A readable name: 'E of the medium', 'layer 0 thickness', the vocabulary's label of the
+        path, the path itself otherwise."""
         if self.path in FIT_NAMES:
             return FIT_NAMES[self.path]
         m = _LAYER_PATH.fullmatch(self.path)
@@ -357,7 +404,12 @@ class FitColumn:
         m = _DISCREPANCY_PATH.fullmatch(self.path)
         if m:
             return f"{m.group(1)} {m.group(2)}"
-        return self.path
+        from granwave.vocabulary import quantity
+
+        try:  # (the vocabulary's label of any other quantity: "E of the beads (striker too)")
+            return quantity(self.path).label or self.path
+        except KeyError:
+            return self.path
 
 
 def _summary_rows(summary: Mapping) -> dict[str, dict]:
@@ -412,6 +464,48 @@ def _prefixed(unit: str, typical: float) -> tuple[float, str]:
         return 1.0, unit
     eng = int(np.clip(3 * (np.floor(np.log10(abs(typical))) // 3), min(_PREFIXES), max(_PREFIXES)))
     return 10.0 ** eng, f"{_PREFIXES[eng]}{unit}"
+
+
+def _display_unit(path: str, unit: str, typical: float) -> tuple[float, str]:
+    """(factor, unit text) in which the column ``path`` is shown: the vocabulary's display unit of
+    the quantity (its widget's: GPa for a modulus, mm for a length), else an engineering prefix
+    for values near ``typical`` (:func:`_prefixed`)."""
+    from granwave.vocabulary import quantity
+
+    try:
+        widget = quantity(path).widget
+    except KeyError:
+        widget = None
+    if widget is not None and widget.exponent in _PREFIXES and unit in _PREFIXABLE:
+        return 10.0 ** widget.exponent, f"{_PREFIXES[widget.exponent]}{unit}"
+    return _prefixed(unit, typical)
+
+
+def _log_ticks(lo: float, hi: float) -> list[float]:
+    """Round values between ``lo`` and ``hi`` (> 0; the ends kept clear by 4 % of the range in
+    log10) for an axis in log10 of the value: 1, 2, 5 x 10^k over a decade or more, else the
+    round values a linear axis would take; two to four of them."""
+    from matplotlib.ticker import MaxNLocator
+
+    span = np.log10(hi) - np.log10(lo)
+    a, b = 10.0 ** (np.log10(lo) + 0.04 * span), 10.0 ** (np.log10(hi) - 0.04 * span)
+    ticks: list[float] = []
+    if b / a >= 10.0:
+        for steps in ((1.0,), (1.0, 3.0), (1.0, 2.0, 5.0)):
+            got = [m * 10.0 ** k for k in range(int(np.floor(np.log10(a))), int(np.ceil(np.log10(b))) + 1)
+                   for m in steps if a <= m * 10.0 ** k <= b]
+            if len(got) >= 2:
+                ticks = got
+                break
+    if not ticks:
+        ticks = [float(v) for v in MaxNLocator(3, steps=[1, 2, 2.5, 5, 10]).tick_values(a, b) if a <= v <= b]
+    if len(ticks) > 4:
+        ticks = ticks[:: -(-len(ticks) // 4)]
+    return ticks
+
+
+def _tick_text(v: float) -> str:
+    return f"{v:.3g}"
 
 
 def _best_row(result, cols: list[FitColumn]) -> np.ndarray:
@@ -513,18 +607,15 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
     import corner
 
     k = len(cols)
-    shown, labels, factors = [], [], []
+    shown, labels, factors, logs = [], [], [], []
     for j, c in enumerate(cols):
         x = flat[:, j]
-        if c.log and np.all(x > 0):
-            shown.append(np.log10(x))
-            labels.append(f"log10({c.name} / {c.unit})" if c.unit not in ("", "1") else f"log10({c.name})")
-            factors.append(None)
-        else:
-            factor, unit = _prefixed(c.unit, float(np.max(np.abs(np.quantile(x, [0.025, 0.975])))))
-            shown.append(x / factor)
-            labels.append(f"{c.name} [{unit}]" if unit else c.name)
-            factors.append(factor)
+        log = c.log and bool(np.all(x > 0))
+        factor, unit = _display_unit(c.path, c.unit, float(np.max(np.abs(np.quantile(x, [0.025, 0.975])))))
+        shown.append(np.log10(x / factor) if log else x / factor)
+        labels.append((f"{c.name} [{unit}]" if unit else c.name) + (" (log scale)" if log else ""))
+        factors.append(factor)
+        logs.append(log)
     ranges = []
     for y in shown:
         lo, hi = float(np.min(y)), float(np.max(y))
@@ -536,17 +627,18 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
                   quantiles=list(FIT_QUANTILES), show_titles=False, max_n_ticks=4,
                   label_kwargs={"fontsize": 9}, plot_datapoints=True, data_kwargs={"alpha": 0.15, "ms": 1.5},
                   hist_kwargs={"color": "k"})
+    axes = np.array(sub.axes).reshape(k, k)
+    _corner_ticks(axes, ranges, logs)
     w, h = size
     panel = 2.0 * k + 0.1 * (k - 1)
     sub.subplots_adjust(left=1.15 / w, right=1.0 - 0.25 / w, top=1.0 - top_in / h,
                         bottom=1.0 - (top_in + panel) / h, wspace=0.05, hspace=0.05)
-    axes = np.array(sub.axes).reshape(k, k)
     best = _best_row(result, cols)
-    best_shown = [np.log10(b) if f is None else b / f for b, f in zip(best, factors, strict=True)]
+    best_shown = [np.log10(b / f) if lg else b / f for b, f, lg in zip(best, factors, logs, strict=True)]
     q = np.quantile(flat, FIT_QUANTILES, axis=0)
     for i, c in enumerate(cols):
         ax = axes[i, i]
-        ax.set_title(f"{c.name}\n{format_quantity(q[1, i], c.unit)}  [{format_quantity(q[0, i], c.unit)}, "
+        ax.set_title(f"{c.name}\n{format_quantity(q[1, i], c.unit)}\n[{format_quantity(q[0, i], c.unit)}, "
                      f"{format_quantity(q[2, i], c.unit)}]", fontsize=8)
         if np.isfinite(best_shown[i]):
             ax.plot([best_shown[i]], [0.0], "^", color="tab:red", ms=7, clip_on=False, zorder=6,
@@ -556,8 +648,60 @@ def _corner_panels(result, sub, cols: list[FitColumn], flat: np.ndarray, size: t
                 axes[i, j].plot([best_shown[j]], [best_shown[i]], "x", color="tab:red", ms=8, mew=2, zorder=6)
     for ax in axes.flat:
         ax.tick_params(labelsize=8)
+    _fit_labels(sub, axes)
     sub.text(0.5, 1.0 - (top_in + panel + 1.0) / h, "dashed: the 2.5, 50 and 97.5 % quantiles;\nred: the best "
              "point (MAP)", ha="center", va="top", fontsize=8, color="0.25")
+
+
+def _corner_ticks(axes: np.ndarray, ranges: list[tuple[float, float]], logs: list[bool]) -> None:
+    """The corner plot's ticks: a log column's at round values of its unit (its axis holds log10 of
+    them), a linear column's at most three inside its range; labelled upright on the bottom row and
+    the left column only (as corner does)."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullFormatter, ScalarFormatter
+
+    k = len(logs)
+    for j in range(k):
+        lo, hi = ranges[j]
+        if logs[j]:
+            ticks = [float(np.log10(v)) for v in _log_ticks(10.0 ** lo, 10.0 ** hi)]
+
+            def locator(ticks=ticks):
+                return FixedLocator(ticks)
+
+            def formatter():
+                return FuncFormatter(lambda p, _: _tick_text(10.0 ** p))
+        else:
+            def locator():
+                return MaxNLocator(3, prune="both")
+
+            def formatter():
+                return ScalarFormatter(useOffset=False)
+        for i in range(j, k):  # (column j: the x axes of rows j..k-1, the y axes of row j)
+            axes[i, j].xaxis.set_major_locator(locator())
+            axes[i, j].xaxis.set_major_formatter(formatter() if i == k - 1 else NullFormatter())
+        for i in range(j):
+            axes[j, i].yaxis.set_major_locator(locator())
+            axes[j, i].yaxis.set_major_formatter(formatter() if i == 0 else NullFormatter())
+    for ax in axes.flat:
+        ax.tick_params(axis="x", labelrotation=0)
+        ax.tick_params(axis="y", labelrotation=0)
+
+
+def _fit_labels(sub, axes: np.ndarray) -> None:
+    """Axis labels that would run into their neighbours' put their unit on a second line."""
+    k = axes.shape[0]
+    sub.figure.canvas.draw()
+    renderer = sub.figure.canvas.get_renderer()
+    for j in range(k):
+        for ax, which in ((axes[k - 1, j], "x"), (axes[j, 0], "y") if j else (None, "y")):
+            if ax is None:
+                continue
+            label = ax.xaxis.label if which == "x" else ax.yaxis.label
+            size = ax.get_window_extent(renderer)
+            box = label.get_window_extent(renderer)
+            room = size.width if which == "x" else size.height
+            if (box.width if which == "x" else box.height) > 0.95 * room and " [" in label.get_text():
+                label.set_text(label.get_text().replace(" [", "\n[", 1))
 
 
 def _feature_panel(ax, fs: FeatureSet, f: str, ppc: dict, named: bool) -> None:
@@ -604,10 +748,12 @@ def fit_figure(result, *, predictive: int = 64):
     """The figure of a fit (:class:`granwave.study.inverse.FitResult`): the corner plot of the samples
     (left subfigure) and the measured vs predicted features (right subfigure).
 
-    Corner plot: every column of ``result.samples`` (:func:`fit_columns`), in SI with an
-    engineering prefix ('GPa', 'mm'), a log-uniform unknown as log10 of its value in SI (the label
-    says so); the 2.5, 50 and 97.5 % quantiles dashed on each histogram (and written above it),
-    the best point (MAP) in red; one unknown gives one histogram. Feature panels: per fitted
+    Corner plot: every column of ``result.samples`` (:func:`fit_columns`) in the unknown's unit,
+    the vocabulary's display unit where it has one ('GPa' for a modulus, 'mm' for a length), else
+    SI with an engineering prefix; a log-uniform unknown on a log scale (its axis holds log10 of
+    the value in that unit, its ticks labelled in the unit); the 2.5, 50 and 97.5 % quantiles
+    dashed on each histogram (and written above it), the best point (MAP) in red; one unknown
+    gives one histogram. An axis label wider than its panel puts its unit on a second line. Feature panels: per fitted
     feature of each data set (:func:`feature_sets`) the per-strike values (with their detection
     errors when known), the observed mean with the likelihood's sigma, the model at the best point
     and, with ``predictive`` > 0, the 95 % range of the model over at most that many of the
@@ -679,4 +825,5 @@ def plot_fit(result, path: str | Path, *, predictive: int = 64, dpi: int = 120) 
 
 __all__ = ["FIT_NAMES", "FIT_QUANTILES", "MICRO", "FeatureSet", "FitColumn", "feature_sets", "fit_columns",
            "fit_figure", "label_positions", "mark_missing", "plot_displacements", "plot_fit", "plot_run",
-           "plot_sensor_force", "plot_strikes", "plot_with_gaps", "posterior_predictive", "run_figure"]
+           "plot_sensor_force", "plot_sensor_signal", "plot_strikes", "plot_with_gaps", "posterior_predictive",
+           "run_figure", "signal_label"]
