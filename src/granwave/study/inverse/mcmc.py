@@ -66,9 +66,12 @@ class DataSetLikelihood:
     ``sensitivity``: d(feature)/d(ln v) of the model, for the floor of the per-strike scatter that
     the speed scatter sets. ``sigma``: the standard deviation the likelihood gives each feature's
     mean; ``dof``: its degrees of freedom; ``mode``: "full" (correlated features) or "diagonal".
+    ``extra_variance``: a variance per feature added to that of the mean, as the discrepancy is
+    (an emulator's error: :mod:`granwave.study.inverse.emulator`).
     """
 
-    def __init__(self, dataset: DataSet, sensitivity: dict[str, float] | None = None):
+    def __init__(self, dataset: DataSet, sensitivity: dict[str, float] | None = None,
+                 extra_variance: dict[str, float] | None = None):
         data = dataset.data
         self.name = dataset.name
         self.data = data
@@ -78,7 +81,8 @@ class DataSetLikelihood:
         det = np.array([data.detection[f] * math.sqrt(data.n[f]) for f in self.features])
         speed = np.array([sens.get(f, 0.0) * data.speed_scatter for f in self.features])
         floor = det ** 2 + speed ** 2  # the per-strike variance the detection and the drop alone give
-        disc2 = np.array([data.discrepancy[f] ** 2 for f in self.features])
+        extra = extra_variance or {}
+        disc2 = np.array([data.discrepancy[f] ** 2 + extra.get(f, 0.0) for f in self.features])
         n = np.array([data.n[f] for f in self.features], dtype=float)
         p = len(self.features)
         self.mode = "diagonal"
@@ -115,6 +119,19 @@ class DataSetLikelihood:
             return float(-0.5 * (nu + p) * np.log1p(float(y @ y) / nu))
         t2 = (r / self.sigma) ** 2
         return float(np.sum(-0.5 * (self.dof + 1.0) * np.log1p(t2 / self.dof)))
+
+    def batch(self, models: np.ndarray) -> np.ndarray:
+        """log L of many models' features (rows; columns in the order of ``features``), as
+        :meth:`__call__` row by row."""
+        r = np.atleast_2d(np.asarray(models, dtype=float)) - self.observed
+        if self.mode == "full":
+            from scipy.linalg import solve_triangular  # (lazy: only the vectorised call needs it)
+
+            y = solve_triangular(self._chol, r.T, lower=True)
+            nu, p = self.dof[0], r.shape[1]
+            return -0.5 * (nu + p) * np.log1p(np.sum(y * y, axis=0) / nu)
+        t2 = (r / self.sigma) ** 2
+        return np.sum(-0.5 * (self.dof + 1.0) * np.log1p(t2 / self.dof), axis=1)
 
 
 def batch_metrics(runs: list, threads: int | None = None) -> list[dict | None]:
