@@ -34,8 +34,17 @@ def fit(
         help="write the corner plot of the posterior and the measured vs predicted features to this image "
              "(the format from its suffix: .png, .pdf, .svg)")] = None,
     no_progress: Annotated[bool, typer.Option("--no-progress", help="no progress bar")] = False,
+    exact: Annotated[bool, typer.Option(
+        "--exact", help="sample the exact model with emcee (every likelihood a forward run) instead of the "
+                        "fast fit on the cached emulator")] = False,
 ) -> None:
-    """Infer the unknowns of a run from measured wave features (emcee's ensemble MCMC).
+    """Infer the unknowns of a run from measured wave features.
+
+    By default (1-3 unknowns) the fast fit: the posterior on a grid of an emulator of the features
+    over the prior box (built once per set-up and prior box, seconds, and cached; its error added
+    to the likelihood), checked by exact runs at the posterior; where the emulator cannot answer
+    honestly the exact fit runs instead, with a warning saying why. --exact: emcee's ensemble MCMC
+    on the exact model.
 
     The likelihood is in the features (mean over the strikes; their standard error, the detection
     error and an optional discrepancy as the uncertainty; see granwave.study.inverse.mcmc); each half of
@@ -57,7 +66,12 @@ def fit(
         if plot is not None:
             check_output(plot, "--plot", suffixes=PLOT_SUFFIXES)
         spec = FitSpec.from_toml(fit_file)
-        result = run_fit(spec, progress=not no_progress)
+        if exact:
+            result = run_fit(spec, progress=not no_progress)
+        else:
+            from granwave.study.inverse.emulator import fast_fit
+
+            result = fast_fit(spec, progress=not no_progress, log=lambda line: typer.echo(line, err=True))
         summary = result.summary
         if out is not None:
             result.to_netcdf(out)

@@ -64,8 +64,8 @@ from granwave.core.serialize import jsonable
 from granwave.metrics import dynamic_ratio
 from granwave.solver.batch import run_batch  # (the one batch entrance: the nodes' exact runs)
 from granwave.study.inverse.mcmc import (LEVEL, PRIOR_LIKE, SENSITIVITY_STEP, DataSetLikelihood, FeatureLikelihood,
-                                         FitResult, _reach_warnings, _show, fit, modes)
-from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, draw_predictive
+                                         FitResult, _reach_warnings, _show, density_modes, fit)
+from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, PREFIX, draw_predictive
 from granwave.study.inverse.spec import FIT_FEATURES, FitSpec
 
 #: what the emulator holds per data set: the features, the ratios also of dynamic forces (":ac")
@@ -84,6 +84,9 @@ CHECK_SIGMA = 0.25
 #: the grid zooms onto the box of the points that hold all but this fraction of the mass (the
 #: Student-t likelihood has heavy tails: a drop in log posterior would zoom too little)
 GRID_TAIL = 1e-5
+#: refuse when, in the cells that lack a fitted feature, the log posterior with the features they
+#: have comes within this of the best (the exact model might fit better there)
+LACKING_MARGIN = 10.0
 #: grid points per dimension, by the number of unknowns
 GRID_POINTS = {1: 2001, 2: 201, 3: 41}
 #: draws from the grid posterior kept as the "chain"
@@ -189,8 +192,9 @@ class FeatureMap:
         state = np.where(finite.all(axis=1), PRESENT, np.where(finite.any(axis=1), PARTIAL, ABSENT)).T
         coef = np.where((state == PRESENT)[:, :, None], coef, np.nan)
         present = np.where((state.T == PRESENT)[:, None, :], values, np.nan)
-        with np.errstate(all="ignore"):
-            low, high = np.nanmin(present, axis=(0, 1)), np.nanmax(present, axis=(0, 1))
+        have = ~np.isnan(present)
+        low = np.where(have.any(axis=(0, 1)), np.where(have, present, np.inf).min(axis=(0, 1)), np.nan)
+        high = np.where(have.any(axis=(0, 1)), np.where(have, present, -np.inf).max(axis=(0, 1)), np.nan)
         nan = np.full(len(QUANTITIES), np.nan)
         return cls(tuple(dims), cells, nodes, coef, state.astype(np.int8), low, high, nan, nan.copy(),
                    np.asarray(sensitivity, dtype=float))
@@ -214,7 +218,7 @@ class FeatureMap:
             for k in range(len(self.dims)):
                 v = chebyshev.chebvander(t[:, k], self.nodes - 1)
                 basis = (basis[:, :, None] * v[:, None, :]).reshape(len(cell), -1)
-            for i, q in enumerate(which):
+            for i, q in enumerate(which):  # (einsum, not BLAS: small products, no thread start-up)
                 out[s:s + chunk, i] = np.einsum("nk,nk->n", self.coef[q][cell], basis)
         return out
 
@@ -410,22 +414,31 @@ class EmulatedPosterior:
                 out[:, k] = out[:, k] + x if u.kind == "offset" else out[:, k] * x
         return out
 
-    def __call__(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(log posterior, whether an emulator cell lacks a fitted feature) at ``z`` (N, unknowns)."""
+    def __call__(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(log posterior, whether an emulator cell lacks a fitted feature, and there a bound) at
+        ``z`` (N, unknowns). The bound is the log posterior with the features the cell does
+        emulate, each its own Student-t: what the lacking cells could at best give."""
         z = np.atleast_2d(z)
         self.evaluations += len(z)
         lp = np.zeros(len(z))
         for j, u in enumerate(self.spec.unknowns):
             lp += u.log_prior(z[:, j])
         lacking = np.zeros(len(z), dtype=bool)
+        bound = lp.copy()
         for d, dl in enumerate(self.sets):
             ok = self.emulator.maps[d].usable(z, self.which[d])
             lacking |= ~ok
             ll = np.full(len(z), -np.inf)
             if ok.any():
                 ll[ok] = dl.batch(self.predict(z[ok], d))
+            part = ll.copy()
+            if not ok.all():
+                t2 = ((self.predict(z[~ok], d) - dl.observed) / dl.sigma) ** 2
+                terms = -0.5 * (dl.dof + 1.0) * np.log1p(t2 / dl.dof)
+                part[~ok] = np.where(np.isnan(terms), 0.0, terms).sum(axis=1)
             lp += ll
-        return lp, lacking
+            bound += part
+        return lp, lacking, np.where(lacking, bound, -np.inf)
 
 
 @dataclass
@@ -450,10 +463,14 @@ class GridPosterior:
         w = np.exp(self.log_prob - self.log_prob.max())
         return w / w.sum()
 
+    def marginal(self, j: int) -> np.ndarray:
+        """The mass of each grid column of unknown ``j`` (sums to 1)."""
+        w = self.weights().reshape((self.n,) * len(self.lo))
+        return w.sum(axis=tuple(k for k in range(len(self.lo)) if k != j))
+
     def quantiles(self, j: int, q) -> np.ndarray:
         """Quantiles of the marginal of unknown ``j`` in z (the mass of a cell spread over it)."""
-        w = self.weights().reshape((self.n,) * len(self.lo))
-        marginal = w.sum(axis=tuple(k for k in range(len(self.lo)) if k != j))
+        marginal = self.marginal(j)
         edges = self.lo[j] + np.arange(self.n + 1) * self.width[j] / self.n
         return np.interp(q, np.concatenate([[0.0], np.cumsum(marginal)]), edges)
 
@@ -471,11 +488,14 @@ def grid_posterior(post: EmulatedPosterior, ndim: int, stages: int = 8) -> GridP
     evaluated = 0
     for stage in range(stages):
         g = GridPosterior(lo, width, n, np.zeros(0), 0)
-        lp, lacking = post(g.points())
+        lp, lacking, bound = post(g.points())
         evaluated += lp.size
         top = lp.max()
         if not np.isfinite(top):
             raise NotEmulable("no point of the prior box reproduces the fitted features on the emulator")
+        if bound.max() > top - LACKING_MARGIN:
+            raise NotEmulable("a fit as good as the best may lie where a fitted feature appears or vanishes "
+                              "(the emulator cannot say where)")
         h = width / n
         pts = g.points()
         w = np.exp(lp - top)
@@ -509,26 +529,27 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
     q = (1.0 - LEVEL) / 2.0
     rng = np.random.default_rng(spec.sampler.seed)
     z = grid.draws(rng, DRAWS)
-    lp, _ = post(z)
+    lp = post(z)[0]
     z_map = grid.points()[int(np.argmax(grid.log_prob))]
     z_median = np.array([float(grid.quantiles(j, 0.5)) for j in range(ndim)])
     values = _values(spec, z)[:, None, :]  # (draw, 1 "walker", unknown)
     # the check: exact runs at the MAP, the median and the posterior-predictive draws
     like = FeatureLikelihood(spec, threads)
     check_z = np.vstack([z_map, z_median])
-    like(check_z)
+    check_v = _values(spec, check_z)
+    exact = [[None if p is None else like.with_discrepancy(p, row) for p, row in zip(rows, check_v, strict=True)]
+             for rows in like.predict(check_v)]
     ppc = draw_predictive(like, values, lp[:, None], predictive, spec.sampler.seed) if predictive > 0 else None
-    if ppc is not None and ppc.sizes["draw"]:
-        check_z = np.vstack([check_z, z[ppc["draw_step"].values]])
-    exact = like.predict(_values(spec, check_z))
+    drawn = z[ppc["draw_step"].values] if ppc is not None else np.zeros((0, ndim))
     deviation: list[dict[str, float]] = []
     for d, ds in enumerate(spec.datasets):
-        emulated = post.predict(check_z, d)
+        emulated = post.predict(np.vstack([check_z, drawn]), d)
         worst = {}
         for k, f in enumerate(ds.data.features):
-            got = np.array([np.nan if p is None or like.with_discrepancy(p, row).get(f) is None
-                            else like.with_discrepancy(p, row)[f]
-                            for p, row in zip(exact[d], _values(spec, check_z), strict=True)], dtype=float)
+            got = [np.nan if p is None or p.get(f) is None else p[f] for p in exact[d]]
+            if ppc is not None:
+                got += list(ppc[PREFIX + f].values[d])
+            got = np.asarray(got, dtype=float)
             if not np.all(np.isfinite(got)):
                 raise NotEmulable(f"the exact model lacks {f} at {int(np.sum(~np.isfinite(got)))} of "
                                   f"{len(got)} posterior points")
@@ -546,7 +567,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
         lo_, med, hi_ = (float(u.to_value(x)) for x in grid.quantiles(j, [q, 0.5, 1.0 - q]))
         unknowns[u.path] = {"median": med, "low": lo_, "high": hi_, "map": float(best[j]), "unit": u.unit,
                             "role": u.role}
-        peaks = modes(z[:, j])
+        peaks = density_modes(grid.axis(j), grid.marginal(j))
         if len(peaks) > 1:
             shown = ", ".join(_show(float(u.to_value(m)), u.unit) for m in peaks)
             warnings.append(f"{u.path}: the posterior is multi-modal (modes near {shown}): the data admit "
@@ -559,7 +580,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
                             f"({_show(float(best[j]), u.unit)}): the truth may lie outside; widen the range")
     sets = []
     for i, (ds, dl) in enumerate(zip(spec.datasets, like.sets, strict=True)):
-        predicted = {f: (None if like.best_sets[i].get(f) is None else float(like.best_sets[i][f]))
+        predicted = {f: (None if exact[i][0] is None or exact[i][0].get(f) is None else float(exact[i][0][f]))
                      for f in ds.data.features}
         sigma = {f: float(x) for f, x in zip(ds.data.features, dl.sigma, strict=True)}
         m = emu.maps[i]

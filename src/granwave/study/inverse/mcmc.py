@@ -125,9 +125,9 @@ class DataSetLikelihood:
         :meth:`__call__` row by row."""
         r = np.atleast_2d(np.asarray(models, dtype=float)) - self.observed
         if self.mode == "full":
-            from scipy.linalg import solve_triangular  # (lazy: only the vectorised call needs it)
-
-            y = solve_triangular(self._chol, r.T, lower=True)
+            if not hasattr(self, "_chol_inv"):
+                self._chol_inv = np.linalg.inv(self._chol)
+            y = np.einsum("ij,nj->in", self._chol_inv, r)  # (not BLAS: no thread start-up for a p x p)
             nu, p = self.dof[0], r.shape[1]
             return -0.5 * (nu + p) * np.log1p(np.sum(y * y, axis=0) / nu)
         t2 = (r / self.sigma) ** 2
@@ -450,7 +450,14 @@ def modes(z: np.ndarray, grid: int = 256) -> list[float]:
     from scipy.stats import gaussian_kde  # (lazy: scipy.stats costs ~2 s at import; only this function needs it)
 
     x = np.linspace(z.min(), z.max(), grid)
-    d = gaussian_kde(z)(x)
+    return density_modes(x, gaussian_kde(z)(x))
+
+
+def density_modes(x: np.ndarray, d: np.ndarray) -> list[float]:
+    """The modes of a density ``d`` tabulated at ``x`` (the rule of :func:`modes`)."""
+    grid = len(x)
+    if grid < 3:
+        return [float(x[int(np.argmax(d))])] if grid else []
     peaks = [i for i in range(1, grid - 1) if d[i] >= d[i - 1] and d[i] > d[i + 1]]
     peaks = [i for i in ([0] if d[0] > d[1] else []) + peaks + ([grid - 1] if d[-1] > d[-2] else [])
              if d[i] >= MODE_HEIGHT * d.max()]
@@ -594,4 +601,4 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
 
 
 __all__ = ["DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL", "MIN_TAU_MULTIPLE",
-           "PRIOR_LIKE", "features_of", "fit", "modes", "speed_sensitivity"]
+           "PRIOR_LIKE", "density_modes", "features_of", "fit", "modes", "speed_sensitivity"]

@@ -1,0 +1,122 @@
+"""The fast fit (issue 21, section 1): build time, inversion time, agreement with the exact fit.
+
+Run ``python benchmarks/bench_fast_fit.py`` (about a minute on two cores: the exact fit is most of
+it), ``--fit FILE`` for another fit file (default: the shipped ``fit_wall.toml``), ``--repeat N``
+warm commands (default 3), ``--no-exact`` to skip the exact fit, ``--json`` for one JSON object.
+Everything is measured in this run, on this machine, with an emulator cache of its own (a
+temporary ``XDG_CACHE_HOME``).
+
+Figures:
+  build_s            : ``Emulator.build`` in this process (the kernels loaded beforehand): the
+                       exact runs at the nodes, the validation points and the speed floor, and
+                       the fit of the interpolants.
+  cold_command_s     : ``granwave fit FILE --json`` with an empty cache (start-up, the build, the
+                       inversion).
+  command_s          : the same with the cache warm (best and median of ``--repeat``): the whole
+                       command, Python's start-up and the imports included. Target 2 s.
+  inversion_s        : the summary's ``wall_time_s`` of those commands: the emulator read, the
+                       grid posterior, the exact check runs and the summary. Target 1 s.
+  read_s             : ``FitSpec.from_toml`` in this process (the traces read and analysed).
+  agreement          : per unknown, |median fast - median exact| in posterior sd (of the exact
+                       chain; target <= 0.1) and the fast 95 % interval's width over the exact
+                       one's, minus 1 (target within +-10 %). The exact fit is the default
+                       sampler's (24 walkers x 1000 steps): its own Monte Carlo error is about
+                       0.03 sd in a median and a few per cent in a 95 % width.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import granwave
+from granwave.solver.batch import warm_up
+from granwave.study.inverse import FitSpec, fit
+from granwave.study.inverse.emulator import Emulator
+
+SHIPPED = Path(granwave.__file__).parent / "data" / "examples" / "fit_wall.toml"
+
+
+def _command(fit_file: Path, cache: str) -> tuple[float, dict]:
+    env = dict(os.environ, XDG_CACHE_HOME=cache)
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, "-m", "granwave", "fit", str(fit_file), "--json"], env=env,
+                         capture_output=True, text=True, check=True)
+    return time.perf_counter() - t0, json.loads(out.stdout)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--fit", type=Path, default=SHIPPED)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--no-exact", action="store_true")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    warm_up()
+    out: dict = {"machine": {"cpus": os.cpu_count(), "python": platform.python_version(),
+                             "granwave": granwave.__version__, "load_average": os.getloadavg()[0]},
+                 "fit_file": str(args.fit)}
+    t0 = time.perf_counter()
+    spec = FitSpec.from_toml(args.fit)
+    out["read_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    emu = Emulator.build(spec)
+    out["build_s"] = time.perf_counter() - t0
+    out["build_runs"] = emu.runs
+    with tempfile.TemporaryDirectory() as cache:
+        out["cold_command_s"], cold = _command(args.fit, cache)
+        runs = [_command(args.fit, cache) for _ in range(args.repeat)]
+    fast = runs[-1][1]
+    out["method"] = fast.get("method")
+    out["command_s"] = {"best": min(t for t, _ in runs), "median": statistics.median(t for t, _ in runs)}
+    inv = [s["wall_time_s"] for _, s in runs]
+    out["inversion_s"] = {"best": min(inv), "median": statistics.median(inv)}
+    out["emulator_error_max"] = fast.get("emulator", {}).get("error_max")
+    out["check_max_sigma"] = fast.get("emulator", {}).get("check_max_sigma")
+    out["warnings"] = fast["warnings"]
+    if not args.no_exact:
+        t0 = time.perf_counter()
+        exact = fit(spec)
+        out["exact_s"] = time.perf_counter() - t0
+        agreement = {}
+        for j, u in enumerate(spec.unknowns):
+            e, f = exact.summary["unknowns"][u.path], fast["unknowns"][u.path]
+            sd = float(np.std(exact.samples[:, :, j]))
+            agreement[u.path] = {"median_shift_sd": abs(f["median"] - e["median"]) / sd,
+                                 "width_ratio_minus_1": (f["high"] - f["low"]) / (e["high"] - e["low"]) - 1.0,
+                                 "fast": [f["low"], f["median"], f["high"]],
+                                 "exact": [e["low"], e["median"], e["high"]], "unit": u.unit}
+        out["agreement"] = agreement
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return
+    print(f"fit file             {out['fit_file']}  (method {out['method']})")
+    print(f"machine              {out['machine']['cpus']} cores, load average {out['machine']['load_average']:.1f}")
+    print(f"build                {out['build_s']:.2f} s ({out['build_runs']} exact runs)   target 60 s")
+    print(f"cold command         {out['cold_command_s']:.2f} s (start-up, build, inversion)")
+    print(f"warm command         {out['command_s']['best']:.2f} s best, {out['command_s']['median']:.2f} s median"
+          "   target 2 s")
+    print(f"inversion            {out['inversion_s']['best']:.3f} s best, {out['inversion_s']['median']:.3f} s median"
+          "   target 1 s")
+    print(f"read the data        {out['read_s']:.2f} s (FitSpec.from_toml, in the command too)")
+    for path, a in out.get("agreement", {}).items():
+        print(f"{path:28s} median shift {a['median_shift_sd']:.3f} sd (<= 0.1), 95 % width "
+              f"{100 * a['width_ratio_minus_1']:+.1f} % (within 10 %)")
+    if "exact_s" in out:
+        print(f"exact fit            {out['exact_s']:.1f} s")
+    for w in out["warnings"]:
+        print(f"warning: {w}")
+
+
+if __name__ == "__main__":
+    main()

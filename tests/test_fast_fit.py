@@ -1,0 +1,215 @@
+"""The fast fit (issue 21, section 1): the emulator of the feature map, its cache, its refusals,
+and its posterior against the exact one.
+
+- The piecewise Chebyshev interpolant reproduces a polynomial of its degree exactly, and marks
+  the cells where a quantity vanishes.
+- On the shipped wall fit, the emulator reproduces fresh exact runs (points it never saw) within
+  a small multiple of its stated bound, far below the data's noise.
+- The cache key ignores the data and changes with the prior box; a second fit reuses the file.
+- A data set outside what the emulator holds is refused (and the exact fit runs instead, saying
+  so); a posterior where the SSW vanishes is refused.
+- On a one-unknown wall, the fast posterior agrees with a dense-grid posterior of the exact model
+  (medians within 0.1 sd, 95 % widths within 10 %).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from granwave.analysis.features import analyze_traces
+from granwave.core.examples import example_path
+from granwave.solver.batch import run_batch
+from granwave.study.inverse import FeatureLikelihood, FitSpec
+from granwave.study.inverse.emulator import (ABSENT, PARTIAL, PRESENT, QUANTITIES, Emulator, FeatureMap, NotEmulable,
+                                             cache_key, emulator_for, fast_fit, quantities_of)
+from granwave.study.inverse.synthetic import synthetic_strikes
+
+LAB = {"noise": 0.004, "bits": 12, "rate": "2MHz", "speed_scatter": 0.0045, "pre_trigger": "100us"}
+PTFE = {"wall": "ptfe", "t_end": "1.0ms"}
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("emulators")
+
+
+@pytest.fixture(scope="module")
+def wall_spec():
+    return FitSpec.from_toml(example_path("fit_wall.toml"))
+
+
+@pytest.fixture(scope="module")
+def wall_emulator(wall_spec, cache):
+    return emulator_for(wall_spec, cache)
+
+
+@pytest.fixture(scope="module")
+def ptfe_strikes():
+    ds = synthetic_strikes(PTFE, 8, values={"medium.youngs_modulus": 1.5e9}, seed=2, **LAB)
+    return analyze_traces(ds)["strikes"]
+
+
+def _one_unknown(strikes, low="1GPa", high="3GPa", prior="log-uniform") -> FitSpec:
+    return FitSpec.from_dict({"base": PTFE, "data": {"strikes": strikes},
+                              "unknowns": {"medium.youngs_modulus": {"range": [low, high], "prior": prior}},
+                              "sampler": {"seed": 1, "walkers": 8, "steps": 30}})
+
+
+def test_the_interpolant_is_exact_on_polynomials_and_marks_where_a_quantity_vanishes():
+    cells, nodes = 2, 5
+    from granwave.study.inverse.emulator import _node_points
+
+    z = _node_points(2, cells, nodes)  # (cell, node, 2)
+    values = np.full(z.shape[:2] + (len(QUANTITIES),), np.nan)
+    values[..., 0] = 1.0 + z[..., 0] ** 3 - 2.0 * z[..., 0] * z[..., 1] ** 2  # degree 3 per dimension
+    values[..., 1] = values[..., 0]
+    values[3, 0, 1] = np.nan  # one node of the last cell lacks quantity 1
+    m = FeatureMap.from_nodes((0, 1), cells, nodes, values, np.zeros(len(QUANTITIES)))
+    assert list(m.state[0]) == [PRESENT] * 4
+    assert list(m.state[1]) == [PRESENT, PRESENT, PRESENT, PARTIAL]
+    assert list(m.state[2]) == [ABSENT] * 4
+    x = np.random.default_rng(0).uniform(0, 1, (200, 2))
+    got = m(x, [0, 1])
+    truth = 1.0 + x[:, 0] ** 3 - 2.0 * x[:, 0] * x[:, 1] ** 2
+    np.testing.assert_allclose(got[:, 0], truth, rtol=0, atol=1e-12)
+    in_last = (x[:, 0] >= 0.5) & (x[:, 1] >= 0.5)
+    assert np.isnan(got[in_last, 1]).all() and np.allclose(got[~in_last, 1], truth[~in_last], atol=1e-12)
+    assert not m.usable(x[in_last], [1]).any() and m.usable(x[in_last], [0]).all()
+
+
+def test_the_emulator_reproduces_fresh_exact_runs_within_its_bound(wall_spec, wall_emulator):
+    m = wall_emulator.maps[0]
+    z = np.random.default_rng(12345).uniform(0, 1, (24, 2))
+    values = np.column_stack([u.to_value(z[:, j]) for j, u in enumerate(wall_spec.unknowns)])
+    exact = np.array([quantities_of(r.metrics) for r in run_batch(wall_spec.runs(values))])
+    emulated = m(z, list(range(len(QUANTITIES))))
+    sigma = {"psw_tof_s": 2.8e-7, "ssw_tof_s": 3.3e-7}  # the example's noise (its likelihood's sigma)
+    for q, name in enumerate(QUANTITIES):
+        inside = m.usable(z, [q])
+        assert inside.sum() >= 12, name  # the SSW lacks only in the soft quarter of the box
+        assert np.isfinite(exact[inside, q]).all(), name  # present where the emulator says so
+        err = np.abs(emulated[inside, q] - exact[inside, q])
+        assert err.max() <= 2.0 * m.error_max[q], (name, err.max(), m.error_max[q])
+        assert math.sqrt(np.mean(err ** 2)) <= 2.0 * m.error_rms[q], (name, err, m.error_rms[q])
+        if name in sigma:
+            assert m.error_max[q] < 0.1 * sigma[name], name
+
+
+def test_the_cache_key_ignores_the_data_and_changes_with_the_priors(ptfe_strikes, cache):
+    a = _one_unknown(ptfe_strikes)
+    b = _one_unknown([dict(s, psw_tof_s=s["psw_tof_s"] * 1.01) for s in ptfe_strikes[:5]])
+    assert cache_key(a) == cache_key(b)
+    assert cache_key(_one_unknown(ptfe_strikes, high="3.5GPa")) != cache_key(a)
+    assert cache_key(_one_unknown(ptfe_strikes, prior="uniform")) != cache_key(a)
+    first = emulator_for(a, cache)
+    again = emulator_for(b, cache)  # another data set of the same set-up: the file is reused
+    assert first.built_now and not again.built_now and again.path == first.path
+    np.testing.assert_array_equal(again.maps[0].coef, first.maps[0].coef)
+
+
+def test_a_data_set_outside_the_emulated_range_falls_back_to_the_exact_fit(ptfe_strikes, cache):
+    far = [dict(s, psw_tof_s=s["psw_tof_s"] * 1.5, ssw_tof_s=s["ssw_tof_s"] * 1.5) for s in ptfe_strikes]
+    spec = _one_unknown(far)
+    with pytest.raises(NotEmulable, match="outside the emulated range"):
+        fast_fit(spec, cache=cache, fallback=False)
+    result = fast_fit(spec, cache=cache, predictive=0)
+    assert result.summary["method"] == "exact"
+    assert result.summary["warnings"][0].startswith("the fast fit was not used (the observed psw_tof_s")
+    assert result.summary["sampler"]["name"] == "emcee.EnsembleSampler"
+
+
+def test_a_posterior_where_the_ssw_vanishes_is_refused(wall_spec, wall_emulator, cache):
+    """In the soft quarter of the example's box (E < 1.26 GPa) some nodes have no SSW: data from
+    there, with an SSW, cannot be answered by the emulator."""
+    m = wall_emulator.maps[0]
+    ssw = QUANTITIES.index("ssw_tof_s")
+    for e in (1.2e9, 1.1e9, 1.0e9, 0.9e9, 0.8e9):
+        z = np.array([[wall_spec.unknowns[0].to_unit(e), wall_spec.unknowns[1].to_unit(16.5)]])
+        run = wall_spec.runs(np.array([[e, 16.5]]))[0]
+        metrics = run_batch([run])[0].metrics
+        if not m.usable(z, [ssw])[0] and metrics.get("ssw_tof_s") is not None:
+            break
+    else:
+        pytest.skip("no point of the soft quarter has an SSW")
+    rng = np.random.default_rng(0)
+    truth = {f: v for f, v in zip(("psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio"),
+                                  quantities_of(metrics)[[0, 4, 2, 5]], strict=True)}
+    strikes = [{f: v * (1 + 1e-3 * rng.normal()) for f, v in truth.items()} for _ in range(8)]
+    spec = FitSpec.from_dict({**wall_spec.raw, "data": {"strikes": strikes}})
+    assert cache_key(spec) == wall_emulator.key
+    with pytest.raises(NotEmulable):
+        fast_fit(spec, cache=cache, fallback=False)
+
+
+def test_the_fast_posterior_agrees_with_the_exact_grid_posterior(ptfe_strikes, cache):
+    spec = _one_unknown(ptfe_strikes)
+    fast = fast_fit(spec, cache=cache, fallback=False)
+    assert fast.summary["method"] == "emulator"
+    u = spec.unknowns[0]
+    row = fast.summary["unknowns"][u.path]
+    lo, hi = float(u.to_unit(row["low"])), float(u.to_unit(row["high"]))
+    z = np.linspace(lo - 1.5 * (hi - lo), hi + 1.5 * (hi - lo), 241)
+    lp = FeatureLikelihood(spec)(z[:, None])  # the exact model at every grid point
+    w = np.exp(lp - lp.max())
+    assert max(w[0], w[-1]) < 1e-3  # the grid holds the exact posterior
+    cdf = np.concatenate([[0.0], np.cumsum((w[1:] + w[:-1]) / 2 * np.diff(z))])
+    cdf /= cdf[-1]
+    e_lo, e_med, e_hi = np.interp([0.025, 0.5, 0.975], cdf, z)
+    mean = np.trapezoid(w * z, z) / np.trapezoid(w, z)
+    sd = math.sqrt(np.trapezoid(w * (z - mean) ** 2, z) / np.trapezoid(w, z))
+    f_med = float(u.to_unit(row["median"]))
+    assert abs(f_med - e_med) < 0.1 * sd, (f_med, e_med, sd)
+    assert abs((hi - lo) / (e_hi - e_lo) - 1.0) < 0.10, (hi - lo, e_hi - e_lo)
+    assert fast.predictive is not None and fast.predictive.sizes["draw"] == 64
+    assert fast.summary["emulator"]["check_max_sigma"][0]["psw_tof_s"] < 0.25
+
+
+def test_the_command_uses_the_emulator_and_exact_keeps_the_mcmc(ptfe_strikes, tmp_path, monkeypatch):
+    import json
+
+    from typer.testing import CliRunner
+
+    from granwave.present.cli import app
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    f = tmp_path / "fit.toml"
+    rows = "\n".join(f"[[data.strikes]]\npsw_tof_s = {s['psw_tof_s']!r}\npsw_ratio = {s['psw_ratio']!r}"
+                     for s in ptfe_strikes)
+    f.write_text('[base]\nwall = "ptfe"\nt_end = "1.0ms"\n[unknowns]\n"medium.youngs_modulus" = '
+                 '{ range = ["1GPa", "3GPa"], prior = "log-uniform" }\n[sampler]\nseed = 1\nwalkers = 8\n'
+                 f'steps = 30\n{rows}\n')
+    runner = CliRunner()
+    res = runner.invoke(app, ["fit", str(f), "--json", "--no-progress"])
+    assert res.exit_code == 0, res.output
+    fast = json.loads(res.stdout)
+    assert fast["method"] == "emulator" and fast["emulator"]["built_now"]
+    assert (tmp_path / "cache" / "granwave" / "emulators" / f"{fast['emulator']['key']}.npz").is_file()
+    res = runner.invoke(app, ["fit", str(f), "--json", "--no-progress", "--exact"])
+    assert res.exit_code == 0, res.output
+    exact = json.loads(res.stdout)
+    assert "method" not in exact and exact["sampler"]["name"] == "emcee.EnsembleSampler"
+    e, g = exact["unknowns"]["medium.youngs_modulus"], fast["unknowns"]["medium.youngs_modulus"]
+    assert e["low"] < g["median"] < e["high"]
+
+
+def test_more_unknowns_than_the_emulator_serves_are_refused(ptfe_strikes, cache):
+    spec = FitSpec.from_dict({"base": PTFE, "data": {"strikes": ptfe_strikes},
+                              "unknowns": {"medium.youngs_modulus": {"range": ["1GPa", "3GPa"]},
+                                           "medium.damping": {"range": [0, 60]},
+                                           "striker.velocity": {"range": [0.3, 0.6]},
+                                           "chain.damping": {"range": [0, 10]}}})
+    with pytest.raises(NotEmulable, match="4 unknowns"):
+        fast_fit(spec, cache=cache, fallback=False)
+
+
+def test_an_emulator_survives_its_file(wall_emulator, tmp_path):
+    path = wall_emulator.save(tmp_path / "e.npz")
+    back = Emulator.load(path)
+    assert back.key == wall_emulator.key
+    for a, b in zip(back.maps, wall_emulator.maps, strict=True):
+        np.testing.assert_array_equal(a.coef, b.coef)
+        np.testing.assert_array_equal(a.state, b.state)
+        np.testing.assert_array_equal(a.error_max, b.error_max)
