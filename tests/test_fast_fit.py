@@ -14,17 +14,32 @@ and its posterior against the exact one.
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from granwave.analysis.features import analyze_traces
 from granwave.core.examples import example_path
+from granwave.present.cli import app
 from granwave.solver.batch import run_batch
 from granwave.study.inverse import FeatureLikelihood, FitSpec
-from granwave.study.inverse.emulator import (ABSENT, PARTIAL, PRESENT, QUANTITIES, Emulator, FeatureMap, NotEmulable,
-                                             cache_key, emulator_for, fast_fit, quantities_of)
+from granwave.study.inverse.emulator import (
+    ABSENT,
+    PARTIAL,
+    PRESENT,
+    QUANTITIES,
+    Emulator,
+    FeatureMap,
+    NotEmulable,
+    _node_points,
+    cache_key,
+    emulator_for,
+    fast_fit,
+    quantities_of,
+)
 from granwave.study.inverse.synthetic import synthetic_strikes
 
 LAB = {"noise": 0.004, "bits": 12, "rate": "2MHz", "speed_scatter": 0.0045, "pre_trigger": "100us"}
@@ -60,8 +75,6 @@ def _one_unknown(strikes, low="1GPa", high="3GPa", prior="log-uniform") -> FitSp
 
 def test_the_interpolant_is_exact_on_polynomials_and_marks_where_a_quantity_vanishes():
     cells, nodes = 2, 5
-    from granwave.study.inverse.emulator import _node_points
-
     z = _node_points(2, cells, nodes)  # (cell, node, 2)
     values = np.full(z.shape[:2] + (len(QUANTITIES),), np.nan)
     values[..., 0] = 1.0 + z[..., 0] ** 3 - 2.0 * z[..., 0] * z[..., 1] ** 2  # degree 3 per dimension
@@ -168,12 +181,6 @@ def test_the_fast_posterior_agrees_with_the_exact_grid_posterior(ptfe_strikes, c
 
 
 def test_the_command_uses_the_emulator_and_exact_keeps_the_mcmc(ptfe_strikes, tmp_path, monkeypatch):
-    import json
-
-    from typer.testing import CliRunner
-
-    from granwave.present.cli import app
-
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     f = tmp_path / "fit.toml"
     rows = "\n".join(f"[[data.strikes]]\npsw_tof_s = {s['psw_tof_s']!r}\npsw_ratio = {s['psw_ratio']!r}"

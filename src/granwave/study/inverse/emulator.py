@@ -63,8 +63,18 @@ from granwave.config.paths import apply
 from granwave.core.serialize import jsonable
 from granwave.metrics import dynamic_ratio
 from granwave.solver.batch import run_batch  # (the one batch entrance: the nodes' exact runs)
-from granwave.study.inverse.mcmc import (LEVEL, PRIOR_LIKE, SENSITIVITY_STEP, DataSetLikelihood, FeatureLikelihood,
-                                         FitResult, _reach_warnings, _show, density_modes, fit)
+from granwave.study.inverse.mcmc import (
+    LEVEL,
+    PRIOR_LIKE,
+    SENSITIVITY_STEP,
+    DataSetLikelihood,
+    FeatureLikelihood,
+    FitResult,
+    _reach_warnings,
+    _show,
+    density_modes,
+    fit,
+)
 from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, PREFIX, draw_predictive
 from granwave.study.inverse.spec import FIT_FEATURES, FitSpec
 
@@ -572,9 +582,10 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
             shown = ", ".join(_show(float(u.to_value(m)), u.unit) for m in peaks)
             warnings.append(f"{u.path}: the posterior is multi-modal (modes near {shown}): the data admit "
                             "several values; the interval spans them")
-        if float(np.std(z[:, j])) > PRIOR_LIKE * u.prior_std_unit():
-            warnings.append(f"{u.path}: the posterior is nearly its prior (std {np.std(z[:, j]) / u.prior_std_unit():.2f}"
-                            " of the prior's): the data hardly constrain it")
+        spread = float(np.std(z[:, j])) / u.prior_std_unit()
+        if spread > PRIOR_LIKE:
+            warnings.append(f"{u.path}: the posterior is nearly its prior (std {spread:.2f} of the prior's): the "
+                            "data hardly constrain it")
         if min(z_map[j], 1.0 - z_map[j]) < EDGE:
             warnings.append(f"{u.path}: the best point lies at the edge of the prior box "
                             f"({_show(float(best[j]), u.unit)}): the truth may lie outside; widen the range")
