@@ -4,7 +4,7 @@ Run ``python benchmarks/bench_fast_fit.py`` (about a minute on two cores: the ex
 it), ``--fit FILE`` for another fit file (default: the shipped ``fit_wall.toml``), ``--repeat N``
 warm commands (default 3), ``--no-exact`` to skip the exact fit, ``--json`` for one JSON object.
 Everything is measured in this run, on this machine, with an emulator cache of its own (a
-temporary ``XDG_CACHE_HOME``).
+temporary ``GRANWAVE_CACHE_DIR``).
 
 Figures:
   build_s            : ``Emulator.build`` in this process (the kernels loaded beforehand): the
@@ -48,7 +48,7 @@ SHIPPED = Path(granwave.__file__).parent / "data" / "examples" / "fit_wall.toml"
 
 
 def _command(fit_file: Path, cache: str) -> tuple[float, dict]:
-    env = dict(os.environ, XDG_CACHE_HOME=cache)
+    env = dict(os.environ, GRANWAVE_CACHE_DIR=cache)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "granwave", "fit", str(fit_file), "--json"], env=env,
                          capture_output=True, text=True, check=True)

@@ -150,11 +150,16 @@ def test_a_posterior_where_the_ssw_vanishes_is_refused(wall_spec, wall_emulator,
     rng = np.random.default_rng(0)
     truth = {f: v for f, v in zip(("psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio"),
                                   quantities_of(metrics)[[0, 4, 2, 5]], strict=True)}
-    strikes = [{f: v * (1 + 1e-3 * rng.normal()) for f, v in truth.items()} for _ in range(8)]
+    scatter = {"psw_tof_s": 1e-3, "ssw_tof_s": 1e-3, "psw_ratio": 1e-2, "ssw_ratio": 1e-2}  # a lab's
+    strikes = [{f: v * (1 + scatter[f] * rng.normal()) for f, v in truth.items()} for _ in range(8)]
     spec = FitSpec.from_dict({**wall_spec.raw, "data": {"strikes": strikes}})
     assert cache_key(spec) == wall_emulator.key
-    with pytest.raises(NotEmulable):
+    with pytest.raises(NotEmulable, match="appears or vanishes"):
         fast_fit(spec, cache=cache, fallback=False)
+    # the same strikes fitted by their PSW alone: the emulator answers, and holds the truth
+    psw = FitSpec.from_dict({**wall_spec.raw, "data": {"strikes": strikes, "features": ["psw_tof_s", "psw_ratio"]}})
+    row = fast_fit(psw, cache=cache, fallback=False).summary["unknowns"]["medium.youngs_modulus"]
+    assert row["low"] < e < row["high"]
 
 
 def test_the_fast_posterior_agrees_with_the_exact_grid_posterior(ptfe_strikes, cache):
@@ -181,7 +186,7 @@ def test_the_fast_posterior_agrees_with_the_exact_grid_posterior(ptfe_strikes, c
 
 
 def test_the_command_uses_the_emulator_and_exact_keeps_the_mcmc(ptfe_strikes, tmp_path, monkeypatch):
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.setenv("GRANWAVE_CACHE_DIR", str(tmp_path / "cache"))
     f = tmp_path / "fit.toml"
     rows = "\n".join(f"[[data.strikes]]\npsw_tof_s = {s['psw_tof_s']!r}\npsw_ratio = {s['psw_ratio']!r}"
                      for s in ptfe_strikes)
@@ -193,7 +198,7 @@ def test_the_command_uses_the_emulator_and_exact_keeps_the_mcmc(ptfe_strikes, tm
     assert res.exit_code == 0, res.output
     fast = json.loads(res.stdout)
     assert fast["method"] == "emulator" and fast["emulator"]["built_now"]
-    assert (tmp_path / "cache" / "granwave" / "emulators" / f"{fast['emulator']['key']}.npz").is_file()
+    assert (tmp_path / "cache" / "emulators" / f"{fast['emulator']['key']}.npz").is_file()
     res = runner.invoke(app, ["fit", str(f), "--json", "--no-progress", "--exact"])
     assert res.exit_code == 0, res.output
     exact = json.loads(res.stdout)

@@ -126,7 +126,7 @@ steps = 30
 seed = 1
 """)
     out = tmp_path / "fit.nc"
-    res = runner.invoke(app, ["fit", str(fit_file), "--json", "--no-progress", "--out", str(out)])
+    res = runner.invoke(app, ["fit", str(fit_file), "--json", "--no-progress", "--exact", "--out", str(out)])
     assert res.exit_code == 0, res.output
     d = json.loads(res.stdout)
     assert set(d) >= {"unknowns", "level", "features", "evaluations", "wall_time_s", "autocorr_time", "warnings"}
@@ -138,7 +138,7 @@ seed = 1
     assert ds["medium.youngs_modulus"].attrs["units"] == "Pa"
     assert json.loads(ds.attrs["fit_file"])["data"]["file"] == "strikes.csv"
     ds.close()
-    text = runner.invoke(app, ["fit", str(fit_file), "--no-progress"])
+    text = runner.invoke(app, ["fit", str(fit_file), "--no-progress", "--exact"])
     assert text.exit_code == 0 and "medium.youngs_modulus" in text.stdout and "GPa" in text.stdout
 
 

@@ -81,6 +81,9 @@ def fit(
             for path, row in summary["unknowns"].items():
                 role = "" if row.get("role", "specimen") == "specimen" else f"  ({row['role']})"
                 typer.echo(_interval_line(path, row, summary["level"]) + role)
+            for path, row in summary.get("derived", {}).items():
+                typer.echo(_interval_line(path, row, summary["level"]) + f"  (E / (1 - nu^2), nu = "
+                                                                          f"{row['poisson_ratio']:g})")
             sets = {"observed": summary["features"]["observed"],
                     "predicted": summary["features"]["predicted"]}
             for ref in summary.get("references", []):

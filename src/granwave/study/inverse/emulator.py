@@ -26,9 +26,10 @@ proof: the fit therefore checks the emulator again against exact runs at its MAP
 the posterior-predictive draws.
 
 Cache. ``$XDG_CACHE_HOME/granwave/emulators/KEY.npz`` (``~/.cache/granwave/...`` without the
-variable), KEY a hash of the granwave version, the user materials, every data set's run table, the
-emulated unknowns with their ranges and priors, and the emulator's layout: not of the data, so a
-new data set of the same set-up reuses it (:func:`cache_key`).
+variable; ``$GRANWAVE_CACHE_DIR/emulators`` where that is set), KEY a hash of the granwave
+version, the user materials, every data set's run table, the emulated unknowns with their ranges
+and priors, and the emulator's layout: not of the data, so a new data set of the same set-up
+reuses it (:func:`cache_key`).
 
 Posterior. With at most :data:`MAX_UNKNOWNS` unknowns the posterior is evaluated on a dense grid of
 the unit box, zoomed onto the box of the points that hold all but :data:`GRID_TAIL` of the mass until it stops
@@ -73,6 +74,7 @@ from granwave.study.inverse.mcmc import (
     _reach_warnings,
     _show,
     density_modes,
+    derived_quantities,
     fit,
 )
 from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, PREFIX, draw_predictive
@@ -130,9 +132,12 @@ def quantities_of(metrics: dict | None) -> np.ndarray:
 
 
 def cache_dir() -> Path:
-    """Where emulators are kept: ``$XDG_CACHE_HOME/granwave/emulators`` (default ``~/.cache``)."""
-    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(root) / "granwave" / "emulators"
+    """Where emulators are kept: ``$GRANWAVE_CACHE_DIR/emulators``, by default
+    ``$XDG_CACHE_HOME/granwave/emulators`` (``~/.cache`` without the variable)."""
+    root = os.environ.get("GRANWAVE_CACHE_DIR")
+    if not root:
+        root = str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "granwave")
+    return Path(root) / "emulators"
 
 
 def _emulated(spec: FitSpec) -> list[int]:
@@ -381,6 +386,7 @@ class EmulatedPosterior:
         self.spec, self.emulator = spec, emulator
         self.which: list[list[int]] = []
         self.sets: list[DataSetLikelihood] = []
+        self.discrepancy = [(j, u) for j, u in enumerate(spec.unknowns) if u.role == "discrepancy"]
         self.error: list[dict[str, float]] = []
         #: the likelihood's sigma of each feature without the emulator's error
         self.noise: list[dict[str, float]] = []
@@ -395,9 +401,10 @@ class EmulatedPosterior:
             for f, q, sigma in zip(data.features, which, plain.sigma, strict=True):
                 if not (m.state[q] == PRESENT).any():
                     raise NotEmulable(f"the model has no {f} anywhere in the prior box")
-                if not m.low[q] <= data.mean[f] <= m.high[q]:
+                lo, hi = self.reach(m, q, f)
+                if not lo <= data.mean[f] <= hi:
                     raise NotEmulable(f"the observed {f}{where} ({_show(data.mean[f], _unit(f))}) lies outside the "
-                                      f"emulated range ({_show(m.low[q], _unit(f))} to {_show(m.high[q], _unit(f))})")
+                                      f"emulated range ({_show(lo, _unit(f))} to {_show(hi, _unit(f))})")
                 e = float(m.error_max[q])
                 if not math.isfinite(e):
                     raise NotEmulable(f"the emulator's error in {f} is unmeasured (no validation point where it "
@@ -410,8 +417,20 @@ class EmulatedPosterior:
             self.error.append(err)
             self.noise.append({f: float(x) for f, x in zip(data.features, plain.sigma, strict=True)})
             self.sets.append(DataSetLikelihood(ds, sens, {f: e ** 2 for f, e in err.items()}))
-        self.discrepancy = [(j, u) for j, u in enumerate(spec.unknowns) if u.role == "discrepancy"]
         self.evaluations = 0
+
+    def reach(self, m: FeatureMap, q: int, feature: str) -> tuple[float, float]:
+        """The range of feature ``feature`` (quantity ``q`` of map ``m``) over the box, the
+        discrepancy terms' boxes applied."""
+        lo, hi = float(m.low[q]), float(m.high[q])
+        for _, u in self.discrepancy:
+            if u.feature == feature:
+                if u.kind == "offset":
+                    lo, hi = lo + u.low, hi + u.high
+                else:
+                    ends = [lo * u.low, lo * u.high, hi * u.low, hi * u.high]
+                    lo, hi = min(ends), max(ends)
+        return lo, hi
 
     def predict(self, z: np.ndarray, dataset: int) -> np.ndarray:
         """The emulated fitted features (N, features) of data set ``dataset``, discrepancy applied."""
@@ -595,8 +614,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
                      for f in ds.data.features}
         sigma = {f: float(x) for f, x in zip(ds.data.features, dl.sigma, strict=True)}
         m = emu.maps[i]
-        reach = {f: [float(m.low[qq]), float(m.high[qq])] for f, qq in zip(ds.data.features, post.which[i],
-                                                                              strict=True)}
+        reach = {f: list(post.reach(m, qq, f)) for f, qq in zip(ds.data.features, post.which[i], strict=True)}
         sets.append({"name": ds.name, "source": ds.data.source, "n_strikes": max(ds.data.n.values()),
                      "likelihood": {"covariance": dl.mode, "dof": [float(x) for x in dl.dof]},
                      "observed": dict(ds.data.mean), "sigma": sigma, "predicted": predicted})
@@ -619,6 +637,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
                      "build_time_s": emu.build_time_s, "build_runs": emu.runs,
                      "error_max": [dict(e) for e in post.error],
                      "check_max_sigma": deviation},
+        "derived": derived_quantities(spec, unknowns),
         "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,
     }

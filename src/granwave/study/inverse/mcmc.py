@@ -44,9 +44,11 @@ from granwave.core.serialize import jsonable
 from granwave.core.units import format_quantity
 from granwave.core.workers import dask_client
 from granwave.metrics import dynamic_ratio
+from granwave.model.media import Wall
 from granwave.solver.batch import run_batch  # (the compiled batch; other sensor kinds simulated)
 from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, draw_predictive
 from granwave.study.inverse.spec import FIT_FEATURES, DataSet, FitSpec, ObservedFeatures
+from granwave.vocabulary import aliases
 
 #: the credible level of the reported interval
 LEVEL = 0.95
@@ -435,6 +437,29 @@ def _reach_warnings(ds: DataSet, sigma: dict, predicted: dict, reach: dict, name
     return out
 
 
+def derived_quantities(spec: FitSpec, unknowns: dict[str, dict]) -> dict[str, dict]:
+    """The combinations of the unknowns that the data fix, beside the marginals (``unknowns``: the
+    summary's rows).
+
+    A wall's features depend on its modulus only through the effective modulus E / (1 - nu^2)
+    (the Hertzian contact of the last bead and the wall's compliance): with ``medium.youngs_modulus``
+    an unknown of a wall specimen, its median and interval are E's divided by 1 - nu^2, nu the
+    wall material's Poisson ratio, and E's own interval holds only for that nu.
+    """
+    out: dict[str, dict] = {}
+    medium = spec.base_run.medium
+    for path, row in unknowns.items():
+        if aliases().get(path, path) != "medium.youngs_modulus" or not isinstance(medium, Wall):
+            continue
+        nu = float(medium.material.poisson_ratio)
+        f = 1.0 / (1.0 - nu * nu)
+        out["medium.effective_modulus"] = {
+            **{k: (None if row.get(k) is None else float(row[k]) * f) for k in ("median", "low", "high", "map")},
+            "unit": "Pa", "poisson_ratio": nu,
+            "note": f"a wall's features fix E / (1 - nu^2); {path}'s interval assumes nu = {nu:g}"}
+    return out
+
+
 #: a mode of a marginal counts when its density is at least this fraction of the highest
 MODE_HEIGHT = 0.1
 #: two modes are separate when the density between them falls below this fraction of the lower
@@ -594,6 +619,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         "sampler": {"name": "emcee.EnsembleSampler", "moves": s.moves, "walkers": s.walkers, "steps": s.steps,
                     "burn": s.burn, "seed": s.seed, "start": s.start,
                     "executor": executor if isinstance(executor, str) or executor is None else "client"},
+        "derived": derived_quantities(spec, unknowns),
         "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,
     }
@@ -601,4 +627,4 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
 
 
 __all__ = ["DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL", "MIN_TAU_MULTIPLE",
-           "PRIOR_LIKE", "density_modes", "features_of", "fit", "modes", "speed_sensitivity"]
+           "PRIOR_LIKE", "density_modes", "derived_quantities", "features_of", "fit", "modes", "speed_sensitivity"]
