@@ -22,6 +22,7 @@ import pytest
 from typer.testing import CliRunner
 
 from granwave.analysis.features import analyze_traces
+from granwave.config import build_run, user_materials
 from granwave.core.examples import example_path
 from granwave.present.cli import app
 from granwave.solver.batch import run_batch
@@ -40,6 +41,7 @@ from granwave.study.inverse.emulator import (
     fast_fit,
     quantities_of,
 )
+from granwave.study.inverse.mcmc import degeneracy_warnings
 from granwave.study.inverse.synthetic import synthetic_strikes
 
 LAB = {"noise": 0.004, "bits": 12, "rate": "2MHz", "speed_scatter": 0.0045, "pre_trigger": "100us"}
@@ -225,3 +227,36 @@ def test_an_emulator_survives_its_file(wall_emulator, tmp_path):
         np.testing.assert_array_equal(a.coef, b.coef)
         np.testing.assert_array_equal(a.state, b.state)
         np.testing.assert_array_equal(a.error_max, b.error_max)
+
+
+def test_a_wall_fixes_its_effective_modulus_and_the_summary_says_so(wall_spec, cache):
+    """Two walls of the same E / (1 - nu^2) and different nu give the same features (the claim the
+    summary's effective modulus rests on); a different E* does not."""
+    def features(e, nu):
+        mats = user_materials({"block": {"density": 2151, "youngs_modulus": e, "poisson_ratio": nu,
+                                         "wall_damping": 16.5}})
+        return quantities_of(run_batch([build_run({"wall": "block", "t_end": "1.0ms"}, mats)])[0].metrics)
+
+    a = features(1.8e9, 0.46)
+    b = features(1.8e9 * (1 - 0.30 ** 2) / (1 - 0.46 ** 2), 0.30)
+    c = features(1.8e9 * 1.01, 0.46)
+    np.testing.assert_allclose(b[:4], a[:4], rtol=1e-9)
+    assert abs(c[0] - a[0]) > 1e3 * abs(b[0] - a[0]) + 1e-12
+    summary = fast_fit(wall_spec, cache=cache, fallback=False).summary
+    e, eff = summary["unknowns"]["medium.youngs_modulus"], summary["derived"]["medium.effective_modulus"]
+    assert eff["poisson_ratio"] == 0.46
+    for k in ("low", "median", "high"):
+        assert eff[k] == pytest.approx(e[k] / (1 - 0.46 ** 2), rel=1e-12)
+
+
+def test_degenerate_unknowns_are_named():
+    spec = FitSpec.from_dict({"base": PTFE, "data": {"strikes": [{"psw_tof_s": 6.3e-4}, {"psw_tof_s": 6.31e-4}]},
+                              "unknowns": {"medium.youngs_modulus": {"range": ["1GPa", "3GPa"]},
+                                           "medium.damping": {"range": [0, 60]}}})
+    rng = np.random.default_rng(0)
+    x = rng.uniform(0, 1, 2000)
+    tied = np.column_stack([x, 0.5 * x + 0.01 * rng.normal(size=x.size)])
+    free = np.column_stack([x, rng.uniform(0, 1, x.size)])
+    (w,) = degeneracy_warnings(spec, tied)
+    assert "medium.youngs_modulus and medium.damping are nearly degenerate" in w
+    assert degeneracy_warnings(spec, free) == []

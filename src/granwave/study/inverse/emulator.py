@@ -73,6 +73,7 @@ from granwave.study.inverse.mcmc import (
     FitResult,
     _reach_warnings,
     _show,
+    degeneracy_warnings,
     density_modes,
     derived_quantities,
     fit,
@@ -608,6 +609,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
         if min(z_map[j], 1.0 - z_map[j]) < EDGE:
             warnings.append(f"{u.path}: the best point lies at the edge of the prior box "
                             f"({_show(float(best[j]), u.unit)}): the truth may lie outside; widen the range")
+    warnings.extend(degeneracy_warnings(spec, z))
     sets = []
     for i, (ds, dl) in enumerate(zip(spec.datasets, like.sets, strict=True)):
         predicted = {f: (None if exact[i][0] is None or exact[i][0].get(f) is None else float(exact[i][0][f]))

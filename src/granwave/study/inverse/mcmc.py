@@ -437,6 +437,30 @@ def _reach_warnings(ds: DataSet, sigma: dict, predicted: dict, reach: dict, name
     return out
 
 
+#: two unknowns whose posterior correlation (in the sampling coordinates) exceeds this are named
+DEGENERATE = 0.95
+
+
+def degeneracy_warnings(spec: FitSpec, z: np.ndarray) -> list[str]:
+    """Warnings naming the pairs of unknowns the data hardly tell apart: ``z`` (samples, unknowns)
+    in the sampling coordinates, a pair correlated beyond :data:`DEGENERATE`."""
+    z = np.asarray(z, dtype=float)
+    if z.ndim != 2 or z.shape[1] < 2 or len(z) < 10:
+        return []
+    out = []
+    sd = z.std(axis=0)
+    for i in range(z.shape[1]):
+        for j in range(i + 1, z.shape[1]):
+            if sd[i] <= 0 or sd[j] <= 0:
+                continue
+            rho = float(np.mean((z[:, i] - z[:, i].mean()) * (z[:, j] - z[:, j].mean())) / (sd[i] * sd[j]))
+            if abs(rho) > DEGENERATE:
+                a, b = spec.unknowns[i].path, spec.unknowns[j].path
+                out.append(f"{a} and {b} are nearly degenerate (posterior correlation {rho:+.2f}): the data fix a "
+                           "combination of them rather than each; their marginal intervals stretch along it")
+    return out
+
+
 def derived_quantities(spec: FitSpec, unknowns: dict[str, dict]) -> dict[str, dict]:
     """The combinations of the unknowns that the data fix, beside the marginals (``unknowns``: the
     summary's rows).
@@ -583,6 +607,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         if post_std > PRIOR_LIKE * prior_std:
             warnings.append(f"{u.path}: the posterior is nearly its prior (std {post_std / prior_std:.2f} of the "
                             "prior's): the data hardly constrain it")
+    warnings.extend(degeneracy_warnings(spec, flat[finite]))
     if not finite.any():
         warnings.append("no model point in the prior box reproduced the fitted features (every run failed or "
                         "lacked a feature)")
@@ -626,5 +651,6 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
     return FitResult(spec, summary, values, logp, s.burn, acc, ppc)
 
 
-__all__ = ["DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL", "MIN_TAU_MULTIPLE",
-           "PRIOR_LIKE", "density_modes", "derived_quantities", "features_of", "fit", "modes", "speed_sensitivity"]
+__all__ = ["DEGENERATE", "DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL",
+           "MIN_TAU_MULTIPLE", "PRIOR_LIKE", "degeneracy_warnings", "density_modes", "derived_quantities",
+           "features_of", "fit", "modes", "speed_sensitivity"]
