@@ -76,7 +76,7 @@ def _one_unknown(strikes, low="1GPa", high="3GPa", prior="log-uniform") -> FitSp
 
 
 def test_the_interpolant_is_exact_on_polynomials_and_marks_where_a_quantity_vanishes():
-    cells, nodes = 2, 5
+    cells, nodes = 2, 6
     z = _node_points(2, cells, nodes)  # (cell, node, 2)
     values = np.full(z.shape[:2] + (len(QUANTITIES),), np.nan)
     values[..., 0] = 1.0 + z[..., 0] ** 3 - 2.0 * z[..., 0] * z[..., 1] ** 2  # degree 3 per dimension
@@ -156,7 +156,7 @@ def test_a_posterior_where_the_ssw_vanishes_is_refused(wall_spec, wall_emulator,
     strikes = [{f: v * (1 + scatter[f] * rng.normal()) for f, v in truth.items()} for _ in range(8)]
     spec = FitSpec.from_dict({**wall_spec.raw, "data": {"strikes": strikes}})
     assert cache_key(spec) == wall_emulator.key
-    with pytest.raises(NotEmulable, match="appears or vanishes"):
+    with pytest.raises(NotEmulable, match="appears, vanishes or jumps"):
         fast_fit(spec, cache=cache, fallback=False)
     # the same strikes fitted by their PSW alone: the emulator answers, and holds the truth
     psw = FitSpec.from_dict({**wall_spec.raw, "data": {"strikes": strikes, "features": ["psw_tof_s", "psw_ratio"]}})

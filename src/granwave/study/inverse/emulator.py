@@ -14,7 +14,9 @@ one emulator serves any data of the set-up.
 A feature that vanishes somewhere in the box (an SSW that does not stand out) is emulated only in
 the cells where every node has it (``state`` 1); a cell where no node has it is ``absent`` (-1),
 one where some do is ``partial`` (0). A validation point where the exact run lacks a feature that
-its cell claims demotes the cell to partial. The fit treats a point whose cell does not emulate a
+its cell claims demotes the cell to partial, and so does an interpolant that does not converge
+(its highest coefficients above :data:`UNRESOLVED_TAIL` of the feature's range: a jump, where the
+detected PSW changes from one wave to another). The fit treats a point whose cell does not emulate a
 fitted feature as the exact likelihood treats a run without it (``log L = -inf``), and refuses
 (falls back to the exact fit) when the posterior comes near such a cell: where a feature appears,
 only the exact model can say.
@@ -85,6 +87,10 @@ from granwave.study.inverse.spec import FIT_FEATURES, FitSpec
 QUANTITIES = ("psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio", "psw_ratio:ac", "ssw_ratio:ac")
 #: (cells per dimension, Chebyshev nodes per cell and dimension) by the number of emulated unknowns
 LAYOUT = {0: (1, 1), 1: (8, 12), 2: (4, 8), 3: (2, 8)}
+#: a cell whose Chebyshev coefficients of the two highest degrees sum to more than this fraction of
+#: the quantity's range over the box does not resolve it (measured: <= 1e-3 where smooth, ~0.1
+#: across the jump of a layered cap's PSW TOF where the PSW and SSW merge)
+UNRESOLVED_TAIL = 1e-2
 #: fresh exact runs (random points of the box) that measure the emulator's error
 VALIDATION_POINTS = 32
 #: the fast fit serves at most this many unknowns (discrepancy terms included)
@@ -97,8 +103,8 @@ CHECK_SIGMA = 0.25
 #: the grid zooms onto the box of the points that hold all but this fraction of the mass (the
 #: Student-t likelihood has heavy tails: a drop in log posterior would zoom too little)
 GRID_TAIL = 1e-5
-#: refuse when, in the cells that lack a fitted feature, the log posterior with the features they
-#: have comes within this of the best (the exact model might fit better there)
+#: refuse when, at the nodes of the cells that do not emulate a fitted feature, the exact log
+#: posterior comes within this of the emulator's best (the exact model might fit better there)
 LACKING_MARGIN = 10.0
 #: grid points per dimension, by the number of unknowns
 GRID_POINTS = {1: 2001, 2: 201, 3: 41}
@@ -107,8 +113,10 @@ DRAWS = 4000
 #: a MAP closer than this (in z) to an edge of the box is warned about
 EDGE = 0.005
 #: the version of the cache file's layout
-FORMAT = 1
+FORMAT = 2
 PRESENT, PARTIAL, ABSENT = 1, 0, -1
+#: the arrays of a :class:`FeatureMap` kept in the cache file
+FIELDS = ("coef", "state", "low", "high", "error_max", "error_rms", "sensitivity", "node_values")
 
 
 class NotEmulable(Exception):
@@ -194,6 +202,8 @@ class FeatureMap:
     error_max: np.ndarray
     error_rms: np.ndarray
     sensitivity: np.ndarray
+    #: the exact quantities at the nodes (cell, node, quantity), NaN where absent
+    node_values: np.ndarray
 
     @classmethod
     def from_nodes(cls, dims, cells: int, nodes: int, values: np.ndarray, sensitivity: np.ndarray) -> FeatureMap:
@@ -206,14 +216,19 @@ class FeatureMap:
         coef = np.moveaxis(f.reshape(cells ** d, nodes ** d, -1), -1, 0)
         finite = np.isfinite(values)  # (cell, node, quantity)
         state = np.where(finite.all(axis=1), PRESENT, np.where(finite.any(axis=1), PARTIAL, ABSENT)).T
-        coef = np.where((state == PRESENT)[:, :, None], coef, np.nan)
         present = np.where((state.T == PRESENT)[:, None, :], values, np.nan)
         have = ~np.isnan(present)
         low = np.where(have.any(axis=(0, 1)), np.where(have, present, np.inf).min(axis=(0, 1)), np.nan)
         high = np.where(have.any(axis=(0, 1)), np.where(have, present, -np.inf).max(axis=(0, 1)), np.nan)
+        if d:  # a cell whose interpolant does not converge (a jump: the PSW taken for another wave)
+            top = np.indices((nodes,) * d).reshape(d, -1).max(axis=0) >= nodes - 2
+            tail = np.abs(np.where(np.isnan(coef), 0.0, coef)[:, :, top]).sum(axis=2)
+            scale = np.where(np.isfinite(high - low) & (high > low), high - low, np.inf)[:, None]
+            state = np.where((state == PRESENT) & (tail > UNRESOLVED_TAIL * scale), PARTIAL, state)
+        coef = np.where((state == PRESENT)[:, :, None], coef, np.nan)
         nan = np.full(len(QUANTITIES), np.nan)
         return cls(tuple(dims), cells, nodes, coef, state.astype(np.int8), low, high, nan, nan.copy(),
-                   np.asarray(sensitivity, dtype=float))
+                   np.asarray(sensitivity, dtype=float), np.asarray(values, dtype=float))
 
     def locate(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(flat cell index, local coordinate in [-1, 1]) of points ``z`` (N, unknowns)."""
@@ -322,7 +337,7 @@ class Emulator:
                                                "maps": [{"dims": m.dims, "cells": m.cells, "nodes": m.nodes}
                                                         for m in self.maps]}))}
         for i, m in enumerate(self.maps):
-            for name in ("coef", "state", "low", "high", "error_max", "error_rms", "sensitivity"):
+            for name in FIELDS:
                 arrays[f"{name}_{i}"] = getattr(m, name)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         with open(tmp, "wb") as fh:
@@ -339,8 +354,7 @@ class Emulator:
             if meta.get("format") != FORMAT or tuple(meta.get("quantities", ())) != QUANTITIES:
                 raise ValueError(f"{path}: an emulator of another format")
             maps = [FeatureMap(tuple(m["dims"]), m["cells"], m["nodes"],
-                               *(z[f"{name}_{i}"] for name in ("coef", "state", "low", "high", "error_max",
-                                                                "error_rms", "sensitivity")))
+                               *(z[f"{name}_{i}"] for name in FIELDS))
                     for i, m in enumerate(meta["maps"])]
         return cls(meta["key"], maps, float(meta["build_time_s"]), int(meta["runs"]), Path(path))
 
@@ -444,31 +458,60 @@ class EmulatedPosterior:
                 out[:, k] = out[:, k] + x if u.kind == "offset" else out[:, k] * x
         return out
 
-    def __call__(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(log posterior, whether an emulator cell lacks a fitted feature, and there a bound) at
-        ``z`` (N, unknowns). The bound is the log posterior with the features the cell does
-        emulate, each its own Student-t: what the lacking cells could at best give."""
+    def __call__(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(log posterior, whether an emulator cell lacks a fitted feature) at ``z`` (N, unknowns)."""
         z = np.atleast_2d(z)
         self.evaluations += len(z)
-        lp = np.zeros(len(z))
-        for j, u in enumerate(self.spec.unknowns):
-            lp += u.log_prior(z[:, j])
+        lp = self.log_prior(z)
         lacking = np.zeros(len(z), dtype=bool)
-        bound = lp.copy()
         for d, dl in enumerate(self.sets):
             ok = self.emulator.maps[d].usable(z, self.which[d])
             lacking |= ~ok
             ll = np.full(len(z), -np.inf)
             if ok.any():
                 ll[ok] = dl.batch(self.predict(z[ok], d))
-            part = ll.copy()
-            if not ok.all():
-                t2 = ((self.predict(z[~ok], d) - dl.observed) / dl.sigma) ** 2
-                terms = -0.5 * (dl.dof + 1.0) * np.log1p(t2 / dl.dof)
-                part[~ok] = np.where(np.isnan(terms), 0.0, terms).sum(axis=1)
             lp += ll
-            bound += part
-        return lp, lacking, np.where(lacking, bound, -np.inf)
+        return lp, lacking
+
+    def log_prior(self, z: np.ndarray) -> np.ndarray:
+        lp = np.zeros(len(z))
+        for j, u in enumerate(self.spec.unknowns):
+            lp += u.log_prior(z[:, j])
+        return lp
+
+    def unresolved_best(self) -> float:
+        """An upper bound of the exact log posterior at the nodes of the cells that do not emulate
+        a fitted feature (the exact runs there; -inf where a run lacks a fitted feature): each data
+        set alone, the discrepancy terms at their best, the prior and the other data sets left out
+        (each term is <= 0)."""
+        best = -np.inf
+        for d, (m, dl) in enumerate(zip(self.emulator.maps, self.sets, strict=True)):
+            bad = ~np.all(m.state[self.which[d]] == PRESENT, axis=0)
+            if not bad.any() or not m.dims:
+                continue
+            exact = m.node_values[bad].reshape(-1, len(QUANTITIES))[:, self.which[d]]
+            finite = np.all(np.isfinite(exact), axis=1)
+            if finite.any():
+                best = max(best, float(np.max(self._best_over_discrepancy(exact[finite], d, dl))))
+        return best
+
+    def _best_over_discrepancy(self, exact: np.ndarray, d: int, dl: DataSetLikelihood) -> np.ndarray:
+        """log L of data set ``d`` at the features ``exact`` (rows), the discrepancy terms at their
+        best on a scan of their boxes (21 points each)."""
+        feats = self.spec.datasets[d].data.features
+        disc = [(j, u) for j, u in self.discrepancy if u.feature in feats]
+        if not disc:
+            return dl.batch(exact)
+        axes = [np.linspace(0.0, 1.0, 21)] * len(disc)
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, len(disc))
+        best = np.full(len(exact), -np.inf)
+        for g in grid:
+            x = exact.copy()
+            for (_, u), t in zip(disc, g, strict=True):
+                k, v = feats.index(u.feature), float(u.to_value(t))
+                x[:, k] = x[:, k] + v if u.kind == "offset" else x[:, k] * v
+            best = np.maximum(best, dl.batch(x))
+        return best
 
 
 @dataclass
@@ -518,14 +561,14 @@ def grid_posterior(post: EmulatedPosterior, ndim: int, stages: int = 8) -> GridP
     evaluated = 0
     for stage in range(stages):
         g = GridPosterior(lo, width, n, np.zeros(0), 0)
-        lp, lacking, bound = post(g.points())
+        lp, lacking = post(g.points())
         evaluated += lp.size
         top = lp.max()
         if not np.isfinite(top):
             raise NotEmulable("no point of the prior box reproduces the fitted features on the emulator")
-        if bound.max() > top - LACKING_MARGIN:
-            raise NotEmulable("a fit as good as the best may lie where a fitted feature appears or vanishes "
-                              "(the emulator cannot say where)")
+        if stage == 0 and post.unresolved_best() > top - LACKING_MARGIN:
+            raise NotEmulable("a fit as good as the best may lie where the emulator does not resolve a fitted "
+                              "feature (it appears, vanishes or jumps there)")
         h = width / n
         pts = g.points()
         w = np.exp(lp - top)
@@ -535,8 +578,8 @@ def grid_posterior(post: EmulatedPosterior, ndim: int, stages: int = 8) -> GridP
         a, b = hi_pts.min(axis=0) - 1.5 * h, hi_pts.max(axis=0) + 1.5 * h
         near = np.all((pts >= a) & (pts <= b), axis=1)
         if (lacking & near).any():
-            raise NotEmulable("the posterior reaches a part of the box where a fitted feature appears or "
-                              "vanishes (the emulator cannot say where)")
+            raise NotEmulable("the posterior reaches a part of the box that the emulator does not resolve (a "
+                              "fitted feature appears, vanishes or jumps there)")
         a, b = np.clip(a, 0.0, 1.0), np.clip(b, 0.0, 1.0)
         if stage == stages - 1 or np.all(b - a >= 0.7 * width):
             return GridPosterior(lo, width, n, lp, evaluated)
