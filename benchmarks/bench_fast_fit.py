@@ -3,6 +3,10 @@
 Run ``python benchmarks/bench_fast_fit.py`` (about a minute on two cores: the exact fit is most of
 it), ``--fit FILE`` for another fit file (default: the shipped ``fit_wall.toml``), ``--repeat N``
 warm commands (default 3), ``--no-exact`` to skip the exact fit, ``--json`` for one JSON object.
+Two more cases, in this process: ``layer`` (always; a 440C cap of unknown thickness on PTFE,
+synthetic strikes at 5 mm, against a dense-grid posterior of the exact model: 241 runs) and, with
+``--paper``, the shipped ``fit_paper_ptfe.toml`` (a reference block, two discrepancy scales: three
+unknowns) against its exact emcee fit (about a minute more).
 Everything is measured in this run, on this machine, with an emulator cache of its own (a
 temporary ``GRANWAVE_CACHE_DIR``).
 
@@ -40,11 +44,79 @@ from pathlib import Path
 import numpy as np
 
 import granwave
+from granwave.analysis.features import analyze_traces
 from granwave.solver.batch import warm_up
-from granwave.study.inverse import FitSpec, fit
-from granwave.study.inverse.emulator import Emulator
+from granwave.study.inverse import FeatureLikelihood, FitSpec, fit
+from granwave.study.inverse.emulator import Emulator, fast_fit
+from granwave.study.inverse.synthetic import synthetic_strikes
 
-SHIPPED = Path(granwave.__file__).parent / "data" / "examples" / "fit_wall.toml"
+EXAMPLES = Path(granwave.__file__).parent / "data" / "examples"
+SHIPPED = EXAMPLES / "fit_wall.toml"
+#: the layered case: a steel cap of unknown thickness on PTFE (as tests/test_inverse_validation.py)
+LAYER = {"layers": "steel_440c:6.35mm,ptfe:25.4mm", "radius": "9.525mm", "t_end": "0.9ms"}
+LAB = {"noise": 0.004, "bits": 12, "rate": "2MHz", "speed_scatter": 0.0045, "trigger_offset": "20us",
+       "sensitivity": "31.7mV/N", "assumed_sensitivity": "22.5mV/N", "pre_trigger": "100us"}
+
+
+def _against_samples(spec: FitSpec, fast: dict, samples: np.ndarray, exact: dict) -> dict:
+    out = {}
+    for j, u in enumerate(spec.unknowns):
+        e, f = exact["unknowns"][u.path], fast["unknowns"][u.path]
+        sd = float(np.std(samples[..., j]))
+        out[u.path] = {"median_shift_sd": abs(f["median"] - e["median"]) / sd,
+                       "width_ratio_minus_1": (f["high"] - f["low"]) / (e["high"] - e["low"]) - 1.0,
+                       "fast": [f["low"], f["median"], f["high"]], "exact": [e["low"], e["median"], e["high"]],
+                       "unit": u.unit}
+    return out
+
+
+def _layer_case() -> dict:
+    """Build, invert and compare with the exact model's grid posterior (one unknown)."""
+    import warnings
+
+    with warnings.catch_warnings():  # (the synthetic strikes warn of the cap's plasticity onset)
+        warnings.simplefilter("ignore")
+        found = analyze_traces(synthetic_strikes(LAYER, 8, values={"medium.layers[0].length": 5e-3}, seed=1, **LAB))
+    spec = FitSpec.from_dict({"base": LAYER, "data": {"strikes": found["strikes"]}, "sampler": {"seed": 1},
+                              "unknowns": {"medium.layers[0].length": {"range": ["2mm", "12mm"]}}})
+    with tempfile.TemporaryDirectory() as cache:
+        first = fast_fit(spec, cache=cache, fallback=False).summary
+        t0 = time.perf_counter()
+        fast = fast_fit(spec, cache=cache, fallback=False).summary
+        warm = time.perf_counter() - t0
+    u = spec.unknowns[0]
+    row = fast["unknowns"][u.path]
+    lo, hi = float(u.to_unit(row["low"])), float(u.to_unit(row["high"]))
+    z = np.linspace(lo - 1.5 * (hi - lo), hi + 1.5 * (hi - lo), 241)
+    t0 = time.perf_counter()
+    lp = FeatureLikelihood(spec)(z[:, None])
+    exact_s = time.perf_counter() - t0
+    w = np.exp(lp - lp.max())
+    cdf = np.concatenate([[0.0], np.cumsum((w[1:] + w[:-1]) / 2 * np.diff(z))])
+    cdf /= cdf[-1]
+    e = np.interp([0.025, 0.5, 0.975], cdf, z)
+    mean = np.trapezoid(w * z, z) / np.trapezoid(w, z)
+    sd = float(np.sqrt(np.trapezoid(w * (z - mean) ** 2, z) / np.trapezoid(w, z)))
+    return {"build_s": first["emulator"]["build_time_s"], "build_runs": first["emulator"]["build_runs"],
+            "inversion_s": warm, "exact_grid_s": exact_s, "method": fast["method"],
+            "agreement": {u.path: {"median_shift_sd": abs(float(u.to_unit(row["median"])) - e[1]) / sd,
+                                   "width_ratio_minus_1": (hi - lo) / (e[2] - e[0]) - 1.0,
+                                   "fast": [row["low"], row["median"], row["high"]],
+                                   "exact": [float(x) for x in u.to_value(e)], "unit": u.unit}}}
+
+
+def _paper_case(repeat: int) -> dict:
+    path = EXAMPLES / "fit_paper_ptfe.toml"
+    spec = FitSpec.from_toml(path)
+    with tempfile.TemporaryDirectory() as cache:
+        _command(path, cache)
+        runs = [_command(path, cache) for _ in range(repeat)]
+    fast = runs[-1][1]
+    t0 = time.perf_counter()
+    exact = fit(spec)
+    return {"method": fast.get("method"), "command_s": min(t for t, _ in runs),
+            "inversion_s": min(s["wall_time_s"] for _, s in runs), "exact_s": time.perf_counter() - t0,
+            "agreement": _against_samples(spec, fast, exact.samples, exact.summary)}
 
 
 def _command(fit_file: Path, cache: str) -> tuple[float, dict]:
@@ -60,6 +132,7 @@ def main() -> None:
     ap.add_argument("--fit", type=Path, default=SHIPPED)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--no-exact", action="store_true")
+    ap.add_argument("--paper", action="store_true", help="also the reference-block case (fit_paper_ptfe.toml)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     warm_up()
@@ -88,15 +161,10 @@ def main() -> None:
         t0 = time.perf_counter()
         exact = fit(spec)
         out["exact_s"] = time.perf_counter() - t0
-        agreement = {}
-        for j, u in enumerate(spec.unknowns):
-            e, f = exact.summary["unknowns"][u.path], fast["unknowns"][u.path]
-            sd = float(np.std(exact.samples[:, :, j]))
-            agreement[u.path] = {"median_shift_sd": abs(f["median"] - e["median"]) / sd,
-                                 "width_ratio_minus_1": (f["high"] - f["low"]) / (e["high"] - e["low"]) - 1.0,
-                                 "fast": [f["low"], f["median"], f["high"]],
-                                 "exact": [e["low"], e["median"], e["high"]], "unit": u.unit}
-        out["agreement"] = agreement
+        out["agreement"] = _against_samples(spec, fast, exact.samples, exact.summary)
+    out["layer"] = _layer_case()
+    if args.paper:
+        out["paper"] = _paper_case(args.repeat)
     if args.json:
         print(json.dumps(out, indent=1))
         return
@@ -116,6 +184,14 @@ def main() -> None:
         print(f"exact fit            {out['exact_s']:.1f} s")
     for w in out["warnings"]:
         print(f"warning: {w}")
+    cases = [("layer (1 unknown, exact grid)", out["layer"])] + ([("paper (3 unknowns, reference)", out["paper"])]
+                                                               if "paper" in out else [])
+    for name, case in cases:
+        extra = f", build {case['build_s']:.2f} s ({case['build_runs']} runs)" if "build_s" in case else ""
+        print(f"{name}: method {case['method']}, inversion {case['inversion_s']:.3f} s{extra}")
+        for path, a in case["agreement"].items():
+            print(f"  {path:28s} median shift {a['median_shift_sd']:.3f} sd, 95 % width "
+                  f"{100 * a['width_ratio_minus_1']:+.1f} %")
 
 
 if __name__ == "__main__":

@@ -34,17 +34,19 @@ and priors, and the emulator's layout: not of the data, so a new data set of the
 reuses it (:func:`cache_key`).
 
 Posterior. With at most :data:`MAX_UNKNOWNS` unknowns the posterior is evaluated on a dense grid of
-the unit box, zoomed onto the box of the points that hold all but :data:`GRID_TAIL` of the mass until it stops
-shrinking; its quantiles are those of the grid's marginals (no Monte Carlo error), and independent
-draws from the grid (uniform within a cell) stand in for the chain. emcee on the emulator would
+the unit box, zoomed onto the box of the points that hold all but :data:`GRID_TAIL` of the mass
+until it stops shrinking; its quantiles are those of the grid's marginals (no Monte Carlo
+error), and independent draws from the grid (uniform within a cell) stand in for the chain. emcee on the emulator would
 add sampling noise and cost for nothing at this dimension.
 
 Refusals (:class:`NotEmulable`; :func:`fast_fit` then runs the exact fit, with a warning): more
 than :data:`MAX_UNKNOWNS` unknowns; an observed feature outside the emulated range; the emulator's
 error above :data:`MAX_ERROR_SIGMA` of a feature's noise; the posterior near a cell that does not
-emulate a fitted feature; the exact check off by more than :data:`CHECK_SIGMA` sigma or lacking a
-feature. An unknown at the edge of its box is warned about, not refused: the emulator covers the
-box up to its edges (the nodes cluster there), and the exact fit shares the box.
+emulate a fitted feature, or such a cell whose nodes (exact runs) fit within
+:data:`LACKING_MARGIN` of the emulator's best log posterior; the exact check off by more than
+:data:`CHECK_SIGMA` sigma or lacking a feature. An unknown at the edge of its box is warned
+about, not refused: the emulator covers the box up to its edges (the nodes cluster there), and
+the exact fit shares the box.
 """
 
 from __future__ import annotations

@@ -330,7 +330,7 @@ class FitResult:
         ds.attrs.update(fit_file=json.dumps(jsonable(self.spec.raw)),
                         summary=json.dumps(jsonable(self.summary)),
                         data_source=data.source, burn=int(self.first_step),
-                        sampler="emcee EnsembleSampler (stretch move, vectorised)")
+                        sampler=str(self.summary.get("sampler", {}).get("name", "emcee.EnsembleSampler")))
         if self.predictive is not None:
             ds = ds.merge(self.predictive, combine_attrs="no_conflicts")
         return ds
