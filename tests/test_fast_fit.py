@@ -39,6 +39,7 @@ from granwave.study.inverse.emulator import (
     cache_key,
     emulator_for,
     fast_fit,
+    grid_posterior,
     quantities_of,
 )
 from granwave.study.inverse.mcmc import degeneracy_warnings
@@ -260,3 +261,29 @@ def test_degenerate_unknowns_are_named():
     (w,) = degeneracy_warnings(spec, tied)
     assert "medium.youngs_modulus and medium.damping are nearly degenerate" in w
     assert degeneracy_warnings(spec, free) == []
+
+
+class _TwoSharpModes:
+    """A stand-in for the emulated posterior: two modes far narrower than the grid's cells."""
+
+    evaluations = 0
+
+    def __call__(self, z):
+        lp = np.logaddexp(-0.5 * ((z[:, 0] - 0.2) / 1e-5) ** 2, -0.5 * ((z[:, 0] - 0.8) / 1e-5) ** 2)
+        return lp, np.zeros(len(z), dtype=bool)
+
+    def unresolved_best(self):
+        return -np.inf
+
+
+class _OneMode(_TwoSharpModes):
+    def __call__(self, z):
+        return -0.5 * ((z[:, 0] - 0.3) / 0.01) ** 2, np.zeros(len(z), dtype=bool)
+
+
+def test_the_grid_refuses_modes_it_does_not_resolve():
+    with pytest.raises(NotEmulable, match="too coarsely"):
+        grid_posterior(_TwoSharpModes(), 1)
+    g = grid_posterior(_OneMode(), 1)  # a resolved mode: the grid's quantiles are the Gaussian's
+    np.testing.assert_allclose(g.quantiles(0, [0.025, 0.5, 0.975]), 0.3 + 0.01 * np.array([-1.96, 0, 1.96]),
+                               atol=2e-4)

@@ -43,7 +43,8 @@ Refusals (:class:`NotEmulable`; :func:`fast_fit` then runs the exact fit, with a
 than :data:`MAX_UNKNOWNS` unknowns; an observed feature outside the emulated range; the emulator's
 error above :data:`MAX_ERROR_SIGMA` of a feature's noise; the posterior near a cell that does not
 emulate a fitted feature, or such a cell whose nodes (exact runs) fit within
-:data:`LACKING_MARGIN` of the emulator's best log posterior; the exact check off by more than
+:data:`LACKING_MARGIN` of the emulator's best log posterior; a final grid with a cell holding
+more than :data:`MAX_CELL_MASS` of a marginal; the exact check off by more than
 :data:`CHECK_SIGMA` sigma or lacking a feature. An unknown at the edge of its box is warned
 about, not refused: the emulator covers the box up to its edges (the nodes cluster there), and
 the exact fit shares the box.
@@ -110,6 +111,10 @@ GRID_TAIL = 1e-5
 LACKING_MARGIN = 10.0
 #: grid points per dimension, by the number of unknowns
 GRID_POINTS = {1: 2001, 2: 201, 3: 41}
+#: refuse when one cell of the final grid holds more than this of a marginal's mass (a mode the
+#: grid does not resolve: a Gaussian with 1 cell per standard deviation puts 38 % in its top cell;
+#: the three-unknown paper fit has 1.75 cells per sd, and its quantiles agree with emcee's)
+MAX_CELL_MASS = 0.4
 #: draws from the grid posterior kept as the "chain"
 DRAWS = 4000
 #: a MAP closer than this (in z) to an edge of the box is warned about
@@ -543,6 +548,13 @@ class GridPosterior:
         w = self.weights().reshape((self.n,) * len(self.lo))
         return w.sum(axis=tuple(k for k in range(len(self.lo)) if k != j))
 
+    def resolution(self, j: int) -> float:
+        """The marginal standard deviation of unknown ``j`` in grid cells."""
+        x, w = self.axis(j), self.marginal(j)
+        mean = float(np.sum(w * x))
+        return float(np.sqrt(np.sum(w * (x - mean) ** 2) + (self.width[j] / self.n) ** 2 / 12.0)
+                     / (self.width[j] / self.n))
+
     def quantiles(self, j: int, q) -> np.ndarray:
         """Quantiles of the marginal of unknown ``j`` in z (the mass of a cell spread over it)."""
         marginal = self.marginal(j)
@@ -584,7 +596,12 @@ def grid_posterior(post: EmulatedPosterior, ndim: int, stages: int = 8) -> GridP
                               "fitted feature appears, vanishes or jumps there)")
         a, b = np.clip(a, 0.0, 1.0), np.clip(b, 0.0, 1.0)
         if stage == stages - 1 or np.all(b - a >= 0.7 * width):
-            return GridPosterior(lo, width, n, lp, evaluated)
+            g = GridPosterior(lo, width, n, lp, evaluated)
+            top_cell = max(float(g.marginal(j).max()) for j in range(ndim))
+            if top_cell > MAX_CELL_MASS:
+                raise NotEmulable(f"the grid resolves the posterior too coarsely (one cell holds "
+                                  f"{100 * top_cell:.0f} % of a marginal: separate sharp modes?)")
+            return g
         lo, width = a, np.maximum(b - a, 1e-12)
     raise AssertionError("unreachable")  # pragma: no cover
 
@@ -679,6 +696,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
         "acceptance_fraction": 1.0,
         "method": "emulator",
         "sampler": {"name": "grid posterior on the emulator", "grid_points": grid.n, "evaluated": grid.evaluated,
+                    "cells_per_sd": {u.path: grid.resolution(j) for j, u in enumerate(spec.unknowns)},
                     "draws": DRAWS, "seed": spec.sampler.seed},
         "emulator": {"file": None if emu.path is None else str(emu.path), "key": emu.key, "built_now": emu.built_now,
                      "build_time_s": emu.build_time_s, "build_runs": emu.runs,
