@@ -651,7 +651,6 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
                 raise NotEmulable(f"at the posterior the emulator's {f} is off the exact model by "
                                   f"{worst[f]:.2f} sigma (more than {CHECK_SIGMA:g})")
         deviation.append(worst)
-    wall = time.perf_counter() - t0
     warnings: list[str] = list(spec.data.notes) + [f"{r.name}: {n}" for r in spec.references for n in r.data.notes]
     unknowns: dict[str, dict] = {}
     best = _values(spec, z_map)[0]
@@ -683,6 +682,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
                      "likelihood": {"covariance": dl.mode, "dof": [float(x) for x in dl.dof]},
                      "observed": dict(ds.data.mean), "sigma": sigma, "predicted": predicted})
         warnings.extend(_reach_warnings(ds, sigma, predicted, reach, len(spec.datasets) > 1))
+    wall = time.perf_counter() - t0  # (the emulator read, the grid, the check runs, the summary)
     summary = {
         "unknowns": unknowns,
         "nuisances": [u.path for u in spec.unknowns if u.role != "specimen"],
