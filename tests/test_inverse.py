@@ -126,7 +126,7 @@ steps = 30
 seed = 1
 """)
     out = tmp_path / "fit.nc"
-    res = runner.invoke(app, ["fit", str(fit_file), "--json", "--no-progress", "--out", str(out)])
+    res = runner.invoke(app, ["fit", str(fit_file), "--json", "--no-progress", "--exact", "--out", str(out)])
     assert res.exit_code == 0, res.output
     d = json.loads(res.stdout)
     assert set(d) >= {"unknowns", "level", "features", "evaluations", "wall_time_s", "autocorr_time", "warnings"}
@@ -140,7 +140,7 @@ seed = 1
     # the moves that ran (the default, "de"), not emcee's default stretch move (issue 22)
     assert "differential evolution" in ds.attrs["sampler"] and "stretch" not in ds.attrs["sampler"]
     ds.close()
-    text = runner.invoke(app, ["fit", str(fit_file), "--no-progress"])
+    text = runner.invoke(app, ["fit", str(fit_file), "--no-progress", "--exact"])
     assert text.exit_code == 0 and "medium.youngs_modulus" in text.stdout and "GPa" in text.stdout
 
 

@@ -44,9 +44,11 @@ from granwave.core.serialize import jsonable
 from granwave.core.units import format_quantity
 from granwave.core.workers import dask_client
 from granwave.metrics import dynamic_ratio
+from granwave.model.media import Wall
 from granwave.solver.batch import run_batch  # (the compiled batch; other sensor kinds simulated)
 from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, draw_predictive
 from granwave.study.inverse.spec import FIT_FEATURES, DataSet, FitSpec, ObservedFeatures
+from granwave.vocabulary import aliases
 
 #: the credible level of the reported interval
 LEVEL = 0.95
@@ -66,9 +68,12 @@ class DataSetLikelihood:
     ``sensitivity``: d(feature)/d(ln v) of the model, for the floor of the per-strike scatter that
     the speed scatter sets. ``sigma``: the standard deviation the likelihood gives each feature's
     mean; ``dof``: its degrees of freedom; ``mode``: "full" (correlated features) or "diagonal".
+    ``extra_variance``: a variance per feature added to that of the mean, as the discrepancy is
+    (an emulator's error: :mod:`granwave.study.inverse.emulator`).
     """
 
-    def __init__(self, dataset: DataSet, sensitivity: dict[str, float] | None = None):
+    def __init__(self, dataset: DataSet, sensitivity: dict[str, float] | None = None,
+                 extra_variance: dict[str, float] | None = None):
         data = dataset.data
         self.name = dataset.name
         self.data = data
@@ -78,7 +83,8 @@ class DataSetLikelihood:
         det = np.array([data.detection[f] * math.sqrt(data.n[f]) for f in self.features])
         speed = np.array([sens.get(f, 0.0) * data.speed_scatter for f in self.features])
         floor = det ** 2 + speed ** 2  # the per-strike variance the detection and the drop alone give
-        disc2 = np.array([data.discrepancy[f] ** 2 for f in self.features])
+        extra = extra_variance or {}
+        disc2 = np.array([data.discrepancy[f] ** 2 + extra.get(f, 0.0) for f in self.features])
         n = np.array([data.n[f] for f in self.features], dtype=float)
         p = len(self.features)
         self.mode = "diagonal"
@@ -115,6 +121,19 @@ class DataSetLikelihood:
             return float(-0.5 * (nu + p) * np.log1p(float(y @ y) / nu))
         t2 = (r / self.sigma) ** 2
         return float(np.sum(-0.5 * (self.dof + 1.0) * np.log1p(t2 / self.dof)))
+
+    def batch(self, models: np.ndarray) -> np.ndarray:
+        """log L of many models' features (rows; columns in the order of ``features``), as
+        :meth:`__call__` row by row."""
+        r = np.atleast_2d(np.asarray(models, dtype=float)) - self.observed
+        if self.mode == "full":
+            if not hasattr(self, "_chol_inv"):
+                self._chol_inv = np.linalg.inv(self._chol)
+            y = np.einsum("ij,nj->in", self._chol_inv, r)  # (not BLAS: no thread start-up for a p x p)
+            nu, p = self.dof[0], r.shape[1]
+            return -0.5 * (nu + p) * np.log1p(np.sum(y * y, axis=0) / nu)
+        t2 = (r / self.sigma) ** 2
+        return np.sum(-0.5 * (self.dof + 1.0) * np.log1p(t2 / self.dof), axis=1)
 
 
 def batch_metrics(runs: list, threads: int | None = None) -> list[dict | None]:
@@ -311,10 +330,17 @@ class FitResult:
         ds.attrs.update(fit_file=json.dumps(jsonable(self.spec.raw)),
                         summary=json.dumps(jsonable(self.summary)),
                         data_source=data.source, burn=int(self.first_step),
-                        sampler=f"emcee EnsembleSampler ({MOVES[self.spec.sampler.moves]}, vectorised)")
+                        sampler=self._sampler_name())
         if self.predictive is not None:
             ds = ds.merge(self.predictive, combine_attrs="no_conflicts")
         return ds
+
+    def _sampler_name(self) -> str:
+        """What sampled the posterior: emcee with the moves that ran, or the emulator's grid."""
+        sampler = self.summary.get("sampler", {})
+        if sampler.get("name", "emcee.EnsembleSampler") != "emcee.EnsembleSampler":
+            return str(sampler["name"])
+        return f"emcee EnsembleSampler ({MOVES[self.spec.sampler.moves]}, vectorised)"
 
     def to_netcdf(self, path: str | Path) -> Path:
         """Write :meth:`to_dataset` to a netCDF file (h5netcdf)."""
@@ -423,6 +449,53 @@ def _reach_warnings(ds: DataSet, sigma: dict, predicted: dict, reach: dict, name
     return out
 
 
+#: two unknowns whose posterior correlation (in the sampling coordinates) exceeds this are named
+DEGENERATE = 0.95
+
+
+def degeneracy_warnings(spec: FitSpec, z: np.ndarray) -> list[str]:
+    """Warnings naming the pairs of unknowns the data hardly tell apart: ``z`` (samples, unknowns)
+    in the sampling coordinates, a pair correlated beyond :data:`DEGENERATE`."""
+    z = np.asarray(z, dtype=float)
+    if z.ndim != 2 or z.shape[1] < 2 or len(z) < 10:
+        return []
+    out = []
+    sd = z.std(axis=0)
+    for i in range(z.shape[1]):
+        for j in range(i + 1, z.shape[1]):
+            if sd[i] <= 0 or sd[j] <= 0:
+                continue
+            rho = float(np.mean((z[:, i] - z[:, i].mean()) * (z[:, j] - z[:, j].mean())) / (sd[i] * sd[j]))
+            if abs(rho) > DEGENERATE:
+                a, b = spec.unknowns[i].path, spec.unknowns[j].path
+                out.append(f"{a} and {b} are nearly degenerate (posterior correlation {rho:+.2f}): the data fix a "
+                           "combination of them rather than each; their marginal intervals stretch along it")
+    return out
+
+
+def derived_quantities(spec: FitSpec, unknowns: dict[str, dict]) -> dict[str, dict]:
+    """The combinations of the unknowns that the data fix, beside the marginals (``unknowns``: the
+    summary's rows).
+
+    A wall's features depend on its modulus only through the effective modulus E / (1 - nu^2)
+    (the Hertzian contact of the last bead and the wall's compliance): with ``medium.youngs_modulus``
+    an unknown of a wall specimen, its median and interval are E's divided by 1 - nu^2, nu the
+    wall material's Poisson ratio, and E's own interval holds only for that nu.
+    """
+    out: dict[str, dict] = {}
+    medium = spec.base_run.medium
+    for path, row in unknowns.items():
+        if aliases().get(path, path) != "medium.youngs_modulus" or not isinstance(medium, Wall):
+            continue
+        nu = float(medium.material.poisson_ratio)
+        f = 1.0 / (1.0 - nu * nu)
+        out["medium.effective_modulus"] = {
+            **{k: (None if row.get(k) is None else float(row[k]) * f) for k in ("median", "low", "high", "map")},
+            "unit": "Pa", "poisson_ratio": nu,
+            "note": f"a wall's features fix E / (1 - nu^2); {path}'s interval assumes nu = {nu:g}"}
+    return out
+
+
 #: a mode of a marginal counts when its density is at least this fraction of the highest
 MODE_HEIGHT = 0.1
 #: two modes are separate when the density between them falls below this fraction of the lower
@@ -438,7 +511,14 @@ def modes(z: np.ndarray, grid: int = 256) -> list[float]:
     from scipy.stats import gaussian_kde  # (lazy: scipy.stats costs ~2 s at import; only this function needs it)
 
     x = np.linspace(z.min(), z.max(), grid)
-    d = gaussian_kde(z)(x)
+    return density_modes(x, gaussian_kde(z)(x))
+
+
+def density_modes(x: np.ndarray, d: np.ndarray) -> list[float]:
+    """The modes of a density ``d`` tabulated at ``x`` (the rule of :func:`modes`)."""
+    grid = len(x)
+    if grid < 3:
+        return [float(x[int(np.argmax(d))])] if grid else []
     peaks = [i for i in range(1, grid - 1) if d[i] >= d[i - 1] and d[i] > d[i + 1]]
     peaks = [i for i in ([0] if d[0] > d[1] else []) + peaks + ([grid - 1] if d[-1] > d[-2] else [])
              if d[i] >= MODE_HEIGHT * d.max()]
@@ -539,6 +619,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         if post_std > PRIOR_LIKE * prior_std:
             warnings.append(f"{u.path}: the posterior is nearly its prior (std {post_std / prior_std:.2f} of the "
                             "prior's): the data hardly constrain it")
+    warnings.extend(degeneracy_warnings(spec, flat[finite]))
     if not finite.any():
         warnings.append("no model point in the prior box reproduced the fitted features (every run failed or "
                         "lacked a feature)")
@@ -575,11 +656,13 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         "sampler": {"name": "emcee.EnsembleSampler", "moves": s.moves, "walkers": s.walkers, "steps": s.steps,
                     "burn": s.burn, "seed": s.seed, "start": s.start,
                     "executor": executor if isinstance(executor, str) or executor is None else "client"},
+        "derived": derived_quantities(spec, unknowns),
         "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,
     }
     return FitResult(spec, summary, values, logp, s.burn, acc, ppc)
 
 
-__all__ = ["DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL", "MIN_TAU_MULTIPLE",
-           "PRIOR_LIKE", "features_of", "fit", "modes", "speed_sensitivity"]
+__all__ = ["DEGENERATE", "DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL",
+           "MIN_TAU_MULTIPLE", "PRIOR_LIKE", "degeneracy_warnings", "density_modes", "derived_quantities",
+           "features_of", "fit", "modes", "speed_sensitivity"]
