@@ -328,3 +328,31 @@ def test_port_in_use_is_one_line():
 
 def test_wildcard_host_accepts_its_printed_url():
     assert "127.0.0.1:5006" in origins("0.0.0.0", 5006)
+
+
+def test_run_options_without_an_input_are_kept(tmp_path):
+    """A run file's options that the page has no input for (sensor_kind, dt, record, ...: every
+    one the vocabulary gives no widget) reach the page's table, its run and its export unchanged
+    (issue 22, family 2: nothing silently dropped)."""
+    from granwave.present.explore.page import Explorer, _run_keys_without_input
+
+    assert "sensor_kind" in _run_keys_without_input()
+    f = tmp_path / "run.toml"
+    f.write_text('wall = "ptfe"\nt_end = "1.2ms"\nsensor_kind = "velocity"\noutput_interval = "1us"\n')
+    e = Explorer(f)
+    try:
+        t = e.table()
+        assert t["sensor_kind"] == "velocity" and t["output_interval"] == "1us"
+        assert e.current.ds.sensor_signal.attrs["units"] == "m/s"
+        # the readout and the axis in the kind's unit, the markers on the drawn curve
+        assert "m/s" in e._readout_html(e.current) and " N<" not in e._readout_html(e.current)
+        assert e.fig_force.yaxis.axis_label.startswith("velocity at bead")
+        t_drawn, y_drawn = np.asarray(e.src_force.data["t"]), np.asarray(e.src_force.data["f"])
+        for t_mark, y in zip(e.src_marks.data["t"], e.src_marks.data["f"], strict=True):
+            near = y_drawn[np.argmin(np.abs(t_drawn - t_mark))]
+            assert abs(near - y) <= 0.05 * np.abs(y_drawn).max(), (t_mark, y, near)
+        from granwave.present.explore.state import export_toml
+
+        assert 'sensor_kind = "velocity"' in export_toml(t)
+    finally:
+        e.scratch.cleanup()

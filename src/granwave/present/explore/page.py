@@ -36,7 +36,9 @@ from bokeh.plotting import figure
 
 from granwave.config import DEFAULTS, build_run, user_materials
 from granwave.core.errors import GranwaveError
+from granwave.metrics import kind_metric
 from granwave.model.materials import builtin_names
+from granwave.model.sensors import SIGNED_KINDS
 from granwave.present.explore import state as S
 from granwave.vocabulary import Quantity, by_key, quantities
 
@@ -157,7 +159,8 @@ class Explorer:
         self._first_change: float | None = None
         self._quiet = False  # (set while the page itself changes widgets)
         self._override_modulus = table.get("wall_modulus") is not None
-        self._extra = {k: table[k] for k in ("dt", "output_interval", "record") if table.get(k) is not None}
+        # (the run options the page has no input for, e.g. sensor_kind, dt, record: kept as given)
+        self._extra = {k: table[k] for k in _run_keys_without_input() if table.get(k) is not None}
         self._build_inputs(table)
         self._build_views()
         self._build_sweep()
@@ -398,14 +401,18 @@ class Explorer:
         d = c.detection
         ds = c.ds
         t_ms = (ds.time.values * 1e3).astype(np.float32)
-        _set_xy(self.src_force, t_ms, ds.sensor_force.sel(sensor=d.sensor).values)
+        kind, unit = S.signal_kind(ds)
+        _set_xy(self.src_force, t_ms, ds.sensor_signal.sel(sensor=d.sensor).values)
         _set_xy(self.src_wall, t_ms, ds.medium_force.values)
         marks = [(n, p) for n, p in (("incident", d.incident), ("PSW", d.psw), ("SSW", d.ssw)) if p is not None]
-        self.src_marks.data = {"t": [p.time * 1e3 for _, p in marks], "f": [p.peak for _, p in marks],
-                               "label": [f"{n} {p.peak:.1f} N" for n, p in marks],
+        # (a velocity's or an acceleration's reflected pulses lie below zero: mark them there)
+        sign = {n: -1.0 if kind in SIGNED_KINDS and n != "incident" else 1.0 for n, _ in marks}
+        self.src_marks.data = {"t": [p.time * 1e3 for _, p in marks], "f": [sign[n] * p.peak for n, p in marks],
+                               "label": [f"{n} {sign[n] * p.peak:.4g} {unit}" for n, p in marks],
                                "color": [{"incident": "#1f77b4", "PSW": "#d62728", "SSW": "#2ca02c"}[n]
                                          for n, _ in marks]}
-        self.fig_force.yaxis.axis_label = f"force at bead {d.sensor} [N]"
+        self.fig_force.yaxis.axis_label = f"{S.QUANTITY[kind]} at bead {d.sensor} [{unit}]"
+        self.fig_force.title.text = f"sensor {S.QUANTITY[kind]}"
         if self.measured is not None:
             self.src_measured.data = {"t": [t * 1e3 for t in self.measured.times], "f": self.measured.forces}
         img, t0, t1 = S.space_time(ds)
@@ -429,6 +436,10 @@ class Explorer:
 
     def _readout_html(self, c: S.Computed) -> str:
         m = c.metrics
+        kind, unit = S.signal_kind(c.ds)
+
+        def peak_of(name):  # (a peak in the sensor kind's unit: psw_peak_m_per_s for velocity)
+            return m.get(kind_metric(name, kind))
 
         def cell(key, text):
             v = m.get(key)
@@ -436,15 +447,15 @@ class Explorer:
             return f"<td id='gw-{key.replace('_', '-')}'{si}>{html.escape(text)}</td>"
 
         rows = [f"<tr><td>incident</td><td>t = {m['incident_time_s'] * 1e6:.2f} \u00b5s</td><td></td>"
-                f"<td>{m['incident_peak_N']:.2f} N</td></tr>"]
+                f"<td>{peak_of('incident_peak_N'):.4g} {unit}</td></tr>"]
         for w in ("psw", "ssw"):
-            peak = m.get(f"{w}_peak_N")
+            peak = peak_of(f"{w}_peak_N")
             rows.append(f"<tr><td>{w.upper()}</td>{cell(f'{w}_tof_s', S.fmt_tof(m.get(f'{w}_tof_s')))}"
                         f"{cell(f'{w}_ratio', S.fmt_ratio(m.get(f'{w}_ratio')))}"
-                        f"<td>{'' if peak is None else f'{peak:.2f} N'}</td></tr>")
+                        f"<td>{'' if peak is None else f'{peak:.4g} {unit}'}</td></tr>")
         contact = m.get("wall_contact_time_s")
         extra = "" if contact is None else (f"<div class='gw-status'>wall contact {contact * 1e6:.2f} \u00b5s; "
-                                            f"sensor preload {m.get('sensor_preload_N', 0):.3f} N</div>")
+                                            f"sensor preload {peak_of('sensor_preload_N') or 0:.4g} {unit}</div>")
         return ("<div class='gw-readout'><table><tr><th></th><th>time of flight</th><th>ratio</th>"
                 f"<th>peak</th></tr>{''.join(rows)}</table>{extra}</div>")
 
@@ -841,6 +852,11 @@ def _input(q: Quantity, si_value, options: list | None = None):
 def _run_inputs() -> tuple[Quantity, ...]:
     """The run options with an input on the page (those with a widget in the vocabulary)."""
     return tuple(q for q in quantities() if q.group == "run" and q.widget is not None)
+
+
+def _run_keys_without_input() -> tuple[str, ...]:
+    """The run-file keys of the run options without an input on the page (the vocabulary's)."""
+    return tuple(q.key for q in quantities() if q.group == "run" and q.widget is None)
 
 
 def _option_value(q: Quantity, options) -> Any:

@@ -28,6 +28,7 @@ import numpy as np
 from granwave.config import DEFAULTS, build_run, dump_run, read_run_file, user_materials
 from granwave.core.errors import InputError
 from granwave.model.materials import Material
+from granwave.model.sensors import SIGNED_KINDS
 
 #: formats an uploaded traces file may have (read_traces tells them by their first bytes)
 TRACE_SUFFIXES = (".csv", ".txt", ".dat", ".npz", ".nc", ".nc4", ".h5", ".tdms")
@@ -101,6 +102,17 @@ class Computed:
     @property
     def sensor(self) -> int:
         return int(self.detection.sensor)
+
+
+#: what a sensor of each kind measures, for axis labels
+QUANTITY = {"force": "force", "velocity": "velocity", "acceleration": "acceleration",
+            "base-force": "base force"}
+
+
+def signal_kind(ds) -> tuple[str, str]:
+    """(sensor kind, unit) of a result's ``sensor_signal`` (what its sensors measure)."""
+    attrs = ds.sensor_signal.attrs
+    return attrs.get("sensor_kind", "force"), attrs.get("units", "N")
 
 
 def compute(table: Mapping[str, Any], materials: Mapping[str, Material] | None = None) -> Computed:
@@ -425,14 +437,16 @@ def figure_png(c: Computed, measured: Measured | None = None, fit: FitView | Non
         p = fit.predicted
         ax.plot(p.time.values * 1e3, p.sensor_force.isel(sensor=0).values, color="tab:purple", lw=1,
                 ls="--", label="fit: best point")
-    ax.plot(t_ms, ds.sensor_force.sel(sensor=d.sensor).values, color="k", lw=1.0, label="granwave")
+    kind, unit = signal_kind(ds)
+    ax.plot(t_ms, ds.sensor_signal.sel(sensor=d.sensor).values, color="k", lw=1.0, label="granwave")
     for label, p, color in (("incident", d.incident, "tab:blue"), ("PSW", d.psw, "tab:red"),
                             ("SSW", d.ssw, "tab:green")):
         if p is not None:
-            ax.plot(p.time * 1e3, p.peak, "o", color=color, label=f"{label}: {p.peak:.1f} N")
+            y = -p.peak if kind in SIGNED_KINDS and label != "incident" else p.peak  # (below zero)
+            ax.plot(p.time * 1e3, y, "o", color=color, label=f"{label}: {y:.4g} {unit}")
     ax.text(0.98, 0.95, readout_text(c.metrics), transform=ax.transAxes, ha="right", va="top", fontsize=8)
     ax.set_xlabel("time since impact [ms]")
-    ax.set_ylabel(f"force at bead {d.sensor} [N]")
+    ax.set_ylabel(f"{QUANTITY[kind]} at bead {d.sensor} [{unit}]")
     ax.set_title(describe(c.table))
     ax.legend(loc="center right", fontsize=7)
     img, t0, t1 = space_time(ds)
