@@ -62,7 +62,7 @@ for name in ("psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio"):
 t = traces.time.values
 fig, ax = plt.subplots(figsize=(8, 3.6))
 for s in features["strikes"]:
-    y = traces.signal.isel(strike=s["strike"]).values
+    y = traces.signal.isel(strike=s["strike"] - 1).values  # (strikes are numbered from 1, as in the file)
     ax.plot((t - s["incident_time_s"]) * 1e3, y / s["incident_peak_N"], lw=0.7)
     for wave, marker in (("psw", "o"), ("ssw", "s")):
         ax.plot(s[f"{wave}_tof_s"] * 1e3, s[f"{wave}_ratio"], marker, color="k", ms=4)
