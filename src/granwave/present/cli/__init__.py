@@ -2,7 +2,8 @@
 
 One module per group of commands: :mod:`.simulate` (simulate, theory, materials, warmup),
 :mod:`.sweep` (sweep, sweep-export), :mod:`.reproduce` (reproduce, calibrate), :mod:`.analyze`
-(measured strikes), :mod:`.fit` (the Bayesian fit of the medium); :mod:`._common`
+(measured strikes), :mod:`.fit` (the Bayesian fit of the medium), :mod:`.design` (set-ups ranked
+by expected information); :mod:`._common`
 holds the error handling they share. Errors are one line on stderr with a non-zero exit code.
 """
 
@@ -34,13 +35,14 @@ def _main(
 
 
 def _register() -> None:
-    from granwave.present.cli import analyze, explore, fit, reproduce, simulate, sweep
+    from granwave.present.cli import analyze, design, explore, fit, reproduce, simulate, sweep
 
     simulate.register(app)
     sweep.register(app)
     reproduce.register(app)
     analyze.register(app)
     fit.register(app)
+    design.register(app)
     explore.register(app)
 
 
