@@ -23,6 +23,8 @@ EXAMPLES = {
     "fit_wall.toml": "a fit of the wall's E and gamma_w to strikes_ptfe.csv: `granwave fit`",
     "fit_paper_ptfe.toml": "the paper's measured means (Sec. V.A): the PTFE block's modulus with the steel "
                            "block as the reference that calibrates the model",
+    "design_polymer.toml": "which bead radius and how many strikes resolve a polymer wall's modulus best: "
+                           "`granwave design`",
 }
 
 

@@ -13,8 +13,8 @@ A design file (TOML) holds
   together), and the detection error of a strike, either ``detection = { FEATURE = SD }`` or
   estimated from synthetic strikes of each set-up at the prior's centre
   (:func:`granwave.study.inverse.synthetic.synthetic_strikes`: ``noise`` 0.004 of the incident
-  peak, ``rate`` "2MHz", ``bits`` 12, then :func:`granwave.analysis.features.analyze_traces`'s
-  per-strike standard errors);
+  peak, ``rate`` "2MHz", ``bits`` 12, ``strikes_for_noise`` 12, ``seed``; then the scatter of
+  the features :func:`granwave.analysis.features.analyze_traces` finds in them);
 - ``[design]`` (optional): ``features`` (default: all four that a set-up's model shows),
   ``coupling`` ("ac"), ``strikes`` (8: where ``[candidates]`` has none), ``prior_points`` (3 per
   unknown), ``step`` (0.02 of the prior box: the finite-difference step), ``resolve = { PATH =
@@ -24,12 +24,13 @@ The expected sd. For each candidate and each prior point (Gauss-Legendre in the 
 coordinate ``z`` of the fit, weighted by the prior), the feature Jacobian ``J = df/dz`` by central
 differences and the speed sensitivity ``g = df/d ln v`` (all candidates' runs in one
 :func:`granwave.solver.batch.run_batch` call). A strike's features scatter with covariance
-``S = s^2 g g^T + diag(d^2)`` (``s`` the speed scatter, ``d`` the detection sd); the fit's
+``S = s^2 g g^T + diag(e^2)`` (``s`` the speed scatter, ``e`` the detection sd); the fit's
 likelihood is a Student-t in the mean of ``n`` strikes whose scale is ``S / n x (n - 1) / (n - p)``
 (``p`` features; ``n - p`` degrees of freedom, or per feature with ``n - 1`` and ``S``'s diagonal
-where ``n < p + 2``, as :class:`granwave.study.inverse.mcmc.DataSetLikelihood`). Its variance is
-the scale times ``nu / (nu - 2)``, so the Fisher information of the mean is
-``F = n / c J^T S^-1 J`` with ``c = (n - 1) / (n - p - 2)`` (``(n - 1) / (n - 3)`` per feature),
+where ``n < p + 2``, as :class:`granwave.study.inverse.mcmc.DataSetLikelihood`). Its posterior is
+wider than a known-noise Gaussian's: the information of the mean is ``F = n / c J^T S^-1 J``
+with ``c = (n - 1 + p - d) / (n - d - 2)`` for ``d`` unknowns (``(n - 1) / (n - 3)`` per
+feature; :func:`small_sample_factor`),
 plus the prior's own information (``1 / prior variance`` in ``z``). The posterior covariance is
 ``F^-1``; its sd, in the unknown's unit, averaged over the prior points, is the expected sd.
 ``fisher_sd`` is the same without the small-sample factor ``c`` (known noise): it falls as
@@ -78,7 +79,7 @@ class NoiseModel:
     noise: float = 0.004
     rate: float = 2e6
     bits: int = 12
-    strikes_for_noise: int = 3
+    strikes_for_noise: int = 12
     seed: int = 0
 
 
@@ -278,7 +279,7 @@ def _noise(t: dict) -> NoiseModel:
     if not 2e4 <= rate <= 1e9:
         raise InputError(f"noise.rate: the sampling rate, 20 kHz to 1 GHz, got {show(t.get('rate'))}")
     bits = _integer(t.get("bits", 12), "noise.bits", 4, 24)
-    k = _integer(t.get("strikes_for_noise", 3), "noise.strikes_for_noise", 1, 64)
+    k = _integer(t.get("strikes_for_noise", 12), "noise.strikes_for_noise", 3, 256)
     seed = _integer(t.get("seed", 0), "noise.seed", 0, 2**31)
     return NoiseModel(float(speed), det, float(noise), float(rate), bits, k, seed)
 
@@ -309,35 +310,58 @@ def features_of(metrics: Mapping, coupling: str) -> dict[str, float | None]:
     return out
 
 
-def small_sample_factor(n: int, p: int) -> tuple[float, str]:
-    """The factor ``c`` by which the fit's Student-t widens the variance of a mean of ``n``
-    strikes of ``p`` features over a known-noise Gaussian, and the likelihood's mode."""
+def small_sample_factor(n: int, p: int, d: int = 1) -> tuple[float, str]:
+    """The factor ``c`` by which the fit's Student-t widens the posterior variance of ``d``
+    unknowns from a mean of ``n`` strikes of ``p`` features over the known-noise Gaussian's, and
+    the likelihood's mode.
+
+    Full mode (``n >= p + 2``): the multivariate t of ``nu = n - p`` degrees of freedom and scale
+    ``S / n x (n - 1) / (n - p)``, linear in the unknowns, gives a posterior t of ``n - d``
+    degrees of freedom whose covariance is ``(nu + Q) / (n - d - 2) x (n - 1) / (n - p) F^-1``,
+    ``Q`` the residual's quadratic form (expected ``(p - d) (n - p) / (n - 1)``): so
+    ``c = (n - 1 + p - d) / (n - d - 2)``. Diagonal mode: each feature's t of ``n - 1`` degrees of
+    freedom, ``c = (n - 1) / (n - 3)``. Infinite where the t has no finite variance.
+    """
     if n >= p + 2:
-        nu, scale = n - p, (n - 1.0) / (n - p)
-        mode = "full"
-    else:
-        nu, scale = n - 1, 1.0
-        mode = "diagonal"
-    return (scale * nu / (nu - 2.0) if nu > 2 else math.inf), mode
+        den = n - d - 2.0
+        return ((n - 1.0 + p - d) / den if den > 0 else math.inf), "full"
+    return ((n - 1.0) / (n - 3.0) if n > 3 else math.inf), "diagonal"
 
 
 def posterior_cov(jac: np.ndarray, strike_cov: np.ndarray, n: int, prior_info: np.ndarray,
-                  small_sample: bool = True) -> np.ndarray:
+                  small_sample: bool = True, bias: np.ndarray | None = None) -> np.ndarray:
     """The posterior covariance in ``z`` of a mean of ``n`` strikes: ``(n / c J^T S^-1 J + P)^-1``.
 
     ``jac`` (p features x d unknowns) is ``df/dz``, ``strike_cov`` (p x p) the per-strike
     covariance ``S``, ``prior_info`` (d) the prior's information in ``z``. Where the t of ``n``
-    strikes has no finite variance (``nu <= 2``) the data's information is taken as 0 there (the
-    prior alone) when ``small_sample``.
+    strikes has no finite variance the data's information is taken as 0 (the prior alone) when
+    ``small_sample``. ``bias`` (p): the detected features' offset from the model's (a DAQ that
+    under-samples a pulse): the part no unknown can explain adds ``Q_b = n (n - p) / (n - 1)
+    r^T S^-1 r`` to the t's residual form, widening its posterior by ``(nu + Q + Q_b) / (nu + Q)``.
     """
-    p = jac.shape[0]
-    c, mode = small_sample_factor(n, p) if small_sample else (1.0, "full")
+    p, d = jac.shape
+    c, mode = small_sample_factor(n, p, d) if small_sample else (1.0, "full")
     s = np.diag(np.diag(strike_cov)) if mode == "diagonal" else strike_cov
     jitter = 1e-12 * max(float(np.trace(s)), 1e-300) * np.eye(p)
+    sinv_j = np.linalg.solve(s + jitter, jac)
+    if small_sample and bias is not None and math.isfinite(c) and p > d:
+        b = np.asarray(bias, dtype=float)
+        fj = jac.T @ sinv_j
+        r = b - jac @ np.linalg.lstsq(fj, sinv_j.T @ b, rcond=None)[0]
+        nu, q0 = (n - p, (p - d) * (n - p) / (n - 1.0)) if mode == "full" else (n - 1.0, float(p - d))
+        qb = n * nu / (n - 1.0) * float(r @ np.linalg.solve(s + jitter, r))
+        c *= (nu + q0 + qb) / (nu + q0)
     info = np.diag(prior_info).astype(float)
     if math.isfinite(c):
-        info = info + n / c * jac.T @ np.linalg.solve(s + jitter, jac)
+        info = info + n / c * jac.T @ sinv_j
     return np.linalg.inv(info)
+
+
+def expected_bias(jac: np.ndarray, strike_cov: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    """The shift in ``z`` of a fit's best point that a feature ``bias`` causes (generalised least
+    squares: ``(J^T S^-1 J)^-1 J^T S^-1 b``)."""
+    sinv_j = np.linalg.solve(strike_cov + 1e-12 * max(float(np.trace(strike_cov)), 1e-300) * np.eye(len(bias)), jac)
+    return np.linalg.lstsq(jac.T @ sinv_j, sinv_j.T @ np.asarray(bias, dtype=float), rcond=None)[0]
 
 
 @dataclass
@@ -400,12 +424,16 @@ def _point(spec: DesignSpec, z: np.ndarray, results) -> _Point:
     return _Point(have, jac, speed, values, dxdz)
 
 
-def detection_sd(spec: DesignSpec, run: Run) -> dict[str, float]:
-    """The per-strike detection sd of each feature: the design file's, or the mean standard error
-    of :func:`granwave.analysis.features.analyze_traces` on synthetic strikes of ``run`` at the
-    prior's centre (the noise model of ``[noise]``, no speed scatter)."""
+def detection_sd(spec: DesignSpec, run: Run, threads: int | None = None) -> tuple[dict[str, float], dict[str, float]]:
+    """The per-strike detection sd of each feature and its bias: the design file's sd (bias 0), or
+    the scatter of the features that :func:`granwave.analysis.features.analyze_traces` finds in
+    synthetic strikes of ``run`` at the prior's centre (the noise model of ``[noise]``, no speed
+    scatter; at least their stated standard errors: the sampling phase, the ADC's steps and the
+    noise, as a lab's DAQ records them) and their mean's offset from the model's features there
+    (a DAQ too slow for the pulses reads their peaks low). 0 for a feature absent from some
+    strike there."""
     if spec.noise.detection is not None:
-        return {f: spec.noise.detection.get(f, 0.0) for f in FIT_FEATURES}
+        return {f: spec.noise.detection.get(f, 0.0) for f in FIT_FEATURES}, {f: 0.0 for f in FIT_FEATURES}
     from granwave.analysis.features import analyze_traces  # (lazy: only without [noise] detection)
     from granwave.study.inverse.synthetic import synthetic_strikes  # (lazy: simulate and xarray, only here)
 
@@ -414,13 +442,21 @@ def detection_sd(spec: DesignSpec, run: Run) -> dict[str, float]:
     ds = synthetic_strikes(run, nm.strikes_for_noise, values=centre, materials=spec.materials, noise=nm.noise,
                            bits=nm.bits, rate=nm.rate, speed_scatter=0.0, seed=nm.seed)
     res = analyze_traces(ds, sensor_kind=run.options.sensor_kind)
-    out = {}
+    model = run_batch([apply(run, centre, MaterialTable(spec.materials))], threads=threads)[0].metrics
+    model = features_of(model, spec.coupling) if model is not None else {}
+    sd, bias = {}, {}
     for f in FIT_FEATURES:
+        x = np.array([s[f] for s in res["strikes"] if s.get(f) is not None])
         e = [s.get(f"{f}_err") for s in res["strikes"] if s.get(f"{f}_err") is not None]
-        out[f] = float(np.mean(e)) if e else 0.0
-    if spec.coupling == "dc":
-        pass  # (the ratio's error is the same sd of a peak over the same incident peak)
-    return out
+        if x.size < max(2, len(res["strikes"])) or model.get(f) is None:
+            sd[f], bias[f] = 0.0, 0.0  # (absent in some strike: not a feature of this set-up at the centre)
+            continue
+        # the strikes' own scatter, never below their stated errors
+        sd[f] = float(math.sqrt(max(float(np.var(x, ddof=1)), float(np.mean(np.square(e))) if e else 0.0)))
+        # (the mean of m strikes carries noise of variance sd^2 / m: only what stands above it is a bias)
+        b = float(x.mean() - model[f])
+        bias[f] = math.copysign(math.sqrt(max(b * b - sd[f] ** 2 / x.size, 0.0)), b)
+    return sd, bias
 
 
 def _unit_text(x: float, unit: str) -> str:
@@ -463,8 +499,8 @@ def evaluate(spec: DesignSpec, threads: int | None = None) -> dict:
     rows = []
     for c in spec.candidates:
         pts = points[id(c.run)]
-        ds = det[id(c.run)]
-        sd, fsd, rel = np.zeros(len(spec.unknowns)), np.zeros(len(spec.unknowns)), np.zeros(len(spec.unknowns))
+        ds, bias = det[id(c.run)]
+        sd, fsd, rel, shift = (np.zeros(len(spec.unknowns)) for _ in range(4))
         used = set(FIT_FEATURES)
         some: set[str] = set()
         pts = [_known(pt, ds, spec.noise.detection is not None) for pt in pts]
@@ -472,15 +508,18 @@ def evaluate(spec: DesignSpec, threads: int | None = None) -> dict:
             used &= set(pt.features)
             some |= set(pt.features)
             cov = _strike_cov(pt, ds, spec.noise.speed_scatter)
+            b = np.array([bias.get(f, 0.0) for f in pt.features])
+            if pt.features:
+                shift += wt * expected_bias(pt.jac, cov, b) * np.abs(pt.dxdz)
             for small, acc in ((True, sd), (False, fsd)):
-                post = posterior_cov(pt.jac, cov, c.strikes, prior_info, small) if pt.features else np.diag(
+                post = posterior_cov(pt.jac, cov, c.strikes, prior_info, small, b) if pt.features else np.diag(
                     1.0 / prior_info)
                 s = np.sqrt(np.diag(post)) * np.abs(pt.dxdz)
                 acc += wt * s
                 if small:
                     rel += wt * s / np.abs(pt.values)
         p = len(used) or 1
-        if not math.isfinite(small_sample_factor(c.strikes, p)[0]):
+        if not math.isfinite(small_sample_factor(c.strikes, p, len(spec.unknowns))[0]):
             warnings.append(f"{_label(c.setup)}: with {c.strikes} strikes of {p} features the fit's Student-t has "
                             "no finite variance; its expected sd is the prior's")
         row = {"setup": c.setup,
@@ -491,9 +530,16 @@ def evaluate(spec: DesignSpec, threads: int | None = None) -> dict:
                             in enumerate(zip(spec.unknowns, prior_sd, strict=True))},
                "features_used": [f for f in FIT_FEATURES if f in used],
                "features_at_some_points": [f for f in FIT_FEATURES if f in some - used],
-               "detection_sd": {f: ds[f] for f in FIT_FEATURES if f in some}}
+               "detection_sd": {f: ds[f] for f in FIT_FEATURES if f in some},
+               "detection_bias": {f: bias[f] for f in FIT_FEATURES if f in some},
+               "expected_bias": {u.path: float(x) for u, x in zip(spec.unknowns, shift, strict=True)}}
+        for j, u in enumerate(spec.unknowns):
+            if abs(shift[j]) > sd[j]:
+                warnings.append(f"{_label(c.setup)}: the DAQ's detected features differ from the model's (a pulse "
+                                f"under-sampled?): a fit would be biased by {_unit_text(float(shift[j]), u.unit)} in "
+                                f"{u.path}, more than its sd {_unit_text(float(sd[j]), u.unit)} (noise.rate)")
         if spec.resolve:
-            row["strikes_needed"] = {path: _strikes_needed(spec, pts, w, ds, prior_info, j, change)
+            row["strikes_needed"] = {path: _strikes_needed(spec, pts, w, ds, bias, prior_info, j, change)
                                      for j, u in enumerate(spec.unknowns) if (path := u.path) in spec.resolve
                                      for change in [spec.resolve[path]]}
         ratios = [row["expected_sd"][u.path] / row["prior_sd"][u.path] for u in spec.unknowns
@@ -544,7 +590,7 @@ def _strike_cov(pt: _Point, det: Mapping[str, float], speed_scatter: float) -> n
     return np.outer(g, g) + np.diag(d2)
 
 
-def _strikes_needed(spec, pts, w, det, prior_info, j: int, change: float) -> int | None:
+def _strikes_needed(spec, pts, w, det, bias, prior_info, j: int, change: float) -> int | None:
     """The fewest strikes whose expected relative sd of unknown ``j`` resolves ``change`` at 95 %
     (two specimens ``change`` apart: ``change >= 1.96 sqrt(2) sd``); None beyond MAX_STRIKES."""
     target = change / RESOLVE_Z
@@ -554,7 +600,8 @@ def _strikes_needed(spec, pts, w, det, prior_info, j: int, change: float) -> int
         for pt, wt in zip(pts, w, strict=True):
             if not pt.features:
                 return math.inf
-            post = posterior_cov(pt.jac, _strike_cov(pt, det, spec.noise.speed_scatter), n, prior_info)
+            post = posterior_cov(pt.jac, _strike_cov(pt, det, spec.noise.speed_scatter), n, prior_info, True,
+                                 np.array([bias.get(f, 0.0) for f in pt.features]))
             out += wt * math.sqrt(post[j, j]) * abs(pt.dxdz[j]) / abs(pt.values[j])
         return out
 
@@ -576,9 +623,11 @@ def _strikes_needed(spec, pts, w, det, prior_info, j: int, change: float) -> int
 
 
 def sd_at(spec: DesignSpec, values: Mapping[str, float], threads: int | None = None,
-          prior: bool = True) -> list[dict]:
+          prior: bool = True, small_sample: bool = True) -> list[dict]:
     """The expected sd of every candidate at one point of the prior (``values``: path -> SI), not
-    averaged: what a fit of strikes made there should give (the validation's prediction)."""
+    averaged: what a fit of strikes made there should give (the validation's prediction).
+    ``prior`` False: without the prior's information; ``small_sample`` False: known noise (the
+    Gaussian Fisher sd, without the Student-t's widening)."""
     z = np.array([[float(u.to_unit(values[u.path])) for u in spec.unknowns]])
     out = []
     runs = [r for c in spec.candidates for r in _stencil(spec, c.run, z[0])]
@@ -589,13 +638,14 @@ def sd_at(spec: DesignSpec, values: Mapping[str, float], threads: int | None = N
     prior_info = (1.0 / np.array([u.prior_std_unit() for u in spec.unknowns]) ** 2) if prior else \
         np.zeros(len(spec.unknowns))
     for i, c in enumerate(spec.candidates):
-        det = detection_sd(spec, c.run)
+        det, bias = detection_sd(spec, c.run)
         pt = _known(_point(spec, z[0], results[i * per:(i + 1) * per]), det, spec.noise.detection is not None)
-        post = posterior_cov(pt.jac, _strike_cov(pt, det, spec.noise.speed_scatter), c.strikes, prior_info)
+        post = posterior_cov(pt.jac, _strike_cov(pt, det, spec.noise.speed_scatter), c.strikes, prior_info,
+                             small_sample, np.array([bias.get(f, 0.0) for f in pt.features]))
         sd = np.sqrt(np.diag(post)) * np.abs(pt.dxdz)
         out.append({"setup": c.setup, "expected_sd": {u.path: float(s) for u, s in zip(spec.unknowns, sd,
                                                                                         strict=True)},
-                    "features_used": list(pt.features), "detection_sd": det})
+                    "features_used": list(pt.features), "detection_sd": det, "detection_bias": bias})
     return out
 
 
