@@ -336,8 +336,9 @@ def posterior_cov(jac: np.ndarray, strike_cov: np.ndarray, n: int, prior_info: n
     covariance ``S``, ``prior_info`` (d) the prior's information in ``z``. Where the t of ``n``
     strikes has no finite variance the data's information is taken as 0 (the prior alone) when
     ``small_sample``. ``bias`` (p): the detected features' offset from the model's (a DAQ that
-    under-samples a pulse): the part no unknown can explain adds ``Q_b = n (n - p) / (n - 1)
-    r^T S^-1 r`` to the t's residual form, widening its posterior by ``(nu + Q + Q_b) / (nu + Q)``.
+    under-samples a pulse): the part ``r`` no unknown can explain adds ``Q_b = h n (n - p) / (n - 1)
+    r^T S^-1 r`` to the t's residual form (``h = (n - 1) / (n - p + d - 2)``: a form in the sample
+    covariance of the strikes), widening its posterior by ``(nu + Q + Q_b) / (nu + Q)``.
     """
     p, d = jac.shape
     c, mode = small_sample_factor(n, p, d) if small_sample else (1.0, "full")
@@ -349,7 +350,10 @@ def posterior_cov(jac: np.ndarray, strike_cov: np.ndarray, n: int, prior_info: n
         fj = jac.T @ sinv_j
         r = b - jac @ np.linalg.lstsq(fj, sinv_j.T @ b, rcond=None)[0]
         nu, q0 = (n - p, (p - d) * (n - p) / (n - 1.0)) if mode == "full" else (n - 1.0, float(p - d))
-        qb = n * nu / (n - 1.0) * float(r @ np.linalg.solve(s + jitter, r))
+        # (the fit's form is in the strikes' sample covariance: the residual's p - d dimensions
+        # weigh a fixed offset (n - 1) / (n - p + d - 2) times more on average: Hotelling's T^2)
+        hotelling = (n - 1.0) / (n - p + d - 2.0) if n - p + d - 2 > 0 else 1.0
+        qb = hotelling * n * nu / (n - 1.0) * float(r @ np.linalg.solve(s + jitter, r))
         c *= (nu + q0 + qb) / (nu + q0)
     info = np.diag(prior_info).astype(float)
     if math.isfinite(c):
