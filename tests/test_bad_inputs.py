@@ -1140,3 +1140,33 @@ def test_strikes_are_numbered_from_1_as_in_the_file(tmp_path, monkeypatch):
     assert legend == ["strike 1", "strike 2"], legend
     monkeypatch.undo()
     plt.close("all")
+
+
+# ------------------------------------------------------------------------------------------------
+# issue 21, section 3: granwave design (bad design files: one line naming the key)
+
+_DESIGN = """[materials.specimen]
+density = 1140
+youngs_modulus = "3GPa"
+poisson_ratio = 0.4
+[base]
+wall = "specimen"
+[unknowns]
+"medium.youngs_modulus" = { range = ["1GPa", "10GPa"], prior = "log-uniform" }
+[noise]
+detection = { psw_tof_s = "300ns", psw_ratio = 0.001 }
+"""
+
+
+@pytest.mark.parametrize(("extra", "key"), [
+    ('[candidates]\nbead_radius = ["-1mm"]\n', r"candidates\.bead_radius"),
+    ("[candidates]\nstrikes = [1, 8]\n", r"candidates\.strikes"),
+    ('[candidates]\nbeadradius = ["4mm"]\n', r"candidates\.beadradius"),
+    ('[design]\nresolve = { "medium.damping" = 0.05 }\n', r"design\.resolve\.medium\.damping"),
+    ("[design]\nprior_points = 0\n", r"design\.prior_points"),
+    ('[candidate]\nbead_radius = ["4mm"]\n', r"unknown table\(s\) candidate"),
+])
+def test_design_bad_files_name_the_key(tmp_path, extra, key):
+    f = tmp_path / "design.toml"
+    f.write_text(_DESIGN + extra)
+    _one_line_error(["design", str(f)], contains=key)
