@@ -51,6 +51,7 @@ from granwave.core.serialize import jsonable
 from granwave.core.units import format_quantity, parse_quantity
 from granwave.metrics.waves import detect_waves
 from granwave.signals.readers import MAX_DT_S
+from granwave.solver.batch import run_batch
 from granwave.solver.simulate import simulate
 
 #: the fewest pre-trigger samples (granwave.signals.remove_baseline needs 10)
@@ -215,36 +216,16 @@ def synthetic_strikes(
         One line naming the argument and its allowed range.
     """
     n_strikes = _integer(n_strikes, "n_strikes", 1, 10000)
-    noise = _real(noise, "noise", 0.0, 0.5)
-    bits = _integer(bits, "bits", 4, 24)
-    rate = _quantity(rate, "Hz", "rate", 1.0 / MAX_DT_S, 1e9)
-    speed_scatter = _real(speed_scatter, "speed_scatter", 0.0, 0.2)
-    sens = _quantity(sensitivity, "V/N", "sensitivity", 0.0, 100.0, low_open=True)
-    assumed = None if assumed_sensitivity is None else _quantity(
-        assumed_sensitivity, "V/N", "assumed_sensitivity", 0.0, 100.0, low_open=True)
-    pre = _quantity(pre_trigger, "s", "pre_trigger", MIN_PRE_SAMPLES / rate, 1e-2)
-    offset_v = _volts(offset, "offset", 0.0, 10.0)
-    fs = None if full_scale is None else _volts(full_scale, "full_scale", 0.0, 1e3, low_open=True)
-    oversample = _integer(oversample, "oversample", 1, 64)
+    lab = _lab(noise=noise, bits=bits, rate=rate, speed_scatter=speed_scatter, trigger_offset=trigger_offset,
+               sensitivity=sensitivity, assumed_sensitivity=assumed_sensitivity, pre_trigger=pre_trigger,
+               offset=offset, full_scale=full_scale, oversample=oversample)
     base = _base_run(run, values, materials)
-    t_end = base.options.t_end
-    delay = _quantity(trigger_offset, "s", "trigger_offset", 0.0, 0.5 * t_end)
-    sensors = base.options.sensors
-    if sensor is None:
-        if not sensors:
-            raise InputError("sensor: the run records no sensor; give sensor= (a bead number, 1-based)")
-        sensor = sensors[0]
-    sensor = _integer(sensor, "sensor", 1, max(base.chain.n_beads, 1))
+    sensor, options, delay = _recording(base, sensor, lab)
     rng = seed if isinstance(seed, np.random.Generator) else np.random.default_rng(seed)
 
     # 1. the drops
-    v0 = base.striker.impact_velocity()
-    speeds = v0 * (1.0 + speed_scatter * rng.standard_normal(n_strikes))
-    if np.any(speeds <= 0):
-        raise InputError(f"speed_scatter: {speed_scatter:g} drew a velocity <= 0; give a smaller one")
-    options = base.options.replace(record="sensors", sensors=(sensor,),
-                                   output_interval=1.0 / (rate * oversample))
-    dynamic, peaks, preloads, t_sim = [], [], [], None
+    speeds = _speeds(base, n_strikes, lab["speed_scatter"], rng)
+    dynamic, peaks, preloads, t_sim, config = [], [], [], None, ""
     for v in speeds:
         striker = dataclasses.replace(base.striker, velocity=float(v), drop_height=None)
         ds = simulate(base.chain, base.medium, striker, options)
@@ -254,8 +235,56 @@ def synthetic_strikes(
         dynamic.append(f - f[0])  # 2. AC coupling: the preload is not seen
         peaks.append(waves.incident.peak - waves.preload)
         preloads.append(float(f[0]))
-    incident = float(np.median(peaks))
+        config = str(ds.attrs.get("config", ""))
+    return _record(base, sensor, lab, delay, rng, speeds, dynamic, peaks, preloads, t_sim, values, config)
 
+
+def _lab(**kw) -> dict:
+    """The recording chain's arguments of :func:`synthetic_strikes`, checked (SI units)."""
+    lab = {"noise": _real(kw["noise"], "noise", 0.0, 0.5), "bits": _integer(kw["bits"], "bits", 4, 24),
+           "speed_scatter": _real(kw["speed_scatter"], "speed_scatter", 0.0, 0.2),
+           "oversample": _integer(kw["oversample"], "oversample", 1, 64),
+           "offset": _volts(kw["offset"], "offset", 0.0, 10.0),
+           "trigger_offset": kw["trigger_offset"]}
+    lab["rate"] = _quantity(kw["rate"], "Hz", "rate", 1.0 / MAX_DT_S, 1e9)
+    lab["sensitivity"] = _quantity(kw["sensitivity"], "V/N", "sensitivity", 0.0, 100.0, low_open=True)
+    lab["assumed"] = None if kw["assumed_sensitivity"] is None else _quantity(
+        kw["assumed_sensitivity"], "V/N", "assumed_sensitivity", 0.0, 100.0, low_open=True)
+    lab["pre_trigger"] = _quantity(kw["pre_trigger"], "s", "pre_trigger", MIN_PRE_SAMPLES / lab["rate"], 1e-2)
+    lab["full_scale"] = None if kw["full_scale"] is None else _volts(kw["full_scale"], "full_scale", 0.0, 1e3,
+                                                                       low_open=True)
+    return lab
+
+
+def _recording(base: Run, sensor, lab: dict):
+    """(sensor bead, the runs' options, the trigger delay [s]) of a set-up under ``lab``."""
+    delay = _quantity(lab["trigger_offset"], "s", "trigger_offset", 0.0, 0.5 * base.options.t_end)
+    if sensor is None:
+        if not base.options.sensors:
+            raise InputError("sensor: the run records no sensor; give sensor= (a bead number, 1-based)")
+        sensor = base.options.sensors[0]
+    sensor = _integer(sensor, "sensor", 1, max(base.chain.n_beads, 1))
+    options = base.options.replace(record="sensors", sensors=(sensor,),
+                                   output_interval=1.0 / (lab["rate"] * lab["oversample"]))
+    return sensor, options, delay
+
+
+def _speeds(base: Run, n_strikes: int, speed_scatter: float, rng) -> np.ndarray:
+    v0 = base.striker.impact_velocity()
+    speeds = v0 * (1.0 + speed_scatter * rng.standard_normal(n_strikes))
+    if np.any(speeds <= 0):
+        raise InputError(f"speed_scatter: {speed_scatter:g} drew a velocity <= 0; give a smaller one")
+    return speeds
+
+
+def _record(base: Run, sensor: int, lab: dict, delay: float, rng, speeds, dynamic, peaks, preloads, t_sim,
+            values, config: str) -> xr.Dataset:
+    """Steps 3-5 of the module docstring on the drops' dynamic forces ``dynamic`` at ``t_sim``."""
+    n_strikes, t_end, v0 = len(speeds), base.options.t_end, base.striker.impact_velocity()
+    rate, pre, sens, assumed = lab["rate"], lab["pre_trigger"], lab["sensitivity"], lab["assumed"]
+    noise, bits, fs, offset_v, speed_scatter = (lab["noise"], lab["bits"], lab["full_scale"], lab["offset"],
+                                                lab["speed_scatter"])
+    incident = float(np.median(peaks))
     # 3. sampling after a pre-trigger, each impact at a random delay
     dt = 1.0 / rate
     n = int(math.floor((pre + t_end - delay) * rate)) + 1
@@ -312,7 +341,7 @@ def synthetic_strikes(
         "synthetic_bits": bits,
         "synthetic_sensor": sensor,
         "synthetic_values": json.dumps(jsonable(dict(values or {}))),
-        "synthetic_config": str(ds.attrs.get("config", "")),
+        "synthetic_config": config,
     }
     return xr.Dataset(
         {name: (("strike", "time"), y, {"units": unit, "long_name": long_name}),
@@ -324,6 +353,67 @@ def synthetic_strikes(
         attrs={"source": "synthetic", "format": "synthetic", "dt_s": dt, "units": unit, "quantity": name,
                **attrs, "time_unit": "s", "time_unit_rule": "synthetic (seconds)", "notes": notes, **truth},
     )
+
+
+def synthetic_strike_sets(
+    run: Run | Mapping[str, Any] | None,
+    truths: list[Mapping[str, Any]],
+    n_strikes: int = 8,
+    *,
+    materials: Mapping[str, Any] | None = None,
+    seed: int | None = None,
+    threads: int | None = None,
+    noise: float = 0.004,
+    bits: int = 12,
+    rate: str | float = "2MHz",
+    speed_scatter: float = 0.0045,
+    trigger_offset: str | float = "20us",
+    sensitivity: str | float = "22.5mV/N",
+    assumed_sensitivity: str | float | None = None,
+    pre_trigger: str | float = "100us",
+    offset: str | float = "10mV",
+    full_scale: str | float | None = None,
+    sensor: int | None = None,
+    oversample: int = 4,
+) -> list[xr.Dataset | None]:
+    """:func:`synthetic_strikes` of many truths of one set-up, the drops of all of them simulated in
+    one :func:`granwave.solver.batch.run_batch` call (the sensor force histories).
+
+    ``truths``: one table of sweep paths per data set (``values`` of :func:`synthetic_strikes`);
+    the other arguments are its. Data set ``k`` draws from ``numpy.random.default_rng([seed, k])``.
+    Returns one Dataset per truth, None where a drop failed (its error is the batch's). The
+    sensor is a force sensor (``sensor_kind = "force"``; another kind: :func:`synthetic_strikes`).
+    """
+    n_strikes = _integer(n_strikes, "n_strikes", 1, 10000)
+    lab = _lab(noise=noise, bits=bits, rate=rate, speed_scatter=speed_scatter, trigger_offset=trigger_offset,
+               sensitivity=sensitivity, assumed_sensitivity=assumed_sensitivity, pre_trigger=pre_trigger,
+               offset=offset, full_scale=full_scale, oversample=oversample)
+    plans, runs = [], []
+    for k, values in enumerate(truths):
+        base = _base_run(run, values, materials)
+        if base.options.sensor_kind != "force":  # (the batch's history is the force)
+            raise InputError(f"run: sensor_kind {base.options.sensor_kind!r}: synthetic_strike_sets records the "
+                             "force only; use synthetic_strikes")
+        sensor_k, options, delay = _recording(base, sensor, lab)
+        rng = np.random.default_rng([0 if seed is None else int(seed), k])
+        speeds = _speeds(base, n_strikes, lab["speed_scatter"], rng)
+        plans.append((base, sensor_k, delay, rng, speeds, values))
+        for v in speeds:
+            striker = dataclasses.replace(base.striker, velocity=float(v), drop_height=None)
+            runs.append(dataclasses.replace(base, striker=striker, options=options))
+    results = run_batch(runs, histories=("sensor_force",), threads=threads, sensor=plans[0][1] if plans else None)
+    out: list[xr.Dataset | None] = []
+    for k, (base, sensor_k, delay, rng, speeds, values) in enumerate(plans):
+        got = results[k * n_strikes:(k + 1) * n_strikes]
+        if any(r.metrics is None for r in got):
+            out.append(None)
+            continue
+        dynamic = [r.histories["sensor_force"] - r.histories["sensor_force"][0] for r in got]
+        peaks = [r.metrics["incident_peak_N"] - r.metrics["sensor_preload_N"] for r in got]
+        preloads = [float(r.histories["sensor_force"][0]) for r in got]
+        out.append(_record(base, sensor_k, lab, delay, rng, speeds, dynamic, peaks, preloads, got[0].t, values,
+                           "run_batch"))
+    return out
 
 
 def write_strikes(ds: xr.Dataset, path: str | Path) -> Path:
@@ -370,4 +460,4 @@ def write_strikes(ds: xr.Dataset, path: str | Path) -> Path:
     return path
 
 
-__all__ = ["HEADROOM", "MIN_PRE_SAMPLES", "synthetic_strikes", "write_strikes"]
+__all__ = ["HEADROOM", "MIN_PRE_SAMPLES", "synthetic_strike_sets", "synthetic_strikes", "write_strikes"]

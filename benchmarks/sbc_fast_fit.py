@@ -1,0 +1,155 @@
+"""Simulation-based calibration (SBC) of the fast fit (issue 21, section 1).
+
+Run ``python benchmarks/sbc_fast_fit.py`` (a few minutes on two cores; ``--n 200`` data sets per
+case by default, ``--case wall`` or ``--case layer`` for one, ``--json`` for one JSON object).
+
+Cases:
+  wall   the shipped ``fit_wall.toml`` set-up: a PTFE-like block, E (log-uniform, 0.5-20 GPa) and
+         its damping gamma_w (uniform, 0-60 kg/s) unknown.
+  layer  a 440C cap of unknown thickness (uniform, 2-12 mm) on PTFE (as benchmarks/bench_fast_fit.py).
+
+For each case: ``--n`` truths drawn from the prior; 8 strikes each, simulated as a lab records them
+(:func:`granwave.study.inverse.synthetic.synthetic_strike_sets`: speed scatter 0.45 %, a random
+trigger delay, noise 0.4 % of the incident peak, a 12-bit ADC; all drops of the case in one
+``run_batch``), analysed as a measured file is; each inverted by ``fast_fit`` (no fallback, no
+posterior-predictive draws: its check runs at the MAP and median stay). Reported per unknown: the
+SBC rank of the truth among the fit's 3999 independent grid draws, histogrammed in ``--bins``
+equal bins with the chi-square test of uniformity (p-value), and the coverage of the 95 %
+interval with its binomial standard error (sqrt(0.95 x 0.05 / n)) and the exact 95 % interval of
+the observed fraction. A data set the fast fit refuses (it would run the exact fit) is counted,
+and left out of the ranks: its fraction is printed (a refusal conditioned on the data can bias the
+ranks; it is small here).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+import tomllib
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+import granwave
+from granwave.analysis.features import analyze_traces
+from granwave.study.inverse import FitSpec
+from granwave.study.inverse.calibration import coverage, rank_test, sbc_rank
+from granwave.study.inverse.emulator import NotEmulable, fast_fit
+from granwave.study.inverse.synthetic import synthetic_strike_sets
+
+EXAMPLES = Path(granwave.__file__).parent / "data" / "examples"
+LAB = {"noise": 0.004, "bits": 12, "rate": "2MHz", "speed_scatter": 0.0045, "trigger_offset": "20us",
+       "sensitivity": "31.7mV/N", "assumed_sensitivity": "22.5mV/N", "pre_trigger": "100us"}
+LAYER = {"layers": "steel_440c:6.35mm,ptfe:25.4mm", "radius": "9.525mm", "t_end": "0.9ms"}
+#: the draws a rank is counted among: 3999, so that the 4000 possible ranks fill 10 or 20 bins evenly
+RANK_DRAWS = 3999
+
+
+def case_table(name: str) -> dict:
+    """The fit file's tables of a case, without its data."""
+    if name == "wall":
+        table = tomllib.loads((EXAMPLES / "fit_wall.toml").read_text())
+        table.pop("data")
+        table.pop("title", None)
+        return table
+    if name == "layer":
+        return {"base": LAYER, "sampler": {"seed": 1},
+                "unknowns": {"medium.layers[0].length": {"range": ["2mm", "12mm"]}}}
+    raise SystemExit(f"--case: wall or layer, got {name!r}")
+
+
+def run_case(name: str, n: int, seed: int, bins: int, cache: str, log) -> dict:
+    table = case_table(name)
+    t0 = time.perf_counter()
+    # the prior's truths: the unknowns of a spec read with stand-in data
+    probe = FitSpec.from_dict({**table, "data": {"strikes": [{"psw_tof_s": 1e-3}, {"psw_tof_s": 1.01e-3}]}})
+    rng = np.random.default_rng(seed)
+    z = np.column_stack([u.sample_prior(rng, n) for u in probe.unknowns])
+    truths = [{u.path: float(u.to_value(z[k, j])) for j, u in enumerate(probe.unknowns)} for k in range(n)]
+    with warnings.catch_warnings():  # (plasticity onset of the cap, warned once per drop)
+        warnings.simplefilter("ignore")
+        sets = synthetic_strike_sets(table["base"], truths, 8, materials=table.get("materials"), seed=seed, **LAB)
+    simulated_s = time.perf_counter() - t0
+    log(f"{name}: {n} data sets x 8 strikes simulated in {simulated_s:.1f} s (one run_batch)")
+    ranks: dict[str, list[int]] = {u.path: [] for u in probe.unknowns}
+    inside: dict[str, list[bool]] = {u.path: [] for u in probe.unknowns}
+    refused: list[str] = []
+    refused_truths: list[dict] = []
+    fit_s = []
+    records = []
+    for k, (truth, ds) in enumerate(zip(truths, sets, strict=True)):
+        if ds is None:
+            refused.append("a drop failed")
+            continue
+        t1 = time.perf_counter()
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                strikes = analyze_traces(ds)["strikes"]
+                spec = FitSpec.from_dict({**table, "data": {"strikes": strikes}})
+                result = fast_fit(spec, cache=cache, fallback=False, predictive=0)
+        except (NotEmulable, ValueError) as e:  # (ValueError: an InputError of data lacking every feature)
+            refused.append(f"{type(e).__name__}: {e}")
+            refused_truths.append(truth)
+            continue
+        fit_s.append(time.perf_counter() - t1)
+        for j, u in enumerate(probe.unknowns):
+            draws = result.samples[:RANK_DRAWS, 0, j]
+            ranks[u.path].append(sbc_rank(draws, truth[u.path]))
+            row = result.summary["unknowns"][u.path]
+            inside[u.path].append(row["low"] <= truth[u.path] <= row["high"])
+        records.append({"truth": truth, "fit": {p: [r["low"], r["median"], r["high"]]
+                                                for p, r in result.summary["unknowns"].items()}})
+        if (k + 1) % 20 == 0 or k + 1 == n:
+            log(f"{name}: {k + 1}/{n} inverted ({len(refused)} refused), {np.mean(fit_s):.3f} s per fit")
+    out = {"n": n, "inverted": n - len(refused), "refused": len(refused),
+           "refusals": {r: sum(x.split(" (")[0] == r for x in refused)
+                        for r in sorted({x.split(" (")[0] for x in refused})},
+           "refused_truths": refused_truths, "records": records,
+           "simulate_s": simulated_s, "fit_s_mean": float(np.mean(fit_s)) if fit_s else None,
+           "wall_s": time.perf_counter() - t0, "unknowns": {}}
+    for u in probe.unknowns:
+        if ranks[u.path]:
+            out["unknowns"][u.path] = {"ranks": rank_test(ranks[u.path], RANK_DRAWS, bins),
+                                       "coverage": coverage(inside[u.path])}
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--case", choices=("wall", "layer", "both"), default="both")
+    ap.add_argument("--bins", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=21)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    def log(line: str) -> None:
+        print(line, file=sys.stderr, flush=True)
+    out = {"machine": {"cpus": os.cpu_count(), "granwave": granwave.__version__}, "seed": args.seed,
+           "bins": args.bins, "rank_draws": RANK_DRAWS, "cases": {}}
+    with tempfile.TemporaryDirectory() as cache:
+        for name in (("wall", "layer") if args.case == "both" else (args.case,)):
+            out["cases"][name] = run_case(name, args.n, args.seed, args.bins, cache, log)
+    if args.json:
+        print(json.dumps(out, indent=1))
+        return
+    for name, c in out["cases"].items():
+        why = "; ".join(f"{v} x {r}" for r, v in c["refusals"].items())
+        print(f"{name}: {c['inverted']} of {c['n']} data sets inverted by the fast fit ({c['refused']} refused"
+              f"{': ' + why if why else ''}), {c['fit_s_mean']:.3f} s per fit, {c['wall_s']:.0f} s in all")
+        for path, u in c["unknowns"].items():
+            r, cov = u["ranks"], u["coverage"]
+            print(f"  {path}: rank histogram ({args.bins} bins, {r['expected']:.1f} expected each) {r['counts']}")
+            print(f"    chi-square {r['chi2']:.1f} on {r['dof']} dof, p = {r['p_value']:.3f};  95 % coverage "
+                  f"{100 * cov['fraction']:.1f} % ({cov['covered']}/{cov['n']}; binomial se "
+                  f"{100 * cov['nominal_se']:.1f} %, exact 95 % CI {100 * cov['ci95'][0]:.1f}-"
+                  f"{100 * cov['ci95'][1]:.1f} %)")
+
+
+if __name__ == "__main__":
+    main()
