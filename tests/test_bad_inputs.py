@@ -1140,3 +1140,21 @@ def test_strikes_are_numbered_from_1_as_in_the_file(tmp_path, monkeypatch):
     assert legend == ["strike 1", "strike 2"], legend
     monkeypatch.undo()
     plt.close("all")
+
+
+# ---- issue 21 section 1 (sbc helper): medium.poisson_ratio as a fit unknown -------------------
+
+
+def test_a_poisson_ratio_outside_its_range_names_the_path_and_the_range():
+    from granwave.config import build_run
+    from granwave.config.paths import apply
+    from granwave.study.inverse import FitSpec
+
+    run = build_run({"wall": "ptfe"})
+    with pytest.raises(gw.InputError,
+                       match=r'"medium.poisson_ratio" = 0.7: .*poisson_ratio must lie in \(-1.0, 0.5\)'):
+        apply(run, {"medium.poisson_ratio": 0.7})
+    with pytest.raises(gw.InputError, match=r"unknowns.medium.poisson_ratio.range: the prior \[0.1, 0.2\] excludes"):
+        FitSpec.from_dict({"base": {"wall": "ptfe"},
+                           "data": {"strikes": [{"psw_tof_s": 6.3e-4}, {"psw_tof_s": 6.4e-4}]},
+                           "unknowns": {"medium.poisson_ratio": {"range": [0.1, 0.2]}}})

@@ -23,6 +23,7 @@ from typer.testing import CliRunner
 
 from granwave.analysis.features import analyze_traces
 from granwave.config import build_run, user_materials
+from granwave.config.paths import apply
 from granwave.core.examples import example_path
 from granwave.present.cli import app
 from granwave.solver.batch import run_batch
@@ -287,3 +288,27 @@ def test_the_grid_refuses_modes_it_does_not_resolve():
     g = grid_posterior(_OneMode(), 1)  # a resolved mode: the grid's quantiles are the Gaussian's
     np.testing.assert_allclose(g.quantiles(0, [0.025, 0.5, 0.975]), 0.3 + 0.01 * np.array([-1.96, 0, 1.96]),
                                atol=2e-4)
+
+
+def test_a_wall_fit_with_e_and_nu_unknown_names_the_degeneracy_and_fixes_the_effective_modulus(
+        ptfe_strikes, cache):
+    """medium.poisson_ratio as an unknown: a wall's features fix E / (1 - nu^2), not E and nu."""
+    spec = FitSpec.from_dict({"base": PTFE, "data": {"strikes": ptfe_strikes}, "sampler": {"seed": 1},
+                              "unknowns": {"medium.youngs_modulus": {"range": ["1GPa", "3GPa"], "prior": "log-uniform"},
+                                           "medium.poisson_ratio": {"range": [0.3, 0.49]}}})
+    run = spec.dataset_run(0)
+    nu0 = run.medium.material.poisson_ratio
+    assert apply(run, {"medium.poisson_ratio": 0.3}).medium.material.poisson_ratio == 0.3
+    s = fast_fit(spec, cache=cache, fallback=False).summary
+    assert s["method"] == "emulator"
+    assert any("medium.youngs_modulus and medium.poisson_ratio are nearly degenerate" in w for w in s["warnings"])
+    e, nu, eff = (s["unknowns"]["medium.youngs_modulus"], s["unknowns"]["medium.poisson_ratio"],
+                  s["derived"]["medium.effective_modulus"])
+    truth = 1.5e9 / (1 - nu0 ** 2)
+    assert eff["low"] < truth < eff["high"] and eff["poisson_ratio"] is None
+    width = (eff["high"] - eff["low"]) / eff["median"]
+    assert width < 0.25 * (e["high"] - e["low"]) / e["median"]  # E* is fixed, E only along nu
+    assert nu["high"] - nu["low"] > 0.5 * (0.49 - 0.3)  # nu itself hardly constrained
+    # the same combination from the draws, computed here independently
+    x = np.asarray(fast_fit(spec, cache=cache, fallback=False, predictive=0).samples)[:, 0, :]
+    np.testing.assert_allclose(np.quantile(x[:, 0] / (1 - x[:, 1] ** 2), 0.5), eff["median"], rtol=2e-3)

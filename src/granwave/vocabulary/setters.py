@@ -101,6 +101,16 @@ def set_medium_modulus(run, v, _):
     return replace(run, medium=run.medium.with_contact_modulus(float(v)))
 
 
+def set_medium_poisson(run, v, _):
+    """The Poisson ratio of the material the last bead touches (wall, rod or top layer)."""
+    med = run.medium
+    if isinstance(med, (Wall, Rod)):
+        return replace(run, medium=replace(med, material=replace(med.material, poisson_ratio=float(v))))
+    layers = list(med.layers)
+    layers[0] = replace(layers[0], material=replace(layers[0].material, poisson_ratio=float(v)))
+    return replace(run, medium=replace(med, layers=tuple(layers)))
+
+
 def _layers_of(run: Run, path: str) -> tuple[Layer, ...]:
     med = run.medium
     if isinstance(med, Wall):
@@ -242,6 +252,10 @@ def get_drop_height(run: Run):
 
 def get_medium_modulus(run: Run):
     return run.medium.contact_material.youngs_modulus
+
+
+def get_medium_poisson(run: Run):
+    return run.medium.contact_material.poisson_ratio
 
 
 def get_medium_damping(run: Run):

@@ -100,6 +100,9 @@ _PATHS_ONLY: tuple[Quantity, ...] = (
     Quantity("medium.material", kind="material",
              label="material of the wall or rod (top layer of a stack)",
              setter=S.set_medium_material, order=0),
+    Quantity("medium.poisson_ratio", unit="1", label="Poisson ratio of the material the last bead "
+             "touches (wall / rod / top layer)", low=-1.0, high=0.5,
+             setter=S.set_medium_poisson, getter=S.get_medium_poisson, order=2),
 )
 
 #: what the table adds to a RunOptions field (all optional: a field without a row here is a

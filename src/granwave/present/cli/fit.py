@@ -86,8 +86,8 @@ def fit(
                 role = "" if row.get("role", "specimen") == "specimen" else f"  ({row['role']})"
                 typer.echo(_interval_line(path, row, summary["level"]) + role)
             for path, row in summary.get("derived", {}).items():
-                typer.echo(_interval_line(path, row, summary["level"]) + f"  (E / (1 - nu^2), nu = "
-                                                                          f"{row['poisson_ratio']:g})")
+                nu = "nu unknown" if row.get("poisson_ratio") is None else f"nu = {row['poisson_ratio']:g}"
+                typer.echo(_interval_line(path, row, summary["level"]) + f"  (E / (1 - nu^2), {nu})")
             sets = {"observed": summary["features"]["observed"],
                     "predicted": summary["features"]["predicted"]}
             for ref in summary.get("references", []):

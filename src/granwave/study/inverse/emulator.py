@@ -702,7 +702,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
                      "build_time_s": emu.build_time_s, "build_runs": emu.runs,
                      "error_max": [dict(e) for e in post.error],
                      "check_max_sigma": deviation},
-        "derived": derived_quantities(spec, unknowns),
+        "derived": derived_quantities(spec, unknowns, values[:, 0, :], best),
         "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,
     }

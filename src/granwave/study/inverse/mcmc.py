@@ -473,26 +473,58 @@ def degeneracy_warnings(spec: FitSpec, z: np.ndarray) -> list[str]:
     return out
 
 
-def derived_quantities(spec: FitSpec, unknowns: dict[str, dict]) -> dict[str, dict]:
+def derived_quantities(spec: FitSpec, unknowns: dict[str, dict], samples: np.ndarray | None = None,
+                       best: np.ndarray | None = None) -> dict[str, dict]:
     """The combinations of the unknowns that the data fix, beside the marginals (``unknowns``: the
-    summary's rows).
+    summary's rows; ``samples``: the posterior draws, (draw, unknown) in values; ``best``: the MAP).
 
     A wall's features depend on its modulus only through the effective modulus E / (1 - nu^2)
-    (the Hertzian contact of the last bead and the wall's compliance): with ``medium.youngs_modulus``
-    an unknown of a wall specimen, its median and interval are E's divided by 1 - nu^2, nu the
-    wall material's Poisson ratio, and E's own interval holds only for that nu.
+    (the Hertzian contact of the last bead and the wall's compliance). With ``medium.youngs_modulus``
+    an unknown of a wall specimen and nu known, its median and interval are E's divided by
+    1 - nu^2, nu the wall material's Poisson ratio, and E's own interval holds only for that nu.
+    With ``medium.poisson_ratio`` an unknown too (or alone), they are the quantiles of
+    E / (1 - nu^2) over ``samples``: the combination the data fix, however loose E and nu are.
     """
     out: dict[str, dict] = {}
     medium = spec.base_run.medium
-    for path, row in unknowns.items():
-        if aliases().get(path, path) != "medium.youngs_modulus" or not isinstance(medium, Wall):
-            continue
+    if not isinstance(medium, Wall):
+        return out
+    paths = [aliases().get(u.path, u.path) for u in spec.unknowns if u.role == "specimen"]
+    e_path = next((u.path for u in spec.unknowns if aliases().get(u.path, u.path) == "medium.youngs_modulus"), None)
+    nu_path = next((u.path for u in spec.unknowns if aliases().get(u.path, u.path) == "medium.poisson_ratio"), None)
+    if "medium.youngs_modulus" not in paths and "medium.poisson_ratio" not in paths:
+        return out
+    if nu_path is None:
         nu = float(medium.material.poisson_ratio)
         f = 1.0 / (1.0 - nu * nu)
+        row = unknowns[e_path]
         out["medium.effective_modulus"] = {
             **{k: (None if row.get(k) is None else float(row[k]) * f) for k in ("median", "low", "high", "map")},
             "unit": "Pa", "poisson_ratio": nu,
-            "note": f"a wall's features fix E / (1 - nu^2); {path}'s interval assumes nu = {nu:g}"}
+            "note": f"a wall's features fix E / (1 - nu^2); {e_path}'s interval assumes nu = {nu:g}"}
+        return out
+    if samples is None:
+        return out
+    cols = [u.path for u in spec.unknowns]
+    x = np.asarray(samples, dtype=float).reshape(-1, len(cols))
+
+    def effective(v: np.ndarray) -> np.ndarray:
+        e = v[..., cols.index(e_path)] if e_path is not None else float(medium.material.youngs_modulus)
+        nu = v[..., cols.index(nu_path)]
+        return e / (1.0 - nu * nu)
+
+    eff = effective(x)
+    eff = eff[np.isfinite(eff)]
+    if eff.size == 0:
+        return out
+    q = (1.0 - LEVEL) / 2.0
+    lo, med, hi = (float(v) for v in np.quantile(eff, [q, 0.5, 1.0 - q]))
+    out["medium.effective_modulus"] = {
+        "median": med, "low": lo, "high": hi,
+        "map": None if best is None else float(effective(np.asarray(best, dtype=float))),
+        "unit": "Pa", "poisson_ratio": None,
+        "note": "a wall's features fix E / (1 - nu^2): its interval is over the posterior of E and nu "
+                f"({nu_path} unknown); their marginals are as wide as the degeneracy lets them be"}
     return out
 
 
@@ -656,7 +688,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         "sampler": {"name": "emcee.EnsembleSampler", "moves": s.moves, "walkers": s.walkers, "steps": s.steps,
                     "burn": s.burn, "seed": s.seed, "start": s.start,
                     "executor": executor if isinstance(executor, str) or executor is None else "client"},
-        "derived": derived_quantities(spec, unknowns),
+        "derived": derived_quantities(spec, unknowns, values.reshape(-1, ndim)[finite], best),
         "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,
     }
