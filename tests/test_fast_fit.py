@@ -312,3 +312,41 @@ def test_a_wall_fit_with_e_and_nu_unknown_names_the_degeneracy_and_fixes_the_eff
     # the same combination from the draws, computed here independently
     x = np.asarray(fast_fit(spec, cache=cache, fallback=False, predictive=0).samples)[:, 0, :]
     np.testing.assert_allclose(np.quantile(x[:, 0] / (1 - x[:, 1] ** 2), 0.5), eff["median"], rtol=2e-3)
+
+
+def test_the_fit_repeats_the_plasticity_warning_of_its_forward_runs_once(ptfe_strikes, cache):
+    import warnings
+
+    from granwave.core.errors import PlasticityWarning
+    from granwave.solver.simulate import simulate
+
+    spec = _one_unknown(ptfe_strikes)
+    s = fast_fit(spec, cache=cache, fallback=False).summary
+    said = [w for w in s["warnings"] if "yield onset" in w]
+    assert len(said) == 1 and said[0].startswith("the model at the best fit warns: peak contact pressure"), said
+    run = spec.runs(np.array([[s["unknowns"]["medium.youngs_modulus"]["map"]]]), spec.dataset_run(0), 0)[0]
+    with warnings.catch_warnings(record=True) as caught:  # (the same run, simulated here)
+        warnings.simplefilter("always")
+        simulate(run, record="sensors")
+    (w,) = [w for w in caught if issubclass(w.category, PlasticityWarning)]
+    assert said[0].endswith(str(w.message))
+
+
+def test_the_exact_fit_suggests_fewer_steps_when_the_chain_is_many_autocorrelation_times(ptfe_strikes,
+                                                                                         monkeypatch):
+    from granwave.study.inverse import mcmc
+
+    assert mcmc.shorter_run(1000, 250, 5.0) == 400  # 50 x 5 / 0.75 = 333 -> 400
+    assert mcmc.shorter_run(1000, 250, 10.0) == 700  # the shipped fit's tau of 9-10 steps
+    assert mcmc.shorter_run(1000, 250, 12.0) is None  # 800: saves less than a quarter
+    assert mcmc.shorter_run(1000, 250, float("nan")) is None
+    spec = _one_unknown(ptfe_strikes)  # 8 walkers x 30 steps: tau is never measured that short
+    monkeypatch.setattr(mcmc, "MIN_TAU_MULTIPLE", 1)
+    monkeypatch.setattr(mcmc, "_autocorr", lambda sampler, burn: np.array([1.5]))
+    s = mcmc.fit(spec, predictive=0).summary
+    assert not [w for w in s["warnings"] if "autocorrelation times long" in w]  # 30 steps: 100 is not fewer
+    spec = FitSpec.from_dict({**spec.raw, "sampler": {"seed": 1, "walkers": 8, "steps": 400}})
+    s = mcmc.fit(spec, predictive=0).summary
+    (line,) = [w for w in s["warnings"] if "autocorrelation times long" in w]
+    assert "[sampler] steps = 100 would give" in line, line
+    assert sum("yield onset" in w for w in s["warnings"]) == 1

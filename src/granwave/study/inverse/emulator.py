@@ -82,6 +82,7 @@ from granwave.study.inverse.mcmc import (
     density_modes,
     derived_quantities,
     fit,
+    forward_warnings,
 )
 from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, PREFIX, draw_predictive
 from granwave.study.inverse.spec import FIT_FEATURES, FitSpec
@@ -671,6 +672,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
             warnings.append(f"{u.path}: the best point lies at the edge of the prior box "
                             f"({_show(float(best[j]), u.unit)}): the truth may lie outside; widen the range")
     warnings.extend(degeneracy_warnings(spec, z))
+    warnings.extend(forward_warnings(spec, best, like))
     sets = []
     for i, (ds, dl) in enumerate(zip(spec.datasets, like.sets, strict=True)):
         predicted = {f: (None if exact[i][0] is None or exact[i][0].get(f) is None else float(exact[i][0][f]))

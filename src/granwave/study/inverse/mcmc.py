@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,12 +42,14 @@ import numpy as np
 import xarray as xr
 
 from granwave.config.paths import apply
+from granwave.core.errors import GranwaveWarning
 from granwave.core.serialize import jsonable
 from granwave.core.units import format_quantity
 from granwave.core.workers import dask_client
 from granwave.metrics import dynamic_ratio
 from granwave.model.media import Wall
 from granwave.solver.batch import run_batch  # (the compiled batch; other sensor kinds simulated)
+from granwave.solver.simulate import simulate
 from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, draw_predictive
 from granwave.study.inverse.spec import FIT_FEATURES, DataSet, FitSpec, ObservedFeatures
 from granwave.vocabulary import aliases
@@ -168,6 +172,62 @@ def features_of(metrics: dict, data: ObservedFeatures) -> dict:
     return out
 
 
+_NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
+
+
+def _count_warning(table: dict[str, list], message: str) -> None:
+    key = _NUMBER.sub("#", message)
+    if key in table:
+        table[key][1] += 1
+    else:
+        table[key] = [message, 1]
+
+
+def forward_warnings(spec: FitSpec, best: np.ndarray | None, like: FeatureLikelihood | None = None) -> list[str]:
+    """The warnings of the fit's forward runs, each once: those of the model at the best point
+    ``best`` (values; each data set's run simulated, :func:`granwave.simulate`, whose checks include
+    the plasticity onset, :mod:`granwave.model.yielding`) and those the likelihood's batches
+    gave (``like.run_warnings``, with how many runs gave them)."""
+    out: list[str] = []
+    seen: set[str] = set()
+    if best is not None:
+        for i, ds in enumerate(spec.datasets):
+            runs = spec.runs(np.atleast_2d(best), spec.dataset_run(i), i)
+            if not runs or isinstance(runs[0], BaseException):
+                continue
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                try:
+                    simulate(runs[0], record="sensors")
+                except Exception:  # (a failed run is the likelihood's business: -inf there)
+                    continue
+            where = f" ({ds.name})" if len(spec.datasets) > 1 else ""
+            for w in caught:
+                if not issubclass(w.category, GranwaveWarning):
+                    continue
+                key = _NUMBER.sub("#", str(w.message))
+                if key not in seen:
+                    seen.add(key)
+                    out.append(f"the model at the best fit{where} warns: {w.message}")
+    if like is not None:
+        for key, (message, n) in like.run_warnings.items():
+            if key not in seen:
+                seen.add(key)
+                out.append(f"{n} of the fit's {like.evaluations} forward runs warned: {message}")
+    return out
+
+
+def shorter_run(steps: int, burn: int, tau: float) -> int | None:
+    """The steps (rounded up to 100) that hold :data:`MIN_TAU_MULTIPLE` autocorrelation times
+    ``tau`` after the same fraction of burn-in, where that saves at least a quarter of ``steps``;
+    else None."""
+    if not (math.isfinite(tau) and tau > 0) or steps <= 0:
+        return None
+    kept_fraction = (steps - burn) / steps
+    need = int(math.ceil(MIN_TAU_MULTIPLE * tau / kept_fraction / 100.0)) * 100
+    return need if need <= 0.75 * steps else None
+
+
 class FeatureLikelihood:
     """The log posterior of a fit in the sampling coordinates, vectorised over walkers.
 
@@ -196,6 +256,9 @@ class FeatureLikelihood:
         self.best_z: np.ndarray | None = None
         self.best_sets: list[dict] = [{} for _ in self.datasets]
         self.feature_range: list[dict[str, list[float]]] = [{} for _ in self.datasets]
+        #: the warnings of the forward runs (this process's batches): a shape of the message (its
+        #: numbers blanked) -> [the first message, how many runs gave it]
+        self.run_warnings: dict[str, list] = {}
 
     @property
     def best_features(self) -> dict[str, float | None]:
@@ -223,7 +286,11 @@ class FeatureLikelihood:
 
     def _metrics(self, runs: list) -> list[dict | None]:
         if self.client is None:
-            return batch_metrics(runs, self.threads)
+            res = run_batch(runs, threads=self.threads)
+            for r in res:
+                for w in r.warnings:
+                    _count_warning(self.run_warnings, w)
+            return [r.metrics for r in res]
         n = len(self.client.scheduler_info().get("workers", {})) or 1
         chunks = [c for c in (runs[i::n] for i in range(n)) if c]
         parts = self.client.gather(self.client.map(batch_metrics, chunks, pure=False))
@@ -664,6 +731,13 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         warnings.append(f"the chain ({kept} steps after burn-in) is shorter than {MIN_TAU_MULTIPLE} "
                         f"autocorrelation times (tau = {shown} steps): the intervals are rough; give more "
                         "[sampler] steps")
+    else:
+        fewer = shorter_run(s.steps, s.burn, tau_max)
+        if fewer is not None:
+            warnings.append(f"the chain is {kept / tau_max:.0f} autocorrelation times long (tau = {tau_max:.1f} "
+                            f"steps; {MIN_TAU_MULTIPLE} suffice): [sampler] steps = {fewer} would give the same "
+                            f"intervals in about {fewer / s.steps:.0%} of the time")
+    warnings.extend(forward_warnings(spec, best, like))
     sets = []
     for i, (ds, dl) in enumerate(zip(like.datasets, like.sets, strict=True)):
         predicted = {f: (None if like.best_sets[i].get(f) is None else float(like.best_sets[i][f]))
@@ -697,4 +771,4 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
 
 __all__ = ["DEGENERATE", "DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL",
            "MIN_TAU_MULTIPLE", "PRIOR_LIKE", "degeneracy_warnings", "density_modes", "derived_quantities",
-           "features_of", "fit", "modes", "speed_sensitivity"]
+           "features_of", "fit", "forward_warnings", "modes", "shorter_run", "speed_sensitivity"]
