@@ -350,3 +350,30 @@ def test_the_exact_fit_suggests_fewer_steps_when_the_chain_is_many_autocorrelati
     (line,) = [w for w in s["warnings"] if "autocorrelation times long" in w]
     assert "[sampler] steps = 100 would give" in line, line
     assert sum("yield onset" in w for w in s["warnings"]) == 1
+
+
+def test_the_fit_command_does_not_import_dask_unless_its_sampler_asks(tmp_path):
+    """In its own process the command hides dask from xarray (~0.3-0.5 s of imports) where the
+    exact fit would run on local cores; a Dask executor keeps it."""
+    import os
+    import subprocess
+    import sys
+
+    from granwave.present.cli.fit import _local
+
+    probe = ("import sys\nsys.argv = ['granwave', 'fit', sys.argv[1], '--json']\n"
+             "from granwave.present.cli import main\ntry:\n    main()\nexcept SystemExit as e:\n"
+             "    assert e.code in (None, 0), e.code\nprint('DASK', 'dask.base' in sys.modules)\n")
+    env = dict(os.environ, GRANWAVE_CACHE_DIR=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", probe, str(example_path("fit_wall.toml"))], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.rstrip().endswith("DASK False")
+    summary = json.loads(proc.stdout.rstrip().rpartition("\nDASK")[0])
+    assert summary["method"] == "emulator"
+    assert _local(example_path("fit_wall.toml"))
+    f = tmp_path / "dask.toml"
+    f.write_text('[sampler]\nexecutor = "dask"\n')
+    assert not _local(f)
+    f.write_text('[sampler]\nexecutor = "local"\n')
+    assert _local(f)

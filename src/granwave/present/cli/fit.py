@@ -8,7 +8,16 @@ from typing import Annotated
 import typer
 
 from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
-from granwave.present.cli._common import QUIET_HELP, check_distinct, check_output, echo_mapping, run_guarded, warn
+from granwave.present.cli._common import (
+    QUIET_HELP,
+    check_distinct,
+    check_output,
+    echo_mapping,
+    hide_dask,
+    run_guarded,
+    warn,
+    xarray_without_pint,
+)
 
 
 def _interval_line(path: str, row: dict, level: float) -> str:
@@ -58,6 +67,9 @@ def fit(
     """
 
     def go():
+        if _local(fit_file):  # (the command line's own process only, before xarray is imported: ~0.3-0.5 s)
+            hide_dask()
+            xarray_without_pint()
         from granwave.study.inverse import FitSpec
         from granwave.study.inverse import fit as run_fit
 
@@ -111,8 +123,21 @@ def fit(
     run_guarded(go, quiet=quiet)
 
 
+def _local(fit_file: Path) -> bool:
+    """Whether the fit file's exact fit (``--exact``, or the fast fit's fallback) runs on this
+    process's cores (``[sampler] executor`` absent or "local"): then dask is not needed."""
+    import tomllib
+
+    try:
+        sampler = tomllib.loads(Path(fit_file).read_text(encoding="utf-8")).get("sampler", {})
+    except Exception:  # (FitSpec.from_toml reports a bad file, in its words)
+        return False
+    return not isinstance(sampler, dict) or sampler.get("executor", "local") in (None, "local")
+
+
 def register(app: typer.Typer) -> None:
     app.command("fit")(fit)
 
 
 __all__ = ["register"]
+
