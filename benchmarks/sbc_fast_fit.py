@@ -37,7 +37,7 @@ import numpy as np
 
 import granwave
 from granwave.analysis.features import analyze_traces
-from granwave.study.inverse import FitSpec
+from granwave.study.inverse import FeatureLikelihood, FitSpec
 from granwave.study.inverse.calibration import coverage, rank_test, sbc_rank
 from granwave.study.inverse.emulator import NotEmulable, fast_fit
 from granwave.study.inverse.synthetic import synthetic_strike_sets
@@ -63,7 +63,24 @@ def case_table(name: str) -> dict:
     raise SystemExit(f"--case: wall or layer, got {name!r}")
 
 
-def run_case(name: str, n: int, seed: int, bins: int, cache: str, log) -> dict:
+def _exact_grid(spec: FitSpec, row: dict, truth: float) -> tuple[int, bool]:
+    """(SBC rank, whether the 95 % interval holds ``truth``) of the exact model's posterior of one
+    unknown on a grid of 161 runs over 8 fast-fit interval widths either side of its median."""
+    u = spec.unknowns[0]
+    lo, med, hi = (float(u.to_unit(row[k])) for k in ("low", "median", "high"))
+    z = np.linspace(med - 8.0 * (hi - lo), med + 8.0 * (hi - lo), 161)
+    lp = FeatureLikelihood(spec)(z[:, None])
+    w = np.exp(lp - np.max(lp))
+    cdf = np.concatenate([[0.0], np.cumsum((w[1:] + w[:-1]) / 2 * np.diff(z))])
+    cdf /= cdf[-1]
+    t = float(u.to_unit(truth))
+    at = float(np.interp(t, z, cdf, left=0.0, right=1.0))
+    a, b = np.interp([0.025, 0.975], cdf, z)
+    return min(int(at * (RANK_DRAWS + 1)), RANK_DRAWS), bool(a <= t <= b)
+
+
+def run_case(name: str, n: int, seed: int, bins: int, cache: str, log, noise: float | None = None,
+             exact: bool = False) -> dict:
     table = case_table(name)
     t0 = time.perf_counter()
     # the prior's truths: the unknowns of a spec read with stand-in data
@@ -73,7 +90,8 @@ def run_case(name: str, n: int, seed: int, bins: int, cache: str, log) -> dict:
     truths = [{u.path: float(u.to_value(z[k, j])) for j, u in enumerate(probe.unknowns)} for k in range(n)]
     with warnings.catch_warnings():  # (plasticity onset of the cap, warned once per drop)
         warnings.simplefilter("ignore")
-        sets = synthetic_strike_sets(table["base"], truths, 8, materials=table.get("materials"), seed=seed, **LAB)
+        lab = LAB if noise is None else {**LAB, "noise": noise}
+        sets = synthetic_strike_sets(table["base"], truths, 8, materials=table.get("materials"), seed=seed, **lab)
     simulated_s = time.perf_counter() - t0
     log(f"{name}: {n} data sets x 8 strikes simulated in {simulated_s:.1f} s (one run_batch)")
     ranks: dict[str, list[int]] = {u.path: [] for u in probe.unknowns}
@@ -82,6 +100,8 @@ def run_case(name: str, n: int, seed: int, bins: int, cache: str, log) -> dict:
     refused_truths: list[dict] = []
     fit_s = []
     records = []
+    exact_ranks: list[int] = []
+    exact_inside: list[bool] = []
     for k, (truth, ds) in enumerate(zip(truths, sets, strict=True)):
         if ds is None:
             refused.append("a drop failed")
@@ -103,6 +123,11 @@ def run_case(name: str, n: int, seed: int, bins: int, cache: str, log) -> dict:
             ranks[u.path].append(sbc_rank(draws, truth[u.path]))
             row = result.summary["unknowns"][u.path]
             inside[u.path].append(row["low"] <= truth[u.path] <= row["high"])
+        if exact and len(probe.unknowns) == 1:
+            (path,) = truth
+            r, ok = _exact_grid(spec, result.summary["unknowns"][path], truth[path])
+            exact_ranks.append(r)
+            exact_inside.append(ok)
         records.append({"truth": truth, "fit": {p: [r["low"], r["median"], r["high"]]
                                                 for p, r in result.summary["unknowns"].items()}})
         if (k + 1) % 20 == 0 or k + 1 == n:
@@ -117,6 +142,8 @@ def run_case(name: str, n: int, seed: int, bins: int, cache: str, log) -> dict:
         if ranks[u.path]:
             out["unknowns"][u.path] = {"ranks": rank_test(ranks[u.path], RANK_DRAWS, bins),
                                        "coverage": coverage(inside[u.path])}
+    if exact_ranks:
+        out["exact_grid"] = {"ranks": rank_test(exact_ranks, RANK_DRAWS, bins), "coverage": coverage(exact_inside)}
     return out
 
 
@@ -126,6 +153,10 @@ def main() -> None:
     ap.add_argument("--case", choices=("wall", "layer", "both"), default="both")
     ap.add_argument("--bins", type=int, default=20)
     ap.add_argument("--seed", type=int, default=21)
+    ap.add_argument("--noise", type=float, default=None,
+                    help="white noise as a fraction of the incident peak (default 0.004)")
+    ap.add_argument("--exact-grid", action="store_true",
+                    help="also the exact model's grid posterior of each data set (one unknown: the layer)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     def log(line: str) -> None:
@@ -134,7 +165,7 @@ def main() -> None:
            "bins": args.bins, "rank_draws": RANK_DRAWS, "cases": {}}
     with tempfile.TemporaryDirectory() as cache:
         for name in (("wall", "layer") if args.case == "both" else (args.case,)):
-            out["cases"][name] = run_case(name, args.n, args.seed, args.bins, cache, log)
+            out["cases"][name] = run_case(name, args.n, args.seed, args.bins, cache, log, args.noise, args.exact_grid)
     if args.json:
         print(json.dumps(out, indent=1))
         return
@@ -143,12 +174,18 @@ def main() -> None:
         print(f"{name}: {c['inverted']} of {c['n']} data sets inverted by the fast fit ({c['refused']} refused"
               f"{': ' + why if why else ''}), {c['fit_s_mean']:.3f} s per fit, {c['wall_s']:.0f} s in all")
         for path, u in c["unknowns"].items():
-            r, cov = u["ranks"], u["coverage"]
-            print(f"  {path}: rank histogram ({args.bins} bins, {r['expected']:.1f} expected each) {r['counts']}")
-            print(f"    chi-square {r['chi2']:.1f} on {r['dof']} dof, p = {r['p_value']:.3f};  95 % coverage "
-                  f"{100 * cov['fraction']:.1f} % ({cov['covered']}/{cov['n']}; binomial se "
-                  f"{100 * cov['nominal_se']:.1f} %, exact 95 % CI {100 * cov['ci95'][0]:.1f}-"
-                  f"{100 * cov['ci95'][1]:.1f} %)")
+            _print_test(path, u, args.bins)
+        if "exact_grid" in c:
+            _print_test("the exact model's grid posterior, same data sets", c["exact_grid"], args.bins)
+
+
+def _print_test(path: str, u: dict, bins: int) -> None:
+    r, cov = u["ranks"], u["coverage"]
+    print(f"  {path}: rank histogram ({bins} bins, {r['expected']:.1f} expected each) {r['counts']}")
+    print(f"    chi-square {r['chi2']:.1f} on {r['dof']} dof, p = {r['p_value']:.3f};  95 % coverage "
+          f"{100 * cov['fraction']:.1f} % ({cov['covered']}/{cov['n']}; binomial se "
+          f"{100 * cov['nominal_se']:.1f} %, exact 95 % CI {100 * cov['ci95'][0]:.1f}-"
+          f"{100 * cov['ci95'][1]:.1f} %)")
 
 
 if __name__ == "__main__":
