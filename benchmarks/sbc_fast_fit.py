@@ -1,7 +1,10 @@
 """Simulation-based calibration (SBC) of the fast fit (issue 21, section 1).
 
 Run ``python benchmarks/sbc_fast_fit.py`` (a few minutes on two cores; ``--n 200`` data sets per
-case by default, ``--case wall`` or ``--case layer`` for one, ``--json`` for one JSON object).
+case by default, ``--case wall`` or ``--case layer`` for one, ``--noise`` another white noise than
+0.4 % of the incident peak, ``--exact-grid`` also the exact model's posterior of each one-unknown
+data set on a grid of exact runs (the same ranks and coverage without the emulator: about a
+minute more), ``--json`` for one JSON object).
 
 Cases:
   wall   the shipped ``fit_wall.toml`` set-up: a PTFE-like block, E (log-uniform, 0.5-20 GPa) and
