@@ -383,6 +383,7 @@ def synthetic_strike_sets(
     the other arguments are its. Data set ``k`` draws from ``numpy.random.default_rng([seed, k])``.
     Returns one Dataset per truth, None where a drop failed (its error is the batch's). The
     sensor is a force sensor (``sensor_kind = "force"``; another kind: :func:`synthetic_strikes`).
+    ``synthetic_config`` is empty (the batch makes no simulate Dataset); ``synthetic_values`` holds the truth.
     """
     n_strikes = _integer(n_strikes, "n_strikes", 1, 10000)
     lab = _lab(noise=noise, bits=bits, rate=rate, speed_scatter=speed_scatter, trigger_offset=trigger_offset,
@@ -412,7 +413,7 @@ def synthetic_strike_sets(
         peaks = [r.metrics["incident_peak_N"] - r.metrics["sensor_preload_N"] for r in got]
         preloads = [float(r.histories["sensor_force"][0]) for r in got]
         out.append(_record(base, sensor_k, lab, delay, rng, speeds, dynamic, peaks, preloads, got[0].t, values,
-                           "run_batch"))
+                           ""))  # (no simulate Dataset: no config attribute)
     return out
 
 
