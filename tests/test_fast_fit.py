@@ -23,6 +23,7 @@ from typer.testing import CliRunner
 
 from granwave.analysis.features import analyze_traces
 from granwave.config import build_run, user_materials
+from granwave.config.paths import apply
 from granwave.core.examples import example_path
 from granwave.present.cli import app
 from granwave.solver.batch import run_batch
@@ -287,3 +288,92 @@ def test_the_grid_refuses_modes_it_does_not_resolve():
     g = grid_posterior(_OneMode(), 1)  # a resolved mode: the grid's quantiles are the Gaussian's
     np.testing.assert_allclose(g.quantiles(0, [0.025, 0.5, 0.975]), 0.3 + 0.01 * np.array([-1.96, 0, 1.96]),
                                atol=2e-4)
+
+
+def test_a_wall_fit_with_e_and_nu_unknown_names_the_degeneracy_and_fixes_the_effective_modulus(
+        ptfe_strikes, cache):
+    """medium.poisson_ratio as an unknown: a wall's features fix E / (1 - nu^2), not E and nu."""
+    spec = FitSpec.from_dict({"base": PTFE, "data": {"strikes": ptfe_strikes}, "sampler": {"seed": 1},
+                              "unknowns": {"medium.youngs_modulus": {"range": ["1GPa", "3GPa"], "prior": "log-uniform"},
+                                           "medium.poisson_ratio": {"range": [0.3, 0.49]}}})
+    run = spec.dataset_run(0)
+    nu0 = run.medium.material.poisson_ratio
+    assert apply(run, {"medium.poisson_ratio": 0.3}).medium.material.poisson_ratio == 0.3
+    s = fast_fit(spec, cache=cache, fallback=False).summary
+    assert s["method"] == "emulator"
+    assert any("medium.youngs_modulus and medium.poisson_ratio are nearly degenerate" in w for w in s["warnings"])
+    e, nu, eff = (s["unknowns"]["medium.youngs_modulus"], s["unknowns"]["medium.poisson_ratio"],
+                  s["derived"]["medium.effective_modulus"])
+    truth = 1.5e9 / (1 - nu0 ** 2)
+    assert eff["low"] < truth < eff["high"] and eff["poisson_ratio"] is None
+    width = (eff["high"] - eff["low"]) / eff["median"]
+    assert width < 0.25 * (e["high"] - e["low"]) / e["median"]  # E* is fixed, E only along nu
+    assert nu["high"] - nu["low"] > 0.5 * (0.49 - 0.3)  # nu itself hardly constrained
+    # the same combination from the draws, computed here independently
+    x = np.asarray(fast_fit(spec, cache=cache, fallback=False, predictive=0).samples)[:, 0, :]
+    np.testing.assert_allclose(np.quantile(x[:, 0] / (1 - x[:, 1] ** 2), 0.5), eff["median"], rtol=2e-3)
+
+
+def test_the_fit_repeats_the_plasticity_warning_of_its_forward_runs_once(ptfe_strikes, cache):
+    import warnings
+
+    from granwave.core.errors import PlasticityWarning
+    from granwave.solver.simulate import simulate
+
+    spec = _one_unknown(ptfe_strikes)
+    s = fast_fit(spec, cache=cache, fallback=False).summary
+    said = [w for w in s["warnings"] if "yield onset" in w]
+    assert len(said) == 1 and said[0].startswith("the model at the best fit warns: peak contact pressure"), said
+    run = spec.runs(np.array([[s["unknowns"]["medium.youngs_modulus"]["map"]]]), spec.dataset_run(0), 0)[0]
+    with warnings.catch_warnings(record=True) as caught:  # (the same run, simulated here)
+        warnings.simplefilter("always")
+        simulate(run, record="sensors")
+    (w,) = [w for w in caught if issubclass(w.category, PlasticityWarning)]
+    assert said[0].endswith(str(w.message))
+
+
+def test_the_exact_fit_suggests_fewer_steps_when_the_chain_is_many_autocorrelation_times(ptfe_strikes,
+                                                                                         monkeypatch):
+    from granwave.study.inverse import mcmc
+
+    assert mcmc.shorter_run(1000, 250, 5.0) == 400  # 50 x 5 / 0.75 = 333 -> 400
+    assert mcmc.shorter_run(1000, 250, 10.0) == 700  # the shipped fit's tau of 9-10 steps
+    assert mcmc.shorter_run(1000, 250, 12.0) is None  # 800: saves less than a quarter
+    assert mcmc.shorter_run(1000, 250, float("nan")) is None
+    spec = _one_unknown(ptfe_strikes)  # 8 walkers x 30 steps: tau is never measured that short
+    monkeypatch.setattr(mcmc, "MIN_TAU_MULTIPLE", 1)
+    monkeypatch.setattr(mcmc, "_autocorr", lambda sampler, burn: np.array([1.5]))
+    s = mcmc.fit(spec, predictive=0).summary
+    assert not [w for w in s["warnings"] if "autocorrelation times long" in w]  # 30 steps: 100 is not fewer
+    spec = FitSpec.from_dict({**spec.raw, "sampler": {"seed": 1, "walkers": 8, "steps": 400}})
+    s = mcmc.fit(spec, predictive=0).summary
+    (line,) = [w for w in s["warnings"] if "autocorrelation times long" in w]
+    assert "[sampler] steps = 100 would give" in line, line
+    assert sum("yield onset" in w for w in s["warnings"]) == 1
+
+
+def test_the_fit_command_does_not_import_dask_unless_its_sampler_asks(tmp_path):
+    """In its own process the command hides dask from xarray (~0.3-0.5 s of imports) where the
+    exact fit would run on local cores; a Dask executor keeps it."""
+    import os
+    import subprocess
+    import sys
+
+    from granwave.present.cli.fit import _local
+
+    probe = ("import sys\nsys.argv = ['granwave', 'fit', sys.argv[1], '--json']\n"
+             "from granwave.present.cli import main\ntry:\n    main()\nexcept SystemExit as e:\n"
+             "    assert e.code in (None, 0), e.code\nprint('DASK', 'dask.base' in sys.modules)\n")
+    env = dict(os.environ, GRANWAVE_CACHE_DIR=str(tmp_path))
+    proc = subprocess.run([sys.executable, "-c", probe, str(example_path("fit_wall.toml"))], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.rstrip().endswith("DASK False")
+    summary = json.loads(proc.stdout.rstrip().rpartition("\nDASK")[0])
+    assert summary["method"] == "emulator"
+    assert _local(example_path("fit_wall.toml"))
+    f = tmp_path / "dask.toml"
+    f.write_text('[sampler]\nexecutor = "dask"\n')
+    assert not _local(f)
+    f.write_text('[sampler]\nexecutor = "local"\n')
+    assert _local(f)

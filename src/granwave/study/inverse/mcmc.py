@@ -32,7 +32,9 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,12 +42,14 @@ import numpy as np
 import xarray as xr
 
 from granwave.config.paths import apply
+from granwave.core.errors import GranwaveWarning
 from granwave.core.serialize import jsonable
 from granwave.core.units import format_quantity
 from granwave.core.workers import dask_client
 from granwave.metrics import dynamic_ratio
 from granwave.model.media import Wall
 from granwave.solver.batch import run_batch  # (the compiled batch; other sensor kinds simulated)
+from granwave.solver.simulate import simulate
 from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, draw_predictive
 from granwave.study.inverse.spec import FIT_FEATURES, DataSet, FitSpec, ObservedFeatures
 from granwave.vocabulary import aliases
@@ -168,6 +172,62 @@ def features_of(metrics: dict, data: ObservedFeatures) -> dict:
     return out
 
 
+_NUMBER = re.compile(r"[-+]?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
+
+
+def _count_warning(table: dict[str, list], message: str) -> None:
+    key = _NUMBER.sub("#", message)
+    if key in table:
+        table[key][1] += 1
+    else:
+        table[key] = [message, 1]
+
+
+def forward_warnings(spec: FitSpec, best: np.ndarray | None, like: FeatureLikelihood | None = None) -> list[str]:
+    """The warnings of the fit's forward runs, each once: those of the model at the best point
+    ``best`` (values; each data set's run simulated, :func:`granwave.simulate`, whose checks include
+    the plasticity onset, :mod:`granwave.model.yielding`) and those the likelihood's batches
+    gave (``like.run_warnings``, with how many runs gave them)."""
+    out: list[str] = []
+    seen: set[str] = set()
+    if best is not None:
+        for i, ds in enumerate(spec.datasets):
+            runs = spec.runs(np.atleast_2d(best), spec.dataset_run(i), i)
+            if not runs or isinstance(runs[0], BaseException):
+                continue
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                try:
+                    simulate(runs[0], record="sensors")
+                except Exception:  # (a failed run is the likelihood's business: -inf there)
+                    continue
+            where = f" ({ds.name})" if len(spec.datasets) > 1 else ""
+            for w in caught:
+                if not issubclass(w.category, GranwaveWarning):
+                    continue
+                key = _NUMBER.sub("#", str(w.message))
+                if key not in seen:
+                    seen.add(key)
+                    out.append(f"the model at the best fit{where} warns: {w.message}")
+    if like is not None:
+        for key, (message, n) in like.run_warnings.items():
+            if key not in seen:
+                seen.add(key)
+                out.append(f"{n} of the fit's {like.evaluations} forward runs warned: {message}")
+    return out
+
+
+def shorter_run(steps: int, burn: int, tau: float) -> int | None:
+    """The steps (rounded up to 100) that hold :data:`MIN_TAU_MULTIPLE` autocorrelation times
+    ``tau`` after the same fraction of burn-in, where that saves at least a quarter of ``steps``;
+    else None."""
+    if not (math.isfinite(tau) and tau > 0) or steps <= 0:
+        return None
+    kept_fraction = (steps - burn) / steps
+    need = int(math.ceil(MIN_TAU_MULTIPLE * tau / kept_fraction / 100.0)) * 100
+    return need if need <= 0.75 * steps else None
+
+
 class FeatureLikelihood:
     """The log posterior of a fit in the sampling coordinates, vectorised over walkers.
 
@@ -196,6 +256,9 @@ class FeatureLikelihood:
         self.best_z: np.ndarray | None = None
         self.best_sets: list[dict] = [{} for _ in self.datasets]
         self.feature_range: list[dict[str, list[float]]] = [{} for _ in self.datasets]
+        #: the warnings of the forward runs (this process's batches): a shape of the message (its
+        #: numbers blanked) -> [the first message, how many runs gave it]
+        self.run_warnings: dict[str, list] = {}
 
     @property
     def best_features(self) -> dict[str, float | None]:
@@ -223,7 +286,11 @@ class FeatureLikelihood:
 
     def _metrics(self, runs: list) -> list[dict | None]:
         if self.client is None:
-            return batch_metrics(runs, self.threads)
+            res = run_batch(runs, threads=self.threads)
+            for r in res:
+                for w in r.warnings:
+                    _count_warning(self.run_warnings, w)
+            return [r.metrics for r in res]
         n = len(self.client.scheduler_info().get("workers", {})) or 1
         chunks = [c for c in (runs[i::n] for i in range(n)) if c]
         parts = self.client.gather(self.client.map(batch_metrics, chunks, pure=False))
@@ -473,26 +540,58 @@ def degeneracy_warnings(spec: FitSpec, z: np.ndarray) -> list[str]:
     return out
 
 
-def derived_quantities(spec: FitSpec, unknowns: dict[str, dict]) -> dict[str, dict]:
+def derived_quantities(spec: FitSpec, unknowns: dict[str, dict], samples: np.ndarray | None = None,
+                       best: np.ndarray | None = None) -> dict[str, dict]:
     """The combinations of the unknowns that the data fix, beside the marginals (``unknowns``: the
-    summary's rows).
+    summary's rows; ``samples``: the posterior draws, (draw, unknown) in values; ``best``: the MAP).
 
     A wall's features depend on its modulus only through the effective modulus E / (1 - nu^2)
-    (the Hertzian contact of the last bead and the wall's compliance): with ``medium.youngs_modulus``
-    an unknown of a wall specimen, its median and interval are E's divided by 1 - nu^2, nu the
-    wall material's Poisson ratio, and E's own interval holds only for that nu.
+    (the Hertzian contact of the last bead and the wall's compliance). With ``medium.youngs_modulus``
+    an unknown of a wall specimen and nu known, its median and interval are E's divided by
+    1 - nu^2, nu the wall material's Poisson ratio, and E's own interval holds only for that nu.
+    With ``medium.poisson_ratio`` an unknown too (or alone), they are the quantiles of
+    E / (1 - nu^2) over ``samples``: the combination the data fix, however loose E and nu are.
     """
     out: dict[str, dict] = {}
     medium = spec.base_run.medium
-    for path, row in unknowns.items():
-        if aliases().get(path, path) != "medium.youngs_modulus" or not isinstance(medium, Wall):
-            continue
+    if not isinstance(medium, Wall):
+        return out
+    paths = [aliases().get(u.path, u.path) for u in spec.unknowns if u.role == "specimen"]
+    e_path = next((u.path for u in spec.unknowns if aliases().get(u.path, u.path) == "medium.youngs_modulus"), None)
+    nu_path = next((u.path for u in spec.unknowns if aliases().get(u.path, u.path) == "medium.poisson_ratio"), None)
+    if "medium.youngs_modulus" not in paths and "medium.poisson_ratio" not in paths:
+        return out
+    if nu_path is None:
         nu = float(medium.material.poisson_ratio)
         f = 1.0 / (1.0 - nu * nu)
+        row = unknowns[e_path]
         out["medium.effective_modulus"] = {
             **{k: (None if row.get(k) is None else float(row[k]) * f) for k in ("median", "low", "high", "map")},
             "unit": "Pa", "poisson_ratio": nu,
-            "note": f"a wall's features fix E / (1 - nu^2); {path}'s interval assumes nu = {nu:g}"}
+            "note": f"a wall's features fix E / (1 - nu^2); {e_path}'s interval assumes nu = {nu:g}"}
+        return out
+    if samples is None:
+        return out
+    cols = [u.path for u in spec.unknowns]
+    x = np.asarray(samples, dtype=float).reshape(-1, len(cols))
+
+    def effective(v: np.ndarray) -> np.ndarray:
+        e = v[..., cols.index(e_path)] if e_path is not None else float(medium.material.youngs_modulus)
+        nu = v[..., cols.index(nu_path)]
+        return e / (1.0 - nu * nu)
+
+    eff = effective(x)
+    eff = eff[np.isfinite(eff)]
+    if eff.size == 0:
+        return out
+    q = (1.0 - LEVEL) / 2.0
+    lo, med, hi = (float(v) for v in np.quantile(eff, [q, 0.5, 1.0 - q]))
+    out["medium.effective_modulus"] = {
+        "median": med, "low": lo, "high": hi,
+        "map": None if best is None else float(effective(np.asarray(best, dtype=float))),
+        "unit": "Pa", "poisson_ratio": None,
+        "note": "a wall's features fix E / (1 - nu^2): its interval is over the posterior of E and nu "
+                f"({nu_path} unknown); their marginals are as wide as the degeneracy lets them be"}
     return out
 
 
@@ -632,6 +731,13 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         warnings.append(f"the chain ({kept} steps after burn-in) is shorter than {MIN_TAU_MULTIPLE} "
                         f"autocorrelation times (tau = {shown} steps): the intervals are rough; give more "
                         "[sampler] steps")
+    else:
+        fewer = shorter_run(s.steps, s.burn, tau_max)
+        if fewer is not None:
+            warnings.append(f"the chain is {kept / tau_max:.0f} autocorrelation times long (tau = {tau_max:.1f} "
+                            f"steps; {MIN_TAU_MULTIPLE} suffice): [sampler] steps = {fewer} would give the same "
+                            f"intervals in about {fewer / s.steps:.0%} of the time")
+    warnings.extend(forward_warnings(spec, best, like))
     sets = []
     for i, (ds, dl) in enumerate(zip(like.datasets, like.sets, strict=True)):
         predicted = {f: (None if like.best_sets[i].get(f) is None else float(like.best_sets[i][f]))
@@ -656,7 +762,7 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
         "sampler": {"name": "emcee.EnsembleSampler", "moves": s.moves, "walkers": s.walkers, "steps": s.steps,
                     "burn": s.burn, "seed": s.seed, "start": s.start,
                     "executor": executor if isinstance(executor, str) or executor is None else "client"},
-        "derived": derived_quantities(spec, unknowns),
+        "derived": derived_quantities(spec, unknowns, values.reshape(-1, ndim)[finite], best),
         "n_strikes": sets[0]["n_strikes"],
         "warnings": warnings,
     }
@@ -665,4 +771,4 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
 
 __all__ = ["DEGENERATE", "DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL",
            "MIN_TAU_MULTIPLE", "PRIOR_LIKE", "degeneracy_warnings", "density_modes", "derived_quantities",
-           "features_of", "fit", "modes", "speed_sensitivity"]
+           "features_of", "fit", "forward_warnings", "modes", "shorter_run", "speed_sensitivity"]
