@@ -1,4 +1,5 @@
-"""Example files shipped with granwave (a sweep file, force records, fit files), usable from any directory.
+"""Example files shipped with granwave (a sweep file, force records, fit files, a scan, a series),
+usable from any directory.
 
 ``granwave examples`` lists them with their paths; ``granwave examples --path NAME`` prints one path
 (for the shell: ``granwave sweep "$(granwave examples --path sweep_modulus.toml)" --out m.zarr``);
@@ -23,6 +24,12 @@ EXAMPLES = {
     "fit_wall.toml": "a fit of the wall's E and gamma_w to strikes_ptfe.csv: `granwave fit`",
     "fit_paper_ptfe.toml": "the paper's measured means (Sec. V.A): the PTFE block's modulus with the steel "
                            "block as the reference that calibrates the model",
+    "scan_plate.toml": "a 10 x 10 scan of a plate with a softer inclusion: `granwave fit --each` "
+                       "scan_plate/index.csv makes the map of E and gamma_w",
+    "scan_plate": "folder: the scan's index.csv (file, x, y) and one features table per point (simulated)",
+    "curing.toml": "an epoxy block curing for 24 h: `granwave fit --each` curing/index.csv makes the "
+                   "series of E and gamma_w",
+    "curing": "folder: the series' index.csv (file, time as ISO date-times) and one features table per set",
 }
 
 
@@ -34,10 +41,11 @@ def example_path(name: str) -> Path:
 
 
 def copy_examples(folder: str | Path) -> list[Path]:
-    """Copy every example file into ``folder`` (created if needed); returns the new paths."""
+    """Copy every example file (and folder) into ``folder`` (created if needed); returns the new paths."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    return [Path(shutil.copy(example_path(n), folder / n)) for n in EXAMPLES]
+    return [Path(shutil.copytree(example_path(n), folder / n, dirs_exist_ok=True) if example_path(n).is_dir()
+                 else shutil.copy(example_path(n), folder / n)) for n in EXAMPLES]
 
 
 __all__ = ["EXAMPLES", "copy_examples", "example_path"]

@@ -8,7 +8,15 @@ from typing import Annotated
 import typer
 
 from granwave.core.files import NETCDF_SUFFIXES, PLOT_SUFFIXES
-from granwave.present.cli._common import QUIET_HELP, check_distinct, check_output, echo_mapping, run_guarded, warn
+from granwave.present.cli._common import (
+    QUIET_HELP,
+    check_distinct,
+    check_output,
+    echo_mapping,
+    fail,
+    run_guarded,
+    warn,
+)
 
 
 def _interval_line(path: str, row: dict, level: float) -> str:
@@ -29,7 +37,8 @@ def fit(
              "(traces or a features table), optional [materials.NAME] and [sampler]", show_default=False)],
     as_json: Annotated[bool, typer.Option("--json", help="print the result as JSON (SI)")] = False,
     out: Annotated[Path | None, typer.Option(
-        help="write the samples, the observed features and the fit file to this netCDF file")] = None,
+        help="write the samples, the observed features and the fit file to this netCDF file; with --each "
+             "the Zarr store of the map or series (e.g. map.zarr)")] = None,
     plot: Annotated[Path | None, typer.Option(
         help="write the corner plot of the posterior and the measured vs predicted features to this image "
              "(the format from its suffix: .png, .pdf, .svg)")] = None,
@@ -38,6 +47,18 @@ def fit(
     exact: Annotated[bool, typer.Option(
         "--exact", help="sample the exact model with emcee (every likelihood a forward run) instead of the "
                         "fast fit on the cached emulator")] = False,
+    each: Annotated[Path | None, typer.Option(
+        "--each", help="fit every data set of this index (CSV: a file column, relative to the index, and "
+                       "position columns x, y (m, or \"12mm\") or a time column (s, or ISO date-times)) into "
+                       "the --out Zarr store: a scan map or a monitoring series; resumable",
+        show_default=False)] = None,
+    scheduler: Annotated[str | None, typer.Option(
+        help="with --each: where the data sets are fitted, one task each: local (worker processes, the "
+             "default), dask (a local Dask cluster) or a scheduler address tcp://HOST:PORT")] = None,
+    workers: Annotated[int | None, typer.Option(
+        help="with --each: local worker processes or LocalCluster workers (default: all cores)")] = None,
+    overwrite: Annotated[bool, typer.Option(
+        "--overwrite", help="with --each: delete an existing --out store first (else it is resumed)")] = False,
 ) -> None:
     """Infer the unknowns of a run from measured wave features.
 
@@ -55,7 +76,24 @@ def fit(
     short, a posterior like its prior, features the model cannot reach).
     --plot draws the pairwise posterior (corner plot) beside the features of every strike, their
     mean and the model's.
+
+    --each INDEX.csv --out MAP.zarr: one fit per data set of the index (the emulator built once and
+    reused by all), their medians, 95 % intervals and diagnostics written to one Zarr store over
+    (y, x) or time; a rerun resumes an interrupted one. --plot then draws the map of the median
+    beside the map of the interval width (failed points marked), or the series with its band.
     """
+    if each is None:
+        for name, given in (("--scheduler", scheduler is not None), ("--workers", workers is not None),
+                            ("--overwrite", overwrite)):
+            if given:
+                fail(f"{name} goes with --each INDEX.csv (a scan or a series)")
+    else:
+        if out is None:
+            fail("--each needs --out MAP.zarr (the store of the map or series)")
+        if workers is not None and workers < 1:
+            fail(f"--workers must be an integer >= 1, got {workers}")
+        _each(fit_file, each, out, plot, as_json, no_progress, quiet, exact, scheduler, workers, overwrite)
+        return
 
     def go():
         from granwave.study.inverse import FitSpec
@@ -105,6 +143,55 @@ def fit(
             from granwave.plotting import plot_fit
 
             plot_fit(result, plot)
+            if not as_json:
+                typer.echo(f"wrote {plot}")
+
+    run_guarded(go, quiet=quiet)
+
+
+def _each(fit_file: Path, index: Path, out: Path, plot: Path | None, as_json: bool, no_progress: bool, quiet: bool,
+          exact: bool, scheduler: str | None, workers: int | None, overwrite: bool) -> None:
+    """``granwave fit FIT.toml --each INDEX.csv --out MAP.zarr``."""
+
+    def go():
+        import signal
+        import sys
+
+        from granwave.study.inverse.scan import fit_each, scan_summary
+
+        check_output(out, "--out", store=True)
+        if out.suffix.lower() != ".zarr":
+            raise ValueError(f"--out {out}: with --each the output is a Zarr store; name it *.zarr (e.g. map.zarr)")
+        check_distinct({"--out": out, "--plot": plot}, {"the fit file": fit_file, "the index": index})
+        if plot is not None:
+            check_output(plot, "--plot", suffixes=PLOT_SUFFIXES)
+
+        def stop(signum, frame):
+            raise KeyboardInterrupt
+
+        signal.signal(signal.SIGTERM, stop)
+        try:
+            ds = fit_each(fit_file, index, out, exact=exact, scheduler=scheduler or "local", workers=workers,
+                          progress=not no_progress, overwrite=overwrite,
+                          log=lambda line: typer.echo(line, err=True))
+        except KeyboardInterrupt:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            sys.stderr.write(f"interrupted: the finished data sets are kept in {out}; run the same command "
+                             "again to fit the rest\n")
+            raise typer.Exit(130) from None
+        summary = scan_summary(ds)
+        if as_json:
+            echo_mapping({**summary, "store": str(out)}, True)
+        else:
+            typer.echo(f"wrote {out}: {summary['points']} data sets ({summary['failed']} failed; "
+                       + ", ".join(f"{m}: {n}" for m, n in summary["methods"].items()) + "), dims "
+                       + ", ".join(f"{d}={n}" for d, n in summary["dims"].items()))
+        if summary["failed"]:
+            warn(f"{summary['failed']} data set(s) failed; first: {summary['first_error']}")
+        if plot is not None:
+            from granwave.study.inverse.scan_plot import plot_scan
+
+            plot_scan(ds, plot)
             if not as_json:
                 typer.echo(f"wrote {plot}")
 
