@@ -90,6 +90,7 @@ nav:
       - Numerics and accuracy: numerics.md
       - Sweeps: sweeps.md
       - Measured data and fitting: inverse.md
+      - Scan maps and monitoring series: scans.md
   - Tutorials:
       - tutorials/index.md
       - 1. A chain on steel and on PTFE: tutorials/t1_walls.py

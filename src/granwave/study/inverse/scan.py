@@ -577,13 +577,15 @@ def fit_each(
         return fit_json, str(root), str(idx.files[p]), exact, cache_s, predictive
 
     ok = False
+    build_s = 0.0
     close = None
     futures: dict = {}
     try:
         if todo and not exact and len(spec.unknowns) <= MAX_UNKNOWNS:
             # the emulator, built here once on every core (its key ignores the data), then read
             # from its cache by every data set's fit
-            emulator_for(spec, cache_s, log=log)
+            emu = emulator_for(spec, cache_s, log=log)
+            build_s = emu.build_time_s if emu.built_now else 0.0
         runner = _submitter(scheduler, workers) if len(todo) > 1 else None
         if runner is None:
             for p in todo:
@@ -602,7 +604,9 @@ def fit_each(
             fut.cancel()
         if close is not None:
             close(not ok)
-    return open_scan(out)
+    ds = open_scan(out)
+    ds.attrs["emulator_build_s"] = build_s  # (this call's build, 0 if cached; not kept in the store)
+    return ds
 
 
 def scan_summary(ds: xr.Dataset) -> dict:

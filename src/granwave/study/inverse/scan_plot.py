@@ -54,11 +54,16 @@ def scan_figure(ds: xr.Dataset):
                     ok = np.isfinite(values)
                     im = ax.scatter(x[ok], y[ok], c=values[ok] * f, cmap=cmap, s=60, marker="s")
                     xx, yy, bad = x, y, failed
+                exact = np.asarray(ds["method"].values) == "exact"
+                if exact.any():
+                    ax.plot(xx[exact], yy[exact], "o", mfc="none", mec="white", ms=5, mew=1,
+                            label=f"exact fit ({int(exact.sum())}: the emulator declined)")
                 if bad.any():
                     ax.plot(xx[bad], yy[bad], "x", color="red", ms=9, mew=2,
                             label=f"failed ({int(bad.sum())} of {bad.size})")
-                    ax.legend(loc="upper right", fontsize=8, framealpha=0.8)
-                fig.colorbar(im, ax=ax, label=f"{label(path, shown) if what == 'posterior median' else shown}")
+                if bad.any() or exact.any():
+                    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), fontsize=8, framealpha=0.8)
+                fig.colorbar(im, ax=ax, label=f"{_short(path)} [{shown}]" if shown else _short(path))
                 ax.set_title(f"{path}: {what}", fontsize=10)
                 ax.set_xlabel("x [mm]")
                 ax.set_ylabel("y [mm]")
@@ -94,6 +99,11 @@ def scan_figure(ds: xr.Dataset):
             fig.autofmt_xdate()
     fig.suptitle(title)
     return fig
+
+
+def _short(path: str) -> str:
+    """The last part of a path: ``youngs_modulus`` of ``medium.youngs_modulus``."""
+    return path.rsplit(".", 1)[-1]
 
 
 def _edges(v: np.ndarray) -> np.ndarray:
