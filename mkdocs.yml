@@ -97,6 +97,7 @@ nav:
       - 2. A rod and a composite: tutorials/t2_rod_composite.py
       - 3. A sweep with a plot: tutorials/t3_sweep.py
       - 4. Measured strikes, analysed and fitted: tutorials/t4_measured.py
+      - 5. A monitoring series, curing: tutorials/t5_curing.py
   - Validation against the paper: validation.md
   - Performance: performance.md
   - Architecture: architecture.md

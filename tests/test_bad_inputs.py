@@ -1140,3 +1140,32 @@ def test_strikes_are_numbered_from_1_as_in_the_file(tmp_path, monkeypatch):
     assert legend == ["strike 1", "strike 2"], legend
     monkeypatch.undo()
     plt.close("all")
+
+
+# ------------------------------------------------------------------------------------------------
+# issue 21 section 2: granwave fit --each (scan maps and monitoring series)
+
+
+def test_fit_each_bad_index_and_options_are_refused_in_one_line(tmp_path):
+    from granwave.core.errors import InputError
+    from granwave.core.examples import example_path
+    from granwave.study.inverse.scan import read_index
+
+    (tmp_path / "a.csv").write_text("psw_tof_s\n1e-4\n")
+    index = tmp_path / "index.csv"
+    index.write_text("file,x,y\na.csv,0,0\na.csv,3 kg,0\n")
+    with pytest.raises(InputError, match=r"^index.csv row 2 \(line 3\), column x: .*mass"):
+        read_index(index)
+    index.write_text("file,time\na.csv,0\nnope.csv,1h\n")
+    with pytest.raises(InputError, match=r"^index.csv row 2 \(line 3\), column file: 'nope.csv' not found"):
+        read_index(index)
+    runner = CliRunner()
+    fit_file = str(example_path("scan_plate.toml"))
+    for args, text in ((["--each", str(index)], "--each needs --out"),
+                       (["--scheduler", "dask"], "--scheduler goes with --each"),
+                       (["--each", str(index), "--out", str(tmp_path / "m.zarr"), "--scheduler", "slurm"],
+                        "--scheduler must be local, dask or"),
+                       (["--each", str(index), "--out", str(tmp_path / "m.zarr")], "row 2 (line 3), column file")):
+        res = runner.invoke(app, ["fit", fit_file, *args])
+        assert res.exit_code != 0, (args, res.output)
+        assert text in res.output and len(res.output.strip().splitlines()) == 1, (args, res.output)

@@ -539,6 +539,9 @@ def fit_each(
     """
     if isinstance(workers, bool) or (workers is not None and (not isinstance(workers, int) or workers < 1)):
         raise InputError(f"--workers must be an integer >= 1, got {show(workers)}")
+    if isinstance(scheduler, str) and not (scheduler in ("local", "dask") or "://" in scheduler):
+        raise InputError(f"--scheduler must be local, dask or a scheduler address tcp://HOST:PORT, got "
+                         f"{show(scheduler)}")
     idx = read_index(index)
     if isinstance(fit_file, Mapping):
         table, root = dict(fit_file), idx.path.parent

@@ -15,7 +15,6 @@ import xarray as xr
 
 from granwave.plotting import _plt, mark_missing
 from granwave.study.sweep.plot import _scale
-from granwave.vocabulary import label
 
 
 def _unknowns(ds: xr.Dataset) -> list[str]:
@@ -89,9 +88,13 @@ def scan_figure(ds: xr.Dataset):
             hi = np.asarray(ds[f"{path}_high"].values, dtype=float) * f
             ax.fill_between(xs, lo, hi, color="C0", alpha=0.25, label="95 % interval", step=None)
             ax.plot(xs, med * f, "o-", color="C0", ms=4, label="posterior median")
+            exact = np.asarray(ds["method"].values) == "exact"
+            if exact.any():
+                ax.plot(np.asarray(xs)[exact], (med * f)[exact], "o", mfc="white", mec="C0", ms=7,
+                        label=f"exact fit ({int(exact.sum())}: the emulator declined)")
             if failed.any():
                 mark_missing(ax, xs, failed, "failed")
-            ax.set_ylabel(label(path, shown))
+            ax.set_ylabel(f"{_short(path)} [{shown}]" if shown else _short(path))
             ax.legend(loc="best", fontsize=8)
             ax.grid(alpha=0.3)
         axes[-1, 0].set_xlabel(xlabel)
