@@ -17,7 +17,8 @@ Figures:
   per_point_s     : (scan_s - build_s) / N, wall time per data set.
   methods         : how many points the fast fit answered and how many fell back to the exact fit.
   dask_1_s, dask_2_s : ``fit_each`` of ``--scaling-n`` points on a LocalCluster of 1 and 2 workers
-                    (cluster start excluded: it is measured as dask_start_s), the emulator cached.
+                    (the cluster's start and each worker's import of granwave and of the kernels
+                    excluded: measured as dask_start_*_s), the emulator cached.
   efficiency      : dask_1_s / (2 dask_2_s) (goal >= 0.9).
 """
 
@@ -67,6 +68,13 @@ def make_data(folder: Path, n: int, distinct: int, seed: int = 7) -> Path:
     return index
 
 
+def _warm() -> None:
+    import granwave.study.inverse.scan  # noqa: F401
+    from granwave.solver.batch import warm_up
+
+    warm_up()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000)
@@ -74,6 +82,7 @@ def main() -> None:
     ap.add_argument("--scaling-n", type=int, default=64)
     ap.add_argument("--distinct", type=int, default=40)
     ap.add_argument("--no-dask", action="store_true")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the Dask pair (best kept)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     warnings.simplefilter("ignore")  # (the paper's drop is just past the yield onset: every run says it)
@@ -86,30 +95,42 @@ def main() -> None:
     warm_up()
     fit_file = example_path("scan_plate.toml")
     index = make_data(tmp, args.n, args.distinct)
-    t0 = time.perf_counter()
-    ds = fit_each(fit_file, index, tmp / "scan.zarr", workers=args.workers, progress=False)
-    t_scan = time.perf_counter() - t0
-    methods = {str(m): int((ds.method.values == m).sum()) for m in np.unique(ds.method.values)}
-    out = {"machine": f"{platform.machine()} {os.cpu_count()} cores", "n": args.n, "workers": args.workers,
-           "scan_s": t_scan, "methods": methods, "failed": int(ds.failed.values.sum()),
-           "median_fit_s": float(np.nanmedian(ds.wall_time_s.values))}
-    out["build_s"] = float(ds.attrs["emulator_build_s"])
-    out["per_point_s"] = (t_scan - out["build_s"]) / args.n
+    out = {"machine": f"{platform.machine()} {os.cpu_count()} cores", "load_average": os.getloadavg()[0]}
+    if args.n > 0:
+        t0 = time.perf_counter()
+        ds = fit_each(fit_file, index, tmp / "scan.zarr", workers=args.workers, progress=False)
+        t_scan = time.perf_counter() - t0
+        methods = {str(m): int((ds.method.values == m).sum()) for m in np.unique(ds.method.values)}
+        out.update({"n": args.n, "workers": args.workers, "scan_s": t_scan, "methods": methods,
+                    "failed": int(ds.failed.values.sum()), "median_fit_s": float(np.nanmedian(ds.wall_time_s.values)),
+                    "build_s": float(ds.attrs["emulator_build_s"])})
+        out["per_point_s"] = (t_scan - out["build_s"]) / args.n
     if not args.no_dask:
         from granwave.core.workers import dask_client
 
         small = make_data(tmp / "small", args.scaling_n, args.distinct)
+        clients = {}
         for w in (1, 2):
             t = time.perf_counter()
-            client, owned = dask_client("dask", w)
-            client.wait_for_workers(w)
+            clients[w] = dask_client("dask", w)
+            clients[w][0].wait_for_workers(w)
+            clients[w][0].run(_warm)  # (each worker imports granwave and loads the kernels: not the map's cost)
             out[f"dask_start_{w}_s"] = time.perf_counter() - t
-            t = time.perf_counter()
-            fit_each(fit_file, small, tmp / f"dask{w}.zarr", scheduler=client, progress=False)
-            out[f"dask_{w}_s"] = time.perf_counter() - t
-            for obj in owned:
+        if args.n == 0:  # (the emulator, built once before the timed runs)
+            fit_each(fit_file, small, tmp / "warm.zarr", workers=1, progress=False)
+        rounds: dict[int, list[float]] = {1: [], 2: []}
+        for r in range(args.rounds):  # (interleaved: the machine's other load moves between them)
+            for w in (1, 2):
+                t = time.perf_counter()
+                fit_each(fit_file, small, tmp / f"dask{w}_{r}.zarr", scheduler=clients[w][0], progress=False)
+                rounds[w].append(time.perf_counter() - t)
+        for w in (1, 2):
+            out[f"dask_{w}_s"] = min(rounds[w])
+            out[f"dask_{w}_rounds_s"] = [round(x, 2) for x in rounds[w]]
+            for obj in clients[w][1]:
                 obj.close()
         out["efficiency"] = out["dask_1_s"] / (2.0 * out["dask_2_s"])
+        out["efficiency_rounds"] = [round(a / (2 * b), 3) for a, b in zip(rounds[1], rounds[2], strict=True)]
     if args.json:
         print(json.dumps(out, indent=2))
     else:

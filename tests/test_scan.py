@@ -198,3 +198,14 @@ def test_index_layouts(tmp_path):
     idx = read_index(_index(tmp_path, "file,time\na.csv,2026-03-01T08:00\na.csv,2026-03-01T10:30\n"))
     assert idx.kind == "time" and np.allclose(idx.coords["time"][1], [0.0, 9000.0])
     assert idx.origin.startswith("2026-03-01T08:00")
+
+
+def test_dask_gives_the_local_map(scan):
+    pytest.importorskip("distributed")
+    root, fit_file, index, cache = scan
+    local = fit_each(fit_file, index, root / "map.zarr", cache=cache, workers=1, progress=False).load()
+    ds = fit_each(fit_file, index, root / "dask.zarr", cache=cache, scheduler="dask", workers=1,
+                  progress=False).load()
+    assert ds.done.values.all() and not ds.failed.values.any(), ds.error.values
+    for name in ("medium.youngs_modulus", "medium.youngs_modulus_low", "medium.youngs_modulus_high", "method"):
+        assert np.array_equal(ds[name].values, local[name].values), name
