@@ -209,3 +209,27 @@ def test_dask_gives_the_local_map(scan):
     assert ds.done.values.all() and not ds.failed.values.any(), ds.error.values
     for name in ("medium.youngs_modulus", "medium.youngs_modulus_low", "medium.youngs_modulus_high", "method"):
         assert np.array_equal(ds[name].values, local[name].values), name
+
+
+def test_local_worker_processes_give_the_in_process_map(scan):
+    root, fit_file, index, cache = scan
+    one = fit_each(fit_file, index, root / "map.zarr", cache=cache, workers=1, progress=False).load()
+    two = fit_each(fit_file, index, root / "two.zarr", cache=cache, workers=2, progress=False).load()
+    for name in ("medium.youngs_modulus", "medium.youngs_modulus_low", "medium.youngs_modulus_high", "done"):
+        assert np.array_equal(two[name].values, one[name].values), name
+
+
+def test_a_row_may_name_traces(scan, tmp_path):
+    from granwave.study.inverse.synthetic import write_strikes
+
+    root, fit_file, index, cache = scan
+    traces = synthetic_strikes({"wall": "specimen", "t_end": "1.0ms"}, 6, materials={"specimen": PTFE},
+                               values={"medium.youngs_modulus": 1.6e9}, seed=0)
+    write_strikes(traces, tmp_path / "strikes.csv")
+    (tmp_path / "index.csv").write_text(f"file,x\nstrikes.csv,0\n{root / 'pts/p00.csv'},10mm\n")
+    ds = fit_each(fit_file, tmp_path / "index.csv", tmp_path / "line.zarr", cache=cache, workers=1,
+                  progress=False).load()
+    assert ds.attrs["kind"] == "line" and not ds.failed.values.any(), ds.error.values
+    lo, hi = ds["medium.youngs_modulus_low"].values, ds["medium.youngs_modulus_high"].values
+    assert np.all((lo <= 1.6e9) & (1.6e9 <= hi)), (lo, hi)
+    assert ds.n_strikes.values.tolist() == [6, 6]
