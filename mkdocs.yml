@@ -91,12 +91,14 @@ nav:
       - Sweeps: sweeps.md
       - Measured data and fitting: inverse.md
       - Choosing the set-up (design): design.md
+      - Scan maps and monitoring series: scans.md
   - Tutorials:
       - tutorials/index.md
       - 1. A chain on steel and on PTFE: tutorials/t1_walls.py
       - 2. A rod and a composite: tutorials/t2_rod_composite.py
       - 3. A sweep with a plot: tutorials/t3_sweep.py
       - 4. Measured strikes, analysed and fitted: tutorials/t4_measured.py
+      - 5. A monitoring series, curing: tutorials/t5_curing.py
   - Validation against the paper: validation.md
   - Performance: performance.md
   - Architecture: architecture.md
