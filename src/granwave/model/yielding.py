@@ -197,20 +197,28 @@ LINE_LIMIT = 200
 DOCS_PAGE = "docs/model.md#plasticity"
 
 
+def onset_velocities(yields: list[ContactYield], impact_velocity: float) -> list[float]:
+    """Each contact's impact speed of yield onset [m/s] (:meth:`ContactYield.onset_velocity`)."""
+    return [y.onset_velocity(impact_velocity) for y in yields]
+
+
 def yield_summary(yields: list[ContactYield], impact_velocity: float, *,
-                  elastic: bool = False) -> dict | None:
+                  elastic: bool = False, onsets: list[float] | None = None) -> dict | None:
     """The worst contact of a run against its yield onset, as plain data (None without a contact
     that can yield): ``contact``, ``softer`` (the material that yields first), ``ratio``,
     ``static_ratio``, ``peak_pressure_pa``, ``onset_pressure_pa``, ``plastic``; where yield
     starts first (the lowest onset speed of all contacts: with static loads not always the worst
     contact's): ``onset_velocity_m_s``, ``onset_drop_height_m``, ``onset_contact``; and
     ``others``, how many more elastic contacts pass their onset. ``elastic``: of the elastic
-    contacts only (elastic-plastic ones simulate their yield)."""
+    contacts only (elastic-plastic ones simulate their yield). ``onsets``: the contacts' onset
+    speeds where already computed (:func:`onset_velocities`)."""
     pool = [y for y in yields if not y.plastic] if elastic else yields
     if not pool:
         return None
     w = max(pool, key=lambda y: y.ratio)
-    v_y, first = min((y.onset_velocity(impact_velocity), y.name) for y in pool)
+    onsets = onset_velocities(yields, impact_velocity) if onsets is None else onsets
+    chosen = {id(y) for y in pool}
+    v_y, first = min((v, y.name) for y, v in zip(yields, onsets, strict=True) if id(y) in chosen)
     past = [y for y in yields if y.ratio > 1.0 and not y.plastic and y is not w]
     return {"contact": w.name, "softer": w.softer, "ratio": w.ratio, "static_ratio": w.static_ratio,
             "peak_pressure_pa": w.peak_pressure_pa, "onset_pressure_pa": w.limit_pa,
@@ -218,7 +226,8 @@ def yield_summary(yields: list[ContactYield], impact_velocity: float, *,
             "plastic": w.plastic, "others": len(past)}
 
 
-def yield_attributes(yields: list[ContactYield], impact_velocity: float) -> dict:
+def yield_attributes(yields: list[ContactYield], impact_velocity: float,
+                     onsets: list[float] | None = None) -> dict:
     """The result attributes of the yield check (empty without a contact that can yield).
 
     The worst contact (:func:`yield_summary`): ``max_contact_pressure_pa``,
@@ -230,10 +239,10 @@ def yield_attributes(yields: list[ContactYield], impact_velocity: float) -> dict
     p_y), ``yield_onset_velocities_m_s``, ``yield_onset_drop_heights_m``, ``yield_plastic``
     (1: the contact follows the elastic-plastic law and simulates its yield).
     """
-    w = yield_summary(yields, impact_velocity)
+    v = onset_velocities(yields, impact_velocity) if onsets is None else onsets
+    w = yield_summary(yields, impact_velocity, onsets=v)
     if w is None:
         return {}
-    v = [y.onset_velocity(impact_velocity) for y in yields]
     return {
         "max_contact_pressure_pa": w["peak_pressure_pa"], "max_contact_pressure_contact": w["contact"],
         "yield_onset_ratio": w["ratio"], "yield_onset_static_ratio": w["static_ratio"],
@@ -305,15 +314,17 @@ def yield_line(summary: dict, runs: int = 1, limit: int = LINE_LIMIT) -> str:
     return text[:limit - 3] + "..."
 
 
-def yield_message(yields: list[ContactYield], impact_velocity: float) -> str | None:
+def yield_message(yields: list[ContactYield], impact_velocity: float,
+                  summary: dict | None = None) -> str | None:
     """The one-line warning for the contacts that yield (the worst named: :func:`yield_line`), or
-    None; elastic-plastic contacts (``plastic``) simulate their yield and are left out."""
-    summary = yield_summary(yields, impact_velocity, elastic=True)
+    None; elastic-plastic contacts (``plastic``) simulate their yield and are left out.
+    ``summary``: their :func:`yield_summary` (``elastic=True``) where already computed."""
+    summary = yield_summary(yields, impact_velocity, elastic=True) if summary is None else summary
     if summary is None or not summary["ratio"] > 1.0:
         return None
     return yield_line(summary)
 
 
 __all__ = ["ContactYield", "DOCS_PAGE", "LINE_LIMIT", "YIELD_ONSET", "contact_yields", "drop_height",
-           "hertz_load_pressure", "hertz_peak_pressure", "onset_speed", "yield_attributes", "yield_limit",
-           "yield_line", "yield_message", "yield_report", "yield_summary"]
+           "hertz_load_pressure", "hertz_peak_pressure", "onset_speed", "onset_velocities", "yield_attributes",
+           "yield_limit", "yield_line", "yield_message", "yield_report", "yield_summary"]

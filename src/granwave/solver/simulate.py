@@ -18,7 +18,13 @@ from granwave.model.chain import Chain, Striker
 from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall
 from granwave.model.options import RunOptions, check_sensor_list
 from granwave.model.run import Run
-from granwave.model.yielding import contact_yields, yield_attributes, yield_message, yield_summary
+from granwave.model.yielding import (
+    contact_yields,
+    onset_velocities,
+    yield_attributes,
+    yield_message,
+    yield_summary,
+)
 from granwave.results import build_dataset
 from granwave.results.sensors import attach
 from granwave.solver.assembly import Assembly, assemble
@@ -473,9 +479,10 @@ def simulate(
         yields = contact_yields(prep, res.max_overlap)
     for message in check.warnings:
         warnings.warn(message, UnderResolvedWarning, stacklevel=2)
-    message = yield_message(yields, prep.asm.impact_velocity)
+    onsets = onset_velocities(yields, prep.asm.impact_velocity)  # (once: the summary, the attributes)
+    summary = yield_summary(yields, prep.asm.impact_velocity, elastic=True, onsets=onsets)
+    message = yield_message(yields, prep.asm.impact_velocity, summary)
     if message is not None:  # (one line; every contact's figures in the attributes)
-        summary = yield_summary(yields, prep.asm.impact_velocity, elastic=True)
         warnings.warn(PlasticityWarning(message, summary), stacklevel=2)
 
     asm = prep.asm
@@ -499,7 +506,7 @@ def simulate(
         **describe_assembly(prep),
     }
     # the contact nearest to yield and every contact's figures (granwave.model.yielding)
-    run_attrs.update(yield_attributes(yields, asm.impact_velocity))
+    run_attrs.update(yield_attributes(yields, asm.impact_velocity, onsets))
     if prep.sensors:  # the detection floors of each sensor (granwave.metrics.rules)
         run_attrs["sensor_min_dynamic_force_N"] = [prep.min_dynamic_force(k) for k in prep.sensors]
         run_attrs["sensor_travel_ratio"] = [prep.travel_ratio(k) for k in prep.sensors]
