@@ -51,14 +51,21 @@ from typing import Any
 
 import numpy as np
 
-from granwave.config import MaterialTable, Run, build_run, read_toml, user_materials
+from granwave.config import MaterialTable, Run, build_run, read_toml
 from granwave.config.paths import apply
 from granwave.core.errors import InputError, show
 from granwave.core.units import format_quantity, parse_quantity
 from granwave.metrics import dynamic_ratio
 from granwave.model.materials import Material
 from granwave.solver.batch import run_batch
-from granwave.study.inverse.spec import FIT_FEATURES, PAPER_SPEED_SCATTER, Unknown, _check_applies, _unknowns
+from granwave.study.inverse.spec import (
+    FIT_FEATURES,
+    PAPER_SPEED_SCATTER,
+    Unknown,
+    _check_applies,
+    _unknowns,
+    read_setup,
+)
 
 _TOP_KEYS = ("materials", "base", "unknowns", "candidates", "noise", "design", "title", "description")
 _NOISE_KEYS = ("speed_scatter", "detection", "noise", "rate", "bits", "strikes_for_noise", "seed")
@@ -122,20 +129,7 @@ class DesignSpec:
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> DesignSpec:
         """Parse a design file's tables (see the module docstring)."""
-        if not isinstance(d, Mapping):
-            raise InputError("design file: expected tables [base], [unknowns], [candidates]")
-        bad = sorted(set(d) - set(_TOP_KEYS))
-        if bad:
-            raise InputError(f"design file: unknown table(s) {', '.join(bad)}; known: {', '.join(_TOP_KEYS)}")
-        materials = user_materials(d.get("materials"))
-        base = d.get("base", {})
-        if not isinstance(base, Mapping):
-            raise InputError("base: expected a table of run options ([base])")
-        base = dict(base)
-        try:
-            base_run = build_run(base, materials)
-        except InputError as e:
-            raise InputError(f"base: {e}") from None
+        materials, base, base_run = read_setup(d, "design file", "[base], [unknowns], [candidates]", _TOP_KEYS)
         unknowns = _unknowns(d.get("unknowns"))
         for u in unknowns:
             if u.role == "discrepancy":

@@ -78,6 +78,7 @@ from granwave.study.inverse.mcmc import (
     FitResult,
     _reach_warnings,
     _show,
+    data_set_summary,
     degeneracy_warnings,
     density_modes,
     derived_quantities,
@@ -677,13 +678,10 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
     for i, (ds, dl) in enumerate(zip(spec.datasets, like.sets, strict=True)):
         predicted = {f: (None if exact[i][0] is None or exact[i][0].get(f) is None else float(exact[i][0][f]))
                      for f in ds.data.features}
-        sigma = {f: float(x) for f, x in zip(ds.data.features, dl.sigma, strict=True)}
         m = emu.maps[i]
         reach = {f: list(post.reach(m, qq, f)) for f, qq in zip(ds.data.features, post.which[i], strict=True)}
-        sets.append({"name": ds.name, "source": ds.data.source, "n_strikes": max(ds.data.n.values()),
-                     "likelihood": {"covariance": dl.mode, "dof": [float(x) for x in dl.dof]},
-                     "observed": dict(ds.data.mean), "sigma": sigma, "predicted": predicted})
-        warnings.extend(_reach_warnings(ds, sigma, predicted, reach, len(spec.datasets) > 1))
+        sets.append(data_set_summary(ds, dl, predicted))
+        warnings.extend(_reach_warnings(ds, sets[-1]["sigma"], predicted, reach, len(spec.datasets) > 1))
     wall = time.perf_counter() - t0  # (the emulator read, the grid, the check runs, the summary)
     summary = {
         "unknowns": unknowns,

@@ -491,6 +491,16 @@ def _show(x: float, unit: str) -> str:
     return format_quantity(x, unit) if unit not in ("", "1") else f"{x:.4g}"
 
 
+def data_set_summary(ds, dl, predicted: dict) -> dict:
+    """One data set's entry of a fit's summary: its name, source, strikes, likelihood mode and
+    degrees of freedom, observed features, their sigma and ``predicted`` (the model's at the best
+    point); ``ds`` a fit file's data set, ``dl`` its :class:`DataSetLikelihood`."""
+    sigma = {f: float(x) for f, x in zip(ds.data.features, dl.sigma, strict=True)}
+    return {"name": ds.name, "source": ds.data.source, "n_strikes": max(ds.data.n.values()),
+            "likelihood": {"covariance": dl.mode, "dof": [float(x) for x in dl.dof]},
+            "observed": dict(ds.data.mean), "sigma": sigma, "predicted": predicted}
+
+
 def _reach_warnings(ds: DataSet, sigma: dict, predicted: dict, reach: dict, named: bool) -> list[str]:
     """Warnings for the observed features the model does not reach: outside the range the model
     produced over every point evaluated (the prior box), or the best model far from them."""
@@ -742,11 +752,9 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
     for i, (ds, dl) in enumerate(zip(like.datasets, like.sets, strict=True)):
         predicted = {f: (None if like.best_sets[i].get(f) is None else float(like.best_sets[i][f]))
                      for f in ds.data.features}
-        sigma = {f: float(x) for f, x in zip(ds.data.features, dl.sigma, strict=True)}
-        sets.append({"name": ds.name, "source": ds.data.source, "n_strikes": max(ds.data.n.values()),
-                     "likelihood": {"covariance": dl.mode, "dof": [float(x) for x in dl.dof]},
-                     "observed": dict(ds.data.mean), "sigma": sigma, "predicted": predicted})
-        warnings.extend(_reach_warnings(ds, sigma, predicted, like.feature_range[i], len(like.datasets) > 1))
+        sets.append(data_set_summary(ds, dl, predicted))
+        warnings.extend(_reach_warnings(ds, sets[-1]["sigma"], predicted, like.feature_range[i],
+                                        len(like.datasets) > 1))
     acc = np.asarray(sampler.acceptance_fraction, dtype=float)
     summary = {
         "unknowns": unknowns,

@@ -215,6 +215,27 @@ class SamplerSettings:
     moves: str = "de"
 
 
+def read_setup(d: Any, what: str, expected: str, top_keys: tuple[str, ...]) -> tuple[dict, dict, Run]:
+    """The ``[materials]`` and ``[base]`` of a fit or design file ``d`` (``what``: its name in
+    errors; ``expected``: the tables it needs, ``top_keys``: those it allows), checked: (its user
+    materials, the ``[base]`` table, the run it builds)."""
+    if not isinstance(d, Mapping):
+        raise InputError(f"{what}: expected tables {expected}")
+    bad = sorted(set(d) - set(top_keys))
+    if bad:
+        raise InputError(f"{what}: unknown table(s) {', '.join(bad)}; known: {', '.join(top_keys)}")
+    materials = user_materials(d.get("materials"))
+    base = d.get("base", {})
+    if not isinstance(base, Mapping):
+        raise InputError("base: expected a table of run options ([base])")
+    base = dict(base)
+    try:
+        base_run = build_run(base, materials)
+    except InputError as e:
+        raise InputError(f"base: {e}") from None
+    return materials, base, base_run
+
+
 @dataclass(frozen=True)
 class FitSpec:
     """A parsed fit file: the base run, the unknowns, the observed features (of the specimen and
@@ -296,20 +317,7 @@ class FitSpec:
     def from_dict(cls, d: Mapping[str, Any], root: str | Path = ".") -> FitSpec:
         """Parse a fit file's tables (see the module docstring); ``root``: the folder that a
         relative ``[data] file`` is in."""
-        if not isinstance(d, Mapping):
-            raise InputError("fit file: expected tables [base], [unknowns], [data]")
-        bad = sorted(set(d) - set(_TOP_KEYS))
-        if bad:
-            raise InputError(f"fit file: unknown table(s) {', '.join(bad)}; known: {', '.join(_TOP_KEYS)}")
-        materials = user_materials(d.get("materials"))
-        base = d.get("base", {})
-        if not isinstance(base, Mapping):
-            raise InputError("base: expected a table of run options ([base])")
-        base = dict(base)
-        try:
-            base_run = build_run(base, materials)
-        except InputError as e:
-            raise InputError(f"base: {e}") from None
+        materials, base, base_run = read_setup(d, "fit file", "[base], [unknowns], [data]", _TOP_KEYS)
         unknowns = _unknowns(d.get("unknowns"))
         table = MaterialTable(materials)
         for u in unknowns:
