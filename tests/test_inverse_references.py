@@ -4,6 +4,8 @@ multi-modal posteriors, and the paper's own measurements inverted."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -14,7 +16,7 @@ from granwave.core.errors import InputError
 from granwave.metrics import dynamic_ratio
 from granwave.solver.batch import run_batch
 from granwave.study.inverse import FeatureLikelihood, FitSpec, fit
-from granwave.study.inverse.mcmc import DataSetLikelihood, modes
+from granwave.study.inverse.mcmc import DataSetLikelihood, floor_fraction, modes
 from granwave.study.inverse.spec import DataSet
 
 E_TRUE = 1.5e9  # the specimen: a PTFE-like polymer wall [Pa]
@@ -120,19 +122,58 @@ def test_correlated_features_are_a_multivariate_t():
     rows = [{"psw_tof_s": 6.4e-4 + 2e-6 * a + 0.5e-6 * rng.normal(),
              "ssw_tof_s": 7.5e-4 + 2.4e-6 * a + 0.5e-6 * rng.normal()} for a in v]
     ds = _dataset(rows)
-    dl = DataSetLikelihood(ds)
-    assert dl.mode == "full" and dl.dof[0] == 9 - 2
     x = np.array([[r["psw_tof_s"], r["ssw_tof_s"]] for r in rows])
     n, p = x.shape
-    ref = stats.multivariate_t(loc=x.mean(0), shape=np.cov(x.T) / n * (n - 1) / (n - p), df=n - p)
     pts = x.mean(0) + rng.normal(0, 2e-6, (6, 2))
-    ours = np.array([dl(q) for q in pts])
-    theirs = ref.logpdf(pts)
-    assert np.allclose(ours - ours[0], theirs - theirs[0], atol=1e-9)
+    for d, nu in ((1, n - 2 * p + 1), (2, n - 1)):  # one unknown moves the two features; two do
+        dl = DataSetLikelihood(ds, unknowns=d)
+        assert dl.mode == "full" and dl.dof[0] == nu
+        ref = stats.multivariate_t(loc=x.mean(0), shape=np.cov(x.T) / n * (n - 1) / nu, df=nu)
+        ours = np.array([dl(q) for q in pts])
+        theirs = ref.logpdf(pts)
+        assert np.allclose(ours - ours[0], theirs - theirs[0], atol=1e-9)
     # ignoring the correlation gives a different likelihood
-    diag = DataSetLikelihood(_dataset(rows, covariance="diagonal"))
+    diag = DataSetLikelihood(_dataset(rows, covariance="diagonal"), unknowns=1)
     assert diag.mode == "diagonal"
     assert not np.allclose(np.array([diag(q) for q in pts]) - diag(pts[0]), ours - ours[0], atol=1e-3)
+
+
+def _coverage(p: int, n: int, d: int, reps: int, rng, told: int | None = None) -> np.ndarray:
+    """The coverage of each unknown's 95 % interval (flat prior, a grid posterior) of a model linear
+    in ``d`` unknowns, ``p`` correlated Gaussian features, ``n`` strikes, the truth at 0; the
+    likelihood told ``told`` unknowns (default ``d``)."""
+    a = rng.normal(0.0, 0.8, (p, d)) + np.eye(p, d)
+    chol = np.linalg.cholesky(np.eye(p) + 0.5 * np.ones((p, p)))
+    g = np.linspace(-6.0, 6.0, 241 if d == 1 else 121)
+    grid = np.stack(np.meshgrid(*([g] * d), indexing="ij"), -1).reshape(-1, d)
+    names = ["psw_tof_s", "psw_ratio", "ssw_tof_s", "ssw_ratio"][:p]
+    inside = np.zeros(d)
+    for _ in range(reps):
+        x = (chol @ rng.normal(size=(p, n))).T
+        dl = DataSetLikelihood(_dataset([dict(zip(names, row, strict=True)) for row in x], speed_scatter=0),
+                               unknowns=d if told is None else told)
+        w = np.exp(dl.batch(grid @ a.T) - dl.batch(grid @ a.T).max()).reshape((g.size,) * d)
+        for j in range(d):
+            c = np.cumsum(w.sum(axis=tuple(k for k in range(d) if k != j)))
+            lo, hi = np.interp([0.025, 0.975], c / c[-1], g)
+            inside[j] += lo <= 0.0 <= hi
+    return inside / reps
+
+
+@pytest.mark.parametrize(("p", "n", "d"), [(4, 8, 1), (2, 8, 2), (4, 10, 2)])
+def test_the_likelihood_gives_intervals_of_their_nominal_coverage(p, n, d):
+    # the check SBC makes of a fit, on a linear model: 600 data sets give a binomial se of 0.9 %,
+    # so 95 % +- 2.7 % (3 se) must hold
+    cover = _coverage(p, n, d, 600, np.random.default_rng(100 * p + n + d))
+    assert np.all(np.abs(cover - 0.95) < 0.027), cover
+
+
+def test_a_likelihood_told_too_many_unknowns_is_overconfident():
+    # what the test above would catch: the t of as many unknowns as features (nu = n - 1, scale
+    # C / n), used where one unknown moves 4 features, leaves the lack-of-fit dimensions'
+    # uncertainty of the covariance out (as the Jeffreys t of nu = n - p does: 84 %)
+    cover = _coverage(4, 8, 1, 300, np.random.default_rng(7), told=4)
+    assert cover[0] < 0.92, cover
 
 
 def test_the_speed_scatter_sets_a_floor_under_a_suspiciously_small_scatter():
@@ -141,8 +182,10 @@ def test_the_speed_scatter_sets_a_floor_under_a_suspiciously_small_scatter():
     tight = DataSetLikelihood(ds)  # no model sensitivity given: the strikes' own scatter
     assert tight.sigma[0] == pytest.approx(ds.data.sem["psw_tof_s"], rel=1e-12)
     floored = DataSetLikelihood(ds, {"psw_tof_s": -1.3e-4})  # d TOF / d ln v of a PTFE wall
-    # per strike 1.3e-4 s x 0.45 % of the speed, over sqrt(4) strikes
-    assert floored.sigma[0] == pytest.approx(1.3e-4 * 0.0045 / 2, rel=1e-12)
+    # per strike 1.3e-4 s x 0.45 % of the speed, at the 5 % quantile of a variance of 3 degrees
+    # of freedom (chi-square 0.3518 / 3), over sqrt(4) strikes
+    q = stats.chi2.ppf(0.05, 3) / 3
+    assert floored.sigma[0] == pytest.approx(1.3e-4 * 0.0045 * math.sqrt(q) / 2, rel=0.01)
 
 
 def test_the_model_sensitivity_to_the_speed_enters_the_likelihood():
@@ -153,7 +196,7 @@ def test_the_model_sensitivity_to_the_speed_enters_the_likelihood():
                               "data": {"strikes": rows}})
     like = FeatureLikelihood(spec)
     # a faster strike arrives sooner: TOF ~ v^(-1/5) for a solitary wave, ~ -0.2 x 0.65 ms
-    sens_floor = like.sets[0].sigma[0] * np.sqrt(len(rows)) / 0.0045
+    sens_floor = like.sets[0].sigma[0] * np.sqrt(len(rows) / floor_fraction(len(rows) - 1)) / 0.0045
     assert 0.6e-4 < sens_floor < 2.5e-4
 
 

@@ -420,7 +420,8 @@ class EmulatedPosterior:
             which = [QUANTITIES.index(quantity(f, data.coupling)) for f in data.features]
             sens = {} if np.isnan(m.sensitivity).all() else \
                 {f: float(m.sensitivity[q]) for f, q in zip(data.features, which, strict=True)}
-            plain = DataSetLikelihood(ds, sens)
+            moving = spec.unknowns_moving(len(self.sets))
+            plain = DataSetLikelihood(ds, sens, unknowns=moving)
             err = {}
             for f, q, sigma in zip(data.features, which, plain.sigma, strict=True):
                 if not (m.state[q] == PRESENT).any():
@@ -440,7 +441,7 @@ class EmulatedPosterior:
             self.which.append(which)
             self.error.append(err)
             self.noise.append({f: float(x) for f, x in zip(data.features, plain.sigma, strict=True)})
-            self.sets.append(DataSetLikelihood(ds, sens, {f: e ** 2 for f, e in err.items()}))
+            self.sets.append(DataSetLikelihood(ds, sens, {f: e ** 2 for f, e in err.items()}, moving))
         self.evaluations = 0
 
     def reach(self, m: FeatureMap, q: int, feature: str) -> tuple[float, float]:

@@ -2,19 +2,26 @@
 
 Likelihood. Each data set (the specimen and every reference) contributes one term. Its observed
 value of a feature is the mean over the strikes; the strikes' scatter estimates the uncertainty
-of that mean. With the scatter estimated from few strikes, the honest likelihood is not a
-Gaussian with the sample's standard error but a Student-t (the Gaussian's variance marginalised
-under the Jeffreys prior): for ``n`` strikes of ``p`` features, all present in every strike and
-``n >= p + 2``, a multivariate t with ``n - p`` degrees of freedom and the scale matrix
-``C / n x (n - 1) / (n - p)`` (``C`` the per-strike sample covariance: the speed scatter of a drop
-moves every TOF together); otherwise (``covariance = "diagonal"``, missing features, published
-means) one t per feature with ``n_f - 1`` degrees of freedom and scale ``sem_f``. Under the
-per-strike variance a floor: the detection error of a strike and the speed scatter (0.45 %,
-times the model's d feature / d ln v at the start), so that strikes that happen to agree too well
-do not make the posterior overconfident. An optional discrepancy (``[data] discrepancy``) adds in
-quadrature. A model point that fails, or lacks a fitted feature (no SSW where the data have one),
-has ``log L = -inf``. Discrepancy unknowns shift (``offset``) or scale (``scale``) the model's
-feature in every data set before the comparison.
+of that mean. With the scatter estimated from few strikes, a Gaussian with the sample's standard
+error is overconfident, and so is the Student-t of the Jeffreys prior when the unknowns are fewer
+than the features (its 95 % intervals of one unknown from 8 strikes of 4 features cover 84 %). For
+``n`` strikes of ``p`` features, all present in every strike, and ``d`` unknowns that move the data
+set's features (at most ``p``), the likelihood is the multivariate t of ``nu = n - 2 p + 2 d - 1``
+degrees of freedom and scale matrix ``C / n x (n - 1) / nu`` (``C`` the per-strike sample
+covariance: the speed scatter of a drop moves every TOF together): for a model linear in its
+unknowns, the posterior of each unknown is then the t of ``n - p + d - 1`` degrees of freedom that
+the exact sampling distribution of its generalised-least-squares estimate with an estimated
+covariance gives (Grizzle & Allen 1969; Kollo & von Rosen 2005, ch. 4), so its intervals hold their
+nominal coverage (:func:`calibrated_dof`; tests/test_inverse_references.py checks 95 % by Monte
+Carlo). Where ``nu < 1`` or ``n < p + 2`` (too few strikes for the correlations),
+``covariance = "diagonal"``, missing features or published means: one t per feature with
+``n_f - 1`` degrees of freedom and scale ``sem_f``. Under the per-strike variance a floor: the
+detection error of a strike and the speed scatter (0.45 %, times the model's d feature / d ln v at
+the start), so that strikes that happen to agree too well do not make the posterior
+overconfident. An optional discrepancy (``[data] discrepancy``) adds in quadrature. A model point
+that fails, or lacks a fitted feature (no SSW where the data have one), has ``log L = -inf``.
+Discrepancy unknowns shift (``offset``) or scale (``scale``) the model's feature in every data set
+before the comparison.
 
 Sampler. emcee's ensemble sampler with ``vectorize=True``: the walkers it moves at once (half the
 ensemble: it updates the two halves in turn), for every data set, are one
@@ -66,18 +73,45 @@ FAR_SIGMA = 3.0
 SENSITIVITY_STEP = 0.01
 
 
+#: the 5 % quantile of chi-square over its degrees of freedom, 1 to 10 (scipy.stats.chi2.ppf)
+_CHI2_05 = (0.003932, 0.051293, 0.117282, 0.177681, 0.229095, 0.272564, 0.309621, 0.34158, 0.369457,
+            0.39403)
+
+
+def floor_fraction(k):
+    """The 5 % quantile of chi-square with ``k`` degrees of freedom over ``k``: the fraction of the
+    true variance below which a sample variance of ``k`` degrees of freedom falls 5 % of the time
+    (tabulated to k = 10; Wilson-Hilferty above, within 0.2 %)."""
+    k = np.maximum(np.rint(np.asarray(k, dtype=float)), 1.0)
+    z = -1.6448536269514722  # (the standard normal's 5 % quantile)
+    wh = np.maximum(1.0 - 2.0 / (9.0 * k) + z * np.sqrt(2.0 / (9.0 * k)), 0.0) ** 3
+    table = np.asarray(_CHI2_05)[np.clip(k.astype(int), 1, 10) - 1]
+    return np.where(k <= 10, table, wh)
+
+
+def calibrated_dof(n: int, p: int, d: int) -> int:
+    """The degrees of freedom ``nu = n - 2 p + 2 d - 1`` of the full likelihood of a mean of ``n``
+    strikes of ``p`` features moved by ``d`` unknowns (``d`` capped at ``p``; module docstring).
+
+    Its scale matrix is ``C / n x (n - 1) / nu``; ``nu = n - 1`` with as many unknowns as features,
+    ``n - 2 p + 1`` with one. Below 1 the full likelihood is not used (too few strikes)."""
+    return n - 2 * p + 2 * min(d, p) - 1
+
+
 class DataSetLikelihood:
     """The likelihood of one data set's features (a Student-t, see the module docstring).
 
     ``sensitivity``: d(feature)/d(ln v) of the model, for the floor of the per-strike scatter that
-    the speed scatter sets. ``sigma``: the standard deviation the likelihood gives each feature's
-    mean; ``dof``: its degrees of freedom; ``mode``: "full" (correlated features) or "diagonal".
-    ``extra_variance``: a variance per feature added to that of the mean, as the discrepancy is
-    (an emulator's error: :mod:`granwave.study.inverse.emulator`).
+    the speed scatter sets. ``extra_variance``: a variance per feature added to that of the mean,
+    as the discrepancy is (an emulator's error: :mod:`granwave.study.inverse.emulator`).
+    ``unknowns``: how many unknowns move this data set's features (:meth:`FitSpec.unknowns_moving`;
+    None: as many as its features). ``sigma``: the standard deviation the likelihood gives each
+    feature's mean; ``dof``: its degrees of freedom; ``mode``: "full" (correlated features) or
+    "diagonal".
     """
 
     def __init__(self, dataset: DataSet, sensitivity: dict[str, float] | None = None,
-                 extra_variance: dict[str, float] | None = None):
+                 extra_variance: dict[str, float] | None = None, unknowns: int | None = None):
         data = dataset.data
         self.name = dataset.name
         self.data = data
@@ -86,13 +120,17 @@ class DataSetLikelihood:
         sens = sensitivity or {}
         det = np.array([data.detection[f] * math.sqrt(data.n[f]) for f in self.features])
         speed = np.array([sens.get(f, 0.0) * data.speed_scatter for f in self.features])
-        floor = det ** 2 + speed ** 2  # the per-strike variance the detection and the drop alone give
+        n = np.array([data.n[f] for f in self.features], dtype=float)
+        # the per-strike variance the detection and the drop alone give, at its 5 % quantile for a
+        # sample of n strikes (a scatter that small is suspicious; one just below the true is not)
+        floor = (det ** 2 + speed ** 2) * floor_fraction(n - 1.0)
         extra = extra_variance or {}
         disc2 = np.array([data.discrepancy[f] ** 2 + extra.get(f, 0.0) for f in self.features])
-        n = np.array([data.n[f] for f in self.features], dtype=float)
         p = len(self.features)
+        self.unknowns = p if unknowns is None else int(unknowns)
         self.mode = "diagonal"
-        if data.covariance is not None:
+        nu = calibrated_dof(int(n[0]), p, self.unknowns) if p else 0
+        if data.covariance is not None and nu >= 1:
             s = np.array(data.covariance, dtype=float)
             var = np.diag(s).copy()
             zero = var <= 0
@@ -103,11 +141,11 @@ class DataSetLikelihood:
             s[:, zero] = 0.0
             s[np.diag_indices(p)] = var_floored
             m = n[0]
-            cov = s / m * (m - 1.0) / (m - p) + np.diag(disc2)
+            cov = s / m * (m - 1.0) / nu + np.diag(disc2)
             try:
                 self._chol = np.linalg.cholesky(cov)
                 self.mode = "full"
-                self.dof = np.full(p, m - p)
+                self.dof = np.full(p, float(nu))
                 self.sigma = np.sqrt(np.diag(cov))
             except np.linalg.LinAlgError:
                 pass
@@ -247,7 +285,7 @@ class FeatureLikelihood:
         self.datasets = spec.datasets
         self.base_runs = [spec.dataset_run(i) for i in range(len(self.datasets))]
         self.sets = [DataSetLikelihood(ds, speed_sensitivity(spec, i, self.threads)
-                                       if ds.data.speed_scatter > 0 else None)
+                                       if ds.data.speed_scatter > 0 else None, unknowns=spec.unknowns_moving(i))
                      for i, ds in enumerate(self.datasets)]
         self.discrepancy = [(j, u) for j, u in enumerate(spec.unknowns) if u.role == "discrepancy"]
         self.evaluations = 0
@@ -778,5 +816,6 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
 
 
 __all__ = ["DEGENERATE", "DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL",
-           "MIN_TAU_MULTIPLE", "PRIOR_LIKE", "degeneracy_warnings", "density_modes", "derived_quantities",
-           "features_of", "fit", "forward_warnings", "modes", "shorter_run", "speed_sensitivity"]
+           "MIN_TAU_MULTIPLE", "PRIOR_LIKE", "calibrated_dof", "degeneracy_warnings", "density_modes",
+           "derived_quantities", "features_of", "fit", "floor_fraction", "forward_warnings", "modes", "shorter_run",
+           "speed_sensitivity"]

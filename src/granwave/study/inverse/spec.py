@@ -269,6 +269,13 @@ class FitSpec:
         roles = ("specimen", "set-up") if index == 0 else ("set-up",)
         return [(j, u) for j, u in enumerate(self.unknowns) if u.role in roles]
 
+    def unknowns_moving(self, index: int = 0) -> int:
+        """How many unknowns move data set ``index``'s fitted features: those of its run
+        (:meth:`model_unknowns`) and the discrepancy terms of its features."""
+        feats = self.datasets[index].data.features
+        return len(self.model_unknowns(index)) + sum(
+            1 for u in self.unknowns if u.role == "discrepancy" and u.feature in feats)
+
     def material_table(self) -> MaterialTable:
         """The user materials as the table the parameter setters look names up in."""
         return MaterialTable(self.materials)
