@@ -89,13 +89,13 @@ def test_fisher_sd_of_a_linear_map_is_the_exact_gaussian_posterior_sd(toy):
 
 
 def test_ranking_orders_the_clearly_better_setup_first(toy):
-    spec = D.DesignSpec.from_dict(_table(candidates={"bead_radius": ["2.38mm", "9.525mm"], "strikes": [4, 32]}))
+    spec = D.DesignSpec.from_dict(_table(candidates={"bead_radius": ["2.38mm", "9.525mm"], "strikes": [5, 32]}))
     out = D.evaluate(spec)
     rows = out["setups"]
     assert [r["rank"] for r in rows] == [1, 2, 3, 4]
     # the toy's slopes grow with the bead radius: the big beads with many strikes are best
     assert out["best"] == {"bead_radius": "9.525mm", "strikes": 32}
-    assert rows[-1]["setup"] == {"bead_radius": "2.38mm", "strikes": 4}
+    assert rows[-1]["setup"] == {"bead_radius": "2.38mm", "strikes": 5}
     sds = [r["expected_sd"]["medium.youngs_modulus"] for r in rows]
     assert sds == sorted(sds)
 

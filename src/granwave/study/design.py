@@ -25,12 +25,13 @@ coordinate ``z`` of the fit, weighted by the prior), the feature Jacobian ``J = 
 differences and the speed sensitivity ``g = df/d ln v`` (all candidates' runs in one
 :func:`granwave.solver.batch.run_batch` call). A strike's features scatter with covariance
 ``S = s^2 g g^T + diag(e^2)`` (``s`` the speed scatter, ``e`` the detection sd); the fit's
-likelihood is a Student-t in the mean of ``n`` strikes whose scale is ``S / n x (n - 1) / (n - p)``
-(``p`` features; ``n - p`` degrees of freedom, or per feature with ``n - 1`` and ``S``'s diagonal
-where ``n < p + 2``, as :class:`granwave.study.inverse.mcmc.DataSetLikelihood`). Its posterior is
-wider than a known-noise Gaussian's: the information of the mean is ``F = n / c J^T S^-1 J``
-with ``c = (n - 1 + p - d) / (n - d - 2)`` for ``d`` unknowns (``(n - 1) / (n - 3)`` per
-feature; :func:`small_sample_factor`),
+likelihood is a Student-t in the mean of ``n`` strikes whose scale is ``S / n x (n - 1) / nu``
+(``p`` features, ``d`` unknowns, ``nu = n - 2 p + 2 d - 1`` degrees of freedom, or per feature
+with ``n - 1`` and ``S``'s diagonal where there are too few strikes, as
+:class:`granwave.study.inverse.mcmc.DataSetLikelihood`). Its posterior is wider than a
+known-noise Gaussian's: the information of the mean is ``F = n / c J^T S^-1 J`` with ``c = k (n -
+2) / ((k - 1) (k - 2))``, ``k = n - p + d - 1`` (``(n - 1) / (n - 3)`` per feature;
+:func:`small_sample_factor`),
 plus the prior's own information (``1 / prior variance`` in ``z``). The posterior covariance is
 ``F^-1``; its sd, in the unknown's unit, averaged over the prior points, is the expected sd.
 ``fisher_sd`` is the same without the small-sample factor ``c`` (known noise): it falls as
@@ -307,18 +308,21 @@ def features_of(metrics: Mapping, coupling: str) -> dict[str, float | None]:
 def small_sample_factor(n: int, p: int, d: int = 1) -> tuple[float, str]:
     """The factor ``c`` by which the fit's Student-t widens the posterior variance of ``d``
     unknowns from a mean of ``n`` strikes of ``p`` features over the known-noise Gaussian's, and
-    the likelihood's mode.
+    the likelihood's mode (:class:`granwave.study.inverse.mcmc.DataSetLikelihood`).
 
-    Full mode (``n >= p + 2``): the multivariate t of ``nu = n - p`` degrees of freedom and scale
-    ``S / n x (n - 1) / (n - p)``, linear in the unknowns, gives a posterior t of ``n - d``
-    degrees of freedom whose covariance is ``(nu + Q) / (n - d - 2) x (n - 1) / (n - p) F^-1``,
-    ``Q`` the residual's quadratic form (expected ``(p - d) (n - p) / (n - 1)``): so
-    ``c = (n - 1 + p - d) / (n - d - 2)``. Diagonal mode: each feature's t of ``n - 1`` degrees of
-    freedom, ``c = (n - 1) / (n - 3)``. Infinite where the t has no finite variance.
+    Full mode (``n >= p + 2`` and ``nu = n - 2 p + 2 d - 1 >= 1``, ``d`` capped at ``p``): for
+    unknowns the features depend on linearly, each unknown's posterior is a t of ``k = n - p + d -
+    1`` degrees of freedom and squared scale ``W (n - 1 + T) / (n k)``, ``W`` the generalised
+    least squares variance in the strikes' sample covariance (expected ``(n - 1 - p + d) / (n - 1)``
+    of the known-noise one) and ``T`` the lack-of-fit's Hotelling form (expected ``(p - d) (n - 1)
+    / (n - p + d - 2)``): so ``c = k (n - 2) / ((k - 1) (k - 2))``, ``(n - 1) / (n - 3)`` where
+    ``d = p``. Diagonal mode: each feature's t of ``n - 1`` degrees of freedom, ``c = (n - 1) /
+    (n - 3)``. Infinite where the t has no finite variance.
     """
-    if n >= p + 2:
-        den = n - d - 2.0
-        return ((n - 1.0 + p - d) / den if den > 0 else math.inf), "full"
+    d = min(d, p)
+    if n >= p + 2 and n - 2 * p + 2 * d - 1 >= 1:
+        k = n - p + d - 1.0
+        return (k * (n - 2.0) / ((k - 1.0) * (k - 2.0)) if k > 2 else math.inf), "full"
     return ((n - 1.0) / (n - 3.0) if n > 3 else math.inf), "diagonal"
 
 
@@ -330,9 +334,10 @@ def posterior_cov(jac: np.ndarray, strike_cov: np.ndarray, n: int, prior_info: n
     covariance ``S``, ``prior_info`` (d) the prior's information in ``z``. Where the t of ``n``
     strikes has no finite variance the data's information is taken as 0 (the prior alone) when
     ``small_sample``. ``bias`` (p): the detected features' offset from the model's (a DAQ that
-    under-samples a pulse): the part ``r`` no unknown can explain adds ``Q_b = h n (n - p) / (n - 1)
-    r^T S^-1 r`` to the t's residual form (``h = (n - 1) / (n - p + d - 2)``: a form in the sample
-    covariance of the strikes), widening its posterior by ``(nu + Q + Q_b) / (nu + Q)``.
+    under-samples a pulse): the part ``r`` no unknown can explain adds ``T_b = h n r^T S^-1 r`` to
+    the lack-of-fit form ``T`` (``h = (n - 1) / (n - p + d - 2)``: a form in the sample covariance
+    of the strikes), widening the posterior by ``(n - 1 + T + T_b) / (n - 1 + T)`` (full mode;
+    diagonal: ``(nu + Q + Q_b) / (nu + Q)`` in each feature's t of ``nu = n - 1``).
     """
     p, d = jac.shape
     c, mode = small_sample_factor(n, p, d) if small_sample else (1.0, "full")
@@ -343,12 +348,16 @@ def posterior_cov(jac: np.ndarray, strike_cov: np.ndarray, n: int, prior_info: n
         b = np.asarray(bias, dtype=float)
         fj = jac.T @ sinv_j
         r = b - jac @ np.linalg.lstsq(fj, sinv_j.T @ b, rcond=None)[0]
-        nu, q0 = (n - p, (p - d) * (n - p) / (n - 1.0)) if mode == "full" else (n - 1.0, float(p - d))
         # (the fit's form is in the strikes' sample covariance: the residual's p - d dimensions
         # weigh a fixed offset (n - 1) / (n - p + d - 2) times more on average: Hotelling's T^2)
         hotelling = (n - 1.0) / (n - p + d - 2.0) if n - p + d - 2 > 0 else 1.0
-        qb = hotelling * n * nu / (n - 1.0) * float(r @ np.linalg.solve(s + jitter, r))
-        c *= (nu + q0 + qb) / (nu + q0)
+        rb = n * float(r @ np.linalg.solve(s + jitter, r))
+        if mode == "full":
+            t0, tb = (p - d) * hotelling, hotelling * rb
+            c *= (n - 1.0 + t0 + tb) / (n - 1.0 + t0)
+        else:
+            nu, q0 = n - 1.0, float(p - d)
+            c *= (nu + q0 + hotelling * rb) / (nu + q0)
     info = np.diag(prior_info).astype(float)
     if math.isfinite(c):
         info = info + n / c * jac.T @ sinv_j
