@@ -6,22 +6,27 @@ case by default, ``--case wall`` or ``--case layer`` for one, ``--noise`` anothe
 data set on a grid of exact runs (the same ranks and coverage without the emulator: about a
 minute more), ``--json`` for one JSON object).
 
-Cases:
-  wall   the shipped ``fit_wall.toml`` set-up: a PTFE-like block, E (log-uniform, 0.5-20 GPa) and
-         its damping gamma_w (uniform, 0-60 kg/s) unknown.
-  layer  a 440C cap of unknown thickness (uniform, 2-12 mm) on PTFE (as benchmarks/bench_fast_fit.py).
+Cases (``--case``, or ``all``):
+  wall           the shipped ``fit_wall.toml`` set-up: a PTFE-like block, E (log-uniform, 0.5-20
+                 GPa) and its damping gamma_w (uniform, 0-60 kg/s) unknown.
+  layer          a 440C cap of unknown thickness (uniform, 2-12 mm) on PTFE (as
+                 benchmarks/bench_fast_fit.py).
+  layer_modulus  the same 6.35 mm cap on a substrate of unknown modulus (log-uniform, 0.5-5 GPa).
+  reference      a polymer block (E log-uniform, 1.5-6 GPa) and a 440C steel reference block
+                 measured with the same chain, whose bead modulus is a shared nuisance (uniform,
+                 170-230 GPa): 8 strikes on each block per data set.
 
 For each case: ``--n`` truths drawn from the prior; 8 strikes each, simulated as a lab records them
 (:func:`granwave.study.inverse.synthetic.synthetic_strike_sets`: speed scatter 0.45 %, a random
 trigger delay, noise 0.4 % of the incident peak, a 12-bit ADC; all drops of the case in one
 ``run_batch``), analysed as a measured file is; each inverted by ``fast_fit`` (no fallback, no
-posterior-predictive draws: its check runs at the MAP and median stay). Reported per unknown: the
+posterior-predictive draws: its check runs at the MAP and median stay); a data set it refuses is
+inverted by the exact model on a zooming grid of exact runs (the posterior the exact emcee fallback
+samples, without its Monte Carlo error: ``--no-fallback`` leaves them out). Reported per unknown: the
 SBC rank of the truth among the fit's 3999 independent grid draws, histogrammed in ``--bins``
 equal bins with the chi-square test of uniformity (p-value), and the coverage of the 95 %
 interval with its binomial standard error (sqrt(0.95 x 0.05 / n)) and the exact 95 % interval of
-the observed fraction. A data set the fast fit refuses (it would run the exact fit) is counted,
-and left out of the ranks: its fraction is printed (a refusal conditioned on the data can bias the
-ranks; it is small here).
+the observed fraction, over all data sets and over the fast fit's own.
 """
 
 from __future__ import annotations
@@ -42,7 +47,7 @@ import granwave
 from granwave.analysis.features import analyze_traces
 from granwave.study.inverse import FeatureLikelihood, FitSpec
 from granwave.study.inverse.calibration import coverage, rank_test, sbc_rank
-from granwave.study.inverse.emulator import NotEmulable, fast_fit
+from granwave.study.inverse.emulator import GridPosterior, NotEmulable, fast_fit
 from granwave.study.inverse.synthetic import synthetic_strike_sets
 
 EXAMPLES = Path(granwave.__file__).parent / "data" / "examples"
@@ -63,7 +68,50 @@ def case_table(name: str) -> dict:
     if name == "layer":
         return {"base": LAYER, "sampler": {"seed": 1},
                 "unknowns": {"medium.layers[0].length": {"range": ["2mm", "12mm"]}}}
-    raise SystemExit(f"--case: wall or layer, got {name!r}")
+    if name == "layer_modulus":
+        return {"base": LAYER, "sampler": {"seed": 1},
+                "unknowns": {"medium.layers[1].youngs_modulus": {"range": ["0.5GPa", "5GPa"], "prior": "log-uniform"}}}
+    if name == "reference":
+        return {"base": {"wall": "ptfe", "t_end": "1.2ms"}, "sampler": {"seed": 1},
+                "unknowns": {"medium.youngs_modulus": {"range": ["1.5GPa", "6GPa"], "prior": "log-uniform"},
+                             "chain.youngs_modulus": {"range": ["170GPa", "230GPa"]}},
+                "reference": [{"name": "steel block", "wall": "steel_440c"}]}
+    raise SystemExit(f"--case: {', '.join(CASES)} or all, got {name!r}")
+
+
+CASES = ("wall", "layer", "layer_modulus", "reference")
+#: exact-grid fallback: points per dimension and zoom stages
+EXACT_GRID = {1: 401, 2: 61, 3: 21}
+
+
+def _exact_posterior(spec: FitSpec, seed: int):
+    """The exact model's posterior on a grid of the prior box zoomed onto its mass (as the fast
+    fit's :func:`grid_posterior`, with exact runs): its draws and (low, median, high) per unknown."""
+    like = FeatureLikelihood(spec)
+    d = len(spec.unknowns)
+    n = EXACT_GRID[d]
+    lo, width = np.zeros(d), np.ones(d)
+    for _stage in range(8):
+        g = GridPosterior(lo, width, n, np.zeros(0), 0)
+        lp = like(g.points())
+        if not np.isfinite(lp.max()):
+            raise NotEmulable("no exact run reproduces the features")
+        w = np.exp(lp - lp.max())
+        order = np.argsort(-w)
+        mass = np.cumsum(w[order]) / w.sum()
+        pts = g.points()
+        top = pts[order[:int(np.searchsorted(mass, 1.0 - 1e-5)) + 1]]
+        h = width / n
+        a, b = np.clip(top.min(axis=0) - 1.5 * h, 0, 1), np.clip(top.max(axis=0) + 1.5 * h, 0, 1)
+        if np.all(b - a >= 0.7 * width):
+            break
+        lo, width = a, np.maximum(b - a, 1e-12)
+    g = GridPosterior(lo, width, n, lp, 0)
+    draws = g.draws(np.random.default_rng(seed), RANK_DRAWS)
+    values = np.column_stack([u.to_value(draws[:, j]) for j, u in enumerate(spec.unknowns)])
+    rows = {u.path: [float(u.to_value(x)) for x in g.quantiles(j, [0.025, 0.5, 0.975])]
+            for j, u in enumerate(spec.unknowns)}
+    return values, rows
 
 
 def _exact_grid(spec: FitSpec, row: dict, truth: float) -> tuple[int, bool]:
@@ -82,69 +130,115 @@ def _exact_grid(spec: FitSpec, row: dict, truth: float) -> tuple[int, bool]:
     return min(int(at * (RANK_DRAWS + 1)), RANK_DRAWS), bool(a <= t <= b)
 
 
+def _reference_tables(table: dict) -> list[dict]:
+    """The run table of each reference: ``[base]`` without its medium, the reference's own keys."""
+    medium = {"wall", "wall_modulus", "layers", "rod", "medium"}
+    base = {k: v for k, v in table["base"].items() if k not in medium}
+    return [{**base, **{k: v for k, v in ref.items() if k != "name"}} for ref in table.get("reference", [])]
+
+
+def _simulate(table: dict, truths: list[dict], probe: FitSpec, seed: int, lab: dict) -> list:
+    """Per truth: (specimen strikes, [reference strikes...]) as a lab records them, or None."""
+    sets = synthetic_strike_sets(table["base"], truths, 8, materials=table.get("materials"), seed=seed, **lab)
+    setup = [u.path for u in probe.unknowns if u.role == "set-up"]
+    refs = [synthetic_strike_sets(rt, [{p: t[p] for p in setup} for t in truths], 8, materials=table.get("materials"),
+                                  seed=seed + 1000 * (i + 1), **lab)
+            for i, rt in enumerate(_reference_tables(table))]
+    return [None if ds is None or any(r[k] is None for r in refs) else (ds, [r[k] for r in refs])
+            for k, ds in enumerate(sets)]
+
+
+def _fit_table(table: dict, ds, refs) -> dict:
+    d = {**table, "data": {"strikes": analyze_traces(ds)["strikes"]}}
+    if refs:
+        d["reference"] = [{**ref, "strikes": analyze_traces(r)["strikes"]}
+                          for ref, r in zip(table["reference"], refs, strict=True)]
+    return d
+
+
+def _tests(ranks: dict, inside: dict, bins: int) -> dict:
+    return {p: {"ranks": rank_test(ranks[p], RANK_DRAWS, bins), "coverage": coverage(inside[p])}
+            for p in ranks if ranks[p]}
+
+
 def run_case(name: str, n: int, seed: int, bins: int, cache: str, log, noise: float | None = None,
-             exact: bool = False) -> dict:
+             exact: bool = False, fallback: bool = True) -> dict:
     table = case_table(name)
     t0 = time.perf_counter()
     # the prior's truths: the unknowns of a spec read with stand-in data
-    probe = FitSpec.from_dict({**table, "data": {"strikes": [{"psw_tof_s": 1e-3}, {"psw_tof_s": 1.01e-3}]}})
+    stand_in = {"strikes": [{"psw_tof_s": 1e-3}, {"psw_tof_s": 1.01e-3}]}
+    probe = FitSpec.from_dict({**table, "data": stand_in,
+                               **({"reference": [{**r, **stand_in} for r in table["reference"]]}
+                                  if "reference" in table else {})})
     rng = np.random.default_rng(seed)
     z = np.column_stack([u.sample_prior(rng, n) for u in probe.unknowns])
     truths = [{u.path: float(u.to_value(z[k, j])) for j, u in enumerate(probe.unknowns)} for k in range(n)]
     with warnings.catch_warnings():  # (plasticity onset of the cap, warned once per drop)
         warnings.simplefilter("ignore")
         lab = LAB if noise is None else {**LAB, "noise": noise}
-        sets = synthetic_strike_sets(table["base"], truths, 8, materials=table.get("materials"), seed=seed, **lab)
+        sets = _simulate(table, truths, probe, seed, lab)
     simulated_s = time.perf_counter() - t0
-    log(f"{name}: {n} data sets x 8 strikes simulated in {simulated_s:.1f} s (one run_batch)")
-    ranks: dict[str, list[int]] = {u.path: [] for u in probe.unknowns}
-    inside: dict[str, list[bool]] = {u.path: [] for u in probe.unknowns}
+    log(f"{name}: {n} data sets x 8 strikes simulated in {simulated_s:.1f} s")
+    paths = [u.path for u in probe.unknowns]
+    ranks: dict[str, list[int]] = {p: [] for p in paths}
+    inside: dict[str, list[bool]] = {p: [] for p in paths}
+    fast_ranks: dict[str, list[int]] = {p: [] for p in paths}
+    fast_inside: dict[str, list[bool]] = {p: [] for p in paths}
     refused: list[str] = []
     refused_truths: list[dict] = []
-    fit_s = []
+    fit_s, exact_s = [], []
     records = []
     exact_ranks: list[int] = []
     exact_inside: list[bool] = []
-    for k, (truth, ds) in enumerate(zip(truths, sets, strict=True)):
-        if ds is None:
+    for k, (truth, pair) in enumerate(zip(truths, sets, strict=True)):
+        if pair is None:
             refused.append("a drop failed")
             continue
         t1 = time.perf_counter()
+        method = "emulator"
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                strikes = analyze_traces(ds)["strikes"]
-                spec = FitSpec.from_dict({**table, "data": {"strikes": strikes}})
+                spec = FitSpec.from_dict(_fit_table(table, *pair))
                 result = fast_fit(spec, cache=cache, fallback=False, predictive=0)
+            draws = result.samples[:RANK_DRAWS, 0, :]
+            rows = {p: [r["low"], r["median"], r["high"]] for p, r in result.summary["unknowns"].items()}
+            fit_s.append(time.perf_counter() - t1)
         except (NotEmulable, ValueError) as e:  # (ValueError: an InputError of data lacking every feature)
             refused.append(f"{type(e).__name__}: {e}")
             refused_truths.append(truth)
-            continue
-        fit_s.append(time.perf_counter() - t1)
-        for j, u in enumerate(probe.unknowns):
-            draws = result.samples[:RANK_DRAWS, 0, j]
-            ranks[u.path].append(sbc_rank(draws, truth[u.path]))
-            row = result.summary["unknowns"][u.path]
-            inside[u.path].append(row["low"] <= truth[u.path] <= row["high"])
-        if exact and len(probe.unknowns) == 1:
+            if not fallback or isinstance(e, ValueError) and not isinstance(e, NotEmulable):
+                continue
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                draws, rows = _exact_posterior(spec, seed + k)
+            exact_s.append(time.perf_counter() - t1)
+            method = "exact grid"
+        for j, path in enumerate(paths):
+            r, ok = sbc_rank(draws[:, j], truth[path]), rows[path][0] <= truth[path] <= rows[path][2]
+            ranks[path].append(r)
+            inside[path].append(ok)
+            if method == "emulator":
+                fast_ranks[path].append(r)
+                fast_inside[path].append(ok)
+        if exact and len(paths) == 1 and method == "emulator":
             (path,) = truth
-            r, ok = _exact_grid(spec, result.summary["unknowns"][path], truth[path])
+            row = result.summary["unknowns"][path]
+            r, ok = _exact_grid(spec, row, truth[path])
             exact_ranks.append(r)
             exact_inside.append(ok)
-        records.append({"truth": truth, "fit": {p: [r["low"], r["median"], r["high"]]
-                                                for p, r in result.summary["unknowns"].items()}})
+        records.append({"truth": truth, "method": method, "fit": rows})
         if (k + 1) % 20 == 0 or k + 1 == n:
-            log(f"{name}: {k + 1}/{n} inverted ({len(refused)} refused), {np.mean(fit_s):.3f} s per fit")
-    out = {"n": n, "inverted": n - len(refused), "refused": len(refused),
+            log(f"{name}: {k + 1}/{n} inverted ({len(refused)} refused by the emulator), "
+                f"{np.mean(fit_s) if fit_s else float('nan'):.3f} s per fast fit")
+    out = {"n": n, "inverted": len(records), "fast": n - len(refused), "refused": len(refused),
            "refusals": {r: sum(x.split(" (")[0] == r for x in refused)
                         for r in sorted({x.split(" (")[0] for x in refused})},
            "refused_truths": refused_truths, "records": records,
            "simulate_s": simulated_s, "fit_s_mean": float(np.mean(fit_s)) if fit_s else None,
-           "wall_s": time.perf_counter() - t0, "unknowns": {}}
-    for u in probe.unknowns:
-        if ranks[u.path]:
-            out["unknowns"][u.path] = {"ranks": rank_test(ranks[u.path], RANK_DRAWS, bins),
-                                       "coverage": coverage(inside[u.path])}
+           "exact_grid_s_mean": float(np.mean(exact_s)) if exact_s else None,
+           "wall_s": time.perf_counter() - t0,
+           "unknowns": _tests(ranks, inside, bins), "fast_only": _tests(fast_ranks, fast_inside, bins)}
     if exact_ranks:
         out["exact_grid"] = {"ranks": rank_test(exact_ranks, RANK_DRAWS, bins), "coverage": coverage(exact_inside)}
     return out
@@ -153,13 +247,15 @@ def run_case(name: str, n: int, seed: int, bins: int, cache: str, log, noise: fl
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=200)
-    ap.add_argument("--case", choices=("wall", "layer", "both"), default="both")
+    ap.add_argument("--case", choices=(*CASES, "all"), default="all")
     ap.add_argument("--bins", type=int, default=20)
     ap.add_argument("--seed", type=int, default=21)
     ap.add_argument("--noise", type=float, default=None,
                     help="white noise as a fraction of the incident peak (default 0.004)")
     ap.add_argument("--exact-grid", action="store_true",
                     help="also the exact model's grid posterior of each data set (one unknown: the layer)")
+    ap.add_argument("--no-fallback", action="store_true",
+                    help="leave out the data sets the fast fit refuses (default: the exact model's grid posterior)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args()
     def log(line: str) -> None:
@@ -167,17 +263,25 @@ def main() -> None:
     out = {"machine": {"cpus": os.cpu_count(), "granwave": granwave.__version__}, "seed": args.seed,
            "bins": args.bins, "rank_draws": RANK_DRAWS, "cases": {}}
     with tempfile.TemporaryDirectory() as cache:
-        for name in (("wall", "layer") if args.case == "both" else (args.case,)):
-            out["cases"][name] = run_case(name, args.n, args.seed, args.bins, cache, log, args.noise, args.exact_grid)
+        for name in (CASES if args.case == "all" else (args.case,)):
+            out["cases"][name] = run_case(name, args.n, args.seed, args.bins, cache, log, args.noise, args.exact_grid,
+                                          not args.no_fallback)
     if args.json:
         print(json.dumps(out, indent=1))
         return
     for name, c in out["cases"].items():
         why = "; ".join(f"{v} x {r}" for r, v in c["refusals"].items())
-        print(f"{name}: {c['inverted']} of {c['n']} data sets inverted by the fast fit ({c['refused']} refused"
-              f"{': ' + why if why else ''}), {c['fit_s_mean']:.3f} s per fit, {c['wall_s']:.0f} s in all")
+        exact = f", {c['exact_grid_s_mean']:.1f} s per exact grid" if c["exact_grid_s_mean"] else ""
+        print(f"{name}: {c['fast']} of {c['n']} data sets inverted by the fast fit ({c['refused']} refused"
+              f"{': ' + why if why else ''}), {c['inverted']} in all; {c['fit_s_mean']:.3f} s per fast fit{exact}, "
+              f"{c['wall_s']:.0f} s in all")
+        print(" every data set inverted (the refused by the exact model's grid posterior):")
         for path, u in c["unknowns"].items():
             _print_test(path, u, args.bins)
+        if c["refused"]:
+            print(" the fast fit's own:")
+            for path, u in c["fast_only"].items():
+                _print_test(path, u, args.bins)
         if "exact_grid" in c:
             _print_test("the exact model's grid posterior, same data sets", c["exact_grid"], args.bins)
 
