@@ -3,8 +3,10 @@
 Run ``python benchmarks/bench_fast_fit.py`` (about a minute on two cores: the exact fit is most of
 it), ``--fit FILE`` for another fit file (default: the shipped ``fit_wall.toml``), ``--repeat N``
 warm commands (default 3), ``--no-exact`` to skip the exact fit, ``--json`` for one JSON object.
-Two more cases, in this process: ``layer`` (always; a 440C cap of unknown thickness on PTFE,
-synthetic strikes at 5 mm, against a dense-grid posterior of the exact model: 241 runs) and, with
+More cases, in this process: ``layer`` (always; a 440C cap of unknown thickness on PTFE,
+synthetic strikes at 5 mm, against a dense-grid posterior of the exact model: 241 runs),
+``layer_modulus`` (always; the same cap on a PTFE-like substrate of unknown modulus, log-uniform
+0.5-5 GPa, strikes at 1.5 GPa, against the same) and, with
 ``--paper``, the shipped ``fit_paper_ptfe.toml`` (a reference block, two discrepancy scales: three
 unknowns) against its exact emcee fit (about a minute more).
 Everything is measured in this run, on this machine, with an emulator cache of its own (a
@@ -70,15 +72,22 @@ def _against_samples(spec: FitSpec, fast: dict, samples: np.ndarray, exact: dict
     return out
 
 
-def _layer_case() -> dict:
+#: the one-unknown layered cases: (unknown path, its prior, the truth)
+LAYER_CASES = {"thickness": ("medium.layers[0].length", {"range": ["2mm", "12mm"]}, 5e-3),
+               "substrate modulus": ("medium.layers[1].youngs_modulus",
+                                     {"range": ["0.5GPa", "5GPa"], "prior": "log-uniform"}, 1.5e9)}
+
+
+def _layer_case(name: str = "thickness") -> dict:
     """Build, invert and compare with the exact model's grid posterior (one unknown)."""
     import warnings
 
+    path, prior, truth = LAYER_CASES[name]
     with warnings.catch_warnings():  # (the synthetic strikes warn of the cap's plasticity onset)
         warnings.simplefilter("ignore")
-        found = analyze_traces(synthetic_strikes(LAYER, 8, values={"medium.layers[0].length": 5e-3}, seed=1, **LAB))
+        found = analyze_traces(synthetic_strikes(LAYER, 8, values={path: truth}, seed=1, **LAB))
     spec = FitSpec.from_dict({"base": LAYER, "data": {"strikes": found["strikes"]}, "sampler": {"seed": 1},
-                              "unknowns": {"medium.layers[0].length": {"range": ["2mm", "12mm"]}}})
+                              "unknowns": {path: prior}})
     with tempfile.TemporaryDirectory() as cache:
         first = fast_fit(spec, cache=cache, fallback=False).summary
         t0 = time.perf_counter()
@@ -162,7 +171,8 @@ def main() -> None:
         exact = fit(spec)
         out["exact_s"] = time.perf_counter() - t0
         out["agreement"] = _against_samples(spec, fast, exact.samples, exact.summary)
-    out["layer"] = _layer_case()
+    out["layer"] = _layer_case("thickness")
+    out["layer_modulus"] = _layer_case("substrate modulus")
     if args.paper:
         out["paper"] = _paper_case(args.repeat)
     if args.json:
@@ -184,8 +194,10 @@ def main() -> None:
         print(f"exact fit            {out['exact_s']:.1f} s")
     for w in out["warnings"]:
         print(f"warning: {w}")
-    cases = [("layer (1 unknown, exact grid)", out["layer"])] + ([("paper (3 unknowns, reference)", out["paper"])]
-                                                               if "paper" in out else [])
+    cases = [("layer thickness (1 unknown, exact grid)", out["layer"]),
+             ("layer modulus (1 unknown, exact grid)", out["layer_modulus"])]
+    if "paper" in out:
+        cases.append(("paper (3 unknowns, reference)", out["paper"]))
     for name, case in cases:
         extra = f", build {case['build_s']:.2f} s ({case['build_runs']} runs)" if "build_s" in case else ""
         print(f"{name}: method {case['method']}, inversion {case['inversion_s']:.3f} s{extra}")
