@@ -89,7 +89,7 @@ def floor_fraction(k):
     return np.where(k <= 10, table, wh)
 
 
-def calibrated_dof(n: int, p: int, d: int) -> int:
+def calibrated_dof(n: int, p: int, d: float) -> float:
     """The degrees of freedom ``nu = n - 2 p + 2 d - 1`` of the full likelihood of a mean of ``n``
     strikes of ``p`` features moved by ``d`` unknowns (``d`` capped at ``p``; module docstring).
 
@@ -127,7 +127,7 @@ class DataSetLikelihood:
         extra = extra_variance or {}
         disc2 = np.array([data.discrepancy[f] ** 2 + extra.get(f, 0.0) for f in self.features])
         p = len(self.features)
-        self.unknowns = p if unknowns is None else int(unknowns)
+        self.unknowns = float(p) if unknowns is None else float(unknowns)
         self.mode = "diagonal"
         nu = calibrated_dof(int(n[0]), p, self.unknowns) if p else 0
         if data.covariance is not None and nu >= 1:

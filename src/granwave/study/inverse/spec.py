@@ -269,12 +269,16 @@ class FitSpec:
         roles = ("specimen", "set-up") if index == 0 else ("set-up",)
         return [(j, u) for j, u in enumerate(self.unknowns) if u.role in roles]
 
-    def unknowns_moving(self, index: int = 0) -> int:
-        """How many unknowns move data set ``index``'s fitted features: those of its run
-        (:meth:`model_unknowns`) and the discrepancy terms of its features."""
+    def unknowns_moving(self, index: int = 0) -> float:
+        """How many unknowns data set ``index``'s features fix: those of its run
+        (:meth:`model_unknowns`) and the discrepancy terms of its features, each shared one
+        counted as its share (1 / the number of data sets it moves)."""
+        n_sets = len(self.datasets)
         feats = self.datasets[index].data.features
-        return len(self.model_unknowns(index)) + sum(
-            1 for u in self.unknowns if u.role == "discrepancy" and u.feature in feats)
+        own = sum(1.0 if u.role == "specimen" else 1.0 / n_sets for _, u in self.model_unknowns(index))
+        shared = [sum(u.feature in ds.data.features for ds in self.datasets)
+                  for u in self.unknowns if u.role == "discrepancy" and u.feature in feats]
+        return own + sum(1.0 / k for k in shared)
 
     def material_table(self) -> MaterialTable:
         """The user materials as the table the parameter setters look names up in."""
