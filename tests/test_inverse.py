@@ -28,14 +28,14 @@ runner = CliRunner()
 
 @pytest.fixture(scope="module")
 def strikes() -> list[dict]:
-    """Six noisy 'strikes' of the features granwave predicts at E_TRUE, as an AC-coupled sensor
+    """Eight noisy "strikes" of the features granwave predicts at E_TRUE, as an AC-coupled sensor
     measures them (ratios of dynamic forces: the fit's default coupling)."""
     ds = gw.simulate(medium=gw.Wall("ptfe").with_contact_modulus(E_TRUE), t_end=1.2e-3)
     m = summary(ds)
     m = {**m, "psw_ratio": dynamic_ratio(m, "psw"), "ssw_ratio": dynamic_ratio(m, "ssw")}
     assert m["psw_ratio"] < summary(ds)["psw_ratio"]  # (the preload is out of the dynamic ratio)
     rng = np.random.default_rng(7)
-    return [{f: m[f] + rng.normal(0.0, NOISE[f]) for f in FEATURES} for _ in range(6)]
+    return [{f: m[f] + rng.normal(0.0, NOISE[f]) for f in FEATURES} for _ in range(8)]
 
 
 def test_dc_coupling_compares_total_forces(strikes):
