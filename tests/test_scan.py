@@ -95,6 +95,12 @@ def test_map_recovers_the_field_within_its_intervals(scan):
     assert np.unravel_index(np.argmax(med), med.shape) == (2, 2)
     assert ds["medium.youngs_modulus"].attrs["units"] == "Pa"
     assert ds.file.values[1, 1] == "pts/p11.csv"
+    # the combination a wall's features fix, per point: E / (1 - nu^2), nu = 0.46 known
+    eff = ds["medium.effective_modulus"]
+    assert eff.attrs["units"] == "Pa"
+    for s in ("", "_low", "_high", "_map"):
+        assert np.allclose(ds[f"medium.effective_modulus{s}"].values,
+                           ds[f"medium.youngs_modulus{s}"].values / (1.0 - 0.46 ** 2), rtol=1e-12)
 
 
 def test_resume_fits_only_the_points_not_done(scan):

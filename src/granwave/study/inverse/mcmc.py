@@ -588,6 +588,15 @@ def degeneracy_warnings(spec: FitSpec, z: np.ndarray) -> list[str]:
     return out
 
 
+def derived_paths(spec: FitSpec) -> list[str]:
+    """The derived quantities :func:`derived_quantities` reports for ``spec`` (their names), before
+    any fit: ``medium.effective_modulus`` for a wall whose modulus or Poisson ratio is unknown."""
+    if not isinstance(spec.base_run.medium, Wall):
+        return []
+    paths = {aliases().get(u.path, u.path) for u in spec.unknowns if u.role == "specimen"}
+    return ["medium.effective_modulus"] if paths & {"medium.youngs_modulus", "medium.poisson_ratio"} else []
+
+
 def derived_quantities(spec: FitSpec, unknowns: dict[str, dict], samples: np.ndarray | None = None,
                        best: np.ndarray | None = None) -> dict[str, dict]:
     """The combinations of the unknowns that the data fix, beside the marginals (``unknowns``: the
@@ -601,14 +610,11 @@ def derived_quantities(spec: FitSpec, unknowns: dict[str, dict], samples: np.nda
     E / (1 - nu^2) over ``samples``: the combination the data fix, however loose E and nu are.
     """
     out: dict[str, dict] = {}
-    medium = spec.base_run.medium
-    if not isinstance(medium, Wall):
+    if not derived_paths(spec):
         return out
-    paths = [aliases().get(u.path, u.path) for u in spec.unknowns if u.role == "specimen"]
+    medium = spec.base_run.medium
     e_path = next((u.path for u in spec.unknowns if aliases().get(u.path, u.path) == "medium.youngs_modulus"), None)
     nu_path = next((u.path for u in spec.unknowns if aliases().get(u.path, u.path) == "medium.poisson_ratio"), None)
-    if "medium.youngs_modulus" not in paths and "medium.poisson_ratio" not in paths:
-        return out
     if nu_path is None:
         nu = float(medium.material.poisson_ratio)
         f = 1.0 / (1.0 - nu * nu)
@@ -817,5 +823,5 @@ def fit(spec: FitSpec, *, progress: bool = False, threads: int | None = None, ex
 
 __all__ = ["DEGENERATE", "DataSetLikelihood", "FAR_SIGMA", "FeatureLikelihood", "FitResult", "LEVEL",
            "MIN_TAU_MULTIPLE", "PRIOR_LIKE", "calibrated_dof", "degeneracy_warnings", "density_modes",
-           "derived_quantities", "features_of", "fit", "floor_fraction", "forward_warnings", "modes", "shorter_run",
-           "speed_sensitivity"]
+           "derived_paths", "derived_quantities", "features_of", "fit", "floor_fraction", "forward_warnings",
+           "modes", "shorter_run", "speed_sensitivity"]

@@ -49,7 +49,7 @@ from granwave.core.errors import InputError, show
 from granwave.core.units import parse_quantity
 from granwave.solver.batch import warm_up
 from granwave.study.inverse.emulator import MAX_UNKNOWNS, cache_dir, emulator_for, fast_fit
-from granwave.study.inverse.mcmc import fit
+from granwave.study.inverse.mcmc import derived_paths, fit
 from granwave.study.inverse.spec import FitSpec
 from granwave.study.sweep import store as S
 
@@ -299,6 +299,11 @@ def _variables(spec: FitSpec) -> list[tuple[str, str, dict]]:
                 (f"{u.path}_low", "float64", {"long_name": f"{u.path}: low end of the 95 % interval", **unit}),
                 (f"{u.path}_high", "float64", {"long_name": f"{u.path}: high end of the 95 % interval", **unit}),
                 (f"{u.path}_map", "float64", {"long_name": f"{u.path}: best point (MAP)", **unit})]
+    for d in derived_paths(spec):  # (the combinations the data fix: the summary's "derived")
+        out += [(d, "float64", {"long_name": f"posterior median of {d} (derived)", "units": "Pa", "path": d}),
+                (f"{d}_low", "float64", {"long_name": f"{d}: low end of the 95 % interval", "units": "Pa"}),
+                (f"{d}_high", "float64", {"long_name": f"{d}: high end of the 95 % interval", "units": "Pa"}),
+                (f"{d}_map", "float64", {"long_name": f"{d}: at the best point (MAP)", "units": "Pa"})]
     return out
 
 
@@ -387,11 +392,12 @@ class _Writer:
                                                    "failed", "error", "warning", "file")}
         for p, res in self.pending:
             s = res["summary"]
-            for u in self.spec.unknowns:
-                row = (s or {}).get("unknowns", {}).get(u.path) or {}
+            rows = [(u.path, (s or {}).get("unknowns", {}).get(u.path)) for u in self.spec.unknowns]
+            rows += [(d, (s or {}).get("derived", {}).get(d)) for d in derived_paths(self.spec)]
+            for name, row in rows:
                 for suffix, key in (("", "median"), ("_low", "low"), ("_high", "high"), ("_map", "map")):
-                    v = row.get(key)
-                    values[u.path + suffix].append(math.nan if v is None else float(v))
+                    v = (row or {}).get(key)
+                    values[name + suffix].append(math.nan if v is None else float(v))
             values["n_strikes"].append(int((s or {}).get("n_strikes") or 0))
             values["wall_time_s"].append(float(res["wall_time_s"]))
             values["method"].append("" if s is None else str(s.get("method", "exact")))
