@@ -16,6 +16,7 @@ from granwave.present.cli._common import (
     fail,
     hide_dask,
     run_guarded,
+    skip_teardown,
     warn,
     xarray_without_pint,
 )
@@ -150,6 +151,7 @@ def fit(
             plot_fit(result, plot)
             if not as_json:
                 typer.echo(f"wrote {plot}")
+        skip_teardown()  # (everything is written; the command line's own process only: ~0.25 s)
 
     run_guarded(go, quiet=quiet)
 
