@@ -203,19 +203,28 @@ def test_cached_unit_errors_carry_each_call_s_own_name_and_text() -> None:
 
 
 def test_one_registry_per_process() -> None:
-    parse_quantity("1 mm", "m", "opt")
+    parse_quantity("1 in", "m", "opt")
     first = units._REGISTRY
     assert first is not None
-    parse_quantity("1 ms", "s", "opt")
+    parse_quantity("1 min", "s", "opt")
     assert units._REGISTRY is first
 
 
 def test_plain_number_does_not_import_pint() -> None:
     code = ("import granwave.core.units as u, sys; u.parse_quantity('1e-3','s','t'); u.parse_quantity(2.0,'m','x'); "
             "u.format_quantity(1e-3, 's'); u.dimension_name('m'); print('pint' in sys.modules); "
-            "u.parse_quantity('1 ms','s','t'); print('pint' in sys.modules)")
+            "u.parse_quantity('1 ms','s','t'); u.parse_quantity('200GPa','Pa','E'); u.parse_quantity('45g','kg','m'); "
+            "print('pint' in sys.modules); u.parse_quantity('1 min','s','t'); print('pint' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
-    assert out.stdout.split() == ["False", "True"]  # the second: a unit does import it (the check works)
+    # a prefix and the option's own unit are read without pint; another unit imports it (the check works)
+    assert out.stdout.split() == ["False", "False", "True"]
+
+
+@pytest.mark.parametrize(("text", "unit"), sorted(units._PLAIN))
+def test_units_read_without_pint_are_read_as_pint_reads_them(text, unit) -> None:
+    power = units._PLAIN[(text, unit)]
+    assert units._pint_factor(text, unit) == (10.0**power, power)
+    assert parse_quantity(f"1.25{text}", unit, "x") == float(f"1.25e{power}")
 
 
 @pytest.mark.parametrize(

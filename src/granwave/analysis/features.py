@@ -19,13 +19,15 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-import xarray as xr
 
 from granwave.core.errors import InputError
+from granwave.core.lazy import lazy_module
 from granwave.metrics.rules import DEFAULT_MIN_SEPARATION, DEFAULT_THRESHOLD
 from granwave.metrics.waves import NoWaveError, Pulse, find_waves
 from granwave.model.sensors import SIGNED_KINDS, check_kind
 from granwave.signals import remove_baseline
+
+xr = lazy_module("xarray")  # (lazy: xarray with pandas costs ~0.4 s at import; a fit may build no Dataset)
 
 #: the noise floor of a reflected peak's prominence, in noise sigmas
 DEFAULT_K_SIGMA = 5.0

@@ -284,12 +284,33 @@ def _convert(number_text: str, unit_text: str, unit: str, name: str, given: str)
     return float(number_text) * factor
 
 
+#: SI prefixes read without pint, with their power of ten (micro as u, U+00B5 and U+03BC)
+_PLAIN_PREFIXES = {"p": -12, "n": -9, "u": -6, "\u00b5": -6, "\u03bc": -6, "m": -3, "c": -2, "": 0, "k": 3,
+                   "M": 6, "G": 9, "T": 12}
+#: (unit text, option unit) -> power of ten, for a prefix and the option's own unit ("6.35mm" for a
+#: length, "200GPa" for a pressure, "45g" for a mass): what pint gives them (tests/test_units.py
+#: checks every entry against pint), without importing pint (~0.2-0.4 s) for the common case
+_PLAIN: dict[tuple[str, str], int] = {
+    **{(p + u, u): e for u in _PREFIXABLE for p, e in _PLAIN_PREFIXES.items()},
+    **{(p + "g", "kg"): e - 3 for p, e in _PLAIN_PREFIXES.items() if e <= 3},
+}
+
+
 @functools.lru_cache(maxsize=512)
 def _factor(unit_text: str, unit: str) -> tuple[float, int | None]:
     """The factor from `unit_text` to `unit`, and its power of ten where it is one; _BadUnit if none.
 
+    A prefix and `unit` itself (:data:`_PLAIN`) are read without pint; other texts by pint.
     Cached: a pint parse and conversion take ~250 us, a cached look-up ~1 us (sweeps parse many values).
     """
+    power = _PLAIN.get((unit_text, unit))
+    if power is not None:
+        return 10.0**power, power
+    return _pint_factor(unit_text, unit)
+
+
+def _pint_factor(unit_text: str, unit: str) -> tuple[float, int | None]:
+    """:func:`_factor` by pint."""
     given = "\0given\0"  # placeholder, filled by _BadUnit.message
     reg = _registry()
     target = reg.parse_units(unit)

@@ -15,9 +15,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import xarray as xr
 
 from granwave.core.errors import InputError
+from granwave.core.lazy import lazy_module
 from granwave.metrics import rules as R
 from granwave.metrics.pulses import (
     NoWaveError,
@@ -31,6 +31,8 @@ from granwave.metrics.rules import DEFAULT_CONTACT_LEVEL, DEFAULT_MIN_SEPARATION
 from granwave.results import check_result
 from granwave.results import sensors as S
 from granwave.results.sensors import SIGNALS, check_kind, run_kind
+
+xr = lazy_module("xarray")  # (lazy: xarray with pandas costs ~0.4 s at import; a fit may build no Dataset)
 
 __all__ = ["DEFAULT_CONTACT_LEVEL", "DEFAULT_MIN_SEPARATION", "DEFAULT_THRESHOLD", "NoWaveError", "Pulse",
            "WaveDetection", "amplitude_ratio", "contact_interval", "detect_waves", "find_pulses",

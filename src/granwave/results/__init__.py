@@ -7,12 +7,13 @@ import json
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
-from xarray.indexes import PandasIndex
 
 from granwave._version import __version__
 from granwave.core.errors import InputError
 from granwave.core.files import NETCDF_SUFFIXES, input_file, output_file
+from granwave.core.lazy import lazy_module
+
+xr = lazy_module("xarray")  # (lazy: xarray with pandas costs ~0.4 s at import; a fit may build no Dataset)
 
 CITATION = (
     "J. Yang, C. Silvestro, D. Khatri, L. De Nardo and C. Daraio, Interaction of highly nonlinear "
@@ -159,14 +160,14 @@ def _own_index(name: str, values: np.ndarray):
     attributes) over the cached, read-only values of :func:`_index` (runs of a study share their
     time and bead axes: making the pandas index is most of its cost), 10 us instead of 25."""
     if values.size > CACHED_INDEX_SIZE:
-        return PandasIndex(values, name)
+        return xr.indexes.PandasIndex(values, name)
     shared = _index(name, values.dtype.str, values.tobytes())
-    return PandasIndex(shared.index.copy(deep=False), name)
+    return xr.indexes.PandasIndex(shared.index.copy(deep=False), name)
 
 
 @functools.lru_cache(maxsize=64)
 def _index(name: str, dtype: str, data: bytes):
-    return PandasIndex(np.frombuffer(data, dtype=dtype), name)
+    return xr.indexes.PandasIndex(np.frombuffer(data, dtype=dtype), name)
 
 
 #: build result datasets through xarray's internal assembly (:func:`assemble_dataset`); False:

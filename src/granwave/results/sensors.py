@@ -45,11 +45,13 @@ import json
 import math
 
 import numpy as np
-import xarray as xr
 from numba import njit
 
 from granwave.core.errors import InputError
+from granwave.core.lazy import lazy_module
 from granwave.model.sensors import SENSOR_KINDS, SIGNALS, SIGNED_KINDS, check_kind
+
+xr = lazy_module("xarray")  # (lazy: xarray with pandas costs ~0.4 s at import; a fit may build no Dataset)
 
 #: the delay grid of a d'Alembert column: this fraction of the output interval or of the
 #: shortest transit time, whichever is smaller

@@ -10,11 +10,13 @@ Every function takes and returns the (strike, time) Dataset of :func:`~granwave.
 from __future__ import annotations
 
 import numpy as np
-import xarray as xr
 
 from granwave.core.errors import InputError
+from granwave.core.lazy import lazy_module
 from granwave.core.units import format_quantity, parse_quantity
 from granwave.signals.readers import MIN_SAMPLES, check_time
+
+xr = lazy_module("xarray")  # (lazy: xarray with pandas costs ~0.4 s at import; a fit may build no Dataset)
 
 __all__ = ["align", "check_strike", "low_pass", "pre_trigger_samples", "remove_baseline", "split_strikes"]
 

@@ -29,10 +29,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from granwave.core.errors import InputError
+from granwave.core.lazy import lazy_module
 from granwave.core.units import format_quantity, parse_quantity
+
+xr = lazy_module("xarray")  # (lazy: xarray with pandas costs ~0.4 s at import; a fit may build no Dataset)
 
 __all__ = ["MAX_DT_S", "MIN_SAMPLES", "check_time", "read_traces", "step_time_unit"]
 

@@ -9,11 +9,11 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-import xarray as xr
 
 from granwave.core import layout as L
 from granwave.core.budget import MAX_RECORD_BYTES, check_memory, state_bytes
 from granwave.core.errors import InputError, PlasticityWarning, SimulationError, UnderResolvedWarning
+from granwave.core.lazy import lazy_module
 from granwave.model.chain import Chain, Striker
 from granwave.model.media import LayeredStack, LumpedStack, Rod, Wall
 from granwave.model.options import RunOptions, check_sensor_list
@@ -32,6 +32,8 @@ from granwave.solver.estimate import RunEstimate, RunProgress, check_fits, estim
 from granwave.solver.methods import Method, RunStats, resolve_method
 from granwave.solver.methods import warm_up as _warm_up
 from granwave.solver.timestep import OMEGA_DT_FAIL, OMEGA_DT_WARN_SPRINGS, max_omega_dt, time_scales
+
+xr = lazy_module("xarray")  # (lazy: xarray with pandas costs ~0.4 s at import; a fit may build no Dataset)
 
 #: overlap / radius above which Hertz theory is out of its range (warning) or the run is garbage
 OVERLAP_WARN = 0.02
@@ -405,6 +407,29 @@ def describe_assembly(prep: PreparedRun) -> dict:
     }
 
 
+def _checks_said(prep: PreparedRun, check: RunCheck, yields) -> tuple[list[Warning], dict]:
+    """The warnings of a run's checks (under-resolution) and of its plasticity onset (one line;
+    every contact's figures go to the attributes), and the contacts' onset speeds."""
+    found: list[Warning] = [UnderResolvedWarning(message) for message in check.warnings]
+    onsets = onset_velocities(yields, prep.asm.impact_velocity)  # (once: the summary, the attributes)
+    summary = yield_summary(yields, prep.asm.impact_velocity, elastic=True, onsets=onsets)
+    message = yield_message(yields, prep.asm.impact_velocity, summary)
+    if message is not None:
+        found.append(PlasticityWarning(message, summary))
+    return found, onsets
+
+
+def run_warnings(run: Run, **overrides) -> list[Warning]:
+    """The warnings :func:`simulate` gives of ``run`` (its checks', the plasticity onset's), from
+    the same integration, without building the result: a fit's check of its best point. Raises
+    as :func:`simulate` does (:class:`SimulationError` for a run that fails its checks)."""
+    prep = prepare_run(run, **overrides)
+    prep.method.warm_up()
+    res = prep.method.integrate(prep)
+    check = check_run(prep, res.stats, res.max_overlap, res.f, res.energies_steps)
+    return _checks_said(prep, check, contact_yields(prep, res.max_overlap))[0]
+
+
 def simulate(
     chain: Chain | Run | None = None,
     medium=None,
@@ -477,13 +502,9 @@ def simulate(
         stats = res.stats
         check = check_run(prep, stats, res.max_overlap, res.f, res.energies_steps)
         yields = contact_yields(prep, res.max_overlap)
-    for message in check.warnings:
-        warnings.warn(message, UnderResolvedWarning, stacklevel=2)
-    onsets = onset_velocities(yields, prep.asm.impact_velocity)  # (once: the summary, the attributes)
-    summary = yield_summary(yields, prep.asm.impact_velocity, elastic=True, onsets=onsets)
-    message = yield_message(yields, prep.asm.impact_velocity, summary)
-    if message is not None:  # (one line; every contact's figures in the attributes)
-        warnings.warn(PlasticityWarning(message, summary), stacklevel=2)
+    found, onsets = _checks_said(prep, check, yields)
+    for w in found:
+        warnings.warn(w, stacklevel=2)
 
     asm = prep.asm
     config = {**describe_run(prep), "dt_s": prep.dt, "step_control": prep.step_control,
@@ -525,4 +546,4 @@ def simulate(
 
 
 __all__ = ["PreparedRun", "RunCheck", "SimulationError", "UnderResolvedWarning", "check_run",
-           "judge_run", "prepare_run", "run_options", "simulate", "warm_up"]
+           "judge_run", "prepare_run", "run_options", "run_warnings", "simulate", "warm_up"]

@@ -101,9 +101,11 @@ def fit(
     def go():
         if _local(fit_file):  # (the command line's own process only, before xarray is imported: ~0.3-0.5 s)
             hide_dask()
-            xarray_without_pint()
+            if exact or out is not None or plot is not None:  # (else xarray may not be imported at all)
+                xarray_without_pint()
         from granwave.study.inverse import FitSpec
         from granwave.study.inverse import fit as run_fit
+        from granwave.study.inverse.cache import cache_dir
 
         check_distinct({"--out": out, "--plot": plot}, {"the fit file": fit_file})
         if out is not None or plot is not None:  # (nor onto the traces it reads: before any is)
@@ -113,7 +115,7 @@ def fit(
             check_output(out, "--out", suffixes=NETCDF_SUFFIXES)
         if plot is not None:
             check_output(plot, "--plot", suffixes=PLOT_SUFFIXES)
-        spec = FitSpec.from_toml(fit_file)
+        spec = FitSpec.from_toml(fit_file, features_cache=cache_dir())  # (a traces file read once)
         if exact:
             result = run_fit(spec, progress=not no_progress)
         else:

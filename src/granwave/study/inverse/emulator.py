@@ -69,6 +69,7 @@ from granwave.config.paths import apply
 from granwave.core.serialize import jsonable
 from granwave.metrics import dynamic_ratio
 from granwave.solver.batch import run_batch  # (the one batch entrance: the nodes' exact runs)
+from granwave.study.inverse.cache import cache_dir
 from granwave.study.inverse.mcmc import (
     LEVEL,
     PRIOR_LIKE,
@@ -85,7 +86,7 @@ from granwave.study.inverse.mcmc import (
     fit,
     forward_warnings,
 )
-from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, PREFIX, draw_predictive
+from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, pick_draws, predictive_of
 from granwave.study.inverse.spec import FIT_FEATURES, FitSpec
 
 #: what the emulator holds per data set: the features, the ratios also of dynamic forces (":ac")
@@ -147,15 +148,6 @@ def quantities_of(metrics: dict | None) -> np.ndarray:
         if v is not None and math.isfinite(v):
             out[k] = v
     return out
-
-
-def cache_dir() -> Path:
-    """Where emulators are kept: ``$GRANWAVE_CACHE_DIR/emulators``, by default
-    ``$XDG_CACHE_HOME/granwave/emulators`` (``~/.cache`` without the variable)."""
-    root = os.environ.get("GRANWAVE_CACHE_DIR")
-    if not root:
-        root = str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "granwave")
-    return Path(root) / "emulators"
 
 
 def _emulated(spec: FitSpec) -> list[int]:
@@ -631,10 +623,13 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
     like = FeatureLikelihood(spec, threads)
     check_z = np.vstack([z_map, z_median])
     check_v = _values(spec, check_z)
-    exact = [[None if p is None else like.with_discrepancy(p, row) for p, row in zip(rows, check_v, strict=True)]
-             for rows in like.predict(check_v)]
-    ppc = draw_predictive(like, values, lp[:, None], predictive, spec.sampler.seed) if predictive > 0 else None
-    drawn = z[ppc["draw_step"].values] if ppc is not None else np.zeros((0, ndim))
+    picked, rows = pick_draws(values, lp[:, None], predictive, spec.sampler.seed) if predictive > 0 else \
+        (np.zeros((0, 2), dtype=int), np.zeros((0, ndim)))
+    predicted = like.predict(np.vstack([check_v, rows]))  # (one batch: the check's runs and the draws')
+    exact = [[None if p is None else like.with_discrepancy(p, row) for p, row in zip(preds[:2], check_v, strict=True)]
+             for preds in predicted]
+    ppc = predictive_of(like, picked, rows, [preds[2:] for preds in predicted]) if predictive > 0 else None
+    drawn = z[picked[:, 0]]
     deviation: list[dict[str, float]] = []
     for d, ds in enumerate(spec.datasets):
         emulated = post.predict(np.vstack([check_z, drawn]), d)
@@ -642,7 +637,7 @@ def _fast(spec: FitSpec, directory, threads, log, predictive: int) -> FitResult:
         for k, f in enumerate(ds.data.features):
             got = [np.nan if p is None or p.get(f) is None else p[f] for p in exact[d]]
             if ppc is not None:
-                got += list(ppc[PREFIX + f].values[d])
+                got += list(ppc.feature(f)[d])
             got = np.asarray(got, dtype=float)
             if not np.all(np.isfinite(got)):
                 raise NotEmulable(f"the exact model lacks {f} at {int(np.sum(~np.isfinite(got)))} of "

@@ -39,20 +39,22 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from granwave.config.paths import apply
 from granwave.core.errors import GranwaveWarning
+from granwave.core.lazy import lazy_module
 from granwave.core.serialize import jsonable
 from granwave.core.units import format_quantity
 from granwave.core.workers import dask_client
 from granwave.metrics import dynamic_ratio
 from granwave.model.media import Wall
 from granwave.solver.batch import run_batch  # (the compiled batch; other sensor kinds simulated)
-from granwave.solver.simulate import simulate
-from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, draw_predictive
+from granwave.solver.simulate import run_warnings
+from granwave.study.inverse.predictive import PREDICTIVE_DRAWS, PredictiveDraws, draw_predictive
 from granwave.study.inverse.spec import FIT_FEATURES, DataSet, FitSpec, ObservedFeatures
 from granwave.vocabulary import aliases
+
+xr = lazy_module("xarray")  # (lazy: xarray with pandas costs ~0.4 s at import; a fit may build no Dataset)
 
 #: the credible level of the reported interval
 LEVEL = 0.95
@@ -185,9 +187,10 @@ def _count_warning(table: dict[str, list], message: str) -> None:
 
 def forward_warnings(spec: FitSpec, best: np.ndarray | None, like: FeatureLikelihood | None = None) -> list[str]:
     """The warnings of the fit's forward runs, each once: those of the model at the best point
-    ``best`` (values; each data set's run simulated, :func:`granwave.simulate`, whose checks include
-    the plasticity onset, :mod:`granwave.model.yielding`) and those the likelihood's batches
-    gave (``like.run_warnings``, with how many runs gave them)."""
+    ``best`` (values; each data set's run with the checks of :func:`granwave.simulate`, by
+    :func:`granwave.solver.simulate.run_warnings`: they include the plasticity onset,
+    :mod:`granwave.model.yielding`) and those the likelihood's batches gave
+    (``like.run_warnings``, with how many runs gave them)."""
     out: list[str] = []
     seen: set[str] = set()
     if best is not None:
@@ -197,18 +200,18 @@ def forward_warnings(spec: FitSpec, best: np.ndarray | None, like: FeatureLikeli
                 continue
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
-                try:
-                    simulate(runs[0], record="sensors")
+                try:  # (simulate's warnings, without building its result)
+                    said = run_warnings(runs[0], record="sensors")
                 except Exception:  # (a failed run is the likelihood's business: -inf there)
                     continue
             where = f" ({ds.name})" if len(spec.datasets) > 1 else ""
-            for w in caught:
-                if not issubclass(w.category, GranwaveWarning):
+            for message in [w.message for w in caught] + said:
+                if not isinstance(message, GranwaveWarning):
                     continue
-                key = _NUMBER.sub("#", str(w.message))
+                key = _NUMBER.sub("#", str(message))
                 if key not in seen:
                     seen.add(key)
-                    out.append(f"the model at the best fit{where} warns: {w.message}")
+                    out.append(f"the model at the best fit{where} warns: {message}")
     if like is not None:
         for key, (message, n) in like.run_warnings.items():
             if key not in seen:
@@ -358,6 +361,26 @@ class FeatureLikelihood:
         return out
 
 
+class _DatasetOnRead:
+    """The field ``predictive`` of :class:`FitResult`: given a
+    :class:`~granwave.study.inverse.predictive.PredictiveDraws`, it is turned into its Dataset on
+    the first read (the fast fit's summary needs none, and xarray's import is ~0.4 s of it)."""
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.slot = "_" + name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return None  # (the dataclass field's default)
+        value = obj.__dict__.get(self.slot)
+        if isinstance(value, PredictiveDraws):
+            value = obj.__dict__[self.slot] = value.to_dataset()
+        return value
+
+    def __set__(self, obj, value) -> None:
+        obj.__dict__[self.slot] = value
+
+
 @dataclass
 class FitResult:
     """The outcome of :func:`fit`: the summary (what ``granwave fit --json`` prints) and the chain.
@@ -365,7 +388,8 @@ class FitResult:
     ``samples``: values (SI) over (step, walker, unknown) after the burn-in; ``log_prob`` the log
     posterior over (step, walker); ``first_step`` the index of the first kept step;
     ``predictive`` the model's features at posterior draws
-    (:func:`granwave.study.inverse.predictive.draw_predictive`; None: not drawn).
+    (:func:`granwave.study.inverse.predictive.draw_predictive`; None: not drawn; given as
+    :class:`~granwave.study.inverse.predictive.PredictiveDraws`, the Dataset is built when read).
     """
 
     spec: FitSpec
@@ -374,7 +398,7 @@ class FitResult:
     log_prob: np.ndarray
     first_step: int
     acceptance: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    predictive: xr.Dataset | None = None
+    predictive: xr.Dataset | None = _DatasetOnRead()  # type: ignore[assignment]
 
     def to_dataset(self):
         """The samples as an xarray Dataset: one variable per unknown over (step, walker), with its

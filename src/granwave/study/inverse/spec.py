@@ -50,6 +50,7 @@ import csv
 import json
 import math
 import tomllib
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -65,6 +66,7 @@ from granwave.core.errors import InputError, show
 from granwave.core.units import format_quantity, parse_quantity
 from granwave.metrics import METRICS
 from granwave.model.materials import Material
+from granwave.study.inverse.cache import features_key, keep_features, read_features
 from granwave.vocabulary import aliases, canonical_feature
 
 #: the features a fit can use, and their SI units
@@ -289,10 +291,12 @@ class FitSpec:
         return out
 
     @classmethod
-    def from_toml(cls, path: str | Path) -> FitSpec:
-        """Read a fit file; ``[data] file`` is relative to the fit file's folder."""
+    def from_toml(cls, path: str | Path, *, features_cache: str | Path | None = None) -> FitSpec:
+        """Read a fit file; ``[data] file`` is relative to the fit file's folder. ``features_cache``:
+        a folder where the features of traces files are kept and read back
+        (:mod:`granwave.study.inverse.cache`; ``granwave fit`` gives its cache folder)."""
         path = Path(path)
-        return cls.from_dict(read_toml(path, "fit file"), root=path.parent)
+        return cls.from_dict(read_toml(path, "fit file"), root=path.parent, features_cache=features_cache)
 
     @staticmethod
     def data_files(path: str | Path) -> dict[str, Path]:
@@ -314,22 +318,23 @@ class FitSpec:
         return out
 
     @classmethod
-    def from_dict(cls, d: Mapping[str, Any], root: str | Path = ".") -> FitSpec:
+    def from_dict(cls, d: Mapping[str, Any], root: str | Path = ".", *,
+                  features_cache: str | Path | None = None) -> FitSpec:
         """Parse a fit file's tables (see the module docstring); ``root``: the folder that a
-        relative ``[data] file`` is in."""
+        relative ``[data] file`` is in; ``features_cache`` as for :meth:`from_toml`."""
         materials, base, base_run = read_setup(d, "fit file", "[base], [unknowns], [data]", _TOP_KEYS)
         unknowns = _unknowns(d.get("unknowns"))
         table = MaterialTable(materials)
         for u in unknowns:
             if u.role != "discrepancy":
                 _check_applies(u, base_run, table, "[base]")
-        data = _data(d.get("data"), Path(root), sensor_kind=base_run.options.sensor_kind)
+        data = _data(d.get("data"), Path(root), sensor_kind=base_run.options.sensor_kind, cache=features_cache)
         refs = d.get("reference", [])
         if isinstance(refs, Mapping):
             refs = [refs]
         if not isinstance(refs, list) or not all(isinstance(r, Mapping) for r in refs):
             raise InputError("reference: expected [[reference]] tables (file and the known medium)")
-        references = tuple(_reference(i, r, base, materials, Path(root), unknowns, data)
+        references = tuple(_reference(i, r, base, materials, Path(root), unknowns, data, features_cache)
                            for i, r in enumerate(refs))
         if not references and any(u.role == "discrepancy" for u in unknowns):
             disc = next(u.path for u in unknowns if u.role == "discrepancy")
@@ -509,10 +514,28 @@ def is_features_table(path: Path) -> bool:
     return False
 
 
-def _rows_from_traces(path: Path, opts: Mapping[str, Any],
-                      sensor_kind: str = "force") -> tuple[list[dict], list[str]]:
+def _rows_from_traces(path: Path, opts: Mapping[str, Any], sensor_kind: str = "force",
+                      cache: str | Path | None = None) -> tuple[list[dict], list[str]]:
     """The features of measured traces, detected as for a sensor of ``sensor_kind`` (the run's:
-    the model's features are of the same kind)."""
+    the model's features are of the same kind); kept in and read from the folder ``cache``
+    where one is given (:mod:`granwave.study.inverse.cache`)."""
+    if cache is None:
+        return _analyse_traces(path, opts, sensor_kind)
+    key = features_key(path, opts, sensor_kind)
+    kept = read_features(cache, key)
+    if kept is not None:
+        return kept
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        strikes, notes = _analyse_traces(path, opts, sensor_kind)
+    for w in caught:  # (said again; a read that warned is not kept, so it warns the next time too)
+        warnings.warn(w.message, stacklevel=2)
+    if not caught:
+        keep_features(cache, key, strikes, notes)
+    return strikes, notes
+
+
+def _analyse_traces(path: Path, opts: Mapping[str, Any], sensor_kind: str) -> tuple[list[dict], list[str]]:
     ds = signals.read_traces(str(path), time_unit=opts.get("time_unit"), channel=opts.get("channel"),
                              sensitivity=opts.get("sensitivity"))
     if opts.get("low_pass") is not None:
@@ -552,7 +575,8 @@ def _summary_rows(table, where: str) -> tuple[list[dict], dict[str, float], int]
     return [row], err, n
 
 
-def _data(table, root: Path, where: str = "data", sensor_kind: str = "force") -> ObservedFeatures:
+def _data(table, root: Path, where: str = "data", sensor_kind: str = "force",
+          cache: str | Path | None = None) -> ObservedFeatures:
     if not isinstance(table, Mapping) or not table:
         raise InputError(f'{where}: missing; give [data] file = "strikes.csv" (traces or a features table)')
     bad = sorted(set(table) - set(_DATA_KEYS))
@@ -574,7 +598,7 @@ def _data(table, root: Path, where: str = "data", sensor_kind: str = "force") ->
         if is_features_table(path):
             rows = _rows_from_table(path)
         else:
-            rows, notes = _rows_from_traces(path, table, sensor_kind)
+            rows, notes = _rows_from_traces(path, table, sensor_kind, cache)
     elif "strikes" in table:
         rows, source = table["strikes"], "inline"
         if not isinstance(rows, list) or not all(isinstance(r, Mapping) for r in rows):
@@ -658,7 +682,8 @@ def _data(table, root: Path, where: str = "data", sensor_kind: str = "force") ->
                             disc, sigma, n, source, tuple(notes), coupling, cov, float(speed))
 
 
-def _reference(i: int, table: Mapping, base: Mapping, materials, root: Path, unknowns, specimen) -> DataSet:
+def _reference(i: int, table: Mapping, base: Mapping, materials, root: Path, unknowns, specimen,
+               cache: str | Path | None = None) -> DataSet:
     """A ``[[reference]]``: its data (the keys of ``[data]``) and its run (``[base]`` without the
     medium options, with its own)."""
     where = f"reference[{i}]"
@@ -677,7 +702,7 @@ def _reference(i: int, table: Mapping, base: Mapping, materials, root: Path, unk
     for u in unknowns:
         if u.role == "set-up":
             _check_applies(u, run, table_, where)
-    data = _data(data_part, root, where, sensor_kind=run.options.sensor_kind)
+    data = _data(data_part, root, where, sensor_kind=run.options.sensor_kind, cache=cache)
     name = table.get("name") or Path(str(table.get("file", f"reference {i}"))).stem
     return DataSet(str(name), run_table, data, True)
 
