@@ -424,8 +424,7 @@ def run_warnings(run: Run, **overrides) -> list[Warning]:
     the same integration, without building the result: a fit's check of its best point. Raises
     as :func:`simulate` does (:class:`SimulationError` for a run that fails its checks)."""
     prep = prepare_run(run, **overrides)
-    prep.method.warm_up()
-    res = prep.method.integrate(prep)
+    res = prep.method.integrate(prep)  # (its kernel loaded as it runs; warm_up would load its siblings too)
     check = check_run(prep, res.stats, res.max_overlap, res.f, res.energies_steps)
     return _checks_said(prep, check, contact_yields(prep, res.max_overlap))[0]
 
