@@ -377,3 +377,63 @@ def test_the_fit_command_does_not_import_dask_unless_its_sampler_asks(tmp_path):
     assert not _local(f)
     f.write_text('[sampler]\nexecutor = "local"\n')
     assert _local(f)
+
+
+def test_the_warm_command_imports_no_xarray_and_reads_the_traces_once(tmp_path):
+    """A second ``granwave fit fit_wall.toml --json`` (the emulator and the traces' features cached)
+    imports neither xarray, pandas nor pint, and prints what the first printed."""
+    import os
+    import subprocess
+    import sys
+
+    probe = ("import sys\nsys.argv = ['granwave', 'fit', sys.argv[1], '--json']\n"
+             "from granwave.present.cli import main\ntry:\n    main()\nexcept SystemExit as e:\n"
+             "    assert e.code in (None, 0), e.code\n"
+             "print('HEAVY', sorted(m for m in ('xarray', 'pandas', 'pint', 'dask') if sys.modules.get(m)))\n")
+    env = dict(os.environ, GRANWAVE_CACHE_DIR=str(tmp_path))
+    out = []
+    for _ in range(2):
+        proc = subprocess.run([sys.executable, "-c", probe, str(example_path("fit_wall.toml"))], env=env,
+                              capture_output=True, text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr[-2000:]
+        text, _, heavy = proc.stdout.rstrip().rpartition("\nHEAVY ")
+        out.append((json.loads(text), heavy))
+    (first, heavy_first), (second, heavy_second) = out
+    assert "xarray" in heavy_first  # (the traces were read: the check can fail)
+    assert heavy_second == "[]", heavy_second
+    assert len(list((tmp_path / "emulators").glob("features-*.json"))) == 1
+    assert first["method"] == second["method"] == "emulator" and not second["emulator"]["built_now"]
+    for key in ("unknowns", "features", "derived", "warnings", "n_strikes", "evaluations"):
+        assert first[key] == second[key], key
+
+
+def test_the_features_of_a_traces_file_are_kept_by_its_bytes_and_read_options(tmp_path):
+    import shutil
+
+    from granwave.study.inverse.cache import features_key
+
+    shutil.copy(example_path("strikes_ptfe.csv"), tmp_path / "strikes.csv")
+    fit_file = tmp_path / "fit.toml"
+    fit_file.write_text(example_path("fit_wall.toml").read_text().replace("strikes_ptfe.csv", "strikes.csv"))
+    cache = tmp_path / "cache"
+    plain = FitSpec.from_toml(fit_file).data
+    first = FitSpec.from_toml(fit_file, features_cache=cache).data
+    (kept,) = cache.glob("features-*.json")
+    second = FitSpec.from_toml(fit_file, features_cache=cache).data
+    for d in (first, second):
+        assert d.strikes == plain.strikes and d.mean == plain.mean and d.sem == plain.sem
+    opts = {"file": "strikes.csv"}  # (the [data] table: its name is not in the key, its bytes are)
+    key = features_key(tmp_path / "strikes.csv", opts, "force")
+    assert kept.name == f"features-{key}.json"
+    assert features_key(tmp_path / "strikes.csv", {**opts, "k_sigma": 6.0}, "force") != key
+    assert features_key(tmp_path / "strikes.csv", opts, "velocity") != key
+    with open(tmp_path / "strikes.csv", "a") as fh:
+        fh.write("\n")
+    assert features_key(tmp_path / "strikes.csv", opts, "force") != key
+    kept.write_text("{not json")  # (a damaged file: read again, and kept anew)
+    (tmp_path / "strikes.csv").write_bytes(example_path("strikes_ptfe.csv").read_bytes())
+    assert FitSpec.from_toml(fit_file, features_cache=cache).data.strikes == plain.strikes
+    assert json.loads(kept.read_text())["strikes"] == plain.strikes
+    blocked = tmp_path / "a_file"
+    blocked.write_text("")
+    assert FitSpec.from_toml(fit_file, features_cache=blocked).data.strikes == plain.strikes  # (not kept)
