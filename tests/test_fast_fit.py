@@ -381,7 +381,8 @@ def test_the_fit_command_does_not_import_dask_unless_its_sampler_asks(tmp_path):
 
 def test_the_warm_command_imports_no_xarray_and_reads_the_traces_once(tmp_path):
     """A second ``granwave fit fit_wall.toml --json`` (the emulator and the traces' features cached)
-    imports neither xarray, pandas nor pint, and prints what the first printed."""
+    imports neither xarray, pandas nor pint, nor scipy.linalg for numba's BLAS probe, and prints
+    what the first printed."""
     import os
     import subprocess
     import sys
@@ -389,7 +390,8 @@ def test_the_warm_command_imports_no_xarray_and_reads_the_traces_once(tmp_path):
     probe = ("import sys\nsys.argv = ['granwave', 'fit', sys.argv[1], '--json']\n"
              "from granwave.present.cli import main\ntry:\n    main()\nexcept SystemExit as e:\n"
              "    assert e.code in (None, 0), e.code\n"
-             "print('HEAVY', sorted(m for m in ('xarray', 'pandas', 'pint', 'dask') if sys.modules.get(m)))\n")
+             "print('HEAVY', sorted(m for m in ('xarray', 'pandas', 'pint', 'dask', 'scipy.linalg')\n"
+             "                      if sys.modules.get(m)))\n")
     env = dict(os.environ, GRANWAVE_CACHE_DIR=str(tmp_path))
     out = []
     for _ in range(2):

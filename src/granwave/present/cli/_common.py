@@ -60,6 +60,27 @@ def xarray_without_pint() -> None:
             del sys.modules["pint"]
 
 
+def numba_without_blas_probe() -> None:
+    """Load numba's array functions without its probe of SciPy's BLAS (~0.15-0.25 s).
+
+    numba's first compile or cache load imports ``numba.np.arraymath``, which imports
+    ``scipy.linalg.cython_blas`` to learn whether ``np.correlate`` / ``np.convolve`` may use BLAS
+    for their inner products: ``scipy.linalg`` then clones NumPy for its array-API layer (loading
+    ``numpy.f2py``, ``numpy.ma``, ...). granwave's kernels call neither. In the command line's own
+    process (:data:`STANDALONE`), and when neither is imported yet, ``numba.np.arraymath`` is
+    imported with that module hidden (numba then uses its own loop for those inner products);
+    it is visible again right after, so ``scipy.linalg`` and numba's ``np.dot`` work as ever.
+    """
+    if not STANDALONE or "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    sys.modules["scipy.linalg.cython_blas"] = None  # type: ignore[assignment]
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        if sys.modules.get("scipy.linalg.cython_blas", 0) is None:
+            del sys.modules["scipy.linalg.cython_blas"]
+
+
 #: the exit status of the command (recorded by :func:`granwave.present.cli.main`)
 EXIT_STATUS: object = None
 #: set by :func:`skip_teardown` once a command has written all it writes
@@ -275,5 +296,5 @@ def echo_mapping(data: dict, as_json: bool) -> None:
 
 
 __all__ = ["EXIT_INPUT", "EXIT_SIMULATION", "QUIET", "QUIET_HELP", "STANDALONE", "check_distinct", "check_folder",
-           "check_output", "echo_mapping", "end_process", "fail", "hide_dask", "jsonable", "print_version", "readable",
-           "run_guarded", "skip_teardown", "unit_of", "warn", "xarray_without_pint"]
+           "check_output", "echo_mapping", "end_process", "fail", "hide_dask", "jsonable", "numba_without_blas_probe",
+           "print_version", "readable", "run_guarded", "skip_teardown", "unit_of", "warn", "xarray_without_pint"]

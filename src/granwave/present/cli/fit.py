@@ -15,6 +15,7 @@ from granwave.present.cli._common import (
     echo_mapping,
     fail,
     hide_dask,
+    numba_without_blas_probe,
     run_guarded,
     skip_teardown,
     warn,
@@ -103,6 +104,7 @@ def fit(
             hide_dask()
             if exact or out is not None or plot is not None:  # (else xarray may not be imported at all)
                 xarray_without_pint()
+        numba_without_blas_probe()  # (the command line's own process only: ~0.15-0.25 s)
         from granwave.study.inverse import FitSpec
         from granwave.study.inverse import fit as run_fit
         from granwave.study.inverse.cache import cache_dir
