@@ -2,7 +2,8 @@
 
 Run ``python benchmarks/bench_fast_fit.py`` (about a minute on two cores: the exact fit is most of
 it), ``--fit FILE`` for another fit file (default: the shipped ``fit_wall.toml``), ``--repeat N``
-warm commands (default 3), ``--no-exact`` to skip the exact fit, ``--json`` for one JSON object.
+builds and commands of each kind (default 5; this machine's timings are bimodal per process, so
+best and median are given), ``--no-exact`` to skip the exact fit, ``--json`` for one JSON object.
 Two more cases, in this process: ``layer`` (always; a 440C cap of unknown thickness on PTFE,
 synthetic strikes at 5 mm, against a dense-grid posterior of the exact model: 241 runs) and, with
 ``--paper``, the shipped ``fit_paper_ptfe.toml`` (a reference block, two discrepancy scales: three
@@ -11,15 +12,19 @@ Everything is measured in this run, on this machine, with an emulator cache of i
 temporary ``GRANWAVE_CACHE_DIR``).
 
 Figures:
-  build_s            : ``Emulator.build`` in this process (the kernels loaded beforehand): the
-                       exact runs at the nodes, the validation points and the speed floor, and
-                       the fit of the interpolants.
+  build_s            : ``Emulator.build`` in this process (the kernels loaded beforehand; best
+                       and median of ``--repeat``): the exact runs at the nodes, the validation
+                       points and the speed floor, and the fit of the interpolants.
   cold_command_s     : ``granwave fit FILE --json`` with an empty cache (start-up, the build, the
                        inversion).
-  command_s          : the same with the cache warm (best and median of ``--repeat``): the whole
-                       command, Python's start-up and the imports included. Target 2 s.
-  inversion_s        : the summary's ``wall_time_s`` of those commands: the emulator read, the
-                       grid posterior, the exact check runs and the summary. Target 1 s.
+  command_s          : the same with the cache warm (the emulator and the traces' features; best
+                       and median of ``--repeat``): the whole command, Python's start-up and the
+                       imports included. Target 2 s.
+  new_data_command_s : the same with the emulator cached but the traces' features not (a new data
+                       set of the same set-up: the traces read and analysed). Target 2 s.
+  inversion_s        : the summary's ``wall_time_s`` of the warm commands: the emulator read, the
+                       grid posterior, the exact check runs (the kernels loaded: numba's start-up
+                       is in it) and the summary. Target 1 s.
   read_s             : ``FitSpec.from_toml`` in this process (the traces read and analysed).
   agreement          : per unknown, |median fast - median exact| in posterior sd (of the exact
                        chain; target <= 0.1) and the fast 95 % interval's width over the exact
@@ -109,17 +114,28 @@ def _paper_case(repeat: int) -> dict:
     path = EXAMPLES / "fit_paper_ptfe.toml"
     spec = FitSpec.from_toml(path)
     with tempfile.TemporaryDirectory() as cache:
-        _command(path, cache)
+        first = _command(path, cache)[1]
         runs = [_command(path, cache) for _ in range(repeat)]
     fast = runs[-1][1]
     t0 = time.perf_counter()
     exact = fit(spec)
-    return {"method": fast.get("method"), "command_s": min(t for t, _ in runs),
-            "inversion_s": min(s["wall_time_s"] for _, s in runs), "exact_s": time.perf_counter() - t0,
+    return {"method": fast.get("method"), "build_s": first["emulator"]["build_time_s"],
+            "build_runs": first["emulator"]["build_runs"], "command_s": _spread(t for t, _ in runs),
+            "inversion_s": _spread(s["wall_time_s"] for _, s in runs), "exact_s": time.perf_counter() - t0,
             "agreement": _against_samples(spec, fast, exact.samples, exact.summary)}
 
 
-def _command(fit_file: Path, cache: str) -> tuple[float, dict]:
+def _spread(values) -> dict:
+    values = list(values)
+    return {"best": min(values), "median": statistics.median(values)}
+
+
+def _command(fit_file: Path, cache: str, new_data: bool = False) -> tuple[float, dict]:
+    """The wall time and the JSON of ``granwave fit FIT --json`` on the emulators of ``cache``;
+    ``new_data``: the traces' features not kept from an earlier call (a new data set)."""
+    if new_data:
+        for f in (Path(cache) / "emulators").glob("features-*.json"):
+            f.unlink()
     env = dict(os.environ, GRANWAVE_CACHE_DIR=cache)
     t0 = time.perf_counter()
     out = subprocess.run([sys.executable, "-m", "granwave", "fit", str(fit_file), "--json"], env=env,
@@ -130,7 +146,7 @@ def _command(fit_file: Path, cache: str) -> tuple[float, dict]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--fit", type=Path, default=SHIPPED)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--no-exact", action="store_true")
     ap.add_argument("--paper", action="store_true", help="also the reference-block case (fit_paper_ptfe.toml)")
     ap.add_argument("--json", action="store_true")
@@ -142,18 +158,22 @@ def main() -> None:
     t0 = time.perf_counter()
     spec = FitSpec.from_toml(args.fit)
     out["read_s"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    emu = Emulator.build(spec)
-    out["build_s"] = time.perf_counter() - t0
+    builds = []
+    for _ in range(args.repeat):
+        t0 = time.perf_counter()
+        emu = Emulator.build(spec)
+        builds.append(time.perf_counter() - t0)
+    out["build_s"] = _spread(builds)
     out["build_runs"] = emu.runs
     with tempfile.TemporaryDirectory() as cache:
         out["cold_command_s"], cold = _command(args.fit, cache)
+        new = [_command(args.fit, cache, new_data=True)[0] for _ in range(args.repeat)]
         runs = [_command(args.fit, cache) for _ in range(args.repeat)]
     fast = runs[-1][1]
     out["method"] = fast.get("method")
-    out["command_s"] = {"best": min(t for t, _ in runs), "median": statistics.median(t for t, _ in runs)}
-    inv = [s["wall_time_s"] for _, s in runs]
-    out["inversion_s"] = {"best": min(inv), "median": statistics.median(inv)}
+    out["command_s"] = _spread(t for t, _ in runs)
+    out["new_data_command_s"] = _spread(new)
+    out["inversion_s"] = _spread(s["wall_time_s"] for _, s in runs)
     out["emulator_error_max"] = fast.get("emulator", {}).get("error_max")
     out["check_max_sigma"] = fast.get("emulator", {}).get("check_max_sigma")
     out["warnings"] = fast["warnings"]
@@ -170,12 +190,16 @@ def main() -> None:
         return
     print(f"fit file             {out['fit_file']}  (method {out['method']})")
     print(f"machine              {out['machine']['cpus']} cores, load average {out['machine']['load_average']:.1f}")
-    print(f"build                {out['build_s']:.2f} s ({out['build_runs']} exact runs)   target 60 s")
+    n = f"of {args.repeat}"
+    print(f"build                {out['build_s']['best']:.2f} s best, {out['build_s']['median']:.2f} s median {n} "
+          f"({out['build_runs']} exact runs)   target 60 s")
     print(f"cold command         {out['cold_command_s']:.2f} s (start-up, build, inversion)")
-    print(f"warm command         {out['command_s']['best']:.2f} s best, {out['command_s']['median']:.2f} s median"
+    print(f"warm command         {out['command_s']['best']:.2f} s best, {out['command_s']['median']:.2f} s median {n}"
           "   target 2 s")
+    print(f"new data, warm emulator  {out['new_data_command_s']['best']:.2f} s best, "
+          f"{out['new_data_command_s']['median']:.2f} s median {n}   target 2 s")
     print(f"inversion            {out['inversion_s']['best']:.3f} s best, {out['inversion_s']['median']:.3f} s median"
-          "   target 1 s")
+          f" {n}   target 1 s")
     print(f"read the data        {out['read_s']:.2f} s (FitSpec.from_toml, in the command too)")
     for path, a in out.get("agreement", {}).items():
         print(f"{path:28s} median shift {a['median_shift_sd']:.3f} sd (<= 0.1), 95 % width "
@@ -188,7 +212,11 @@ def main() -> None:
                                                                if "paper" in out else [])
     for name, case in cases:
         extra = f", build {case['build_s']:.2f} s ({case['build_runs']} runs)" if "build_s" in case else ""
-        print(f"{name}: method {case['method']}, inversion {case['inversion_s']:.3f} s{extra}")
+        inv = case["inversion_s"]
+        inv = f"{inv:.3f} s" if isinstance(inv, float) else f"{inv['best']:.3f} s best, {inv['median']:.3f} s median"
+        cmd = case.get("command_s")
+        cmd = f", warm command {cmd['best']:.2f} s best, {cmd['median']:.2f} s median" if cmd else ""
+        print(f"{name}: method {case['method']}, inversion {inv}{cmd}{extra}")
         for path, a in case["agreement"].items():
             print(f"  {path:28s} median shift {a['median_shift_sd']:.3f} sd, 95 % width "
                   f"{100 * a['width_ratio_minus_1']:+.1f} %")

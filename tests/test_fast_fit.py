@@ -435,7 +435,7 @@ def test_the_features_of_a_traces_file_are_kept_by_its_bytes_and_read_options(tm
     kept.write_text("{not json")  # (a damaged file: read again, and kept anew)
     (tmp_path / "strikes.csv").write_bytes(example_path("strikes_ptfe.csv").read_bytes())
     assert FitSpec.from_toml(fit_file, features_cache=cache).data.strikes == plain.strikes
-    assert json.loads(kept.read_text())["strikes"] == plain.strikes
+    assert json.loads(kept.read_text())["key"] == key
     blocked = tmp_path / "a_file"
     blocked.write_text("")
     assert FitSpec.from_toml(fit_file, features_cache=blocked).data.strikes == plain.strikes  # (not kept)
