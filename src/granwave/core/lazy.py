@@ -11,7 +11,19 @@ Nothing is put in ``sys.modules`` before that, so ``"xarray" in sys.modules`` ke
 from __future__ import annotations
 
 import importlib
+import sys
+from collections.abc import Callable
 from typing import Any
+
+#: library -> what to call once before a :class:`LazyModule` first imports it
+_BEFORE: dict[str, list[Callable[[], None]]] = {}
+
+
+def before_first_import(name: str, fn: Callable[[], None]) -> None:
+    """Call ``fn()`` once, before a :class:`LazyModule` imports ``name`` (if it ever does; not
+    where ``name`` is imported otherwise): the command line's way of setting up a library it
+    may not need (:func:`granwave.present.cli._common.xarray_without_pint`)."""
+    _BEFORE.setdefault(name, []).append(fn)
 
 
 class LazyModule:
@@ -23,7 +35,12 @@ class LazyModule:
         self._name = name
 
     def __getattr__(self, attr: str) -> Any:
-        return getattr(importlib.import_module(self._name), attr)
+        module = sys.modules.get(self._name)
+        if module is None:
+            for fn in _BEFORE.pop(self._name, []):
+                fn()
+            module = importlib.import_module(self._name)
+        return getattr(module, attr)
 
     def __repr__(self) -> str:
         return f"<lazy module {self._name!r}>"
@@ -34,4 +51,4 @@ def lazy_module(name: str) -> Any:
     return LazyModule(name)
 
 
-__all__ = ["LazyModule", "lazy_module"]
+__all__ = ["LazyModule", "before_first_import", "lazy_module"]

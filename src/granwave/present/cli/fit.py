@@ -102,8 +102,12 @@ def fit(
     def go():
         if _local(fit_file):  # (the command line's own process only, before xarray is imported: ~0.3-0.5 s)
             hide_dask()
-            if exact or out is not None or plot is not None:  # (else xarray may not be imported at all)
+            if exact or out is not None or plot is not None:
                 xarray_without_pint()
+            else:  # (xarray may not be imported at all: only where a traces file is read)
+                from granwave.core.lazy import before_first_import
+
+                before_first_import("xarray", xarray_without_pint)
         numba_without_blas_probe()  # (the command line's own process only: ~0.15-0.25 s)
         from granwave.study.inverse import FitSpec
         from granwave.study.inverse import fit as run_fit
