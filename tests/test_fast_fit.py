@@ -439,3 +439,20 @@ def test_the_features_of_a_traces_file_are_kept_by_its_bytes_and_read_options(tm
     blocked = tmp_path / "a_file"
     blocked.write_text("")
     assert FitSpec.from_toml(fit_file, features_cache=blocked).data.strikes == plain.strikes  # (not kept)
+
+
+def test_numba_loads_without_its_blas_probe_and_scipy_linalg_stays_importable():
+    """The command's own process skips numba's probe of SciPy's BLAS; afterwards scipy.linalg
+    imports and numba's np.dot (which needs BLAS) compiles and agrees with NumPy's."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom granwave.present.cli import _common\n_common.STANDALONE = True\n"
+            "_common.numba_without_blas_probe()\nprint('linalg' , 'scipy.linalg' in sys.modules)\n"
+            "import numba.np.arraymath as am\nprint('blas', am._HAVE_BLAS)\n"
+            "import numpy as np, numba, scipy.linalg\n"
+            "f = numba.njit(lambda a, b: np.dot(a, b))\na = np.arange(6.0).reshape(2, 3)\n"
+            "print('dot', bool(np.allclose(f(a, a.T), a @ a.T)), scipy.linalg.norm(a) > 0)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.split("\n")[:3] == ["linalg False", "blas False", "dot True True"], out.stdout
