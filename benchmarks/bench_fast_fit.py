@@ -196,11 +196,11 @@ def main() -> None:
     print(f"cold command         {out['cold_command_s']:.2f} s (start-up, build, inversion)")
     print(f"warm command         {out['command_s']['best']:.2f} s best, {out['command_s']['median']:.2f} s median {n}"
           "   target 2 s")
-    print(f"new data, warm emulator  {out['new_data_command_s']['best']:.2f} s best, "
+    print(f"new data set command {out['new_data_command_s']['best']:.2f} s best, "
           f"{out['new_data_command_s']['median']:.2f} s median {n}   target 2 s")
     print(f"inversion            {out['inversion_s']['best']:.3f} s best, {out['inversion_s']['median']:.3f} s median"
           f" {n}   target 1 s")
-    print(f"read the data        {out['read_s']:.2f} s (FitSpec.from_toml, in the command too)")
+    print(f"read the data        {out['read_s']:.2f} s (FitSpec.from_toml: in a new data set's command)")
     for path, a in out.get("agreement", {}).items():
         print(f"{path:28s} median shift {a['median_shift_sd']:.3f} sd (<= 0.1), 95 % width "
               f"{100 * a['width_ratio_minus_1']:+.1f} % (within 10 %)")
