@@ -15,7 +15,9 @@ from granwave.present.cli._common import (
     echo_mapping,
     fail,
     hide_dask,
+    numba_without_blas_probe,
     run_guarded,
+    skip_teardown,
     warn,
     xarray_without_pint,
 )
@@ -100,9 +102,16 @@ def fit(
     def go():
         if _local(fit_file):  # (the command line's own process only, before xarray is imported: ~0.3-0.5 s)
             hide_dask()
-            xarray_without_pint()
+            if exact or out is not None or plot is not None:
+                xarray_without_pint()
+            else:  # (xarray may not be imported at all: only where a traces file is read)
+                from granwave.core.lazy import before_first_import
+
+                before_first_import("xarray", xarray_without_pint)
+        numba_without_blas_probe()  # (the command line's own process only: ~0.15-0.25 s)
         from granwave.study.inverse import FitSpec
         from granwave.study.inverse import fit as run_fit
+        from granwave.study.inverse.cache import cache_dir
 
         check_distinct({"--out": out, "--plot": plot}, {"the fit file": fit_file})
         if out is not None or plot is not None:  # (nor onto the traces it reads: before any is)
@@ -112,7 +121,7 @@ def fit(
             check_output(out, "--out", suffixes=NETCDF_SUFFIXES)
         if plot is not None:
             check_output(plot, "--plot", suffixes=PLOT_SUFFIXES)
-        spec = FitSpec.from_toml(fit_file)
+        spec = FitSpec.from_toml(fit_file, features_cache=cache_dir())  # (a traces file read once)
         if exact:
             result = run_fit(spec, progress=not no_progress)
         else:
@@ -150,6 +159,7 @@ def fit(
             plot_fit(result, plot)
             if not as_json:
                 typer.echo(f"wrote {plot}")
+        skip_teardown()  # (everything is written; the command line's own process only: ~0.25 s)
 
     run_guarded(go, quiet=quiet)
 
