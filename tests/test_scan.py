@@ -21,6 +21,7 @@ from typer.testing import CliRunner  # noqa: E402
 
 from granwave.analysis.features import analyze_traces  # noqa: E402
 from granwave.core.errors import InputError  # noqa: E402
+from granwave.core.workers import WORKER_MALLOC, dask_client  # noqa: E402
 from granwave.present.cli import app  # noqa: E402
 from granwave.study.inverse.scan import fit_each, open_scan, read_index  # noqa: E402
 from granwave.study.inverse.synthetic import synthetic_strikes  # noqa: E402
@@ -215,6 +216,25 @@ def test_dask_gives_the_local_map(scan):
     assert ds.done.values.all() and not ds.failed.values.any(), ds.error.values
     for name in ("medium.youngs_modulus", "medium.youngs_modulus_low", "medium.youngs_modulus_high", "method"):
         assert np.array_equal(ds[name].values, local[name].values), name
+
+
+def _malloc_env() -> dict:
+    import os
+
+    return {k: os.environ.get(k) for k in WORKER_MALLOC}
+
+
+def test_the_embedded_cluster_keeps_numpy_temporaries_on_the_heap():
+    # (Dask's own 64 kB trim threshold made the fast fit 1.7x slower in a worker: measured by
+    # benchmarks/bench_scan.py, not here)
+    pytest.importorskip("distributed")
+    client, owned = dask_client("dask", 1)
+    try:
+        env = client.submit(_malloc_env, pure=False).result()
+    finally:
+        for obj in owned:
+            obj.close()
+    assert env == {k: str(v) for k, v in WORKER_MALLOC.items()}
 
 
 def test_local_worker_processes_give_the_in_process_map(scan):

@@ -182,6 +182,14 @@ if hasattr(os, "register_at_fork"):
     os.register_at_fork(after_in_child=_forget_kernel_threads_in_child)
 
 
+#: glibc's malloc settings of the workers of an embedded cluster. Dask's default trim threshold
+#: (64 kB) fixes glibc's mmap threshold at 128 kB, so every NumPy temporary above it is a fresh
+#: mmap, zeroed page by page: the fast fit's emulator ran 1.7x slower in a worker, a 4 MB
+#: temporary 8x (benchmarks/bench_scan.py). These keep temporaries up to 32 MiB on the heap and
+#: return memory to the system above 128 MiB free at its top.
+WORKER_MALLOC = {"MALLOC_TRIM_THRESHOLD_": 128 * 2 ** 20, "MALLOC_MMAP_THRESHOLD_": 32 * 2 ** 20}
+
+
 def dask_client(executor: str, workers: int | None = None):
     """(client, owned) for ``executor``: ``"dask"`` starts an embedded ``LocalCluster`` (one
     single-threaded worker process per core, or ``workers``); ``"tcp://HOST:PORT"`` connects to a
@@ -189,10 +197,12 @@ def dask_client(executor: str, workers: int | None = None):
     from distributed import Client  # (lazy: distributed costs ~1 s at import; only a Dask executor needs it)
 
     if executor == "dask":
+        import dask  # (lazy: as above)
         from distributed import LocalCluster  # (lazy: as above)
 
-        cluster = LocalCluster(n_workers=workers or default_threads(), threads_per_worker=1, processes=True,
-                               dashboard_address=None, silence_logs=40)
+        with dask.config.set({f"distributed.nanny.pre-spawn-environ.{k}": v for k, v in WORKER_MALLOC.items()}):
+            cluster = LocalCluster(n_workers=workers or default_threads(), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=40)
         client = Client(cluster)
         return client, (client, cluster)
     try:
