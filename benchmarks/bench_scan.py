@@ -1,7 +1,7 @@
 """Scan maps (issue 21, section 2): N data sets of a two-unknown wall fit, and Dask's scaling.
 
 Run ``python benchmarks/bench_scan.py`` (defaults: ``--n 1000`` data sets on ``--workers 2``
-local worker processes, then ``--scaling-n 64`` data sets on a Dask LocalCluster of 1 and of 2
+local worker processes, then ``--scaling-n 256`` data sets (a 16 x 16 map) on a Dask LocalCluster of 1 and of 2
 workers). ``--json`` prints one JSON object. Everything is measured in this run with an emulator
 cache of its own (a temporary folder), so the scan's time includes the emulator's build.
 
@@ -19,7 +19,8 @@ Figures:
   dask_1_s, dask_2_s : ``fit_each`` of ``--scaling-n`` points on a LocalCluster of 1 and 2 workers
                     (the cluster's start and each worker's import of granwave and of the kernels
                     excluded: measured as dask_start_*_s), the emulator cached.
-  efficiency      : dask_1_s / (2 dask_2_s) (goal >= 0.9).
+  efficiency      : dask_1_s / (2 dask_2_s) (goal >= 0.9); efficiency_rounds: each interleaved
+                    round's (this machine's timings scatter by +-15 % per process).
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=1000)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--scaling-n", type=int, default=64)
+    ap.add_argument("--scaling-n", type=int, default=256)
     ap.add_argument("--distinct", type=int, default=40)
     ap.add_argument("--no-dask", action="store_true")
     ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of the Dask pair (best kept)")
