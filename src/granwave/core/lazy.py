@@ -3,7 +3,7 @@
 xarray (with pandas) costs ~0.3-0.5 s at import. The modules of a run, a measured trace and a fit
 name it at their top, but a command that never builds a Dataset (``granwave fit --json`` on a
 cached emulator and cached trace features) need not pay for it. :class:`LazyModule` stands for
-the library and imports it (:func:`importlib.import_module`, so the one module object of
+the library and imports it (``importlib.import_module``, so the one module object of
 ``sys.modules``) on the first attribute read, ``xr.Dataset``; later reads cost a dictionary look-up.
 Nothing is put in ``sys.modules`` before that, so ``"xarray" in sys.modules`` keeps its meaning.
 """
