@@ -47,7 +47,7 @@ import granwave
 from granwave.analysis.features import analyze_traces
 from granwave.study.inverse import FeatureLikelihood, FitSpec
 from granwave.study.inverse.calibration import coverage, rank_test, sbc_rank
-from granwave.study.inverse.emulator import GridPosterior, NotEmulable, fast_fit
+from granwave.study.inverse.emulator import NotEmulable, fast_fit, grid_posterior
 from granwave.study.inverse.synthetic import synthetic_strike_sets
 
 EXAMPLES = Path(granwave.__file__).parent / "data" / "examples"
@@ -84,29 +84,24 @@ CASES = ("wall", "layer", "layer_modulus", "reference")
 EXACT_GRID = {1: 401, 2: 61, 3: 21}
 
 
+class _Exact:
+    """The exact model's log posterior in z, as the fast fit's grid asks it (nothing unresolved)."""
+
+    def __init__(self, spec: FitSpec):
+        self.like = FeatureLikelihood(spec)
+
+    def __call__(self, z: np.ndarray):
+        return self.like(z), np.zeros(len(z), dtype=bool)
+
+    def unresolved_best(self) -> float:
+        return -np.inf
+
+
 def _exact_posterior(spec: FitSpec, seed: int):
-    """The exact model's posterior on a grid of the prior box zoomed onto its mass (as the fast
-    fit's :func:`grid_posterior`, with exact runs): its draws and (low, median, high) per unknown."""
-    like = FeatureLikelihood(spec)
+    """The exact model's posterior on the fast fit's zoomed grid (:func:`grid_posterior`, exact
+    runs, ``EXACT_GRID`` points per dimension): its draws and (low, median, high) per unknown."""
     d = len(spec.unknowns)
-    n = EXACT_GRID[d]
-    lo, width = np.zeros(d), np.ones(d)
-    for _stage in range(8):
-        g = GridPosterior(lo, width, n, np.zeros(0), 0)
-        lp = like(g.points())
-        if not np.isfinite(lp.max()):
-            raise NotEmulable("no exact run reproduces the features")
-        w = np.exp(lp - lp.max())
-        order = np.argsort(-w)
-        mass = np.cumsum(w[order]) / w.sum()
-        pts = g.points()
-        top = pts[order[:int(np.searchsorted(mass, 1.0 - 1e-5)) + 1]]
-        h = width / n
-        a, b = np.clip(top.min(axis=0) - 1.5 * h, 0, 1), np.clip(top.max(axis=0) + 1.5 * h, 0, 1)
-        if np.all(b - a >= 0.7 * width):
-            break
-        lo, width = a, np.maximum(b - a, 1e-12)
-    g = GridPosterior(lo, width, n, lp, 0)
+    g = grid_posterior(_Exact(spec), d, points=EXACT_GRID[d])
     draws = g.draws(np.random.default_rng(seed), RANK_DRAWS)
     values = np.column_stack([u.to_value(draws[:, j]) for j, u in enumerate(spec.unknowns)])
     rows = {u.path: [float(u.to_value(x)) for x in g.quantiles(j, [0.025, 0.5, 0.975])]
@@ -209,9 +204,13 @@ def run_case(name: str, n: int, seed: int, bins: int, cache: str, log, noise: fl
             refused_truths.append(truth)
             if not fallback or isinstance(e, ValueError) and not isinstance(e, NotEmulable):
                 continue
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                draws, rows = _exact_posterior(spec, seed + k)
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    draws, rows = _exact_posterior(spec, seed + k)
+            except NotEmulable as e2:  # (a grid that does not resolve the exact posterior either: not counted)
+                refused[-1] += f"; the exact grid too: {e2}"
+                continue
             exact_s.append(time.perf_counter() - t1)
             method = "exact grid"
         for j, path in enumerate(paths):

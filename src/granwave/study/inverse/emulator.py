@@ -414,12 +414,12 @@ class EmulatedPosterior:
         #: the likelihood's sigma of each feature without the emulator's error
         self.noise: list[dict[str, float]] = []
         named = len(spec.datasets) > 1
-        for ds, m in zip(spec.datasets, emulator.maps, strict=True):
+        for i, (ds, m) in enumerate(zip(spec.datasets, emulator.maps, strict=True)):
             data, where = ds.data, (f" of {ds.name}" if named else "")
             which = [QUANTITIES.index(quantity(f, data.coupling)) for f in data.features]
             sens = {} if np.isnan(m.sensitivity).all() else \
                 {f: float(m.sensitivity[q]) for f, q in zip(data.features, which, strict=True)}
-            moving = spec.unknowns_moving(len(self.sets))
+            moving = spec.unknowns_moving(i)
             plain = DataSetLikelihood(ds, sens, unknowns=moving)
             err = {}
             for f, q, sigma in zip(data.features, which, plain.sigma, strict=True):
@@ -570,9 +570,11 @@ class GridPosterior:
         return self.points()[cells] + (rng.uniform(size=(n, len(self.lo))) - 0.5) * h
 
 
-def grid_posterior(post: EmulatedPosterior, ndim: int, stages: int = 8) -> GridPosterior:
-    """The posterior on a grid of the unit box, zoomed (see the module docstring)."""
-    n = GRID_POINTS[ndim]
+def grid_posterior(post: EmulatedPosterior, ndim: int, stages: int = 8, points: int | None = None) -> GridPosterior:
+    """The posterior on a grid of the unit box, zoomed (see the module docstring); ``points`` per
+    dimension (default :data:`GRID_POINTS`). ``post`` may be any callable of z returning (log
+    posterior, lacking) with an ``unresolved_best()``."""
+    n = points or GRID_POINTS[ndim]
     lo, width = np.zeros(ndim), np.ones(ndim)
     evaluated = 0
     for stage in range(stages):
